@@ -169,7 +169,11 @@ def test_every_scenario_short_offline_writes_its_outputs(tmp_path) -> None:
     out = tmp_path / "all"
     assert experiment_main(["all", "--offline-only", "--short", "--quiet", "-o", str(out)]) == 0
     data = {s["name"]: s for s in json.loads((out / "results.json").read_text())["scenarios"]}
-    assert set(data) == set(available_scenarios())
+    # the entrainment scenarios (issue 12) write their own folders (tests/test_entrainment.py)
+    entrainment = {n for n in available_scenarios() if load_scenario(n).entrainment.detunings_ms}
+    assert set(data) == set(available_scenarios()) - entrainment
+    for name in entrainment:
+        assert (out / name / "results.json").is_file(), name
     for name, sc in data.items():
         assert sc["controllers"], name
         for c in sc["controllers"]:

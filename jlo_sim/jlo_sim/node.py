@@ -383,7 +383,7 @@ class PlantNode(Node):
             m.header.stamp = self._state_msg.header.stamp
             m.vector.x = float(y[K.Y_PHASE])
             m.vector.y = float(y[K.Y_STRIDE])
-            m.vector.z = math.nan if self._locked else self.plant_params.gait.stride_period_s
+            m.vector.z = float(y[K.Y_STRIDE_PERIOD])  # nan when locked; the oscillator's (issue 12)
             self._pub_phase.publish(m)
             stride = int(y[K.Y_STRIDE])
             if (self._last_stride is None and y[K.Y_PHASE] == 0.0) or \

@@ -43,6 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="override a scenario value in every named scenario (dotted name, YAML value), e.g. "
                          "--set duration_s=30 --set plant.gait.stride_period_s=1.1; repeatable")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
+    ap.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                    help="entrainment_population: an existing Dask scheduler (default: embedded LocalCluster / "
+                         "in-process)")
+    ap.add_argument("--workers", type=int, default=None, help="entrainment_population: local workers")
     return ap
 
 
@@ -76,14 +80,25 @@ def main(argv: list[str] | None = None) -> int:
             scenarios.append(sc.shortened() if args.short else sc)
         for sc in scenarios:
             runner.check_scenario(sc)
+        from . import entrainment_runner  # issue 12: the entrainment scenarios have their own runner
+
+        special = [sc for sc in scenarios if entrainment_runner.is_entrainment(sc)]
+        scenarios = [sc for sc in scenarios if not entrainment_runner.is_entrainment(sc)]
         t0 = time.monotonic()
-        results = runner.run_all(scenarios, Path(args.output), ros=not args.offline_only, progress=progress,
-                                 timeout_s=args.timeout)
-        md = runner.write_outputs(results, Path(args.output), progress)
+        md = ""
+        if scenarios:
+            results = runner.run_all(scenarios, Path(args.output), ros=not args.offline_only, progress=progress,
+                                     timeout_s=args.timeout)
+            md = runner.write_outputs(results, Path(args.output), progress)
+        for sc in special:
+            md += "\n" + entrainment_runner.run(sc, Path(args.output), ros=not args.offline_only, progress=progress,
+                                                timeout_s=args.timeout, scheduler=args.scheduler,
+                                                workers=args.workers)
         print()
         print(md)
         progress(f"done in {time.monotonic() - t0:.1f} s; results in {Path(args.output).resolve()}")
-        runner.raise_on_disagreement(results)
+        if scenarios:
+            runner.raise_on_disagreement(results)
     except AgreementError as exc:
         print(f"experiment: {exc}", file=sys.stderr)
         return 1

@@ -103,6 +103,64 @@ class SweepSpec:
 
 
 @dataclass(frozen=True)
+class PopulationSpec:
+    """Virtual subjects of ``entrainment_population`` (issue 12), each drawn from (seed, subject index)
+    only: the same subject whatever the number of subjects, workers or the scheduler."""
+
+    subjects: int = param(0, lo=0, hi=1000000, doc="number of virtual subjects (0 = no population)")
+    short_subjects: int = param(4, lo=1, hi=1000000, doc="subjects with --short")
+    seed: int = param(0, lo=0, hi=2**53 - 1, doc="seed of the subject draws")
+    preferred_period_mean_s: float = param(1.0, lo=0.4, hi=3.0, doc="mean preferred stride period T0 [s]")
+    preferred_period_sd_s: float = param(0.05, lo=0.0, hi=0.5, doc="its standard deviation (normal, clipped "
+                                                                    "to +-3 sd) [s]")
+    coupling_cv: float = param(0.3, lo=0.0, hi=2.0, doc="coupling drawn lognormal around the plant's "
+                                                         "wearer.coupling_per_nm_s with this CV [-]")
+    noise_cv_min: float = param(0.005, lo=0.0, hi=0.2, doc="stride-noise CV drawn uniformly in [min, max]")
+    noise_cv_max: float = param(0.02, lo=0.0, hi=0.2, doc="stride-noise CV drawn uniformly in [min, max]")
+    scheduler: str = param("", doc="'' = embedded Dask LocalCluster or in-process; 'tcp://HOST:PORT' = an "
+                                   "existing Dask scheduler")
+    workers: int = param(0, lo=0, hi=1024, doc="local workers (0 = one per core)")
+
+    def validate(self) -> None:
+        if self.noise_cv_min > self.noise_cv_max:
+            raise ParameterError(f"parameter 'entrainment.population.noise_cv_min' = {self.noise_cv_min} must not "
+                                 f"exceed 'entrainment.population.noise_cv_max' = {self.noise_cv_max}")
+
+
+@dataclass(frozen=True)
+class EntrainmentSpec:
+    """Entrainment runs (issue 12): fixed-period pulses at T0 - d for each detuning d, scored per
+    stride; see ``experiments/entrainment.py`` and docs/entrainment.md."""
+
+    detunings_ms: tuple[float, ...] = param((), doc="d: pulse period = preferred stride period - d [ms]; "
+                                                    "empty = not an entrainment scenario")
+    strides: int = param(300, lo=1, hi=100000, doc="run length in preferred strides")
+    short_strides: int = param(30, lo=1, hi=100000, doc="run length with --short")
+    initial_phases: tuple[float, ...] = param((0.0,), doc="gait phases at t = 0 (gait.phase_offset), one run each")
+    window_strides: int = param(20, lo=2, hi=10000, doc="entrained: criteria hold over this many consecutive "
+                                                       "pulses (and every later window)")
+    period_tolerance: float = param(0.01, lo=0.0, lo_open=True, hi=0.5,
+                                    doc="mean stride period within this fraction of the pulse period")
+    drift_threshold: float = param(0.05, lo=0.0, lo_open=True, hi=1.0,
+                                   doc="pulse-phase drift over a window below this [cycles]")
+    push_off_window: tuple[float, ...] = param((0.4, 0.6), doc="gait-phase window of push-off "
+                                                               "(the expected locked pulse onset) [0, 1)")
+    ros_detuning_ms: float = param(25.0, doc="detuning of the lock-step ROS check run [ms]")
+    ros_strides: int = param(3, lo=1, hi=1000, doc="strides of the ROS check run")
+    population: PopulationSpec = field(default_factory=PopulationSpec)
+
+    def validate(self) -> None:
+        if len(self.push_off_window) != 2 or not 0.0 <= self.push_off_window[0] < self.push_off_window[1] <= 1.0:
+            raise ParameterError(f"parameter 'entrainment.push_off_window' = {list(self.push_off_window)} must be "
+                                 "[start, end] with 0 <= start < end <= 1")
+        for ph in self.initial_phases:
+            if not 0.0 <= ph < 1.0:
+                raise ParameterError(f"parameter 'entrainment.initial_phases' has {ph!r}: phases lie in [0, 1)")
+        if not self.initial_phases:
+            raise ParameterError("parameter 'entrainment.initial_phases' = [] needs at least one phase")
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str = param("", doc="scenario name (the file stem)")
     title: str = param("", doc="one-line title for tables and plots")
@@ -120,6 +178,7 @@ class Scenario:
     plots: tuple[str, ...] = param((), choices=PLOTS)
     thesis: dict[str, Any] = field(default_factory=dict)  # label -> {metric: value reported in Sec. 5.3}
     source: str = param("", doc="file the scenario was loaded from (set by load_scenario)")
+    entrainment: EntrainmentSpec = field(default_factory=EntrainmentSpec)  # issue 12
 
     def validate(self) -> None:
         for name in ("plant", "reference", "thesis"):
@@ -174,9 +233,13 @@ class Scenario:
         sw = self.switch
         if sw.enabled:
             sw = dataclasses.replace(sw, at_s=sw.short_at_s if 0.0 < sw.short_at_s < d else round(d / 2.0, 3))
+        en = self.entrainment
+        en = dataclasses.replace(en, strides=min(en.strides, en.short_strides), population=dataclasses.replace(
+            en.population, subjects=min(en.population.subjects, en.population.short_subjects)))
         return dataclasses.replace(self, duration_s=d, switch=sw,
                                    sweep=dataclasses.replace(self.sweep, runs=min(self.sweep.runs,
-                                                                                  self.sweep.short_runs)))
+                                                                                  self.sweep.short_runs)),
+                                   entrainment=en)
 
 
 def available_scenarios() -> list[str]:

@@ -60,7 +60,7 @@ plant:
       alpha2_n_s_m: 14.15
       stribeck_velocity_m_s: 0.54
     gait:
-      mode: normative               # Winter Table A.4 profile; csv; locked (theta_e = 0)
+      mode: normative               # Winter Table A.4 profile; csv; locked (theta_e = 0); entraining (issue 12)
       stride_period_s: 1.0          # Sec. 5.2: a typical gait cycle lasts 1 s
       csv_path: ''
       phase_offset: 0.0
@@ -71,6 +71,14 @@ plant:
       loadcell_offset_nm: 0.0
       motor_encoder_counts_per_rev: 0
       ankle_encoder_counts_per_rev: 0
+    wearer:                         # issue 12: gait.mode entraining (docs/entrainment.md); all assumptions
+      coupling_per_nm_s: 0.12       # phase advance [cycles] per N m s at the PRC's advance peak
+      prc_advance_phase: 0.5        # advance lobe in push-off
+      prc_delay_phase: 0.15         # delay lobe in early stance
+      prc_delay_ratio: 0.5          # its depth relative to the advance peak
+      prc_concentration: 4.0        # von Mises concentration of both lobes
+      stride_noise_cv: 0.01         # stride-to-stride variability of the intrinsic period
+      seed: 0                       # seed of that noise (counter-based per stride)
     # ---- the ROS node's own groups (jlo_sim.node.NodeParams / jlo_sim.core.drive.DriveParams) ----
     # Loaded apart from PlantParams (jlo_sim.node.load_config splits them off).
     node:

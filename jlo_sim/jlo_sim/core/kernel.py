@@ -49,6 +49,7 @@ from .models import (
     polynomial_force_n,
     power_law_force_n,
 )
+from .wearer import WearerCoefficients, oscillator_substep, phase_rate, stride_frequency_hz
 
 # ---- flat parameter vector layout --------------------------------------------------------
 P_DT = 0  # physics sub-step [s]
@@ -100,7 +101,27 @@ P_TF_B_MID = 53  # coefficient of u in x2' (b1 of the Eq. 3.5 numerator; 0 for E
 P_TORQUE_MARGIN = 54  # bound of |tau_m - I_c theta_m''| over all reachable states [Nm] (plant.py)
 P_CONTROL_PERIOD_NS = 55  # control period [ns] (an integer, exact as a float)
 P_LOAD_RATIO = 56  # load.transmission_ratio: share of r*theta_e that deflects the spring
-N_PARAMS = 57
+# issue 12: the entraining wearer (wearer.py; the preferred stride period is P_STRIDE)
+P_W_ON = 57  # 1 gait.mode entraining, else 0
+P_W_COUPLING = 58  # wearer.coupling_per_nm_s [cycles / (N m s)]
+P_W_ADVANCE = 59  # wearer.prc_advance_phase
+P_W_DELAY = 60  # wearer.prc_delay_phase
+P_W_RATIO = 61  # wearer.prc_delay_ratio
+P_W_KAPPA = 62  # wearer.prc_concentration
+P_W_NOISE = 63  # wearer.stride_noise_cv
+P_W_SEED = 64  # wearer.seed as float (< 2^53)
+N_PARAMS = 65
+
+# ---- state vector layout ----------------------------------------------------------------------
+X_THETA_M = 0  # motor position [rad]; x[1..3]: the drive's states (x1 = motor velocity)
+# issue 12: the entraining wearer's oscillator (unused, 0, in the other gait modes)
+X_PHASE = 4  # gait phase [0, 1)
+X_STRIDE = 5  # stride index (heel strikes since t = 0)
+X_OMEGA = 6  # intrinsic stride frequency of the current stride [1/s]
+X_HEEL_STRIKE = 7  # time of the latest heel strike [s] (virtual, <= 0, before the first)
+X_STRIDE_PERIOD = 8  # duration of the latest completed stride [s] (T0 before the first)
+X_RATE = 9  # phase rate at the end of the previous cycle [1/s] (with the torque delivered then)
+N_STATE = 10
 
 # ---- output vector layout (end of a cycle) ----------------------------------------------------
 # The first six entries are what the controller sees on /jlo/state, in that order.
@@ -124,7 +145,9 @@ Y_TAU_S_TRUE = 16  # spring torque without sensor model [Nm]
 Y_THETA_M_TRUE = 17
 Y_THETA_E_TRUE = 18
 Y_DDTHETA_E = 19  # ankle acceleration [rad/s^2]
-N_OUT = 20
+Y_STRIDE_PERIOD = 20  # issue 12: duration of the latest completed stride [s] (nan: ankle locked)
+Y_HEEL_STRIKE = 21  # issue 12: time of the latest heel strike [s]
+N_OUT = 22
 N_MEAS = 6
 
 # Limit bits of Y_FLAGS: the topic contract's values (one source of truth).
@@ -365,10 +388,54 @@ def _load_state(t: float, theta_m: float, lc: LoadCoefficients, breaks: np.ndarr
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def wearer_coefficients(p: np.ndarray) -> WearerCoefficients:
+    """Bundle the entraining wearer's parameters (issue 12, ``wearer.py``) from ``p``."""
+    return WearerCoefficients(p[P_W_ON] > 0.5, p[P_STRIDE], p[P_W_COUPLING], p[P_W_ADVANCE], p[P_W_DELAY],
+                              p[P_W_RATIO], p[P_W_KAPPA], p[P_W_NOISE], p[P_W_SEED])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _load_state_wearer(phase: float, omega: float, theta_m: float, lc: LoadCoefficients, wc: WearerCoefficients,
+                       breaks: np.ndarray, coefs: np.ndarray
+                       ) -> tuple[float, float, float, float, float, float, int, float]:
+    """``_load_state`` of the entraining wearer, and the phase rate: the profile at the oscillator's
+    phase; the ankle velocity and acceleration from the phase rate with the torque delivered at
+    this instant (d2theta/dt2 = theta'' rate^2; the rate's own change is neglected, an assumption)."""
+    th, d1, d2 = eval_profile_all(breaks, coefs, phase)
+    if lc.connected:
+        f_m, f_e, r, flags = spring_forces(theta_m, th, lc)
+    else:
+        f_m = 0.0
+        f_e = 0.0
+        r = moment_arm_m(th, lc.geo_a, lc.geo_b, lc.geo_alpha, lc.geo_beta)
+        flags = 0
+    rate = phase_rate(phase, omega, r * (f_m - f_e), wc)
+    return th, d1 * rate, d2 * rate * rate, f_m, f_e, r, flags, rate
+
+
+@njit(cache=True, error_model="numpy")
+def init_wearer(x: np.ndarray, p: np.ndarray) -> None:
+    """The oscillator's state at t = 0 (issue 12): phase ``gait.phase_offset``, stride 0 with its
+    seeded intrinsic frequency, a virtual heel strike at -offset T0, no torque yet."""
+    wc = wearer_coefficients(p)
+    x[X_PHASE] = p[P_PHASE_OFFSET]
+    x[X_STRIDE] = 0.0
+    x[X_OMEGA] = stride_frequency_hz(wc, gaussian(wc.seed, 0, 1)) if wc.on else 1.0 / p[P_STRIDE]
+    x[X_HEEL_STRIKE] = -p[P_PHASE_OFFSET] * p[P_STRIDE]
+    x[X_STRIDE_PERIOD] = p[P_STRIDE]
+    x[X_RATE] = x[X_OMEGA]  # no torque before the first cycle's outputs (outputs() sets it)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _write_outputs(theta_m: float, vel: float, u: float, accel: float, t: float, cycle: int, flags: int,
                    lc: LoadCoefficients, p: np.ndarray, breaks: np.ndarray, coefs: np.ndarray,
-                   y: np.ndarray) -> None:
-    th, dth, ddth, f_m, f_e, r, f = _load_state(t, theta_m, lc, breaks, coefs)
+                   y: np.ndarray, wc: WearerCoefficients, x: np.ndarray) -> None:
+    if wc.on:
+        th, dth, ddth, f_m, f_e, r, f, rate = _load_state_wearer(x[X_PHASE], x[X_OMEGA], theta_m, lc, wc, breaks,
+                                                                coefs)
+        x[X_RATE] = rate  # the next cycle's first Euler step
+    else:
+        th, dth, ddth, f_m, f_e, r, f = _load_state(t, theta_m, lc, breaks, coefs)
     flags |= f
     tau_m, f_f = motor_torque_nm(accel, vel, f_m - f_e, r, ddth, lc)
     if abs(tau_m) > lc.tau_max:
@@ -398,13 +465,22 @@ def _write_outputs(theta_m: float, vel: float, u: float, accel: float, t: float,
     y[Y_TAU_SE] = r * f_e
     y[Y_R] = r
     y[Y_FRICTION] = f_f
-    y[Y_PHASE] = gait_phase(t, lc.stride, lc.phase_offset)
     y[Y_FLAGS] = flags
-    y[Y_STRIDE] = stride_index(t, lc.stride, lc.phase_offset)
     y[Y_TAU_S_TRUE] = tau_s
     y[Y_THETA_M_TRUE] = theta_m
     y[Y_THETA_E_TRUE] = th
     y[Y_DDTHETA_E] = ddth
+    if wc.on:
+        y[Y_PHASE] = x[X_PHASE]
+        y[Y_STRIDE] = x[X_STRIDE]
+        y[Y_STRIDE_PERIOD] = x[X_STRIDE_PERIOD]
+        y[Y_HEEL_STRIKE] = x[X_HEEL_STRIKE]
+    else:
+        y[Y_PHASE] = gait_phase(t, lc.stride, lc.phase_offset)
+        n_stride = stride_index(t, lc.stride, lc.phase_offset)
+        y[Y_STRIDE] = n_stride
+        y[Y_STRIDE_PERIOD] = math.nan if lc.locked else lc.stride
+        y[Y_HEEL_STRIKE] = (n_stride - lc.phase_offset) * lc.stride
 
 
 @njit(cache=True, error_model="numpy")
@@ -419,7 +495,8 @@ def outputs(x: np.ndarray, u: float, accel: float, t: float, cycle: int, flags: 
     encoder's count); velocities are the drive's and the playback's exact values.
     ``step_cycle`` writes its outputs through the same code.
     """
-    _write_outputs(x[0], x[1], u, accel, t, cycle, flags, load_coefficients(p), p, breaks, coefs, y)
+    _write_outputs(x[0], x[1], u, accel, t, cycle, flags, load_coefficients(p), p, breaks, coefs, y,
+                   wearer_coefficients(p), x)
 
 
 @njit(cache=True, error_model="numpy")
@@ -427,7 +504,8 @@ def step_cycle(x: np.ndarray, u: float, k: int, p: np.ndarray, ad: np.ndarray, b
                breaks: np.ndarray, coefs: np.ndarray, y: np.ndarray) -> None:
     """Advance from cycle k to k+1 with command u held (ZOH); outputs at (k+1) T into y.
 
-    x: state [theta_m, x1, x2, x3] (in place); p: flat parameters (``P_*``, built by
+    x: state (``X_*``, length ``N_STATE``: [theta_m, x1, x2, x3] and the wearer's oscillator) (in
+    place); p: flat parameters (``P_*``, built by
     ``plant.kernel_data``); ad, bd: ZOH sub-step matrices; breaks, coefs: the gait profile;
     y: output vector (``Y_*``, length ``N_OUT``), overwritten.
     """
@@ -446,9 +524,37 @@ def step_cycle(x: np.ndarray, u: float, k: int, p: np.ndarray, ad: np.ndarray, b
     x3 = x[3]
     flags = 0
     accel = 0.0
+    # issue 12: the entraining wearer's oscillator, stepped with the delivered torque (wearer.py)
+    wc = wearer_coefficients(p)
+    phase = x[X_PHASE]
+    omega = x[X_OMEGA]
+    rate = x[X_RATE]
+    dt_sub = p[P_DT]
     for j in range(n_sub):
         x0, x1, x2, x3, accel, f = motor_substep(x0, x1, x2, x3, u, mc)
         flags |= f
+        if wc.on:
+            # Euler step over the sub-step with the phase rate of the torque delivered at its
+            # start, then the torque and rate at its end (the next sub-step's; the last sub-step's
+            # come with the cycle's outputs).
+            phase, hs, t_hs = oscillator_substep(phase, rate, (t0_ns + j * sub_ns) / 1e9, dt_sub)
+            if hs:
+                stride = x[X_STRIDE] + 1.0
+                x[X_STRIDE] = stride
+                x[X_STRIDE_PERIOD] = t_hs - x[X_HEEL_STRIKE]
+                x[X_HEEL_STRIKE] = t_hs
+                # The new stride's intrinsic frequency, and the part of the sub-step after the
+                # heel strike re-run at it (exact without input).
+                omega_new = stride_frequency_hz(wc, gaussian(wc.seed, int(stride), 1))
+                phase *= omega_new / omega
+                omega = omega_new
+            if j < n_sub - 1:
+                th, dth, ddth, f_m, f_e, r, f, rate = _load_state_wearer(phase, omega, x0, lc, wc, breaks, coefs)
+                if lc.inertia * abs(accel) + margin > lc.tau_max:
+                    tau_m, f_f = motor_torque_nm(accel, x1, f_m - f_e, r, ddth, lc)
+                    if abs(tau_m) > lc.tau_max:
+                        flags |= LIMIT_TORQUE
+            continue
         if j < n_sub - 1 and lc.inertia * abs(accel) + margin > lc.tau_max:
             # The torque limit (Ch. 7) is checked at every sub-step, not only at the cycle's end
             # (the last sub-step's check is part of the outputs). Eq. 2.4 is evaluated only when
@@ -464,5 +570,7 @@ def step_cycle(x: np.ndarray, u: float, k: int, p: np.ndarray, ad: np.ndarray, b
     x[1] = x1
     x[2] = x2
     x[3] = x3
+    x[X_PHASE] = phase
+    x[X_OMEGA] = omega
     t_end = float((k + 1) * int(period_ns)) / 1e9
-    _write_outputs(x0, x1, u, accel, t_end, k + 1, flags, lc, p, breaks, coefs, y)
+    _write_outputs(x0, x1, u, accel, t_end, k + 1, flags, lc, p, breaks, coefs, y, wc, x)

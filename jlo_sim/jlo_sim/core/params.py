@@ -168,9 +168,12 @@ class FrictionParams:
 class GaitParams:
     """Playback of the ankle angle theta_e (the wearer drives the ankle)."""
 
-    mode: str = param("normative", choices=("normative", "csv", "locked"),
-                      doc="Winter Table A.4 profile, a user CSV profile, or a locked ankle (theta_e = 0)")
-    stride_period_s: float = param(1.0, lo=0.2, hi=5.0, doc="duration of one gait cycle [s]")
+    mode: str = param("normative", choices=("normative", "csv", "locked", "entraining"),
+                      doc="Winter Table A.4 profile, a user CSV profile, a locked ankle (theta_e = 0), or "
+                          "Winter's profile at the phase of the entraining wearer's oscillator (group 'wearer', "
+                          "issue 12, docs/entrainment.md)")
+    stride_period_s: float = param(1.0, lo=0.2, hi=5.0, doc="duration of one gait cycle [s]; with mode "
+                                                            "'entraining' the wearer's preferred stride period T0")
     csv_path: str = param("", doc="CSV of 'phase_percent,angle_deg' rows (mode csv)")
     phase_offset: float = param(0.0, lo=0.0, hi=1.0, hi_open=True, doc="gait phase at t = 0 [0, 1)")
 
@@ -186,6 +189,36 @@ class SensorParams:
     loadcell_offset_nm: float = param(0.0, doc="constant loadcell offset [Nm]")
     motor_encoder_counts_per_rev: int = param(0, lo=0, doc="motor encoder resolution; 0 = ideal")
     ankle_encoder_counts_per_rev: int = param(0, lo=0, doc="ankle absolute encoder resolution; 0 = ideal")
+
+
+@dataclass(frozen=True)
+class WearerParams:
+    """The entraining wearer of ``gait.mode: entraining`` (issue 12; ``core/wearer.py``).
+
+    dphi/dt = 1/T_i + c Z(phi) tau_s, Z = v(phi - phi_a) - rho v(phi - phi_d),
+    v(x) = exp(kappa (cos 2 pi x - 1)); T_i = T0 exp(sigma g_i), T0 = ``gait.stride_period_s``.
+    Every default is an ASSUMPTION chosen so that 10 Nm pulses show the behaviours Ahn & Hogan
+    (PLoS ONE 2012, e31767) report: entrainment only near the preferred period, locking with the
+    pulse in push-off from any initial phase, tens of strides to lock (docs/entrainment.md).
+    """
+
+    coupling_per_nm_s: float = param(
+        0.12, lo=0.0, hi=1.0,
+        doc="c: phase advance [fraction of a cycle] per N m s of delivered torque impulse at the PRC's "
+            "advance peak (assumption; 0 = a wearer who ignores the exoskeleton)")
+    prc_advance_phase: float = param(0.5, lo=0.0, hi=1.0, hi_open=True,
+                                     doc="phi_a: gait phase of the PRC's advance peak (push-off, assumption) [0, 1)")
+    prc_delay_phase: float = param(0.15, lo=0.0, hi=1.0, hi_open=True,
+                                   doc="phi_d: gait phase of the PRC's delay lobe (early stance, assumption) [0, 1)")
+    prc_delay_ratio: float = param(0.5, lo=0.0, hi=2.0,
+                                   doc="rho: depth of the delay lobe relative to the advance peak (assumption)")
+    prc_concentration: float = param(4.0, lo=0.1, hi=100.0,
+                                     doc="kappa: concentration of both lobes, larger = narrower (assumption)")
+    stride_noise_cv: float = param(0.01, lo=0.0, hi=0.2,
+                                   doc="sigma: stride-to-stride variability of the intrinsic stride period "
+                                       "(lognormal, ~CV; healthy walking 1-3 %) [-]")
+    seed: int = param(0, lo=0, hi=2**53 - 1, doc="seed of the stride-to-stride noise (counter-based: stride i "
+                                                 "of seed s is always the same draw)")
 
 
 @dataclass(frozen=True)
@@ -207,6 +240,7 @@ class PlantParams:
     friction: FrictionParams = field(default_factory=FrictionParams)
     gait: GaitParams = field(default_factory=GaitParams)
     sensors: SensorParams = field(default_factory=SensorParams)
+    wearer: WearerParams = field(default_factory=WearerParams)  # issue 12: gait.mode entraining
 
     @property
     def substeps(self) -> int:

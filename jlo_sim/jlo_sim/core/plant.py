@@ -117,6 +117,14 @@ def torque_margin_nm(params: PlantParams, profile: GaitProfile) -> float:
         f_friction = fr.alpha0_n + fr.alpha1_n + fr.alpha2_n_s_m * lam * v_max
         c = profile.coefficients
         period = params.gait.stride_period_s
+        if params.gait.mode == "entraining":
+            # issue 12: the oscillator's phase rate is bounded by the fastest stride the noise can
+            # draw (|g| <= 8.7 for the counter-based Box-Muller) plus the coupling's share at the
+            # largest spring torque; the profile's acceleration scales with the rate squared.
+            w = params.wearer
+            rate_max = (math.exp(8.7 * w.stride_noise_cv) / period
+                        + w.coupling_per_nm_s * (1.0 + w.prc_delay_ratio) * min(g.a_m, g.b_m) * (f_motor + f_load))
+            period = 1.0 / rate_max
         h = np.diff(profile.breaks)
         ddtheta_max = float(np.max(np.abs(np.r_[2.0 * c[:, 1], 6.0 * c[:, 0] * h + 2.0 * c[:, 1]]))) / period**2
         r_max = min(g.a_m, g.b_m)
@@ -189,6 +197,15 @@ def kernel_data(params: PlantParams, profile: GaitProfile | None = None) -> Kern
     p[K.P_ENC_ANKLE] = se.ankle_encoder_counts_per_rev
     p[K.P_SEED] = float(se.seed % (2**53))
     p[K.P_TORQUE_MARGIN] = torque_margin_nm(params, profile)
+    w = params.wearer  # issue 12: the entraining wearer
+    p[K.P_W_ON] = 1.0 if gt.mode == "entraining" else 0.0
+    p[K.P_W_COUPLING] = w.coupling_per_nm_s
+    p[K.P_W_ADVANCE] = w.prc_advance_phase
+    p[K.P_W_DELAY] = w.prc_delay_phase
+    p[K.P_W_RATIO] = w.prc_delay_ratio
+    p[K.P_W_KAPPA] = w.prc_concentration
+    p[K.P_W_NOISE] = w.stride_noise_cv
+    p[K.P_W_SEED] = float(w.seed % (2**53))
     a, b = state_space(params)
     ad, bd = discretize(a, b, dt)
     return KernelData(p, ad, bd, profile.breaks, profile.coefficients)
@@ -230,7 +247,7 @@ class Plant:
     def __init__(self, params: PlantParams, profile: GaitProfile | None = None) -> None:
         self.params = params
         self.data = kernel_data(params, profile)
-        self.x = np.zeros(4)
+        self.x = np.zeros(K.N_STATE)
         self.y = np.zeros(K.N_OUT)
         self.cycle = 0
         self.reset()
@@ -256,6 +273,7 @@ class Plant:
         self.x[0] = position
         self.cycle = 0
         d = self.data
+        K.init_wearer(self.x, d.p)
         K.outputs(self.x, 0.0, 0.0, 0.0, 0, 0, d.p, d.breaks, d.coefs, self.y)
         return PlantOutput(self.y.copy(), 0)
 

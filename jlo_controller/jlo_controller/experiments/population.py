@@ -1,0 +1,125 @@
+"""Entrainment over a virtual population (issue 12): subjects x detunings x controllers.
+
+Each virtual subject i is drawn from ``numpy.random.default_rng([population.seed, i])`` only, so a
+subject is the same whatever the population size, the order of the tasks, the number of workers
+or the scheduler: preferred stride period T0 (normal, clipped to +-3 sd), coupling (lognormal
+around the plant's ``wearer.coupling_per_nm_s``), stride-noise CV (uniform), the seed of its
+stride noise and its initial gait phase (uniform: the pulses start whatever the gait is doing).
+Every (subject, detuning, controller) is one task: an :func:`entrainment.run_one` on the offline
+core with pulses at that subject's T0 - d, reduced to one row of scores. The tasks go through
+:func:`map_tasks` (ordered results).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .entrainment import circular_mean, prepare, run_prepared
+from .scenario import Scenario
+
+Progress = Callable[[str], None]
+
+
+def draw_subject(scenario: Scenario, index: int) -> dict[str, Any]:
+    """Virtual subject ``index``: a function of (population.seed, index) only."""
+    po = scenario.entrainment.population
+    base = scenario.plant_params().wearer
+    rng = np.random.default_rng([po.seed, index])
+    t0 = po.preferred_period_mean_s + po.preferred_period_sd_s * float(np.clip(rng.standard_normal(), -3.0, 3.0))
+    s2 = math.log1p(po.coupling_cv ** 2)
+    coupling = base.coupling_per_nm_s * math.exp(math.sqrt(s2) * float(rng.standard_normal()) - 0.5 * s2)
+    noise = float(rng.uniform(po.noise_cv_min, po.noise_cv_max))
+    seed = int(rng.integers(0, 2**53 - 1))
+    phase = float(rng.uniform(0.0, 1.0))
+    return {"subject": int(index), "preferred_period_s": t0, "coupling_per_nm_s": min(coupling, 1.0),
+            "stride_noise_cv": noise, "noise_seed": seed, "initial_phase": phase}
+
+
+@dataclass(frozen=True)
+class Task:
+    """One (subject, detuning): a run per controller on the same pulses; picklable (plain data)."""
+
+    scenario: Scenario
+    subject: dict[str, Any]
+    detuning_ms: float
+
+
+def run_task(task: Task) -> list[dict[str, Any]]:
+    """The rows of one task, one per controller: the subject's draws and the run's scores (no
+    series: rows stay small)."""
+    sc = task.scenario
+    s = task.subject
+    wearer = {"coupling_per_nm_s": s["coupling_per_nm_s"], "stride_noise_cv": s["stride_noise_cv"],
+              "seed": s["noise_seed"]}
+    prep = prepare(sc, task.detuning_ms, s["initial_phase"], wearer, s["preferred_period_s"])
+    rows = []
+    for spec in sc.controllers:
+        summ = run_prepared(sc, spec, prep, keep_series=False).summary()
+        row = {"subject": s["subject"], "controller": spec.label, "detuning_ms": task.detuning_ms,
+               "preferred_period_s": s["preferred_period_s"], "coupling_per_nm_s": s["coupling_per_nm_s"],
+               "stride_noise_cv": s["stride_noise_cv"], "initial_phase": s["initial_phase"]}
+        for k in ("pulse_period_s", "entrained", "entrained_at_stride", "entrained_at_s", "locked_phase",
+                  "mean_period_last_50_s", "strides_run"):
+            row[k] = summ.get(k)
+        rows.append(row)
+    return rows
+
+
+def tasks_for(scenario: Scenario) -> list[Task]:
+    """Every task, subject-major (subject, then detuning)."""
+    en = scenario.entrainment
+    out = []
+    for i in range(en.population.subjects):
+        subject = draw_subject(scenario, i)
+        for d in en.detunings_ms:
+            out.append(Task(scenario, subject, float(d)))
+    return out
+
+
+def map_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], *, scheduler: str | None = None,
+              workers: int | None = None, progress: bool = True) -> list[Any]:
+    """Ordered results of ``fn`` over ``tasks``. In-process loop for now; the Dask engine of issue
+    12 item 4 (``experiments/batch.py``, same signature) replaces this one function."""
+    return [fn(t) for t in tasks]
+
+
+def run_population(scenario: Scenario, progress: Progress | None = None, *, scheduler: str | None = None,
+                   workers: int | None = None) -> list[dict[str, Any]]:
+    po = scenario.entrainment.population
+    tasks = tasks_for(scenario)
+    if progress is not None:
+        progress(f"[population] {scenario.name}: {po.subjects} subjects x {len(scenario.entrainment.detunings_ms)} "
+                 f"detunings x {len(scenario.controllers)} controllers = {len(tasks) * len(scenario.controllers)} "
+                 "runs of "
+                 f"{scenario.entrainment.strides} strides")
+    sched = scheduler if scheduler is not None else (po.scheduler or None)
+    nw = workers if workers is not None else (po.workers or None)
+    results = map_tasks(run_task, tasks, scheduler=sched, workers=nw, progress=progress is not None)
+    return [row for rows in results for row in rows]
+
+
+def aggregate(rows: Sequence[dict[str, Any]], scenario: Scenario) -> list[dict[str, Any]]:
+    """Per (controller, detuning): fraction entrained, time to entrain (median / p90 strides among the
+    entrained), the locked phase (circular mean) and the share of locks in the push-off window."""
+    lo, hi = scenario.entrainment.push_off_window
+    out = []
+    for c in scenario.controllers:
+        for d in scenario.entrainment.detunings_ms:
+            sel = [r for r in rows if r["controller"] == c.label and r["detuning_ms"] == float(d)]
+            ent = [r for r in sel if r["entrained"]]
+            strides = np.array([r["entrained_at_stride"] for r in ent], dtype=float)
+            phases = np.array([r["locked_phase"] for r in ent], dtype=float)
+            out.append({
+                "controller": c.label, "detuning_ms": float(d), "subjects": len(sel),
+                "fraction_entrained": (len(ent) / len(sel)) if sel else None,
+                "median_strides_to_entrain": float(np.median(strides)) if strides.size else None,
+                "p90_strides_to_entrain": float(np.percentile(strides, 90)) if strides.size else None,
+                "locked_phase_mean": circular_mean(phases) if phases.size else None,
+                "locked_in_push_off": float(np.mean((phases >= lo) & (phases < hi))) if phases.size else None,
+            })
+    return out
