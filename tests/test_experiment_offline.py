@@ -167,7 +167,8 @@ def test_every_scenario_short_offline_writes_its_outputs(tmp_path) -> None:
     # The short version of each checked-in scenario through the command line (offline core):
     # one results entry per scenario, finite scores for every controller, every plot it names.
     out = tmp_path / "all"
-    assert experiment_main(["all", "--offline-only", "--short", "--quiet", "-o", str(out)]) == 0
+    # --workers 0: the sweep in-process (its Dask path, the command line's default, is tests/test_batch.py's)
+    assert experiment_main(["all", "--offline-only", "--short", "--quiet", "--workers", "0", "-o", str(out)]) == 0
     data = {s["name"]: s for s in json.loads((out / "results.json").read_text())["scenarios"]}
     assert set(data) == set(available_scenarios())
     for name, sc in data.items():

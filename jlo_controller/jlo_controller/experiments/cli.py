@@ -19,7 +19,9 @@ from jlo_msgs_py.config import ParameterError
 
 from jlo_controller.errors import ControllerError
 
+from .batch import SchedulerError, probe_scheduler
 from .errors import AgreementError, ExperimentError
+from .offline import BatchOptions
 from .scenario import available_scenarios, load_scenario
 
 
@@ -42,7 +44,13 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="override a scenario value in every named scenario (dotted name, YAML value), e.g. "
                          "--set duration_s=30 --set plant.gait.stride_period_s=1.1; repeatable")
-    ap.add_argument("--quiet", action="store_true", help="no progress lines")
+    ap.add_argument("--quiet", action="store_true", help="no progress lines (and no progress bar)")
+    ap.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
+                    help="compute the offline batches (the robustness sweep's runs) on this existing Dask "
+                         "scheduler; default: an embedded local Dask cluster (docs/scale_out.md)")
+    ap.add_argument("--workers", type=int, default=None, metavar="N",
+                    help="worker processes of the embedded cluster (default: the number of cores; 0 = "
+                         "in-process, no Dask)")
     return ap
 
 
@@ -62,6 +70,14 @@ def parse_sets(items: list[str]) -> dict[str, object]:
     return out
 
 
+def _batch_options(args: argparse.Namespace) -> BatchOptions:
+    """Validated --scheduler/--workers (a bad value fails before any run)."""
+    if args.workers is not None and args.workers < 0:
+        raise SchedulerError(f"--workers {args.workers}: must be >= 0 (0 = in-process)")
+    scheduler = None if args.scheduler is None else probe_scheduler(args.scheduler)
+    return BatchOptions(scheduler=scheduler, workers=args.workers, progress=not args.quiet)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     progress = (lambda _m: None) if args.quiet else _print
@@ -76,9 +92,10 @@ def main(argv: list[str] | None = None) -> int:
             scenarios.append(sc.shortened() if args.short else sc)
         for sc in scenarios:
             runner.check_scenario(sc)
+        batch = _batch_options(args)
         t0 = time.monotonic()
         results = runner.run_all(scenarios, Path(args.output), ros=not args.offline_only, progress=progress,
-                                 timeout_s=args.timeout)
+                                 timeout_s=args.timeout, batch=batch)
         md = runner.write_outputs(results, Path(args.output), progress)
         print()
         print(md)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -159,29 +160,75 @@ def sweep_draws(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return k, p, r
 
 
-def run_sweep(scenario: Scenario, progress: Progress = _quiet) -> tuple[list[SweepResult], dict[str, float]]:
-    """RMSE over the run of every (controller, perturbed model); same draws for every controller."""
+@dataclass(frozen=True)
+class BatchOptions:
+    """Where the offline batches (the sweep's runs) are computed: :func:`.batch.map_tasks`'s options.
+
+    The default runs in-process; the command line's default is the embedded LocalCluster."""
+
+    scheduler: str | None = None  # tcp://HOST:PORT of an existing Dask scheduler
+    workers: int | None = 0  # processes of the embedded LocalCluster; None = cores, 0 = in-process
+    progress: bool = True  # progress bar on stderr (only on a terminal)
+
+
+def sweep_task(task: tuple[Scenario, int, tuple[float, float, float] | None]) -> float:
+    """One run of the sweep: controller ``scenario.controllers[i]``, with its model perturbed by the
+    (k, p, r) scales (``None``: the exact model). RMSE over the run [Nm]; NaN when the controller
+    faulted. Self-contained (the references are recomputed from the scenario), so it runs
+    unchanged on any Dask worker."""
+    scenario, i, scales = task
+    spec = scenario.controllers[i]
     pp = scenario.plant_params()
     refs = scenario_references(scenario, pp)
+    extra = () if scales is None else (perturbed_model(pp, *scales),)
+    try:
+        tr = run_controller(scenario, spec, refs, *extra)
+    except RunError:
+        if scales is None:
+            raise
+        return math.nan
+    return float(M.rmse(tr.tau_s, tr.tau_des))
+
+
+def sweep_tasks(scenario: Scenario) -> list[tuple[Scenario, int, tuple[float, float, float] | None]]:
+    """The sweep's runs: the nominal run of every controller, then the perturbed runs of every
+    controller with a model (the same draws for each)."""
     k, p, r = sweep_draws(scenario)
+    tasks: list[tuple[Scenario, int, tuple[float, float, float] | None]] = [
+        (scenario, i, None) for i in range(len(scenario.controllers))]
+    for i, spec in enumerate(scenario.controllers):
+        if has_model(spec):
+            tasks += [(scenario, i, (float(k[j]), float(p[j]), float(r[j]))) for j in range(k.size)]
+    return tasks
+
+
+def run_sweep(scenario: Scenario, progress: Progress = _quiet, batch: BatchOptions | None = None
+              ) -> tuple[list[SweepResult], dict[str, float]]:
+    """RMSE over the run of every (controller, perturbed model); same draws for every controller.
+
+    The runs are independent tasks computed by :func:`.batch.map_tasks` (in-process by default, or
+    on Dask per ``batch``); the results are the same bit for bit wherever they run."""
+    from .batch import map_tasks
+
+    opts = BatchOptions() if batch is None else batch
+    k, p, r = sweep_draws(scenario)
+    tasks = sweep_tasks(scenario)
+    where = (opts.scheduler if opts.scheduler else "in-process" if opts.workers == 0
+             else f"a local Dask cluster ({opts.workers or 'all cores'} workers)")
+    progress(f"[sweep] {scenario.name}: {len(tasks)} runs on {where}")
+    values = map_tasks(sweep_task, tasks, scheduler=opts.scheduler, workers=opts.workers,
+                       progress=opts.progress, label=f"sweep {scenario.name}")
+    n_ctrl = len(scenario.controllers)
+    nominal = {spec.label: values[i] for i, spec in enumerate(scenario.controllers)}
     results: list[SweepResult] = []
-    nominal: dict[str, float] = {}
+    at = n_ctrl
     for spec in scenario.controllers:
-        tr = run_controller(scenario, spec, refs)
-        nominal[spec.label] = M.rmse(tr.tau_s, tr.tau_des)
         if not has_model(spec):
             progress(f"[sweep] {spec.label}: no model to perturb, RMSE {nominal[spec.label]:.4f} Nm (baseline)")
             continue
-        rmse = np.full(k.size, math.nan)
-        faults = 0
-        for i in range(k.size):
-            extra = perturbed_model(pp, k[i], p[i], r[i])
-            try:
-                t_i = run_controller(scenario, spec, refs, extra)
-                rmse[i] = M.rmse(t_i.tau_s, t_i.tau_des)
-            except RunError:
-                faults += 1
-            if (i + 1) % max(1, k.size // 4) == 0 or i + 1 == k.size:
-                progress(f"[sweep] {spec.label}: {i + 1}/{k.size} perturbed runs")
+        rmse = np.array(values[at:at + k.size], dtype=float)
+        at += k.size
+        faults = int(np.count_nonzero(np.isnan(rmse)))
+        progress(f"[sweep] {spec.label}: {k.size} perturbed runs, {faults} faulted")
         results.append(SweepResult(spec.label, k.copy(), p.copy(), r.copy(), rmse, faults))
     return results, nominal

@@ -23,7 +23,7 @@ def check_scenario(scenario: Scenario) -> None:
 
 
 def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Progress,
-                 timeout_s: float = 60.0) -> ScenarioResult:
+                 timeout_s: float = 60.0, batch: offline.BatchOptions | None = None) -> ScenarioResult:
     wall: dict[str, float] = {}
     t0 = time.monotonic()
     off = offline.run_offline(scenario, progress)
@@ -60,14 +60,15 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
     result.scores = [score(tr, scenario) for tr in scored]
     if scenario.sweep.runs > 0:
         t2 = time.monotonic()
-        result.sweep, result.nominal_sweep = offline.run_sweep(scenario, progress)
+        result.sweep, result.nominal_sweep = offline.run_sweep(scenario, progress, batch)
         wall["sweep_s"] = time.monotonic() - t2
     return result
 
 
 def run_all(scenarios: Sequence[Scenario], out_dir: Path, *, ros: bool, progress: Progress,
-            timeout_s: float = 60.0) -> list[ScenarioResult]:
-    return [run_scenario(sc, out_dir, ros=ros, progress=progress, timeout_s=timeout_s) for sc in scenarios]
+            timeout_s: float = 60.0, batch: offline.BatchOptions | None = None) -> list[ScenarioResult]:
+    return [run_scenario(sc, out_dir, ros=ros, progress=progress, timeout_s=timeout_s, batch=batch)
+            for sc in scenarios]
 
 
 def write_outputs(results: Sequence[ScenarioResult], out_dir: Path, progress: Progress) -> str:

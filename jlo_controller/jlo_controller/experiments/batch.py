@@ -1,0 +1,225 @@
+"""Scale-out of offline batches on Dask (issue 12, item 4): :func:`map_tasks`.
+
+``map_tasks(fn, tasks)`` returns ``[fn(t) for t in tasks]``, in task order, computed
+
+* in-process (``workers=0``, or a batch of at most one task),
+* on an embedded ``dask.distributed.LocalCluster`` (``scheduler=None``, the default): ``workers``
+  worker processes (default: the machine's cores), one thread each, bound to the loopback
+  interface, no dashboard, quiet logs (a task's exception is raised here, not logged there); it
+  is started for the batch and closed after it, so there is nothing for the user to start,
+* or on an existing Dask cluster (``scheduler="tcp://HOST:PORT"``); its workers must be able to
+  import jlo_controller (the same installation and versions, for identical results).
+
+The results do not depend on where a task runs: every task carries everything it needs
+(scenario, draw, seed) and the cores are deterministic, so the three paths agree bit for bit
+(tested). A task that raises makes ``map_tasks`` raise that exception.
+
+Compiled (numba) kernels are loaded from the on-disk cache (``jlo_sim.core._numba_cache``) once
+per worker process, when the task's module is first imported there, and not per task: a worker
+process lives for the whole batch (bench/bench_batch.py measures the cost per task).
+
+A progress bar (tasks done / total, rate, time left) goes to stderr while the batch runs, only when
+stderr is a terminal and ``progress`` is true.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import re
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, TextIO, TypeVar
+
+from .errors import ExperimentError
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+_ADDRESS = re.compile(r"^tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>[0-9]{1,5})$")
+CONNECT_TIMEOUT_S = 10.0
+
+
+class SchedulerError(ExperimentError):
+    """The Dask scheduler address is malformed or nothing answers there."""
+
+
+def check_scheduler_address(address: str) -> str:
+    """``tcp://HOST:PORT`` or raise :class:`SchedulerError` (one line)."""
+    m = _ADDRESS.match(address.strip())
+    if m is None or not 0 < int(m.group("port")) < 65536:
+        raise SchedulerError(f"--scheduler {address!r}: expected tcp://HOST:PORT (a Dask scheduler's address)")
+    return address.strip()
+
+
+def probe_scheduler(address: str) -> str:
+    """Connect once to the scheduler at ``address`` (checked first), so a wrong address fails before
+    any run; raises :class:`SchedulerError`."""
+    address = check_scheduler_address(address)
+    _connect(address).close()
+    return address
+
+
+def _connect(address: str) -> Any:
+    from dask.distributed import Client
+
+    _quiet_dask()
+    try:
+        return Client(address, timeout=f"{CONNECT_TIMEOUT_S:g}s", set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        raise SchedulerError(f"--scheduler {address}: no Dask scheduler answers there ({_first_line(exc)})") from None
+
+
+def default_workers() -> int:
+    """The number of cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class Progress:
+    """``[batch] 12/64 tasks  3.1/s  ~17 s left`` on one stderr line, redrawn in place; silent when
+    disabled or when the stream is not a terminal."""
+
+    def __init__(self, total: int, *, enabled: bool = True, label: str = "batch", stream: TextIO | None = None,
+                 min_interval_s: float = 0.2) -> None:
+        self.stream = sys.stderr if stream is None else stream
+        isatty = getattr(self.stream, "isatty", None)
+        self.enabled = bool(enabled and total > 0 and callable(isatty) and isatty())
+        self.total = total
+        self.done = 0
+        self.label = label
+        self._t0 = time.monotonic()
+        self._last = -1.0
+        self._min_interval = min_interval_s
+        self._draw(force=True)
+
+    def advance(self, n: int = 1) -> None:
+        self.done += n
+        self._draw(force=self.done >= self.total)
+
+    def _draw(self, force: bool = False) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if not force and now - self._last < self._min_interval:
+            return
+        self._last = now
+        el = now - self._t0
+        width = 24
+        fill = int(width * self.done / self.total)
+        rate = self.done / el if el > 0 and self.done else 0.0
+        left = f"  ~{(self.total - self.done) / rate:.0f} s left" if rate > 0 and self.done < self.total else ""
+        self.stream.write(f"\r[{self.label}] [{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} tasks"
+                          f"  {rate:.2f}/s{left}   ")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            self._draw(force=True)
+            self.stream.write("\n")
+            self.stream.flush()
+            self.enabled = False
+
+
+def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], *, scheduler: str | None = None, workers: int | None = None,
+              progress: bool = True, label: str = "batch") -> list[R]:
+    """``[fn(t) for t in tasks]`` in task order, in-process or on Dask (see the module docstring).
+
+    ``fn`` must be picklable (a module-level function; Dask's cloudpickle also takes closures) and
+    each task picklable. ``workers``: processes of the embedded cluster (``None`` = cores; ``0`` =
+    in-process); ignored with ``scheduler``. Raises :class:`SchedulerError` when the scheduler
+    cannot be reached, and whatever a task raises.
+    """
+    items = list(tasks)
+    if workers is not None and workers < 0:
+        raise SchedulerError(f"--workers {workers}: must be >= 0 (0 = in-process)")
+    if scheduler is not None:
+        address = check_scheduler_address(scheduler)
+        if not items:
+            return []
+        return _run_on(address, fn, items, progress=progress, label=label)
+    n_workers = default_workers() if workers is None else workers
+    if n_workers == 0 or len(items) <= 1:
+        return _run_here(fn, items, progress=progress, label=label)
+    from dask.distributed import LocalCluster
+
+    _quiet_dask()
+    with LocalCluster(n_workers=min(n_workers, len(items)), threads_per_worker=1, processes=True,
+                      host="127.0.0.1", dashboard_address=None, silence_logs=logging.CRITICAL,
+                      scheduler_port=0) as cluster:
+        return _run_on(cluster.scheduler_address, fn, items, progress=progress, label=label)
+
+
+def _run_here(fn: Callable[[T], R], items: Sequence[T], *, progress: bool, label: str) -> list[R]:
+    bar = Progress(len(items), enabled=progress, label=label)
+    out: list[R] = []
+    try:
+        for t in items:
+            out.append(fn(t))
+            bar.advance()
+    finally:
+        bar.close()
+    return out
+
+
+def _run_on(address: str, fn: Callable[[T], R], items: Sequence[T], *, progress: bool, label: str) -> list[R]:
+    from dask.distributed import as_completed
+
+    client = _connect(address)
+    bar = Progress(len(items), enabled=progress, label=label)
+    try:
+        # pure=False: every task is computed, even two equal ones; results come back by index.
+        futures = client.map(fn, items, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        results: list[Any] = [None] * len(items)
+        for fut in as_completed(futures, loop=client.loop):
+            if fut.status == "error":
+                # raise the task's own exception, as in-process would, and drop the rest
+                exc = fut.exception()
+                client.cancel(futures)
+                raise exc
+            results[index[fut.key]] = fut.result()
+            bar.advance()
+        return results
+    finally:
+        bar.close()
+        client.close()
+
+
+def numba_compilations(prefix: str = "jlo") -> tuple[int, int]:
+    """(signatures loaded from the on-disk cache, signatures compiled) so far in this process, over
+    every numba dispatcher of the imported ``prefix*`` modules. A task that leaves the second number
+    unchanged compiled nothing (bench/bench_batch.py and the tests use it on the workers)."""
+    from numba.core.registry import CPUDispatcher
+
+    hits = misses = 0
+    seen: set[int] = set()
+    for name, mod in list(sys.modules.items()):
+        if not name.startswith(prefix) or mod is None:
+            continue
+        for obj in list(vars(mod).values()):
+            if isinstance(obj, CPUDispatcher) and id(obj) not in seen:
+                seen.add(id(obj))
+                hits += sum(obj.stats.cache_hits.values())
+                misses += sum(obj.stats.cache_misses.values())
+    return hits, misses
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
+def _quiet_dask() -> None:
+    """Dask's own loggers at ERROR (the cluster's start-up chatter would drown the experiment's lines)."""
+    for name in ("distributed", "distributed.scheduler", "distributed.worker", "distributed.nanny",
+                 "distributed.core", "distributed.comm", "distributed.client", "distributed.http.proxy",
+                 "distributed.deploy", "distributed.utils_perf", "bokeh", "tornado"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+
+
+__all__ = ["map_tasks", "check_scheduler_address", "probe_scheduler", "numba_compilations", "default_workers",
+           "Progress", "SchedulerError", "CONNECT_TIMEOUT_S"]
