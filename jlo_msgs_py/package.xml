@@ -3,7 +3,7 @@
 <package format="3">
   <name>jlo_msgs_py</name>
   <version>0.1.0</version>
-  <description>Topic contract of the JLO stack: names, QoS, message <-> numpy helpers, parameter loading, bag I/O and the ros2 front.</description>
+  <description>Topic contract of the JLO stack: names, QoS, message &lt;-&gt; numpy helpers, parameter loading, bag I/O and the ros2 front.</description>
   <maintainer email="jlo@example.org">JLO stack developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
@@ -16,6 +16,10 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <!-- third-party Python imports, as rosdep keys (rosdistro rosdep/python.yaml; issue 10) -->
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>
