@@ -92,12 +92,33 @@ def test_population_subjects_are_seeded_per_subject() -> None:
     assert abs(np.mean(t0) - 1.0) < 0.02 and 0.03 < np.std(t0) < 0.07
 
 
+def test_population_on_dask_equals_in_process(tmp_path) -> None:
+    # A small population (3 subjects x 2 detunings, FL+FF, 30 strides) on an existing one-worker
+    # Dask cluster gives exactly the in-process rows, in the same order.
+    import logging
+
+    from dask.distributed import LocalCluster
+    from jlo_controller.experiments.offline import BatchOptions
+
+    sc = load_scenario("entrainment_population", {
+        "controllers": [{"label": "FL+FF", "kind": "feedback_linearizing", "params": {"feedforward": True}}],
+        "entrainment": {"strides": 30, "detunings_ms": [25.0, 200.0], "population": {"subjects": 3}}})
+    here = P.run_population(sc, batch=BatchOptions(workers=0, progress=False))
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                      silence_logs=logging.ERROR, scheduler_port=0) as cluster:
+        there = P.run_population(sc, batch=BatchOptions(scheduler=cluster.scheduler_address, progress=False))
+    assert len(here) == 6 and there == here
+    assert [r["subject"] for r in here] == [0, 0, 1, 1, 2, 2]
+    assert any(r["entrained"] for r in here)
+
+
 def test_cli_short_offline_writes_tables_and_plots(tmp_path) -> None:
     out = tmp_path / "out"
     common = ["--offline-only", "--short", "--quiet", "--set", "entrainment.strides=25",
               "--set", "entrainment.detunings_ms=[25, 200]", "-o", str(out)]
     assert experiment_main(["entrainment", "--set", "entrainment.initial_phases=[0.5]", *common]) == 0
-    assert experiment_main(["entrainment_population", "--set", "entrainment.population.subjects=2", *common]) == 0
+    assert experiment_main(["entrainment_population", "--set", "entrainment.population.subjects=2", "--workers", "0",
+                            *common]) == 0
     res = json.loads((out / "entrainment" / "results.json").read_text())
     assert len(res["runs"]) == 3 * 2 and {r["detuning_ms"] for r in res["runs"]} == {25.0, 200.0}
     for name in ("runs.csv", "strides.csv", "pulses.csv", "stride_period.png", "pulse_phase.png"):
@@ -117,7 +138,7 @@ def test_cli_short_offline_writes_tables_and_plots(tmp_path) -> None:
 ])
 def test_bad_entrainment_values_exit_2_with_one_line(sets: list[str], fragment: str, tmp_path,
                                                       capsys: pytest.CaptureFixture[str]) -> None:
-    args = ["entrainment_population", "--offline-only", "--quiet", "-o", str(tmp_path / "o")]
+    args = ["entrainment_population", "--offline-only", "--quiet", "--workers", "0", "-o", str(tmp_path / "o")]
     for s in sets:
         args += ["--set", s]
     assert experiment_main(args) == 2

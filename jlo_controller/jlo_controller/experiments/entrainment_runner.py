@@ -3,7 +3,7 @@
 ``entrainment``: every controller x detuning x initial phase on the offline core, then (unless
 ``--offline-only``) one short lock-step ROS run of the first controller at ``ros_detuning_ms``
 through the real node graph, compared cycle by cycle with the offline core (the generic runner).
-``entrainment_population``: the population on the offline core (``population.map_tasks``).
+``entrainment_population``: the population on the offline core, on Dask (``batch.map_tasks``).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from typing import Any
 
 from . import entrainment, entrainment_report, population
 from .errors import AgreementError
+from .offline import BatchOptions
 from .scenario import Scenario
 
 Progress = Callable[[str], None]
@@ -25,17 +26,19 @@ def is_entrainment(scenario: Scenario) -> bool:
 
 
 def run(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Progress, timeout_s: float = 60.0,
-        scheduler: str | None = None, workers: int | None = None) -> str:
+        batch: BatchOptions | None = None) -> str:
     """Run one entrainment scenario, write its files; returns its Markdown table. Raises
     ``AgreementError`` when the ROS check disagrees with the offline core."""
     if scenario.entrainment.population.subjects > 0:
         t0 = time.monotonic()
-        rows = population.run_population(scenario, progress, scheduler=scheduler, workers=workers)
+        rows = population.run_population(scenario, progress, batch)
         wall = time.monotonic() - t0
         basin = population.aggregate(rows, scenario)
         po = scenario.entrainment.population
+        b = batch if batch is not None else BatchOptions()
+        where = b.scheduler or ("in-process" if b.workers == 0 else f"LocalCluster, {b.workers or 'all'} workers")
         info = {"wall_s": wall, "runs": len(rows), "subjects_per_s": po.subjects / wall if wall > 0 else None,
-                "scheduler": scheduler or po.scheduler or "in-process", "strides": scenario.entrainment.strides}
+                "computed_on": where, "strides": scenario.entrainment.strides}
         folder, md = entrainment_report.write_population(scenario, rows, basin, out_dir, info)
         progress(f"[population] {scenario.name}: {len(rows)} runs in {wall:.1f} s; results in {folder}")
         return md

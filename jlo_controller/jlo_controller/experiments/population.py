@@ -6,8 +6,10 @@ or the scheduler: preferred stride period T0 (normal, clipped to +-3 sd), coupli
 around the plant's ``wearer.coupling_per_nm_s``), stride-noise CV (uniform), the seed of its
 stride noise and its initial gait phase (uniform: the pulses start whatever the gait is doing).
 Every (subject, detuning, controller) is one task: an :func:`entrainment.run_one` on the offline
-core with pulses at that subject's T0 - d, reduced to one row of scores. The tasks go through
-:func:`map_tasks` (ordered results).
+core with pulses at that subject's T0 - d, reduced to one row of scores. The tasks (one per
+subject and detuning: its controllers share the pulse samples) go through Dask's
+:func:`.batch.map_tasks` (ordered results; embedded LocalCluster, an existing scheduler, or
+in-process).
 """
 
 from __future__ import annotations
@@ -19,7 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from .batch import map_tasks
 from .entrainment import circular_mean, prepare, run_prepared
+from .offline import BatchOptions
 from .scenario import Scenario
 
 Progress = Callable[[str], None]
@@ -81,25 +85,19 @@ def tasks_for(scenario: Scenario) -> list[Task]:
     return out
 
 
-def map_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], *, scheduler: str | None = None,
-              workers: int | None = None, progress: bool = True) -> list[Any]:
-    """Ordered results of ``fn`` over ``tasks``. In-process loop for now; the Dask engine of issue
-    12 item 4 (``experiments/batch.py``, same signature) replaces this one function."""
-    return [fn(t) for t in tasks]
-
-
-def run_population(scenario: Scenario, progress: Progress | None = None, *, scheduler: str | None = None,
-                   workers: int | None = None) -> list[dict[str, Any]]:
+def run_population(scenario: Scenario, progress: Progress | None = None, batch: BatchOptions | None = None
+                   ) -> list[dict[str, Any]]:
+    """Every row of the population, in task order, computed where ``batch`` says (default: in-process)
+    through :func:`.batch.map_tasks`: the same rows whatever the scheduler or number of workers."""
     po = scenario.entrainment.population
     tasks = tasks_for(scenario)
+    b = batch if batch is not None else BatchOptions()
     if progress is not None:
         progress(f"[population] {scenario.name}: {po.subjects} subjects x {len(scenario.entrainment.detunings_ms)} "
                  f"detunings x {len(scenario.controllers)} controllers = {len(tasks) * len(scenario.controllers)} "
-                 "runs of "
-                 f"{scenario.entrainment.strides} strides")
-    sched = scheduler if scheduler is not None else (po.scheduler or None)
-    nw = workers if workers is not None else (po.workers or None)
-    results = map_tasks(run_task, tasks, scheduler=sched, workers=nw, progress=progress is not None)
+                 f"runs of {scenario.entrainment.strides} strides")
+    results = map_tasks(run_task, tasks, scheduler=b.scheduler, workers=b.workers, progress=b.progress,
+                        label=scenario.name)
     return [row for rows in results for row in rows]
 
 

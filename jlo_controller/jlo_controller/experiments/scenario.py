@@ -105,7 +105,8 @@ class SweepSpec:
 @dataclass(frozen=True)
 class PopulationSpec:
     """Virtual subjects of ``entrainment_population`` (issue 12), each drawn from (seed, subject index)
-    only: the same subject whatever the number of subjects, workers or the scheduler."""
+    only: the same subject whatever the number of subjects, workers or the scheduler (where the
+    runs are computed is the command line's ``--scheduler`` / ``--workers``, docs/scale_out.md)."""
 
     subjects: int = param(0, lo=0, hi=1000000, doc="number of virtual subjects (0 = no population)")
     short_subjects: int = param(4, lo=1, hi=1000000, doc="subjects with --short")
@@ -117,9 +118,6 @@ class PopulationSpec:
                                                          "wearer.coupling_per_nm_s with this CV [-]")
     noise_cv_min: float = param(0.005, lo=0.0, hi=0.2, doc="stride-noise CV drawn uniformly in [min, max]")
     noise_cv_max: float = param(0.02, lo=0.0, hi=0.2, doc="stride-noise CV drawn uniformly in [min, max]")
-    scheduler: str = param("", doc="'' = embedded Dask LocalCluster or in-process; 'tcp://HOST:PORT' = an "
-                                   "existing Dask scheduler")
-    workers: int = param(0, lo=0, hi=1024, doc="local workers (0 = one per core)")
 
     def validate(self) -> None:
         if self.noise_cv_min > self.noise_cv_max:
