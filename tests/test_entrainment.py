@@ -102,7 +102,8 @@ def test_population_on_dask_equals_in_process(tmp_path) -> None:
 
     sc = load_scenario("entrainment_population", {
         "controllers": [{"label": "FL+FF", "kind": "feedback_linearizing", "params": {"feedforward": True}}],
-        "entrainment": {"strides": 30, "detunings_ms": [25.0, 200.0], "population": {"subjects": 3}}})
+        "entrainment": {"strides": 30, "window_strides": 8, "detunings_ms": [25.0, 200.0],
+                        "population": {"subjects": 3}}})
     here = P.run_population(sc, batch=BatchOptions(workers=0, progress=False))
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
                       silence_logs=logging.ERROR, scheduler_port=0) as cluster:
