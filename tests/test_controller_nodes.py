@@ -159,7 +159,7 @@ def test_window_parameters_refuse_a_cycle_already_commanded(ros_context) -> None
         assert spin_until(ex, lambda: plant.plant.cycle >= stop + 50, 20.0)
         # A gain set while configured is validated at once and kept for the next configure.
         refused = ctrl.set_parameters([Parameter("kd", value=-1.0)])[0]
-        assert not refused.successful and "'kd' = -1.0" in refused.reason
+        assert not refused.successful and "kd" in refused.reason and "-1.0" in refused.reason  # rclpy's range check
         assert ctrl.set_parameters([Parameter("kd", value=0.5)])[0].successful
         assert ctrl.core.params.kd == 0.8
         for transition in (ctrl.trigger_deactivate, ctrl.trigger_cleanup, ctrl.trigger_configure):

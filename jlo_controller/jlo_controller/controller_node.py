@@ -42,11 +42,13 @@ from jlo_msgs_py import topics
 from .cdr import CommandWriter, decode_joint_state
 from .core.base import Controller, get
 from .ros_common import (
+    NODE_KWARGS,
     current_values,
     declare_dataclass,
     overrides_of,
     plain,
     qos_profile,
+    schema_names,
     split_groups,
 )
 
@@ -102,9 +104,9 @@ class ControllerNode(LifecycleNode):
         self.controller_class: type[Controller] = get(controller) if isinstance(controller, str) else controller
         super().__init__(node_name or self.controller_class.name, context=context, cli_args=cli_args,
                          namespace=namespace, parameter_overrides=parameter_overrides,
-                         use_global_arguments=use_global_arguments)
+                         use_global_arguments=use_global_arguments, **NODE_KWARGS)
         try:
-            self._declare()
+            self._declare(cli_args, use_global_arguments)
         except BaseException:
             self.destroy_node()
             raise
@@ -124,8 +126,9 @@ class ControllerNode(LifecycleNode):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
     # ---- parameters -------------------------------------------------------------------------
-    def _declare(self) -> None:
-        over = overrides_of(self)
+    def _declare(self, cli_args: list[str] | None, use_global_arguments: bool) -> None:
+        known = schema_names(ShellParams) | schema_names(self.controller_class.Params)
+        over = overrides_of(self, known, cli_args, use_global_arguments)
         shell_part, core_part = split_groups(over, SHELL_GROUPS)
         self.shell: ShellParams = load(ShellParams, shell_part)
         core_params = self.controller_class.load_params(core_part)

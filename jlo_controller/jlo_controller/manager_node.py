@@ -52,7 +52,7 @@ from std_msgs.msg import String
 from jlo_msgs_py import topics
 
 from .errors import SwitchError
-from .ros_common import declare_dataclass, overrides_of, plain, qos_profile
+from .ros_common import NODE_KWARGS, declare_dataclass, overrides_of, plain, qos_profile, schema_names
 
 NODE_NAME = "controller_manager"
 EVENT_NAME = "jlo/controller/switch"
@@ -208,9 +208,9 @@ class ManagerNode(Node):
     def __init__(self, *, node_name: str = NODE_NAME, context: Any = None, cli_args: list[str] | None = None,
                  parameter_overrides: list[Any] | None = None, namespace: str | None = None) -> None:
         super().__init__(node_name, context=context, cli_args=cli_args, namespace=namespace,
-                         parameter_overrides=parameter_overrides)
+                         parameter_overrides=parameter_overrides, **NODE_KWARGS)
         try:
-            over = overrides_of(self)
+            over = overrides_of(self, schema_names(ManagerParams) | {"active_controller"}, cli_args)
             requested = over.pop("active_controller", None)
             self.params: ManagerParams = load(ManagerParams, over)
             declare_dataclass(self, self.params, read_only=True)

@@ -34,7 +34,7 @@ from jlo_msgs_py import topics
 
 from .cdr import ReferenceWriter, decode_joint_state, is_plain_cdr_le, stamp_ns
 from .core.references import Reference, ReferenceParams
-from .ros_common import declare_dataclass, overrides_of, qos_profile, split_groups
+from .ros_common import NODE_KWARGS, declare_dataclass, overrides_of, qos_profile, schema_names, split_groups
 
 NODE_NAME = "reference"
 
@@ -66,9 +66,11 @@ class ReferenceNode(Node):
                  parameter_overrides: list[Any] | None = None, namespace: str | None = None,
                  use_global_arguments: bool = True) -> None:
         super().__init__(node_name, context=context, cli_args=cli_args, namespace=namespace,
-                         parameter_overrides=parameter_overrides, use_global_arguments=use_global_arguments)
+                         parameter_overrides=parameter_overrides, use_global_arguments=use_global_arguments,
+                         **NODE_KWARGS)
         try:
-            over = overrides_of(self)
+            over = overrides_of(self, schema_names(ShellParams) | schema_names(ReferenceParams), cli_args,
+                                use_global_arguments)
             shell_part, ref_part = split_groups(over, ("node",))
             self.shell = load(ShellParams, shell_part).node
             self.params: ReferenceParams = load(ReferenceParams, ref_part)

@@ -8,19 +8,25 @@ overrides) and reads them back.
 
 from __future__ import annotations
 
-import array
 import sys
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from jlo_msgs_py.config import field_docs, flatten
-from rcl_interfaces.msg import ParameterDescriptor
+from jlo_msgs_py.config import field_docs
+from jlo_msgs_py.ros_params import (
+    NODE_KWARGS,
+    ROS_MANAGED,
+    declare_schema,
+    plain,
+    ros_value,
+    schema_names,
+    take_overrides,
+)
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from jlo_msgs_py import topics
 
-# Parameters rclpy manages itself; they are not ours to validate.
-ROS_MANAGED = ("use_sim_time", "start_type_description_service", "qos_overrides.")
+__all__ = ["NODE_KWARGS", "ROS_MANAGED", "plain", "ros_value", "schema_names"]
 
 
 def qos_profile(spec: topics.QosSpec) -> QoSProfile:
@@ -34,25 +40,13 @@ def qos_profile(spec: topics.QosSpec) -> QoSProfile:
     )
 
 
-def plain(value: Any) -> Any:
-    """A ROS parameter value as plain Python (double arrays arrive as array.array)."""
-    if isinstance(value, array.array):
-        return list(value)
-    return value
-
-
-def ros_value(value: Any) -> Any:
-    if isinstance(value, tuple):
-        if value and all(isinstance(v, str) for v in value):
-            return list(value)
-        return [float(v) for v in value]
-    return value
-
-
-def overrides_of(node: Any) -> dict[str, Any]:
-    """The node's parameter overrides (``--params-file``, ``-p``) as a flat dotted mapping."""
-    return {name: plain(p.value) for name, p in node._parameter_overrides.items()
-            if not name.startswith(ROS_MANAGED)}
+def overrides_of(node: Any, known: set[str], cli_args: list[str] | None = None,
+                 use_global_arguments: bool = True) -> dict[str, Any]:
+    """The node's parameter overrides (``--params-file``, ``-p``) as a flat dotted mapping, read
+    through rclpy's public API (:func:`jlo_msgs_py.ros_params.take_overrides`; the node passes
+    ``**NODE_KWARGS`` to rclpy's Node). ``known``: the node's full parameter names; unknown ones
+    only a ``/**`` section sets are a warning, the others are left for the loader to refuse."""
+    return take_overrides(node, known, argv=None if use_global_arguments else [], cli_args=cli_args)
 
 
 def split_groups(flat: Mapping[str, Any], groups: tuple[str, ...]) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -66,21 +60,16 @@ def split_groups(flat: Mapping[str, Any], groups: tuple[str, ...]) -> tuple[dict
 
 def declare_dataclass(node: Any, obj: Any, prefix: str = "", read_only: bool = False,
                       dynamic_typing: bool = True) -> list[str]:
-    """Declare every field of ``obj`` (a parameter dataclass) as a ROS parameter with its value.
+    """Declare every field of ``obj`` (a parameter dataclass) as a ROS parameter with its value and
+    a descriptor with the schema's range (:func:`jlo_msgs_py.ros_params.declare_schema`).
 
     Values come from ``obj`` (already validated, overrides included), so the override itself is
     ignored; ``dynamic_typing`` lets ``ros2 param set`` give ``100`` for a float parameter (the
-    value is validated by the dataclass loader afterwards).
+    value is validated by the dataclass loader afterwards; rclpy checks the range only for a value
+    of the declared type).
     """
-    docs = field_docs(type(obj))
-    names = []
-    for name, value in flatten(obj).items():
-        full = prefix + name
-        desc = ParameterDescriptor(name=full, description=docs.get(name, ""), read_only=read_only,
-                                   dynamic_typing=dynamic_typing)
-        node.declare_parameter(full, ros_value(value), desc, ignore_override=True)
-        names.append(full)
-    return names
+    return declare_schema(node, obj, prefix, read_only=read_only, dynamic_typing=dynamic_typing,
+                          docs=field_docs(type(obj)))
 
 
 def current_values(node: Any, names: list[str], prefix: str = "") -> dict[str, Any]:

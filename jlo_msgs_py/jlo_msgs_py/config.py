@@ -253,3 +253,41 @@ def field_docs(cls: type) -> dict[str, str]:
         else:
             out[f.name] = f"{f.metadata.get('doc', '')} (valid: {describe_range(f)})"
     return out
+
+
+@dataclasses.dataclass(frozen=True)
+class FieldSpec:
+    """One leaf parameter of a schema: its Python type (``float``, ``int``, ``bool``, ``str``; the
+    element type for lists, ``is_list``), the range and choices of :func:`param`, and its doc."""
+
+    kind: type
+    is_list: bool
+    lo: float | None
+    hi: float | None
+    lo_open: bool
+    hi_open: bool
+    choices: tuple[Any, ...] | None
+    doc: str
+    valid: str  # describe_range() text, e.g. "(0.0, inf)"
+
+
+def field_specs(cls: type) -> dict[str, FieldSpec]:
+    """Dotted name -> :class:`FieldSpec` of every leaf of ``cls`` (issue 10: the ROS parameter
+    descriptors' ranges are generated from these, so the schema stays the one source of truth)."""
+    out: dict[str, FieldSpec] = {}
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        tp = hints[f.name]
+        if isinstance(tp, type) and dataclasses.is_dataclass(tp):
+            for k, v in field_specs(tp).items():
+                out[f"{f.name}.{k}"] = v
+            continue
+        is_list = typing.get_origin(tp) is tuple or tp is tuple
+        if is_list:
+            args = typing.get_args(tp)
+            tp = args[0] if args else float
+        m = f.metadata
+        out[f.name] = FieldSpec(tp if isinstance(tp, type) else object, is_list, m.get("lo"), m.get("hi"),
+                                bool(m.get("lo_open")), bool(m.get("hi_open")), m.get("choices"),
+                                m.get("doc", ""), describe_range(f))
+    return out

@@ -37,7 +37,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from jlo_msgs_py.callbacks import shutdown_safe
 from jlo_msgs_py.config import ParameterError, field_docs, flatten, load, param, read_yaml, strip_ros_params
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from jlo_msgs_py.ros_params import NODE_KWARGS, declare_schema, schema_names, take_overrides
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -157,12 +158,6 @@ def qos_profile(spec: topics.QosSpec) -> QoSProfile:
     )
 
 
-def _ros_value(value: Any) -> Any:
-    if isinstance(value, tuple):
-        return [float(v) for v in value]
-    return value
-
-
 _LIMIT_ITEMS = tuple(topics.LIMIT_BITS.items())
 STATS_WINDOW = 8192  # cycles the realtime percentiles are taken over
 _SENT_RING = 64  # send times of the last cycles' states (the command delay of late answers)
@@ -203,16 +198,17 @@ class PlantNode(Node):
     def __init__(self, *, node_name: str = NODE_NAME, context: Any = None, cli_args: list[str] | None = None,
                  parameter_overrides: list[Any] | None = None, namespace: str | None = None) -> None:
         super().__init__(node_name, context=context, cli_args=cli_args, namespace=namespace,
-                         parameter_overrides=parameter_overrides)
+                         parameter_overrides=parameter_overrides, **NODE_KWARGS)
         try:
-            self._configure()
+            self._configure(cli_args)
         except BaseException:
             self.destroy_node()
             raise
 
     # ---- set-up ---------------------------------------------------------------------------
-    def _configure(self) -> None:
-        overrides = {name: p.value for name, p in self._parameter_overrides.items()}
+    def _configure(self, cli_args: list[str] | None) -> None:
+        known = schema_names(PlantParams) | schema_names(NodeParams, "node.") | schema_names(DriveParams, "drive.")
+        overrides = take_overrides(self, known, cli_args=cli_args)  # rclpy's public API (issue 10)
         plant_part, shell_part = split_parameters(overrides)
         self.plant_params: PlantParams = load_plant_params(plant_part, node_name=None)
         shell: ShellParams = load(ShellParams, shell_part)
@@ -301,14 +297,13 @@ class PlantNode(Node):
             f"(auto_enable {self.drive_params.auto_enable})")
 
     def _declare_all(self) -> None:
-        docs = {**field_docs(PlantParams), **{f"node.{k}": v for k, v in field_docs(NodeParams).items()},
-                **{f"drive.{k}": v for k, v in field_docs(DriveParams).items()}}
-        values = {**flatten(self.plant_params), **flatten(self.node_params, "node."),
-                  **flatten(self.drive_params, "drive.")}
-        for name, value in values.items():
-            read_only = not name.startswith(_RUNTIME_SETTABLE) or name == "node.mode"
-            desc = ParameterDescriptor(name=name, description=docs.get(name, ""), read_only=read_only)
-            self.declare_parameter(name, _ros_value(value), desc, ignore_override=True)
+        """Every parameter with its validated value and a descriptor carrying the schema's range
+        (``ros2 param describe``; rclpy refuses an out-of-range set before our callback runs)."""
+        def read_only(name: str) -> bool:
+            return not name.startswith(_RUNTIME_SETTABLE) or name == "node.mode"
+
+        for obj, prefix in ((self.plant_params, ""), (self.node_params, "node."), (self.drive_params, "drive.")):
+            declare_schema(self, obj, prefix, read_only=read_only, docs=field_docs(type(obj)))
 
     def _on_set_parameters(self, params: list[Any]) -> SetParametersResult:
         node_over: dict[str, Any] = {}

@@ -1,0 +1,204 @@
+"""The parameter dataclasses as ROS 2 parameters (issue 10, item 5). Imports rclpy: for nodes only.
+
+* :func:`take_overrides` reads a node's overrides (``--params-file``, ``-p``, the constructor's
+  ``parameter_overrides``) through rclpy's public API: the node is built with
+  ``automatically_declare_parameters_from_overrides=True`` (see :data:`NODE_KWARGS`), so every
+  override is a declared parameter; they are read with ``get_parameters_by_prefix`` and
+  undeclared again, to be declared with their validated value and a real descriptor.
+* Entries under ``/**`` (or any wildcard section) of a shared params file that the node does not
+  know are a warning for that node, not a start-up failure; node-specific sections and ``-p``
+  stay strict (the dataclass loader names the unknown parameter).
+* :func:`descriptor` builds a ``ParameterDescriptor`` with a real ``FloatingPointRange`` /
+  ``IntegerRange`` from the schema's ``param(lo=, hi=)``, so rclpy itself refuses an out-of-range
+  ``ros2 param set`` and ``ros2 param describe``/rqt show the range.
+
+Open intervals: ``FloatingPointRange`` is always closed (and rclpy accepts values within a
+relative 1e-6 of either end), so ``(0, inf)`` is declared as ``[0, inf]``. The project's own
+validation (:mod:`jlo_msgs_py.config`, run on every set) stays the authority and refuses the end
+point itself; ``additional_constraints`` states the exact interval. Integer ranges are exact
+(an open end is moved by one). Lists carry their element range in ``additional_constraints`` only
+(the range messages apply to scalar parameters).
+"""
+
+from __future__ import annotations
+
+import array
+import math
+import re
+import sys
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+import yaml
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+from .config import FieldSpec, field_specs, flatten
+
+# Parameters rclpy manages itself; they are not ours to validate.
+ROS_MANAGED = ("use_sim_time", "start_type_description_service", "qos_overrides.")
+# Keyword arguments every jlo node passes to rclpy's Node so that take_overrides can read overrides.
+NODE_KWARGS = {"automatically_declare_parameters_from_overrides": True}
+_INT64 = (-(2**63), 2**63 - 1)
+
+
+def plain(value: Any) -> Any:
+    """A ROS parameter value as plain Python (double arrays arrive as array.array)."""
+    if isinstance(value, array.array):
+        return list(value)
+    return value
+
+
+def ros_value(value: Any) -> Any:
+    """A dataclass value as a ROS parameter value (tuples -> lists; number lists as doubles)."""
+    if isinstance(value, tuple):
+        if value and all(isinstance(v, str) for v in value):
+            return list(value)
+        if value and all(isinstance(v, bool) for v in value):
+            return list(value)
+        return [float(v) for v in value]
+    return value
+
+
+def descriptor(name: str, spec: FieldSpec, *, description: str = "", read_only: bool = False,
+               dynamic_typing: bool = False) -> ParameterDescriptor:
+    """The ParameterDescriptor of one schema field (ranges from ``param(lo=, hi=)``)."""
+    d = ParameterDescriptor(name=name, description=description or spec.doc, read_only=read_only,
+                            dynamic_typing=dynamic_typing)
+    bounded = spec.lo is not None or spec.hi is not None
+    exact = True
+    if bounded and not spec.is_list and spec.kind is float:
+        d.floating_point_range = [FloatingPointRange(
+            from_value=-math.inf if spec.lo is None else float(spec.lo),
+            to_value=math.inf if spec.hi is None else float(spec.hi), step=0.0)]
+        exact = not (spec.lo_open or spec.hi_open)
+    elif bounded and not spec.is_list and spec.kind is int:
+        lo = _INT64[0] if spec.lo is None else math.ceil(spec.lo)
+        hi = _INT64[1] if spec.hi is None else math.floor(spec.hi)
+        if spec.lo is not None and spec.lo_open and lo == spec.lo:
+            lo += 1
+        if spec.hi is not None and spec.hi_open and hi == spec.hi:
+            hi -= 1
+        d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+    elif bounded:
+        exact = False  # lists: the element range is checked by the node only
+    if spec.choices is not None:
+        d.additional_constraints = f"one of {', '.join(str(c) for c in spec.choices)}"
+    elif bounded and spec.is_list:
+        d.additional_constraints = f"each element in {spec.valid} (checked by the node)"
+    elif bounded and not exact:
+        d.additional_constraints = f"{spec.valid} (checked by the node; the range above is closed)"
+    return d
+
+
+def declare_schema(node: Any, obj: Any, prefix: str = "", *,
+                   read_only: bool | Callable[[str], bool] = False, dynamic_typing: bool = False,
+                   docs: Mapping[str, str] | None = None) -> list[str]:
+    """Declare every leaf of the parameter dataclass ``obj`` (already validated) with its value and
+    a descriptor from the schema. ``read_only``: for all, or per full name. Returns the names."""
+    specs = field_specs(type(obj))
+    names = []
+    for name, value in flatten(obj).items():
+        full = prefix + name
+        ro = read_only(full) if callable(read_only) else read_only
+        desc = descriptor(full, specs[name], description=(docs or {}).get(name, ""), read_only=ro,
+                          dynamic_typing=dynamic_typing)
+        if node.has_parameter(full):  # e.g. declared from an override: replace it
+            node.undeclare_parameter(full)
+        node.declare_parameter(full, ros_value(value), desc, ignore_override=True)
+        names.append(full)
+    return names
+
+
+def take_overrides(node: Any, known: Iterable[str], argv: list[str] | None = None,
+                   cli_args: list[str] | None = None) -> dict[str, Any]:
+    """The node's overrides as a flat dotted mapping, read with rclpy's public API (the node was
+    built with :data:`NODE_KWARGS`) and undeclared, except rclpy's own (:data:`ROS_MANAGED`).
+
+    ``known``: the full names of the node's schema. An unknown name that only a wildcard section
+    (``/**``) of a params file sets is logged as a warning and dropped; any other unknown name is
+    returned, so the strict loader refuses it by name. ``argv``/``cli_args``: the global and the
+    node's own ROS arguments (for the params files and ``-p`` names; default ``sys.argv``).
+    """
+    known = set(known)
+    found = {name: plain(p.value) for name, p in node.get_parameters_by_prefix("").items()
+             if not name.startswith(ROS_MANAGED)}
+    for name in found:
+        node.undeclare_parameter(name)
+    unknown = [n for n in found if n not in known]
+    if unknown:
+        args = list(sys.argv if argv is None else argv) + list(cli_args or [])
+        fqn = node.get_fully_qualified_name()
+        wildcard_only = _wildcard_only(fqn, args)
+        for name in unknown:
+            if name in wildcard_only:
+                node.get_logger().warning(f"ignoring '{name}' from {wildcard_only[name]}: not a parameter of {fqn}")
+                del found[name]
+    return found
+
+
+def ros_arguments(args: list[str]) -> tuple[list[str], list[str]]:
+    """(params files, ``-p`` names) of the ``--ros-args`` sections of ``args``."""
+    files: list[str] = []
+    names: list[str] = []
+    inside = False
+    it = iter(args)
+    for a in it:
+        if a == "--ros-args":
+            inside = True
+        elif a == "--":
+            inside = False
+        elif inside and a == "--params-file":
+            files.append(next(it, ""))
+        elif inside and a in ("-p", "--param"):
+            names.append(next(it, "").split(":=", 1)[0])
+    return files, names
+
+
+def _section_matches(key: str, fqn: str) -> bool:
+    """rcl's node-name match of a params-file section (``*`` one token, ``**`` any)."""
+    key = "/" + key.lstrip("/")
+    pattern = "".join(".*" if tok == "**" else "[^/]*" if tok == "*" else re.escape(tok)
+                      for tok in re.split(r"(\*\*|\*)", key))
+    return re.fullmatch(pattern, fqn) is not None
+
+
+def _flat_names(d: Mapping[str, Any], prefix: str = "") -> set[str]:
+    out: set[str] = set()
+    for k, v in d.items():
+        if isinstance(v, Mapping):
+            out |= _flat_names(v, f"{prefix}{k}.")
+        else:
+            out.add(f"{prefix}{k}")
+    return out
+
+
+def _wildcard_only(fqn: str, args: list[str]) -> dict[str, str]:
+    """Names set for node ``fqn`` only by wildcard sections of its params files -> where."""
+    files, p_names = ros_arguments(args)
+    wild: dict[str, str] = {}
+    specific = set(p_names)
+    for path in files:
+        try:
+            with open(path) as fh:
+                data = yaml.safe_load(fh) or {}
+        except (OSError, yaml.YAMLError):
+            continue  # rcl read it already; nothing to learn here
+        if not isinstance(data, Mapping):
+            continue
+        for key, section in data.items():
+            if not (isinstance(section, Mapping) and isinstance(section.get("ros__parameters"), Mapping)):
+                continue
+            if not _section_matches(str(key), fqn):
+                continue
+            names = _flat_names(section["ros__parameters"])
+            if "*" in str(key):
+                for n in names:
+                    wild.setdefault(n, f"'{key}' in {path}")
+            else:
+                specific |= names
+    return {n: where for n, where in wild.items() if n not in specific}
+
+
+def schema_names(cls: type, prefix: str = "") -> set[str]:
+    """Full ROS names of the leaves of the parameter dataclass ``cls`` (for :func:`take_overrides`)."""
+    return {prefix + name for name in field_specs(cls)}
