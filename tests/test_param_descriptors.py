@@ -7,13 +7,12 @@ from __future__ import annotations
 import math
 
 import pytest
+from jlo_controller.controller_node import ControllerNode
 from jlo_msgs_py.config import ParameterError, field_specs, param
 from jlo_msgs_py.ros_params import descriptor
-from rclpy.parameter import Parameter
-
-from jlo_controller.controller_node import ControllerNode
 from jlo_sim.core.drive import DriveParams
 from jlo_sim.node import PlantNode
+from rclpy.parameter import Parameter
 
 
 def test_descriptor_ranges_follow_the_schema():
@@ -54,7 +53,8 @@ def test_plant_descriptors_carry_ranges_and_rclpy_refuses_out_of_range(ros_conte
         res = plant.set_parameters([Parameter("node.lockstep_resend_timeout_s", value=spec.hi * 2)])[0]
         # rclpy's own range check answered (its wording), before the node's callback ran
         assert not res.successful and "out of range" in res.reason and "Max: " in res.reason, res.reason
-        assert plant.get_parameter("node.lockstep_resend_timeout_s").value == plant.node_params.lockstep_resend_timeout_s
+        now = plant.get_parameter("node.lockstep_resend_timeout_s").value
+        assert now == plant.node_params.lockstep_resend_timeout_s
     finally:
         plant.destroy_node()
 
