@@ -4,7 +4,8 @@
 
 Prints
 
-1. the cost of one controller update, per cycle, for PD* and the feedback-linearizing law:
+1. the cost of one controller update, per cycle, for PD*, the feedback-linearizing law and their
+   learning versions pd_star_ilc / fl_ilc (issue 11; the learning update's cycle separately):
    * ``update()`` called from Python (what a controller node does per /jlo/state),
    * the law alone inside a compiled loop (``_shadow_run``: what a background controller costs
      offline), and the law's share of the compiled closed loop (``run_closed_loop`` minus
@@ -13,7 +14,8 @@ Prints
    reference, controllers): one active controller alone, and one active + one shadow controller
    (the inactive one computing every cycle in the background), as real-time factors (simulated
    seconds per wall second), next to a raw rclpy ping-pong between two processes measured in
-   the same run (the floor of one cycle's round trip).
+   the same run (the floor of one cycle's round trip); and the loop with each learning
+   controller driving (issue 11).
 
 Best of ``--repeats`` for the offline timings (compilation excluded). The machine may be shared:
 compare the numbers of one run with each other, not with another run's.
@@ -43,7 +45,7 @@ def _best(fn, repeats: int) -> float:
 
 
 def offline_costs(cycles: int, repeats: int) -> None:
-    from jlo_controller.core import FeedbackLinearizing, PDStar, make_reference
+    from jlo_controller.core import FLILC, FeedbackLinearizing, PDStar, PDStarILC, make_reference
     from jlo_controller.core.offline import _shadow_run, references_for
     from jlo_sim.core import kernel as K
     from jlo_sim.core.closed_loop import run_closed_loop, run_open_loop
@@ -57,7 +59,7 @@ def offline_costs(cycles: int, repeats: int) -> None:
           f"best of {repeats}):")
     print(f"  {'controller':20s} {'Python update()':>15s} {'compiled law':>13s} {'closed loop':>12s} "
           f"{'open loop, same u':>18s} {'law share':>10s} {'closed-loop RTF':>16s}")
-    for ctrl in (PDStar(), FeedbackLinearizing()):
+    for ctrl in (PDStar(), FeedbackLinearizing(), PDStarILC(), FLILC()):
         # The controller's own closed-loop run: its measurements (so the law takes its usual
         # branches) and its commands (the open-loop baseline replays them: same plant trajectory).
         run = run_closed_loop(Plant(pp), ctrl.law, ctrl.params_array, ctrl.state.copy(), refs)
@@ -84,6 +86,40 @@ def offline_costs(cycles: int, repeats: int) -> None:
     print("  (Python update(): what a controller node pays per /jlo/state; compiled law: the law alone in a "
           "compiled loop;\n   law share: closed loop minus the plant replaying the same commands -- noisy, "
           "can come out below 0)")
+    learning_update_cost(pp, refs, repeats)
+
+
+def learning_update_cost(pp, refs: np.ndarray, repeats: int) -> None:
+    """The learning controllers' per-call cost through update(), split into ordinary cycles and the
+    cycles on which the learning law runs (once per pulse: O(trial length))."""
+    from jlo_controller.core import FLILC, PDStarILC, simulate
+    from jlo_sim.core import kernel as K
+    from jlo_sim.core.plant import Plant
+
+    print("  learning controllers through update(), per call (min over repeats of each cycle's time):")
+    for cls in (PDStarILC, FLILC):
+        run = simulate(Plant(pp), cls(), refs)
+        rows = [np.ascontiguousarray(run.outputs[i, :K.N_MEAS]) for i in range(refs.shape[0])]
+        best = np.full(refs.shape[0], np.inf)
+        learn = np.zeros(refs.shape[0], dtype=bool)
+        for _ in range(repeats):
+            ctrl = cls()
+            ctrl.update(0.0, 1e-3, rows[0], refs[0])
+            ctrl.reset(rows[0])
+            upd = ctrl.update
+            clock = time.perf_counter_ns
+            for i, m in enumerate(rows):
+                before = ctrl.updates
+                t0 = clock()
+                upd(i * 1e-3, 1e-3, m, refs[i])
+                dt = clock() - t0
+                if dt < best[i]:
+                    best[i] = dt
+                learn[i] = ctrl.updates > before
+        ordinary = best[~learn]
+        print(f"    {cls.name:12s} ordinary cycle median {np.median(ordinary) / 1e3:6.2f} us, p99 "
+              f"{np.percentile(ordinary, 99) / 1e3:6.2f} us; learning-update cycle ({int(learn.sum())}x) max "
+              f"{best[learn].max() / 1e3 if learn.any() else float('nan'):6.2f} us  (budget at 1 kHz: 1000 us)")
 
 
 # ---- ROS ------------------------------------------------------------------------------------------
@@ -129,7 +165,7 @@ def _stop(procs: list[subprocess.Popen]) -> None:
             p.kill()
 
 
-def ros_loop(node, executor, cycles: int, shadow: bool) -> float:
+def ros_loop(node, executor, cycles: int, shadow: bool, active: str = "pd_star") -> float:
     """RTF of the lock-step loop over ``cycles`` cycles after a 500-cycle warm-up."""
     from jlo_controller.manager_node import _raw_stamp
     from jlo_controller.ros_common import qos_profile
@@ -139,7 +175,7 @@ def ros_loop(node, executor, cycles: int, shadow: bool) -> float:
 
     warm = 500
     procs = [_start(["ros2", "run", "jlo_controller", "reference"]),
-             _start(["ros2", "run", "jlo_controller", "pd_star"])]
+             _start(["ros2", "run", "jlo_controller", active])]
     if shadow:
         procs.append(_start(["ros2", "run", "jlo_controller", "feedback_linearizing", "--ros-args", "-p",
                              "node.autostart:=inactive", "-p", "node.shadow:=true"]))
@@ -234,6 +270,8 @@ def ros_costs(cycles: int) -> None:
             pp = ping_pong(node, ex)
             one = ros_loop(node, ex, cycles, shadow=False)
             two = ros_loop(node, ex, cycles, shadow=True)
+            learning = {name: ros_loop(node, ex, cycles, shadow=False, active=name)
+                        for name in ("pd_star_ilc", "fl_ilc")}
         finally:
             node.destroy_node()
             rclpy.try_shutdown()
@@ -242,6 +280,8 @@ def ros_costs(cycles: int) -> None:
     print(f"  plant + reference + PD*:              RTF {one:6.2f}  ({one * 1000 / pp * 100:.0f} % of ping-pong)")
     print(f"  ... + FL in the background (shadow):  RTF {two:6.2f}  ({two * 1000 / pp * 100:.0f} % of ping-pong, "
           f"{two / one * 100:.0f} % of one controller)")
+    for name, rtf in learning.items():
+        print(f"  plant + reference + {name:16s} RTF {rtf:6.2f}  ({rtf / one * 100:.0f} % of PD*'s loop)")
 
 
 def main() -> int:

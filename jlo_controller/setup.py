@@ -27,6 +27,8 @@ setup(
             'reference = jlo_controller.reference_node:main',
             'pd_star = jlo_controller.controller_main:pd_star',
             'feedback_linearizing = jlo_controller.controller_main:feedback_linearizing',
+            'pd_star_ilc = jlo_controller.controller_main:pd_star_ilc',  # issue 11
+            'fl_ilc = jlo_controller.controller_main:fl_ilc',  # issue 11
             'controller = jlo_controller.controller_main:controller',
             'manager = jlo_controller.manager_node:main',
             'switch = jlo_controller.switch_cli:main',
@@ -35,6 +37,8 @@ setup(
         'jlo_controller.controllers': [
             'pd_star = jlo_controller.core.pd_star:PDStar',
             'feedback_linearizing = jlo_controller.core.feedback_linearizing:FeedbackLinearizing',
+            'pd_star_ilc = jlo_controller.core.ilc_controllers:PDStarILC',  # issue 11
+            'fl_ilc = jlo_controller.core.ilc_controllers:FLILC',  # issue 11
         ],
     },
 )

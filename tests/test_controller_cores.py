@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 import yaml
 from jlo_controller.core import (
+    FLILC,
     FeedbackLinearizing,
     FeedbackLinearizingParams,
     ModelParams,
     PDStar,
+    PDStarILC,
     PDStarParams,
     make_reference,
     simulate,
@@ -225,7 +227,8 @@ def test_controller_model_is_its_own_copy() -> None:
         FeedbackLinearizing.load_params({"model": {"spring": {"power_law_p": 0.5}}})
 
 
-@pytest.mark.parametrize("name, cls", [("pd_star", PDStar), ("feedback_linearizing", FeedbackLinearizing)])
+@pytest.mark.parametrize("name, cls", [("pd_star", PDStar), ("feedback_linearizing", FeedbackLinearizing),
+                                       ("pd_star_ilc", PDStarILC), ("fl_ilc", FLILC)])
 def test_checked_in_yaml_equals_the_defaults(name: str, cls) -> None:
     data = yaml.safe_load((CONFIG / f"{name}.yaml").read_text())[name]["ros__parameters"]
     data.pop("node")

@@ -1,7 +1,8 @@
 """Entry points of the controller nodes.
 
-``ros2 run jlo_controller pd_star [--ros-args ...]``, ``ros2 run jlo_controller feedback_linearizing``
-and, for any registered controller (entry point group ``jlo_controller.controllers``),
+``ros2 run jlo_controller pd_star [--ros-args ...]``, ``ros2 run jlo_controller feedback_linearizing``,
+``pd_star_ilc`` and ``fl_ilc`` (the learning versions, issue 11) and, for any registered controller
+(entry point group ``jlo_controller.controllers``),
 ``ros2 run jlo_controller controller <name> [--ros-args ...]``. Parameters: the controller's own
 (see its YAML in ``jlo_controller/config``) plus ``node.*`` and ``handover.*`` (docs/controllers.md).
 A user error (invalid parameter, unknown controller) prints one line and exits with status 2.
@@ -56,6 +57,14 @@ def pd_star() -> int:
 
 def feedback_linearizing() -> int:
     return run("feedback_linearizing")
+
+
+def pd_star_ilc() -> int:
+    return run("pd_star_ilc")
+
+
+def fl_ilc() -> int:
+    return run("fl_ilc")
 
 
 def controller() -> int:

@@ -12,6 +12,8 @@ See docs/controllers.md.
 
 from .base import ENTRY_POINT_GROUP, Controller, available, create, get, register
 from .feedback_linearizing import FeedbackLinearizing, FeedbackLinearizingParams, ModelParams, SpringModelParams
+from .ilc import ILCParams
+from .ilc_controllers import FLILC, FLILCParams, PDStarILC, PDStarILCParams
 from .offline import OfflineRun, SwitchedRun, references_for, simulate, simulate_switched
 from .pd_star import PDStar, PDStarParams
 from .references import (
@@ -33,6 +35,7 @@ __all__ = [
     "ENTRY_POINT_GROUP", "Controller", "available", "create", "get", "register",
     "FeedbackLinearizing", "FeedbackLinearizingParams", "ModelParams", "SpringModelParams",
     "PDStar", "PDStarParams",
+    "ILCParams", "FLILC", "FLILCParams", "PDStarILC", "PDStarILCParams",
     "OfflineRun", "SwitchedRun", "references_for", "simulate", "simulate_switched",
     "SHAPES", "ChirpParams", "CsvParams", "PulseParams", "Reference", "ReferenceParams", "SineParams", "StepParams",
     "make_reference", "plant_gait_phases", "reference_params", "reference_value",

@@ -1,0 +1,38 @@
+# FL+FF + iterative learning control (issue 11): `ros2 run jlo_controller fl_ilc --ros-args --params-file FILE`.
+# Loaded into jlo_controller.core.ilc_controllers.FLILCParams (validated; a test keeps this file equal
+# to the dataclass defaults). The FL part is feedback_linearizing.yaml's (Eqs. 5.3-5.11; model.* as
+# there, defaults = the plant's), the ilc.* group is the learning layer shared with pd_star_ilc.
+fl_ilc:
+  ros__parameters:
+    kp_per_s: 62.83                 # k_p of Eq. 5.8: 2 pi 10 Hz (Sec. 5.1); rise time 2.2/k_p = 35 ms (Eq. 5.13)
+    feedforward: true               # Eq. 5.3: add the modelled wearer torque (off: Fig. 5.8's comparison)
+    # Where f and g of Eq. 5.4 are evaluated (the inversion is singular for a slack cable):
+    # desired = Eq. 5.6 as printed (theta_m,des from the analytic inverse), measured = theta+ from
+    # the loadcell torque, larger = the larger of the two torques (default, see docs/controllers.md).
+    linearization_point: larger
+    torque_floor_nm: 0.05           # floor of the operating-point torque (g > 0), slack threshold
+    slack_velocity_limit_rad_s: 400.0  # slack is taken up (paid out) at most this fast
+    command_limit_rad_s: 628.0      # drive velocity limit (6000 rpm, Sec. 5.2)
+    # Learning layer (jlo_controller/core/ilc.py; ASSUMPTIONS of this project, the thesis gives no
+    # learning law; the gains were chosen on the pulse experiment, docs/controllers.md):
+    #   c_{j+1}[n] = sat(Q{forgetting * c_j[n] + learning_gain * e_j[n + lead]}), added to the reference.
+    ilc:
+      enabled: true                 # false: the plain feedback controller
+      learning_gain: 0.3            # L [Nm/Nm]
+      lead_s: 0.015                 # learning-phase lead l [s]
+      q_cutoff_hz: 10.0             # zero-phase Q-filter (2nd-order Butterworth, forward + backward)
+      q_pad_s: 0.2                  # circular extension of the trial for the Q-filter
+      forgetting: 0.99              # gamma (1 = no forgetting)
+      correction_limit_nm: 10.0     # bound of |c|
+      detection_threshold_nm: 0.5   # pulse start: reference this far above its recent minimum
+      detection_window_s: 0.01      # ... over this window (<= 64 cycles)
+      max_trial_s: 1.5              # longest pulse period learned
+      window_after_start_s: 0.3     # c is learned from the start to this long after it
+      window_before_start_s: 0.1    # and over this long before the next start (anticipation)
+    node:
+      autostart: active             # active | inactive | unconfigured
+      shadow: true
+      reset_on_takeover: true
+      control_rate_hz: 1000.0
+      source: ''
+      reference_buffer: 64
