@@ -26,12 +26,12 @@ ROSDEP_KEYS: dict[str, str | None] = {
     "rosbags": "python3-rosbags-pip",
     "zstandard": None,  # no key in rosdistro (Debian's python3-zstandard is not mapped)
     "lz4": None,  # only to read lz4-compressed bags of other recorders, imported on demand
-    "dask": None,  # issue 12 (experiments.batch, dask.distributed): not checked against rosdistro (no copy at
-    # hand in that session); installed from pip with distributed (scripts/requirements.txt)
+    "dask": None,  # issue 12 (experiments.batch, dask.distributed): no key in rosdistro (checked, issue 10)
     "ros2cli": None,  # optional: the `ros2` front hands over to it when it is importable
 }
 ROS_PACKAGES = {"rclpy", "sensor_msgs", "std_msgs", "std_srvs", "diagnostic_msgs", "rosgraph_msgs",
-                "lifecycle_msgs", "builtin_interfaces", "geometry_msgs", "rcl_interfaces", "domain_coordinator"}
+                "lifecycle_msgs", "builtin_interfaces", "geometry_msgs", "rcl_interfaces", "domain_coordinator",
+                "rosidl_adapter"}
 
 
 def _imports(pkg: str) -> set[str]:

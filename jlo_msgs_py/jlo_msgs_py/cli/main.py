@@ -1,7 +1,8 @@
 """``ros2``: hands over to the real ros2cli when it is installed, else a small front with
-ros2cli's argument syntax for ``run``, ``topic list|echo|hz``, ``node list``,
-``param get|set|list``, ``service list|type|call``, ``lifecycle get|set|list|nodes``,
-``pkg prefix|executables|list`` and ``bag`` (delegated to :mod:`jlo_msgs_py.bag.cli` when present).
+ros2cli's argument syntax and output for ``run``, ``topic list|echo|hz|pub|info|type``,
+``node list|info``, ``param get|set|list|dump|load|describe``, ``service list|type|call``,
+``lifecycle get|set|list|nodes``, ``interface list|show``, ``pkg prefix|executables|list`` and
+``bag`` (delegated to :mod:`jlo_msgs_py.bag.cli` when present).
 
 User errors (unknown verb, missing package, malformed arguments, unknown node) print one line on
 stderr and exit with code 2.
@@ -17,12 +18,13 @@ from .common import ArgumentParser, CliError
 
 COMMANDS = {
     "run": ("jlo_msgs_py.cli.run", "run an executable of a package"),
-    "topic": ("jlo_msgs_py.cli.topic", "list, echo and measure the rate of topics"),
-    "node": ("jlo_msgs_py.cli.node", "list nodes"),
-    "param": ("jlo_msgs_py.cli.param", "get, set and list parameters of a node"),
+    "topic": ("jlo_msgs_py.cli.topic", "list, echo, publish, inspect and measure the rate of topics"),
+    "node": ("jlo_msgs_py.cli.node", "list and inspect nodes"),
+    "param": ("jlo_msgs_py.cli.param", "get, set, list, describe, dump and load parameters of a node"),
     "service": ("jlo_msgs_py.cli.service", "list, inspect and call services (e.g. the drive's)"),
     "lifecycle": ("jlo_msgs_py.cli.lifecycle", "get and change the state of lifecycle nodes"),
     "pkg": ("jlo_msgs_py.cli.pkg", "package prefixes and executables (ament index)"),
+    "interface": ("jlo_msgs_py.cli.interface", "list and show message/service/action definitions"),
     "bag": (None, "record, play and inspect bags (jlo_msgs_py.bag)"),
 }
 

@@ -1,10 +1,12 @@
-"""``ros2 param get|set|list`` through the node's rcl_interfaces parameter services."""
+"""``ros2 param get|set|list|dump|load|describe`` through the node's rcl_interfaces parameter services
+(``dump``/``load``/``describe``: :mod:`.param_io`)."""
 
 from __future__ import annotations
 
 import sys
 from typing import Any
 
+from . import param_io
 from .common import ArgumentParser, CliError, add_spin_time, call_service, cli_node, discover, normalize_node_name
 
 
@@ -25,6 +27,7 @@ def _parser() -> ArgumentParser:
     pl.add_argument("node_name", nargs="?")
     pl.add_argument("--param-prefixes", nargs="+", default=[])
     add_spin_time(pl)
+    param_io.add_parsers(sub)
     return p
 
 
@@ -116,6 +119,9 @@ def main(argv: list[str]) -> int:
                     print(f"  {name}")
             return 0
         node_name = normalize_node_name(args.node_name)
+        if args.verb in ("dump", "load", "describe"):
+            wait_s = max(args.spin_time, args.timeout)
+            return param_io.main(node, args, lambda srv, service: _client(node, srv, node_name, service, wait_s))
         if args.verb == "get":
             from rcl_interfaces.srv import GetParameters
 

@@ -1,4 +1,5 @@
-"""``ros2 topic list|echo|hz`` with ros2cli's syntax (a subset of its options)."""
+"""``ros2 topic list|echo|hz|pub|info|type`` with ros2cli's syntax (a subset of its options);
+``pub`` is :mod:`.topic_pub`, ``info``/``type`` are :mod:`.topic_info`."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import time
 from collections import deque
 from typing import Any
 
+from . import topic_info, topic_pub
 from .common import (
     ArgumentParser,
     CliError,
@@ -20,12 +22,8 @@ from .common import (
     print_listing,
     spin_for,
 )
-
-
-def _add_qos(p: ArgumentParser) -> None:
-    p.add_argument("--qos-reliability", choices=("reliable", "best_effort"))
-    p.add_argument("--qos-durability", choices=("volatile", "transient_local"))
-    p.add_argument("--qos-depth", type=int, default=10)
+from .message import is_message, message_to_csv, select_field
+from .qos import add_qos_arguments, subscription_qos
 
 
 def _parser() -> ArgumentParser:
@@ -38,7 +36,9 @@ def _parser() -> ArgumentParser:
     pe.add_argument("--once", action="store_true", help="print the first message received and exit")
     pe.add_argument("-n", "--times", type=int, default=0, help="exit after N messages")
     pe.add_argument("--flow-style", action="store_true", help="print collections in flow style")
-    _add_qos(pe)
+    pe.add_argument("--field", help="echo a selected field of a message, '.' for sub-fields (e.g. header.stamp)")
+    pe.add_argument("--csv", action="store_true", help="output all recursive fields separated by commas")
+    add_qos_arguments(pe, "subscribe", "sensor_data")
     pe.add_argument("--timeout", type=float, default=0.0,
                     help="give up (exit 1) if no message came within this many seconds (0 = wait)")
     add_spin_time(pe)
@@ -48,8 +48,10 @@ def _parser() -> ArgumentParser:
     ph.add_argument("-w", "--window", type=int, default=10000, help="window size in messages")
     ph.add_argument("-n", "--times", type=int, default=0, help="exit after N reports (0 = until Ctrl-C)")
     ph.add_argument("--period", type=float, default=1.0, help="report period [s]")
-    _add_qos(ph)
+    add_qos_arguments(ph, "subscribe", "sensor_data")
     add_spin_time(ph)
+    topic_pub.add_parser(sub)
+    topic_info.add_parsers(sub)
     return p
 
 
@@ -69,28 +71,6 @@ def _resolve_type(node: Any, topic: str, given: str | None, wait_s: float) -> ty
         spin_for(node, 0.05)
 
 
-def _qos_for(node: Any, topic: str, args: Any) -> Any:
-    """Like ros2cli: match the publishers' QoS (best effort if any publisher is, transient local
-    if all publishers are), unless given."""
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
-    infos = node.get_publishers_info_by_topic(topic)
-    reliability = ReliabilityPolicy.RELIABLE
-    durability = DurabilityPolicy.VOLATILE
-    if infos:
-        if any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
-            reliability = ReliabilityPolicy.BEST_EFFORT
-        if all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos):
-            durability = DurabilityPolicy.TRANSIENT_LOCAL
-    if args.qos_reliability:
-        reliability = (ReliabilityPolicy.RELIABLE if args.qos_reliability == "reliable"
-                       else ReliabilityPolicy.BEST_EFFORT)
-    if args.qos_durability:
-        durability = (DurabilityPolicy.TRANSIENT_LOCAL if args.qos_durability == "transient_local"
-                      else DurabilityPolicy.VOLATILE)
-    return QoSProfile(depth=args.qos_depth, reliability=reliability, durability=durability)
-
-
 def _list(args: Any) -> int:
     with cli_node("ros2topic") as node:
         listing = discover(node, args.spin_time, lambda: sorted(node.get_topic_names_and_types()))
@@ -107,12 +87,18 @@ def _echo(args: Any) -> int:
 
         def on_msg(msg: Any) -> None:
             received[0] += 1
-            sys.stdout.write(message_to_yaml(msg, args.flow_style) + "---\n")
+            value = select_field(msg, args.field) if args.field else msg
+            if not is_message(value):  # a selected plain field: printed as ros2cli does, str() of it
+                sys.stdout.write(f"{value}\n---\n")
+            elif args.csv:
+                sys.stdout.write(message_to_csv(value) + "\n")
+            else:
+                sys.stdout.write(message_to_yaml(value, args.flow_style) + "---\n")
             sys.stdout.flush()
 
         if not args.message_type:
             spin_for(node, 0.1)  # let the publishers' QoS be discovered
-        node.create_subscription(msg_type, args.topic_name, on_msg, _qos_for(node, args.topic_name, args))
+        node.create_subscription(msg_type, args.topic_name, on_msg, subscription_qos(node, args.topic_name, args))
         start = time.monotonic()
         while rclpy.ok() and not (limit and received[0] >= limit):
             rclpy.spin_once(node, timeout_sec=0.1)
@@ -129,7 +115,7 @@ def _hz(args: Any) -> int:
     with cli_node("ros2topic") as node:
         msg_type = _resolve_type(node, args.topic_name, args.message_type, args.spin_time)
         node.create_subscription(msg_type, args.topic_name, lambda _m: times.append(time.monotonic_ns()),
-                                 _qos_for(node, args.topic_name, args), raw=True)
+                                 subscription_qos(node, args.topic_name, args), raw=True)
         reports = 0
         next_report = time.monotonic() + args.period
         while rclpy.ok() and not (args.times and reports >= args.times):
@@ -158,4 +144,10 @@ def main(argv: list[str]) -> int:
         return _echo(args)
     if args.verb == "hz":
         return _hz(args)
+    if args.verb == "pub":
+        return topic_pub.main(args)
+    if args.verb == "info":
+        return topic_info.info(args)
+    if args.verb == "type":
+        return topic_info.topic_type(args)
     raise CliError(f"unknown verb {args.verb}")
