@@ -17,7 +17,8 @@ from jlo_sim.core.plant import Plant
 
 from jlo_ident import excite_main, identify_main, rundata
 
-FRICTION = ex.friction_velocities(velocities_rad_s=(5.0, 10.0), max_leg_s=1.0)
+# three velocities: with two, alpha2 trades against the Stribeck term and ends at its bound (a failed fit)
+FRICTION = ex.friction_velocities(velocities_rad_s=(1.0, 5.0, 10.0), max_leg_s=1.0)
 STIFFNESS = ex.motor_side_stiffness(sine_amplitudes_rad_s=(5.0,), constant_velocities_rad_s=(10.0,), travel_rad=20.0)
 GAP = 2000  # cycles the plant free-runs unanswered between the two experiments (watchdog tripped)
 
@@ -102,7 +103,7 @@ def test_progress_bar_renders():
 
 def test_excite_offline_writes_the_bag_identify_reads(tmp_path, capsys):
     bag = tmp_path / "fr"
-    assert excite_main.main(["--experiment", "friction", "--velocities", "5", "10", "--max-leg-s", "1",
+    assert excite_main.main(["--experiment", "friction", "--velocities", "1", "5", "10", "--max-leg-s", "1",
                              "--offline", "-o", str(bag)]) == 0
     run = rundata.load_run(bag)
     np.testing.assert_array_equal(run.command, FRICTION.commands_rad_s)

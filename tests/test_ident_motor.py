@@ -81,8 +81,8 @@ def test_motor_parameters_are_recovered(steps_run):
     assert second.params["tf_a1_per_s"] == pytest.approx(A1, rel=0.01)
     assert second.params["tf_a0_per_s2"] == pytest.approx(A0, rel=0.01)
     assert second.fit_error is not None and second.fit_error < 1e-4  # Eq. 3.9's V
-    # the plant is 2nd order: the 3rd pole runs away and is flagged as degenerate
-    assert ident.results[2].params.get("degenerate") is True
+    # the plant is 2nd order: the 3rd pole runs away and is not kept
+    assert ident.results[2].rejected and "no 3rd pole" in ident.results[2].rejected
 
 
 def test_third_order_plant():
@@ -94,6 +94,46 @@ def test_third_order_plant():
     assert ident.third.omega_n == pytest.approx(WN, rel=0.05)
     assert ident.third.zeta == pytest.approx(ZETA, rel=0.05)
     assert ident.third.cost < 0.01 * ident.second.cost  # both errors reported; the 3rd order wins here
+
+
+def _noisy(run, std_rad_s: float, seed: int):
+    return run.dtheta_m + np.random.default_rng(seed).normal(0.0, std_rad_s, run.dtheta_m.size)
+
+
+def test_third_pole_needs_the_f_test():
+    """Issue 9: on noisy 4 kHz steps of a 2nd-order plant the free 3rd pole lands at 15-90 krad/s
+    (above the Nyquist frequency) and was written; the F-test on Eq. 3.9's cost rejects it there
+    and keeps a slow pole of a 3rd-order plant under the same noise."""
+    from jlo_ident.identify import ExperimentResult, identified_plant_parameters
+
+    second = simulate_run(ex.motor_steps(control_rate_hz=4000.0), {**PLANT, "control_rate_hz": 4000.0})
+    ident = M.identify_motor(second.command, _noisy(second, 0.3, 3), 4000.0)
+    third = ident.results[2]
+    assert third.success and third.rejected and "does not lower the cost significantly" in third.rejected
+    assert ident.pole_test is not None and ident.pole_test.f_statistic < ident.pole_test.f_critical
+    er = ExperimentResult("motor", "x", results=ident.results)
+    assert "third_order_pole_rad_s" not in identified_plant_parameters([er])["motor"]
+    assert ident.second.omega_n == pytest.approx(WN, rel=0.05)
+
+    pole = 1500.0
+    slow = simulate_run(ex.motor_steps(), {"motor": {**PLANT["motor"], "model": "third_order",
+                                                     "third_order_pole_rad_s": pole}})
+    ident = M.identify_motor(slow.command, _noisy(slow, 0.3, 3), 1000.0)
+    assert ident.pole_test is not None and ident.pole_test.keep
+    assert ident.results[2].rejected is None and ident.third.pole == pytest.approx(pole, rel=0.15)
+    er = ExperimentResult("motor", "x", results=ident.results)
+    assert identified_plant_parameters([er])["motor"]["third_order_pole_rad_s"] == ident.third.pole
+
+
+def test_a_fit_at_its_optimizer_bound_is_no_success():
+    """A velocity loop far slower than the search box allows (omega_n below its 0.5 rad/s bound):
+    the 2nd-order fit ends at the bound and is not a success."""
+    frf_f = np.linspace(1.0, 100.0, 60)
+    wn = 0.05
+    h = M.model_response(*M.second_order_tf(wn, 0.7), frf_f, 1000.0, "zoh")
+    frf = M.FrequencyResponse(frf_f, h, np.ones_like(frf_f), np.ones_like(frf_f), np.ones_like(frf_f), h, 1000.0, 3)
+    fit = M.fit_transfer_function(frf, 2, 5.0, 0.7)
+    assert not fit.success and "optimizer bound of omega_n" in fit.message
 
 
 def test_continuous_domain_is_biased_at_1khz(steps_run):

@@ -157,3 +157,17 @@ def test_refusals():
         S.identify_load_side(np.linspace(0, 5, 30000), gait, gait, 1000.0, geo, transmission_ratio=0.19)
     with pytest.raises(DataError, match="too short"):
         S.identify_load_side(np.zeros(15000), gait[:15000], gait[:15000], 1000.0, geo, transmission_ratio=0.19)
+
+
+def test_power_law_at_its_optimizer_bound_is_no_success():
+    """Issue 9: a stiffer law than Sec. 4.2's box holds (p = 6 > 5): the fit ends at the bound and
+    is not a success (a walking bag gave k = 1.93e9 at the 2e9 bound, reported as success)."""
+    n = 5000
+    geo = (0.1, 0.35, 1.7, 0.17)
+    lam = 8e-4
+    theta_m = np.linspace(0.0, 50.0, n)
+    r = S.moment_arm_array(np.zeros(n), *geo)
+    tau = r * 2.5e10 * (lam * theta_m) ** 6.0
+    res = S.identify_motor_side(theta_m, np.zeros(n), tau, 1000.0, lam, geo)
+    assert not res.power_law.success and "optimizer bound" in res.power_law.message
+    assert res.power_law.failed and res.polynomial.success

@@ -58,8 +58,9 @@ def write_run_bag(path: str | Path, outputs: np.ndarray, commands: np.ndarray, p
     logged at its first stamp; ``answered`` (bool per command): the cycles whose command is in the
     bag (default all; False: nobody answered, e.g. a free-running plant between experiments).
     """
+    from jlo_msgs_py.atomic import atomic_dir
     from jlo_msgs_py.bag.typestore import jazzy_store
-    from jlo_msgs_py.bag.writer import BagWriter
+    from jlo_msgs_py.bag.writer import BagWriter, check_output_path
     from jlo_sim.core import kernel as K
 
     store = jazzy_store()
@@ -90,7 +91,10 @@ def write_run_bag(path: str | Path, outputs: np.ndarray, commands: np.ndarray, p
     qos_cycle = [{"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}]
     qos_latched = [{"history": "keep_last", "depth": 1, "reliability": "reliable", "durability": "transient_local"}]
     out = Path(path)
-    with BagWriter(out) as w:
+    check_output_path(out)
+    # written under a temporary name and renamed when closed (issue 9): an error or Ctrl-C halfway
+    # leaves no bag, not an unclosed one
+    with atomic_dir(out) as tmp, BagWriter(tmp) as w:
         i_state = w.add_topic(topics.STATE, js, offered_qos_profiles=qos_cycle)
         i_cmd = w.add_topic(topics.COMMAND, js, offered_qos_profiles=qos_cycle)
         i_int = -1

@@ -42,6 +42,7 @@ class IdentifyOptions:
     folds: int = 5
     seed: int = 0
     validate: bool = True
+    max_nrmse: float = 0.25  # ASSUMPTION (issue 9): above the thesis's worst fit, friction's 0.137 (App. B.2)
 
 
 @dataclass
@@ -73,12 +74,52 @@ def _runs(u: np.ndarray) -> list[tuple[int, int, float]]:
     return [(int(a), int(b), float(u[a])) for a, b in zip(starts, stops, strict=True)]
 
 
-def classify(run: RunData) -> list[str]:
-    """The experiments a run can serve: the excite node's marker if the bag has one, else guessed
-    from the commands (all zero -> load; short steps from rest -> motor; otherwise stiffness, plus
-    friction when it has constant velocities in both directions)."""
-    if run.marker and run.marker.get("experiment") in excitation.EXPERIMENTS:
-        return [str(run.marker["experiment"])]
+# What the data must show of an experiment's set-up when the bag has no /jlo/ident/experiment
+# description (issue 9: a walking bag was taken for the stiffness experiment and fitted to the
+# optimizer's bound). ASSUMPTIONS, the thesis gives no numbers: Sec. 4.1 locks the ankle for
+# experiment 1 and App. B.1 for the friction runs; Sec. 3.1 disconnects the motor from the screw,
+# so the loadcell reads no spring torque; Sec. 4.1 exp. 2 holds the motor still.
+ANKLE_LOCKED_SPAN_RAD = 0.01  # theta_e constant: 0.6 deg, the gait spans ~0.5 rad
+DISCONNECTED_TORQUE_NM = 0.5  # |tau_s| 99th percentile (offset removed); 10x the plant's loadcell noise
+MOTOR_HELD_SPAN_RAD = 0.05  # theta_m constant (as load_side_data refuses beyond it)
+SETUP_OF = {"motor": "the motor disconnected from the screw (Sec. 3.1)",
+            "stiffness": "the ankle locked (Sec. 4.1, exp. 1)", "friction": "the ankle locked (App. B.1)",
+            "load": "the motor held still (Sec. 4.1, exp. 2)"}
+
+
+def _span(x: np.ndarray) -> float:
+    f = x[np.isfinite(x)]
+    return float(np.max(f) - np.min(f)) if f.size else 0.0
+
+
+def setup_problem(run: RunData, experiment: str) -> str | None:
+    """None when the data show ``experiment``'s set-up, else what they show instead (one phrase)."""
+    if experiment in ("stiffness", "friction"):
+        span = _span(run.theta_e)
+        if span > ANKLE_LOCKED_SPAN_RAD:
+            return f"the ankle angle spans {span:.3g} rad (locked: within {ANKLE_LOCKED_SPAN_RAD:g} rad)"
+    elif experiment == "motor":
+        ts = run.tau_s[np.isfinite(run.tau_s)]
+        if ts.size:
+            p99 = float(np.percentile(np.abs(ts - np.median(ts)), 99.0))
+            if p99 > DISCONNECTED_TORQUE_NM:
+                return (f"the spring torque reaches {p99:.3g} Nm (99th percentile; disconnected: below "
+                        f"{DISCONNECTED_TORQUE_NM:g} Nm)")
+    elif experiment == "load":
+        span = _span(run.theta_m)
+        if span > MOTOR_HELD_SPAN_RAD:
+            return f"the motor position spans {span:.3g} rad (held: within {MOTOR_HELD_SPAN_RAD:g} rad)"
+    return None
+
+
+def refuse_setup(run: RunData, experiments: list[str]) -> None:
+    """Raise a one-line DataError naming, for each experiment, the set-up the data do not show."""
+    why = "; ".join(f"{e} needs {SETUP_OF[e]}, but {setup_problem(run, e)}" for e in experiments)
+    raise DataError(f"{run.source}: no {topics.IDENT_EXPERIMENT} description, and the data do not show an "
+                    f"identification set-up: {why} (record with `ros2 run jlo_ident excite`)")
+
+
+def _guess(run: RunData) -> list[str]:
     u = run.command
     if not np.all(np.isfinite(u)):
         raise DataError(f"{run.source}: the motor velocity command contains NaN/inf")
@@ -94,6 +135,20 @@ def classify(run: RunData) -> list[str]:
     if count >= 2 and np.any(u[mask] > 0) and np.any(u[mask] < 0):
         out.append("friction")
     return out
+
+
+def classify(run: RunData) -> list[str]:
+    """The experiments a run can serve: the excite node's marker if the bag has one, else guessed
+    from the commands (all zero -> load; short steps from rest -> motor; otherwise stiffness, plus
+    friction when it has constant velocities in both directions) and kept only where the data
+    show the experiment's set-up (:func:`setup_problem`); none left is a DataError."""
+    if run.marker and run.marker.get("experiment") in excitation.EXPERIMENTS:
+        return [str(run.marker["experiment"])]
+    guesses = _guess(run)
+    kept = [e for e in guesses if setup_problem(run, e) is None]
+    if not kept:
+        refuse_setup(run, guesses)
+    return kept
 
 
 def experiment_samples(run: RunData, experiment: str) -> tuple[RunData, list[str]]:
@@ -136,6 +191,8 @@ def identify_run(run: RunData, experiment: str, options: IdentifyOptions) -> Exp
     """Run the fits of ``experiment`` on ``run``; a DataError becomes the result's ``error``."""
     out = ExperimentResult(experiment, run.source, notes=list(run.notes))
     try:
+        if not run.marker and setup_problem(run, experiment) is not None:
+            refuse_setup(run, [experiment])
         part, notes = experiment_samples(run, experiment)
         out.notes.extend(notes)
         out.run = part
@@ -187,6 +244,22 @@ def _fit(out: ExperimentResult, run: RunData, experiment: str, o: IdentifyOption
         raise DataError(f"unknown experiment {experiment!r}")
     out.ident = ident
     out.results = list(ident.results)
+    check_cross_validation(out.results, o.max_nrmse)
+
+
+def check_cross_validation(results: list[FitResult], max_nrmse: float) -> None:
+    """A model whose held-out folds it does not predict (mean validation NRMSE, Sec. 4.2) is no fit."""
+    for r in results:
+        val = r.mean_validation_nrmse
+        if r.success and val is not None and not val <= max_nrmse:
+            r.success = False
+            r.message = (f"fails its cross-validation: mean validation NRMSE {val:.3g} > {max_nrmse:g} "
+                         f"(--max-nrmse): {r.message}")
+
+
+def failures_of(er: ExperimentResult) -> list[str]:
+    """One phrase per fit of a finished experiment that may not be written (failed, not rejected)."""
+    return [f"{r.name}: {r.message}" for r in er.results if r.failed]
 
 
 # ---- parameters -------------------------------------------------------------------------------------
@@ -197,7 +270,7 @@ def identified_plant_parameters(results: list[ExperimentResult]) -> dict[str, di
         if not er.ok:
             continue
         for r in er.results:
-            if not r.success:
+            if not r.success or r.rejected:
                 continue
             p = r.params
             if r.name == "motor.acceleration_limit":
@@ -206,9 +279,8 @@ def identified_plant_parameters(results: list[ExperimentResult]) -> dict[str, di
                 m = out.setdefault("motor", {})
                 m["tf_a1_per_s"] = float(p["tf_a1_per_s"])
                 m["tf_a0_per_s2"] = float(p["tf_a0_per_s2"])
-            elif r.name == "motor.third_order":
-                if not p.get("degenerate"):  # p -> infinity: no 3rd pole in the data
-                    out.setdefault("motor", {})["third_order_pole_rad_s"] = float(p["third_order_pole_rad_s"])
+            elif r.name == "motor.third_order":  # only when the F-test kept it (core/pole_test.py)
+                out.setdefault("motor", {})["third_order_pole_rad_s"] = float(p["third_order_pole_rad_s"])
             elif r.name in ("spring.power_law", "load.power_law"):
                 grp = out.setdefault(r.name.split(".")[0], {})
                 grp["power_law_k"] = float(p["power_law_k"])

@@ -10,7 +10,8 @@ Writes into the output directory (default ``identification``): ``identified.yaml
 identified keys, ROS params file of node ``plant`` plus the ``feedback_linearizing`` controller's
 model), ``plant_identified.yaml`` (the full plant file), ``identification.yaml`` (all fit results)
 and ``report.md`` with PNG plots. User errors (a bag that is missing, truncated or lacks a topic,
-data a fit cannot use) print one line and exit with status 2; no traceback.
+data a fit cannot use or that shows no experiment's set-up, a fit at its optimizer bound or one
+that fails its validation) print one line and exit with status 2, no traceback, and write nothing.
 """
 
 from __future__ import annotations
@@ -64,6 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="seconds dropped at both ends of the walking data (Sec. 4.1: 10)")
     p.add_argument("--folds", type=int, default=5, help="cross-validation folds (Sec. 4.1: 5)")
     p.add_argument("--seed", type=int, default=0, help="seed of the fold assignment")
+    p.add_argument("--max-nrmse", type=float, default=0.25, metavar="E",
+                   help="a fit whose cross-validation or closed-loop NRMSE exceeds E fails (default 0.25)")
     p.add_argument("--no-validate", action="store_true", help="skip the closed-loop simulation")
     p.add_argument("--no-report", action="store_true", help="skip report.md and the plots")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
@@ -74,9 +77,10 @@ def run(bags: Sequence[str], experiment: str, output: Path, *, base_params: str 
         motor_domain: str = "zoh", plateau_min_rpm: float | None = None,
         load_deflection_limit_m: float | None = None, load_discard_s: float = 10.0, folds: int = 5,
         seed: int = 0, validate: bool = True, report: bool = True, progress: object = None,
-        log: object = None) -> Outcome:
+        log: object = None, max_nrmse: float = 0.25) -> Outcome:
     """Identify from ``bags`` and write the files into ``output``. Raises IdentError for user errors
     that stop everything (unreadable bag, bad base parameters)."""
+    from jlo_msgs_py.atomic import staged_files
     from jlo_msgs_py.config import ParameterError
 
     from . import identify as I
@@ -89,6 +93,8 @@ def run(bags: Sequence[str], experiment: str, output: Path, *, base_params: str 
         base = plant_params_from(base_params)
     except ParameterError as exc:
         raise IdentError(f"base parameters: {exc}") from None
+    if not (math.isfinite(max_nrmse) and max_nrmse > 0):
+        raise IdentError(f"--max-nrmse must be a finite number > 0, got {max_nrmse}")
     if folds < 2:
         raise IdentError(f"--folds must be at least 2, got {folds}")
     for name, val in (("--load-discard-s", load_discard_s), ("--load-deflection-limit", load_deflection_limit_m),
@@ -99,7 +105,7 @@ def run(bags: Sequence[str], experiment: str, output: Path, *, base_params: str 
         experiment=experiment, base=base, motor_domain=motor_domain,
         plateau_min_level_rad_s=None if plateau_min_rpm is None else plateau_min_rpm * RPM_TO_RAD_S,
         load_deflection_limit_m=load_deflection_limit_m, load_discard_s=load_discard_s, folds=folds, seed=seed,
-        validate=validate)
+        validate=validate, max_nrmse=max_nrmse)
     outcome = Outcome()
     for bag in bags:
         runs = load_runs(bag, progress=progress)  # type: ignore[arg-type]
@@ -121,6 +127,7 @@ def run(bags: Sequence[str], experiment: str, output: Path, *, base_params: str 
                 outcome.results.append(er)
                 if not er.ok:
                     outcome.failures.append(f"{kind} ({Path(bag).name}): {er.error}")
+                outcome.failures += [f"{kind} ({Path(bag).name}): {f}" for f in I.failures_of(er)]
     identified = I.identified_plant_parameters(outcome.results)
     try:
         full = I.with_identified(base, identified)
@@ -137,13 +144,24 @@ def run(bags: Sequence[str], experiment: str, output: Path, *, base_params: str 
                 except Exception as exc:  # noqa: BLE001 - the fits stand without it; say why
                     er.notes.append(f"closed-loop comparison failed: {type(exc).__name__}: "
                                     f"{str(exc).splitlines()[0] if str(exc) else ''}")
-    output.mkdir(parents=True, exist_ok=True)
-    outcome.files += write_parameter_files(output, outcome.results, identified, full, base)
-    outcome.files.append(write_summary(output, outcome.results))
-    if report:
-        from .report import write_report
+                    continue
+                nrmse = er.validation.nrmse_identified
+                if not nrmse <= max_nrmse:  # the identified plant does not reproduce the bag
+                    outcome.failures.append(f"{er.experiment} ({er.source}): fails its "
+                                            f"closed-loop validation: {er.validation.signal} NRMSE {nrmse:.3g} > "
+                                            f"{max_nrmse:g} (--max-nrmse)")
+    if outcome.failures:
+        return outcome  # an error writes nothing (issue 9): no parameter file from a failed fit
+    # every file is written into a staging directory and renamed into `output` only when all are
+    # complete (jlo_msgs_py.atomic): an error or Ctrl-C on the way leaves `output` as it was
+    with staged_files(output) as stage:
+        files = write_parameter_files(stage, outcome.results, identified, full, base)
+        files.append(write_summary(stage, outcome.results))
+        if report:
+            from .report import write_report
 
-        outcome.files.append(write_report(output, outcome.results, outcome.files[:2]))
+            files.append(write_report(stage, outcome.results, files[:2]))
+    outcome.files = [output / f.name for f in files]
     return outcome
 
 
@@ -156,7 +174,8 @@ def _print_summary(outcome: Outcome) -> None:
             params = ", ".join(f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}" for k, v in r.params.items()
                                if not isinstance(v, (list, tuple)))
             fe = "" if r.fit_error is None else f" fit error {r.fit_error:.4g}"
-            print(f"{r.name}: {'ok' if r.success else 'FAILED'}{fe} {params}")
+            state = "not written" if r.rejected else "ok" if r.success else "FAILED"
+            print(f"{r.name}: {state}{fe} {params}")
         if er.validation is not None:
             print(f"{er.experiment}: closed-loop NRMSE {er.validation.nrmse_identified:.4g} "
                   f"(base {er.validation.nrmse_base:.4g})")
@@ -179,6 +198,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                       motor_domain=ns.motor_domain, plateau_min_rpm=ns.plateau_min_rpm,
                       load_deflection_limit_m=ns.load_deflection_limit, load_discard_s=ns.load_discard_s,
                       folds=ns.folds, seed=ns.seed, validate=not ns.no_validate, report=not ns.no_report,
+                      max_nrmse=ns.max_nrmse,
                       progress=bar, log=None if ns.quiet else (lambda m: print(m, file=sys.stderr)))
     except IdentError as exc:
         if bar is not None:

@@ -173,10 +173,13 @@ def write_report(out: Path, results: list[ExperimentResult], parameter_files: li
             params = "; ".join(f"{k} = {_fmt(v)}" for k, v in r.params.items())
             fe = "" if r.fit_error is None else f"{r.fit_error:.4g}"
             cv = "" if not r.folds else f"{r.mean_estimation_nrmse:.4g} / {r.mean_validation_nrmse:.4g}"
-            lines.append(f"| {r.name} | {'yes' if r.success else 'NO'} | {params} | {fe} | {cv} |")
+            state = "not written" if r.rejected else "yes" if r.success else "NO"
+            lines.append(f"| {r.name} | {state} | {params} | {fe} | {cv} |")
         lines.append("")
         for r in er.results:
             lines.append(f"- **{r.name}**: {r.message}")
+            if r.rejected:
+                lines.append(f"  - {r.rejected}")
             for w in r.warnings:
                 lines.append(f"  - warning: {w}")
         lines.append("")

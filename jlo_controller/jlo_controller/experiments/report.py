@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from jlo_msgs_py.atomic import atomic_path, atomic_write_text
 from jlo_msgs_py.topics import LIMIT_ACCELERATION, LIMIT_POSITION, LIMIT_VELOCITY
 from jlo_sim.core.params import PlantParams
 
@@ -170,12 +171,19 @@ def write_tables(results: Sequence[ScenarioResult], out_dir: Path) -> tuple[Path
     out_dir.mkdir(parents=True, exist_ok=True)
     md = out_dir / "results.md"
     js = out_dir / "results.json"
-    md.write_text(markdown(results))
-    js.write_text(json.dumps(to_json(results), indent=1, allow_nan=False))
+    text = json.dumps(to_json(results), indent=1, allow_nan=False)  # fails before anything is written
+    atomic_write_text(md, markdown(results))  # temporary name, renamed when complete (issue 9)
+    atomic_write_text(js, text)
     return md, js
 
 
 # ---- plots -------------------------------------------------------------------------------------
+
+
+def _savefig(fig: Any, path: Path, dpi: int) -> None:
+    """savefig under a temporary name, renamed when complete (jlo_msgs_py.atomic, issue 9)."""
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
 
 
 def _plt():
@@ -219,7 +227,7 @@ def plot_phase_average(result: ScenarioResult, path: Path) -> Path:
     ax2.set_xlabel("gait phase [%] (0 = heel strike)")
     ax2.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    _savefig(fig, path, 120)
     plt.close(fig)
     return path
 
@@ -266,7 +274,7 @@ def plot_limits(result: ScenarioResult, plant: PlantParams, path: Path, window_s
         axes[-1, j].set_xlabel("gait phase [%]")
     fig.suptitle(f"{result.scenario.figure}: motor limits (dashed) during {result.scenario.title}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _savefig(fig, path, 110)
     plt.close(fig)
     return path
 
@@ -298,7 +306,7 @@ def plot_step(result: ScenarioResult, path: Path, kp: float | None = None) -> Pa
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    _savefig(fig, path, 120)
     plt.close(fig)
     return path
 
@@ -328,7 +336,7 @@ def plot_pulses(result: ScenarioResult, path: Path, start_s: float | None = None
     ax2.set_xlabel("time [s]")
     ax2.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    _savefig(fig, path, 120)
     plt.close(fig)
     return path
 
@@ -366,7 +374,7 @@ def plot_switch(result: ScenarioResult, path: Path, window_s: float = 0.6) -> Pa
                   f"run's max {sw['command_step_max_rad_s']:.2f})")
     axes[0, 1].set_title("around the switch" + detail, fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    _savefig(fig, path, 120)
     plt.close(fig)
     return path
 
@@ -403,7 +411,7 @@ def plot_sweep(result: ScenarioResult, path: Path) -> Path:
     axes[1].set_ylabel("RMSE run [Nm]")
     fig.suptitle(f"{result.scenario.title}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _savefig(fig, path, 110)
     plt.close(fig)
     return path
 

@@ -251,9 +251,18 @@ def identify_friction(command: np.ndarray, dtheta_m: np.ndarray, theta_e: np.nda
         if min(abs(val - lo), abs(val - hi)) <= 1e-6 * max(1.0, abs(hi)):
             warnings.append(f"{name} = {val:.4g} is at its bound [{lo:g}, {hi:g}] (Sec. B.1)")
     success = all("did not converge" not in m for m in msgs)
+    # alpha0..alpha2 at the upper edge of Sec. B.1's box (100) is the box's answer, not the data's:
+    # no fit (issue 9). The lower bounds 0 are the physical sign constraints and v0 at a bound is
+    # the non-identifiable case warned about above, so neither fails the fit.
+    at_upper = [n for n, val, hi in zip(("alpha0", "alpha1", "alpha2"), x[:3], UPPER[:3], strict=True)
+                if abs(val - hi) <= 1e-6 * hi]
+    prefix = ""
+    if at_upper:
+        success = False
+        prefix = f"ended at the optimizer bound of {', '.join(at_upper)} (Sec. B.1: <= 100): "
     result = FitResult("friction.static_lugre", success,
-                       f"Eq. B.3 on Eq. B.8, {folds}-fold cross-validation over {data.runs} constant-velocity runs, "
-                       f"parameters of fold {best} (lowest estimation NRMSE): {msgs[best]}",
+                       f"{prefix}Eq. B.3 on Eq. B.8, {folds}-fold cross-validation over {data.runs} constant-velocity "
+                       f"runs, parameters of fold {best} (lowest estimation NRMSE): {msgs[best]}",
                        named, float(np.mean([e.estimation_nrmse for e in errs])), tuple(errs), tuple(warnings),
                        details={"best_fold": best})
     return FrictionIdentification(data, result, [result])

@@ -12,7 +12,9 @@ From velocity steps (Sec. 3.1) with the plant disconnected:
 4. the 2nd-order model of Eq. 3.4 and the 3rd-order model of Eq. 3.5 (in the plant's unit-DC
    reading, ``jlo_sim.core.plant.transfer_function``) fitted by nonlinear least squares (the
    thesis's lsqnonlin) on the coherence- and 1/sqrt(f)-weighted log cost of Eq. 3.9, using only
-   the steps below the acceleration limit.
+   the steps below the acceleration limit;
+5. the 3rd pole is kept only when an F-test on Eq. 3.9's cost supports it (:func:`third_pole_test`;
+   issue 9: noise alone gave a pole at 25 krad/s at 4 kHz, above the Nyquist frequency).
 
 Eq. 3.7 as printed reads zeta = sqrt(ln^2 M / (ln^2 M + pi)); the standard relation between the
 overshoot and the damping ratio of a 2nd-order system has pi^2 there, and that is what we
@@ -40,6 +42,7 @@ from scipy import optimize, signal
 from scipy.linalg import expm
 
 from ..errors import DataError
+from .pole_test import DEGENERATE_POLE_RATIO, PoleTest, third_pole_test  # noqa: F401 (re-exported)
 from .results import FitResult
 from .signals import require_finite, require_length
 
@@ -47,7 +50,6 @@ SEGMENTS_PER_RECORD = 3  # Sec. 3.1
 PLATEAU_TOLERANCE = 0.01  # slopes of acceleration-limited steps agree within 1 %
 LINEAR_MARGIN = 0.98  # a step is linear if its model peak acceleration stays below 98 % of the limit
 MIN_PLATEAU_STEPS = 2
-DEGENERATE_POLE_RATIO = 100.0  # a 3rd pole this far above omega_n is not in the data
 
 
 # ---- step records -------------------------------------------------------------------------------
@@ -391,6 +393,7 @@ class TfFit:
     message: str
     nfev: int = 0
     initial: tuple[float, ...] = ()
+    pole_at_bound: bool = False
 
     def tf(self) -> tuple[np.ndarray, np.ndarray]:
         if self.order == 2:
@@ -439,11 +442,17 @@ def fit_transfer_function(frf: FrequencyResponse, order: int, omega_n0: float, z
     cost = eq39_cost(frf, model_response(num, den, frf.frequency_hz, fs, domain))
     at_bound = [i for i in range(len(x0)) if min(abs(sol.x[i] - lo[i]), abs(sol.x[i] - hi[i])) < 1e-6]
     msg = str(sol.message)
+    names = ["omega_n", "zeta", "p"]
     if at_bound:
-        names = ["omega_n", "zeta", "p"]
         msg += "; at its bound: " + ", ".join(names[i] for i in at_bound)
-    return TfFit(order, wn, z, pole, cost, bool(sol.success), msg, int(sol.nfev),
-                 tuple(math.exp(v) for v in x0))
+    # omega_n or zeta at a bound of the search box is no fit (issue 9); p at its upper bound means
+    # "no 3rd pole", which the model selection (third_pole_test) decides
+    bounded = [names[i] for i in at_bound if i < 2]
+    success = bool(sol.success) and not bounded
+    if bounded:
+        msg = f"ended at the optimizer bound of {', '.join(bounded)}: {msg}"
+    return TfFit(order, wn, z, pole, cost, success, msg, int(sol.nfev),
+                 tuple(math.exp(v) for v in x0), pole_at_bound=2 in at_bound)
 
 
 # ---- the whole motor identification ------------------------------------------------------------
@@ -459,6 +468,7 @@ class MotorIdentification:
     second: TfFit
     third: TfFit
     domain: str
+    pole_test: PoleTest | None = None
     results: list[FitResult] = field(default_factory=list)
 
 
@@ -527,7 +537,8 @@ def identify_motor(command: np.ndarray, velocity: np.ndarray, sample_rate_hz: fl
     ref, guess, second, frf = _fit_selected(records, metrics, sel, domain)
     third = fit_transfer_function(frf, 3, *guess, domain=domain)
     ident = MotorIdentification(records, metrics, acc, tuple(abs(metrics[i].level_rad_s) for i in sel),
-                                abs(metrics[ref].level_rad_s), guess, frf, second, third, domain)
+                                abs(metrics[ref].level_rad_s), guess, frf, second, third, domain,
+                                third_pole_test(frf, second, third))
     ident.results = motor_results(ident)
     return ident
 
@@ -538,7 +549,9 @@ def motor_results(ident: MotorIdentification) -> list[FitResult]:
     out = [FitResult("motor.acceleration_limit", acc.value_rad_s2 is not None, acc.message,
                      {} if acc.value_rad_s2 is None else {"acceleration_limit_rad_s2": acc.value_rad_s2},
                      details={"levels_rad_s": acc.levels_rad_s, "slopes_rad_s2": acc.slopes_rad_s2,
-                              "plateau_levels_rad_s": acc.plateau_levels_rad_s})]
+                              "plateau_levels_rad_s": acc.plateau_levels_rad_s},
+                     # steps that never reach the limit do not show it: not identified, not a failure
+                     rejected=None if acc.value_rad_s2 is not None else "not identified: " + acc.message)]
     used = ", ".join(f"{v:.4g}" for v in ident.linear_levels_rad_s)
     for fit in (ident.second, ident.third):
         params: dict[str, Any] = {"tf_a1_per_s": 2.0 * fit.zeta * fit.omega_n, "tf_a0_per_s2": fit.omega_n**2,
@@ -548,10 +561,15 @@ def motor_results(ident: MotorIdentification) -> list[FitResult]:
         name = "motor.second_order" if fit.order == 2 else "motor.third_order"
         msg = (f"Eq. {'3.4' if fit.order == 2 else '3.5'} fitted on the FRF of the steps at {used} rad/s "
                f"({ident.domain} model): {fit.message}")
-        if fit.order == 3 and fit.pole is not None and fit.pole > DEGENERATE_POLE_RATIO * fit.omega_n:
-            msg += (f"; p = {fit.pole:.4g} rad/s is more than {DEGENERATE_POLE_RATIO:g} omega_n: the data show no "
-                    "3rd pole and Eq. 3.5 reduces to Eq. 3.4 (p is not written to the parameter file)")
-            params["degenerate"] = True
-        out.append(FitResult(name, fit.success, msg, params, fit.cost,
-                             details={"initial": fit.initial, "nfev": fit.nfev}))
+        rejected = None
+        details: dict[str, Any] = {"initial": fit.initial, "nfev": fit.nfev}
+        if fit.order == 3 and ident.pole_test is not None:
+            t = ident.pole_test
+            details.update(f_statistic=t.f_statistic, f_critical=t.f_critical, dof=t.dof)
+            if t.keep:
+                msg += f"; kept: {t.reason}"
+            else:
+                rejected = f"not written: {t.reason}"
+                msg += "; Eq. 3.5 not supported by the data, Eq. 3.4 stands (p is not written to the parameter file)"
+        out.append(FitResult(name, fit.success, msg, params, fit.cost, details=details, rejected=rejected))
     return out

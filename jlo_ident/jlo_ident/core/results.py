@@ -3,7 +3,8 @@
 A fit never returns a bare tuple: every fit returns a :class:`FitResult`, so the command-line
 tool, the report and the tests read the same fields. Data a fit cannot use is refused *before*
 fitting with a :class:`jlo_ident.errors.DataError` naming the reason (too short, no excitation,
-saturated, NaN); an optimizer that does not converge gives ``success=False`` and its message.
+saturated, NaN); an optimizer that does not converge, or ends at one of its bounds, gives
+``success=False`` and its message, and ``identify`` then writes no parameter file (issue 9).
 """
 
 from __future__ import annotations
@@ -39,6 +40,14 @@ class FitResult:
     folds: tuple[FoldError, ...] = ()
     warnings: tuple[str, ...] = ()
     details: dict[str, Any] = field(default_factory=dict, repr=False)
+    # a fit that ran but whose model a stated criterion does not support (the 3rd pole of Eq. 3.5
+    # without a significant drop of Eq. 3.9's cost): why; its parameters are not written
+    rejected: str | None = None
+
+    @property
+    def failed(self) -> bool:
+        """Not usable and not a model-selection outcome: the identification must not write it."""
+        return not self.success and self.rejected is None
 
     @property
     def mean_estimation_nrmse(self) -> float | None:
@@ -65,6 +74,8 @@ class FitResult:
             out["mean_validation_nrmse"] = float(self.mean_validation_nrmse)  # type: ignore[arg-type]
         if self.warnings:
             out["warnings"] = list(self.warnings)
+        if self.rejected:
+            out["rejected"] = self.rejected
         return out
 
 

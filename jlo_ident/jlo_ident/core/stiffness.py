@@ -202,6 +202,13 @@ def fit_spring(data: SpringData, power_law_bounds: tuple[tuple[float, float], tu
         mean_est = float(np.mean([e.estimation_nrmse for e in errs]))
         msg = (f"Eq. {eq}, {folds}-fold cross-validation, parameters of fold {best} (lowest estimation NRMSE): "
                f"{msgs[best]}")
+        if "at its bound" in msgs[best]:
+            # a power law at the edge of Sec. 4.2's search box is the box's answer, not the data's
+            # (a walking bag gave k = 1.93e9 at the 2e9 bound): no fit (issue 9)
+            success = False
+            (k_lo, k_hi), (p_lo, p_hi) = power_law_bounds
+            msg = (f"ended at the optimizer bound (Sec. 4.2: k in [{k_lo:g}, {k_hi:g}], p in [{p_lo:g}, {p_hi:g}]), "
+                   "the data do not determine the power law: " + msg)
         warnings = tuple(sorted({m for m in msgs if "bound" in m or "rank" in m}))
         out.append(FitResult(f"{prefix}.{model}", success, msg, named, mean_est, tuple(errs), warnings,
                              details={"best_fold": best}))

@@ -104,6 +104,8 @@ def _parser() -> argparse.ArgumentParser:
                     help="wait until every publisher has a subscriber (default in fast/lockstep mode)")
     pl.add_argument("--wait-timeout", type=_positive_float, default=30.0, metavar="S")
     pl.add_argument("--recover", action="store_true", help="play a bag that was not closed cleanly")
+    pl.add_argument("--skip-corrupt", action="store_true",
+                    help="skip chunks whose data fail their CRC32 check (default: stop with an error)")
     pl.add_argument("--qos-profile-overrides-path", type=Path)
     pl.add_argument("--node-name", default="jlo_bag_player")
 
@@ -131,7 +133,7 @@ def _rcl_args(verb: str, ros_args: list[str]) -> list[str]:
 def _record(a: argparse.Namespace, ros_args: list[str]) -> int:
     from .qos import load_overrides
     from .recorder import RecordOptions, record
-    from .writer import DEFAULT_FLUSH_INTERVAL_S, DEFAULT_MAX_CACHE_BYTES
+    from .writer import DEFAULT_FLUSH_INTERVAL_S, DEFAULT_MAX_CACHE_BYTES, check_output_path
 
     if a.storage != "mcap":
         raise BagError(f"storage {a.storage!r} is not supported: this recorder writes mcap only")
@@ -145,10 +147,12 @@ def _record(a: argparse.Namespace, ros_args: list[str]) -> int:
         queue_depth=a.queue_depth, polling_interval_s=a.polling_interval / 1000.0,
         qos_overrides=load_overrides(a.qos_profile_overrides_path) if a.qos_profile_overrides_path else {},
         node_name=a.node_name)
+    check_output_path(out)  # a path the bag cannot be created at: one line, before anything starts
     stop = threading.Event()
     _handle_signals(stop)
-    print(f"[bag record] recording into {out} (Ctrl-C to stop)", file=sys.stderr, flush=True)
-    stats = record(opts, stop=stop, args=_rcl_args("record", ros_args))
+    stats = record(opts, stop=stop, args=_rcl_args("record", ros_args),
+                   started=lambda: print(f"[bag record] recording into {out} (Ctrl-C to stop)", file=sys.stderr,
+                                         flush=True))
     print(stats.report(), flush=True)
     return 0 if stats.lost == 0 else 1
 
@@ -164,7 +168,7 @@ def _play(a: argparse.Namespace, ros_args: list[str]) -> int:
         remaps=remaps, clock_hz=a.clock, mode="fast" if a.fast else "lockstep" if a.lockstep else "timed",
         lockstep_trigger=a.lockstep_trigger, lockstep_ack=a.lockstep_ack, lockstep_timeout_s=a.lockstep_timeout,
         lockstep_resend_s=a.lockstep_resend, wait_for_subscribers=a.wait_for_subscribers,
-        wait_timeout_s=a.wait_timeout, recover=a.recover,
+        wait_timeout_s=a.wait_timeout, recover=a.recover, skip_corrupt=a.skip_corrupt,
         qos_overrides=load_overrides(a.qos_profile_overrides_path) if a.qos_profile_overrides_path else {},
         node_name=a.node_name)
     stop = threading.Event()

@@ -33,6 +33,20 @@ class TruncatedBagError(BagFormatError):
         self.complete_chunks = complete_chunks
 
 
+class CorruptChunkError(BagFormatError):
+    """A chunk's data do not match its CRC32 (bytes altered on disk or in a copy).
+
+    ``BagReader(path, skip_corrupt=True)`` (``ros2 bag play --skip-corrupt``) reads the other
+    chunks; ``ros2 bag info`` lists every corrupt chunk with its log-time range.
+    """
+
+    def __init__(self, message: str, *, offset: int = 0, start_ns: int = 0, end_ns: int = 0) -> None:
+        super().__init__(message)
+        self.offset = offset
+        self.start_ns = start_ns
+        self.end_ns = end_ns
+
+
 class UnknownTypeError(BagError):
     """A topic's message type has no definition in the bag and is not a known ROS 2 Jazzy type."""
 

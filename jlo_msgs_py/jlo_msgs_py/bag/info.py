@@ -15,6 +15,7 @@ from pathlib import Path
 
 import yaml
 
+from ..atomic import atomic_write_text
 from .errors import BagExistsError, BagFormatError
 from .reader import METADATA_FILE, BagReader
 from .writer import BagWriter
@@ -70,6 +71,12 @@ def format_info(bag: BagReader) -> str:
         lines.append(_row("Status", "NOT CLOSED CLEANLY: " + "; ".join(h.problems)
                           + f"; {h.readable_messages} messages recovered from {h.complete_chunks} complete chunks"
                           + f" (run `ros2 bag reindex {bag.path}` to make the bag readable by other tools)"))
+    for name, ch, n in bag.verify():
+        lines.append(_row("Status", f"CORRUPT CHUNK: {name}: {ch.describe()}, "
+                                    + (f"{n} messages" if n >= 0 else "messages unknown")
+                                    + f", log time {_stamp(ch.start_ns)} .. {_stamp(ch.end_ns)}: its data fail "
+                                      "their CRC32 check (readers raise an error, or skip it with "
+                                      "BagReader(path, skip_corrupt=True) / `ros2 bag play --skip-corrupt`)"))
     custom = bag.custom_data
     if "jlo.received_messages" in custom:
         lines.append(_row("Recorder", f"received {custom['jlo.received_messages']}, written "
@@ -78,7 +85,7 @@ def format_info(bag: BagReader) -> str:
 
 
 def info(path: Path | str) -> str:
-    with BagReader(path, recover=True) as bag:
+    with BagReader(path, recover=True, skip_corrupt=True) as bag:
         return format_info(bag)
 
 
@@ -136,7 +143,7 @@ def reindex(path: Path | str) -> str:
     old_meta = path / METADATA_FILE
     if old_meta.exists():
         old_meta.rename(path / (METADATA_FILE + ".unindexed"))
-    (path / METADATA_FILE).write_text(yaml.safe_dump(meta, sort_keys=False))
+    atomic_write_text(path / METADATA_FILE, yaml.safe_dump(meta, sort_keys=False))
     shutil.rmtree(tmp, ignore_errors=True)
     return (f"{path}: reindexed {n} messages into {new_name} (was: {problems}); "
             f"original kept as {', '.join(p.name + '.unindexed' for p in originals)}")

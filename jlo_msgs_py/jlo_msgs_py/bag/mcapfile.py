@@ -17,13 +17,14 @@ from __future__ import annotations
 
 import os
 import struct
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .errors import BagFormatError, NotABagError, TruncatedBagError
+from .errors import BagFormatError, CorruptChunkError, NotABagError, TruncatedBagError
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -84,6 +85,10 @@ class ChunkRef:
     data_length: int
     # channel id -> offset of its MessageIndex record (present only if the writer got that far)
     message_index_offsets: dict[int, int] = field(default_factory=dict)
+    crc: int = 0  # uncompressed_crc of the chunk header; 0 = not computed (MCAP spec)
+
+    def describe(self) -> str:
+        return f"chunk at byte {self.offset} (log times {self.start_ns}..{self.end_ns} ns)"
 
 
 @dataclass(frozen=True)
@@ -147,8 +152,12 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
 class McapFile:
     """One MCAP file, scanned on open. Read-only; keeps its file handle until :meth:`close`."""
 
-    def __init__(self, path: Path | str) -> None:
+    def __init__(self, path: Path | str, *, skip_corrupt: bool = False) -> None:
         self.path = Path(path)
+        # a chunk whose CRC32 does not match: raise CorruptChunkError, or (skip_corrupt) read it as
+        # empty and list it in corrupt_chunks
+        self.skip_corrupt = skip_corrupt
+        self.corrupt_chunks: list[ChunkRef] = []
         try:
             self._f = self.path.open("rb")
         except OSError as exc:
@@ -194,12 +203,15 @@ class McapFile:
                 break
             if opcode == OP_CHUNK:
                 hdr = f.read(_CHUNK_HEAD.size + 4)
-                start_ns, end_ns, usize, _crc = _CHUNK_HEAD.unpack_from(hdr, 0)
+                start_ns, end_ns, usize, crc = _CHUNK_HEAD.unpack_from(hdr, 0)
                 (clen,) = _U32.unpack_from(hdr, _CHUNK_HEAD.size)
-                comp = f.read(clen).decode()
+                try:
+                    comp = f.read(clen).decode()
+                except UnicodeDecodeError:
+                    raise BagFormatError(f"{self.path}: chunk at byte {pos} has a malformed header") from None
                 (dlen,) = _U64.unpack(f.read(8))
                 data_offset = pos + 9 + _CHUNK_HEAD.size + 4 + clen + 8
-                last_chunk = ChunkRef(pos, start_ns, end_ns, comp, usize, data_offset, dlen)
+                last_chunk = ChunkRef(pos, start_ns, end_ns, comp, usize, data_offset, dlen, crc=crc)
                 self.chunks.append(last_chunk)
             elif opcode == OP_MESSAGE_INDEX:
                 (cid,) = _U16.unpack(f.read(2))
@@ -291,11 +303,38 @@ class McapFile:
     def _chunk_body(self, ch: ChunkRef) -> bytes:
         self._f.seek(ch.data_offset)
         data = self._f.read(ch.data_length)
-        body = _decompress(ch.compression, data, ch.uncompressed_size)
+        try:
+            body = _decompress(ch.compression, data, ch.uncompressed_size)
+        except BagFormatError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a decompressor's own error: the bytes are damaged
+            return self._corrupt(ch, f"it does not decompress ({type(exc).__name__})")
         if len(body) != ch.uncompressed_size:
-            raise BagFormatError(f"{self.path}: chunk at byte {ch.offset} holds {len(body)} bytes, "
-                                 f"its header says {ch.uncompressed_size}")
+            return self._corrupt(ch, f"it holds {len(body)} bytes, its header says {ch.uncompressed_size}")
+        if ch.crc:
+            crc = zlib.crc32(body)
+            if crc != ch.crc:
+                return self._corrupt(ch, f"its data give CRC32 0x{crc:08x}, its header says 0x{ch.crc:08x}")
         return body
+
+    def _corrupt(self, ch: ChunkRef, why: str) -> bytes:
+        if ch not in self.corrupt_chunks:
+            self.corrupt_chunks.append(ch)
+        if self.skip_corrupt:
+            return b""
+        raise CorruptChunkError(f"{self.path.name}: {ch.describe()} is corrupt: {why}; read the other chunks with "
+                                "BagReader(path, skip_corrupt=True) or `ros2 bag play --skip-corrupt`",
+                                offset=ch.offset, start_ns=ch.start_ns, end_ns=ch.end_ns)
+
+    def verify_chunks(self) -> list[ChunkRef]:
+        """Read every chunk and check it (CRC32, size, decompression); the corrupt ones."""
+        skip, self.skip_corrupt = self.skip_corrupt, True
+        try:
+            for ch in self.chunks:
+                self._chunk_body(ch)
+        finally:
+            self.skip_corrupt = skip
+        return [ch for ch in self.chunks if ch in self.corrupt_chunks]
 
     def _chunk_records(self, ch: ChunkRef):
         body = memoryview(self._chunk_body(ch))
@@ -340,6 +379,12 @@ class McapFile:
         pairs = np.concatenate(parts)
         times = pairs[np.argsort(pairs[:, 1], kind="stable"), 0]
         return bool(np.all(times[1:] >= times[:-1]))
+
+    def index_entries(self, offset: int) -> int:
+        """Number of messages listed by the MessageIndex record at ``offset``."""
+        self._f.seek(offset + 9)
+        _cid, nbytes = struct.unpack("<HI", self._f.read(6))
+        return nbytes // 16
 
     def unchunked(self, channel_ids: set[int] | None = None) -> list[tuple[int, int, memoryview]]:
         out: list[tuple[int, int, memoryview]] = []

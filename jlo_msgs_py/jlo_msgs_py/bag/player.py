@@ -71,6 +71,7 @@ class PlayOptions:
     wait_for_subscribers: bool | None = None  # None: yes in fast/lockstep mode, no in timed mode
     wait_timeout_s: float = 30.0
     recover: bool = False
+    skip_corrupt: bool = False  # skip chunks that fail their CRC32 check (issue 9)
     qos_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
     node_name: str = "jlo_bag_player"
     record_timing: bool = False  # keep (scheduled, published) wall times for the benchmark
@@ -176,7 +177,7 @@ class Player:
         import rclpy.executors
 
         self.options = options
-        self.reader = BagReader(options.bag, recover=options.recover)
+        self.reader = BagReader(options.bag, recover=options.recover, skip_corrupt=options.skip_corrupt)
         try:
             self._setup(context, rclpy, rclpy.executors)
         except BaseException:

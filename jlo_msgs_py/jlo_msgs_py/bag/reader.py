@@ -148,11 +148,14 @@ class BagReader:
         path: a rosbag2 directory, or a single ``.mcap`` file.
         recover: read a bag that was not closed cleanly (recorder killed, file cut short) up to its
             last complete chunk instead of raising :class:`TruncatedBagError`.
+        skip_corrupt: skip a chunk whose data fail their CRC32 check (listed in
+            :attr:`skipped_chunks`) instead of raising :class:`CorruptChunkError` when it is read.
     """
 
-    def __init__(self, path: Path | str, *, recover: bool = False) -> None:
+    def __init__(self, path: Path | str, *, recover: bool = False, skip_corrupt: bool = False) -> None:
         self.path = Path(path)
         self.recover = recover
+        self.skip_corrupt = skip_corrupt
         self.metadata: dict[str, Any] | None = None
         self.files: list[McapFile] = []
         self._topics: dict[str, TopicInfo] = {}
@@ -201,7 +204,7 @@ class BagReader:
     def _open(self) -> None:
         paths = self._mcap_paths()
         for mp in paths:
-            self.files.append(McapFile(mp))
+            self.files.append(McapFile(mp, skip_corrupt=self.skip_corrupt))
         problems: list[str] = []
         if self.metadata is None and self.path.is_dir():
             problems.append(f"{METADATA_FILE} missing: bag was not closed cleanly")
@@ -294,6 +297,25 @@ class BagReader:
     @property
     def duration_ns(self) -> int:
         return max(0, self.end_ns - self.start_ns)
+
+    @property
+    def skipped_chunks(self) -> list[tuple[str, ChunkRef]]:
+        """(file name, chunk) of every corrupt chunk met so far (skipped with ``skip_corrupt``)."""
+        return [(f.path.name, ch) for f in self.files for ch in f.corrupt_chunks]
+
+    def verify(self) -> list[tuple[str, ChunkRef, int]]:
+        """Check every chunk's data against its CRC32 (and size); returns (file name, chunk,
+        messages in it by the message indexes, -1 when unknown) of the corrupt ones."""
+        out = []
+        for f in self.files:
+            for ch in f.verify_chunks():
+                n = -1
+                if ch.message_index_offsets:
+                    n = 0
+                    for off in ch.message_index_offsets.values():
+                        n += f.index_entries(off)
+                out.append((f.path.name, ch, n))
+        return out
 
     @property
     def custom_data(self) -> dict[str, str]:

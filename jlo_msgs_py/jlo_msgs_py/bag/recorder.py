@@ -27,6 +27,7 @@ import gc
 import importlib
 import queue
 import re
+import shutil
 import sys
 import threading
 import time
@@ -68,6 +69,9 @@ class RecordOptions:
         for name, value in (("--max-duration", self.max_duration_s), ("--max-size", self.max_size_bytes)):
             if value is not None and value <= 0:
                 raise RecordError(f"{name} must be > 0, got {value}")
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.node_name):
+            raise RecordError(f"--node-name {self.node_name!r} is not a ROS node name (letters, digits and '_', "
+                              "not starting with a digit)")
         if self.queue_depth < 1:
             raise RecordError(f"--queue-depth must be >= 1, got {self.queue_depth}")
         if self.flush_interval_s < 0:
@@ -160,9 +164,14 @@ class Recorder:
         self._regex = re.compile(options.regex) if options.regex else None
         self._exclude = re.compile(options.exclude) if options.exclude else None
         self._explicit = tuple(t if t.startswith("/") else "/" + t for t in options.topics)
-        self.node = rclpy.create_node(
-            options.node_name, context=context, start_parameter_services=False,
-            parameter_overrides=[Parameter("use_sim_time", value=bool(options.use_sim_time))])
+        try:
+            self.node = rclpy.create_node(
+                options.node_name, context=context, start_parameter_services=False,
+                parameter_overrides=[Parameter("use_sim_time", value=bool(options.use_sim_time))])
+        except Exception as exc:  # noqa: BLE001 - e.g. an invalid --node-name: one line, no bag left
+            self._bag.abort()
+            shutil.rmtree(options.output, ignore_errors=True)
+            raise RecordError(f"cannot start the recorder node: {str(exc).splitlines()[0]}") from None
         self._clock = self.node.get_clock()
         self._thread = threading.Thread(target=self._write_loop, name="bag-writer", daemon=True)
         self._thread.start()
@@ -329,18 +338,25 @@ class Recorder:
         return stats
 
 
-def record(options: RecordOptions, *, stop: threading.Event | None = None, args: list[str] | None = None
-           ) -> RecordStats:
-    """Record in this process until ``stop`` is set (the CLI sets it on SIGINT/SIGTERM) or a limit hits."""
+def record(options: RecordOptions, *, stop: threading.Event | None = None, args: list[str] | None = None,
+           started: Any = None) -> RecordStats:
+    """Record in this process until ``stop`` is set (the CLI sets it on SIGINT/SIGTERM) or a limit hits.
+    ``started()`` is called once the bag and the node exist (the CLI announces the recording then,
+    so that an error before is its only line)."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
 
     stop = stop or threading.Event()
     ctx = rclpy.context.Context()
-    rclpy.init(args=args, context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - malformed --ros-args
+        raise RecordError(f"bad ROS arguments: {str(exc).splitlines()[0]}") from None
     try:
         rec = Recorder(ctx, options)
+        if started is not None:
+            started()
         ex = EventsExecutor(context=ctx)
         ex.add_node(rec.node)
         gc.freeze()  # full collections would scan every object of the set-up: keep them out

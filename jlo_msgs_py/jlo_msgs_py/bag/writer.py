@@ -6,7 +6,10 @@ rosbags' MCAP storage collects messages in an in-memory chunk and writes a chunk
 * closes the pending chunk after ``max_cache_bytes`` or ``flush_interval_s`` (whichever first),
   so a recorder that is SIGKILLed loses at most that much, and
 * flushes the file after every chunk, so each complete chunk is in the operating system's
-  hands (a killed process cannot take it with it).
+  hands (a killed process cannot take it with it), and
+* writes each chunk's ``uncompressed_crc`` (CRC32 of the uncompressed chunk records, MCAP spec;
+  rosbags writes 0 = "not computed"), which the reader checks (:mod:`.mcapfile`), so a chunk
+  whose bytes were altered is detected instead of read back silently altered (issue 9).
 
 The chunk/flush hooks use two attributes of ``rosbags.rosbag2.storage_mcap.McapWriter`` (``chunk``,
 ``close_chunk``, ``bio``); rosbags is pinned (scripts/requirements.txt) and the bag tests check
@@ -15,7 +18,11 @@ the result with two independent readers.
 
 from __future__ import annotations
 
+import os
+import shutil
+import struct
 import time
+import zlib
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
@@ -31,6 +38,45 @@ from .typestore import WriterTypes
 ROSBAG2_VERSION: Literal[9] = 9
 DEFAULT_MAX_CACHE_BYTES = 512 * 1024
 DEFAULT_FLUSH_INTERVAL_S = 0.5
+# the Chunk record: opcode u8, length u64, message_start_time u64, message_end_time u64,
+# uncompressed_size u64, uncompressed_crc u32 (MCAP spec)
+CHUNK_CRC_OFFSET = 1 + 8 + 8 + 8 + 8
+
+
+def check_output_path(path: Path) -> None:
+    """Refuse, with one line, an output bag path the recorder cannot create (issue 9: these were
+    48-line tracebacks): it exists, its parent is a file, or the parent cannot be written."""
+    if path.exists() or path.is_symlink():
+        raise BagExistsError(f"{path} exists already; bags are never overwritten (choose another -o)")
+    parent = path.parent
+    ancestor = parent
+    while not ancestor.exists():
+        if ancestor.is_symlink():
+            raise RecordError(f"cannot create bag {path}: {ancestor} is a broken symbolic link")
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise RecordError(f"cannot create bag {path}: {ancestor} is a file, not a directory")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise RecordError(f"cannot create bag {path}: no permission to write in {ancestor}")
+
+
+def _with_chunk_crc(storage: Any) -> None:
+    """Make rosbags' McapWriter write the CRC32 of each chunk's uncompressed records into the
+    chunk header: its ``close_chunk`` is wrapped (rosbags calls it for 1 MiB chunks and on close,
+    this writer on every flush); the 4 bytes are patched right after the chunk is written, so a
+    process killed in between leaves 0, which the spec and our reader read as "no CRC"."""
+    original = storage.close_chunk
+
+    def close_chunk() -> None:
+        crc = zlib.crc32(storage.chunk.bio.getbuffer())
+        start = storage.bio.tell()
+        original()
+        end = storage.bio.tell()
+        storage.bio.seek(start + CHUNK_CRC_OFFSET)
+        storage.bio.write(struct.pack("<I", crc))
+        storage.bio.seek(end)
+
+    storage.close_chunk = close_chunk
 
 
 class BagWriter:
@@ -39,25 +85,38 @@ class BagWriter:
     def __init__(self, path: Path | str, *, max_cache_bytes: int = DEFAULT_MAX_CACHE_BYTES,
                  flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S, types: WriterTypes | None = None) -> None:
         self.path = Path(path)
-        if self.path.exists():
-            raise BagExistsError(f"{self.path} exists already; bags are never overwritten (choose another -o)")
+        check_output_path(self.path)
         if max_cache_bytes <= 0:
             raise RecordError(f"max cache size must be > 0 bytes, got {max_cache_bytes}")
         self.max_cache_bytes = int(max_cache_bytes)
         self.flush_interval_s = float(flush_interval_s)
         self.types = types or WriterTypes()
         self._writer = Writer(self.path, version=ROSBAG2_VERSION, storage_plugin=StoragePlugin.MCAP)
+        existing = next((p for p in (self.path, *self.path.parents) if p.exists()), None)
         try:
             self._writer.open()
-        except WriterError as exc:
-            raise RecordError(f"cannot create bag {self.path}: {exc}") from None
-        self._storage.bio.flush()  # the MCAP magic and header are on disk from the start
+            self._storage.bio.flush()  # the MCAP magic and header are on disk from the start
+        except (WriterError, OSError) as exc:
+            self._remove_created(existing)
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            raise RecordError(f"cannot create bag {self.path}: {why}") from None
+        _with_chunk_crc(self._storage)
         self._connections: list[Any] = []
         self.counts: list[int] = []
         self.topics: list[tuple[str, str]] = []
         self._chunks_seen = 0
         self._last_chunk_close = time.monotonic()
         self.closed = False
+
+    def _remove_created(self, existing: Path | None) -> None:
+        """Remove the directories a failed open created (nothing that existed before)."""
+        top = None
+        for p in (self.path, *self.path.parents):
+            if p == existing:
+                break
+            top = p
+        if top is not None and top.exists():
+            shutil.rmtree(top, ignore_errors=True)
 
     @property
     def _storage(self) -> Any:
