@@ -95,12 +95,12 @@ def test_an_altered_chunk_is_detected_by_info_and_the_reader(bag: Path, tmp_path
     expected = np.array([_value(i) for i in range(N) if not start_ns <= T0_NS + i * PERIOD_NS <= end_ns])
     np.testing.assert_array_equal(pos, expected)
     assert bag_main(["info", str(bad)]) == 0
-    out = capsys.readouterr().out
+    out = capsys.readouterr().err  # a warning on stderr: stdout is rosbag2's layout (issue 10)
     line = next(x for x in out.splitlines() if "CORRUPT CHUNK" in x)
     assert f"log times {start_ns}..{end_ns} ns), {n_chunk} messages" in line
     assert f"({start_ns // 10**9}.{start_ns % 10**9:09d})" in line and "CRC32" in line
     assert bag_main(["info", str(bag)]) == 0
-    assert "CORRUPT" not in capsys.readouterr().out
+    assert "CORRUPT" not in capsys.readouterr().err
 
 
 def test_a_chunk_with_no_crc_is_read_as_before(bag: Path, tmp_path: Path) -> None:

@@ -90,7 +90,7 @@ def test_truncated_bag_is_refused_then_recovered(small_chunk_bag: Path, tmp_path
     else:
         assert 0 < len(part) < len(full)
         assert part == full[:len(part)]  # exactly the messages of the complete chunks, in order
-    assert "NOT CLOSED CLEANLY" in info(bag)
+    assert "NOT CLOSED CLEANLY" in info(bag)[1][0]  # a warning, not part of rosbag2's layout
 
 
 def test_reindex_makes_a_clean_bag_other_tools_read(small_chunk_bag: Path, tmp_path: Path) -> None:
@@ -206,21 +206,19 @@ def test_unknown_type_and_varying_layout(tmp_path: Path) -> None:
         first = bag.topic_arrays("/states", end_ns=10)
         np.testing.assert_array_equal(first["position.b"], np.arange(10) + 1.0)
         np.testing.assert_array_equal(first["effort"], np.zeros((10, 0)))
-    assert "jlo_test/msg/Mystery" in info(path)
+    assert "jlo_test/msg/Mystery" in info(path)[0]
 
 
-def test_info_lists_topics_rates_and_status(small_chunk_bag: Path, capsys) -> None:
+def test_info_lists_topics(small_chunk_bag: Path, capsys) -> None:
     assert bag_main(["info", str(small_chunk_bag)]) == 0
-    text = capsys.readouterr().out
+    text, err = capsys.readouterr()
     assert "Storage id:        mcap" in text
     assert f"Messages:          {CYCLES * 2 + CYCLES + CYCLES // 50}" in text
     assert f"Topic: {topics.STATE} | Type: sensor_msgs/msg/JointState | Count: {CYCLES} | " \
-           "Serialization Format: cdr | Rate: 1000.0 Hz" in text
+           "Serialization Format: cdr\n" in text
     assert f"Topic: {topics.DRIVE_STATUS} | Type: diagnostic_msgs/msg/DiagnosticStatus | Count: {CYCLES // 50}" in text
-    assert "Rate: 20.0 Hz" in text  # every 50th cycle of 1 ms
     assert "Duration:          0.399000000s" in text
-    assert "Status:            closed cleanly" in text
-    assert f"Recorder:          received {CYCLES * 3 + CYCLES // 50}" in text
+    assert "Rate:" not in text and "Status:" not in text and err == ""  # rosbag2's fields only (issue 10)
 
 
 def test_single_mcap_file_is_readable(small_chunk_bag: Path) -> None:

@@ -370,8 +370,8 @@ def test_cli_sigkill_leaves_a_recoverable_bag(ros_context, tmp_path: Path, capsy
         assert len(stamps) == n
         _contiguous(stamps)
     assert bag_main(["info", str(bag)]) == 0
-    text = capsys.readouterr().out
-    assert "NOT CLOSED CLEANLY: metadata.yaml missing: bag was not closed cleanly" in text
+    text = capsys.readouterr().err  # the problem is a warning on stderr; stdout is rosbag2's layout
+    assert "ros2 bag info: warning: NOT CLOSED CLEANLY: metadata.yaml missing: bag was not closed cleanly" in text
     assert f"{n} messages recovered from" in text
     assert bag_main(["reindex", str(bag)]) == 0
     assert "reindexed" in capsys.readouterr().out

@@ -77,6 +77,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--qos-profile-overrides-path", type=Path, help="YAML {topic: {reliability, durability, "
                    "history, depth}} for the subscriptions")
     r.add_argument("--node-name", default="jlo_bag_recorder")
+    r.add_argument("--compression-format", choices=("zstd",), default="",
+                   help="compress each MCAP chunk with zstd (readable by rosbags, the mcap reader and rosbag2)")
 
     pl = sub.add_parser("play", help="publish the messages of a bag")
     pl.add_argument("bag_path", type=Path)
@@ -109,8 +111,10 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--qos-profile-overrides-path", type=Path)
     pl.add_argument("--node-name", default="jlo_bag_player")
 
-    i = sub.add_parser("info", help="print a bag's summary")
+    i = sub.add_parser("info", help="print a bag's summary (rosbag2's layout; problems as warnings on stderr)")
     i.add_argument("bag_path", type=Path)
+    i.add_argument("-t", "--topic-name", action="store_true", help="only display topic names")
+    i.add_argument("-s", "--storage", default="mcap", help="storage plugin (only mcap)")
     x = sub.add_parser("reindex", help="rebuild the summary and metadata.yaml of a bag that was not closed")
     x.add_argument("bag_path", type=Path)
     return p
@@ -146,7 +150,7 @@ def _record(a: argparse.Namespace, ros_args: list[str]) -> int:
         flush_interval_s=DEFAULT_FLUSH_INTERVAL_S if a.flush_interval is None else a.flush_interval,
         queue_depth=a.queue_depth, polling_interval_s=a.polling_interval / 1000.0,
         qos_overrides=load_overrides(a.qos_profile_overrides_path) if a.qos_profile_overrides_path else {},
-        node_name=a.node_name)
+        node_name=a.node_name, compression=a.compression_format)
     check_output_path(out)  # a path the bag cannot be created at: one line, before anything starts
     stop = threading.Event()
     _handle_signals(stop)
@@ -201,7 +205,10 @@ def main(argv: list[str] | None = None) -> int:
         if a.verb == "info":
             from .info import info
 
-            print(info(a.bag_path))
+            text, problems = info(a.bag_path, a.topic_name)
+            print(text)
+            for line in problems:
+                print(f"ros2 bag info: warning: {line}", file=sys.stderr)
             return 0
         if a.verb == "reindex":
             from .info import reindex

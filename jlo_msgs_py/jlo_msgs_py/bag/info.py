@@ -1,16 +1,19 @@
-"""``ros2 bag info`` (rosbag2's layout plus per-topic rates and the bag's health) and ``ros2 bag reindex``.
+"""``ros2 bag info`` (rosbag2's layout, Jazzy, nothing added) and ``ros2 bag reindex``.
 
-``info`` opens the bag with ``recover=True``: a bag whose recorder was killed is described, not
-refused, and its first line says what is wrong, e.g.::
+``info`` opens the bag with ``recover=True`` and ``skip_corrupt=True``: a bag whose recorder was
+killed, or with a chunk that fails its CRC32, is described, not refused; what is wrong with it
+goes to stderr, one warning line per problem (:func:`warnings`), e.g.::
 
-    Status:            NOT CLOSED CLEANLY: metadata.yaml missing: bag was not closed cleanly;
-                       run.mcap: file has no MCAP footer ...; 5400 messages recovered from 12 complete chunks
+    ros2 bag info: warning: NOT CLOSED CLEANLY: metadata.yaml missing: bag was not closed cleanly; ...
+
+The layout follows rosbag2_py's ``format_bag_meta_data``: a leading empty line, values aligned at
+column 19, local time as ``%b %e %Y %H:%M:%S.nnnnnnnnn (sec.nsec)``, sizes in B/KiB/MiB/GiB/TiB.
 """
 
 from __future__ import annotations
 
-import datetime as _dt
 import shutil
+import time
 from pathlib import Path
 
 import yaml
@@ -20,73 +23,74 @@ from .errors import BagExistsError, BagFormatError
 from .reader import METADATA_FILE, BagReader
 from .writer import BagWriter
 
-_LABEL = 19  # rosbag2 aligns values after "Topic information: "
+_INDENT = " " * 19  # rosbag2: "the longest info field (Topics with Type:) plus one space"
 
 
-def _size(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB"):
-        if n < 1024 or unit == "GiB":
-            return f"{n:.1f} {unit}" if unit != "B" else f"{int(n)} B"
-        n /= 1024
-    return f"{n:.1f} GiB"
+def _size(n: int) -> str:
+    size, units = float(n), ("B", "KiB", "MiB", "GiB", "TiB")
+    i = 0
+    while size >= 1024 and i < 4:
+        size /= 1024
+        i += 1
+    return f"{size:.0f} {units[i]}" if i == 0 else f"{size:.1f} {units[i]}"
+
+
+def _seconds(ns: int) -> str:
+    sec, frac = divmod(int(ns), 1_000_000_000)
+    return f"{sec}.{frac:09d}"
 
 
 def _stamp(ns: int) -> str:
-    t = _dt.datetime.fromtimestamp(ns / 1e9, tz=_dt.UTC)
-    sec, frac = divmod(ns, 1_000_000_000)
-    return f"{t.strftime('%b %d %Y %H:%M:%S')}.{frac:09d} ({sec}.{frac:09d})"
+    sec, frac = divmod(int(ns), 1_000_000_000)
+    t = time.localtime(sec)  # rosbag2 formats with localtime_r
+    return f"{time.strftime('%b %e %Y', t)} {time.strftime('%H:%M:%S', t)}.{frac:09d} ({_seconds(ns)})"
 
 
-def _row(label: str, value: str) -> str:
-    return f"{label + ':':<{_LABEL}}{value}"
-
-
-def format_info(bag: BagReader) -> str:
-    """The ``ros2 bag info`` text of an open bag."""
+def format_info(bag: BagReader, topic_names_only: bool = False) -> str:
+    """The ``ros2 bag info`` text of an open bag, as rosbag2 prints it (``-t``: topic names)."""
+    if topic_names_only:
+        return "\n".join(bag.topics)
     files = [f.path for f in bag.files]
-    lines = [
-        _row("Files", files[0].name if files else ""),
-        *[" " * _LABEL + f.name for f in files[1:]],
-        _row("Bag size", _size(sum(f.stat().st_size for f in files))),
-        _row("Storage id", "mcap"),
-        _row("ROS Distro", str((bag.metadata or {}).get("ros_distro", "unknown"))),
-        _row("Duration", f"{bag.duration_ns / 1e9:.9f}s"),
-        _row("Start", _stamp(bag.start_ns)),
-        _row("End", _stamp(bag.end_ns)),
-        _row("Messages", str(bag.message_count)),
+    lines = ["", "Files:             " + (files[0].name if files else "")]
+    lines += [_INDENT + f.name for f in files[1:]]
+    lines += [
+        "Bag size:          " + _size(sum(f.stat().st_size for f in files)),
+        "Storage id:        mcap",
+        "ROS Distro:        " + str((bag.metadata or {}).get("ros_distro") or "unknown"),
+        "Duration:          " + _seconds(bag.duration_ns) + "s",
+        "Start:             " + _stamp(bag.start_ns),
+        "End:               " + _stamp(bag.start_ns + bag.duration_ns),
+        f"Messages:          {bag.message_count}",
     ]
-    rows = []
-    for t in bag.topics.values():
-        rate = t.rate_hz
-        rows.append(f"Topic: {t.name} | Type: {t.msgtype} | Count: {t.message_count} | Serialization Format: "
-                    f"{t.serialization_format} | Rate: " + (f"{rate:.1f} Hz" if rate is not None else "-"))
-    lines.append(_row("Topic information", rows[0] if rows else ""))
-    lines += [" " * _LABEL + r for r in rows[1:]]
-    lines.append(_row("Service", "0"))
-    lines.append(_row("Service information", ""))
-    h = bag.health
-    if h.closed_cleanly:
-        lines.append(_row("Status", "closed cleanly"))
-    else:
-        lines.append(_row("Status", "NOT CLOSED CLEANLY: " + "; ".join(h.problems)
-                          + f"; {h.readable_messages} messages recovered from {h.complete_chunks} complete chunks"
-                          + f" (run `ros2 bag reindex {bag.path}` to make the bag readable by other tools)"))
-    for name, ch, n in bag.verify():
-        lines.append(_row("Status", f"CORRUPT CHUNK: {name}: {ch.describe()}, "
-                                    + (f"{n} messages" if n >= 0 else "messages unknown")
-                                    + f", log time {_stamp(ch.start_ns)} .. {_stamp(ch.end_ns)}: its data fail "
-                                      "their CRC32 check (readers raise an error, or skip it with "
-                                      "BagReader(path, skip_corrupt=True) / `ros2 bag play --skip-corrupt`)"))
-    custom = bag.custom_data
-    if "jlo.received_messages" in custom:
-        lines.append(_row("Recorder", f"received {custom['jlo.received_messages']}, written "
-                                      f"{custom.get('jlo.written_messages', '?')}"))
+    rows = [f"Topic: {t.name} | Type: {t.msgtype} | Count: {t.message_count} | Serialization Format: "
+            f"{t.serialization_format}" for t in bag.topics.values()]
+    lines.append("Topic information: " + (rows[0] if rows else ""))
+    lines += [_INDENT + r for r in rows[1:]]
+    lines.append("Service:           0")
+    lines.append("Service information: ")
     return "\n".join(lines)
 
 
-def info(path: Path | str) -> str:
+def warnings(bag: BagReader) -> list[str]:
+    """What is wrong with an open bag, one line each (empty for a sound, cleanly closed bag)."""
+    out = []
+    h = bag.health
+    if not h.closed_cleanly:
+        out.append("NOT CLOSED CLEANLY: " + "; ".join(h.problems)
+                   + f"; {h.readable_messages} messages recovered from {h.complete_chunks} complete chunks"
+                   + f" (run `ros2 bag reindex {bag.path}` to make the bag readable by other tools)")
+    for name, ch, n in bag.verify():
+        out.append(f"CORRUPT CHUNK: {name}: {ch.describe()}, " + (f"{n} messages" if n >= 0 else "messages unknown")
+                   + f", log time {_stamp(ch.start_ns)} .. {_stamp(ch.end_ns)}: its data fail their CRC32 check "
+                     "(readers raise an error, or skip it with BagReader(path, skip_corrupt=True) / "
+                     "`ros2 bag play --skip-corrupt`)")
+    return out
+
+
+def info(path: Path | str, topic_names_only: bool = False) -> tuple[str, list[str]]:
+    """(the ``ros2 bag info`` text, warning lines) of the bag at ``path``."""
     with BagReader(path, recover=True, skip_corrupt=True) as bag:
-        return format_info(bag)
+        return format_info(bag, topic_names_only), warnings(bag)
 
 
 def reindex(path: Path | str) -> str:

@@ -62,6 +62,7 @@ class RecordOptions:
     polling_interval_s: float = 0.1
     qos_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
     node_name: str = "jlo_bag_recorder"
+    compression: str = ""  # "zstd": MCAP chunk compression (--compression-format zstd; issue 10)
 
     def __post_init__(self) -> None:
         if not (self.topics or self.all_topics or self.regex):
@@ -150,7 +151,7 @@ class Recorder:
 
         self.options = options
         self._bag = BagWriter(options.output, max_cache_bytes=options.max_cache_bytes,
-                              flush_interval_s=options.flush_interval_s)
+                              flush_interval_s=options.flush_interval_s, compression=options.compression)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._stats: list[TopicStats] = []
         self._subscribed: dict[str, Any] = {}

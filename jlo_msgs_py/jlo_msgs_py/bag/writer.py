@@ -28,9 +28,11 @@ from types import TracebackType
 from typing import Any, Literal
 
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.errors import WriterError
 from rosbags.rosbag2.metadata import parse_qos
 
+from ..atomic import atomic_write_text
 from .errors import BagExistsError, RecordError
 from .qos import complete
 from .typestore import WriterTypes
@@ -41,6 +43,9 @@ DEFAULT_FLUSH_INTERVAL_S = 0.5
 # the Chunk record: opcode u8, length u64, message_start_time u64, message_end_time u64,
 # uncompressed_size u64, uncompressed_crc u32 (MCAP spec)
 CHUNK_CRC_OFFSET = 1 + 8 + 8 + 8 + 8
+# What rosbag2 records as ``ros_distro`` ($ROS_DISTRO); the pinned wheels are Jazzy's (issue 10).
+ROS_DISTRO = os.environ.get("ROS_DISTRO") or "jazzy"
+COMPRESSION_FORMATS = ("zstd",)  # MCAP chunk compression, `ros2 bag record --compression-format zstd`
 
 
 def check_output_path(path: Path) -> None:
@@ -79,12 +84,27 @@ def _with_chunk_crc(storage: Any) -> None:
     storage.close_chunk = close_chunk
 
 
+def _with_ros_distro(storage: Any) -> None:
+    """rosbags writes ``ros_distro: rosbags`` into the metadata it embeds in the MCAP file; record
+    the distro as rosbag2 does (metadata.yaml is rewritten after close, :meth:`BagWriter.close`)."""
+    original = storage.close
+
+    def close(version: int, metadata: str) -> None:
+        original(version, metadata.replace("ros_distro: rosbags", f"ros_distro: {ROS_DISTRO}"))
+
+    storage.close = close
+
+
 class BagWriter:
     """Write one rosbag2 bag: ``add_topic`` then ``write`` raw CDR bytes, then ``close``."""
 
     def __init__(self, path: Path | str, *, max_cache_bytes: int = DEFAULT_MAX_CACHE_BYTES,
-                 flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S, types: WriterTypes | None = None) -> None:
+                 flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S, types: WriterTypes | None = None,
+                 compression: str = "") -> None:
         self.path = Path(path)
+        if compression not in ("", "none", *COMPRESSION_FORMATS):
+            raise RecordError(f"compression format {compression!r} is not supported (choose from "
+                              f"{', '.join(COMPRESSION_FORMATS)})")
         check_output_path(self.path)
         if max_cache_bytes <= 0:
             raise RecordError(f"max cache size must be > 0 bytes, got {max_cache_bytes}")
@@ -92,6 +112,11 @@ class BagWriter:
         self.flush_interval_s = float(flush_interval_s)
         self.types = types or WriterTypes()
         self._writer = Writer(self.path, version=ROSBAG2_VERSION, storage_plugin=StoragePlugin.MCAP)
+        if compression == "zstd":
+            # rosbags' MCAP writer compresses each chunk (CompressionMode.STORAGE: zstd chunks, the
+            # summary and metadata.yaml say no bag-level compression, as rosbag2's mcap presets do)
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        self.compression = "zstd" if compression == "zstd" else ""
         existing = next((p for p in (self.path, *self.path.parents) if p.exists()), None)
         try:
             self._writer.open()
@@ -101,6 +126,7 @@ class BagWriter:
             why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
             raise RecordError(f"cannot create bag {self.path}: {why}") from None
         _with_chunk_crc(self._storage)
+        _with_ros_distro(self._storage)
         self._connections: list[Any] = []
         self.counts: list[int] = []
         self.topics: list[tuple[str, str]] = []
@@ -197,6 +223,10 @@ class BagWriter:
             return
         self.closed = True
         self._writer.close()
+        meta = self.path / "metadata.yaml"
+        text = meta.read_text()
+        if "ros_distro: rosbags" in text:
+            atomic_write_text(meta, text.replace("ros_distro: rosbags", f"ros_distro: {ROS_DISTRO}"))
 
     def abort(self) -> None:
         """Stop without summary and metadata (what a crash leaves behind, minus the lost chunk)."""
