@@ -39,7 +39,6 @@ from typing import Any
 
 import numpy as np
 from scipy import optimize, signal
-from scipy.linalg import expm
 
 from ..errors import DataError
 from .pole_test import DEGENERATE_POLE_RATIO, PoleTest, third_pole_test  # noqa: F401 (re-exported)
@@ -258,32 +257,41 @@ def estimate_frf(records: Sequence[StepRecord], segments_per_record: int = SEGME
                  ) -> FrequencyResponse:
     """H = S_yu / S_uu with S_yu = (1/N) conj(F(u)) F(y) (Eqs. 3.1-3.3; the conjugate makes Eq. 3.2's
     product a cross spectrum), averaged over the Hann-windowed segments of all records (Sec. 3.1),
-    and the coherence gamma^2 = |S_yu|^2 / (S_yy S_uu) (Eq. 3.10). Frequencies 0 < f <= fs/2."""
+    and the coherence gamma^2 = |S_yu|^2 / (S_yy S_uu) (Eq. 3.10). Frequencies 0 < f <= fs/2.
+
+    The spectra are scipy.signal's Welch estimates (``csd``/``welch``: non-overlapping periodic Hann
+    segments, no detrending, the mean over segments), scaled back from a one-sided density to
+    Eq. 3.2's (1/N)|F|^2 (issue 10: they agree with the former hand-written FFT loop to ~2e-15 of
+    their peak, tests/test_scipy_equivalence.py). Each record gives its first
+    ``segments_per_record`` segments of the shortest record's segment length."""
     if not records:
         raise DataError("no step records to estimate the frequency response from")
     fs = records[0].sample_rate_hz
     seg = min(r.command.size for r in records) // segments_per_record
     require_length("step record segment", seg, 16)
     win = signal.windows.hann(seg, sym=False)
+    used = seg * segments_per_record
+    kw: dict[str, Any] = dict(fs=fs, window=win, nperseg=seg, noverlap=0, detrend=False, scaling="density",
+                              return_onesided=True, average="mean")
     s_uu = np.zeros(seg // 2 + 1)
     s_yy = np.zeros(seg // 2 + 1)
     s_yu = np.zeros(seg // 2 + 1, dtype=complex)
-    count = 0
     for r in records:
         if r.sample_rate_hz != fs:
             raise DataError("step records have different sample rates")
-        for k in range(segments_per_record):
-            sl = slice(k * seg, (k + 1) * seg)
-            fu = np.fft.rfft(win * r.command[sl])
-            fy = np.fft.rfft(win * r.velocity[sl])
-            s_uu += (np.abs(fu) ** 2) / seg
-            s_yy += (np.abs(fy) ** 2) / seg
-            s_yu += np.conj(fu) * fy / seg
-            count += 1
-    s_uu /= count
-    s_yy /= count
-    s_yu /= count
-    f = np.fft.rfftfreq(seg, 1.0 / fs)
+        u, y = r.command[:used], r.velocity[:used]
+        f, p_uu = signal.welch(u, **kw)
+        s_uu += p_uu
+        s_yy += signal.welch(y, **kw)[1]
+        s_yu += signal.csd(u, y, **kw)[1]  # conj(F(u)) F(y), as Eq. 3.2 needs
+    # density -> (1/N)|F|^2: times fs sum(w^2) / N, and the one-sided doubling undone (not at DC
+    # and, for even N, not at Nyquist), averaged over the records
+    scale = np.full(f.size, fs * float(np.sum(win * win)) / seg / len(records))
+    scale[1:f.size - 1 if seg % 2 == 0 else f.size] *= 0.5
+    s_uu *= scale
+    s_yy *= scale
+    s_yu *= scale
+    count = len(records) * segments_per_record
     keep = f > 0.0
     with np.errstate(divide="ignore", invalid="ignore"):
         h = s_yu / s_uu
@@ -309,19 +317,21 @@ def third_order_tf(omega_n: float, zeta: float, pole: float) -> tuple[np.ndarray
 
 def _zoh_state_space(num: np.ndarray, den: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Ad, Bd, C) of the exact ZOH discretization of the strictly proper num/den (controllable
-    canonical form), from one matrix exponential of [[A, B], [0, 0]] dt."""
+    canonical form), by scipy.signal.cont2discrete (the matrix exponential of [[A, B], [0, 0]] dt;
+    bit for bit what the former hand-written expm gave, tests/test_scipy_equivalence.py)."""
     den = np.asarray(den, dtype=float)
     num = np.asarray(num, dtype=float) / den[0]
     den = den / den[0]
     n = den.size - 1
-    a = np.zeros((n + 1, n + 1))
-    a[0, :n] = -den[1:]
-    a[1:n, : n - 1] = np.eye(n - 1)
-    a[0, n] = 1.0  # B = e_1
-    e = expm(a * dt)
+    a = np.zeros((n, n))
+    a[0, :] = -den[1:]
+    a[1:, : n - 1] = np.eye(n - 1)
+    b = np.zeros((n, 1))
+    b[0, 0] = 1.0  # B = e_1
     c = np.zeros(n)
     c[n - num.size:] = num
-    return e[:n, :n], e[:n, n], c
+    ad, bd, _c, _d, _dt = signal.cont2discrete((a, b, c[None, :], np.zeros((1, 1))), dt, method="zoh")
+    return ad, bd[:, 0], c
 
 
 def zoh_tf(num: np.ndarray, den: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
+from scipy import signal
 
 from . import kernel as K
 from .errors import CommandError
@@ -56,13 +56,13 @@ def state_space(params: PlantParams) -> tuple[np.ndarray, np.ndarray]:
 
 
 def discretize(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretization via the matrix exponential of [[A, B], [0, 0]]."""
+    """Exact zero-order-hold discretization, scipy.signal.cont2discrete's ``zoh`` (the matrix
+    exponential of [[A, B], [0, 0]] dt; bit for bit the former hand-written expm, so ROS == offline
+    and every stored result are unchanged: tests/test_scipy_equivalence.py)."""
     n = a.shape[0]
-    m = np.zeros((n + 1, n + 1))
-    m[:n, :n] = a
-    m[:n, n] = b
-    e = expm(m * dt)
-    return np.ascontiguousarray(e[:n, :n]), np.ascontiguousarray(e[:n, n])
+    ad, bd, _c, _d, _dt = signal.cont2discrete((a, b.reshape(n, 1), np.zeros((1, n)), np.zeros((1, 1))), dt,
+                                               method="zoh")
+    return np.ascontiguousarray(ad), np.ascontiguousarray(bd[:, 0])
 
 
 @dataclass(frozen=True)
