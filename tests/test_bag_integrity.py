@@ -96,9 +96,10 @@ def test_an_altered_chunk_is_detected_by_info_and_the_reader(bag: Path, tmp_path
     np.testing.assert_array_equal(pos, expected)
     assert bag_main(["info", str(bad)]) == 0
     out = capsys.readouterr().out
-    line = next(x for x in out.splitlines() if "CORRUPT CHUNK" in x)
+    assert "Status:            closed cleanly; 1 CORRUPT CHUNK: the data fail their CRC32 check" in out
+    line = next(x for x in out.splitlines() if x.startswith("Corrupt chunk:"))
     assert f"log times {start_ns}..{end_ns} ns), {n_chunk} messages" in line
-    assert f"({start_ns // 10**9}.{start_ns % 10**9:09d})" in line and "CRC32" in line
+    assert f"({start_ns // 10**9}.{start_ns % 10**9:09d})" in line
     assert bag_main(["info", str(bag)]) == 0
     assert "CORRUPT" not in capsys.readouterr().out
 

@@ -65,18 +65,22 @@ def format_info(bag: BagReader) -> str:
     lines.append(_row("Service", "0"))
     lines.append(_row("Service information", ""))
     h = bag.health
+    corrupt = bag.verify()  # reads every chunk once: CRC32 and size
     if h.closed_cleanly:
-        lines.append(_row("Status", "closed cleanly"))
+        status = "closed cleanly"
     else:
-        lines.append(_row("Status", "NOT CLOSED CLEANLY: " + "; ".join(h.problems)
-                          + f"; {h.readable_messages} messages recovered from {h.complete_chunks} complete chunks"
-                          + f" (run `ros2 bag reindex {bag.path}` to make the bag readable by other tools)"))
-    for name, ch, n in bag.verify():
-        lines.append(_row("Status", f"CORRUPT CHUNK: {name}: {ch.describe()}, "
-                                    + (f"{n} messages" if n >= 0 else "messages unknown")
-                                    + f", log time {_stamp(ch.start_ns)} .. {_stamp(ch.end_ns)}: its data fail "
-                                      "their CRC32 check (readers raise an error, or skip it with "
-                                      "BagReader(path, skip_corrupt=True) / `ros2 bag play --skip-corrupt`)"))
+        status = ("NOT CLOSED CLEANLY: " + "; ".join(h.problems)
+                  + f"; {h.readable_messages} messages recovered from {h.complete_chunks} complete chunks"
+                  + f" (run `ros2 bag reindex {bag.path}` to make the bag readable by other tools)")
+    if corrupt:
+        status += (f"; {len(corrupt)} CORRUPT CHUNK{'S' if len(corrupt) > 1 else ''}: the data fail their CRC32 "
+                   "check (readers stop with an error; BagReader(path, skip_corrupt=True) and "
+                   "`ros2 bag play --skip-corrupt` skip them)")
+    lines.append(_row("Status", status))
+    for name, ch, n in corrupt:
+        lines.append(_row("Corrupt chunk", f"{name}: {ch.describe()}, "
+                                           + (f"{n} messages" if n >= 0 else "messages unknown")
+                                           + f", log time {_stamp(ch.start_ns)} .. {_stamp(ch.end_ns)}"))
     custom = bag.custom_data
     if "jlo.received_messages" in custom:
         lines.append(_row("Recorder", f"received {custom['jlo.received_messages']}, written "
