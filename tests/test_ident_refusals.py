@@ -86,3 +86,16 @@ def test_an_offline_bag_is_renamed_into_place_when_complete(tmp_path):
     with pytest.raises(BagError, match="answered mask"):  # fails halfway through writing
         write_run_bag(tmp_path / "bag", np.zeros((11, 20)), np.zeros(10), 1_000_000, answered=np.ones(3, bool))
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_fit_that_fails_its_validation_writes_nothing(tmp_path, capsys):
+    """The same friction experiment with three velocities fits; held to an NRMSE bound it cannot
+    meet, its cross-validation fails it, and nothing is written."""
+    bag = write_bag(tmp_path / "fr", ex.friction_velocities(velocities_rad_s=(1.0, 5.0, 10.0), max_leg_s=1.0))
+    out = tmp_path / "ident"
+    code, err = _identify(capsys, str(bag), "-o", str(out), "--no-report", "--max-nrmse", "1e-9")
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "friction.static_lugre: fails its cross-validation: mean validation NRMSE" in err
+    assert not out.exists()
+    code, err = _identify(capsys, str(bag), "-o", str(out), "--no-report")
+    assert code == 0 and (out / "identified.yaml").exists()

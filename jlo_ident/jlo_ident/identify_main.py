@@ -133,7 +133,7 @@ def run(bags: Sequence[str], experiment: str, output: Path, *, base_params: str 
         full = I.with_identified(base, identified)
     except ParameterError as exc:
         raise IdentError(f"the identified parameters are not a valid plant file: {exc}") from None
-    if validate:
+    if validate and not outcome.failures:  # after a failure nothing is written: no need to close the loop
         from .validate import validate as closed_loop
 
         for er in outcome.results:
