@@ -141,4 +141,7 @@ def test_record_user_errors_are_one_line_exit_2_and_leave_nothing(tmp_path: Path
     assert bag_main(["record", topics.STATE, "-o", str(tmp_path / "n"), "--node-name", "bad-name"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "is not a ROS node name" in err
+    assert bag_main(["record", "/jlo/not a topic", "-o", str(tmp_path / "n")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "'/jlo/not a topic' is not a topic name" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing created

@@ -70,6 +70,14 @@ class RecordOptions:
         for name, value in (("--max-duration", self.max_duration_s), ("--max-size", self.max_size_bytes)):
             if value is not None and value <= 0:
                 raise RecordError(f"{name} must be > 0, got {value}")
+        from rclpy.validate_full_topic_name import validate_full_topic_name
+
+        for t in self.topics:
+            try:
+                validate_full_topic_name(t if t.startswith("/") else "/" + t)
+            except Exception as exc:  # noqa: BLE001 - InvalidTopicNameException: one line
+                why = str(exc).splitlines()[0].split(": ", 1)[-1].rstrip(":")
+                raise RecordError(f"{t!r} is not a topic name: {why}") from None
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.node_name):
             raise RecordError(f"--node-name {self.node_name!r} is not a ROS node name (letters, digits and '_', "
                               "not starting with a digit)")
