@@ -12,7 +12,9 @@ From velocity steps (Sec. 3.1) with the plant disconnected:
 4. the 2nd-order model of Eq. 3.4 and the 3rd-order model of Eq. 3.5 (in the plant's unit-DC
    reading, ``jlo_sim.core.plant.transfer_function``) fitted by nonlinear least squares (the
    thesis's lsqnonlin) on the coherence- and 1/sqrt(f)-weighted log cost of Eq. 3.9, using only
-   the steps below the acceleration limit.
+   the steps below the acceleration limit;
+5. the 3rd pole is kept only when an F-test on Eq. 3.9's cost supports it (:func:`third_pole_test`;
+   issue 9: noise alone gave a pole at 25 krad/s at 4 kHz, above the Nyquist frequency).
 
 Eq. 3.7 as printed reads zeta = sqrt(ln^2 M / (ln^2 M + pi)); the standard relation between the
 overshoot and the damping ratio of a 2nd-order system has pi^2 there, and that is what we
@@ -37,9 +39,9 @@ from typing import Any
 
 import numpy as np
 from scipy import optimize, signal
-from scipy.linalg import expm
 
 from ..errors import DataError
+from .pole_test import DEGENERATE_POLE_RATIO, PoleTest, third_pole_test  # noqa: F401 (re-exported)
 from .results import FitResult
 from .signals import require_finite, require_length
 
@@ -47,7 +49,6 @@ SEGMENTS_PER_RECORD = 3  # Sec. 3.1
 PLATEAU_TOLERANCE = 0.01  # slopes of acceleration-limited steps agree within 1 %
 LINEAR_MARGIN = 0.98  # a step is linear if its model peak acceleration stays below 98 % of the limit
 MIN_PLATEAU_STEPS = 2
-DEGENERATE_POLE_RATIO = 100.0  # a 3rd pole this far above omega_n is not in the data
 
 
 # ---- step records -------------------------------------------------------------------------------
@@ -256,32 +257,41 @@ def estimate_frf(records: Sequence[StepRecord], segments_per_record: int = SEGME
                  ) -> FrequencyResponse:
     """H = S_yu / S_uu with S_yu = (1/N) conj(F(u)) F(y) (Eqs. 3.1-3.3; the conjugate makes Eq. 3.2's
     product a cross spectrum), averaged over the Hann-windowed segments of all records (Sec. 3.1),
-    and the coherence gamma^2 = |S_yu|^2 / (S_yy S_uu) (Eq. 3.10). Frequencies 0 < f <= fs/2."""
+    and the coherence gamma^2 = |S_yu|^2 / (S_yy S_uu) (Eq. 3.10). Frequencies 0 < f <= fs/2.
+
+    The spectra are scipy.signal's Welch estimates (``csd``/``welch``: non-overlapping periodic Hann
+    segments, no detrending, the mean over segments), scaled back from a one-sided density to
+    Eq. 3.2's (1/N)|F|^2 (issue 10: they agree with the former hand-written FFT loop to ~2e-15 of
+    their peak, tests/test_scipy_equivalence.py). Each record gives its first
+    ``segments_per_record`` segments of the shortest record's segment length."""
     if not records:
         raise DataError("no step records to estimate the frequency response from")
     fs = records[0].sample_rate_hz
     seg = min(r.command.size for r in records) // segments_per_record
     require_length("step record segment", seg, 16)
     win = signal.windows.hann(seg, sym=False)
+    used = seg * segments_per_record
+    kw: dict[str, Any] = dict(fs=fs, window=win, nperseg=seg, noverlap=0, detrend=False, scaling="density",
+                              return_onesided=True, average="mean")
     s_uu = np.zeros(seg // 2 + 1)
     s_yy = np.zeros(seg // 2 + 1)
     s_yu = np.zeros(seg // 2 + 1, dtype=complex)
-    count = 0
     for r in records:
         if r.sample_rate_hz != fs:
             raise DataError("step records have different sample rates")
-        for k in range(segments_per_record):
-            sl = slice(k * seg, (k + 1) * seg)
-            fu = np.fft.rfft(win * r.command[sl])
-            fy = np.fft.rfft(win * r.velocity[sl])
-            s_uu += (np.abs(fu) ** 2) / seg
-            s_yy += (np.abs(fy) ** 2) / seg
-            s_yu += np.conj(fu) * fy / seg
-            count += 1
-    s_uu /= count
-    s_yy /= count
-    s_yu /= count
-    f = np.fft.rfftfreq(seg, 1.0 / fs)
+        u, y = r.command[:used], r.velocity[:used]
+        f, p_uu = signal.welch(u, **kw)
+        s_uu += p_uu
+        s_yy += signal.welch(y, **kw)[1]
+        s_yu += signal.csd(u, y, **kw)[1]  # conj(F(u)) F(y), as Eq. 3.2 needs
+    # density -> (1/N)|F|^2: times fs sum(w^2) / N, and the one-sided doubling undone (not at DC
+    # and, for even N, not at Nyquist), averaged over the records
+    scale = np.full(f.size, fs * float(np.sum(win * win)) / seg / len(records))
+    scale[1:f.size - 1 if seg % 2 == 0 else f.size] *= 0.5
+    s_uu *= scale
+    s_yy *= scale
+    s_yu *= scale
+    count = len(records) * segments_per_record
     keep = f > 0.0
     with np.errstate(divide="ignore", invalid="ignore"):
         h = s_yu / s_uu
@@ -307,19 +317,21 @@ def third_order_tf(omega_n: float, zeta: float, pole: float) -> tuple[np.ndarray
 
 def _zoh_state_space(num: np.ndarray, den: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Ad, Bd, C) of the exact ZOH discretization of the strictly proper num/den (controllable
-    canonical form), from one matrix exponential of [[A, B], [0, 0]] dt."""
+    canonical form), by scipy.signal.cont2discrete (the matrix exponential of [[A, B], [0, 0]] dt;
+    bit for bit what the former hand-written expm gave, tests/test_scipy_equivalence.py)."""
     den = np.asarray(den, dtype=float)
     num = np.asarray(num, dtype=float) / den[0]
     den = den / den[0]
     n = den.size - 1
-    a = np.zeros((n + 1, n + 1))
-    a[0, :n] = -den[1:]
-    a[1:n, : n - 1] = np.eye(n - 1)
-    a[0, n] = 1.0  # B = e_1
-    e = expm(a * dt)
+    a = np.zeros((n, n))
+    a[0, :] = -den[1:]
+    a[1:, : n - 1] = np.eye(n - 1)
+    b = np.zeros((n, 1))
+    b[0, 0] = 1.0  # B = e_1
     c = np.zeros(n)
     c[n - num.size:] = num
-    return e[:n, :n], e[:n, n], c
+    ad, bd, _c, _d, _dt = signal.cont2discrete((a, b, c[None, :], np.zeros((1, 1))), dt, method="zoh")
+    return ad, bd[:, 0], c
 
 
 def zoh_tf(num: np.ndarray, den: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -391,6 +403,7 @@ class TfFit:
     message: str
     nfev: int = 0
     initial: tuple[float, ...] = ()
+    pole_at_bound: bool = False
 
     def tf(self) -> tuple[np.ndarray, np.ndarray]:
         if self.order == 2:
@@ -439,11 +452,17 @@ def fit_transfer_function(frf: FrequencyResponse, order: int, omega_n0: float, z
     cost = eq39_cost(frf, model_response(num, den, frf.frequency_hz, fs, domain))
     at_bound = [i for i in range(len(x0)) if min(abs(sol.x[i] - lo[i]), abs(sol.x[i] - hi[i])) < 1e-6]
     msg = str(sol.message)
+    names = ["omega_n", "zeta", "p"]
     if at_bound:
-        names = ["omega_n", "zeta", "p"]
         msg += "; at its bound: " + ", ".join(names[i] for i in at_bound)
-    return TfFit(order, wn, z, pole, cost, bool(sol.success), msg, int(sol.nfev),
-                 tuple(math.exp(v) for v in x0))
+    # omega_n or zeta at a bound of the search box is no fit (issue 9); p at its upper bound means
+    # "no 3rd pole", which the model selection (third_pole_test) decides
+    bounded = [names[i] for i in at_bound if i < 2]
+    success = bool(sol.success) and not bounded
+    if bounded:
+        msg = f"ended at the optimizer bound of {', '.join(bounded)}: {msg}"
+    return TfFit(order, wn, z, pole, cost, success, msg, int(sol.nfev),
+                 tuple(math.exp(v) for v in x0), pole_at_bound=2 in at_bound)
 
 
 # ---- the whole motor identification ------------------------------------------------------------
@@ -459,6 +478,7 @@ class MotorIdentification:
     second: TfFit
     third: TfFit
     domain: str
+    pole_test: PoleTest | None = None
     results: list[FitResult] = field(default_factory=list)
 
 
@@ -527,7 +547,8 @@ def identify_motor(command: np.ndarray, velocity: np.ndarray, sample_rate_hz: fl
     ref, guess, second, frf = _fit_selected(records, metrics, sel, domain)
     third = fit_transfer_function(frf, 3, *guess, domain=domain)
     ident = MotorIdentification(records, metrics, acc, tuple(abs(metrics[i].level_rad_s) for i in sel),
-                                abs(metrics[ref].level_rad_s), guess, frf, second, third, domain)
+                                abs(metrics[ref].level_rad_s), guess, frf, second, third, domain,
+                                third_pole_test(frf, second, third))
     ident.results = motor_results(ident)
     return ident
 
@@ -538,7 +559,9 @@ def motor_results(ident: MotorIdentification) -> list[FitResult]:
     out = [FitResult("motor.acceleration_limit", acc.value_rad_s2 is not None, acc.message,
                      {} if acc.value_rad_s2 is None else {"acceleration_limit_rad_s2": acc.value_rad_s2},
                      details={"levels_rad_s": acc.levels_rad_s, "slopes_rad_s2": acc.slopes_rad_s2,
-                              "plateau_levels_rad_s": acc.plateau_levels_rad_s})]
+                              "plateau_levels_rad_s": acc.plateau_levels_rad_s},
+                     # steps that never reach the limit do not show it: not identified, not a failure
+                     rejected=None if acc.value_rad_s2 is not None else "not identified: " + acc.message)]
     used = ", ".join(f"{v:.4g}" for v in ident.linear_levels_rad_s)
     for fit in (ident.second, ident.third):
         params: dict[str, Any] = {"tf_a1_per_s": 2.0 * fit.zeta * fit.omega_n, "tf_a0_per_s2": fit.omega_n**2,
@@ -548,10 +571,15 @@ def motor_results(ident: MotorIdentification) -> list[FitResult]:
         name = "motor.second_order" if fit.order == 2 else "motor.third_order"
         msg = (f"Eq. {'3.4' if fit.order == 2 else '3.5'} fitted on the FRF of the steps at {used} rad/s "
                f"({ident.domain} model): {fit.message}")
-        if fit.order == 3 and fit.pole is not None and fit.pole > DEGENERATE_POLE_RATIO * fit.omega_n:
-            msg += (f"; p = {fit.pole:.4g} rad/s is more than {DEGENERATE_POLE_RATIO:g} omega_n: the data show no "
-                    "3rd pole and Eq. 3.5 reduces to Eq. 3.4 (p is not written to the parameter file)")
-            params["degenerate"] = True
-        out.append(FitResult(name, fit.success, msg, params, fit.cost,
-                             details={"initial": fit.initial, "nfev": fit.nfev}))
+        rejected = None
+        details: dict[str, Any] = {"initial": fit.initial, "nfev": fit.nfev}
+        if fit.order == 3 and ident.pole_test is not None:
+            t = ident.pole_test
+            details.update(f_statistic=t.f_statistic, f_critical=t.f_critical, dof=t.dof)
+            if t.keep:
+                msg += f"; kept: {t.reason}"
+            else:
+                rejected = f"not written: {t.reason}"
+                msg += "; Eq. 3.5 not supported by the data, Eq. 3.4 stands (p is not written to the parameter file)"
+        out.append(FitResult(name, fit.success, msg, params, fit.cost, details=details, rejected=rejected))
     return out

@@ -77,6 +77,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--qos-profile-overrides-path", type=Path, help="YAML {topic: {reliability, durability, "
                    "history, depth}} for the subscriptions")
     r.add_argument("--node-name", default="jlo_bag_recorder")
+    r.add_argument("--compression-format", choices=("zstd",), default="",
+                   help="compress each MCAP chunk with zstd (readable by rosbags, the mcap reader and rosbag2)")
 
     pl = sub.add_parser("play", help="publish the messages of a bag")
     pl.add_argument("bag_path", type=Path)
@@ -104,11 +106,15 @@ def _parser() -> argparse.ArgumentParser:
                     help="wait until every publisher has a subscriber (default in fast/lockstep mode)")
     pl.add_argument("--wait-timeout", type=_positive_float, default=30.0, metavar="S")
     pl.add_argument("--recover", action="store_true", help="play a bag that was not closed cleanly")
+    pl.add_argument("--skip-corrupt", action="store_true",
+                    help="skip chunks whose data fail their CRC32 check (default: stop with an error)")
     pl.add_argument("--qos-profile-overrides-path", type=Path)
     pl.add_argument("--node-name", default="jlo_bag_player")
 
-    i = sub.add_parser("info", help="print a bag's summary")
+    i = sub.add_parser("info", help="print a bag's summary (rosbag2's layout; problems as warnings on stderr)")
     i.add_argument("bag_path", type=Path)
+    i.add_argument("-t", "--topic-name", action="store_true", help="only display topic names")
+    i.add_argument("-s", "--storage", default="mcap", help="storage plugin (only mcap)")
     x = sub.add_parser("reindex", help="rebuild the summary and metadata.yaml of a bag that was not closed")
     x.add_argument("bag_path", type=Path)
     return p
@@ -131,7 +137,7 @@ def _rcl_args(verb: str, ros_args: list[str]) -> list[str]:
 def _record(a: argparse.Namespace, ros_args: list[str]) -> int:
     from .qos import load_overrides
     from .recorder import RecordOptions, record
-    from .writer import DEFAULT_FLUSH_INTERVAL_S, DEFAULT_MAX_CACHE_BYTES
+    from .writer import DEFAULT_FLUSH_INTERVAL_S, DEFAULT_MAX_CACHE_BYTES, check_output_path
 
     if a.storage != "mcap":
         raise BagError(f"storage {a.storage!r} is not supported: this recorder writes mcap only")
@@ -144,11 +150,13 @@ def _record(a: argparse.Namespace, ros_args: list[str]) -> int:
         flush_interval_s=DEFAULT_FLUSH_INTERVAL_S if a.flush_interval is None else a.flush_interval,
         queue_depth=a.queue_depth, polling_interval_s=a.polling_interval / 1000.0,
         qos_overrides=load_overrides(a.qos_profile_overrides_path) if a.qos_profile_overrides_path else {},
-        node_name=a.node_name)
+        node_name=a.node_name, compression=a.compression_format)
+    check_output_path(out)  # a path the bag cannot be created at: one line, before anything starts
     stop = threading.Event()
     _handle_signals(stop)
-    print(f"[bag record] recording into {out} (Ctrl-C to stop)", file=sys.stderr, flush=True)
-    stats = record(opts, stop=stop, args=_rcl_args("record", ros_args))
+    stats = record(opts, stop=stop, args=_rcl_args("record", ros_args),
+                   started=lambda: print(f"[bag record] recording into {out} (Ctrl-C to stop)", file=sys.stderr,
+                                         flush=True))
     print(stats.report(), flush=True)
     return 0 if stats.lost == 0 else 1
 
@@ -164,7 +172,7 @@ def _play(a: argparse.Namespace, ros_args: list[str]) -> int:
         remaps=remaps, clock_hz=a.clock, mode="fast" if a.fast else "lockstep" if a.lockstep else "timed",
         lockstep_trigger=a.lockstep_trigger, lockstep_ack=a.lockstep_ack, lockstep_timeout_s=a.lockstep_timeout,
         lockstep_resend_s=a.lockstep_resend, wait_for_subscribers=a.wait_for_subscribers,
-        wait_timeout_s=a.wait_timeout, recover=a.recover,
+        wait_timeout_s=a.wait_timeout, recover=a.recover, skip_corrupt=a.skip_corrupt,
         qos_overrides=load_overrides(a.qos_profile_overrides_path) if a.qos_profile_overrides_path else {},
         node_name=a.node_name)
     stop = threading.Event()
@@ -197,7 +205,10 @@ def main(argv: list[str] | None = None) -> int:
         if a.verb == "info":
             from .info import info
 
-            print(info(a.bag_path))
+            text, problems = info(a.bag_path, a.topic_name)
+            print(text)
+            for line in problems:
+                print(f"ros2 bag info: warning: {line}", file=sys.stderr)
             return 0
         if a.verb == "reindex":
             from .info import reindex
