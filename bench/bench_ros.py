@@ -56,16 +56,21 @@ def _qos():
 
 
 # ---- ping-pong ----------------------------------------------------------------------------------
-def echo_main() -> int:
-    """The other end of the ping-pong: answers every /bench/ping with a /bench/pong."""
+def echo_main(gid: bool = False) -> int:
+    """The other end of the ping-pong: answers every /bench/ping with a /bench/pong. With ``gid``
+    (topics /bench/ping_gid, /bench/pong_gid) it subscribes as the plant takes its commands, with
+    the publisher's GID (:class:`jlo_msgs_py.endpoint.GidSubscription`, CDR deserialized in Python):
+    the two ping-pong rates side by side are the cost of telling sources apart by endpoint."""
     import rclpy
     from rclpy.experimental import EventsExecutor
+    from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
 
     rclpy.init()
-    node = rclpy.create_node("bench_echo")
+    node = rclpy.create_node("bench_echo_gid" if gid else "bench_echo")
     q = _qos()
-    pub = node.create_publisher(JointState, "/bench/pong", q)
+    suffix = "_gid" if gid else ""
+    pub = node.create_publisher(JointState, "/bench/pong" + suffix, q)
     out = JointState()
     out.name = ["motor"]
 
@@ -74,7 +79,13 @@ def echo_main() -> int:
         out.velocity = [msg.position[0]]
         pub.publish(out)
 
-    node.create_subscription(JointState, "/bench/ping", on_ping, q)
+    if gid:
+        from jlo_msgs_py.endpoint import GidSubscription
+
+        GidSubscription(node, JointState, "/bench/ping" + suffix, q,
+                        lambda raw, _gid: on_ping(deserialize_message(raw, JointState)))
+    else:
+        node.create_subscription(JointState, "/bench/ping", on_ping, q)
     ex = EventsExecutor()
     ex.add_node(node)
     try:
@@ -85,12 +96,12 @@ def echo_main() -> int:
     return 0
 
 
-def ping_pong(node, ex, n: int) -> float:
+def ping_pong(node, ex, n: int, suffix: str = "") -> float:
     """Round trips per second over ``n`` round trips (after a warm-up of 200)."""
     from sensor_msgs.msg import JointState
 
     q = _qos()
-    pub = node.create_publisher(JointState, "/bench/ping", q)
+    pub = node.create_publisher(JointState, "/bench/ping" + suffix, q)
     msg = JointState()
     msg.name = ["motor", "ankle"]
     msg.velocity = [0.0, 0.0]
@@ -107,9 +118,9 @@ def ping_pong(node, ex, n: int) -> float:
         msg.position = [float(state["count"]), 0.0]
         pub.publish(msg)
 
-    sub = node.create_subscription(JointState, "/bench/pong", on_pong, q)
+    sub = node.create_subscription(JointState, "/bench/pong" + suffix, on_pong, q)
     deadline = time.monotonic() + 30.0
-    while (pub.get_subscription_count() == 0 or node.count_publishers("/bench/pong") == 0) and \
+    while (pub.get_subscription_count() == 0 or node.count_publishers("/bench/pong" + suffix) == 0) and \
             time.monotonic() < deadline:
         ex.spin_once(timeout_sec=0.05)
     # Kick off; resend the first ping until the echo's reader is matched both ways.
@@ -179,10 +190,10 @@ def stop(proc: subprocess.Popen) -> None:
             proc.wait()
 
 
-def lockstep(node, ex, n: int) -> float:
+def lockstep(node, ex, n: int, *extra: str) -> float:
     """Control cycles per wall second over n cycles after a 500-cycle warm-up (1 kHz: = RTF)."""
     warm = 500
-    proc = start_plant(f"node.max_cycles:={warm + n + 10}", "node.lockstep_resend_timeout_s:=0.02")
+    proc = start_plant(f"node.max_cycles:={warm + n + 10}", "node.lockstep_resend_timeout_s:=0.02", *extra)
     ctrl = PdController(node)
     ctrl.mark_at = warm
     try:
@@ -242,8 +253,8 @@ def main() -> int:
     ap.add_argument("--role", default="main", help=argparse.SUPPRESS)
     args = ap.parse_args()
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    if args.role == "echo":
-        return echo_main()
+    if args.role in ("echo", "echo-gid"):
+        return echo_main(gid=args.role == "echo-gid")
 
     import domain_coordinator
 
@@ -258,20 +269,25 @@ def main() -> int:
         ex = EventsExecutor()
         ex.add_node(node)
         echo = subprocess.Popen([sys.executable, __file__, "--role", "echo"], cwd=REPO)
+        echo_gid = subprocess.Popen([sys.executable, __file__, "--role", "echo-gid"], cwd=REPO)
         print(f"bench_ros: domain {domain}, {os.cpu_count()} CPUs, load average "
               f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
-        print(f"{'round':>5} {'ping-pong rt/s':>15} {'lock-step cyc/s':>16} {'RTF':>6} {'lockstep/pingpong':>18}",
-              flush=True)
+        print(f"{'round':>5} {'ping-pong rt/s':>15} {'with GID sub':>13} {'lock-step cyc/s':>16} {'RTF':>6} "
+              f"{'lockstep/pingpong':>18} {'keep-last cyc/s':>16}", flush=True)
         ratios, rtfs = [], []
         try:
             for r in range(args.rounds):
                 pp = ping_pong(node, ex, args.cycles)
+                ppg = ping_pong(node, ex, args.cycles, "_gid")
                 ls = lockstep(node, ex, args.cycles)
+                ls_kl = lockstep(node, ex, args.cycles, "node.lockstep_keep_all:=false")
                 rtfs.append(ls / 1000.0)
                 ratios.append(ls / pp)
-                print(f"{r + 1:>5} {pp:>15.0f} {ls:>16.0f} {ls / 1000.0:>6.2f} {ls / pp:>17.0%}", flush=True)
+                print(f"{r + 1:>5} {pp:>15.0f} {ppg:>13.0f} {ls:>16.0f} {ls / 1000.0:>6.2f} {ls / pp:>17.0%} "
+                      f"{ls_kl:>16.0f}", flush=True)
         finally:
             stop(echo)
+            stop(echo_gid)
         rt = realtime(node, ex, args.realtime_s)
         g = rt.get
         print(f"realtime 1 kHz, {g('cycle', '?')} cycles ({args.realtime_s:g} s with the controller; "

@@ -72,9 +72,13 @@ class QosSpec:
     reliability: str  # "reliable" | "best_effort"
     durability: str  # "volatile" | "transient_local"
     depth: int
+    # Issue 9: the publisher keeps its whole history (keep-all) in lock-step, so a matched reliable
+    # subscriber never misses a sample (back-pressure instead of loss); keep-last `depth` in realtime.
+    lockstep_keep_all: bool = False
 
 
 CYCLE_QOS = QosSpec("reliable", "volatile", 10)
+PLANT_CYCLE_QOS = QosSpec("reliable", "volatile", 10, lockstep_keep_all=True)  # issue 9
 LATCHED_QOS = QosSpec("reliable", "transient_local", 1)
 EVENT_QOS = QosSpec("reliable", "transient_local", 100)
 
@@ -90,19 +94,19 @@ class TopicSpec:
 
 
 TOPICS: tuple[TopicSpec, ...] = (
-    TopicSpec(STATE, "sensor_msgs/msg/JointState", "every control cycle (1 kHz)", CYCLE_QOS, "plant",
+    TopicSpec(STATE, "sensor_msgs/msg/JointState", "every control cycle (1 kHz)", PLANT_CYCLE_QOS, "plant",
               "header.stamp = cycle time; name [motor, ankle]; position [theta_m rad, theta_e rad]; "
               "velocity [dtheta_m rad/s, dtheta_e rad/s]; effort [tau_m Nm (motor torque), "
               "tau_s Nm (loadcell spring torque)]"),
     TopicSpec(COMMAND, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_QOS, "active controller",
               "header.stamp = stamp of the /jlo/state it answers; name [motor]; "
               "velocity [desired motor velocity rad/s]"),
-    TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "every control cycle (lockstep)", CYCLE_QOS, "plant",
+    TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "every control cycle (lockstep)", PLANT_CYCLE_QOS, "plant",
               "clock = simulated time of the cycle just published (only when the plant runs on sim time)"),
     TopicSpec(REFERENCE, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_QOS, "reference",
               "header.stamp = cycle time it belongs to; name [spring_torque]; position [tau_s,des Nm]; "
               "velocity [d tau_s,des / dt Nm/s]"),
-    TopicSpec(GAIT_PHASE, "geometry_msgs/msg/Vector3Stamped", "every control cycle", CYCLE_QOS, "plant",
+    TopicSpec(GAIT_PHASE, "geometry_msgs/msg/Vector3Stamped", "every control cycle", PLANT_CYCLE_QOS, "plant",
               "header.stamp = cycle time; vector.x = gait phase [0, 1) (0 = heel strike); "
               "vector.y = stride index; vector.z = stride period s (nan when the ankle is locked)"),
     TopicSpec(HEEL_STRIKE, "std_msgs/msg/Header", "once per stride", EVENT_QOS, "plant",
@@ -110,7 +114,7 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(DRIVE_STATUS, "diagnostic_msgs/msg/DiagnosticStatus", "on change + 1 Hz", LATCHED_QOS, "plant",
               "level OK (enabled) / WARN (disabled) / ERROR (fault); message = state and reason; "
               "values: state, fault_reason, cycle"),
-    TopicSpec(PLANT_INTERNALS, "std_msgs/msg/Float64MultiArray", "every control cycle", CYCLE_QOS, "plant",
+    TopicSpec(PLANT_INTERNALS, "std_msgs/msg/Float64MultiArray", "every control cycle", PLANT_CYCLE_QOS, "plant",
               "data = [" + ", ".join(INTERNALS_FIELDS) + "] at the end of the cycle; "
               "layout.dim[0].label lists the names; limit_flags bits: "
               + ", ".join(f"{v}={k}" for k, v in LIMIT_BITS.items())),
@@ -143,6 +147,8 @@ def markdown_table() -> str:
     rows = ["| topic | type | rate | QoS | publisher | layout and units |", "|---|---|---|---|---|---|"]
     for t in TOPICS:
         q = f"{t.qos.reliability}, {t.qos.durability}, depth {t.qos.depth}"
+        if t.qos.lockstep_keep_all:
+            q += " (keep-all in lockstep)"
         rows.append(f"| `{t.name}` | `{t.type}` | {t.rate} | {q} | {t.publisher} | {t.layout} |")
     return "\n".join(rows)
 

@@ -15,8 +15,21 @@ Modes (``node.mode``):
   then keeps stepping at the control rate in wall time with the motor stopped ("free-running"),
   so another controller can take over; ``/jlo/drive/reset_fault`` returns to lock-step.
 * ``realtime``: a wall-clock cycle at the control rate (:meth:`PlantNode.spin_realtime`); the
-  newest command is held (ZOH); cycle start jitter, state publish latency, the controller's
-  command delay, overruns and the CPU cost of the busy wait are measured and published.
+  newest command is held (ZOH) for at most ``realtime_max_command_age_cycles``, then the drive
+  ramps the setpoint to 0 at the motor's acceleration limit (quick stop); cycle start jitter,
+  state publish latency, the controller's command delay, overruns and the CPU cost of the busy
+  wait are measured and published.
+
+Command sources are told apart by the publishing endpoint's GID (:mod:`jlo_msgs_py.endpoint`),
+not by ``header.frame_id`` (kept for display): two controllers under one name fault
+``two_sources``. Every drive fault is logged once, at ERROR, when it happens (reason, cycle,
+source); its reset at INFO (issue 9).
+
+Lossless observation (issue 9): in lock-step the per-cycle publishers keep their whole history
+until every matched reliable subscriber acknowledged it (keep-all; a publish that finds the
+history full waits for acknowledgements: back-pressure), so a recorder beside the loop loses
+nothing, and ``start_after_subscribers`` holds cycle 0 until /jlo/state has that many matched
+subscribers, so a recorder started first records from cycle 0.
 
 Topics, types and QoS are those of :mod:`jlo_msgs_py.topics`; messages are built with
 :mod:`jlo_msgs_py.convert`.
@@ -25,7 +38,9 @@ Topics, types and QoS are those of :mod:`jlo_msgs_py.topics`; messages are built
 from __future__ import annotations
 
 import array
+import gc
 import math
+import os
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
@@ -37,11 +52,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from jlo_msgs_py.callbacks import shutdown_safe
 from jlo_msgs_py.config import ParameterError, field_docs, flatten, load, param, read_yaml, strip_ros_params
+from jlo_msgs_py.endpoint import GidSubscription
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
@@ -85,6 +103,17 @@ class NodeParams:
                                             "command must arrive before this part starts) [s]")
     diagnostics_period_s: float = param(1.0, lo=0.05, hi=60.0, doc="period of /diagnostics (wall clock) [s]")
     max_cycles: int = param(0, lo=0, doc="stop after this many control cycles (0 = run until shut down)")
+    # Issue 9: lossless observation of a lock-step run, and real-time scheduling.
+    start_after_subscribers: int = param(0, lo=0, hi=1000,
+                                         doc="hold cycle 0 until /jlo/state has this many matched subscribers "
+                                             "(e.g. 2: a controller and a recorder started first; 0 = start at once)")
+    lockstep_keep_all: bool = param(True, doc="lockstep: per-cycle topics keep every sample until each matched "
+                                              "reliable subscriber acknowledged it (lossless; a publish waits "
+                                              "when the history is full); false: keep-last depth 10")
+    realtime_priority: int = param(50, lo=0, hi=99,
+                                   doc="realtime: SCHED_FIFO priority of the plant's thread where permitted "
+                                       "(0 = leave the scheduler alone); a log line says when it is not")
+    realtime_cpu: int = param(-1, lo=-1, hi=1023, doc="realtime: pin the plant process to this CPU (-1 = no pinning)")
 
     def validate(self) -> None:
         if self.lockstep_watchdog_timeout_s <= self.lockstep_resend_timeout_s:
@@ -146,10 +175,11 @@ def _flatten_nested(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def qos_profile(spec: topics.QosSpec) -> QoSProfile:
-    """The contract's QoS (:mod:`jlo_msgs_py.topics`) as an rclpy profile."""
+def qos_profile(spec: topics.QosSpec, lockstep: bool = False) -> QoSProfile:
+    """The contract's QoS (:mod:`jlo_msgs_py.topics`) as an rclpy profile (the lock-step variant:
+    keep-all where the contract says so)."""
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
+        history=HistoryPolicy.KEEP_ALL if (lockstep and spec.lockstep_keep_all) else HistoryPolicy.KEEP_LAST,
         depth=spec.depth,
         reliability=ReliabilityPolicy.RELIABLE if spec.reliability == "reliable" else ReliabilityPolicy.BEST_EFFORT,
         durability=(DurabilityPolicy.TRANSIENT_LOCAL if spec.durability == "transient_local"
@@ -166,6 +196,7 @@ def _ros_value(value: Any) -> Any:
 _LIMIT_ITEMS = tuple(topics.LIMIT_BITS.items())
 STATS_WINDOW = 8192  # cycles the realtime percentiles are taken over
 _SENT_RING = 64  # send times of the last cycles' states (the command delay of late answers)
+GC_EVERY_CYCLES = 1000  # realtime: a gen-0 collection this often, right after a step (issue 9)
 
 
 class _Window:
@@ -227,21 +258,26 @@ class PlantNode(Node):
         Plant(p).step(0.0)
         self.plant = Plant(p)
         age = self.node_params.realtime_max_command_age_cycles if self.node_params.mode == "realtime" else 0
-        self.drive = Drive(self.drive_params, max_command_age_cycles=age)
+        # Quick stop (issue 9): a stale setpoint ramps to 0 at the motor's acceleration limit (Sec. 5.2).
+        self.drive = Drive(self.drive_params, max_command_age_cycles=age,
+                           quick_stop_step_rad_s=p.motor.acceleration_limit_rad_s2 * p.control_period_ns * 1e-9)
         self._locked = p.gait.mode == "locked"
 
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         cq = qos_profile(topics.CYCLE_QOS)
-        self._pub_state = self.create_publisher(JointState, topics.STATE, cq)
-        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, cq)
-        self._pub_phase = self.create_publisher(Vector3Stamped, topics.GAIT_PHASE, cq)
+        lossless = self.node_params.mode == "lockstep" and self.node_params.lockstep_keep_all
+        pq = qos_profile(topics.PLANT_CYCLE_QOS, lockstep=lossless)  # keep-all in lock-step
+        self._pub_state = self.create_publisher(JointState, topics.STATE, pq)
+        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, pq)
+        self._pub_phase = self.create_publisher(Vector3Stamped, topics.GAIT_PHASE, pq)
         self._pub_heel = self.create_publisher(Header, topics.HEEL_STRIKE, qos_profile(topics.EVENT_QOS))
-        self._pub_internals = self.create_publisher(Float64MultiArray, topics.PLANT_INTERNALS, cq)
+        self._pub_internals = self.create_publisher(Float64MultiArray, topics.PLANT_INTERNALS, pq)
         self._pub_drive = self.create_publisher(DiagnosticStatus, topics.DRIVE_STATUS,
                                                 qos_profile(topics.LATCHED_QOS))
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, cq)
         ctx = self.context  # every callback is quiet once Ctrl-C shut the context down (shutdown_safe)
-        self._sub_cmd = self.create_subscription(JointState, topics.COMMAND, shutdown_safe(ctx, self._on_command), cq)
+        # The command subscription hands the publisher's GID with each message (issue 9).
+        self._sub_cmd = GidSubscription(self, JointState, topics.COMMAND, cq, shutdown_safe(ctx, self._on_command_raw))
         self.create_service(SetBool, topics.SRV_DRIVE_ENABLE, self._on_enable)
         self.create_service(Trigger, topics.SRV_DRIVE_RESET_FAULT, self._on_reset_fault)
 
@@ -271,6 +307,10 @@ class PlantNode(Node):
         self._diag_cpu_ns = time.process_time_ns()
         self._last_stride = None
         self._drive_revision = -1
+        self._faults_logged = 0  # drive.counters.faults already logged (issue 9: each fault once, at ERROR)
+        self.backpressure_waits = 0  # publishes that found a keep-all history full and waited
+        self._gated = self.node_params.start_after_subscribers > 0
+        self._gate_state_since = 0  # when /jlo/state got its subscribers (monotonic ns; 0 = not yet)
         self._diag_wall_ns = time.monotonic_ns()
         self._diag_cycle = 0
         self.finished = False
@@ -293,8 +333,12 @@ class PlantNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.plant.reset()
-        self._publish_cycle()
+        if not self._gated:
+            self._publish_cycle()
         self._publish_drive_status()
+        if self._gated:
+            self.get_logger().info(f"holding cycle 0 until {topics.STATE} has "
+                                   f"{np_.start_after_subscribers} matched subscriber(s)")
         self.get_logger().info(
             f"plant ready: {np_.mode}, {p.control_rate_hz:g} Hz control, {p.physics_rate_hz:g} Hz physics, "
             f"configuration {p.configuration}, gait {p.gait.mode}; drive {self.drive.describe()} "
@@ -328,7 +372,19 @@ class PlantNode(Node):
         return SetParametersResult(successful=True)
 
     # ---- per cycle ------------------------------------------------------------------------
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command_raw(self, raw: bytes, gid: bytes) -> None:
+        if self._gated:
+            return  # cycle 0 is not out yet: nothing can answer it
+        try:
+            msg = deserialize_message(raw, JointState)
+        except Exception:  # noqa: BLE001 - not a JointState at all
+            self.drive.reject()
+            return
+        self._on_command(msg, gid)
+
+    def _on_command(self, msg: JointState, source: Any = None) -> None:
+        """A /jlo/command; ``source`` identifies the publishing endpoint (its GID; None: the
+        message's frame_id, for in-process callers that hand a message directly)."""
         try:
             stamp_ns, value = convert.command_from_msg(msg)
         except convert.ContractError:
@@ -342,9 +398,10 @@ class PlantNode(Node):
                 and self.drive.cycle - cycle < _SENT_RING:  # the first answer per cycle, late ones too
             self._delay_cycle = cycle
             self.command_delay.record(time.monotonic_ns() - self._sent_ns[cycle % _SENT_RING])
-        self.drive.receive(cycle, value, msg.header.frame_id)
+        label = msg.header.frame_id
+        self.drive.receive(cycle, value, label if source is None else source, label)
         if self.drive.revision != self._drive_revision:
-            self._publish_drive_status()
+            self._sync_drive()
         if self.drive.answered and self.node_params.mode == "lockstep" and not self._free_running \
                 and not self.finished:
             self.step()
@@ -362,7 +419,7 @@ class PlantNode(Node):
                     self.limit_hits[name] += 1
         self._publish_cycle()
         if self.drive.revision != self._drive_revision:
-            self._publish_drive_status()
+            self._sync_drive()
         mc = self.node_params.max_cycles
         if mc and self.plant.cycle >= mc:
             self.finished = True
@@ -371,20 +428,21 @@ class PlantNode(Node):
         """Publish /jlo/state first (the controller starts on it), then the rest of the cycle."""
         y = self.plant.y
         stamp_ns = self.plant.stamp_ns
-        self._pub_state.publish(convert.state_to_msg(stamp_ns, y, self._state_msg))
+        publish = self._publish
+        publish(self._pub_state, convert.state_to_msg(stamp_ns, y, self._state_msg))
         self._last_send_ns = time.monotonic_ns()
         self._sent_ns[self.plant.cycle % _SENT_RING] = self._last_send_ns
         np_ = self.node_params
         if np_.publish_clock:
             self._clock_msg.clock = self._state_msg.header.stamp
-            self._pub_clock.publish(self._clock_msg)
+            publish(self._pub_clock, self._clock_msg)
         if np_.publish_gait:
             m = self._phase_msg
             m.header.stamp = self._state_msg.header.stamp
             m.vector.x = float(y[K.Y_PHASE])
             m.vector.y = float(y[K.Y_STRIDE])
             m.vector.z = math.nan if self._locked else self.plant_params.gait.stride_period_s
-            self._pub_phase.publish(m)
+            publish(self._pub_phase, m)
             stride = int(y[K.Y_STRIDE])
             if (self._last_stride is None and y[K.Y_PHASE] == 0.0) or \
                     (self._last_stride is not None and stride != self._last_stride):
@@ -403,29 +461,81 @@ class PlantNode(Node):
             v[8] = y[K.Y_FRICTION]
             v[9] = y[K.Y_PHASE]
             v[10] = y[K.Y_FLAGS]
-            self._pub_internals.publish(convert.internals_to_msg(v, self._internals_msg))
+            publish(self._pub_internals, convert.internals_to_msg(v, self._internals_msg))
 
+    def _publish(self, pub: Any, msg: Any) -> None:
+        """Publish; on a full keep-all history (lock-step, a subscriber behind) wait for the
+        acknowledgements and publish again: back-pressure instead of a lost sample (issue 9)."""
+        try:
+            pub.publish(msg)
+            return
+        except _rclpy.RCLError:
+            if not self.context.ok():
+                raise
+        self.backpressure_waits += 1
+        self.get_logger().warning(f"{pub.topic_name}: a subscriber has not acknowledged the history; the plant "
+                                  "waits for it (lock-step back-pressure)", throttle_duration_sec=5.0)
+        while self.context.ok():
+            pub.wait_for_all_acked(Duration(seconds=1.0))
+            try:
+                pub.publish(msg)
+                return
+            except _rclpy.RCLError:
+                if not self.context.ok():
+                    raise
     def resend_state(self) -> None:
         """Publish the pending /jlo/state again (it was not answered)."""
         self.resends += 1
-        self._pub_state.publish(self._state_msg)
+        self._publish(self._pub_state, self._state_msg)
         self._last_send_ns = time.monotonic_ns()
         # The rest of the pending cycle too (the reused messages still hold it): a subscriber that
         # joined late -- a recorder, a gait-triggered reference node -- gets cycle k complete.
         np_ = self.node_params
         if np_.publish_clock:
-            self._pub_clock.publish(self._clock_msg)
+            self._publish(self._pub_clock, self._clock_msg)
         if np_.publish_gait:
-            self._pub_phase.publish(self._phase_msg)
+            self._publish(self._pub_phase, self._phase_msg)
         if np_.publish_internals:
-            self._pub_internals.publish(self._internals_msg)
+            self._publish(self._pub_internals, self._internals_msg)
 
     # ---- lock-step supervision ------------------------------------------------------------
     @property
     def free_running(self) -> bool:
         return self._free_running
 
+    def _check_gate(self) -> None:
+        """Open the start gate (``start_after_subscribers``): /jlo/state has that many matched
+        subscribers, and every other per-cycle topic has matched each subscriber the graph shows
+        for it (a recorder subscribes to all of them; waited for at most 1 s beyond /jlo/state)."""
+        np_ = self.node_params
+        now = time.monotonic_ns()
+        if self._pub_state.get_subscription_count() < np_.start_after_subscribers:
+            self._gate_state_since = 0
+            return
+        if self._gate_state_since == 0:
+            self._gate_state_since = now
+        others = [(self._pub_clock, np_.publish_clock), (self._pub_phase, np_.publish_gait),
+                  (self._pub_internals, np_.publish_internals)]
+        pending = [pub.topic_name for pub, on in others
+                   if on and pub.get_subscription_count() < self.count_subscribers(pub.topic_name)]
+        if pending and now - self._gate_state_since < 1_000_000_000:
+            return
+        self._gated = False
+        self.get_logger().info(f"{topics.STATE} has {self._pub_state.get_subscription_count()} matched "
+                               f"subscriber(s): starting at cycle 0"
+                               + (f" ({', '.join(pending)} not matched to every subscriber)" if pending else ""))
+        self._publish_cycle()
+        self._last_progress_ns = time.monotonic_ns()
+
+    @property
+    def gated(self) -> bool:
+        """True while cycle 0 is held back (``start_after_subscribers``)."""
+        return self._gated
+
     def _supervise(self) -> None:
+        if self._gated:
+            self._check_gate()
+            return
         if self.node_params.mode != "lockstep" or self.finished:
             return
         now = time.monotonic_ns()
@@ -437,9 +547,8 @@ class PlantNode(Node):
             if self.drive.enabled:
                 self.drive.trip(FaultReason.WATCHDOG,
                                 f"no /jlo/command for cycle {self.plant.cycle} within {silent_s:.2f} s (lockstep)")
-                self.get_logger().warning(f"drive fault: {self.drive.describe()}; free-running with the motor "
-                                          "stopped until /jlo/drive/reset_fault")
-            self._publish_drive_status()
+            self._sync_drive()
+            self.get_logger().info("free-running with the motor stopped until /jlo/drive/reset_fault")
             self._start_free_run()
         elif (now - self._last_send_ns) * 1e-9 > np_.lockstep_resend_timeout_s:
             self.resend_state()
@@ -481,7 +590,7 @@ class PlantNode(Node):
         ok, message = self.drive.reset_fault()
         response.success, response.message = ok, message
         if was_faulted:
-            self.get_logger().info(f"reset_fault: {message}")
+            self.get_logger().info(f"drive fault reset at cycle {self.plant.cycle}: {message}")
         if self._free_running:
             self._stop_free_run()
             if self.node_params.mode == "lockstep":
@@ -534,10 +643,52 @@ class PlantNode(Node):
         """
         if self.node_params.mode != "realtime":
             raise RuntimeError("spin_realtime needs node.mode = realtime")
+        ctx = self.context
+        while self._gated and ctx.ok() and not (until is not None and until()):
+            executor.spin_once(timeout_sec=0.01)
+        self._realtime_setup()
         period = self.period_ns
         clock = time.monotonic_ns
         deadline = clock() + period
-        ctx = self.context
+        # GC (issue 9): every object alive now is frozen out of the collector, and the automatic
+        # collector is off during the loop (a gen-2 pass costs milliseconds); a gen-0 pass runs
+        # every GC_EVERY_CYCLES cycles right after a step, where the cycle has the most slack.
+        gc.collect()
+        gc.freeze()
+        was_enabled = gc.isenabled()
+        gc.disable()
+        since_gc = 0
+        try:
+            self._realtime_loop(executor, until, ctx, period, clock, deadline, since_gc)
+        finally:
+            if was_enabled:
+                gc.enable()
+            gc.unfreeze()
+
+    def _realtime_setup(self) -> None:
+        """SCHED_FIFO and CPU affinity where permitted (``realtime_priority``, ``realtime_cpu``),
+        with one log line saying what was and was not granted."""
+        np_ = self.node_params
+        notes = []
+        if np_.realtime_cpu >= 0:
+            try:
+                os.sched_setaffinity(0, {np_.realtime_cpu})
+                notes.append(f"pinned to CPU {np_.realtime_cpu}")
+            except (OSError, ValueError) as exc:
+                notes.append(f"CPU pinning to {np_.realtime_cpu} refused ({exc})")
+        if np_.realtime_priority > 0:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(np_.realtime_priority))
+                notes.append(f"SCHED_FIFO priority {np_.realtime_priority}")
+            except (OSError, AttributeError) as exc:
+                notes.append(f"SCHED_FIFO not permitted ({getattr(exc, 'strerror', None) or exc}; needs "
+                             "CAP_SYS_NICE or an rtprio limit, e.g. `ulimit -r 99`): running under the normal "
+                             "scheduler, so other processes can delay cycles")
+        if notes:
+            self.get_logger().info("realtime scheduling: " + "; ".join(notes))
+
+    def _realtime_loop(self, executor: Any, until: Callable[[], bool] | None, ctx: Any, period: int,
+                       clock: Callable[[], int], deadline: int, since_gc: int) -> None:
         while ctx.ok() and not self.finished and not (until is not None and until()):
             busy_ns = self.node_params.realtime_busy_wait_s * 1e9
             rem = deadline - clock()
@@ -560,6 +711,10 @@ class PlantNode(Node):
             self.step()
             self.publish_lateness.record(self._last_send_ns - deadline)
             deadline += period
+            since_gc += 1
+            if since_gc >= GC_EVERY_CYCLES:
+                since_gc = 0
+                gc.collect(0)
 
     def jitter_us(self) -> tuple[float, float, float]:
         """(p50, p99, max) of the cycle start lateness [us] (see spin_realtime); nan if none."""
@@ -580,6 +735,21 @@ class PlantNode(Node):
                     KeyValue(key="fault_reason", value=d.fault_reason.value),
                     KeyValue(key="fault_detail", value=d.fault_detail),
                     KeyValue(key="cycle", value=str(self.plant.cycle))])
+
+    def _sync_drive(self) -> None:
+        """The drive changed: log a new fault (once, at ERROR) or quick stop, publish the status."""
+        d = self.drive
+        if d.counters.faults != self._faults_logged:
+            self._faults_logged = d.counters.faults
+            if d.faulted:
+                self.get_logger().error(f"drive fault '{d.fault_reason.value}' at cycle {d.fault_cycle}, source "
+                                        f"{d.fault_source or '(none)'}: {d.fault_detail}; the motor is stopped "
+                                        "until /jlo/drive/reset_fault")
+        if d.quick_stopping:
+            self.get_logger().warning(f"quick stop at cycle {d.cycle}: no command for more than "
+                                      f"{d.max_command_age_cycles} cycle(s), the setpoint ramps to 0 at the "
+                                      "acceleration limit", throttle_duration_sec=1.0)
+        self._publish_drive_status()
 
     def _publish_drive_status(self) -> None:
         self._drive_revision = self.drive.revision
@@ -626,6 +796,8 @@ class PlantNode(Node):
             "busy_wait_percent": f"{busy_pct:.1f}",
             "overruns": self.overruns,
             "schedule_resets": self.schedule_resets,
+            "backpressure_waits": self.backpressure_waits,
+            "gated": self._gated,
         }
         hits = sum(self.limit_hits.values())
         level = DiagnosticStatus.ERROR if self.drive.faulted else (
@@ -639,6 +811,12 @@ class PlantNode(Node):
         arr = DiagnosticArray(status=[plant_status, self.drive_status()])
         arr.header.stamp = convert.time_from_ns(self.plant.stamp_ns)
         return arr
+
+    def destroy_node(self) -> None:
+        sub = getattr(self, "_sub_cmd", None)
+        if sub is not None:
+            sub.destroy()
+        super().destroy_node()
 
     def publish_diagnostics(self) -> None:
         self._pub_diag.publish(self.diagnostics())

@@ -16,17 +16,30 @@ drive in cyclic synchronous velocity mode, reduced to three states:
 Commands are collected per control cycle ("window"): :meth:`Drive.receive` for every command
 that arrives, then :meth:`Drive.advance` closes the window and returns the velocity applied over
 that cycle. A command carries the cycle it answers (``stamp_cycle``, the stamp of the /jlo/state
-it was computed from) and a ``source`` (the sender's name, /jlo/command's ``header.frame_id``).
+it was computed from), a ``source`` that identifies the sender (any hashable; the ROS node passes
+the publishing endpoint's GID, which another process cannot copy -- issue 9) and a ``label`` to
+show in messages (/jlo/command's ``header.frame_id``).
 
 With ``max_command_age_cycles = 0`` (lock-step) only a command stamped for the window's own cycle
 is used; in real-time mode a command up to that many cycles old is still applied (it is the
 newest the drive has, as on a real bus) but counted late.
+
+Quick stop (issue 9; an assumption beyond the thesis, modelled on a CiA 402 drive's quick-stop
+ramp): while enabled, a window closed without a command holds the previous command (ZOH) for at
+most ``max_command_age_cycles`` cycles; from the next missed cycle on, the applied setpoint ramps
+towards 0 by ``quick_stop_step_rad_s`` per cycle (the node passes the motor's acceleration limit
+times the control period, Sec. 5.2: 24678 rad/s^2 * 1 ms), so a frozen controller does not leave
+the motor running at its last speed until the watchdog. A fresh command ends the ramp; the
+watchdog still faults after ``watchdog_cycles``. With ``quick_stop_step_rad_s = inf`` the setpoint
+drops to 0 at once; with None (the default of the pure core) there is no quick stop: the last
+command is held until the watchdog (the behaviour before issue 9).
 """
 
 from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Hashable
 from dataclasses import dataclass
 
 from jlo_msgs_py.config import param
@@ -80,6 +93,7 @@ class DriveCounters:
     faults: int = 0
     watchdog_trips: int = 0
     enables: int = 0
+    quick_stops: int = 0  # stale-command ramps to 0 started (issue 9)
 
 
 class Drive:
@@ -92,11 +106,17 @@ class Drive:
     1.5
     """
 
-    def __init__(self, params: DriveParams, max_command_age_cycles: int = 0) -> None:
+    def __init__(self, params: DriveParams, max_command_age_cycles: int = 0,
+                 quick_stop_step_rad_s: float | None = None) -> None:
         if max_command_age_cycles < 0:
             raise ValueError("max_command_age_cycles must be >= 0")
+        if quick_stop_step_rad_s is not None and not quick_stop_step_rad_s > 0.0:
+            raise ValueError("quick_stop_step_rad_s must be > 0 (or None: no quick stop)")
         self.params = params
         self.max_command_age_cycles = int(max_command_age_cycles)
+        self.quick_stop_step_rad_s = quick_stop_step_rad_s
+        self.fault_source = ""  # label of the source whose command caused the fault ("" = none)
+        self.quick_stopping = False  # the applied setpoint is ramping to 0 (stale command)
         self.counters = DriveCounters()
         self.state = DriveState.DISABLED
         self.fault_reason = FaultReason.NONE
@@ -110,8 +130,9 @@ class Drive:
         self._window_stamp = -1  # stamp of the window's accepted command, -1 = none
         self._window_answered = False  # any command for this cycle, valid or not
         self._consecutive_missed = 0
-        # stamp -> source of the command that answered it, for the last few cycles (two-source check)
-        self._answered_by: dict[int, str] = {}
+        # stamp -> (source, label) of the command that answered it, for the last few cycles
+        # (two-source check)
+        self._answered_by: dict[int, tuple[Hashable, str]] = {}
 
     # ---- state ----------------------------------------------------------------------------
     @property
@@ -131,6 +152,8 @@ class Drive:
         if self.faulted:
             detail = f" ({self.fault_detail})" if self.fault_detail else ""
             return f"fault: {self.fault_reason.value} at cycle {self.fault_cycle}{detail}"
+        if self.quick_stopping:
+            return f"{self.state.value} (quick stop: no command for {self._consecutive_missed} cycles)"
         return self.state.value
 
     def _set_state(self, state: DriveState) -> None:
@@ -139,15 +162,16 @@ class Drive:
             self.revision += 1
 
     # ---- commands -------------------------------------------------------------------------
-    def receive(self, stamp_cycle: int, value: float, source: str = "") -> Verdict:
-        """Register a command for cycle ``stamp_cycle`` from ``source`` (see the module docstring)."""
+    def receive(self, stamp_cycle: int, value: float, source: Hashable = "", label: str | None = None) -> Verdict:
+        """Register a command for cycle ``stamp_cycle`` from ``source`` (see the module docstring);
+        ``label`` names the source in messages (default: ``str(source)``)."""
         c = self.counters
+        name = (str(source) if label is None else label) or "unnamed source"
         if not math.isfinite(value):
             if self.faulted:
                 c.commands_while_fault += 1
                 return Verdict.FAULT
-            self.trip(FaultReason.NON_FINITE_COMMAND, f"{value!r} from {source or 'unnamed source'} "
-                                                     f"for cycle {stamp_cycle}")
+            self.trip(FaultReason.NON_FINITE_COMMAND, f"{value!r} from {name} for cycle {stamp_cycle}", name)
             if stamp_cycle == self.cycle:
                 self._window_answered = True
             return Verdict.FAULT
@@ -156,12 +180,14 @@ class Drive:
             return Verdict.FUTURE
         previous = self._answered_by.get(stamp_cycle)
         if previous is not None:
-            if previous == source:
+            if previous[0] == source:
                 c.duplicate_commands += 1
                 return Verdict.DUPLICATE
             if not self.faulted:
-                self.trip(FaultReason.TWO_SOURCES, f"{previous or 'unnamed'} and {source or 'unnamed'} both "
-                                                   f"commanded cycle {stamp_cycle}")
+                prev_name = previous[1] or "unnamed source"
+                same = " (two endpoints with the same name)" if prev_name == name else ""
+                self.trip(FaultReason.TWO_SOURCES, f"{prev_name} and {name} both commanded cycle {stamp_cycle}{same}",
+                          name)
             else:
                 c.commands_while_fault += 1
             return Verdict.FAULT
@@ -174,7 +200,7 @@ class Drive:
         # second source (real time: the outgoing controller's last command, for k-1, came late,
         # in the window of k, where the incoming controller's first command for k arrives too).
         # Two controllers that both drive answer the same states, which the check above catches.
-        self._answered_by[stamp_cycle] = source
+        self._answered_by[stamp_cycle] = (source, name)
         if stamp_cycle == self.cycle:
             self._window_answered = True
         if self.faulted:
@@ -196,11 +222,21 @@ class Drive:
         if self._window_stamp >= 0:
             self._held_value = self._window_value
             self._consecutive_missed = 0
+            self.quick_stopping = False
         elif self.enabled:
             self.counters.missed_cycles += 1
             self._consecutive_missed += 1
             if self._consecutive_missed >= self.params.watchdog_cycles:
                 self.trip(FaultReason.WATCHDOG, f"no command for {self._consecutive_missed} cycles")
+            elif self.quick_stop_step_rad_s is not None and \
+                    self._consecutive_missed > self.max_command_age_cycles:
+                # Quick stop (module docstring): the stale command is no longer held.
+                if not self.quick_stopping:
+                    self.quick_stopping = True
+                    self.counters.quick_stops += 1
+                    self.revision += 1
+                v, step = self._held_value, self.quick_stop_step_rad_s
+                self._held_value = 0.0 if abs(v) <= step else v - math.copysign(step, v)
         applied = self._held_value if self.enabled else 0.0
         self.cycle += 1
         self._window_stamp = -1
@@ -223,6 +259,7 @@ class Drive:
         self.counters.enables += 1
         self._consecutive_missed = 0
         self._held_value = 0.0
+        self.quick_stopping = False
         self._set_state(DriveState.ENABLED)
 
     def enable(self) -> tuple[bool, str]:
@@ -238,13 +275,17 @@ class Drive:
         self._auto_enable_armed = False
         if self.faulted:
             return True, "drive is in fault; it stays in fault until reset_fault"
+        self.quick_stopping = False
         self._set_state(DriveState.DISABLED)
         return True, "drive disabled"
 
-    def trip(self, reason: FaultReason, detail: str = "") -> None:
-        """Enter FAULT (first reason wins until reset). The node uses it for its wall-clock watchdog."""
+    def trip(self, reason: FaultReason, detail: str = "", source: str = "") -> None:
+        """Enter FAULT (first reason wins until reset). The node uses it for its wall-clock watchdog.
+        ``source`` names the command source that caused it ("" = none, e.g. the watchdog)."""
         if self.faulted:
             return
+        self.fault_source = source
+        self.quick_stopping = False
         self.counters.faults += 1
         if reason is FaultReason.WATCHDOG:
             self.counters.watchdog_trips += 1
@@ -262,6 +303,7 @@ class Drive:
         reason = self.fault_reason.value
         self.fault_reason = FaultReason.NONE
         self.fault_detail = ""
+        self.fault_source = ""
         self._consecutive_missed = 0
         self._held_value = 0.0
         self._auto_enable_armed = self.params.auto_enable

@@ -100,7 +100,9 @@ P_TF_B_MID = 53  # coefficient of u in x2' (b1 of the Eq. 3.5 numerator; 0 for E
 P_TORQUE_MARGIN = 54  # bound of |tau_m - I_c theta_m''| over all reachable states [Nm] (plant.py)
 P_CONTROL_PERIOD_NS = 55  # control period [ns] (an integer, exact as a float)
 P_LOAD_RATIO = 56  # load.transmission_ratio: share of r*theta_e that deflects the spring
-N_PARAMS = 57
+# Issue 9: software endstops brake at the acceleration limit (1) or clamp in one sub-step (0, thesis).
+P_POS_LIMIT_DECEL = 57
+N_PARAMS = 58
 
 # ---- output vector layout (end of a cycle) ----------------------------------------------------
 # The first six entries are what the controller sees on /jlo/state, in that order.
@@ -170,6 +172,7 @@ MotorCoefficients = namedtuple("MotorCoefficients", (
     "bd0", "bd1", "bd2", "bd3",
     "dt", "a_max", "v_max", "connected", "pos_min", "pos_max",
     "a_top", "b_top", "a_mid", "b_mid", "third_order",
+    "pos_decel",  # issue 9: braking envelope before the software endstops
 ))
 MotorCoefficients.__doc__ = "ZOH sub-step matrices and limits of the motor (see ``motor_substep``)."
 
@@ -193,6 +196,7 @@ def motor_coefficients(p: np.ndarray, ad: np.ndarray, bd: np.ndarray) -> MotorCo
         bd[0], bd[1], bd[2], bd[3],
         p[P_DT], p[P_ACC_MAX], p[P_VEL_MAX], p[P_CONNECTED] > 0.5, p[P_POS_MIN], p[P_POS_MAX],
         p[P_TF_A_TOP], p[P_TF_B_TOP], p[P_TF_A_MID], p[P_TF_B_MID], p[P_TF_ORDER] > 2.5,
+        p[P_POS_LIMIT_DECEL] > 0.5,
     )
 
 
@@ -214,6 +218,20 @@ def load_coefficients(p: np.ndarray) -> LoadCoefficients:
 
 # ---- pieces ---------------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy", inline="always")
+def _braking_velocity(x: float, v: float, stop: float, a_max: float, dt: float) -> float:
+    """Largest velocity w at the end of a sub-step of constant acceleration from (x, v) such that
+    the position then, x + (v + w) dt / 2, plus the braking distance w^2 / (2 a_max) is at most
+    ``stop`` (issue 9's braking envelope; moving towards +, mirror the arguments for -). Braking at
+    a_max keeps x + v^2 / (2 a_max) constant exactly, so once inside, the envelope is kept.
+    Returns -inf when no w >= -inf satisfies it (already past the envelope)."""
+    c = x + 0.5 * v * dt - stop
+    disc = a_max * a_max * dt * dt - 8.0 * a_max * c
+    if disc < 0.0:
+        return -math.inf
+    return 0.5 * (-a_max * dt + math.sqrt(disc))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def motor_substep(x0: float, x1: float, x2: float, x3: float, u: float, mc: MotorCoefficients
                   ) -> tuple[float, float, float, float, float, int]:
     """One physics sub-step of the motor. Returns (x0, x1, x2, x3, acceleration, limit bits).
@@ -224,8 +242,15 @@ def motor_substep(x0: float, x1: float, x2: float, x3: float, u: float, mc: Moto
        if only the end-of-step acceleration exceeds it, that is clipped.
     3. Velocity limit (6000 rpm = 628 rad/s safety limit, Ch. 3): velocity clipped, the
        position corrected for the clipped part (trapezoid), acceleration 0.
-    4. Software endstops (connected only, -40/90 rad, Ch. 3): position clamped, a velocity
-       into the stop is zeroed (a hard stop within one sub-step), acceleration 0.
+    4. Software endstops (connected only, -40/90 rad, Ch. 3). ``motor.position_limit_mode``
+       ``clamp`` (the thesis's behaviour): position clamped, a velocity into the stop is zeroed
+       (a hard stop within one sub-step), acceleration 0. ``decelerate`` (default; issue 9, an
+       assumption beyond the thesis, as a drive's software position limit does): a braking
+       envelope first -- the velocity towards a stop is capped so that the position after the
+       sub-step plus the braking distance v^2 / (2 a_max) stays inside the stop
+       (:func:`_braking_velocity`), never reduced by more than a_max dt per sub-step, so the
+       motor decelerates at the acceleration limit and comes to rest at the stop; the clamp
+       then only catches what the envelope could not (a start beyond it).
 
     Tracking anti-windup whenever a limit acted: x2 is set so that x1' = -a_top x1 + x2 + b_top u
     equals the limited acceleration, and for Eq. 3.5 x3 so that x2' = a_top x1'', i.e. x1'' = 0
@@ -257,6 +282,21 @@ def motor_substep(x0: float, x1: float, x2: float, x3: float, u: float, mc: Moto
         accel = 0.0
         flags |= LIMIT_VELOCITY
     if mc.connected:
+        if mc.pos_decel:
+            if n1 > 0.0:
+                v_cap = _braking_velocity(x0, x1, mc.pos_max, a_max, dt)
+                if n1 > v_cap:
+                    n1 = max(v_cap, x1 - a_max * dt, 0.0)
+                    accel = (n1 - x1) / dt
+                    n0 = x0 + 0.5 * (x1 + n1) * dt
+                    flags |= LIMIT_POSITION
+            elif n1 < 0.0:
+                v_cap = _braking_velocity(-x0, -x1, -mc.pos_min, a_max, dt)
+                if -n1 > v_cap:
+                    n1 = -max(v_cap, -x1 - a_max * dt, 0.0)
+                    accel = (n1 - x1) / dt
+                    n0 = x0 + 0.5 * (x1 + n1) * dt
+                    flags |= LIMIT_POSITION
         if n0 > mc.pos_max:
             n0 = mc.pos_max
             if n1 > 0.0:

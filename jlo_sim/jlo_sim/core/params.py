@@ -51,6 +51,11 @@ class MotorParams:
                                 doc="ball screw lead; lambda = lead / 2 pi (Table 2.1)")
     cable_mass_kg: float = param(0.0, lo=0.0, doc="m_c of Eq. 2.4; negligible (Sec. B.1)")
     gravity_m_s2: float = param(9.81, lo=0.0, doc="g of Eq. 2.4 (Table 2.1)")
+    # Issue 9 (assumption beyond the thesis): how the software endstops stop the motor.
+    position_limit_mode: str = param("decelerate", choices=("decelerate", "clamp"),
+                                     doc="decelerate: brake at the acceleration limit so the motor comes to "
+                                         "rest at the endstop; clamp: the thesis's hard stop within one "
+                                         "physics sub-step")
 
     @property
     def screw_ratio_m_rad(self) -> float:

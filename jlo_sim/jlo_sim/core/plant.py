@@ -171,6 +171,7 @@ def kernel_data(params: PlantParams, profile: GaitProfile | None = None) -> Kern
     p[K.P_LOAD_P] = ld.power_law_p
     p[K.P_LOAD_XMAX] = ld.deflection_limit_m
     p[K.P_LOAD_RATIO] = ld.transmission_ratio
+    p[K.P_POS_LIMIT_DECEL] = 1.0 if m.position_limit_mode == "decelerate" else 0.0  # issue 9
     p[K.P_GEO_A] = g.a_m
     p[K.P_GEO_B] = g.b_m
     p[K.P_GEO_ALPHA] = g.alpha_rad
