@@ -329,6 +329,19 @@ class Recorder:
         return stats
 
 
+def _drain(ex: Any, rec: Recorder, quiet_s: float = 0.2, limit_s: float = 2.0) -> None:
+    """On a stop request, take in what the middleware already holds for the recorder (delivered,
+    and acknowledged to its publishers, but not taken yet) before the bag closes: until nothing
+    new arrived for ``quiet_s``, at most ``limit_s`` (issue 9: a recorder beside a lock-step run
+    loses nothing its publishers saw acknowledged)."""
+    end = time.monotonic() + limit_s
+    last, since = rec.received, time.monotonic()
+    while time.monotonic() < end and time.monotonic() - since < quiet_s:
+        ex.spin_once(timeout_sec=0.02)
+        if rec.received != last:
+            last, since = rec.received, time.monotonic()
+
+
 def record(options: RecordOptions, *, stop: threading.Event | None = None, args: list[str] | None = None
            ) -> RecordStats:
     """Record in this process until ``stop`` is set (the CLI sets it on SIGINT/SIGTERM) or a limit hits."""
@@ -347,6 +360,8 @@ def record(options: RecordOptions, *, stop: threading.Event | None = None, args:
         try:
             while not stop.is_set() and not rec.done:
                 ex.spin_once(timeout_sec=0.05)
+            if not rec.done:
+                _drain(ex, rec)
         finally:
             stats = rec.close()
         return stats
