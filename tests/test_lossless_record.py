@@ -14,10 +14,10 @@ import sys
 
 import numpy as np
 import pytest
+from jlo_msgs_py.bag.reader import BagReader
 from rosutil import start_process, stop_process
 
 from jlo_msgs_py import topics
-from jlo_msgs_py.bag.reader import BagReader
 
 N_CYCLES = 2000
 PERIOD_NS = 1_000_000

@@ -203,7 +203,9 @@ class ControllerNode(LifecycleNode):
         self.dt_s = self.period_ns * 1e-9
         self.source = sh.source or self.get_fully_qualified_name()
         q = qos_profile(topics.CYCLE_QOS)
-        self._pub = self.create_lifecycle_publisher(JointState, topics.COMMAND, q)
+        # keep-all (issue 9): a recorder beside a lock-step run misses no command
+        self._pub = self.create_lifecycle_publisher(JointState, topics.COMMAND,
+                                                    qos_profile(topics.spec(topics.COMMAND).qos))
         # raw: the few numbers are read from the serialized bytes (see cdr.py: ~20 us less per message).
         ctx = self.context
         self._subs = [self.create_subscription(JointState, topics.STATE, shutdown_safe(ctx, self._on_state), q,

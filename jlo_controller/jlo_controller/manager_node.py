@@ -38,6 +38,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from jlo_msgs_py.callbacks import shutdown_safe
 from jlo_msgs_py.config import ParameterError, load, param
+from jlo_msgs_py.endpoint import GidSubscription, gid_bytes
 from jlo_sim.core.params import PlantParams
 from lifecycle_msgs.msg import State, Transition, TransitionEvent
 from lifecycle_msgs.srv import ChangeState, GetState
@@ -119,12 +120,6 @@ def _raw_stamp(raw: bytes) -> int:
     little = raw[1] & 1
     sec, nanosec = struct.unpack_from("<iI" if little else ">iI", raw, 4)
     return sec * 1_000_000_000 + nanosec
-
-
-def _raw_frame_id(raw: bytes) -> str:
-    little = raw[1] & 1
-    (n,) = struct.unpack_from("<I" if little else ">I", raw, 12)
-    return raw[16:16 + n - 1].decode("utf-8", "replace") if n else ""
 
 
 class _Procedure:
@@ -230,6 +225,7 @@ class ManagerNode(Node):
         self._proc: _Procedure | None = None
         self._quiet = False
         self._command_waiters: list[tuple[int, str, Future]] = []
+        self._gid_owner: dict[bytes, str] = {}  # /jlo/command endpoint GID -> node (issue 9)
         self._sub_cmd: Any = None
         self.declare_parameter("active_controller", requested or p.initial_controller,
                                ParameterDescriptor(description="the controller that drives /jlo/command; set it "
@@ -279,17 +275,29 @@ class ManagerNode(Node):
     def _on_state(self, raw: bytes) -> None:
         self.last_cycle = _raw_stamp(raw) // self.period_ns
 
-    def _on_command(self, raw: bytes) -> None:
+    def _on_command(self, raw: bytes, gid: bytes) -> None:
+        """A /jlo/command while a switch waits for the new controller's first one. The sender is
+        the publishing endpoint (its GID, issue 9), not the message's frame_id, which any process
+        can copy."""
         if not self._command_waiters:
             return
         stamp = _raw_stamp(raw)
-        source = _raw_frame_id(raw)
         cycle = stamp // self.period_ns
         for entry in list(self._command_waiters):
             k, src, fut = entry
-            if cycle >= k and source == src and not fut.done():
+            if cycle >= k and not fut.done() and gid in self._command_endpoints(src, gid):
                 fut.set_result(cycle)
                 self._command_waiters.remove(entry)
+
+    def _command_endpoints(self, fqn: str, seen: bytes | None = None) -> set[bytes]:
+        """GIDs of the /jlo/command publishers of the node named ``fqn``, from the ROS graph
+        (looked up again when ``seen`` belongs to no node known so far)."""
+        if seen is None or seen not in self._gid_owner:
+            self._gid_owner = {}
+            for info in self.get_publishers_info_by_topic(topics.COMMAND):
+                ns = info.node_namespace.rstrip("/")
+                self._gid_owner[gid_bytes(info.endpoint_gid)] = f"{ns}/{info.node_name}"
+        return {g for g, owner in self._gid_owner.items() if owner == fqn}
 
     def _on_transition(self, name: str, msg: TransitionEvent) -> None:
         label = msg.goal_state.label
@@ -457,6 +465,10 @@ class ManagerNode(Node):
             if not res.successful:
                 raise SwitchError(f"'{target}' refused the window: {res.reason}")
             self._watch_commands()
+            endpoints = self._command_endpoints(self.clients_[target].source)
+            if len(endpoints) > 1:
+                raise SwitchError(f"{len(endpoints)} nodes named '{target}' publish {topics.COMMAND}: the "
+                                  "handover cannot tell them apart (give every controller its own name)")
             waiter = Future()
             self._command_waiters.append((k, self.clients_[target].source, waiter))
             yield from self._ensure(target, "active")
@@ -475,15 +487,22 @@ class ManagerNode(Node):
             self.states[old] = "unknown"
 
     def _watch_commands(self) -> None:
+        # Created once and kept (commands outside a switch return at once in _on_command):
+        # destroying a subscription from inside the executor's callbacks is not safe with the
+        # EventsExecutor of rclpy 7.1.6.
         if self._sub_cmd is None:
-            self._sub_cmd = self.create_subscription(JointState, topics.COMMAND, self._on_command,
-                                                     qos_profile(topics.CYCLE_QOS), raw=True)
+            self._sub_cmd = GidSubscription(self, JointState, topics.COMMAND, qos_profile(topics.CYCLE_QOS),
+                                            self._on_command)
 
     def _stop_watching_commands(self) -> None:
         self._command_waiters.clear()
+
+    def destroy_node(self) -> None:
+        self._command_waiters.clear()
         if self._sub_cmd is not None:
-            self.destroy_subscription(self._sub_cmd)
+            self._sub_cmd.destroy()
             self._sub_cmd = None
+        super().destroy_node()
 
     # ---- events -----------------------------------------------------------------------------
     def _publish_event(self, old: str, target: str, cycle: int, requested_at: int, *,

@@ -87,7 +87,8 @@ class ReferenceNode(Node):
         self._next_stamp = -1  # first stamp not published yet (time-based shapes)
         self._last_gait: tuple[int, float, float] | None = None
         q = qos_profile(topics.CYCLE_QOS)
-        self._pub = self.create_publisher(JointState, topics.REFERENCE, q)
+        # keep-all (issue 9): a recorder beside a lock-step run misses no reference
+        self._pub = self.create_publisher(JointState, topics.REFERENCE, qos_profile(topics.spec(topics.REFERENCE).qos))
         ctx = self.context
         self.create_subscription(JointState, topics.STATE, shutdown_safe(ctx, self._on_state), q,
                                  raw=True)  # only the stamp

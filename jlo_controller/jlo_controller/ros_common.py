@@ -24,9 +24,10 @@ ROS_MANAGED = ("use_sim_time", "start_type_description_service", "qos_overrides.
 
 
 def qos_profile(spec: topics.QosSpec) -> QoSProfile:
-    """The contract's QoS (:mod:`jlo_msgs_py.topics`) as an rclpy profile."""
+    """The contract's QoS (:mod:`jlo_msgs_py.topics`) as an rclpy profile (keep-all where the
+    contract says ``keep_all``: the per-cycle publishers, issue 9)."""
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
+        history=HistoryPolicy.KEEP_ALL if spec.keep_all else HistoryPolicy.KEEP_LAST,
         depth=spec.depth,
         reliability=ReliabilityPolicy.RELIABLE if spec.reliability == "reliable" else ReliabilityPolicy.BEST_EFFORT,
         durability=(DurabilityPolicy.TRANSIENT_LOCAL if spec.durability == "transient_local"

@@ -142,41 +142,64 @@ class GidSubscription:
         return ctypes.string_at(buf.buffer, buf.buffer_length), bytes(info.publisher_gid.data)
 
     def destroy(self) -> None:
+        """Stop delivering and free the subscription. The executor drops the waitable on its next
+        wake-up; the rcl subscription goes once the executor no longer holds it (``__exit__``)."""
         if self._impl is None:
             return
+        self._impl = None  # take() returns None from now on
         try:
             self._node.remove_waitable(self._waitable)
         except Exception:  # noqa: BLE001 - the node is going away anyway
             pass
-        impl, self._impl = self._impl, None
-        impl.destroy_when_not_in_use()
-        self._rcutils.rcutils_uint8_array_fini(ctypes.byref(self._buf))
+        self._waitable.release()
 
 
 class _Waitable(Waitable):  # type: ignore[misc]
-    """The executor's view of a :class:`GidSubscription`: one subscription in the wait set."""
+    """The executor's view of a :class:`GidSubscription`: one subscription in the wait set.
+
+    It owns the rcl subscription: the executor enters it while it watches it, and the
+    subscription (and the take buffer) is freed only once nobody does any more and the owner
+    asked for it (:meth:`release`), since the EventsExecutor clears its callback on a removed
+    waitable later, from its own loop."""
 
     def __init__(self, owner: GidSubscription, callback_group: Any) -> None:
         super().__init__(callback_group)
         self.owner = owner
+        self.impl = owner._impl
         self._index: int | None = None
+        self._users = 0
+        self._released = False
 
     def __enter__(self) -> None:
-        impl = self.owner._impl
-        if impl is not None:
-            impl.__enter__()
+        if self.impl is None:
+            from rclpy.exceptions import InvalidHandle
+
+            raise InvalidHandle("the subscription was destroyed")
+        self._users += 1
+        self.impl.__enter__()
 
     def __exit__(self, t: Any, v: Any, tb: Any) -> None:
-        impl = self.owner._impl
-        if impl is not None:
-            impl.__exit__(t, v, tb)
+        if self.impl is not None and self._users > 0:
+            self.impl.__exit__(t, v, tb)
+            self._users -= 1
+            self._free_if_unused()
+
+    def release(self) -> None:
+        self._released = True
+        self._free_if_unused()
+
+    def _free_if_unused(self) -> None:
+        if self._released and self._users == 0 and self.impl is not None:
+            impl, self.impl = self.impl, None
+            impl.destroy_when_not_in_use()
+            self.owner._rcutils.rcutils_uint8_array_fini(ctypes.byref(self.owner._buf))
 
     def get_num_entities(self) -> NumberOfEntities:
         return NumberOfEntities(num_subs=1)
 
     def add_to_wait_set(self, wait_set: Any) -> None:
-        if self.owner._impl is not None:
-            self._index = wait_set.add_subscription(self.owner._impl)
+        if self.impl is not None:
+            self._index = wait_set.add_subscription(self.impl)
 
     def is_ready(self, wait_set: Any) -> bool:
         return self._index is not None and bool(wait_set.is_ready("subscription", self._index))

@@ -72,15 +72,24 @@ class QosSpec:
     reliability: str  # "reliable" | "best_effort"
     durability: str  # "volatile" | "transient_local"
     depth: int
-    # Issue 9: the publisher keeps its whole history (keep-all) in lock-step, so a matched reliable
-    # subscriber never misses a sample (back-pressure instead of loss); keep-last `depth` in realtime.
-    lockstep_keep_all: bool = False
+    # Issue 9: "keep_all": the publisher keeps every sample until each matched reliable subscriber
+    # acknowledged it (a publish waits when the history is full: back-pressure instead of loss);
+    # "keep_all_lockstep": keep-all when the plant runs in lock-step, keep-last `depth` in realtime.
+    history: str = "keep_last"
+
+    @property
+    def keep_all(self) -> bool:
+        return self.history == "keep_all"
 
 
 CYCLE_QOS = QosSpec("reliable", "volatile", 10)
-PLANT_CYCLE_QOS = QosSpec("reliable", "volatile", 10, lockstep_keep_all=True)  # issue 9
 LATCHED_QOS = QosSpec("reliable", "transient_local", 1)
 EVENT_QOS = QosSpec("reliable", "transient_local", 100)
+# Issue 9: what the per-cycle publishers of a lock-step run offer (the plant's: keep-all in
+# lock-step only, so a stalled subscriber never stalls a real-time plant; the controllers' and
+# the reference's: always, they cannot know the plant's mode).
+PLANT_CYCLE_QOS = QosSpec("reliable", "volatile", 10, "keep_all_lockstep")
+CYCLE_PUB_QOS = QosSpec("reliable", "volatile", 10, "keep_all")
 
 
 @dataclass(frozen=True)
@@ -98,12 +107,12 @@ TOPICS: tuple[TopicSpec, ...] = (
               "header.stamp = cycle time; name [motor, ankle]; position [theta_m rad, theta_e rad]; "
               "velocity [dtheta_m rad/s, dtheta_e rad/s]; effort [tau_m Nm (motor torque), "
               "tau_s Nm (loadcell spring torque)]"),
-    TopicSpec(COMMAND, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_QOS, "active controller",
+    TopicSpec(COMMAND, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_PUB_QOS, "active controller",
               "header.stamp = stamp of the /jlo/state it answers; name [motor]; "
               "velocity [desired motor velocity rad/s]"),
     TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "every control cycle (lockstep)", PLANT_CYCLE_QOS, "plant",
               "clock = simulated time of the cycle just published (only when the plant runs on sim time)"),
-    TopicSpec(REFERENCE, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_QOS, "reference",
+    TopicSpec(REFERENCE, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_PUB_QOS, "reference",
               "header.stamp = cycle time it belongs to; name [spring_torque]; position [tau_s,des Nm]; "
               "velocity [d tau_s,des / dt Nm/s]"),
     TopicSpec(GAIT_PHASE, "geometry_msgs/msg/Vector3Stamped", "every control cycle", PLANT_CYCLE_QOS, "plant",
@@ -146,9 +155,9 @@ SERVICES = (
 def markdown_table() -> str:
     rows = ["| topic | type | rate | QoS | publisher | layout and units |", "|---|---|---|---|---|---|"]
     for t in TOPICS:
-        q = f"{t.qos.reliability}, {t.qos.durability}, depth {t.qos.depth}"
-        if t.qos.lockstep_keep_all:
-            q += " (keep-all in lockstep)"
+        q = f"{t.qos.reliability}, {t.qos.durability}, " + {
+            "keep_last": f"depth {t.qos.depth}", "keep_all": "keep-all",
+            "keep_all_lockstep": f"keep-all in lockstep, depth {t.qos.depth} in realtime"}[t.qos.history]
         rows.append(f"| `{t.name}` | `{t.type}` | {t.rate} | {q} | {t.publisher} | {t.layout} |")
     return "\n".join(rows)
 

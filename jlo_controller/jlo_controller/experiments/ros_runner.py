@@ -62,8 +62,6 @@ RESEND_TIMEOUT_S = 0.05
 # not in the scores): a DDS writer that goes away takes the samples a lagging reader has not
 # fetched yet with it, so the scenario's last cycles must not be the plant's last words.
 TAIL_CYCLES = 250
-# A run whose bag misses cycles (IncompleteRecordingError) is repeated this many times.
-RECORDING_RETRIES = 2
 MATCH_MARGIN_S = 0.3  # after the recorder subscribed to /jlo/command, before the first command
 MANAGER_NODE = "controller_manager"
 # The manager puts a switch at (newest cycle it saw) + this lead; the runner asks that many cycles
@@ -470,17 +468,11 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
         traces: list[RunTrace] = []
         bags: dict[str, Path] = {}
         for plan in plans(scenario):
-            for attempt in range(RECORDING_RETRIES + 1):
-                run = RosRun(scenario, plan, out_dir / (offline_slug(plan.label)), progress, timeout_s)
-                try:
-                    trace, info = run.execute()
-                    break
-                except IncompleteRecordingError as exc:
-                    if attempt == RECORDING_RETRIES:
-                        raise
-                    progress(f"[ros] {scenario.name} / {plan.label}: the bag is incomplete ({exc}); "
-                             f"the run is repeated ({attempt + 1} of {RECORDING_RETRIES})")
-            info["attempts"] = attempt + 1
+            # No repeat on an incomplete bag (issue 9): the plant's per-cycle topics keep every
+            # sample until the recorder acknowledged it, so a missing cycle is a bug, reported
+            # (IncompleteRecordingError), never hidden by running again.
+            run = RosRun(scenario, plan, out_dir / (offline_slug(plan.label)), progress, timeout_s)
+            trace, info = run.execute()
             progress(f"[ros] {scenario.name} / {plan.label}: {run.n} cycles in {info['wall_s']:.1f} s "
                      f"({info['real_time_factor']:.2f}x real time; start-up and shut-down {info['setup_s']:.1f} s: "
                      f"{_timings_text(info['timings'])}), "
