@@ -250,6 +250,9 @@ def main() -> int:
     ap.add_argument("--cycles", type=int, default=5000, help="cycles per lock-step / ping-pong round")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--realtime-s", type=float, default=6.0, help="wall seconds of the realtime run")
+    ap.add_argument("--realtime-only", action="store_true",
+                    help="skip the ping-pong and lock-step rounds (e.g. a 60 s realtime run, or against an older "
+                         "plant: run this script with that checkout's venv python)")
     ap.add_argument("--role", default="main", help=argparse.SUPPRESS)
     args = ap.parse_args()
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -276,7 +279,7 @@ def main() -> int:
               f"{'lockstep/pingpong':>18} {'keep-last cyc/s':>16}", flush=True)
         ratios, rtfs = [], []
         try:
-            for r in range(args.rounds):
+            for r in range(0 if args.realtime_only else args.rounds):
                 pp = ping_pong(node, ex, args.cycles)
                 ppg = ping_pong(node, ex, args.cycles, "_gid")
                 ls = lockstep(node, ex, args.cycles)
@@ -302,9 +305,13 @@ def main() -> int:
               f"drive {g('drive_state', '?')}; busy wait {g('busy_wait_percent', '?')} % of wall time, plant CPU "
               f"{g('cpu_percent', '?')} % of a core (last diagnostics period), rtf {g('real_time_factor', '?')}")
         p99 = float(rt.get("jitter_p99_us", "nan"))
-        print(f"targets: lock-step >= 2x real time: {min(rtfs):.2f}x {'ok' if min(rtfs) >= 2 else 'MISSED'}; "
-              f">= 60 % of ping-pong: {min(ratios):.0%} {'ok' if min(ratios) >= 0.6 else 'MISSED'}; "
-              f"realtime p99 <= 200 us: {p99:.0f} us {'ok' if p99 <= 200 else 'MISSED'}")
+        cycles = float(rt.get("cycle", "nan"))
+        missed = float(rt.get("commands.missed_cycles", "nan"))
+        print(f"  missed cycles per 10000: {1e4 * missed / cycles:.1f} (target <= 1, issue 9)")
+        if rtfs:
+            print(f"targets: lock-step >= 2x real time: {min(rtfs):.2f}x {'ok' if min(rtfs) >= 2 else 'MISSED'}; "
+                  f">= 60 % of ping-pong: {min(ratios):.0%} {'ok' if min(ratios) >= 0.6 else 'MISSED'}; "
+                  f"realtime p99 <= 200 us: {p99:.0f} us {'ok' if p99 <= 200 else 'MISSED'}")
         print("(2 cores shared with whatever else runs now: figures vary with the machine's load)")
         node.destroy_node()
         rclpy.try_shutdown()

@@ -498,9 +498,10 @@ class ManagerNode(Node):
         self._command_waiters.clear()
 
     def destroy_node(self) -> None:
-        self._command_waiters.clear()
-        if self._sub_cmd is not None:
-            self._sub_cmd.destroy()
+        sub = getattr(self, "_sub_cmd", None)  # absent when __init__ failed on a parameter
+        if sub is not None:
+            self._command_waiters.clear()
+            sub.destroy()
             self._sub_cmd = None
         super().destroy_node()
 

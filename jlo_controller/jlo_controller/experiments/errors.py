@@ -20,9 +20,9 @@ class RunError(ExperimentError, RuntimeError):
 
 
 class IncompleteRecordingError(RunError):
-    """The bag of a run misses cycles: the recorder did not receive everything the graph published
-    (on a machine under heavy load its DDS reader can fall further behind than the publishers'
-    history of 10 messages). The run itself was fine; the runner repeats it."""
+    """The bag of a run misses cycles: the recorder did not receive everything the graph published.
+    Since issue 9 the per-cycle publishers are keep-all (a lagging recorder slows the loop down
+    instead of losing samples), so this is a bug to report; the runner does not repeat the run."""
 
 
 class AgreementError(ExperimentError, RuntimeError):
