@@ -27,6 +27,7 @@ import gc
 import importlib
 import queue
 import re
+import shutil
 import sys
 import threading
 import time
@@ -61,6 +62,7 @@ class RecordOptions:
     polling_interval_s: float = 0.1
     qos_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
     node_name: str = "jlo_bag_recorder"
+    compression: str = ""  # "zstd": MCAP chunk compression (--compression-format zstd; issue 10)
 
     def __post_init__(self) -> None:
         if not (self.topics or self.all_topics or self.regex):
@@ -68,6 +70,17 @@ class RecordOptions:
         for name, value in (("--max-duration", self.max_duration_s), ("--max-size", self.max_size_bytes)):
             if value is not None and value <= 0:
                 raise RecordError(f"{name} must be > 0, got {value}")
+        from rclpy.validate_full_topic_name import validate_full_topic_name
+
+        for t in self.topics:
+            try:
+                validate_full_topic_name(t if t.startswith("/") else "/" + t)
+            except Exception as exc:  # noqa: BLE001 - InvalidTopicNameException: one line
+                why = str(exc).splitlines()[0].split(": ", 1)[-1].rstrip(":")
+                raise RecordError(f"{t!r} is not a topic name: {why}") from None
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.node_name):
+            raise RecordError(f"--node-name {self.node_name!r} is not a ROS node name (letters, digits and '_', "
+                              "not starting with a digit)")
         if self.queue_depth < 1:
             raise RecordError(f"--queue-depth must be >= 1, got {self.queue_depth}")
         if self.flush_interval_s < 0:
@@ -146,7 +159,7 @@ class Recorder:
 
         self.options = options
         self._bag = BagWriter(options.output, max_cache_bytes=options.max_cache_bytes,
-                              flush_interval_s=options.flush_interval_s)
+                              flush_interval_s=options.flush_interval_s, compression=options.compression)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._stats: list[TopicStats] = []
         self._subscribed: dict[str, Any] = {}
@@ -160,9 +173,14 @@ class Recorder:
         self._regex = re.compile(options.regex) if options.regex else None
         self._exclude = re.compile(options.exclude) if options.exclude else None
         self._explicit = tuple(t if t.startswith("/") else "/" + t for t in options.topics)
-        self.node = rclpy.create_node(
-            options.node_name, context=context, start_parameter_services=False,
-            parameter_overrides=[Parameter("use_sim_time", value=bool(options.use_sim_time))])
+        try:
+            self.node = rclpy.create_node(
+                options.node_name, context=context, start_parameter_services=False,
+                parameter_overrides=[Parameter("use_sim_time", value=bool(options.use_sim_time))])
+        except Exception as exc:  # noqa: BLE001 - e.g. an invalid --node-name: one line, no bag left
+            self._bag.abort()
+            shutil.rmtree(options.output, ignore_errors=True)
+            raise RecordError(f"cannot start the recorder node: {str(exc).splitlines()[0]}") from None
         self._clock = self.node.get_clock()
         self._thread = threading.Thread(target=self._write_loop, name="bag-writer", daemon=True)
         self._thread.start()
@@ -342,18 +360,25 @@ def _drain(ex: Any, rec: Recorder, quiet_s: float = 0.2, limit_s: float = 2.0) -
             last, since = rec.received, time.monotonic()
 
 
-def record(options: RecordOptions, *, stop: threading.Event | None = None, args: list[str] | None = None
-           ) -> RecordStats:
-    """Record in this process until ``stop`` is set (the CLI sets it on SIGINT/SIGTERM) or a limit hits."""
+def record(options: RecordOptions, *, stop: threading.Event | None = None, args: list[str] | None = None,
+           started: Any = None) -> RecordStats:
+    """Record in this process until ``stop`` is set (the CLI sets it on SIGINT/SIGTERM) or a limit hits.
+    ``started()`` is called once the bag and the node exist (the CLI announces the recording then,
+    so that an error before is its only line)."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
 
     stop = stop or threading.Event()
     ctx = rclpy.context.Context()
-    rclpy.init(args=args, context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - malformed --ros-args
+        raise RecordError(f"bad ROS arguments: {str(exc).splitlines()[0]}") from None
     try:
         rec = Recorder(ctx, options)
+        if started is not None:
+            started()
         ex = EventsExecutor(context=ctx)
         ex.add_node(rec.node)
         gc.freeze()  # full collections would scan every object of the set-up: keep them out
