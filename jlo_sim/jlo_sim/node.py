@@ -643,9 +643,6 @@ class PlantNode(Node):
         while self._gated and ctx.ok() and not (until is not None and until()):
             executor.spin_once(timeout_sec=0.01)
         self._realtime_setup()
-        period = self.period_ns
-        clock = time.monotonic_ns
-        deadline = clock() + period
         # GC (issue 9): every object alive now is frozen out of the collector, and the automatic
         # collector is off during the loop (a gen-2 pass costs milliseconds); a gen-0 pass runs
         # every GC_EVERY_CYCLES cycles right after a step, where the cycle has the most slack.
@@ -654,6 +651,9 @@ class PlantNode(Node):
         was_enabled = gc.isenabled()
         gc.disable()
         since_gc = 0
+        period = self.period_ns
+        clock = time.monotonic_ns
+        deadline = clock() + period
         try:
             self._realtime_loop(executor, until, ctx, period, clock, deadline, since_gc)
         finally:
