@@ -61,3 +61,36 @@ def test_a_fault_is_logged_once_at_error_and_its_reset_too(ros_context, capfd):
     first = errors[0]
     assert "non_finite_command" in first and f"cycle {bad_from}" in first and "ctrl_nan" in first
     assert any("[INFO]" in line and "drive fault reset" in line for line in err.splitlines()), err
+
+
+def test_command_read_from_cdr_equals_rclpys_deserialization():
+    """The plant reads /jlo/command from the bytes (convert.command_from_cdr): same numbers and
+    the same refusals as rclpy's message object through convert.command_from_msg."""
+    import pytest
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from jlo_msgs_py import convert
+
+    cases = []
+    for frame in ("", "a", "/pd_star", "/ns/feedback_linearizing_x"):
+        for names in ([], ["motor"], ["motor", "ankle"], ["m"]):
+            for pos in ([], [1.5], [1.0, 2.0, 3.0]):
+                for vel in ([], [-3.25], [math.nan], [1.0, 2.0]):
+                    m = JointState()
+                    m.header.stamp.sec, m.header.stamp.nanosec = 12, 345_000_000
+                    m.header.frame_id, m.name, m.position, m.velocity = frame, names, pos, vel
+                    cases.append(m)
+    for m in cases:
+        raw = serialize_message(m)
+        try:
+            want = (*convert.command_from_msg(m), m.header.frame_id)
+        except convert.ContractError:
+            with pytest.raises(convert.ContractError):
+                convert.command_from_cdr(raw)
+            continue
+        got = convert.command_from_cdr(raw)
+        assert got[0] == want[0] and got[2] == want[2]
+        assert got[1] == want[1] or (math.isnan(got[1]) and math.isnan(want[1]))
+    with pytest.raises(convert.ContractError):
+        convert.command_from_cdr(serialize_message(cases[0])[:10] + b"\x00" * 8)

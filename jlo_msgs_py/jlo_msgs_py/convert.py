@@ -7,6 +7,8 @@ trip through a message is exact.
 
 from __future__ import annotations
 
+import math
+import struct
 from dataclasses import dataclass
 from typing import Any
 
@@ -146,3 +148,59 @@ def internals_from_msg(msg: Float64MultiArray) -> dict[str, float]:
     names = msg.layout.dim[0].label.split(",") if msg.layout.dim else list(topics.INTERNALS_FIELDS)
     # strict=False: a publisher may send more values than it labels; the labelled ones count.
     return dict(zip(names, (float(v) for v in msg.data), strict=False))
+
+
+# ---- /jlo/command straight from its serialized bytes (issue 9) -----------------------------
+# The plant takes commands as CDR bytes with the publisher's GID (jlo_msgs_py.endpoint); rclpy's
+# deserialize_message costs ~100 us per call on the loaded 2-core machine, reading the three
+# fields from the bytes a few microseconds. Plain little-endian CDR (what Fast DDS writes);
+# anything else goes through rclpy.
+_CDR_U32 = struct.Struct("<I")
+_CDR_STAMP = struct.Struct("<iI")
+_CDR_F64 = struct.Struct("<d")
+
+
+def _cdr_align(off: int, n: int) -> int:
+    return 4 + ((off - 4 + n - 1) & ~(n - 1))  # alignment counts from the end of the 4-byte header
+
+
+def command_from_cdr(raw: bytes) -> tuple[int, float, str]:
+    """(stamp_ns, desired motor velocity rad/s, header.frame_id) of a serialized /jlo/command, with
+    :func:`command_from_msg`'s checks. Raises ContractError on a malformed command."""
+    if not (len(raw) >= 16 and raw[0] == 0 and raw[1] == 1):
+        from rclpy.serialization import deserialize_message
+
+        try:
+            msg = deserialize_message(raw, JointState)
+        except Exception as exc:  # noqa: BLE001 - not a JointState at all
+            raise ContractError(f"{topics.COMMAND}: not a sensor_msgs/JointState ({exc})") from None
+        stamp, value = command_from_msg(msg)
+        return stamp, value, msg.header.frame_id
+    try:
+        sec, nanosec = _CDR_STAMP.unpack_from(raw, 4)
+        (n,) = _CDR_U32.unpack_from(raw, 12)
+        frame = raw[16:16 + n - 1].decode("utf-8", "replace") if n else ""
+        off = _cdr_align(16 + n, 4)
+        (count,) = _CDR_U32.unpack_from(raw, off)
+        off += 4
+        names = []
+        for _ in range(count):
+            off = _cdr_align(off, 4)
+            (n,) = _CDR_U32.unpack_from(raw, off)
+            names.append(raw[off + 4:off + 4 + n - 1].decode("utf-8", "replace"))
+            off += 4 + n
+        off = _cdr_align(off, 4)
+        (n_pos,) = _CDR_U32.unpack_from(raw, off)
+        off += 4
+        if n_pos:
+            off = _cdr_align(off, 8) + 8 * n_pos
+        off = _cdr_align(off, 4)
+        (n_vel,) = _CDR_U32.unpack_from(raw, off)
+        off += 4
+        value = _CDR_F64.unpack_from(raw, _cdr_align(off, 8))[0] if n_vel == 1 else math.nan
+    except (struct.error, IndexError) as exc:
+        raise ContractError(f"{topics.COMMAND}: truncated message ({exc})") from None
+    if n_vel != 1 or (names and names != list(topics.COMMAND_JOINT_NAMES)):
+        raise ContractError(f"{topics.COMMAND} must carry name ['motor'] and exactly one velocity; got "
+                            f"names {names} and {n_vel} velocities")
+    return sec * 1_000_000_000 + nanosec, value, frame

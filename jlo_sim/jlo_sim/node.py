@@ -60,7 +60,6 @@ from rclpy.duration import Duration
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
@@ -369,23 +368,18 @@ class PlantNode(Node):
 
     # ---- per cycle ------------------------------------------------------------------------
     def _on_command_raw(self, raw: bytes, gid: bytes) -> None:
+        """A /jlo/command as CDR bytes with its publisher's GID (:mod:`jlo_msgs_py.endpoint`): the
+        GID identifies the source, ``header.frame_id`` names it (issue 9)."""
         if self._gated:
             return  # cycle 0 is not out yet: nothing can answer it
         try:
-            msg = deserialize_message(raw, JointState)
-        except Exception:  # noqa: BLE001 - not a JointState at all
-            self.drive.reject()
-            return
-        self._on_command(msg, gid)
-
-    def _on_command(self, msg: JointState, source: Any = None) -> None:
-        """A /jlo/command; ``source`` identifies the publishing endpoint (its GID; None: the
-        message's frame_id, for in-process callers that hand a message directly)."""
-        try:
-            stamp_ns, value = convert.command_from_msg(msg)
+            stamp_ns, value, label = convert.command_from_cdr(raw)
         except convert.ContractError:
             self.drive.reject()
             return
+        self._on_command(stamp_ns, value, label, gid)
+
+    def _on_command(self, stamp_ns: int, value: float, label: str, source: Any) -> None:
         cycle, rest = divmod(stamp_ns, self.period_ns)
         if rest:  # not a cycle stamp: it cannot answer any published state
             self.drive.reject()
@@ -394,8 +388,7 @@ class PlantNode(Node):
                 and self.drive.cycle - cycle < _SENT_RING:  # the first answer per cycle, late ones too
             self._delay_cycle = cycle
             self.command_delay.record(time.monotonic_ns() - self._sent_ns[cycle % _SENT_RING])
-        label = msg.header.frame_id
-        self.drive.receive(cycle, value, label if source is None else source, label)
+        self.drive.receive(cycle, value, source, label)
         if self.drive.revision != self._drive_revision:
             self._sync_drive()
         if self.drive.answered and self.node_params.mode == "lockstep" and not self._free_running \
