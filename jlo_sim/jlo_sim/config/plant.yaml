@@ -37,6 +37,9 @@ plant:
       screw_lead_m: 0.005           # lambda = 0.005 / 2 pi m/rad (Table 2.1)
       cable_mass_kg: 0.0            # m_c of Eq. 2.4, negligible (Sec. B.1)
       gravity_m_s2: 9.81            # Table 2.1
+      # issue 11: motion = the motor's acceleration is limited (measured plateau, Sec. 3.2; default);
+      # command_derivative = Eq. 3.11 read literally (sat on d/dt of the command; docs/plant_model.md)
+      acceleration_limit_mode: motion
     spring:
       motor_side_model: power_law   # Eq. 4.3 (chosen, Sec. 4.3); polynomial = Eq. 4.1 with Eq. 4.7
       power_law_k: 49039.0          # k_s,m [N/m^p], Sec. 4.2

@@ -100,7 +100,15 @@ P_TF_B_MID = 53  # coefficient of u in x2' (b1 of the Eq. 3.5 numerator; 0 for E
 P_TORQUE_MARGIN = 54  # bound of |tau_m - I_c theta_m''| over all reachable states [Nm] (plant.py)
 P_CONTROL_PERIOD_NS = 55  # control period [ns] (an integer, exact as a float)
 P_LOAD_RATIO = 56  # load.transmission_ratio: share of r*theta_e that deflects the spring
-N_PARAMS = 57
+# issue 11: motor.acceleration_limit_mode (0 motion, 1 command_derivative) and, for the latter, the
+# state shift Ad^-1 Gamma e2 of a unit constant input on x2' (4 entries; see step_cycle).
+P_ACC_MODE = 57
+P_ACC_SHIFT = 58
+N_PARAMS = 62
+
+# State vector: [theta_m, x1, x2, x3, u_r]; u_r (issue 11) is the rate-limited copy of the command
+# that the numerator's derivative path sees in acceleration_limit_mode 'command_derivative'.
+N_STATE = 5
 
 # ---- output vector layout (end of a cycle) ----------------------------------------------------
 # The first six entries are what the controller sees on /jlo/state, in that order.
@@ -187,11 +195,13 @@ LoadCoefficients.__doc__ = "Spring, load, geometry, friction, gait and torque pa
 @njit(cache=True, error_model="numpy", inline="always")
 def motor_coefficients(p: np.ndarray, ad: np.ndarray, bd: np.ndarray) -> MotorCoefficients:
     """Bundle the motor's ZOH matrices (``plant.discretize``) and limits from ``p``."""
+    # issue 11: in 'command_derivative' mode the motion itself is not acceleration-limited.
+    a_max = p[P_ACC_MAX] if p[P_ACC_MODE] < 0.5 else math.inf
     return MotorCoefficients(
         ad[0, 0], ad[0, 1], ad[0, 2], ad[0, 3], ad[1, 0], ad[1, 1], ad[1, 2], ad[1, 3],
         ad[2, 0], ad[2, 1], ad[2, 2], ad[2, 3], ad[3, 0], ad[3, 1], ad[3, 2], ad[3, 3],
         bd[0], bd[1], bd[2], bd[3],
-        p[P_DT], p[P_ACC_MAX], p[P_VEL_MAX], p[P_CONNECTED] > 0.5, p[P_POS_MIN], p[P_POS_MAX],
+        p[P_DT], a_max, p[P_VEL_MAX], p[P_CONNECTED] > 0.5, p[P_POS_MIN], p[P_POS_MAX],
         p[P_TF_A_TOP], p[P_TF_B_TOP], p[P_TF_A_MID], p[P_TF_B_MID], p[P_TF_ORDER] > 2.5,
     )
 
@@ -273,6 +283,37 @@ def motor_substep(x0: float, x1: float, x2: float, x3: float, u: float, mc: Moto
         n2 = accel + mc.a_top * n1 - mc.b_top * u
         n3 = (mc.a_top * accel + mc.a_mid * n1 - mc.b_mid * u) if mc.third_order else 0.0
     return n0, n1, n2, n3, accel, flags
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def command_derivative_shift(x0: float, x1: float, x2: float, x3: float, ur: float, u: float,
+                             mc: MotorCoefficients, p: np.ndarray
+                             ) -> tuple[float, float, float, float, float, int]:
+    """Eq. 3.11 read literally (``acceleration_limit_mode: command_derivative``, issue 11).
+
+    Eq. 3.11, theta''' = sat(d/dt theta'_des) + a0 theta'_des - a1 theta'' - a0 theta', saturates the
+    derivative of the command in the numerator's s-term only. A zero-order-held command has an
+    impulsive derivative, so sat() is read as: that term sees u_r, a copy of the command whose rate
+    is limited to the acceleration limit, x1' = -a_top x1 + x2 + b_top u_r (u elsewhere). With
+    x2~ = x2 + b_top (u_r - u) (the caller's coordinates within a cycle, u held) the motor is the
+    unchanged linear model driven by u plus a constant input b_top rho on x2~' over a sub-step, rho
+    = clip((u - u_r)/dt, +-a_max); its exact ZOH response Gamma e2 b_top rho equals Ad times the
+    pre-step shift (Ad^-1 Gamma e2) b_top rho applied here, so ``motor_substep`` (velocity limit,
+    endstops, anti-windup in these coordinates) then makes the exact step. Returns the shifted
+    state, the new u_r and LIMIT_ACCELERATION while the rate limit acts.
+    """
+    dt = mc.dt
+    a_max = p[P_ACC_MAX]
+    du = u - ur
+    flags = 0
+    if abs(du) > a_max * dt:
+        rho = a_max if du > 0.0 else -a_max
+        flags = LIMIT_ACCELERATION
+    else:
+        rho = du / dt
+    beta = mc.b_top * rho
+    return (x0 + p[P_ACC_SHIFT] * beta, x1 + p[P_ACC_SHIFT + 1] * beta, x2 + p[P_ACC_SHIFT + 2] * beta,
+            x3 + p[P_ACC_SHIFT + 3] * beta, ur + rho * dt, flags)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -446,7 +487,14 @@ def step_cycle(x: np.ndarray, u: float, k: int, p: np.ndarray, ad: np.ndarray, b
     x3 = x[3]
     flags = 0
     accel = 0.0
+    literal = p[P_ACC_MODE] > 0.5
+    ur = x[4]
+    if literal:
+        x2 += mc.b_top * (ur - u)  # issue 11: to the coordinates of command_derivative_shift
     for j in range(n_sub):
+        if literal:
+            x0, x1, x2, x3, ur, f = command_derivative_shift(x0, x1, x2, x3, ur, u, mc, p)
+            flags |= f
         x0, x1, x2, x3, accel, f = motor_substep(x0, x1, x2, x3, u, mc)
         flags |= f
         if j < n_sub - 1 and lc.inertia * abs(accel) + margin > lc.tau_max:
@@ -460,9 +508,12 @@ def step_cycle(x: np.ndarray, u: float, k: int, p: np.ndarray, ad: np.ndarray, b
             tau_m, f_f = motor_torque_nm(accel, x1, f_m - f_e, r, ddth, lc)
             if abs(tau_m) > lc.tau_max:
                 flags |= LIMIT_TORQUE
+    if literal:
+        x2 -= mc.b_top * (ur - u)
     x[0] = x0
     x[1] = x1
     x[2] = x2
     x[3] = x3
+    x[4] = ur
     t_end = float((k + 1) * int(period_ns)) / 1e9
     _write_outputs(x0, x1, u, accel, t_end, k + 1, flags, lc, p, breaks, coefs, y)

@@ -51,6 +51,12 @@ class MotorParams:
                                 doc="ball screw lead; lambda = lead / 2 pi (Table 2.1)")
     cable_mass_kg: float = param(0.0, lo=0.0, doc="m_c of Eq. 2.4; negligible (Sec. B.1)")
     gravity_m_s2: float = param(9.81, lo=0.0, doc="g of Eq. 2.4 (Table 2.1)")
+    # issue 11: which reading of the acceleration limit of Eq. 3.11 (docs/plant_model.md).
+    acceleration_limit_mode: str = param(
+        "motion", choices=("motion", "command_derivative"),
+        doc="'motion': the motor's acceleration is limited (the measured slew-rate plateau of Sec. 3.2, "
+            "Figs. 3.3/3.4; default); 'command_derivative': Eq. 3.11 read literally, sat() acts on the "
+            "derivative of the command in the numerator path only")
 
     @property
     def screw_ratio_m_rad(self) -> float:

@@ -104,6 +104,8 @@ def torque_margin_nm(params: PlantParams, profile: GaitProfile) -> float:
     """
     m, s, ld, g, fr = params.motor, params.spring, params.load, params.geometry, params.friction
     v_max, a_max = m.velocity_limit_rad_s, m.acceleration_limit_rad_s2
+    if m.acceleration_limit_mode != "motion" and m.cable_mass_kg > 0.0:
+        return math.inf  # issue 11: the motion's acceleration is not bounded; evaluate Eq. 2.4 always
     margin = m.damping_nm_s_rad * v_max
     if params.configuration == "connected":
         lam = m.screw_ratio_m_rad
@@ -191,6 +193,12 @@ def kernel_data(params: PlantParams, profile: GaitProfile | None = None) -> Kern
     p[K.P_TORQUE_MARGIN] = torque_margin_nm(params, profile)
     a, b = state_space(params)
     ad, bd = discretize(a, b, dt)
+    # issue 11: acceleration_limit_mode; the state shift of a unit constant input on x2' (kernel's
+    # command_derivative_shift): Ad^-1 Gamma e2 with Gamma e2 the ZOH response to that input.
+    p[K.P_ACC_MODE] = 0.0 if m.acceleration_limit_mode == "motion" else 1.0
+    e2 = np.zeros(4)
+    e2[2] = 1.0
+    p[K.P_ACC_SHIFT:K.P_ACC_SHIFT + 4] = np.linalg.solve(ad, discretize(a, e2, dt)[1])
     return KernelData(p, ad, bd, profile.breaks, profile.coefficients)
 
 
@@ -230,7 +238,7 @@ class Plant:
     def __init__(self, params: PlantParams, profile: GaitProfile | None = None) -> None:
         self.params = params
         self.data = kernel_data(params, profile)
-        self.x = np.zeros(4)
+        self.x = np.zeros(K.N_STATE)
         self.y = np.zeros(K.N_OUT)
         self.cycle = 0
         self.reset()
