@@ -24,7 +24,8 @@ def test_command_derivative_is_eq_3_11_with_a_rate_limited_numerator_path() -> N
     """theta''' = sat(d/dt u) + a0 u - a1 theta'' - a0 theta' (Eq. 3.11): the s-term of the numerator
     sees the command rate-limited to a_max, the a0 term the command itself. The ramp of the rate-
     limited copy ends on a sub-step boundary, so scipy's lsim (linear between samples) is exact."""
-    pp = load_plant_params({"configuration": "disconnected", "motor": {"acceleration_limit_mode": "command_derivative"}})
+    pp = load_plant_params({"configuration": "disconnected",
+                            "motor": {"acceleration_limit_mode": "command_derivative"}})
     m = pp.motor
     dt_sub = 1.0 / pp.physics_rate_hz
     ramp_steps = 10

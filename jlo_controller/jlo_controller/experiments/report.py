@@ -66,6 +66,7 @@ class ScenarioResult:
     wall_s: dict[str, float] = field(default_factory=dict)
     bags: dict[str, str] = field(default_factory=dict)
     plots: list[str] = field(default_factory=list)
+    sensitivity: Any = None  # issue 11: sensitivity.SensitivityResult
 
 
 def _fmt(metric: str, v: Any) -> str:
@@ -109,6 +110,10 @@ def markdown(results: Sequence[ScenarioResult]) -> str:
     for r in results:
         if r.sweep:
             extra.append(sweep_markdown(r))
+        if r.sensitivity is not None:  # issue 11
+            from .sensitivity import markdown as sensitivity_markdown
+
+            extra.append(sensitivity_markdown(r.sensitivity))
         for label, ag in r.agreement.items():
             extra.append(f"- {r.scenario.name} / {label}: {ag.summary()}")
         lim = limits_markdown(r)
@@ -163,6 +168,10 @@ def to_json(results: Sequence[ScenarioResult]) -> dict[str, Any]:
                        "rmse_nm": [None if math.isnan(v) else float(v) for v in s.rmse_nm]} for s in r.sweep],
             "wall_s": r.wall_s, "bags": r.bags, "plots": r.plots,
         })
+        if r.sensitivity is not None:  # issue 11
+            from .sensitivity import as_json
+
+            out["scenarios"][-1]["sensitivity"] = as_json(r.sensitivity)
     return out
 
 
@@ -426,5 +435,9 @@ def write_plots(result: ScenarioResult, out_dir: Path, plant: PlantParams, kp: f
             paths.append(plot_switch(result, p))
         elif kind == "sweep" and result.sweep:
             paths.append(plot_sweep(result, p))
+        elif kind == "tornado" and result.sensitivity is not None:  # issue 11
+            from .sensitivity import plot_tornado
+
+            paths.append(plot_tornado(result.sensitivity, p))
     result.plots = [str(p) for p in paths]
     return paths

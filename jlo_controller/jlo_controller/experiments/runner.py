@@ -62,6 +62,12 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
         t2 = time.monotonic()
         result.sweep, result.nominal_sweep = offline.run_sweep(scenario, progress, batch)
         wall["sweep_s"] = time.monotonic() - t2
+    if scenario.sensitivity.enabled:  # issue 11
+        from .sensitivity import run_sensitivity
+
+        t3 = time.monotonic()
+        result.sensitivity = run_sensitivity(scenario, progress, batch)
+        wall["sensitivity_s"] = time.monotonic() - t3
     return result
 
 

@@ -32,7 +32,7 @@ METRIC_NAMES = (
     "settling_time_s",
 )
 
-PLOTS = ("phase_average", "limits", "step", "pulses", "switch", "sweep")
+PLOTS = ("phase_average", "limits", "step", "pulses", "switch", "sweep", "tornado")
 
 
 @dataclass(frozen=True)
@@ -103,6 +103,30 @@ class SweepSpec:
 
 
 @dataclass(frozen=True)
+class SensitivitySpec:
+    """issue 11: the thesis's numbers against the unknowns (experiments/sensitivity.py). Each list
+    holds the levels of one factor; the grid is their full product, the tornado moves one factor at
+    a time from our defaults."""
+
+    enabled: bool = param(False, doc="run the sensitivity study (offline only)")
+    pulse_scenario: str = param("pulses", doc="base scenario of the pulse numbers (its thesis entries)")
+    step_scenario: str = param("step_disturbance", doc="base scenario of the step numbers")
+    edge_s: tuple[float, ...] = param((0.01, 0.02, 0.05), lo=0.001, hi=0.05, doc="pulse rise = fall time [s]")
+    baseline_nm: tuple[float, ...] = param((0.0, 3.0), lo=0.0, hi=5.0, doc="constant added to the reference [Nm]")
+    moment_arm_m: tuple[float, ...] = param((0.06, 0.0962, 0.15), lo=0.02, hi=0.3,
+                                            doc="r at the neutral ankle (a and b of Eq. 5.5 scaled together) [m]")
+    transmission_ratio: tuple[float, ...] = param((0.1, 0.19, 0.3), lo=0.0, hi=1.0,
+                                                  doc="load.transmission_ratio levels")
+    acceleration_limit_mode: tuple[str, ...] = param(("motion", "command_derivative"),
+                                                     choices=("motion", "command_derivative"),
+                                                     doc="motor.acceleration_limit_mode levels")
+    linearization_point: tuple[str, ...] = param(("desired", "measured", "larger"),
+                                                 choices=("desired", "measured", "larger"),
+                                                 doc="FL's linearization_point levels ('desired' = Eq. 5.6)")
+    match_tolerance_rel: float = param(0.1, lo=0.0, lo_open=True, doc="'matches' = within this share of the thesis")
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str = param("", doc="scenario name (the file stem)")
     title: str = param("", doc="one-line title for tables and plots")
@@ -116,6 +140,7 @@ class Scenario:
     switch: SwitchSpec = field(default_factory=SwitchSpec)
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
     sweep: SweepSpec = field(default_factory=SweepSpec)
+    sensitivity: SensitivitySpec = field(default_factory=SensitivitySpec)  # issue 11
     ros: bool = param(True, doc="also run through the ROS node graph (false: offline core only, e.g. sweeps)")
     plots: tuple[str, ...] = param((), choices=PLOTS)
     thesis: dict[str, Any] = field(default_factory=dict)  # label -> {metric: value reported in Sec. 5.3}
