@@ -125,6 +125,12 @@ class SensitivitySpec:
                                                  doc="FL's linearization_point levels ('desired' = Eq. 5.6)")
     match_tolerance_rel: float = param(0.1, lo=0.0, lo_open=True, doc="'matches' = within this share of the thesis")
 
+    def shortened(self) -> SensitivitySpec:
+        """``--short``: a smoke run of two sets (the first two edges, the first level of the rest)."""
+        first = {f: tuple(getattr(self, f))[:1] for f in ("baseline_nm", "moment_arm_m", "transmission_ratio",
+                                                           "acceleration_limit_mode", "linearization_point")}
+        return dataclasses.replace(self, edge_s=tuple(self.edge_s)[:2], **first)
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -201,7 +207,8 @@ class Scenario:
             sw = dataclasses.replace(sw, at_s=sw.short_at_s if 0.0 < sw.short_at_s < d else round(d / 2.0, 3))
         return dataclasses.replace(self, duration_s=d, switch=sw,
                                    sweep=dataclasses.replace(self.sweep, runs=min(self.sweep.runs,
-                                                                                  self.sweep.short_runs)))
+                                                                                  self.sweep.short_runs)),
+                                   sensitivity=self.sensitivity.shortened())
 
 
 def available_scenarios() -> list[str]:

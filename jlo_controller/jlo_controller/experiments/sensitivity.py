@@ -190,9 +190,9 @@ class SensitivityResult:
 
 def distance(values: Sequence[float], thesis: Sequence[float]) -> float:
     """RMS over the numbers of ln(ours / thesis): 0 = all equal; 0.1 ~ 10 % off on average."""
-    logs = [math.log(a / b) for a, b in zip(values, thesis, strict=True)]
-    if not all(math.isfinite(x) for x in logs):
+    if not all(a > 0.0 and b > 0.0 for a, b in zip(values, thesis, strict=True)):  # also NaN
         return math.nan
+    logs = [math.log(a / b) for a, b in zip(values, thesis, strict=True)]
     return math.sqrt(sum(x * x for x in logs) / len(logs))
 
 
@@ -310,19 +310,23 @@ def plot_tornado(res: SensitivityResult, path: Path) -> Path:
     n = len(res.targets)
     fig, axes = plt.subplots(1, n, figsize=(3.4 * n, 3.6), sharey=True)
     axes = np.atleast_1d(axes)
+
+    def span(f: str, i: int) -> tuple[float, float]:
+        vals = [v[i] for _, v in res.tornado[f] if math.isfinite(v[i])]
+        c = res.nominal_values[i]
+        return min(vals, default=c), max(vals, default=c)
+
+    # One order for every panel (labels are shared): by the summed span relative to the thesis value.
+    order = sorted(FACTORS, key=lambda f: sum((span(f, i)[1] - span(f, i)[0]) / t.value
+                                              for i, t in enumerate(res.targets)))
     for i, (ax, t) in enumerate(zip(axes, res.targets, strict=True)):
-        centre = res.nominal_values[i]
-        spans = []
-        for f in FACTORS:
-            vals = [v[i] for _, v in res.tornado[f] if math.isfinite(v[i])]
-            spans.append((f, min(vals, default=centre), max(vals, default=centre)))
-        spans.sort(key=lambda s: s[2] - s[1])
-        for j, (_f, lo, hi) in enumerate(spans):
-            ax.barh(j, hi - lo, left=lo, color="tab:blue", alpha=0.7)
-        ax.axvline(centre, color="k", lw=1, label="our defaults")
+        for j, f in enumerate(order):
+            lo, hi = span(f, i)
+            ax.barh(j, max(hi - lo, 1e-9), left=lo, color="tab:blue", alpha=0.7)
+        ax.axvline(res.nominal_values[i], color="k", lw=1, label="our defaults")
         ax.axvline(t.value, color="tab:red", lw=1.5, ls="--", label="thesis")
-        ax.set_yticks(range(len(spans)))
-        ax.set_yticklabels([FACTOR_TITLES[f] for f, _, _ in spans], fontsize=7)
+        ax.set_yticks(range(len(order)))
+        ax.set_yticklabels([FACTOR_TITLES[f] for f in order], fontsize=7)
         ax.set_title(f"{t.name} [Nm]", fontsize=9)
         ax.set_xlabel("RMSE [Nm]", fontsize=8)
         if i == 0:
