@@ -222,14 +222,15 @@ def motor_coefficients(p: np.ndarray, ad: np.ndarray, bd: np.ndarray) -> MotorCo
     """Bundle the motor's ZOH matrices (``plant.discretize``) and limits from ``p``."""
     # issue 11: in 'command_derivative' mode the motion itself is not acceleration-limited.
     a_max = p[P_ACC_MAX] if p[P_ACC_MODE] < 0.5 else math.inf
+    # issue 11: without an acceleration limit on the motion there is no braking envelope (clamp)
+    pos_decel = p[P_POS_LIMIT_DECEL] > 0.5 and p[P_ACC_MODE] < 0.5
     return MotorCoefficients(
         ad[0, 0], ad[0, 1], ad[0, 2], ad[0, 3], ad[1, 0], ad[1, 1], ad[1, 2], ad[1, 3],
         ad[2, 0], ad[2, 1], ad[2, 2], ad[2, 3], ad[3, 0], ad[3, 1], ad[3, 2], ad[3, 3],
         bd[0], bd[1], bd[2], bd[3],
         p[P_DT], a_max, p[P_VEL_MAX], p[P_CONNECTED] > 0.5, p[P_POS_MIN], p[P_POS_MAX],
         p[P_TF_A_TOP], p[P_TF_B_TOP], p[P_TF_A_MID], p[P_TF_B_MID], p[P_TF_ORDER] > 2.5,
-        # issue 11: without an acceleration limit on the motion there is no braking envelope (clamp)
-        p[P_POS_LIMIT_DECEL] > 0.5 and p[P_ACC_MODE] < 0.5,
+        pos_decel,
     )
 
 
