@@ -24,6 +24,11 @@ from rosutil import make_executor, spin_until
 
 from jlo_msgs_py import convert, topics
 
+
+def fq(name: str) -> str:
+    """A contract name fully qualified without a namespace (``jlo/state`` and ``/jlo/state`` -> ``/jlo/state``)."""
+    return "/" + name.lstrip("/")
+
 N = 3000
 T0 = 1_797_000_000_123_456_789
 
@@ -31,8 +36,8 @@ T0 = 1_797_000_000_123_456_789
 def _write(path: Path, compression: str) -> list[bytes]:
     datas = [serialize_message(convert.command_to_msg(k * 1_000_000, 0.5 * np.sin(k / 50))) for k in range(N)]
     with BagWriter(path, compression=compression) as w:
-        i = w.add_topic(topics.COMMAND, "sensor_msgs/msg/JointState")
-        j = w.add_topic(topics.STATE, "sensor_msgs/msg/JointState")
+        i = w.add_topic(fq(topics.COMMAND), "sensor_msgs/msg/JointState")
+        j = w.add_topic(fq(topics.STATE), "sensor_msgs/msg/JointState")
         for k, d in enumerate(datas):
             w.write(i, T0 + k * 1_000_000, d)
         w.write(j, T0, serialize_message(convert.state_to_msg(0, np.zeros(6))))
@@ -69,16 +74,16 @@ def test_info_is_rosbag2s_layout_and_the_distro_is_jazzy(tmp_path: Path, capsys)
         f"Start:             {_fmt_time(T0)}",
         f"End:               {_fmt_time(T0 + duration)}",
         f"Messages:          {N + 1}",
-        f"Topic information: Topic: {topics.COMMAND} | Type: sensor_msgs/msg/JointState | Count: {N} | "
+        f"Topic information: Topic: {fq(topics.COMMAND)} | Type: sensor_msgs/msg/JointState | Count: {N} | "
         "Serialization Format: cdr",
-        f"                   Topic: {topics.STATE} | Type: sensor_msgs/msg/JointState | Count: 1 | "
+        f"                   Topic: {fq(topics.STATE)} | Type: sensor_msgs/msg/JointState | Count: 1 | "
         "Serialization Format: cdr",
         "Service:           0",
         "Service information: ",
     ]
     assert out.split("\n")[:-1] == expected and err == ""
     assert bag_main(["info", "-t", str(path)]) == 0
-    assert capsys.readouterr().out.splitlines() == [topics.COMMAND, topics.STATE]
+    assert capsys.readouterr().out.splitlines() == [fq(topics.COMMAND), fq(topics.STATE)]
 
 
 def test_zstd_chunks_are_smaller_and_read_back_identically_by_three_readers(tmp_path: Path) -> None:
@@ -90,15 +95,15 @@ def test_zstd_chunks_are_smaller_and_read_back_identically_by_three_readers(tmp_
     f = McapFile(z)
     assert f.chunks and all(c.compression == "zstd" for c in f.chunks)
     with BagReader(tmp_path / "zstd") as bag:  # our scanner (zstandard)
-        got = [bytes(m.data) for m in bag.messages() if m.topic == topics.COMMAND]
+        got = [bytes(m.data) for m in bag.messages() if m.topic == fq(topics.COMMAND)]
         assert bag.health.closed_cleanly and not list(bag.verify())  # chunk CRCs of the uncompressed data hold
     assert got == datas
     with AnyReader([tmp_path / "zstd"]) as r:  # rosbags
-        conn = [c for c in r.connections if c.topic == topics.COMMAND]
+        conn = [c for c in r.connections if c.topic == fq(topics.COMMAND)]
         assert [bytes(raw) for _c, _t, raw in r.messages(connections=conn)] == datas
     with open(z, "rb") as fh:  # the mcap reader with mcap-ros2-support's decoder
         dec = [m for _s, ch, _m, m in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages()
-               if ch.topic == topics.COMMAND]
+               if ch.topic == fq(topics.COMMAND)]
     assert [m.velocity[0] for m in dec] == [0.5 * np.sin(k / 50) for k in range(N)]
     meta = yaml.safe_load((tmp_path / "zstd" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["compression_format"] == "" and meta["compression_mode"] == ""  # chunk-level, as rosbag2's mcap
@@ -108,8 +113,8 @@ def test_record_with_compression_format_zstd(ros_context, tmp_path: Path) -> Non
     node = rclpy.create_node("zstd_pub", context=ros_context)
     from sensor_msgs.msg import JointState
 
-    pub = node.create_publisher(JointState, topics.COMMAND, 100)
-    rec = Recorder(ros_context, RecordOptions(tmp_path / "rec", topics=(topics.COMMAND,), polling_interval_s=0.02,
+    pub = node.create_publisher(JointState, fq(topics.COMMAND), 100)
+    rec = Recorder(ros_context, RecordOptions(tmp_path / "rec", topics=(fq(topics.COMMAND),), polling_interval_s=0.02,
                                               compression="zstd"))
     ex = make_executor(ros_context, node, rec.node)
     assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
@@ -121,7 +126,7 @@ def test_record_with_compression_format_zstd(ros_context, tmp_path: Path) -> Non
     assert stats.written == 50
     assert all(c.compression == "zstd" for c in McapFile(tmp_path / "rec" / "rec.mcap").chunks)
     with BagReader(tmp_path / "rec") as bag:
-        v = bag.topic_arrays(topics.COMMAND)["motor_velocity_command_rad_s"]
+        v = bag.topic_arrays(fq(topics.COMMAND))["motor_velocity_command_rad_s"]
     np.testing.assert_array_equal(v, np.arange(50.0))
     with pytest.raises(SystemExit):
         from jlo_msgs_py.bag.cli import _parser

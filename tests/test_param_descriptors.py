@@ -96,6 +96,7 @@ def test_unknown_wildcard_entries_are_a_warning_known_ones_apply(ros_context, tm
 
 @pytest.mark.parametrize("text, extra", [
     ("plant:\n  ros__parameters:\n    kp_rad_s_per_nm: 50.0\n", []),  # node-specific section
+    ("/**/plant:\n  ros__parameters:\n    kp_rad_s_per_nm: 50.0\n", []),  # names the node: specific too
     ("/**:\n  ros__parameters:\n    kp_rad_s_per_nm: 50.0\n", ["-p", "kp_rad_s_per_nm:=1.0"]),  # -p
 ])
 def test_unknown_node_specific_or_p_entries_stop_start_up(ros_context, tmp_path, text, extra):

@@ -16,6 +16,11 @@ from rosutil import REPO, BackgroundSpin, ros_env, run_cli
 ROS2 = str(Path(sys.executable).parent / "ros2")
 
 
+def fq(name: str) -> str:
+    """A contract name fully qualified without a namespace (``jlo/state`` and ``/jlo/state`` -> ``/jlo/state``)."""
+    return "/" + name.lstrip("/")
+
+
 def ros2(*args: str, **env: str) -> subprocess.CompletedProcess:
     return run_cli([ROS2, *args], **env)
 
@@ -87,10 +92,10 @@ def test_topic_node_and_param_verbs_against_a_running_plant(ros_context, tmp_pat
     probe.create_subscription(String, "/verbs/counted", counted.append, 10)
     with BackgroundSpin(ros_context, plant, probe):
         (info, info_v, typ, no_type, field, csv, node_info, describe, dump, pub_qos, pub_times) = parallel(
-            ["topic", "info", topics.COMMAND], ["topic", "info", "-v", topics.DRIVE_STATUS],
-            ["topic", "type", topics.STATE], ["topic", "type", "/no/such/topic", "--spin-time", "0.2"],
-            ["topic", "echo", topics.STATE, "--once", "--field", "name"],
-            ["topic", "echo", topics.STATE, "--once", "--csv"],
+            ["topic", "info", fq(topics.COMMAND)], ["topic", "info", "-v", fq(topics.DRIVE_STATUS)],
+            ["topic", "type", fq(topics.STATE)], ["topic", "type", "/no/such/topic", "--spin-time", "0.2"],
+            ["topic", "echo", fq(topics.STATE), "--once", "--field", "name"],
+            ["topic", "echo", fq(topics.STATE), "--once", "--csv"],
             ["node", "info", "/plant"],
             ["param", "describe", "/plant", "node.lockstep_resend_timeout_s", "drive.watchdog_cycles",
              "motor.velocity_limit_rad_s"],
@@ -125,7 +130,7 @@ def test_topic_node_and_param_verbs_against_a_running_plant(ros_context, tmp_pat
                 "plant", "/")), "  Service Servers:", *_ros2node_section(probe.get_service_names_and_types_by_node(
                     "plant", "/")), "  Service Clients:", "", "  Action Servers:", "", "  Action Clients:", ""]
         assert node_info.stdout.splitlines() == expected, node_info.stdout + node_info.stderr
-        assert f"    {topics.STATE}: sensor_msgs/msg/JointState" in expected
+        assert f"    {fq(topics.STATE)}: sensor_msgs/msg/JointState" in expected
 
         # describe: ros2param's layout with the schema's ranges
         lines = describe.stdout.splitlines()
@@ -149,7 +154,7 @@ def test_topic_node_and_param_verbs_against_a_running_plant(ros_context, tmp_pat
         assert latched[0].data == "kept" and [m.data for m in counted] == ["n", "n", "n"]
 
         # pub into the contract: one command for the pending cycle 0 makes the lock-step plant step
-        cmd = ros2("topic", "pub", "--once", topics.COMMAND, "sensor_msgs/msg/JointState",
+        cmd = ros2("topic", "pub", "--once", fq(topics.COMMAND), "sensor_msgs/msg/JointState",
                    "{header: {stamp: {sec: 0, nanosec: 0}}, name: [motor], velocity: [0.0]}")
         assert cmd.returncode == 0, cmd.stderr
         assert wait_for(lambda: plant.plant.cycle >= 1, timeout_s=30.0)

@@ -5,9 +5,10 @@
   ``automatically_declare_parameters_from_overrides=True`` (see :data:`NODE_KWARGS`), so every
   override is a declared parameter; they are read with ``get_parameters_by_prefix`` and
   undeclared again, to be declared with their validated value and a real descriptor.
-* Entries under ``/**`` (or any wildcard section) of a shared params file that the node does not
-  know are a warning for that node, not a start-up failure; node-specific sections and ``-p``
-  stay strict (the dataclass loader names the unknown parameter).
+* Entries under ``/**`` (or another section whose last token is a wildcard, ``/left/*``) of a
+  shared params file that the node does not know are a warning for that node, not a start-up
+  failure; node-specific sections (``/plant``, ``/**/plant``) and ``-p`` stay strict (the
+  dataclass loader names the unknown parameter).
 * :func:`descriptor` builds a ``ParameterDescriptor`` with a real ``FloatingPointRange`` /
   ``IntegerRange`` from the schema's ``param(lo=, hi=)``, so rclpy itself refuses an out-of-range
   ``ros2 param set`` and ``ros2 param describe``/rqt show the range.
@@ -155,11 +156,18 @@ def ros_arguments(args: list[str]) -> tuple[list[str], list[str]]:
 
 
 def _section_matches(key: str, fqn: str) -> bool:
-    """rcl's node-name match of a params-file section (``*`` one token, ``**`` any)."""
-    key = "/" + key.lstrip("/")
-    pattern = "".join(".*" if tok == "**" else "[^/]*" if tok == "*" else re.escape(tok)
-                      for tok in re.split(r"(\*\*|\*)", key))
-    return re.fullmatch(pattern, fqn) is not None
+    """rcl's node-name match of a params-file section: ``*`` is one name token, ``**`` any number
+    (also none); a key without a leading ``/`` is taken from the root."""
+    parts = [p for p in key.strip("/").split("/") if p]
+    pattern = "".join("(/[^/]+)*" if tok == "**" else "/" + re.escape(tok).replace(r"\*", "[^/]*")
+                      for tok in parts)
+    return re.fullmatch(pattern or "/", fqn) is not None
+
+
+def _shared_section(key: str) -> bool:
+    """A section for many nodes (``/**``, ``/left/*``): its last token is a wildcard, so it does not
+    name the node; ``/**/plant`` names it and is node-specific."""
+    return "*" in key.rstrip("/").rsplit("/", 1)[-1]
 
 
 def _flat_names(d: Mapping[str, Any], prefix: str = "") -> set[str]:
@@ -191,7 +199,7 @@ def _wildcard_only(fqn: str, args: list[str]) -> dict[str, str]:
             if not _section_matches(str(key), fqn):
                 continue
             names = _flat_names(section["ros__parameters"])
-            if "*" in str(key):
+            if _shared_section(str(key)):
                 for n in names:
                     wild.setdefault(n, f"'{key}' in {path}")
             else:

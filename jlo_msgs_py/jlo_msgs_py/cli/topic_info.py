@@ -26,6 +26,8 @@ def add_parsers(sub: Any) -> None:
 
 
 def _types(node: Any, topic: str, spin_time_s: float) -> list[str] | None:
+    """The types of ``topic`` (a relative name is taken from the root, as the CLI node resolves it)."""
+    topic = "/" + topic.lstrip("/")
     listing = discover(node, spin_time_s, lambda: sorted(node.get_topic_names_and_types()),
                        until=lambda found: any(n == topic for n, _ in found))
     return dict(listing).get(topic)
@@ -45,6 +47,7 @@ def _settle(node: Any, query: Any, settle_s: float = 0.5, max_s: float = 3.0) ->
 
 
 def info(args: argparse.Namespace) -> int:
+    args.topic_name = "/" + args.topic_name.lstrip("/")
     with cli_node("ros2topic") as node:
         types = _types(node, args.topic_name, args.spin_time)
         if types is None:
