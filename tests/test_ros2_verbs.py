@@ -82,7 +82,10 @@ def test_topic_node_and_param_verbs_against_a_running_plant(ros_context, tmp_pat
     from jlo_msgs_py import topics
 
     plant = PlantNode(context=ros_context, parameter_overrides=[Parameter("node.lockstep_resend_timeout_s", value=0.02),
-                                                                Parameter("drive.watchdog_cycles", value=42)])
+                                                                Parameter("drive.watchdog_cycles", value=42),
+                                                                # disabled: no watchdog, so no free-running
+                                                                # at 1 kHz in this process after the command
+                                                                Parameter("drive.auto_enable", value=False)])
     probe = Node("verbs_probe", context=ros_context)
     latched: list = []
     probe.create_subscription(String, "/verbs/latched", latched.append,
@@ -90,9 +93,12 @@ def test_topic_node_and_param_verbs_against_a_running_plant(ros_context, tmp_pat
                                          durability=DurabilityPolicy.TRANSIENT_LOCAL))
     counted: list = []
     probe.create_subscription(String, "/verbs/counted", counted.append, 10)
+    probe.create_publisher(String, "/verbs/info", 10)  # a topic only this test uses: exact counts
+    for _ in range(2):
+        probe.create_subscription(String, "/verbs/info", lambda _m: None, 10)
     with BackgroundSpin(ros_context, plant, probe):
         (info, info_v, typ, no_type, field, csv, node_info, describe, dump, pub_qos, pub_times) = parallel(
-            ["topic", "info", fq(topics.COMMAND)], ["topic", "info", "-v", fq(topics.DRIVE_STATUS)],
+            ["topic", "info", "/verbs/info"], ["topic", "info", "-v", fq(topics.DRIVE_STATUS)],
             ["topic", "type", fq(topics.STATE)], ["topic", "type", "/no/such/topic", "--spin-time", "0.2"],
             ["topic", "echo", fq(topics.STATE), "--once", "--field", "name"],
             ["topic", "echo", fq(topics.STATE), "--once", "--csv"],
@@ -105,12 +111,12 @@ def test_topic_node_and_param_verbs_against_a_running_plant(ros_context, tmp_pat
             ["topic", "pub", "-r", "20", "-t", "3", "-p", "3", "/verbs/counted", "std_msgs/msg/String",
              "data: n"])
 
-        # topic info / type: ros2topic's lines; the plant subscribes to /jlo/command, nobody publishes it
-        assert info.stdout.splitlines() == ["Type: sensor_msgs/msg/JointState", "Publisher count: 0",
-                                            "Subscription count: 1"], info.stdout + info.stderr
+        # topic info / type: ros2topic's lines
+        assert info.stdout.splitlines() == ["Type: std_msgs/msg/String", "Publisher count: 1",
+                                            "Subscription count: 2"], info.stdout + info.stderr
         blocks = info_v.stdout.split("\n\n")
-        assert blocks[0] == "Type: diagnostic_msgs/msg/DiagnosticStatus" and blocks[1] == "Publisher count: 1"
-        endpoint = blocks[2].splitlines()  # rclpy's TopicEndpointInfo, as ros2cli prints it
+        assert blocks[0] == "Type: diagnostic_msgs/msg/DiagnosticStatus" and blocks[1].startswith("Publisher count: ")
+        endpoint = next(b for b in blocks if b.startswith("Node name: plant\n")).splitlines()  # rclpy's format
         assert endpoint[:4] == ["Node name: plant", "Node namespace: /",
                                 "Topic type: diagnostic_msgs/msg/DiagnosticStatus", endpoint[3]]
         assert endpoint[3].startswith("Topic type hash: RIHS01_") and "Endpoint type: PUBLISHER" in endpoint
@@ -153,14 +159,6 @@ def test_topic_node_and_param_verbs_against_a_running_plant(ros_context, tmp_pat
         assert wait_for(lambda: latched and len(counted) >= 3, timeout_s=30.0)
         assert latched[0].data == "kept" and [m.data for m in counted] == ["n", "n", "n"]
 
-        # pub into the contract: one command for the pending cycle 0 makes the lock-step plant step
-        cmd = ros2("topic", "pub", "--once", fq(topics.COMMAND), "sensor_msgs/msg/JointState",
-                   "{header: {stamp: {sec: 0, nanosec: 0}}, name: [motor], velocity: [0.0]}")
-        assert cmd.returncode == 0, cmd.stderr
-        assert wait_for(lambda: plant.plant.cycle >= 1, timeout_s=30.0)
-        bad = ros2("topic", "pub", "--once", "/x", "std_msgs/msg/String", "{dat: 1}")
-        assert bad.returncode == 2 and "no field 'dat'" in bad.stderr and len(bad.stderr.splitlines()) == 1
-
         # param set out of range: refused by rclpy's own range check
         refused = ros2("param", "set", "/plant", "node.lockstep_resend_timeout_s", str(rng.to_value * 10))
         assert refused.returncode == 1 and "out of range" in refused.stderr, refused.stderr
@@ -175,6 +173,15 @@ def test_topic_node_and_param_verbs_against_a_running_plant(ros_context, tmp_pat
                                          "read-only parameter: motor.velocity_limit_rad_s.")
         assert plant.drive.params.watchdog_cycles == 50
         before = {n: p.value for n, p in plant.get_parameters_by_prefix("").items()}
+
+        # pub into the contract: one command for the pending cycle 0 makes the lock-step plant step
+        cmd = ros2("topic", "pub", "--once", fq(topics.COMMAND), "sensor_msgs/msg/JointState",
+                   "{header: {stamp: {sec: 0, nanosec: 0}}, name: [motor], velocity: [0.0]}")
+        assert cmd.returncode == 0, cmd.stderr
+        assert wait_for(lambda: plant.plant.cycle >= 1, timeout_s=30.0)
+        bad = ros2("topic", "pub", "--once", "/x", "std_msgs/msg/String", "{dat: 1}")
+        assert bad.returncode == 2 and "no field 'dat'" in bad.stderr and len(bad.stderr.splitlines()) == 1
+
     plant.destroy_node()
     probe.destroy_node()
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from typing import Any
 
 from ..topics import is_hidden
@@ -53,14 +54,15 @@ def main(args: argparse.Namespace) -> int:
                     node.get_service_names_and_types_by_node(base, ns),
                     node.get_client_names_and_types_by_node(base, ns))
 
-        # A node's endpoints are announced after its name: wait until two looks agree.
-        last = endpoints()
-        for _ in range(10):
-            spin_for(node, 0.2)
+        # A node's endpoints are announced after its name, in bursts: wait until they have not
+        # changed for a second (at most 6 s; a loaded machine spreads the bursts out).
+        last, since = endpoints(), time.monotonic()
+        deadline = since + 6.0
+        while time.monotonic() < deadline and time.monotonic() - since < 1.0:
+            spin_for(node, 0.1)
             now = endpoints()
-            if now == last:
-                break
-            last = now
+            if now != last:
+                last, since = now, time.monotonic()
         subs, pubs, servers, clients = last
         print(target)
         _section("Subscribers", subs, args.include_hidden)

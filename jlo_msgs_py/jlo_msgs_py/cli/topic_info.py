@@ -33,7 +33,7 @@ def _types(node: Any, topic: str, spin_time_s: float) -> list[str] | None:
     return dict(listing).get(topic)
 
 
-def _settle(node: Any, query: Any, settle_s: float = 0.5, max_s: float = 3.0) -> None:
+def _settle(node: Any, query: Any, settle_s: float = 1.0, max_s: float = 6.0) -> None:
     """Spin until ``query()`` has not changed for ``settle_s`` (endpoints arrive after the name)."""
     import time
 
