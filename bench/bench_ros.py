@@ -59,11 +59,10 @@ def _qos():
 def echo_main(gid: bool = False) -> int:
     """The other end of the ping-pong: answers every /bench/ping with a /bench/pong. With ``gid``
     (topics /bench/ping_gid, /bench/pong_gid) it subscribes as the plant takes its commands, with
-    the publisher's GID (:class:`jlo_msgs_py.endpoint.GidSubscription`, CDR deserialized in Python):
+    the publisher's GID (:class:`jlo_msgs_py.endpoint.GidSubscription`, the ping read from its bytes):
     the two ping-pong rates side by side are the cost of telling sources apart by endpoint."""
     import rclpy
     from rclpy.experimental import EventsExecutor
-    from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
 
     rclpy.init()
@@ -80,10 +79,18 @@ def echo_main(gid: bool = False) -> int:
         pub.publish(out)
 
     if gid:
+        from jlo_controller.cdr import joint_state_arrays
         from jlo_msgs_py.endpoint import GidSubscription
 
-        GidSubscription(node, JointState, "/bench/ping" + suffix, q,
-                        lambda raw, _gid: on_ping(deserialize_message(raw, JointState)))
+        from jlo_msgs_py import convert
+
+        def on_raw(raw: bytes, _gid: bytes) -> None:  # read from the bytes, as the plant does
+            stamp, pos, _v, _e = joint_state_arrays(raw)
+            out.header.stamp = convert.time_from_ns(stamp)
+            out.velocity = [pos[0]]
+            pub.publish(out)
+
+        GidSubscription(node, JointState, "/bench/ping" + suffix, q, on_raw)
     else:
         node.create_subscription(JointState, "/bench/ping", on_ping, q)
     ex = EventsExecutor()

@@ -635,7 +635,7 @@ class PlantNode(Node):
         ctx = self.context
         while self._gated and ctx.ok() and not (until is not None and until()):
             executor.spin_once(timeout_sec=0.01)
-        self._realtime_setup()
+        restore = self._realtime_setup()
         # GC (issue 9): every object alive now is frozen out of the collector, and the automatic
         # collector is off during the loop (a gen-2 pass costs milliseconds); a gen-0 pass runs
         # every GC_EVERY_CYCLES cycles right after a step, where the cycle has the most slack.
@@ -653,12 +653,29 @@ class PlantNode(Node):
             if was_enabled:
                 gc.enable()
             gc.unfreeze()
+            restore()
 
-    def _realtime_setup(self) -> None:
+    def _realtime_setup(self) -> Callable[[], None]:
         """SCHED_FIFO and CPU affinity where permitted (``realtime_priority``, ``realtime_cpu``),
-        with one log line saying what was and was not granted."""
+        with one log line saying what was and was not granted. Returns what puts the previous
+        scheduling back (the loop may run inside a larger process, e.g. a test)."""
         np_ = self.node_params
         notes = []
+        try:
+            old_policy, old_param = os.sched_getscheduler(0), os.sched_getparam(0)
+            old_cpus = os.sched_getaffinity(0)
+        except (OSError, AttributeError):
+            old_policy, old_param, old_cpus = None, None, None
+
+        def restore() -> None:
+            try:
+                if old_policy is not None:
+                    os.sched_setscheduler(0, old_policy, old_param)
+                if old_cpus is not None and np_.realtime_cpu >= 0:
+                    os.sched_setaffinity(0, old_cpus)
+            except OSError:
+                pass
+
         if np_.realtime_cpu >= 0:
             try:
                 os.sched_setaffinity(0, {np_.realtime_cpu})
@@ -667,14 +684,18 @@ class PlantNode(Node):
                 notes.append(f"CPU pinning to {np_.realtime_cpu} refused ({exc})")
         if np_.realtime_priority > 0:
             try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(np_.realtime_priority))
-                notes.append(f"SCHED_FIFO priority {np_.realtime_priority}")
+                # RESET_ON_FORK: a process started from here (a test's subprocess) must not inherit
+                # a real-time priority -- a busy loop at SCHED_FIFO starves a shared machine.
+                os.sched_setscheduler(0, os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0),
+                                      os.sched_param(np_.realtime_priority))
+                notes.append(f"SCHED_FIFO priority {np_.realtime_priority} (until the loop ends)")
             except (OSError, AttributeError) as exc:
                 notes.append(f"SCHED_FIFO not permitted ({getattr(exc, 'strerror', None) or exc}; needs "
                              "CAP_SYS_NICE or an rtprio limit, e.g. `ulimit -r 99`): running under the normal "
                              "scheduler, so other processes can delay cycles")
         if notes:
             self.get_logger().info("realtime scheduling: " + "; ".join(notes))
+        return restore
 
     def _realtime_loop(self, executor: Any, until: Callable[[], bool] | None, ctx: Any, period: int,
                        clock: Callable[[], int], deadline: int, since_gc: int) -> None:
