@@ -56,16 +56,20 @@ def _qos():
 
 
 # ---- ping-pong ----------------------------------------------------------------------------------
-def echo_main() -> int:
-    """The other end of the ping-pong: answers every /bench/ping with a /bench/pong."""
+def echo_main(gid: bool = False) -> int:
+    """The other end of the ping-pong: answers every /bench/ping with a /bench/pong. With ``gid``
+    (topics /bench/ping_gid, /bench/pong_gid) it subscribes as the plant takes its commands, with
+    the publisher's GID (:class:`jlo_msgs_py.endpoint.GidSubscription`, the ping read from its bytes):
+    the two ping-pong rates side by side are the cost of telling sources apart by endpoint."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import JointState
 
     rclpy.init()
-    node = rclpy.create_node("bench_echo")
+    node = rclpy.create_node("bench_echo_gid" if gid else "bench_echo")
     q = _qos()
-    pub = node.create_publisher(JointState, "/bench/pong", q)
+    suffix = "_gid" if gid else ""
+    pub = node.create_publisher(JointState, "/bench/pong" + suffix, q)
     out = JointState()
     out.name = ["motor"]
 
@@ -74,7 +78,21 @@ def echo_main() -> int:
         out.velocity = [msg.position[0]]
         pub.publish(out)
 
-    node.create_subscription(JointState, "/bench/ping", on_ping, q)
+    if gid:
+        from jlo_controller.cdr import joint_state_arrays
+        from jlo_msgs_py.endpoint import GidSubscription
+
+        from jlo_msgs_py import convert
+
+        def on_raw(raw: bytes, _gid: bytes) -> None:  # read from the bytes, as the plant does
+            stamp, pos, _v, _e = joint_state_arrays(raw)
+            out.header.stamp = convert.time_from_ns(stamp)
+            out.velocity = [pos[0]]
+            pub.publish(out)
+
+        GidSubscription(node, JointState, "/bench/ping" + suffix, q, on_raw)
+    else:
+        node.create_subscription(JointState, "/bench/ping", on_ping, q)
     ex = EventsExecutor()
     ex.add_node(node)
     try:
@@ -85,12 +103,12 @@ def echo_main() -> int:
     return 0
 
 
-def ping_pong(node, ex, n: int) -> float:
+def ping_pong(node, ex, n: int, suffix: str = "") -> float:
     """Round trips per second over ``n`` round trips (after a warm-up of 200)."""
     from sensor_msgs.msg import JointState
 
     q = _qos()
-    pub = node.create_publisher(JointState, "/bench/ping", q)
+    pub = node.create_publisher(JointState, "/bench/ping" + suffix, q)
     msg = JointState()
     msg.name = ["motor", "ankle"]
     msg.velocity = [0.0, 0.0]
@@ -107,9 +125,9 @@ def ping_pong(node, ex, n: int) -> float:
         msg.position = [float(state["count"]), 0.0]
         pub.publish(msg)
 
-    sub = node.create_subscription(JointState, "/bench/pong", on_pong, q)
+    sub = node.create_subscription(JointState, "/bench/pong" + suffix, on_pong, q)
     deadline = time.monotonic() + 30.0
-    while (pub.get_subscription_count() == 0 or node.count_publishers("/bench/pong") == 0) and \
+    while (pub.get_subscription_count() == 0 or node.count_publishers("/bench/pong" + suffix) == 0) and \
             time.monotonic() < deadline:
         ex.spin_once(timeout_sec=0.05)
     # Kick off; resend the first ping until the echo's reader is matched both ways.
@@ -179,10 +197,10 @@ def stop(proc: subprocess.Popen) -> None:
             proc.wait()
 
 
-def lockstep(node, ex, n: int) -> float:
+def lockstep(node, ex, n: int, *extra: str) -> float:
     """Control cycles per wall second over n cycles after a 500-cycle warm-up (1 kHz: = RTF)."""
     warm = 500
-    proc = start_plant(f"node.max_cycles:={warm + n + 10}", "node.lockstep_resend_timeout_s:=0.02")
+    proc = start_plant(f"node.max_cycles:={warm + n + 10}", "node.lockstep_resend_timeout_s:=0.02", *extra)
     ctrl = PdController(node)
     ctrl.mark_at = warm
     try:
@@ -239,11 +257,14 @@ def main() -> int:
     ap.add_argument("--cycles", type=int, default=5000, help="cycles per lock-step / ping-pong round")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--realtime-s", type=float, default=6.0, help="wall seconds of the realtime run")
+    ap.add_argument("--realtime-only", action="store_true",
+                    help="skip the ping-pong and lock-step rounds (e.g. a 60 s realtime run, or against an older "
+                         "plant: run this script with that checkout's venv python)")
     ap.add_argument("--role", default="main", help=argparse.SUPPRESS)
     args = ap.parse_args()
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    if args.role == "echo":
-        return echo_main()
+    if args.role in ("echo", "echo-gid"):
+        return echo_main(gid=args.role == "echo-gid")
 
     import domain_coordinator
 
@@ -258,20 +279,25 @@ def main() -> int:
         ex = EventsExecutor()
         ex.add_node(node)
         echo = subprocess.Popen([sys.executable, __file__, "--role", "echo"], cwd=REPO)
+        echo_gid = subprocess.Popen([sys.executable, __file__, "--role", "echo-gid"], cwd=REPO)
         print(f"bench_ros: domain {domain}, {os.cpu_count()} CPUs, load average "
               f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
-        print(f"{'round':>5} {'ping-pong rt/s':>15} {'lock-step cyc/s':>16} {'RTF':>6} {'lockstep/pingpong':>18}",
-              flush=True)
+        print(f"{'round':>5} {'ping-pong rt/s':>15} {'with GID sub':>13} {'lock-step cyc/s':>16} {'RTF':>6} "
+              f"{'lockstep/pingpong':>18} {'keep-last cyc/s':>16}", flush=True)
         ratios, rtfs = [], []
         try:
-            for r in range(args.rounds):
+            for r in range(0 if args.realtime_only else args.rounds):
                 pp = ping_pong(node, ex, args.cycles)
+                ppg = ping_pong(node, ex, args.cycles, "_gid")
                 ls = lockstep(node, ex, args.cycles)
+                ls_kl = lockstep(node, ex, args.cycles, "node.lockstep_keep_all:=false")
                 rtfs.append(ls / 1000.0)
                 ratios.append(ls / pp)
-                print(f"{r + 1:>5} {pp:>15.0f} {ls:>16.0f} {ls / 1000.0:>6.2f} {ls / pp:>17.0%}", flush=True)
+                print(f"{r + 1:>5} {pp:>15.0f} {ppg:>13.0f} {ls:>16.0f} {ls / 1000.0:>6.2f} {ls / pp:>17.0%} "
+                      f"{ls_kl:>16.0f}", flush=True)
         finally:
             stop(echo)
+            stop(echo_gid)
         rt = realtime(node, ex, args.realtime_s)
         g = rt.get
         print(f"realtime 1 kHz, {g('cycle', '?')} cycles ({args.realtime_s:g} s with the controller; "
@@ -286,9 +312,13 @@ def main() -> int:
               f"drive {g('drive_state', '?')}; busy wait {g('busy_wait_percent', '?')} % of wall time, plant CPU "
               f"{g('cpu_percent', '?')} % of a core (last diagnostics period), rtf {g('real_time_factor', '?')}")
         p99 = float(rt.get("jitter_p99_us", "nan"))
-        print(f"targets: lock-step >= 2x real time: {min(rtfs):.2f}x {'ok' if min(rtfs) >= 2 else 'MISSED'}; "
-              f">= 60 % of ping-pong: {min(ratios):.0%} {'ok' if min(ratios) >= 0.6 else 'MISSED'}; "
-              f"realtime p99 <= 200 us: {p99:.0f} us {'ok' if p99 <= 200 else 'MISSED'}")
+        cycles = float(rt.get("cycle", "nan"))
+        missed = float(rt.get("commands.missed_cycles", "nan"))
+        print(f"  missed cycles per 10000: {1e4 * missed / cycles:.1f} (target <= 1, issue 9)")
+        if rtfs:
+            print(f"targets: lock-step >= 2x real time: {min(rtfs):.2f}x {'ok' if min(rtfs) >= 2 else 'MISSED'}; "
+                  f">= 60 % of ping-pong: {min(ratios):.0%} {'ok' if min(ratios) >= 0.6 else 'MISSED'}; "
+                  f"realtime p99 <= 200 us: {p99:.0f} us {'ok' if p99 <= 200 else 'MISSED'}")
         print("(2 cores shared with whatever else runs now: figures vary with the machine's load)")
         node.destroy_node()
         rclpy.try_shutdown()
