@@ -117,7 +117,8 @@ def record_contract_bag(ctx: object, path: Path, cycles: int, *, names: tuple[st
     extra = {} if max_cache_bytes is None else {"max_cache_bytes": max_cache_bytes}
     rec = Recorder(ctx, RecordOptions(path, topics=names, use_sim_time=True, polling_interval_s=0.02, **extra))
     ex = make_executor(ctx, cp.node, rec.node)
-    published: dict[str, list[object]] = {n: [] for n in names}
+    # keyed by the resolved names; the constants look up too
+    published: dict[str, list[object]] = topics.Names({topics.resolve(n): [] for n in names})
     try:
         assert spin_until(ex, lambda: cp.matched() and clock_pub.get_subscription_count() > 0, 30.0)
         assert spin_until(ex, lambda: len(rec.subscribed_topics) == len(names), 30.0)

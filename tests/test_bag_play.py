@@ -153,7 +153,7 @@ def test_lockstep_feeds_a_controller_cycle_by_cycle(ros_context, bags) -> None:
                        lockstep_resend_s=0.05)
     stats, error = _run_player_with(ros_context, resp.node, opts, lambda: resp.references >= 200)
     assert error is None, error
-    assert stats.acks == 200 and stats.published[topics.STATE] == 200 and stats.resends >= 1
+    assert stats.acks == 200 and stats.published[topics.resolve(topics.STATE)] == 200 and stats.resends >= 1
     with BagReader(bags["cycles"]) as bag:
         state = bag.topic_arrays(topics.STATE)
     seen = list(dict.fromkeys(resp.states))  # re-sent duplicates collapse, order kept
@@ -186,7 +186,7 @@ def test_topics_remap_start_offset_and_clock(ros_context, bags) -> None:
     assert error is None, error
     # cycle k is logged at (k + 1) ms; the offset skips log times before first + 100 ms
     assert got == [k * MS for k in range(100, 200)]
-    assert stats.published == {topics.STATE: 100}
+    assert stats.published == {topics.resolve(topics.STATE): 100}
     assert clocks and all(101 * MS <= c <= 201 * MS for c in clocks) and clocks == sorted(clocks)
 
 
@@ -274,7 +274,7 @@ def test_unknown_types_are_skipped_with_a_reason(ros_context, tmp_path: Path) ->
                              QoSProfile(depth=100))
     stats, error = _run_player_with(ros_context, node, PlayOptions(path, mode="fast"), lambda: len(got) >= 5)
     assert error is None, error
-    assert stats.published == {topics.STATE: 5}
+    assert stats.published == {topics.resolve(topics.STATE): 5}
     assert "jlo_test/msg/Mystery is not installed" in stats.skipped["/mystery"]
     assert "not played: /mystery: message type jlo_test/msg/Mystery is not installed" in stats.report()
     assert got == [k * MS for k in range(5)]
@@ -327,5 +327,5 @@ def test_lockstep_sends_late_logged_messages_of_the_cycle_first(ros_context, tmp
     stats, error = _run_player_with(ros_context, ctrl.node, opts, lambda: len(ctrl.answered) >= 20)
     assert error is None, error
     assert stats.acks == 20 and stats.duplicates == 2
-    assert stats.published == {topics.STATE: 20, topics.REFERENCE: 20}
+    assert stats.published == {topics.resolve(topics.STATE): 20, topics.resolve(topics.REFERENCE): 20}
     assert list(dict.fromkeys(ctrl.answered)) == [k * MS for k in range(20)]

@@ -160,7 +160,7 @@ def test_missing_topic_names_the_topics_there_are(small_chunk_bag: Path) -> None
         assert "topic /jlo/nope is not in bag" in text
         for name in NAMES:
             assert name in text
-        assert f"{topics.STATE} (sensor_msgs/msg/JointState, {CYCLES})" in text
+        assert f"{topics.resolve(topics.STATE)} (sensor_msgs/msg/JointState, {CYCLES})" in text
         assert isinstance(err.value, KeyError)
         with pytest.raises(MissingTopicError):
             list(bag.messages(["/jlo/state", "/jlo/nope"]))
@@ -214,9 +214,10 @@ def test_info_lists_topics_rates_and_status(small_chunk_bag: Path, capsys) -> No
     text = capsys.readouterr().out
     assert "Storage id:        mcap" in text
     assert f"Messages:          {CYCLES * 2 + CYCLES + CYCLES // 50}" in text
-    assert f"Topic: {topics.STATE} | Type: sensor_msgs/msg/JointState | Count: {CYCLES} | " \
+    assert f"Topic: {topics.resolve(topics.STATE)} | Type: sensor_msgs/msg/JointState | Count: {CYCLES} | " \
            "Serialization Format: cdr | Rate: 1000.0 Hz" in text
-    assert f"Topic: {topics.DRIVE_STATUS} | Type: diagnostic_msgs/msg/DiagnosticStatus | Count: {CYCLES // 50}" in text
+    drive = topics.resolve(topics.DRIVE_STATUS)
+    assert f"Topic: {drive} | Type: diagnostic_msgs/msg/DiagnosticStatus | Count: {CYCLES // 50}" in text
     assert "Rate: 20.0 Hz" in text  # every 50th cycle of 1 ms
     assert "Duration:          0.399000000s" in text
     assert "Status:            closed cleanly" in text

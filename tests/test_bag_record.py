@@ -92,24 +92,24 @@ def test_bag_layout_is_rosbag2_v9_mcap(contract_bag) -> None:
 
 def _published_value(name: str, msg) -> tuple:
     """A comparable tuple of the fields that matter, from any decoder's message object."""
-    if name in (topics.STATE, topics.COMMAND, topics.REFERENCE):
+    if any(topics.in_namespace(name, t) for t in (topics.STATE, topics.COMMAND, topics.REFERENCE)):
         return (convert.ns_from_time(msg.header.stamp), tuple(msg.name), tuple(msg.position), tuple(msg.velocity),
                 tuple(msg.effort))
-    if name == topics.CLOCK:
+    if topics.in_namespace(name, topics.CLOCK):
         return (convert.ns_from_time(msg.clock),)
-    if name == topics.GAIT_PHASE:
+    if topics.in_namespace(name, topics.GAIT_PHASE):
         return (convert.ns_from_time(msg.header.stamp), msg.vector.x, msg.vector.y, msg.vector.z)
-    if name == topics.PLANT_INTERNALS:
+    if topics.in_namespace(name, topics.PLANT_INTERNALS):
         return (msg.layout.dim[0].label, tuple(msg.data))
-    if name == topics.HEEL_STRIKE:
+    if topics.in_namespace(name, topics.HEEL_STRIKE):
         return (convert.ns_from_time(msg.stamp), msg.frame_id)
-    if name == topics.DRIVE_STATUS:
+    if topics.in_namespace(name, topics.DRIVE_STATUS):
         return (int.from_bytes(msg.level, "little") if isinstance(msg.level, bytes) else int(msg.level), msg.name,
                 msg.message, tuple((kv.key, kv.value) for kv in msg.values))
-    if name == topics.DIAGNOSTICS:
+    if topics.in_namespace(name, topics.DIAGNOSTICS):
         return (convert.ns_from_time(msg.header.stamp),
                 tuple(_published_value(topics.DRIVE_STATUS, s) for s in msg.status))
-    if name == topics.ACTIVE_CONTROLLER:
+    if topics.in_namespace(name, topics.ACTIVE_CONTROLLER):
         return (msg.data,)
     raise AssertionError(name)
 
@@ -141,7 +141,7 @@ def test_three_readers_give_identical_values(contract_bag) -> None:
             mcap_vals[channel.topic].append(_published_value(channel.topic, decoded))
 
     for name in published:
-        if name == topics.CLOCK:  # clock values are those published; order per topic is publish order
+        if topics.in_namespace(name, topics.CLOCK):  # clock values are those published; publish order per topic
             assert ours[name] == expected[name] == any_vals[name] == mcap_vals[name]
             continue
         assert ours[name] == expected[name], name
@@ -404,4 +404,4 @@ def test_contract_types_are_all_recorded(contract_bag) -> None:
     path, _published, _ = contract_bag
     with BagReader(path) as bag:
         assert {n: t.msgtype for n, t in bag.topics.items()} == \
-            {n: topics.spec(n).type for n in CONTRACT_TYPES}
+            {topics.resolve(n): topics.spec(n).type for n in CONTRACT_TYPES}

@@ -60,19 +60,20 @@ def test_sample_bag_layout_and_third_party_readers(path: Path) -> None:
         # rosbags' deserializer is strict (it refuses trailing bytes): every message must pass
         decoded_by_rosbags = [(c.topic, r.deserialize(d, c.msgtype)) for c, _t, d in r.messages()]
     assert sorted(theirs) == sorted(ours)
-    n_state = sum(1 for t, m in decoded_by_rosbags if t == topics.STATE and m.name == ["motor", "ankle"])
+    state = topics.resolve(topics.STATE)
+    n_state = sum(1 for t, m in decoded_by_rosbags if t == state and m.name == ["motor", "ankle"])
     with mcaps[0].open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         assert reader.get_header().profile == "ros2"
         decoded = [(c.topic, m.log_time, m.data) for _s, c, m, _d in reader.iter_decoded_messages()]
     assert sorted(decoded) == sorted(ours)
-    assert n_state == sum(1 for t, _l, _d in ours if t == topics.STATE) > 3000
+    assert n_state == sum(1 for t, _l, _d in ours if t == state) > 3000
 
 
 def test_pulse_sample_through_the_reader_api() -> None:
     with BagReader(PULSES) as bag:
-        assert set(bag.topics) >= {topics.STATE, topics.COMMAND, topics.REFERENCE, topics.GAIT_PHASE,
-                                   topics.PLANT_INTERNALS, topics.DRIVE_STATUS, topics.DIAGNOSTICS}
+        assert all(t in bag.topics for t in (topics.STATE, topics.COMMAND, topics.REFERENCE, topics.GAIT_PHASE,
+                                             topics.PLANT_INTERNALS, topics.DRIVE_STATUS, topics.DIAGNOSTICS))
         state = bag.topic_arrays(topics.STATE)
         cmd = bag.topic_arrays(topics.COMMAND)
         ref = bag.topic_arrays(topics.REFERENCE)

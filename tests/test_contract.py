@@ -56,7 +56,7 @@ def test_malformed_command_is_a_contract_error() -> None:
 def test_malformed_state_names_the_topic() -> None:
     msg = convert.state_to_msg(1, np.zeros(6))
     msg.name = ["motor"]
-    with pytest.raises(convert.ContractError, match="/jlo/state"):
+    with pytest.raises(convert.ContractError, match=topics.STATE):
         convert.state_from_msg(msg)
 
 

@@ -110,8 +110,10 @@ class ManagerParams:
         return tuple(names)
 
 
-def _fqn(name: str) -> str:
-    return name if name.startswith("/") else "/" + name
+def _fqn(name: str, namespace: str = "/") -> str:
+    """A managed controller's fully qualified name: relative names are in the manager's
+    namespace (issue 10: the manager of /left manages /left/pd_star)."""
+    return topics.resolve(name, namespace)
 
 
 def _raw_stamp(raw: bytes) -> int:
@@ -190,7 +192,7 @@ class _Procedure:
 
 class _Clients:
     def __init__(self, node: Node, name: str) -> None:
-        base = _fqn(name)
+        base = _fqn(name, node.get_namespace())
         self.name = name
         self.source = base
         self.get_state = node.create_client(GetState, f"{base}/get_state")
@@ -240,7 +242,7 @@ class ManagerNode(Node):
         self._pub_active = self.create_publisher(String, topics.ACTIVE_CONTROLLER, qos_profile(topics.LATCHED_QOS))
         self.create_subscription(JointState, topics.STATE, self._on_state, qos_profile(topics.CYCLE_QOS), raw=True)
         for n in self.names:
-            self.create_subscription(TransitionEvent, f"{_fqn(n)}/transition_event",
+            self.create_subscription(TransitionEvent, f"{_fqn(n, self.get_namespace())}/transition_event",
                                      lambda msg, name=n: self._on_transition(name, msg), 10)
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos_profile(topics.CYCLE_QOS))
         self._diag_timer = self.create_timer(DIAGNOSTICS_PERIOD_S,

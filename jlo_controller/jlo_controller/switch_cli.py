@@ -1,4 +1,9 @@
-"""``ros2 run jlo_controller switch <name> [--manager NAME] [--timeout S]``: gapless controller switch.
+"""``ros2 run jlo_controller switch <name> [--manager NAME] [--namespace NS] [--timeout S]``: gapless
+controller switch.
+
+The manager and its topics are looked up in a namespace (issue 10): ``--namespace /left``, or the
+namespace of an absolute ``--manager /left/controller_manager``, or ``--ros-args -r __ns:=/left``;
+by default ``/``.
 
 Sets the manager's ``active_controller`` parameter (SetParameters service) and waits until the
 manager reports the outcome: the switch event (which cycle) and /jlo/controller/active = <name>.
@@ -19,7 +24,8 @@ def main(argv: list[str] | None = None) -> int:
     from .ros_common import fail, init_ros
 
     args_all = list(sys.argv if argv is None else argv)
-    usage = "usage: ros2 run jlo_controller switch <controller> [--manager NAME] [--timeout SECONDS]"
+    usage = ("usage: ros2 run jlo_controller switch <controller> [--manager NAME] [--namespace NS] "
+             "[--timeout SECONDS]")
     # Our own options are plain arguments in front of --ros-args.
     try:
         from rclpy.utilities import remove_ros_args
@@ -30,6 +36,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="switch", usage=usage, add_help=True)
     parser.add_argument("controller")
     parser.add_argument("--manager", default=NODE_NAME, help="node name of the manager (default %(default)s)")
+    parser.add_argument("--namespace", default=None,
+                        help="namespace of the stack (default: that of an absolute --manager, else /)")
     parser.add_argument("--timeout", type=float, default=15.0, help="seconds to wait for the outcome")
     try:
         opts = parser.parse_args(plain_args)
@@ -49,8 +57,12 @@ def main(argv: list[str] | None = None) -> int:
 
     from .ros_common import qos_profile
 
-    node = Node("jlo_switch_cli")
-    manager = opts.manager if opts.manager.startswith("/") else "/" + opts.manager
+    namespace = opts.namespace
+    if namespace is None and opts.manager.startswith("/"):
+        namespace = opts.manager.rsplit("/", 1)[0] or "/"
+    node = Node("jlo_switch_cli") if namespace is None else \
+        Node("jlo_switch_cli", namespace=topics.normalize_namespace(namespace))
+    manager = topics.resolve(opts.manager, node.get_namespace())
     client = node.create_client(SetParameters, f"{manager}/set_parameters")
     state: dict[str, object] = {"active": None, "events": []}
     node.create_subscription(String, topics.ACTIVE_CONTROLLER, lambda m: state.__setitem__("active", m.data),

@@ -66,6 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration-s", type=float, help=f"load: walking time (default {ex.DEFAULT_LOAD_DURATION_S})")
     p.add_argument("--tail-s", type=float, default=0.1, help="keep answering with 0 this long after the end")
     p.add_argument("--record", metavar="DIR", help="record the run into this bag directory (in-process recorder)")
+    p.add_argument("--namespace", metavar="NS", default=None,
+                   help="namespace of the plant's stack (e.g. /left; default: that of --ros-args -r __ns:=, else /)")
     p.add_argument("--offline", action="store_true", help="run the offline plant core, no ROS (needs -o)")
     p.add_argument("-o", "--output", metavar="DIR", help="--offline: bag directory to write")
     p.add_argument("--plant-params", metavar="FILE", help="--offline: plant params file (default: the defaults)")
@@ -285,7 +287,8 @@ def run_ros(excitation: ex.Excitation, ns: argparse.Namespace, args: list[str]) 
     executor = EventsExecutor()
     status = 0
     try:
-        node = ExciteNode(excitation, tail_cycles=int(round(ns.tail_s * excitation.control_rate_hz)), start=False)
+        node = ExciteNode(excitation, tail_cycles=int(round(ns.tail_s * excitation.control_rate_hz)), start=False,
+                          namespace=None if ns.namespace is None else topics.normalize_namespace(ns.namespace))
         executor.add_node(node)
         err = check_plant(node, executor, excitation, ns.force, ns.timeout_s)
         # our plant node latches its drive status: wait for it as long as for anything else; a
@@ -301,7 +304,8 @@ def run_ros(excitation: ex.Excitation, ns: argparse.Namespace, args: list[str]) 
 
             wanted = (topics.STATE, topics.COMMAND, topics.IDENT_EXPERIMENT, topics.PLANT_INTERNALS)
             try:
-                recorder = Recorder(rclpy.get_default_context(), RecordOptions(Path(ns.record), topics=wanted))
+                recorder = Recorder(rclpy.get_default_context(), RecordOptions(Path(ns.record), topics=wanted,
+                                                                               namespace=node.get_namespace()))
             except BagError as exc:
                 print(f"{PROG}: error: {exc}", file=sys.stderr)
                 return 2

@@ -67,6 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-validate", action="store_true", help="skip the closed-loop simulation")
     p.add_argument("--no-report", action="store_true", help="skip report.md and the plots")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument("--namespace", metavar="NS", default=None,
+                   help="the stack's namespace in the bags (e.g. /left; default: the one that holds jlo/state)")
     return p
 
 
@@ -74,7 +76,7 @@ def run(bags: Sequence[str], experiment: str, output: Path, *, base_params: str 
         motor_domain: str = "zoh", plateau_min_rpm: float | None = None,
         load_deflection_limit_m: float | None = None, load_discard_s: float = 10.0, folds: int = 5,
         seed: int = 0, validate: bool = True, report: bool = True, progress: object = None,
-        log: object = None) -> Outcome:
+        log: object = None, namespace: str | None = None) -> Outcome:
     """Identify from ``bags`` and write the files into ``output``. Raises IdentError for user errors
     that stop everything (unreadable bag, bad base parameters)."""
     from jlo_msgs_py.config import ParameterError
@@ -102,7 +104,7 @@ def run(bags: Sequence[str], experiment: str, output: Path, *, base_params: str 
         validate=validate)
     outcome = Outcome()
     for bag in bags:
-        runs = load_runs(bag, progress=progress)  # type: ignore[arg-type]
+        runs = load_runs(bag, progress=progress, namespace=namespace)  # type: ignore[arg-type]
         if experiment != "all" and any(r.marker for r in runs):
             # a bag with experiment descriptions: the runs of the asked experiment only
             chosen = [r for r in runs if (r.marker or {}).get("experiment") == experiment]
@@ -179,7 +181,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                       motor_domain=ns.motor_domain, plateau_min_rpm=ns.plateau_min_rpm,
                       load_deflection_limit_m=ns.load_deflection_limit, load_discard_s=ns.load_discard_s,
                       folds=ns.folds, seed=ns.seed, validate=not ns.no_validate, report=not ns.no_report,
-                      progress=bar, log=None if ns.quiet else (lambda m: print(m, file=sys.stderr)))
+                      progress=bar, log=None if ns.quiet else (lambda m: print(m, file=sys.stderr)),
+                      namespace=ns.namespace)
     except IdentError as exc:
         if bar is not None:
             bar.finish()

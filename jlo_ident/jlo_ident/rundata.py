@@ -205,14 +205,15 @@ def _markers(bag: Any) -> list[dict[str, Any]]:
     return [out[k] for k in sorted(out)]
 
 
-def load_run(path: str | Path, progress: ProgressFn | None = None, internals: bool | str = "auto") -> RunData:
+def load_run(path: str | Path, progress: ProgressFn | None = None, internals: bool | str = "auto",
+             namespace: str | None = None) -> RunData:
     """The run of a bag that holds one experiment (the first one when it holds several; see
     :func:`load_runs`)."""
-    return load_runs(path, progress, internals)[0]
+    return load_runs(path, progress, internals, namespace)[0]
 
 
-def load_runs(path: str | Path, progress: ProgressFn | None = None, internals: bool | str = "auto"
-              ) -> list[RunData]:
+def load_runs(path: str | Path, progress: ProgressFn | None = None, internals: bool | str = "auto",
+              namespace: str | None = None) -> list[RunData]:
     """Read a bag (rosbag2 directory or .mcap) into one :class:`RunData` per experiment.
 
     Needs /jlo/state and /jlo/command; uses /jlo/ident/experiment and, for the load-side
@@ -223,21 +224,32 @@ def load_runs(path: str | Path, progress: ProgressFn | None = None, internals: b
     each cut to that experiment's cycles (what the plant did before, between and after, e.g.
     free-running after its watchdog tripped, is left out); a bag without them gives one run of
     all its answered cycles.
+
+    ``namespace``: the stack's namespace in the bag (``/left`` reads /left/jlo/state ...); None =
+    the one namespace that holds jlo/state (``/`` for an un-namespaced bag; a bag with several
+    needs it said).
     """
     from jlo_msgs_py.bag import BagReader
     from jlo_msgs_py.bag import errors as bag_errors
 
     src = str(path)
     try:
-        with BagReader(path) as bag:
+        with BagReader(path, namespace=namespace) as bag:
+            if namespace is None:
+                found = topics.namespaces_of(bag.topics, topics.STATE)
+                if len(found) > 1:
+                    raise DataError(f"{src}: the bag holds {topics.STATE} of several stacks ({', '.join(found)}): "
+                                    "say which with --namespace")
+                bag.namespace = found[0] if found else "/"
             have = bag.topics
+            name = bag.resolve
             for t in (topics.STATE, topics.COMMAND):
                 if t not in have:
                     listing = ", ".join(sorted(have)) or "no topics"
-                    raise MissingTopicError(f"{src}: topic {t} is not in the bag (it has: {listing}); the fits need "
-                                            f"{topics.STATE} and {topics.COMMAND}")
+                    raise MissingTopicError(f"{src}: topic {name(t)} is not in the bag (it has: {listing}); the fits "
+                                            f"need {name(topics.STATE)} and {name(topics.COMMAND)}")
             if have[topics.STATE].msgtype != "sensor_msgs/msg/JointState":
-                raise DataError(f"{src}: {topics.STATE} has type {have[topics.STATE].msgtype}, expected "
+                raise DataError(f"{src}: {name(topics.STATE)} has type {have[topics.STATE].msgtype}, expected "
                                 "sensor_msgs/msg/JointState")
             markers = _markers(bag)
             kinds = {m.get("experiment") for m in markers} or {None}

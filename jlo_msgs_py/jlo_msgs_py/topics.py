@@ -13,21 +13,27 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 # ---- names ---------------------------------------------------------------------------------
-STATE = "/jlo/state"
-COMMAND = "/jlo/command"
+# Relative names (issue 10): a node resolves them in its own namespace, so ``jlo/state`` of a
+# plant started with ``-r __ns:=/left`` is ``/left/jlo/state``; without a namespace they are the
+# absolute names ``/jlo/state`` ... of before. Remapping (``-r jlo/state:=/other``) works as for
+# any ROS name. Only /clock is global (one simulated time per ROS graph; see ``node.publish_clock``
+# of the plant). Tools that compare names as recorded in a bag (always absolute) use
+# :func:`resolve` with the namespace the stack ran in (default ``/``).
+STATE = "jlo/state"
+COMMAND = "jlo/command"
 CLOCK = "/clock"
-REFERENCE = "/jlo/reference"
-GAIT_PHASE = "/jlo/gait/phase"
-HEEL_STRIKE = "/jlo/gait/heel_strike"
-DRIVE_STATUS = "/jlo/drive/status"
-PLANT_INTERNALS = "/jlo/plant/internals"
-DIAGNOSTICS = "/diagnostics"
-SWITCH_EVENTS = "/jlo/controller/switch_events"
-ACTIVE_CONTROLLER = "/jlo/controller/active"
-IDENT_EXPERIMENT = "/jlo/ident/experiment"  # added by jlo_ident: which excitation a bag holds
+REFERENCE = "jlo/reference"
+GAIT_PHASE = "jlo/gait/phase"
+HEEL_STRIKE = "jlo/gait/heel_strike"
+DRIVE_STATUS = "jlo/drive/status"
+PLANT_INTERNALS = "jlo/plant/internals"
+DIAGNOSTICS = "diagnostics"
+SWITCH_EVENTS = "jlo/controller/switch_events"
+ACTIVE_CONTROLLER = "jlo/controller/active"
+IDENT_EXPERIMENT = "jlo/ident/experiment"  # added by jlo_ident: which excitation a bag holds
 
-SRV_DRIVE_ENABLE = "/jlo/drive/enable"
-SRV_DRIVE_RESET_FAULT = "/jlo/drive/reset_fault"
+SRV_DRIVE_ENABLE = "jlo/drive/enable"
+SRV_DRIVE_RESET_FAULT = "jlo/drive/reset_fault"
 
 # Joint names in /jlo/state and /jlo/command.
 STATE_JOINT_NAMES = ("motor", "ankle")
@@ -95,7 +101,7 @@ TOPICS: tuple[TopicSpec, ...] = (
               "velocity [dtheta_m rad/s, dtheta_e rad/s]; effort [tau_m Nm (motor torque), "
               "tau_s Nm (loadcell spring torque)]"),
     TopicSpec(COMMAND, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_QOS, "active controller",
-              "header.stamp = stamp of the /jlo/state it answers; name [motor]; "
+              "header.stamp = stamp of the jlo/state it answers; name [motor]; "
               "velocity [desired motor velocity rad/s]"),
     TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "every control cycle (lockstep)", CYCLE_QOS, "plant",
               "clock = simulated time of the cycle just published (only when the plant runs on sim time)"),
@@ -120,7 +126,7 @@ TOPICS: tuple[TopicSpec, ...] = (
               "name = jlo/controller/switch; values: from, to, cycle (first cycle of the new controller), "
               "stamp_ns, requested_at_cycle"),
     TopicSpec(ACTIVE_CONTROLLER, "std_msgs/msg/String", "on change", LATCHED_QOS, "manager",
-              "data = name of the controller that drives /jlo/command"),
+              "data = name of the controller that drives jlo/command"),
 )
 
 # Added by jlo_ident (issue 5): the excite node describes the experiment it runs, so that a bag
@@ -139,19 +145,87 @@ SERVICES = (
 )
 
 
+NAMESPACE_RULE = (
+    "Names without a leading `/` are relative: every node resolves them in its namespace "
+    "(`jlo/state` of a stack started under `/left` is `/left/jlo/state`; without a namespace it is "
+    "`/jlo/state`), and `-r name:=new` remaps them as any ROS name. `/clock` is global: at most one "
+    "plant publishes it (`node.publish_clock`).")
+
+
 def markdown_table() -> str:
-    rows = ["| topic | type | rate | QoS | publisher | layout and units |", "|---|---|---|---|---|---|"]
+    """The README's topic section: the namespacing rule, the topics, the services."""
+    rows = [NAMESPACE_RULE, "", "| topic | type | rate | QoS | publisher | layout and units |",
+            "|---|---|---|---|---|---|"]
     for t in TOPICS:
         q = f"{t.qos.reliability}, {t.qos.durability}, depth {t.qos.depth}"
         rows.append(f"| `{t.name}` | `{t.type}` | {t.rate} | {q} | {t.publisher} | {t.layout} |")
+    rows += ["", "| service | type | server | what |", "|---|---|---|---|"]
+    rows += [f"| `{name}` | `{typ}` | {server} | {what} |" for name, typ, server, what in SERVICES]
     return "\n".join(rows)
 
 
-def spec(name: str) -> TopicSpec:
+def spec(name: str, namespace: str = "/") -> TopicSpec:
+    """The contract row of ``name``: a constant (``jlo/state``) or a resolved name
+    (``/jlo/state``, or ``/left/jlo/state`` with ``namespace="/left"``)."""
+    full = resolve(name, namespace)
     for t in TOPICS:
-        if t.name == name:
+        if resolve(t.name, namespace) == full:
             return t
     raise KeyError(name)
+
+
+def normalize_namespace(namespace: str | None) -> str:
+    """``None``, ``""`` and ``"/"`` -> ``"/"``; ``"left"``, ``"/left/"`` -> ``"/left"``."""
+    ns = (namespace or "").strip().strip("/")
+    return "/" + ns
+
+
+def resolve(name: str, namespace: str | None = "/") -> str:
+    """ROS 2's resolution of a (contract) name in a namespace: absolute names stay as they are,
+    relative ones are put under the namespace (``resolve("jlo/state", "/left")`` ->
+    ``/left/jlo/state``). No ``~`` and no remapping: for a node's own names rclpy does that."""
+    if name.startswith("/"):
+        return name
+    ns = normalize_namespace(namespace)
+    return ("" if ns == "/" else ns) + "/" + name.lstrip("/")
+
+
+def in_namespace(full: str, name: str) -> bool:
+    """True if the absolute ``full`` is the contract's ``name`` resolved in some namespace
+    (``/jlo/state``, ``/left/jlo/state`` for ``jlo/state``)."""
+    return full in (name, resolve(name)) or (not name.startswith("/") and full.endswith("/" + name))
+
+
+def namespaces_of(names: object, name: str) -> list[str]:
+    """The namespaces in which the relative contract ``name`` occurs among the absolute ``names``
+    (``["/left", "/right"]`` for a bilateral bag and ``jlo/state``), sorted."""
+    out = set()
+    for full in names:  # type: ignore[attr-defined]
+        if isinstance(full, str) and in_namespace(full, name):
+            out.add(normalize_namespace(full[: len(full) - len(name) - 1]))
+    return sorted(out)
+
+
+class Names(dict):  # type: ignore[type-arg]
+    """A mapping keyed by absolute (resolved) topic names whose lookups also take the contract's
+    relative names, resolved in ``namespace``: ``bag.topics[topics.STATE]`` finds ``/jlo/state``
+    in an un-namespaced bag and ``/left/jlo/state`` in a bag read with ``namespace="/left"``."""
+
+    def __init__(self, data: object = (), namespace: str | None = "/") -> None:
+        super().__init__(data)  # type: ignore[call-overload]
+        self.namespace = normalize_namespace(namespace)
+
+    def _key(self, key: object) -> object:
+        return resolve(key, self.namespace) if isinstance(key, str) else key
+
+    def __contains__(self, key: object) -> bool:
+        return super().__contains__(self._key(key))
+
+    def __getitem__(self, key: object) -> object:
+        return super().__getitem__(self._key(key))
+
+    def get(self, key: object, default: object = None) -> object:  # type: ignore[override]
+        return super().get(self._key(key), default)
 
 
 if __name__ == "__main__":  # pragma: no cover

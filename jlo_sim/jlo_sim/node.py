@@ -66,7 +66,8 @@ class NodeParams:
     mode: str = param("lockstep", choices=("lockstep", "realtime"),
                       doc="lockstep: step when the command for the published state arrives (deterministic); "
                           "realtime: wall-clock cycle at control_rate_hz, newest command held")
-    publish_clock: bool = param(True, doc="publish /clock with the simulated time of each published cycle")
+    publish_clock: bool = param(True, doc="publish /clock with the simulated time of each published cycle; /clock is "
+                                "global, so with several plants in one graph only one may (issue 10)")
     publish_gait: bool = param(True, doc="publish /jlo/gait/phase every cycle and /jlo/gait/heel_strike")
     publish_internals: bool = param(True, doc="publish /jlo/plant/internals every cycle")
     lockstep_resend_timeout_s: float = param(0.05, lo=0.001, hi=60.0,
@@ -233,7 +234,10 @@ class PlantNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         cq = qos_profile(topics.CYCLE_QOS)
         self._pub_state = self.create_publisher(JointState, topics.STATE, cq)
-        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, cq)
+        # /clock is global (topics.CLOCK is absolute): a plant with publish_clock off does not even
+        # advertise it, so a second (namespaced) plant is no second /clock publisher (issue 10).
+        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, cq) if self.node_params.publish_clock \
+            else None
         self._pub_phase = self.create_publisher(Vector3Stamped, topics.GAIT_PHASE, cq)
         self._pub_heel = self.create_publisher(Header, topics.HEEL_STRIKE, qos_profile(topics.EVENT_QOS))
         self._pub_internals = self.create_publisher(Float64MultiArray, topics.PLANT_INTERNALS, cq)
@@ -377,7 +381,7 @@ class PlantNode(Node):
         np_ = self.node_params
         if np_.publish_clock:
             self._clock_msg.clock = self._state_msg.header.stamp
-            self._pub_clock.publish(self._clock_msg)
+            (self._pub_clock or self._make_clock_publisher()).publish(self._clock_msg)
         if np_.publish_gait:
             m = self._phase_msg
             m.header.stamp = self._state_msg.header.stamp
@@ -405,6 +409,11 @@ class PlantNode(Node):
             v[10] = y[K.Y_FLAGS]
             self._pub_internals.publish(convert.internals_to_msg(v, self._internals_msg))
 
+    def _make_clock_publisher(self) -> Any:
+        """node.publish_clock was switched on at run time: advertise /clock now."""
+        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos_profile(topics.CYCLE_QOS))
+        return self._pub_clock
+
     def resend_state(self) -> None:
         """Publish the pending /jlo/state again (it was not answered)."""
         self.resends += 1
@@ -414,7 +423,7 @@ class PlantNode(Node):
         # joined late -- a recorder, a gait-triggered reference node -- gets cycle k complete.
         np_ = self.node_params
         if np_.publish_clock:
-            self._pub_clock.publish(self._clock_msg)
+            (self._pub_clock or self._make_clock_publisher()).publish(self._clock_msg)
         if np_.publish_gait:
             self._pub_phase.publish(self._phase_msg)
         if np_.publish_internals:
@@ -498,6 +507,8 @@ class PlantNode(Node):
         ok = True
         for pub in (self._pub_state, self._pub_clock, self._pub_phase, self._pub_heel, self._pub_internals,
                     self._pub_drive, self._pub_diag):
+            if pub is None:
+                continue
             left = max(0.0, deadline - time.monotonic())
             ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
         return ok

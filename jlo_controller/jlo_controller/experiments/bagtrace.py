@@ -54,17 +54,20 @@ def _by_cycle(topic: str, stamps: np.ndarray, columns: np.ndarray, period_ns: in
 
 
 def trace_from_bag(path: str | Path, label: str, control_period_ns: int, n_cycles: int,
-                   controllers: tuple[str, ...] = ()) -> tuple[RunTrace, dict[str, object]]:
+                   controllers: tuple[str, ...] = (), namespace: str = "/"
+                   ) -> tuple[RunTrace, dict[str, object]]:
     """Read the per-cycle topics of cycles 0..n_cycles-1 from the bag into a trace.
+
+    ``namespace``: the namespace the stack ran in (``/left`` reads ``/left/jlo/state`` ...).
 
     Returns the trace and a few facts about the recording (messages per topic, repeated
     states, commands per cycle), which the runner reports.
     """
     n = int(n_cycles)
     info: dict[str, object] = {}
-    with BagReader(path) as bag:
-        have = set(bag.topics)
-        missing = [t for t in PER_CYCLE if t not in have]
+    with BagReader(path, namespace=namespace) as bag:
+        have = bag.topics
+        missing = [bag.resolve(t) for t in PER_CYCLE if t not in have]
         if missing:
             raise RunError(f"bag {path} lacks the topic(s) {', '.join(missing)} (it has: {', '.join(sorted(have))})")
         st = bag.topic_arrays(T.STATE)

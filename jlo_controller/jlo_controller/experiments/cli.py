@@ -42,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="override a scenario value in every named scenario (dotted name, YAML value), e.g. "
                          "--set duration_s=30 --set plant.gait.stride_period_s=1.1; repeatable")
+    ap.add_argument("--namespace", default="/", metavar="NS",
+                    help="run the node graph under this namespace (e.g. /left; default /)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     return ap
 
@@ -78,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
             runner.check_scenario(sc)
         t0 = time.monotonic()
         results = runner.run_all(scenarios, Path(args.output), ros=not args.offline_only, progress=progress,
-                                 timeout_s=args.timeout)
+                                 timeout_s=args.timeout, namespace=args.namespace)
         md = runner.write_outputs(results, Path(args.output), progress)
         print()
         print(md)

@@ -117,8 +117,11 @@ class Proc:
         return self.popen.returncode
 
 
-def _write_params(path: Path, node_name: str, values: dict[str, Any]) -> Path:
-    path.write_text(yaml.safe_dump({node_name: {"ros__parameters": values}}, sort_keys=False))
+def _write_params(path: Path, node_name: str, values: dict[str, Any], namespace: str = "/") -> Path:
+    """A params file for one node, keyed by its fully qualified name (a bare ``plant`` key would
+    not apply to ``/left/plant``)."""
+    key = node_name if namespace == "/" else T.resolve(node_name, namespace)
+    path.write_text(yaml.safe_dump({key: {"ros__parameters": values}}, sort_keys=False))
     return path
 
 
@@ -148,7 +151,10 @@ class RosRun:
     """One run of the node graph (see the module docstring)."""
 
     def __init__(self, scenario: Scenario, plan: RunPlan, run_dir: Path, progress: Progress,
-                 timeout_s: float = 60.0) -> None:
+                 timeout_s: float = 60.0, namespace: str = "/") -> None:
+        # The whole graph of the run (its nodes, the recorder, the runner's clients) lives in
+        # this namespace (issue 10); the bag holds the resolved names (/left/jlo/state ...).
+        self.namespace = T.normalize_namespace(namespace)
         self.scenario = scenario
         self.plan = plan
         self.run_dir = run_dir
@@ -174,28 +180,30 @@ class RosRun:
         plant_values["node"] = {"mode": "lockstep", "max_cycles": self.n + TAIL_CYCLES, "publish_clock": False,
                                 "lockstep_watchdog_timeout_s": WATCHDOG_TIMEOUT_S,
                                 "lockstep_resend_timeout_s": RESEND_TIMEOUT_S}
-        files["plant"] = _write_params(self.param_dir / "plant.yaml", "plant", plant_values)
+        files["plant"] = _write_params(self.param_dir / "plant.yaml", "plant", plant_values, self.namespace)
         ref = offline.make_scenario_reference(self.scenario)
         ref_values = to_dict(ref.params)
         ref_values["node"] = {"lead_cycles": REFERENCE_LEAD_CYCLES,
                               "control_rate_hz": self.plant_params.control_rate_hz}
-        files["reference"] = _write_params(self.param_dir / "reference.yaml", "reference", ref_values)
+        files["reference"] = _write_params(self.param_dir / "reference.yaml", "reference", ref_values, self.namespace)
         for spec in self.plan.controllers:
             ctrl = offline.make_controller(spec)
             values = to_dict(ctrl.params)
             values["node"] = {"autostart": "inactive", "control_rate_hz": self.plant_params.control_rate_hz}
             name = node_name_for(spec)
-            files[name] = _write_params(self.param_dir / f"{name}.yaml", name, values)
+            files[name] = _write_params(self.param_dir / f"{name}.yaml", name, values, self.namespace)
         if self.plan.switch_cycle is not None:
             files["manager"] = _write_params(self.param_dir / "manager.yaml", MANAGER_NODE, {
                 "controllers": [node_name_for(s) for s in self.plan.controllers],
                 "initial_controller": "",  # the runner starts the first one once the bag is ready
                 "switch_lead_cycles": SWITCH_LEAD_CYCLES,
-                "control_rate_hz": self.plant_params.control_rate_hz})
+                "control_rate_hz": self.plant_params.control_rate_hz}, self.namespace)
         return files
 
     def _start(self, name: str, pkg: str, exe: list[str], params: Path | None, node_name: str | None) -> Proc:
         cmd = [ros2_executable(), "run", pkg, *exe, "--ros-args"]
+        if self.namespace != "/":
+            cmd += ["-r", f"__ns:={self.namespace}"]
         if params is not None:
             cmd += ["--params-file", str(params)]
         if node_name is not None:
@@ -227,8 +235,10 @@ class RosRun:
         t_start = time.monotonic()
         try:
             recorder = rec = Recorder(ctx, RecordOptions(output=self.bag_dir, topics=RECORDED,
-                                                         polling_interval_s=0.05, node_name="jlo_experiment_recorder"))
-            node = rclpy.create_node("jlo_experiment", context=ctx, start_parameter_services=False)
+                                                         polling_interval_s=0.05, node_name="jlo_experiment_recorder",
+                                                         namespace=self.namespace))
+            node = rclpy.create_node("jlo_experiment", context=ctx, start_parameter_services=False,
+                                     namespace=self.namespace)
             ex = EventsExecutor(context=ctx)
             ex.add_node(recorder.node)
             ex.add_node(node)
@@ -257,7 +267,7 @@ class RosRun:
             self.timings["cycle_zero_s"] = time.monotonic() - t_start
             # 2. the controllers are configured (their command publishers exist) and recorded
             clients = [self._lifecycle_client(name) for name in ctrl_names]
-            self._spin_until(lambda: T.COMMAND in recorder.subscribed_topics
+            self._spin_until(lambda: T.COMMAND in recorder.subscribed_topics  # resolved in the namespace
                              and all(c.service_is_ready() for c in clients),
                              "the controller nodes to be configured")
             for name, cl in zip(ctrl_names, clients, strict=True):
@@ -298,7 +308,7 @@ class RosRun:
         labels = tuple(s.label for s in self.plan.controllers)
         t_read = time.monotonic()
         trace, info = trace_from_bag(self.bag_dir, self.plan.label, self.plant_params.control_period_ns, self.n,
-                                     labels if len(labels) > 1 else ())
+                                     labels if len(labels) > 1 else (), namespace=self.namespace)
         self.timings["bag_read_s"] = time.monotonic() - t_read
         info["wall_s"] = self.wall_s
         info["timings"] = dict(self.timings)
@@ -329,7 +339,7 @@ class RosRun:
     def _lifecycle_client(self, name: str) -> Any:
         from lifecycle_msgs.srv import GetState
 
-        return self.node.create_client(GetState, f"/{name}/get_state")
+        return self.node.create_client(GetState, f"{name}/get_state")  # in the run's namespace
 
     def _call(self, client: Any, request: Any, what: str) -> Any:
         fut = client.call_async(request)
@@ -345,8 +355,8 @@ class RosRun:
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
 
-        cl = self.node.create_client(ChangeState, f"/{name}/change_state")
-        self._spin_until(cl.service_is_ready, f"/{name}/change_state")
+        cl = self.node.create_client(ChangeState, f"{name}/change_state")
+        self._spin_until(cl.service_is_ready, T.resolve(f"{name}/change_state", self.namespace))
         res = self._call(cl, ChangeState.Request(transition=Transition(id=Transition.TRANSITION_ACTIVATE)),
                          f"activating '{name}'")
         if not res.success:
@@ -359,8 +369,8 @@ class RosRun:
 
         cl = getattr(self, "_manager_client", None)
         if cl is None:
-            cl = self._manager_client = self.node.create_client(SetParameters, f"/{MANAGER_NODE}/set_parameters")
-        self._spin_until(cl.service_is_ready, f"/{MANAGER_NODE}/set_parameters")
+            cl = self._manager_client = self.node.create_client(SetParameters, f"{MANAGER_NODE}/set_parameters")
+        self._spin_until(cl.service_is_ready, T.resolve(f"{MANAGER_NODE}/set_parameters", self.namespace))
         deadline = time.monotonic() + retry_s
         while True:
             req = SetParameters.Request(parameters=[Parameter("active_controller", value=target).to_parameter_msg()])
@@ -462,8 +472,8 @@ def _ensure_isolated_domain() -> Any:
     return ctx
 
 
-def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_s: float = 60.0
-                 ) -> tuple[list[RunTrace], dict[str, Path]]:
+def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_s: float = 60.0,
+                 namespace: str = "/") -> tuple[list[RunTrace], dict[str, Path]]:
     """All runs of a scenario through the node graph; returns the traces read from the bags."""
     domain = _ensure_isolated_domain()
     try:
@@ -471,7 +481,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
         bags: dict[str, Path] = {}
         for plan in plans(scenario):
             for attempt in range(RECORDING_RETRIES + 1):
-                run = RosRun(scenario, plan, out_dir / (offline_slug(plan.label)), progress, timeout_s)
+                run = RosRun(scenario, plan, out_dir / (offline_slug(plan.label)), progress, timeout_s, namespace)
                 try:
                     trace, info = run.execute()
                     break

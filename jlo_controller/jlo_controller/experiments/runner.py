@@ -23,7 +23,7 @@ def check_scenario(scenario: Scenario) -> None:
 
 
 def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Progress,
-                 timeout_s: float = 60.0) -> ScenarioResult:
+                 timeout_s: float = 60.0, namespace: str = "/") -> ScenarioResult:
     wall: dict[str, float] = {}
     t0 = time.monotonic()
     off = offline.run_offline(scenario, progress)
@@ -35,7 +35,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
 
         t1 = time.monotonic()
         ros_traces, bags = ros_runner.run_scenario(scenario, out_dir / "bags" / scenario.name, progress,
-                                                   timeout_s=timeout_s)
+                                                   timeout_s=timeout_s, namespace=namespace)
         wall["ros_s"] = time.monotonic() - t1
         result.bags = {label: str(p) for label, p in bags.items()}
         if scenario.switch.enabled and ros_traces and ros_traces[0].switch_cycles:
@@ -66,8 +66,9 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
 
 
 def run_all(scenarios: Sequence[Scenario], out_dir: Path, *, ros: bool, progress: Progress,
-            timeout_s: float = 60.0) -> list[ScenarioResult]:
-    return [run_scenario(sc, out_dir, ros=ros, progress=progress, timeout_s=timeout_s) for sc in scenarios]
+            timeout_s: float = 60.0, namespace: str = "/") -> list[ScenarioResult]:
+    return [run_scenario(sc, out_dir, ros=ros, progress=progress, timeout_s=timeout_s, namespace=namespace)
+            for sc in scenarios]
 
 
 def write_outputs(results: Sequence[ScenarioResult], out_dir: Path, progress: Progress) -> str:

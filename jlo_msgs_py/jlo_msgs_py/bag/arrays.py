@@ -293,21 +293,25 @@ def _contract_aliases(topic: str, fields: dict[str, np.ndarray]) -> None:
         if old in fields:
             fields[new] = fields[old]
 
-    if topic == contract.STATE:
+    # The contract's names are relative: /jlo/state, /left/jlo/state ... all get the aliases.
+    def _is(name: str) -> bool:
+        return contract.in_namespace(topic, name)
+
+    if _is(contract.STATE):
         names = ("theta_m_rad", "theta_e_rad", "dtheta_m_rad_s", "dtheta_e_rad_s", "tau_m_nm", "tau_s_nm")
         src = ("position.motor", "position.ankle", "velocity.motor", "velocity.ankle", "effort.motor", "effort.ankle")
         if all(s in fields for s in src):
             for n, s in zip(names, src, strict=True):
                 alias(n, s)
             fields["measurement"] = np.column_stack([fields[s] for s in src])
-    elif topic == contract.COMMAND:
+    elif _is(contract.COMMAND):
         alias("motor_velocity_command_rad_s", "velocity.motor")
-    elif topic == contract.REFERENCE:
+    elif _is(contract.REFERENCE):
         alias("tau_des_nm", "position.spring_torque")
         alias("dtau_des_nm_s", "velocity.spring_torque")
         if "tau_des_nm" in fields and "dtau_des_nm_s" in fields:
             fields["reference"] = np.column_stack([fields["tau_des_nm"], fields["dtau_des_nm_s"]])
-    elif topic == contract.GAIT_PHASE:
+    elif _is(contract.GAIT_PHASE):
         alias("phase", "x")
         alias("stride", "y")
         alias("stride_period_s", "z")

@@ -29,6 +29,7 @@ time advances the clock, so a node on ``use_sim_time`` sees the bag's time exact
 
 from __future__ import annotations
 
+import functools
 import gc
 import itertools
 import sys
@@ -74,8 +75,15 @@ class PlayOptions:
     qos_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
     node_name: str = "jlo_bag_player"
     record_timing: bool = False  # keep (scheduled, published) wall times for the benchmark
+    # Relative names in ``topics`` and the lock-step topics (the contract's ``jlo/state``) are
+    # resolved in this namespace (issue 10): bags hold absolute names.
+    namespace: str = "/"
 
     def __post_init__(self) -> None:
+        res = functools.partial(contract.resolve, namespace=self.namespace)
+        object.__setattr__(self, "topics", tuple(res(t) for t in self.topics))
+        object.__setattr__(self, "lockstep_trigger", res(self.lockstep_trigger))
+        object.__setattr__(self, "lockstep_ack", res(self.lockstep_ack))
         if self.mode not in MODES:
             raise PlayError(f"mode {self.mode!r} is not one of {', '.join(MODES)}")
         if not self.rate > 0:

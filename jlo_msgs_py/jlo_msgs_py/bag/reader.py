@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ..topics import Names, normalize_namespace, resolve
 from .errors import BagFormatError, MissingTopicError, NotABagError, TruncatedBagError
 from .mcapfile import ChunkRef, McapFile
 from .typestore import ReaderTypes, decode_cdr
@@ -148,11 +149,15 @@ class BagReader:
         path: a rosbag2 directory, or a single ``.mcap`` file.
         recover: read a bag that was not closed cleanly (recorder killed, file cut short) up to its
             last complete chunk instead of raising :class:`TruncatedBagError`.
+        namespace: the namespace relative topic names are resolved in (issue 10): with the
+            default ``/``, ``topic_arrays("jlo/state")`` reads ``/jlo/state``; with ``/left`` it
+            reads ``/left/jlo/state``. Absolute names are always taken as they are.
     """
 
-    def __init__(self, path: Path | str, *, recover: bool = False) -> None:
+    def __init__(self, path: Path | str, *, recover: bool = False, namespace: str | None = "/") -> None:
         self.path = Path(path)
         self.recover = recover
+        self.namespace = normalize_namespace(namespace)
         self.metadata: dict[str, Any] | None = None
         self.files: list[McapFile] = []
         self._topics: dict[str, TopicInfo] = {}
@@ -274,8 +279,13 @@ class BagReader:
     # ---- summary ------------------------------------------------------------------------
     @property
     def topics(self) -> dict[str, TopicInfo]:
-        """Topic name -> :class:`TopicInfo`, in the order the channels appear in the bag."""
-        return dict(self._topics)
+        """Topic name -> :class:`TopicInfo`, in the order the channels appear in the bag; lookups
+        also take relative names (resolved in the reader's namespace, :class:`topics.Names`)."""
+        return Names(self._topics, self.namespace)
+
+    def resolve(self, topic: str) -> str:
+        """The name ``topic`` has in the bag: relative names go under the reader's namespace."""
+        return resolve(topic, self.namespace)
 
     @property
     def message_count(self) -> int:
@@ -301,12 +311,13 @@ class BagReader:
 
     def log_times(self, topic: str) -> np.ndarray:
         """Log times (ns, sorted) of ``topic``, from the MCAP message indexes (nothing decoded)."""
-        chans = self._require(topic)
+        chans = self._require(self.resolve(topic))
         times = self._log_times()
         parts = [times[fi].get(cid, np.zeros(0, np.int64)) for fi, cid in chans]
         return np.sort(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
 
     def _require(self, topic: str) -> list[tuple[int, int]]:
+        topic = self.resolve(topic)
         if topic not in self._channels:
             have = ", ".join(f"{t.name} ({t.msgtype}, {t.message_count})" for t in self._topics.values())
             raise MissingTopicError(f"topic {topic} is not in bag {self.path}; it has: {have or 'no topics'}")
@@ -322,7 +333,7 @@ class BagReader:
         if isinstance(topics, str):
             topics = [topics]
         wanted: dict[int, dict[int, tuple[str, str]]] = {}
-        names = list(self._channels) if topics is None else list(topics)
+        names = list(self._channels) if topics is None else [self.resolve(t) for t in topics]
         for name in names:
             for fi, cid in self._require(name):
                 wanted.setdefault(fi, {})[cid] = (name, self._topics[name].msgtype)
@@ -382,6 +393,7 @@ class BagReader:
     def decoded(self, topic: str, *, start_ns: int | None = None, end_ns: int | None = None
                 ) -> Iterator[tuple[int, Any]]:
         """(log_time_ns, decoded message) of one topic in log-time order."""
+        topic = self.resolve(topic)
         self._require(topic)
         msgtype = self._topics[topic].msgtype
         self._types.require(msgtype, topic)
@@ -398,6 +410,7 @@ class BagReader:
         """
         from .arrays import build_topic_arrays
 
+        topic = self.resolve(topic)
         self._require(topic)
         msgtype = self._topics[topic].msgtype
         self._types.require(msgtype, topic)
@@ -410,7 +423,8 @@ class BagReader:
 
     def arrays(self, *topics_: str) -> dict[str, TopicArrays]:
         """``{topic: topic_arrays(topic)}`` for several topics (all topics when none is given)."""
-        return {t: self.topic_arrays(t) for t in (topics_ or tuple(self._topics))}
+        return Names({self.resolve(t): self.topic_arrays(t) for t in (topics_ or tuple(self._topics))},
+                     self.namespace)
 
     def msgdef(self, topic: str) -> tuple[str, str]:
         """(schema encoding, definition text) stored in the bag for ``topic``'s type."""

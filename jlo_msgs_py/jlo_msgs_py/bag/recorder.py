@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..topics import is_hidden
+from ..topics import Names, is_hidden, normalize_namespace, resolve
 from .errors import BagError, RecordError
 from .qos import dict_to_profile, profile_to_dict, subscription_profile
 from .writer import DEFAULT_FLUSH_INTERVAL_S, DEFAULT_MAX_CACHE_BYTES, BagWriter
@@ -61,6 +61,9 @@ class RecordOptions:
     polling_interval_s: float = 0.1
     qos_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
     node_name: str = "jlo_bag_recorder"
+    # Where relative topic names (``jlo/state``) are resolved (issue 10): None = the recorder
+    # node's namespace ('/' unless ``--ros-args -r __ns:=/left``). Recorded names are absolute.
+    namespace: str | None = None
 
     def __post_init__(self) -> None:
         if not (self.topics or self.all_topics or self.regex):
@@ -159,10 +162,12 @@ class Recorder:
         self._before_clock: list[tuple[int, bytes]] = []  # use_sim_time: received before the first /clock
         self._regex = re.compile(options.regex) if options.regex else None
         self._exclude = re.compile(options.exclude) if options.exclude else None
-        self._explicit = tuple(t if t.startswith("/") else "/" + t for t in options.topics)
+        kw = {} if options.namespace is None else {"namespace": normalize_namespace(options.namespace)}
         self.node = rclpy.create_node(
             options.node_name, context=context, start_parameter_services=False,
-            parameter_overrides=[Parameter("use_sim_time", value=bool(options.use_sim_time))])
+            parameter_overrides=[Parameter("use_sim_time", value=bool(options.use_sim_time))], **kw)
+        self.namespace = self.node.get_namespace()
+        self._explicit = tuple(resolve(t, self.namespace) for t in options.topics)
         self._clock = self.node.get_clock()
         self._thread = threading.Thread(target=self._write_loop, name="bag-writer", daemon=True)
         self._thread.start()
@@ -263,12 +268,15 @@ class Recorder:
         return sum(s.written for s in self._stats)
 
     @property
-    def subscribed_topics(self) -> tuple[str, ...]:
-        return tuple(self._subscribed)
+    def subscribed_topics(self) -> Names:
+        """Subscribed topic -> its subscription; ``in`` takes relative names too (resolved in
+        the recorder's namespace)."""
+        return Names(self._subscribed, self.namespace)
 
-    def topic_counts(self) -> dict[str, int]:
-        """Messages received so far per subscribed topic (the experiment runner waits on these)."""
-        return {s.topic: s.received for s in self._stats}
+    def topic_counts(self) -> Names:
+        """Messages received so far per subscribed topic (the experiment runner waits on these);
+        lookups take relative names too."""
+        return Names({s.topic: s.received for s in self._stats}, self.namespace)
 
     # ---- writing (writer thread) --------------------------------------------------------
     def _write_loop(self) -> None:

@@ -24,6 +24,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.errors import WriterError
 from rosbags.rosbag2.metadata import parse_qos
 
+from ..topics import resolve
 from .errors import BagExistsError, RecordError
 from .qos import complete
 from .typestore import WriterTypes
@@ -77,6 +78,7 @@ class BagWriter:
         files; a type found in neither is written with an empty schema (as rosbag2 does), which
         readers report as an unknown type. ``type_hash`` (RIHS01) is then required.
         """
+        topic = resolve(topic)  # a contract name (``jlo/state``) is stored as ROS resolves it at /
         if msgdef is None:
             found = self.types.definition(msgtype)
             if found is not None:
