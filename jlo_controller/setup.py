@@ -12,6 +12,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/jlo_controller']),
         ('share/jlo_controller', ['package.xml']),
         ('share/jlo_controller/config', sorted(glob.glob('jlo_controller/config/*.yaml'))),
+        ('share/jlo_controller/launch', sorted(glob.glob('launch/*.launch.xml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=False,

@@ -26,12 +26,12 @@ def main(prefix: str, repo: str) -> None:
         if link.is_symlink() or link.exists():
             link.unlink()
         link.symlink_to(Path(repo) / pkg / "package.xml")
-        config_src = Path(repo) / pkg / pkg / "config"
-        config_link = share / "config"
-        if config_src.is_dir():
-            if config_link.is_symlink() or config_link.exists():
-                config_link.unlink()
-            config_link.symlink_to(config_src)
+        for src, link in ((Path(repo) / pkg / pkg / "config", share / "config"),
+                          (Path(repo) / pkg / "launch", share / "launch")):  # launch files (issue 10)
+            if src.is_dir():
+                if link.is_symlink() or link.exists():
+                    link.unlink()
+                link.symlink_to(src)
         libdir = root / "lib" / pkg
         libdir.mkdir(parents=True, exist_ok=True)
         for old in libdir.iterdir():

@@ -17,6 +17,8 @@ from jlo_sim.core.params import PlantParams
 from jlo_sim.core.plant import Plant
 from rosutil import spin_until, start_process, stop_process
 
+from jlo_msgs_py import topics
+
 N = 1200
 
 
@@ -131,7 +133,7 @@ def test_a_controller_without_reference_commands_nothing_and_says_why(ros_contex
         assert spin_until(run.ex, lambda: ctrl.states_received >= 3, 20.0)
     assert ctrl.commands_sent == 0 and plant.plant.cycle == 0 and not plant.drive.enabled
     err = capfd.readouterr().err
-    assert "no /jlo/reference for it" in err and "ros2 run jlo_controller reference" in err, err
+    assert f"no {topics.REFERENCE} for it" in err and "ros2 run jlo_controller reference" in err, err
 
 
 def test_window_parameters_refuse_a_cycle_already_commanded(ros_context) -> None:

@@ -1,7 +1,8 @@
 """``ros2``: hands over to the real ros2cli when it is installed, else a small front with
 ros2cli's argument syntax for ``run``, ``topic list|echo|hz``, ``node list``,
 ``param get|set|list``, ``service list|type|call``, ``lifecycle get|set|list|nodes``,
-``pkg prefix|executables|list`` and ``bag`` (delegated to :mod:`jlo_msgs_py.bag.cli` when present).
+``pkg prefix|executables|list``, ``bag`` (delegated to :mod:`jlo_msgs_py.bag.cli` when present) and
+``launch`` (:mod:`jlo_msgs_py.launchfile`).
 
 User errors (unknown verb, missing package, malformed arguments, unknown node) print one line on
 stderr and exit with code 2.
@@ -24,6 +25,7 @@ COMMANDS = {
     "lifecycle": ("jlo_msgs_py.cli.lifecycle", "get and change the state of lifecycle nodes"),
     "pkg": ("jlo_msgs_py.cli.pkg", "package prefixes and executables (ament index)"),
     "bag": (None, "record, play and inspect bags (jlo_msgs_py.bag)"),
+    "launch": ("jlo_msgs_py.cli.launch", "run an XML launch file (the subset the jlo launch files use)"),
 }
 
 

@@ -1,0 +1,34 @@
+<?xml version="1.0"?>
+<!--
+  Two complete stacks side by side, one per ankle: /left/... and /right/... (stack.launch.xml twice).
+  Nothing is shared but /clock, which only the left plant publishes.
+
+    ros2 launch jlo_controller bilateral.launch.xml
+    ros2 run jlo_controller switch feedback_linearizing (option namespace /left): changes the left one only
+-->
+<launch>
+  <arg name="left_controller" default="pd_star" description="controller that drives the left stack first"/>
+  <arg name="right_controller" default="pd_star" description="controller that drives the right stack first"/>
+  <arg name="plant_params" default="$(find-pkg-share jlo_sim)/config/plant.yaml"
+       description="params file of both plants (sections keyed /**/plant:, /left/plant: or /right/plant:)"/>
+  <arg name="reference_shape" default="trapezoid_pulses" description="torque reference of both stacks"/>
+
+  <group>
+    <include file="$(find-pkg-share jlo_controller)/launch/stack.launch.xml">
+      <arg name="namespace" value="left"/>
+      <arg name="controller" value="$(var left_controller)"/>
+      <arg name="plant_params" value="$(var plant_params)"/>
+      <arg name="reference_shape" value="$(var reference_shape)"/>
+      <arg name="publish_clock" value="true"/>
+    </include>
+  </group>
+  <group>
+    <include file="$(find-pkg-share jlo_controller)/launch/stack.launch.xml">
+      <arg name="namespace" value="right"/>
+      <arg name="controller" value="$(var right_controller)"/>
+      <arg name="plant_params" value="$(var plant_params)"/>
+      <arg name="reference_shape" value="$(var reference_shape)"/>
+      <arg name="publish_clock" value="false"/>
+    </include>
+  </group>
+</launch>

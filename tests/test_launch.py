@@ -1,0 +1,256 @@
+"""``ros2 launch`` (issue 10): the XML parser against hand-checked plans, one-line errors, and the
+two launch files of jlo_controller started by the front as a subprocess.
+
+The bilateral test brings up two complete stacks under /left and /right and checks that each loop
+closes on its own (drive enabled, commands answering states), that no endpoint of one stack is on
+a topic of the other, that a switch on /left changes only the left controller, and that SIGINT
+stops everything with exit code 0.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+from pathlib import Path
+
+import pytest
+from jlo_msgs_py.launchfile import parser as lp
+from rosutil import REPO, make_executor, ros_env, run_cli, spin_until
+
+from jlo_msgs_py import topics
+
+LAUNCH_DIR = REPO / "jlo_controller" / "launch"
+SHARES = {"jlo_sim": str(REPO / "jlo_sim" / "jlo_sim"), "jlo_controller": str(REPO / "jlo_controller")}
+
+
+def find_share(pkg: str) -> str:
+    # the source tree stands in for the install tree: share/jlo_sim/config = jlo_sim/jlo_sim/config,
+    # share/jlo_controller/launch = jlo_controller/launch
+    if pkg not in SHARES:
+        raise LookupError(f"package '{pkg}' not found")
+    return SHARES[pkg]
+
+
+# ---- the parser --------------------------------------------------------------------------------
+def test_bilateral_plan_is_two_namespaced_stacks_with_one_clock() -> None:
+    plan = lp.parse(LAUNCH_DIR / "bilateral.launch.xml", find_share=find_share)
+    names = [n.full_name for n in plan.nodes]
+    stack = ["plant", "reference", "pd_star", "feedback_linearizing", "controller_manager"]
+    assert names == [f"/left/{s}" for s in stack] + [f"/right/{s}" for s in stack]
+    assert [n.label for n in plan.nodes][:2] == ["left/plant", "left/reference"]
+    plants = {n.namespace: n for n in plan.nodes if n.exec == "plant"}
+    assert plants["/left"].ros_args == ("-r", "__node:=plant", "-r", "__ns:=/left", "--params-file",
+                                        str(REPO / "jlo_sim" / "jlo_sim" / "config" / "plant.yaml"),
+                                        "-p", "node.publish_clock:=true")
+    assert plants["/right"].ros_args[-1] == "node.publish_clock:=false"
+    managers = [n for n in plan.nodes if n.exec == "manager"]
+    assert all("initial_controller:=pd_star" in m.ros_args for m in managers)
+    assert [a.name for a in plan.arguments] == ["left_controller", "right_controller", "plant_params",
+                                                "reference_shape"]
+
+
+def test_stack_plan_without_namespace_and_with_arguments() -> None:
+    plan = lp.parse(LAUNCH_DIR / "stack.launch.xml", {"controller": "feedback_linearizing",
+                                                      "reference_shape": "step"}, find_share=find_share)
+    assert [n.full_name for n in plan.nodes] == ["/plant", "/reference", "/pd_star", "/feedback_linearizing",
+                                                 "/controller_manager"]
+    assert all("-r" in n.ros_args and not any(a.startswith("__ns") for a in n.ros_args) for n in plan.nodes)
+    assert "shape:=step" in plan.nodes[1].ros_args
+    assert "initial_controller:=feedback_linearizing" in plan.nodes[4].ros_args
+    nested = lp.parse(LAUNCH_DIR / "stack.launch.xml", {"namespace": "/robot/left"}, find_share=find_share)
+    assert {n.namespace for n in nested.nodes} == {"/robot/left"}
+
+
+@pytest.mark.parametrize(("current", "pushed", "result"), [
+    ("/", "", "/"), ("/", "left", "/left"), ("/outer", "left", "/outer/left"), ("/outer", "/left", "/left"),
+    ("/", "left/", "/left"), ("/a", "b/c", "/a/b/c")])
+def test_push_ros_namespace_rule(current: str, pushed: str, result: str) -> None:
+    assert lp.push_namespace(current, pushed) == result
+
+
+def test_substitutions_nest_and_groups_scope(tmp_path: Path) -> None:
+    inner = tmp_path / "inner.launch.xml"
+    inner.write_text('<launch>\n  <arg name="who" default="x"/>\n'
+                     '  <node pkg="p" exec="e" name="$(var who)" args="--flag \'two words\'"/>\n</launch>\n')
+    top = tmp_path / "top.launch.xml"
+    top.write_text('<launch>\n  <let name="pkg" value="jlo_sim"/>\n  <let name="n" value="a"/>\n'
+                   '  <group>\n    <let name="n" value="b"/>\n    <push-ros-namespace namespace="g"/>\n'
+                   '    <node pkg="p" exec="e" name="$(var n)">\n'
+                   '      <param from="$(find-pkg-share $(var pkg))/config/plant.yaml"/>\n'
+                   '      <param name="k" value="$(var n)"/>\n      <remap from="jlo/state" to="/s"/>\n'
+                   '    </node>\n  </group>\n  <node pkg="p" exec="e" name="$(var n)"/>\n'
+                   '  <include file="inner.launch.xml">\n    <arg name="who" value="c$(var n)"/>\n  </include>\n'
+                   '</launch>\n')
+    plan = lp.parse(top, find_share=find_share)
+    assert [n.full_name for n in plan.nodes] == ["/g/b", "/a", "/ca"]
+    assert plan.nodes[0].ros_args == ("-r", "__node:=b", "-r", "__ns:=/g", "--params-file",
+                                      str(REPO / "jlo_sim" / "jlo_sim" / "config" / "plant.yaml"),
+                                      "-p", "k:=b", "-r", "jlo/state:=/s")
+    assert plan.nodes[2].args == ("--flag", "two words")
+
+
+@pytest.mark.parametrize(("body", "line", "words"), [
+    ('<launch>\n  <node pkg="p" exec="e"/>\n  <timer period="1"/>\n</launch>\n', 3, "unknown tag <timer>"),
+    ('<launch>\n\n  <node pkg="p" exec="e" respawn="true"/>\n</launch>\n', 3, "unknown attribute 'respawn'"),
+    ('<launch>\n  <arg name="x"/>\n</launch>\n', 2, "required launch argument 'x'"),
+    ('<launch>\n  <node pkg="p" exec="$(var nope)"/>\n</launch>\n', 2, "'nope' is not set"),
+    ('<launch>\n  <node pkg="p" exec="e">\n    <param name="a"/>\n  </node>\n</launch>\n', 3, "<param> takes"),
+    ('<launch>\n  <node pkg="p" exec="$(env HOME)"/>\n</launch>\n', 2, "unknown substitution $(env"),
+    ('<launch>\n  <node pkg="p" exec="e">\n</launch>\n', 3, "not well-formed"),
+])
+def test_bad_files_are_one_error_naming_file_and_line(tmp_path: Path, body: str, line: int, words: str) -> None:
+    f = tmp_path / "bad.launch.xml"
+    f.write_text(body)
+    with pytest.raises(lp.LaunchError) as info:
+        lp.parse(f, find_share=find_share)
+    text = str(info.value)
+    assert text.startswith(f"{f}:{line}: ") and words in text and "\n" not in text, text
+
+
+def test_the_front_prints_one_line_and_exits_2_for_a_bad_file(tmp_path: Path) -> None:
+    f = tmp_path / "bad.launch.xml"
+    f.write_text('<launch>\n  <nod pkg="jlo_sim" exec="plant"/>\n</launch>\n')
+    res = run_cli(["ros2", "launch", str(f)])
+    assert res.returncode == 2 and res.stdout == ""
+    assert res.stderr.strip() == f"ros2 launch: error: {f}:2: unknown tag <nod> (this front reads: arg, group, " \
+        "include, launch, let, node, param, push-ros-namespace, remap)"
+    res = run_cli(["ros2", "launch", "jlo_controller", "nope.launch.xml"])
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "nope.launch.xml" in res.stderr
+
+
+# ---- the launch files, end to end --------------------------------------------------------------
+def _launch(tmp_path: Path, *args: str) -> tuple[subprocess.Popen, Path]:
+    log = tmp_path / "launch.log"
+    # output to a file, not a pipe nobody reads while the stacks run (a full pipe would stall them)
+    proc = subprocess.Popen(["ros2", "launch", "jlo_controller", *args], env=ros_env(), cwd=REPO,
+                            stdout=log.open("w"), stderr=subprocess.STDOUT, text=True)
+    return proc, log
+
+
+def _interrupt(proc: subprocess.Popen, log: Path) -> str:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=90)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    return log.read_text()
+
+
+class Watch:
+    """Latest state/command stamps, drive state and active controller of one namespace."""
+
+    def __init__(self, node, ns: str) -> None:
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from jlo_controller.ros_common import qos_profile
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import String
+
+        self.state_ns = self.command_ns = -1
+        self.sources: set[str] = set()
+        self.drive = ""
+        self.active = ""
+        cq = qos_profile(topics.CYCLE_QOS)
+        full = lambda name: topics.resolve(name, ns)  # noqa: E731
+        node.create_subscription(JointState, full(topics.STATE), self._on_state, cq)
+        node.create_subscription(JointState, full(topics.COMMAND), self._on_command, cq)
+        node.create_subscription(DiagnosticStatus, full(topics.DRIVE_STATUS), self._on_drive,
+                                 qos_profile(topics.LATCHED_QOS))
+        node.create_subscription(String, full(topics.ACTIVE_CONTROLLER), self._on_active,
+                                 qos_profile(topics.LATCHED_QOS))
+
+    @staticmethod
+    def _ns(msg) -> int:
+        return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+
+    def _on_state(self, msg) -> None:
+        self.state_ns = max(self.state_ns, self._ns(msg))
+
+    def _on_command(self, msg) -> None:
+        self.command_ns = max(self.command_ns, self._ns(msg))
+        self.sources.add(msg.header.frame_id)
+
+    def _on_drive(self, msg) -> None:
+        self.drive = {kv.key: kv.value for kv in msg.values}.get("state", "")
+
+    def _on_active(self, msg) -> None:
+        self.active = msg.data
+
+    def closed_since(self, command_ns: int, cycles: int = 200) -> bool:
+        """The loop closed: the drive is enabled and commands answered ``cycles`` more states."""
+        return self.drive == "enabled" and self.command_ns >= command_ns + cycles * 1_000_000 \
+            and self.state_ns >= self.command_ns
+
+
+def _endpoint_namespaces(node, topic: str) -> set[str]:
+    infos = node.get_publishers_info_by_topic(topic) + node.get_subscriptions_info_by_topic(topic)
+    return {i.node_namespace for i in infos if i.node_name != node.get_name()}
+
+
+@pytest.mark.e2e
+def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context, tmp_path: Path) -> None:
+    from rclpy.node import Node
+
+    proc, log = _launch(tmp_path, "bilateral.launch.xml")
+    node = Node("jlo_test_bilateral", context=ros_context)
+    left, right = Watch(node, "/left"), Watch(node, "/right")
+    ex = make_executor(ros_context, node)
+    try:
+        up = spin_until(ex, lambda: left.closed_since(0) and right.closed_since(0) and
+                        left.active == right.active == "pd_star", timeout_s=180.0)
+        assert up, (vars(left), vars(right), log.read_text()[-3000:])
+        # 1. both loops close on their own, each with its own controller
+        lc, rc = left.command_ns, right.command_ns
+        assert spin_until(ex, lambda: left.closed_since(lc) and right.closed_since(rc), timeout_s=60.0)
+        assert left.sources == {"/left/pd_star"} and right.sources == {"/right/pd_star"}
+        # 2. nothing crosses: every endpoint of a /left topic is a /left node, and so on
+        graph = dict(node.get_topic_names_and_types())
+        for name in graph:
+            if name in ("/rosout", "/parameter_events", topics.CLOCK):
+                continue
+            side = name.split("/")[1]
+            assert side in ("left", "right"), name
+            assert _endpoint_namespaces(node, name) <= {f"/{side}"}, (name, _endpoint_namespaces(node, name))
+        clocks = node.get_publishers_info_by_topic(topics.CLOCK)
+        assert [(c.node_namespace, c.node_name) for c in clocks] == [("/left", "plant")]
+        # 3. a switch on /left changes the left controller only
+        res = run_cli(["ros2", "run", "jlo_controller", "switch", "feedback_linearizing", "--namespace", "/left",
+                       "--timeout", "60"], timeout_s=120.0)
+        assert res.returncode == 0 and "pd_star -> feedback_linearizing" in res.stdout, (res.stdout, res.stderr)
+        assert spin_until(ex, lambda: left.active == "feedback_linearizing", timeout_s=30.0)
+        left.sources.clear()
+        right.sources.clear()
+        lc, rc = left.command_ns, right.command_ns
+        assert spin_until(ex, lambda: left.closed_since(lc) and right.closed_since(rc), timeout_s=60.0)
+        assert left.sources == {"/left/feedback_linearizing"} and right.sources == {"/right/pd_star"}
+        assert right.active == "pd_star"
+    finally:
+        out = _interrupt(proc, log)
+        ex.shutdown()
+        node.destroy_node()
+    # 4. Ctrl-C stops all ten processes, exit code 0, output prefixed with the node names
+    assert proc.returncode == 0, out[-3000:]
+    assert out.count("stopped (exit code 0)") == 10, out[-3000:]
+    assert "[left/plant] " in out and "[right/controller_manager] " in out and "Traceback" not in out
+
+
+@pytest.mark.e2e
+def test_stack_launch_file_without_namespace_runs_and_stops_cleanly(ros_context, tmp_path: Path) -> None:
+    from rclpy.node import Node
+
+    proc, log = _launch(tmp_path, "stack.launch.xml", "controller:=feedback_linearizing")
+    node = Node("jlo_test_stack", context=ros_context)
+    watch = Watch(node, "/")
+    ex = make_executor(ros_context, node)
+    try:
+        up = spin_until(ex, lambda: watch.closed_since(0) and watch.active == "feedback_linearizing",
+                        timeout_s=120.0)
+        assert up, (vars(watch), log.read_text()[-3000:])
+        assert watch.sources == {"/feedback_linearizing"}
+    finally:
+        out = _interrupt(proc, log)
+        ex.shutdown()
+        node.destroy_node()
+    assert proc.returncode == 0, out[-3000:]
+    assert out.count("stopped (exit code 0)") == 5 and "[plant] " in out and "Traceback" not in out
