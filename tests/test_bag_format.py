@@ -24,6 +24,8 @@ from rosutil import make_executor, spin_until
 
 from jlo_msgs_py import convert, topics
 
+R = topics.resolve  # the contract's names as a bag holds them without a namespace
+
 N = 3000
 T0 = 1_797_000_000_123_456_789
 
@@ -69,16 +71,16 @@ def test_info_is_rosbag2s_layout_and_the_distro_is_jazzy(tmp_path: Path, capsys)
         f"Start:             {_fmt_time(T0)}",
         f"End:               {_fmt_time(T0 + duration)}",
         f"Messages:          {N + 1}",
-        f"Topic information: Topic: {topics.COMMAND} | Type: sensor_msgs/msg/JointState | Count: {N} | "
+        f"Topic information: Topic: {R(topics.COMMAND)} | Type: sensor_msgs/msg/JointState | Count: {N} | "
         "Serialization Format: cdr",
-        f"                   Topic: {topics.STATE} | Type: sensor_msgs/msg/JointState | Count: 1 | "
+        f"                   Topic: {R(topics.STATE)} | Type: sensor_msgs/msg/JointState | Count: 1 | "
         "Serialization Format: cdr",
         "Service:           0",
         "Service information: ",
     ]
     assert out.split("\n")[:-1] == expected and err == ""
     assert bag_main(["info", "-t", str(path)]) == 0
-    assert capsys.readouterr().out.splitlines() == [topics.COMMAND, topics.STATE]
+    assert capsys.readouterr().out.splitlines() == [R(topics.COMMAND), R(topics.STATE)]
 
 
 def test_zstd_chunks_are_smaller_and_read_back_identically_by_three_readers(tmp_path: Path) -> None:
@@ -90,15 +92,15 @@ def test_zstd_chunks_are_smaller_and_read_back_identically_by_three_readers(tmp_
     f = McapFile(z)
     assert f.chunks and all(c.compression == "zstd" for c in f.chunks)
     with BagReader(tmp_path / "zstd") as bag:  # our scanner (zstandard)
-        got = [bytes(m.data) for m in bag.messages() if m.topic == topics.COMMAND]
+        got = [bytes(m.data) for m in bag.messages() if m.topic == R(topics.COMMAND)]
         assert bag.health.closed_cleanly and not list(bag.verify())  # chunk CRCs of the uncompressed data hold
     assert got == datas
     with AnyReader([tmp_path / "zstd"]) as r:  # rosbags
-        conn = [c for c in r.connections if c.topic == topics.COMMAND]
+        conn = [c for c in r.connections if c.topic == R(topics.COMMAND)]
         assert [bytes(raw) for _c, _t, raw in r.messages(connections=conn)] == datas
     with open(z, "rb") as fh:  # the mcap reader with mcap-ros2-support's decoder
         dec = [m for _s, ch, _m, m in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages()
-               if ch.topic == topics.COMMAND]
+               if ch.topic == R(topics.COMMAND)]
     assert [m.velocity[0] for m in dec] == [0.5 * np.sin(k / 50) for k in range(N)]
     meta = yaml.safe_load((tmp_path / "zstd" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["compression_format"] == "" and meta["compression_mode"] == ""  # chunk-level, as rosbag2's mcap

@@ -76,6 +76,8 @@ def test_topic_node_and_param_verbs_against_a_running_plant(ros_context, tmp_pat
 
     from jlo_msgs_py import topics
 
+    R = topics.resolve  # the contract's names as the graph shows them without a namespace
+
     plant = PlantNode(context=ros_context, parameter_overrides=[Parameter("node.lockstep_resend_timeout_s", value=0.02),
                                                                 Parameter("drive.watchdog_cycles", value=42)])
     probe = Node("verbs_probe", context=ros_context)
@@ -87,10 +89,10 @@ def test_topic_node_and_param_verbs_against_a_running_plant(ros_context, tmp_pat
     probe.create_subscription(String, "/verbs/counted", counted.append, 10)
     with BackgroundSpin(ros_context, plant, probe):
         (info, info_v, typ, no_type, field, csv, node_info, describe, dump, pub_qos, pub_times) = parallel(
-            ["topic", "info", topics.COMMAND], ["topic", "info", "-v", topics.DRIVE_STATUS],
-            ["topic", "type", topics.STATE], ["topic", "type", "/no/such/topic", "--spin-time", "0.2"],
-            ["topic", "echo", topics.STATE, "--once", "--field", "name"],
-            ["topic", "echo", topics.STATE, "--once", "--csv"],
+            ["topic", "info", R(topics.COMMAND)], ["topic", "info", "-v", R(topics.DRIVE_STATUS)],
+            ["topic", "type", R(topics.STATE)], ["topic", "type", "/no/such/topic", "--spin-time", "0.2"],
+            ["topic", "echo", R(topics.STATE), "--once", "--field", "name"],
+            ["topic", "echo", R(topics.STATE), "--once", "--csv"],
             ["node", "info", "/plant"],
             ["param", "describe", "/plant", "node.lockstep_resend_timeout_s", "drive.watchdog_cycles",
              "motor.velocity_limit_rad_s"],
@@ -125,7 +127,7 @@ def test_topic_node_and_param_verbs_against_a_running_plant(ros_context, tmp_pat
                 "plant", "/")), "  Service Servers:", *_ros2node_section(probe.get_service_names_and_types_by_node(
                     "plant", "/")), "  Service Clients:", "", "  Action Servers:", "", "  Action Clients:", ""]
         assert node_info.stdout.splitlines() == expected, node_info.stdout + node_info.stderr
-        assert f"    {topics.STATE}: sensor_msgs/msg/JointState" in expected
+        assert f"    {R(topics.STATE)}: sensor_msgs/msg/JointState" in expected
 
         # describe: ros2param's layout with the schema's ranges
         lines = describe.stdout.splitlines()
@@ -149,7 +151,7 @@ def test_topic_node_and_param_verbs_against_a_running_plant(ros_context, tmp_pat
         assert latched[0].data == "kept" and [m.data for m in counted] == ["n", "n", "n"]
 
         # pub into the contract: one command for the pending cycle 0 makes the lock-step plant step
-        cmd = ros2("topic", "pub", "--once", topics.COMMAND, "sensor_msgs/msg/JointState",
+        cmd = ros2("topic", "pub", "--once", R(topics.COMMAND), "sensor_msgs/msg/JointState",
                    "{header: {stamp: {sec: 0, nanosec: 0}}, name: [motor], velocity: [0.0]}")
         assert cmd.returncode == 0, cmd.stderr
         assert wait_for(lambda: plant.plant.cycle >= 1, timeout_s=30.0)
