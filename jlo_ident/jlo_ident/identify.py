@@ -115,7 +115,8 @@ def setup_problem(run: RunData, experiment: str) -> str | None:
 def refuse_setup(run: RunData, experiments: list[str]) -> None:
     """Raise a one-line DataError naming, for each experiment, the set-up the data do not show."""
     why = "; ".join(f"{e} needs {SETUP_OF[e]}, but {setup_problem(run, e)}" for e in experiments)
-    raise DataError(f"{run.source}: no {topics.IDENT_EXPERIMENT} description, and the data do not show an "
+    marker = topics.resolve(topics.IDENT_EXPERIMENT)
+    raise DataError(f"{run.source}: no {marker} description, and the data do not show an "
                     f"identification set-up: {why} (record with `ros2 run jlo_ident excite`)")
 
 
