@@ -37,6 +37,7 @@ plant:
       screw_lead_m: 0.005           # lambda = 0.005 / 2 pi m/rad (Table 2.1)
       cable_mass_kg: 0.0            # m_c of Eq. 2.4, negligible (Sec. B.1)
       gravity_m_s2: 9.81            # Table 2.1
+      position_limit_mode: decelerate  # ASSUMPTION (issue 9): endstops brake at the acceleration limit; clamp = thesis
     spring:
       motor_side_model: power_law   # Eq. 4.3 (chosen, Sec. 4.3); polynomial = Eq. 4.1 with Eq. 4.7
       power_law_k: 49039.0          # k_s,m [N/m^p], Sec. 4.2
@@ -60,7 +61,7 @@ plant:
       alpha2_n_s_m: 14.15
       stribeck_velocity_m_s: 0.54
     gait:
-      mode: normative               # Winter Table A.4 profile; csv; locked (theta_e = 0)
+      mode: normative               # Winter Table A.4 profile; csv; locked (theta_e = 0); entraining (issue 12)
       stride_period_s: 1.0          # Sec. 5.2: a typical gait cycle lasts 1 s
       csv_path: ''
       phase_offset: 0.0
@@ -71,6 +72,14 @@ plant:
       loadcell_offset_nm: 0.0
       motor_encoder_counts_per_rev: 0
       ankle_encoder_counts_per_rev: 0
+    wearer:                         # issue 12: gait.mode entraining (docs/entrainment.md); all assumptions
+      coupling_per_nm_s: 0.12       # phase advance [cycles] per N m s at the PRC's advance peak
+      prc_advance_phase: 0.5        # advance lobe in push-off
+      prc_delay_phase: 0.15         # delay lobe in early stance
+      prc_delay_ratio: 0.5          # its depth relative to the advance peak
+      prc_concentration: 4.0        # von Mises concentration of both lobes
+      stride_noise_cv: 0.01         # stride-to-stride variability of the intrinsic period
+      seed: 0                       # seed of that noise (counter-based per stride)
     # ---- the ROS node's own groups (jlo_sim.node.NodeParams / jlo_sim.core.drive.DriveParams) ----
     # Loaded apart from PlantParams (jlo_sim.node.load_config splits them off).
     node:
