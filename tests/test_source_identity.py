@@ -94,3 +94,18 @@ def test_command_read_from_cdr_equals_rclpys_deserialization():
         assert got[1] == want[1] or (math.isnan(got[1]) and math.isnan(want[1]))
     with pytest.raises(convert.ContractError):
         convert.command_from_cdr(serialize_message(cases[0])[:10] + b"\x00" * 8)
+
+
+def test_realtime_loop_leaves_the_scheduling_as_it_found_it(ros_context):
+    """spin_realtime asks for SCHED_FIFO (where permitted); afterwards the process must be back
+    on its previous policy, or every process it starts later inherits a real-time priority."""
+    import os
+
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    plant = PlantNode(context=ros_context, parameter_overrides=[Parameter("node.mode", value="realtime")])
+    ctrl = RecordingController(ros_context, "rt_sched", hold_law(1.0))
+    ex = make_executor(ros_context, plant, ctrl.node, events=True)
+    plant.spin_realtime(ex, until=lambda: plant.plant.cycle >= 50)
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    ex.shutdown()
+    plant.destroy_node()
