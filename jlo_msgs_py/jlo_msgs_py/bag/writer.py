@@ -33,6 +33,7 @@ from rosbags.rosbag2.errors import WriterError
 from rosbags.rosbag2.metadata import parse_qos
 
 from ..atomic import atomic_write_text
+from ..topics import resolve
 from .errors import BagExistsError, RecordError
 from .qos import complete
 from .typestore import WriterTypes
@@ -162,6 +163,7 @@ class BagWriter:
         files; a type found in neither is written with an empty schema (as rosbag2 does), which
         readers report as an unknown type. ``type_hash`` (RIHS01) is then required.
         """
+        topic = resolve(topic)  # a contract name (``jlo/state``) is stored as ROS resolves it at /
         if msgdef is None:
             found = self.types.definition(msgtype)
             if found is not None:

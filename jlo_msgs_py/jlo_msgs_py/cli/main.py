@@ -1,8 +1,9 @@
 """``ros2``: hands over to the real ros2cli when it is installed, else a small front with
 ros2cli's argument syntax and output for ``run``, ``topic list|echo|hz|pub|info|type``,
 ``node list|info``, ``param get|set|list|dump|load|describe``, ``service list|type|call``,
-``lifecycle get|set|list|nodes``, ``interface list|show``, ``pkg prefix|executables|list`` and
-``bag`` (delegated to :mod:`jlo_msgs_py.bag.cli` when present).
+``lifecycle get|set|list|nodes``, ``interface list|show``, ``pkg prefix|executables|list``,
+``bag`` (delegated to :mod:`jlo_msgs_py.bag.cli` when present) and ``launch``
+(:mod:`jlo_msgs_py.launchfile`).
 
 User errors (unknown verb, missing package, malformed arguments, unknown node) print one line on
 stderr and exit with code 2.
@@ -26,6 +27,7 @@ COMMANDS = {
     "pkg": ("jlo_msgs_py.cli.pkg", "package prefixes and executables (ament index)"),
     "interface": ("jlo_msgs_py.cli.interface", "list and show message/service/action definitions"),
     "bag": (None, "record, play and inspect bags (jlo_msgs_py.bag)"),
+    "launch": ("jlo_msgs_py.cli.launch", "run an XML launch file (the subset the jlo launch files use)"),
 }
 
 
