@@ -25,6 +25,7 @@ setup(
         'console_scripts': [
             'experiment = jlo_controller.experiments.cli:main',
             'reference = jlo_controller.reference_node:main',
+            'phase_estimator = jlo_controller.phase_estimator_node:main',
             'pd_star = jlo_controller.controller_main:pd_star',
             'feedback_linearizing = jlo_controller.controller_main:feedback_linearizing',
             'controller = jlo_controller.controller_main:controller',

@@ -187,6 +187,8 @@ def test_executables_exit_2_with_one_line_on_user_errors() -> None:
     cases = ((["ros2", "run", "jlo_controller", "pd_star", "--ros-args", "-p", "kd:=-1.0"], "'kd'"),
              (["ros2", "run", "jlo_controller", "reference", "--ros-args", "-p", "shape:=saw"], "'shape'"),
              (["ros2", "run", "jlo_controller", "controller", "lqr"], "unknown controller 'lqr'"),
+             (["ros2", "run", "jlo_controller", "phase_estimator", "--ros-args", "-p", "event_phase:=1.5"],
+              "'event_phase'"),
              (["ros2", "run", "jlo_controller", "manager", "--ros-args", "-p", "initial_controller:=lqr"],
               "initial_controller"))
     procs = [start_process(args) for args, _ in cases]  # in parallel: each start imports rclpy and numba

@@ -10,8 +10,9 @@ the value belongs to, so every controller sees reference k together with state k
 * Time-based shapes: on /jlo/state k it publishes the references of cycles k .. k + lead (those
   not yet sent). With ``node.lead_cycles`` >= 1 the reference of a cycle is already at the
   controller when that cycle's state arrives, so the reference adds no latency to the loop.
-* Gait-triggered pulses need the plant's gait phase of the cycle: the reference of cycle k is
-  published on /jlo/gait/phase k (lead 0).
+* Gait-triggered pulses need the gait phase of the cycle: the reference of cycle k is published
+  on /jlo/gait/phase k (lead 0), or with ``pulses.phase_source: estimate`` on
+  /jlo/gait/phase_estimate k (the ``phase_estimator`` node's estimate from /jlo/state k).
 
 A state that arrives again (the plant re-sends an unanswered state) makes the node publish that
 cycle's reference again, in case it was the reference that got lost.
@@ -92,10 +93,13 @@ class ReferenceNode(Node):
         self.create_subscription(JointState, topics.STATE, shutdown_safe(ctx, self._on_state), q,
                                  raw=True)  # only the stamp
         if self.gait_triggered:
-            self.create_subscription(Vector3Stamped, topics.GAIT_PHASE, shutdown_safe(ctx, self._on_gait), q)
+            # pulses.phase_source: the plant's true phase or the controller side's estimate (issue 12)
+            gait_topic = topics.GAIT_PHASE_ESTIMATE if self.reference.needs_phase_estimate else topics.GAIT_PHASE
+            self.create_subscription(Vector3Stamped, gait_topic, shutdown_safe(ctx, self._on_gait), q)
         self.reference.at(0.0, 0.0, 1.0)  # compile (or load the numba cache) before the first cycle
         self.get_logger().info(f"reference '{self.params.shape}'"
                                + (" triggered at gait phase " + f"{self.params.pulses.trigger_phase:g}"
+                                  + f" ({self.params.pulses.phase_source})"
                                   if self.gait_triggered else f", {self.lead} cycle(s) ahead"))
 
     def publish_reference(self, stamp_ns: int, phase: float = math.nan, stride_period_s: float = math.nan) -> None:

@@ -132,6 +132,17 @@ TOPICS = TOPICS + (
               "control_period_ns, n_cycles, plant_setup}"),
 )
 
+# Added by issue 12 (item 2): the controller side's own gait-phase estimate, from the ankle angle
+# and velocity of /jlo/state only (jlo_controller.core.phase_estimator); same layout as GAIT_PHASE.
+GAIT_PHASE_ESTIMATE = "/jlo/gait/phase_estimate"
+TOPICS = TOPICS + (
+    TopicSpec(GAIT_PHASE_ESTIMATE, "geometry_msgs/msg/Vector3Stamped", "every control cycle", CYCLE_QOS,
+              "jlo_controller phase_estimator",
+              "header.stamp = stamp of the /jlo/state it was estimated from; vector.x = estimated gait phase "
+              "[0, 1) (0 = heel strike; nan until the first push-off is seen); vector.y = estimated stride "
+              "index; vector.z = estimated stride period s (nan with the phase)"),
+)
+
 SERVICES = (
     (SRV_DRIVE_ENABLE, "std_srvs/srv/SetBool", "plant", "enable (true) / disable (false) the drive"),
     (SRV_DRIVE_RESET_FAULT, "std_srvs/srv/Trigger", "plant", "clear a drive fault (drive comes back disabled "

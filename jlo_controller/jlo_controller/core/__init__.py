@@ -14,6 +14,7 @@ from .base import ENTRY_POINT_GROUP, Controller, available, create, get, registe
 from .feedback_linearizing import FeedbackLinearizing, FeedbackLinearizingParams, ModelParams, SpringModelParams
 from .offline import OfflineRun, SwitchedRun, references_for, simulate, simulate_switched
 from .pd_star import PDStar, PDStarParams
+from .phase_estimator import PhaseEstimator, PhaseEstimatorParams, estimate_phases, phase_error
 from .references import (
     SHAPES,
     ChirpParams,
@@ -24,6 +25,7 @@ from .references import (
     SineParams,
     StepParams,
     make_reference,
+    plant_estimated_phases,
     plant_gait_phases,
     reference_params,
     reference_value,
@@ -36,4 +38,5 @@ __all__ = [
     "OfflineRun", "SwitchedRun", "references_for", "simulate", "simulate_switched",
     "SHAPES", "ChirpParams", "CsvParams", "PulseParams", "Reference", "ReferenceParams", "SineParams", "StepParams",
     "make_reference", "plant_gait_phases", "reference_params", "reference_value",
+    "PhaseEstimator", "PhaseEstimatorParams", "estimate_phases", "phase_error", "plant_estimated_phases",
 ]

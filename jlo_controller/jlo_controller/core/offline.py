@@ -20,7 +20,7 @@ from jlo_sim.core.plant import Plant
 from numba import njit
 
 from .base import Controller
-from .references import Reference, plant_gait_phases
+from .references import Reference, plant_estimated_phases, plant_gait_phases
 
 
 @dataclass
@@ -47,10 +47,16 @@ class OfflineRun:
         return self.result.outputs[:, K.Y_TAU_S]
 
 
-def references_for(plant: Plant, reference: Reference, n_cycles: int) -> np.ndarray:
-    """The references of the plant's next ``n_cycles`` cycles, as the reference node publishes them."""
+def references_for(plant: Plant, reference: Reference, n_cycles: int, estimator: Any = None) -> np.ndarray:
+    """The references of the plant's next ``n_cycles`` cycles, as the reference node publishes them.
+
+    Gait-triggered pulses use the plant's true phase, or with ``pulses.phase_source: estimate``
+    the phase estimator's (``estimator``: its parameters, default the defaults), as the reference
+    node does on /jlo/gait/phase or /jlo/gait/phase_estimate."""
     phases = strides = None
-    if reference.needs_gait_phase:
+    if reference.needs_phase_estimate:
+        phases, strides = plant_estimated_phases(plant, n_cycles, estimator)
+    elif reference.needs_gait_phase:
         phases, strides = plant_gait_phases(plant, n_cycles)
     return reference.sample(n_cycles, plant.params.control_period_ns, plant.cycle, phases, strides)
 

@@ -92,6 +92,11 @@ class PulseParams:
                              "when the plant's gait phase passes trigger_phase")
     trigger_phase: float = param(0.5, lo=0.0, hi=1.0, hi_open=True,
                                  doc="gait phase of the pulse start (0 = heel strike) [0, 1)")
+    # issue 12 (item 2): the real exoskeleton does not see the treadmill
+    phase_source: str = param("truth", choices=("truth", "estimate"),
+                              doc="trigger 'gait_phase': the plant's true phase (/jlo/gait/phase) or the controller "
+                                  "side's estimate from the ankle angle (/jlo/gait/phase_estimate, "
+                                  "core/phase_estimator.py)")
 
 
 @dataclass(frozen=True)
@@ -162,6 +167,11 @@ class ReferenceParams:
     def needs_gait_phase(self) -> bool:
         """True when the reference at cycle k depends on the plant's gait phase at cycle k."""
         return self.shape in ("trapezoid_pulses", "logistic_pulses") and self.pulses.trigger == "gait_phase"
+
+    @property
+    def needs_phase_estimate(self) -> bool:
+        """True when that gait phase is the estimate (``pulses.phase_source: estimate``)."""
+        return self.needs_gait_phase and self.pulses.phase_source == "estimate"
 
 
 # ---- the one scalar implementation ---------------------------------------------------------------
@@ -447,6 +457,10 @@ class Reference:
     def needs_gait_phase(self) -> bool:
         return self.params.needs_gait_phase
 
+    @property
+    def needs_phase_estimate(self) -> bool:
+        return self.params.needs_phase_estimate
+
     def at(self, t_s: float, phase: float = math.nan, stride_period_s: float = math.nan) -> tuple[float, float]:
         """(tau_des [Nm], d tau_des/dt [Nm/s]) at ``t_s`` (gait phase/stride period for gait triggers)."""
         return reference_value(float(t_s), float(phase), float(stride_period_s), self.vector, self.breaks,
@@ -567,3 +581,33 @@ def plant_gait_phases(plant: Any, n_cycles: int) -> tuple[np.ndarray, np.ndarray
     return phases[:n], stride
 
 
+
+
+def plant_estimated_phases(plant: Any, n_cycles: int, estimator: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """As :func:`plant_gait_phases`, but the controller side's estimate (issue 12): the phase
+    estimator core (``core/phase_estimator.py``, fresh, as the node starts with the plant) run
+    over the ankle angle and velocity of /jlo/state of those cycles, from a copy of the plant run
+    open loop. Equals bit for bit what the ``phase_estimator`` node publishes on
+    /jlo/gait/phase_estimate for them. ``estimator``: its parameters (default: the defaults)."""
+    from jlo_sim.core import kernel as K
+    from jlo_sim.core.closed_loop import run_open_loop
+    from jlo_sim.core.plant import Plant
+
+    from .phase_estimator import PhaseEstimator
+
+    n = int(n_cycles)
+    shadow = Plant(plant.params, getattr(plant, "profile", None))
+    shadow.x[:] = plant.x
+    shadow.y[:] = plant.y
+    shadow.cycle = plant.cycle
+    meas = np.empty((n, 2))
+    meas[0:1, 0] = plant.y[K.Y_THETA_E]
+    meas[0:1, 1] = plant.y[K.Y_DTHETA_E]
+    if n > 1:
+        res = run_open_loop(shadow, np.zeros(n - 1))
+        meas[1:, 0] = res.outputs[1:, K.Y_THETA_E]
+        meas[1:, 1] = res.outputs[1:, K.Y_DTHETA_E]
+    period_ns = plant.params.control_period_ns
+    t = np.array([float((plant.cycle + i) * period_ns) * 1e-9 for i in range(n)])
+    est = PhaseEstimator(estimator).run(t, meas[:n, 0], meas[:n, 1])
+    return est[:, 0].copy(), est[:, 2].copy()

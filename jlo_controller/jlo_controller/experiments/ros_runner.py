@@ -236,6 +236,10 @@ class RosRun:
 
             ctrl_names = [node_name_for(s) for s in self.plan.controllers]
             self._start("reference", "jlo_controller", ["reference"], files["reference"], "reference")
+            if offline.make_scenario_reference(self.scenario).needs_phase_estimate:
+                # pulses.phase_source: estimate (issue 12): the reference waits for the estimator's
+                # /jlo/gait/phase_estimate (default parameters, as the offline path uses)
+                self._start("phase_estimator", "jlo_controller", ["phase_estimator"], None, "phase_estimator")
             self._start("plant", "jlo_sim", ["plant"], files["plant"], "plant")
             for spec, name in zip(self.plan.controllers, ctrl_names, strict=True):
                 self._start(name, "jlo_controller", ["controller", spec.kind], files[name], name)
