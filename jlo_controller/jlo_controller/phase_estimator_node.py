@@ -26,7 +26,7 @@ from jlo_msgs_py import convert, topics
 
 from .cdr import decode_joint_state
 from .core.phase_estimator import PhaseEstimator, PhaseEstimatorParams
-from .ros_common import declare_dataclass, overrides_of, qos_profile
+from .ros_common import NODE_KWARGS, declare_dataclass, overrides_of, qos_profile, schema_names
 
 NODE_NAME = "phase_estimator"
 
@@ -38,9 +38,11 @@ class PhaseEstimatorNode(Node):
                  parameter_overrides: list[Any] | None = None, namespace: str | None = None,
                  use_global_arguments: bool = True) -> None:
         super().__init__(node_name, context=context, cli_args=cli_args, namespace=namespace,
-                         parameter_overrides=parameter_overrides, use_global_arguments=use_global_arguments)
+                         parameter_overrides=parameter_overrides, use_global_arguments=use_global_arguments,
+                         **NODE_KWARGS)
         try:
-            self.params: PhaseEstimatorParams = load(PhaseEstimatorParams, overrides_of(self))
+            over = overrides_of(self, schema_names(PhaseEstimatorParams), cli_args, use_global_arguments)
+            self.params: PhaseEstimatorParams = load(PhaseEstimatorParams, over)
             declare_dataclass(self, self.params, read_only=True)
         except BaseException:
             self.destroy_node()
