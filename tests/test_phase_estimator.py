@@ -41,28 +41,38 @@ def rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x))))
 
 
-def walking(cv: float, seed: int, strides: int = 80, dt: float = 1e-3, period_s: float = 1.1):
+def walking(cv: float, seed: int, strides: int = 80, dt: float = 1e-3, period_s: float = 1.1, kick: float = 0.0):
     """Winter's ankle angle over strides whose periods vary by ``cv`` (seeded): t, theta, dtheta and
-    the true phase (analytic: the profile and its derivative at the phase within each stride)."""
+    the true phase (analytic: the profile and its derivative at the phase within each stride).
+
+    ``kick``: in every stride the gait advances by this fraction of a cycle within 0.1 s from 45 %
+    of the stride on (as a torque pulse advances an entraining wearer), the rest of the stride
+    being correspondingly slower, so the phase is no longer linear in time within a stride."""
     g = winter_profile()
     periods = period_s * (1.0 + cv * np.random.default_rng(seed).standard_normal(strides))
     edges = np.r_[0.0, np.cumsum(periods)]
     t = np.arange(0.0, edges[-1], dt)
     k = np.searchsorted(edges, t, side="right") - 1
-    phase = (t - edges[k]) / periods[k]
+    tau = t - edges[k]
+    window = np.clip((tau - 0.45 * periods[k]) / 0.1, 0.0, 1.0)
+    inside = (window > 0.0) & (window < 1.0)
+    phase = np.minimum(tau / periods[k] * (1.0 - kick) + kick * window, np.nextafter(1.0, 0.0))
+    rate = (1.0 - kick) / periods[k] + np.where(inside, kick / 0.1, 0.0)
     theta = np.empty_like(t)
     dtheta = np.empty_like(t)
     for i in range(t.size):
         a, d1, _ = eval_profile_all(g.breaks, g.coefficients, phase[i])
-        theta[i], dtheta[i] = a, d1 / periods[k[i]]
+        theta[i], dtheta[i] = a, d1 * rate[i]
     return t, theta, dtheta, phase, k
 
 
+@pytest.mark.parametrize("correction", ["none", "template"])
 @pytest.mark.parametrize("cv", [0.0, 0.02])
-def test_core_meets_the_bound_with_stride_variability(cv: float) -> None:
-    # Stride period CV of healthy walking is ~1-3 %; the estimator's error grows with it.
+def test_core_meets_the_bound_with_stride_variability(cv: float, correction: str) -> None:
+    # Stride period CV of healthy walking is ~1-3 %; timing alone errs by what the last strides'
+    # mean period cannot know of this one, the template correction by much less.
     t, theta, dtheta, phase, stride = walking(cv, seed=7, strides=40)
-    est = estimate_phases(t, theta, dtheta)
+    est = estimate_phases(t, theta, dtheta, estimator_params(correction=correction))
     steady = t >= 5.0  # after the first push-offs have given a stride period
     err = phase_error(est[steady, 0], phase[steady])
     assert np.all(np.isfinite(err))
@@ -70,10 +80,27 @@ def test_core_meets_the_bound_with_stride_variability(cv: float) -> None:
     if cv == 0.0:
         assert rms(err) < 1e-3  # only the 0.621 calibration of the push-off phase remains
         assert np.allclose(est[steady, 2], 1.1, atol=1e-6)
+    elif correction == "none":
+        assert rms(err) > 2e-3  # it does respond to the variability (the bound is not trivially met)
     else:
-        assert rms(err) > 1e-3  # it does respond to the variability (the bound is not trivially met)
+        timing = estimate_phases(t, theta, dtheta, estimator_params(correction="none"))
+        assert rms(err) < 0.5 * rms(phase_error(timing[steady, 0], phase[steady]))
     away_from_heel_strike = np.abs(phase_error(phase[steady], 0.0)) > 0.05
     assert np.array_equal(est[steady, 1][away_from_heel_strike], stride[steady][away_from_heel_strike])
+
+
+def test_template_correction_follows_a_gait_advanced_inside_the_stride() -> None:
+    # A 5 % advance per stride inside a 0.1 s window (the locked state of a wearer entrained by
+    # pulses 50 ms shorter than a 1 s stride): timing alone interpolates linearly between
+    # push-offs and misses it; the template correction follows the measured angle.
+    t, theta, dtheta, phase, _ = walking(0.01, seed=3, strides=40, period_s=1.0, kick=0.05)
+    steady = t >= 5.0
+    timing = estimate_phases(t, theta, dtheta, estimator_params(correction="none"))
+    template = estimate_phases(t, theta, dtheta)  # the default: correction 'template'
+    e_timing = rms(phase_error(timing[steady, 0], phase[steady]))
+    e_template = rms(phase_error(template[steady, 0], phase[steady]))
+    assert e_template <= TARGET_RMS and e_template < 0.5 * e_timing, (e_template, e_timing)
+    assert e_timing > 0.01  # the within-stride advance is a real error for timing alone
 
 
 def test_no_gait_gives_nan_and_a_missed_push_off_keeps_the_stride_count() -> None:

@@ -20,10 +20,18 @@ Robot. Auton. Syst. 64:120-136; the cited literature is in docs/controllers.md):
    [``min_stride_period_s``, ``max_stride_period_s``] (``initial_stride_period_s`` before the
    first); an interval outside, or one of about m >= 2 stride periods (m - 1 missed events: the
    stride index then advances by m), is not used.
-3. **Phase.** ``event_phase + (t - t_event) / T``, held just below the next event's phase when the
-   next event is late (no pulse is triggered twice); ``event_phase`` is the gait phase of the
-   push-off peak (ASSUMPTION: 0.621 from Winter's profile, the wearer model's own profile; on a
-   person it is calibrated once, e.g. against a foot switch). No event for
+3. **Phase.** ``event_phase + (t - t_event) / T + c``, held just below the next event's phase when
+   the next event is late (no pulse is triggered twice). ``c`` (reset to 0 at each event) is the
+   template correction (``correction: template``, the default): each sample moves it by a
+   Gauss-Newton step towards the phase where the gait template has the measured angle,
+   ``gain * s (theta - theta_T(phi)) / (s^2 + reg^2)`` with the template slope s = d theta_T / d phi,
+   at most ``correction_max_step``; where the ankle hardly moves (s small) it fades out. A pulse
+   that advances the wearer's gait inside a stride (an entraining wearer) is thus followed, where
+   timing alone interpolates linearly between push-offs. The template is the wearer's unperturbed
+   ankle angle over the cycle (on a person: the stride average of a calibration walk; here
+   Winter's profile, which the simulated wearer plays: ASSUMPTION). ``event_phase`` is the gait
+   phase of the push-off peak (ASSUMPTION: 0.621 from Winter's profile, the wearer model's own
+   profile; on a person it is calibrated once, e.g. against a foot switch). No event for
    ``max_stride_period_s``: the gait is lost (standing, locked ankle) and the output is NaN until
    the next event.
 
@@ -42,6 +50,7 @@ from typing import Any
 
 import numpy as np
 from jlo_msgs_py.config import ParameterError, load, param
+from jlo_sim.core.gait import eval_profile_all, winter_profile
 from numba import njit
 
 # ---- flat parameter vector ---------------------------------------------------------------------
@@ -53,7 +62,11 @@ E_MIN_PERIOD = 4
 E_MAX_PERIOD = 5
 E_AVERAGE = 6
 E_REFRACTORY = 7
-N_E = 8
+E_CORRECTION = 8  # 0 none, 1 template
+E_GAIN = 9
+E_MAX_STEP = 10
+E_SLOPE_REG = 11
+N_E = 12
 
 MAX_AVERAGE = 16  # longest history of stride intervals
 
@@ -70,7 +83,8 @@ S_MAX = 8
 S_HIST_N = 9  # intervals in the history
 S_HIST_I = 10  # next slot of the ring buffer
 S_STRIDE_BASE = 11  # stride index of the latest event's stride
-S_HIST = 12  # MAX_AVERAGE interval slots
+S_CORR = 12  # template correction accumulated since the latest event [cycles]
+S_HIST = 13  # MAX_AVERAGE interval slots
 N_S = S_HIST + MAX_AVERAGE
 
 HOLD = 1.0 - 1e-9  # the phase advance is held here when the next event is late
@@ -97,6 +111,16 @@ class PhaseEstimatorParams:
     average_strides: int = param(3, lo=1, hi=MAX_AVERAGE, doc="stride period = mean of this many last intervals")
     refractory_fraction: float = param(0.5, lo=0.0, hi=0.95,
                                        doc="no second event within this fraction of a stride period")
+    correction: str = param("template", choices=("none", "template"),
+                            doc="'template': between push-offs, pull the phase towards where the gait template "
+                                "(the wearer's unperturbed ankle angle over the cycle; here Winter's profile, an "
+                                "ASSUMPTION) has the measured angle; 'none': timing only")
+    correction_gain: float = param(0.05, lo=0.0, hi=1.0, doc="fraction of the template's phase error corrected "
+                                                               "per sample")
+    correction_max_step: float = param(0.002, lo=0.0, hi=0.1, doc="largest correction per sample [cycles]")
+    correction_slope_reg: float = param(0.25, lo=0.0, lo_open=True,
+                                        doc="regularization of the template slope [rad/cycle]: where the ankle "
+                                            "angle hardly changes with the phase, the correction fades out")
 
     def validate(self) -> None:
         if not self.min_stride_period_s < self.max_stride_period_s:
@@ -118,6 +142,10 @@ def pack(params: PhaseEstimatorParams) -> np.ndarray:
     p[E_MAX_PERIOD] = params.max_stride_period_s
     p[E_AVERAGE] = params.average_strides
     p[E_REFRACTORY] = params.refractory_fraction
+    p[E_CORRECTION] = 1.0 if params.correction == "template" else 0.0
+    p[E_GAIN] = params.correction_gain
+    p[E_MAX_STEP] = params.correction_max_step
+    p[E_SLOPE_REG] = params.correction_slope_reg
     return p
 
 
@@ -132,8 +160,11 @@ def estimator_reset(p: np.ndarray, s: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def estimator_step(t: float, theta: float, dtheta: float, p: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:
-    """One control cycle: measurement at time ``t`` [s] in, ``out[:] = (phase, stride, period)``."""
+def estimator_step(t: float, theta: float, dtheta: float, p: np.ndarray, s: np.ndarray, breaks: np.ndarray,
+                   coefs: np.ndarray, out: np.ndarray) -> None:
+    """One control cycle: measurement at time ``t`` [s] in, ``out[:] = (phase, stride, period)``.
+
+    ``breaks``/``coefs``: the gait template (``jlo_sim.core.gait`` layout) of ``correction: template``."""
     if s[S_HAVE_PREV] > 0.5 and math.isfinite(theta) and math.isfinite(dtheta):
         v0 = s[S_PREV_V]
         if v0 < 0.0 <= dtheta and theta < s[S_LEVEL]:
@@ -167,6 +198,7 @@ def estimator_step(t: float, theta: float, dtheta: float, p: np.ndarray, s: np.n
                     s[S_STRIDE_BASE] += strides
                 s[S_EVENT_T] = tc
                 s[S_EVENTS] = events + 1
+                s[S_CORR] = 0.0
                 s[S_MIN] = math.inf
                 s[S_MAX] = -math.inf
     if math.isfinite(theta):
@@ -193,6 +225,20 @@ def estimator_step(t: float, theta: float, dtheta: float, p: np.ndarray, s: np.n
         return
     period = s[S_PERIOD]
     advance = (t - s[S_EVENT_T]) / period
+    if p[E_CORRECTION] > 0.5 and math.isfinite(theta):
+        # Gauss-Newton step towards the template phase with the measured angle (slope-regularized)
+        ph = p[E_EVENT_PHASE] + advance + s[S_CORR]
+        ph -= math.floor(ph)
+        a, slope, _ = eval_profile_all(breaks, coefs, ph)
+        reg = p[E_SLOPE_REG]
+        step = p[E_GAIN] * slope * (theta - a) / (slope * slope + reg * reg)
+        lim = p[E_MAX_STEP]
+        if step > lim:
+            step = lim
+        elif step < -lim:
+            step = -lim
+        s[S_CORR] += step
+    advance += s[S_CORR]
     if advance > HOLD:
         advance = HOLD
     elif advance < 0.0:
@@ -206,11 +252,11 @@ def estimator_step(t: float, theta: float, dtheta: float, p: np.ndarray, s: np.n
 
 @njit(cache=True)
 def estimate_series(t: np.ndarray, theta: np.ndarray, dtheta: np.ndarray, p: np.ndarray, s: np.ndarray,
-                    out: np.ndarray) -> None:
+                    breaks: np.ndarray, coefs: np.ndarray, out: np.ndarray) -> None:
     """``estimator_step`` over samples ``i`` (state ``s`` carried in and out); ``out[i] = (phase, stride, period)``."""
     row = np.empty(3)
     for i in range(t.shape[0]):
-        estimator_step(t[i], theta[i], dtheta[i], p, s, row)
+        estimator_step(t[i], theta[i], dtheta[i], p, s, breaks, coefs, row)
         out[i, 0] = row[0]
         out[i, 1] = row[1]
         out[i, 2] = row[2]
@@ -236,6 +282,9 @@ class PhaseEstimator:
     def __init__(self, params: PhaseEstimatorParams | None = None) -> None:
         self.params = params if params is not None else PhaseEstimatorParams()
         self.vector = pack(self.params)
+        template = winter_profile()
+        self.breaks = np.ascontiguousarray(template.breaks, dtype=np.float64)
+        self.coefs = np.ascontiguousarray(template.coefficients, dtype=np.float64)
         self.state = np.zeros(N_S)
         self._row = np.empty(3)
         self.reset()
@@ -244,7 +293,8 @@ class PhaseEstimator:
         estimator_reset(self.vector, self.state)
 
     def update(self, t_s: float, theta_e_rad: float, dtheta_e_rad_s: float) -> tuple[float, float, float]:
-        estimator_step(float(t_s), float(theta_e_rad), float(dtheta_e_rad_s), self.vector, self.state, self._row)
+        estimator_step(float(t_s), float(theta_e_rad), float(dtheta_e_rad_s), self.vector, self.state, self.breaks,
+                       self.coefs, self._row)
         return float(self._row[0]), float(self._row[1]), float(self._row[2])
 
     def run(self, t_s: np.ndarray, theta_e_rad: np.ndarray, dtheta_e_rad_s: np.ndarray) -> np.ndarray:
@@ -255,7 +305,7 @@ class PhaseEstimator:
         if not t.size == th.size == dth.size:
             raise ValueError(f"need as many times, angles and velocities, got {t.size}, {th.size}, {dth.size}")
         out = np.empty((t.size, 3))
-        estimate_series(t, th, dth, self.vector, self.state, out)
+        estimate_series(t, th, dth, self.vector, self.state, self.breaks, self.coefs, out)
         return out
 
 
