@@ -62,6 +62,7 @@ class RecordOptions:
     polling_interval_s: float = 0.1
     qos_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
     node_name: str = "jlo_bag_recorder"
+    compression: str = ""  # "zstd": MCAP chunk compression (--compression-format zstd; issue 10)
 
     def __post_init__(self) -> None:
         if not (self.topics or self.all_topics or self.regex):
@@ -69,6 +70,14 @@ class RecordOptions:
         for name, value in (("--max-duration", self.max_duration_s), ("--max-size", self.max_size_bytes)):
             if value is not None and value <= 0:
                 raise RecordError(f"{name} must be > 0, got {value}")
+        from rclpy.validate_full_topic_name import validate_full_topic_name
+
+        for t in self.topics:
+            try:
+                validate_full_topic_name(t if t.startswith("/") else "/" + t)
+            except Exception as exc:  # noqa: BLE001 - InvalidTopicNameException: one line
+                why = str(exc).splitlines()[0].split(": ", 1)[-1].rstrip(":")
+                raise RecordError(f"{t!r} is not a topic name: {why}") from None
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.node_name):
             raise RecordError(f"--node-name {self.node_name!r} is not a ROS node name (letters, digits and '_', "
                               "not starting with a digit)")
@@ -150,7 +159,7 @@ class Recorder:
 
         self.options = options
         self._bag = BagWriter(options.output, max_cache_bytes=options.max_cache_bytes,
-                              flush_interval_s=options.flush_interval_s)
+                              flush_interval_s=options.flush_interval_s, compression=options.compression)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._stats: list[TopicStats] = []
         self._subscribed: dict[str, Any] = {}
