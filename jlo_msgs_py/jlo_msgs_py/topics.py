@@ -72,11 +72,24 @@ class QosSpec:
     reliability: str  # "reliable" | "best_effort"
     durability: str  # "volatile" | "transient_local"
     depth: int
+    # Issue 9: "keep_all": the publisher keeps every sample until each matched reliable subscriber
+    # acknowledged it (a publish waits when the history is full: back-pressure instead of loss);
+    # "keep_all_lockstep": keep-all when the plant runs in lock-step, keep-last `depth` in realtime.
+    history: str = "keep_last"
+
+    @property
+    def keep_all(self) -> bool:
+        return self.history == "keep_all"
 
 
 CYCLE_QOS = QosSpec("reliable", "volatile", 10)
 LATCHED_QOS = QosSpec("reliable", "transient_local", 1)
 EVENT_QOS = QosSpec("reliable", "transient_local", 100)
+# Issue 9: what the per-cycle publishers of a lock-step run offer (the plant's: keep-all in
+# lock-step only, so a stalled subscriber never stalls a real-time plant; the controllers' and
+# the reference's: always, they cannot know the plant's mode).
+PLANT_CYCLE_QOS = QosSpec("reliable", "volatile", 10, "keep_all_lockstep")
+CYCLE_PUB_QOS = QosSpec("reliable", "volatile", 10, "keep_all")
 
 
 @dataclass(frozen=True)
@@ -90,19 +103,19 @@ class TopicSpec:
 
 
 TOPICS: tuple[TopicSpec, ...] = (
-    TopicSpec(STATE, "sensor_msgs/msg/JointState", "every control cycle (1 kHz)", CYCLE_QOS, "plant",
+    TopicSpec(STATE, "sensor_msgs/msg/JointState", "every control cycle (1 kHz)", PLANT_CYCLE_QOS, "plant",
               "header.stamp = cycle time; name [motor, ankle]; position [theta_m rad, theta_e rad]; "
               "velocity [dtheta_m rad/s, dtheta_e rad/s]; effort [tau_m Nm (motor torque), "
               "tau_s Nm (loadcell spring torque)]"),
-    TopicSpec(COMMAND, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_QOS, "active controller",
+    TopicSpec(COMMAND, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_PUB_QOS, "active controller",
               "header.stamp = stamp of the /jlo/state it answers; name [motor]; "
               "velocity [desired motor velocity rad/s]"),
-    TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "every control cycle (lockstep)", CYCLE_QOS, "plant",
+    TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "every control cycle (lockstep)", PLANT_CYCLE_QOS, "plant",
               "clock = simulated time of the cycle just published (only when the plant runs on sim time)"),
-    TopicSpec(REFERENCE, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_QOS, "reference",
+    TopicSpec(REFERENCE, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_PUB_QOS, "reference",
               "header.stamp = cycle time it belongs to; name [spring_torque]; position [tau_s,des Nm]; "
               "velocity [d tau_s,des / dt Nm/s]"),
-    TopicSpec(GAIT_PHASE, "geometry_msgs/msg/Vector3Stamped", "every control cycle", CYCLE_QOS, "plant",
+    TopicSpec(GAIT_PHASE, "geometry_msgs/msg/Vector3Stamped", "every control cycle", PLANT_CYCLE_QOS, "plant",
               "header.stamp = cycle time; vector.x = gait phase [0, 1) (0 = heel strike); "
               "vector.y = stride index; vector.z = stride period s (nan when the ankle is locked)"),
     TopicSpec(HEEL_STRIKE, "std_msgs/msg/Header", "once per stride", EVENT_QOS, "plant",
@@ -110,7 +123,7 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(DRIVE_STATUS, "diagnostic_msgs/msg/DiagnosticStatus", "on change + 1 Hz", LATCHED_QOS, "plant",
               "level OK (enabled) / WARN (disabled) / ERROR (fault); message = state and reason; "
               "values: state, fault_reason, cycle"),
-    TopicSpec(PLANT_INTERNALS, "std_msgs/msg/Float64MultiArray", "every control cycle", CYCLE_QOS, "plant",
+    TopicSpec(PLANT_INTERNALS, "std_msgs/msg/Float64MultiArray", "every control cycle", PLANT_CYCLE_QOS, "plant",
               "data = [" + ", ".join(INTERNALS_FIELDS) + "] at the end of the cycle; "
               "layout.dim[0].label lists the names; limit_flags bits: "
               + ", ".join(f"{v}={k}" for k, v in LIMIT_BITS.items())),
@@ -153,7 +166,9 @@ SERVICES = (
 def markdown_table() -> str:
     rows = ["| topic | type | rate | QoS | publisher | layout and units |", "|---|---|---|---|---|---|"]
     for t in TOPICS:
-        q = f"{t.qos.reliability}, {t.qos.durability}, depth {t.qos.depth}"
+        q = f"{t.qos.reliability}, {t.qos.durability}, " + {
+            "keep_last": f"depth {t.qos.depth}", "keep_all": "keep-all",
+            "keep_all_lockstep": f"keep-all in lockstep, depth {t.qos.depth} in realtime"}[t.qos.history]
         rows.append(f"| `{t.name}` | `{t.type}` | {t.rate} | {q} | {t.publisher} | {t.layout} |")
     return "\n".join(rows)
 
