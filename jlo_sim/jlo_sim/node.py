@@ -84,7 +84,8 @@ class NodeParams:
     mode: str = param("lockstep", choices=("lockstep", "realtime"),
                       doc="lockstep: step when the command for the published state arrives (deterministic); "
                           "realtime: wall-clock cycle at control_rate_hz, newest command held")
-    publish_clock: bool = param(True, doc="publish /clock with the simulated time of each published cycle")
+    publish_clock: bool = param(True, doc="publish /clock with the simulated time of each published cycle; /clock is "
+                                "global, so with several plants in one graph only one may (issue 10)")
     publish_gait: bool = param(True, doc="publish /jlo/gait/phase every cycle and /jlo/gait/heel_strike")
     publish_internals: bool = param(True, doc="publish /jlo/plant/internals every cycle")
     lockstep_resend_timeout_s: float = param(0.05, lo=0.001, hi=60.0,
@@ -263,8 +264,12 @@ class PlantNode(Node):
         cq = qos_profile(topics.CYCLE_QOS)
         lossless = self.node_params.mode == "lockstep" and self.node_params.lockstep_keep_all
         pq = qos_profile(topics.PLANT_CYCLE_QOS, lockstep=lossless)  # keep-all in lock-step
+        self._cycle_qos = pq
         self._pub_state = self.create_publisher(JointState, topics.STATE, pq)
-        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, pq)
+        # /clock is global (topics.CLOCK is absolute): a plant with publish_clock off does not even
+        # advertise it, so a second (namespaced) plant is no second /clock publisher (issue 10).
+        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, pq) if self.node_params.publish_clock \
+            else None
         self._pub_phase = self.create_publisher(Vector3Stamped, topics.GAIT_PHASE, pq)
         self._pub_heel = self.create_publisher(Header, topics.HEEL_STRIKE, qos_profile(topics.EVENT_QOS))
         self._pub_internals = self.create_publisher(Float64MultiArray, topics.PLANT_INTERNALS, pq)
@@ -424,7 +429,7 @@ class PlantNode(Node):
         np_ = self.node_params
         if np_.publish_clock:
             self._clock_msg.clock = self._state_msg.header.stamp
-            publish(self._pub_clock, self._clock_msg)
+            publish(self._pub_clock or self._make_clock_publisher(), self._clock_msg)
         if np_.publish_gait:
             m = self._phase_msg
             m.header.stamp = self._state_msg.header.stamp
@@ -451,6 +456,11 @@ class PlantNode(Node):
             v[9] = y[K.Y_PHASE]
             v[10] = y[K.Y_FLAGS]
             publish(self._pub_internals, convert.internals_to_msg(v, self._internals_msg))
+
+    def _make_clock_publisher(self) -> Any:
+        """node.publish_clock was switched on at run time: advertise /clock now."""
+        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, self._cycle_qos)
+        return self._pub_clock
 
     def _publish(self, pub: Any, msg: Any) -> None:
         """Publish; on a full keep-all history (lock-step, a subscriber behind) wait for the
@@ -481,7 +491,7 @@ class PlantNode(Node):
         # joined late -- a recorder, a gait-triggered reference node -- gets cycle k complete.
         np_ = self.node_params
         if np_.publish_clock:
-            self._publish(self._pub_clock, self._clock_msg)
+            self._publish(self._pub_clock or self._make_clock_publisher(), self._clock_msg)
         if np_.publish_gait:
             self._publish(self._pub_phase, self._phase_msg)
         if np_.publish_internals:
@@ -503,8 +513,8 @@ class PlantNode(Node):
             return
         if self._gate_state_since == 0:
             self._gate_state_since = now
-        others = [(self._pub_clock, np_.publish_clock), (self._pub_phase, np_.publish_gait),
-                  (self._pub_internals, np_.publish_internals)]
+        others = [(self._pub_clock, np_.publish_clock and self._pub_clock is not None),
+                  (self._pub_phase, np_.publish_gait), (self._pub_internals, np_.publish_internals)]
         pending = [pub.topic_name for pub, on in others
                    if on and pub.get_subscription_count() < self.count_subscribers(pub.topic_name)]
         if pending and now - self._gate_state_since < 1_000_000_000:
@@ -596,6 +606,8 @@ class PlantNode(Node):
         ok = True
         for pub in (self._pub_state, self._pub_clock, self._pub_phase, self._pub_heel, self._pub_internals,
                     self._pub_drive, self._pub_diag):
+            if pub is None:
+                continue
             left = max(0.0, deadline - time.monotonic())
             ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
         return ok
@@ -635,7 +647,7 @@ class PlantNode(Node):
         ctx = self.context
         while self._gated and ctx.ok() and not (until is not None and until()):
             executor.spin_once(timeout_sec=0.01)
-        self._realtime_setup()
+        restore = self._realtime_setup()
         # GC (issue 9): every object alive now is frozen out of the collector, and the automatic
         # collector is off during the loop (a gen-2 pass costs milliseconds); a gen-0 pass runs
         # every GC_EVERY_CYCLES cycles right after a step, where the cycle has the most slack.
@@ -653,12 +665,29 @@ class PlantNode(Node):
             if was_enabled:
                 gc.enable()
             gc.unfreeze()
+            restore()
 
-    def _realtime_setup(self) -> None:
+    def _realtime_setup(self) -> Callable[[], None]:
         """SCHED_FIFO and CPU affinity where permitted (``realtime_priority``, ``realtime_cpu``),
-        with one log line saying what was and was not granted."""
+        with one log line saying what was and was not granted. Returns what puts the previous
+        scheduling back (the loop may run inside a larger process, e.g. a test)."""
         np_ = self.node_params
         notes = []
+        try:
+            old_policy, old_param = os.sched_getscheduler(0), os.sched_getparam(0)
+            old_cpus = os.sched_getaffinity(0)
+        except (OSError, AttributeError):
+            old_policy, old_param, old_cpus = None, None, None
+
+        def restore() -> None:
+            try:
+                if old_policy is not None:
+                    os.sched_setscheduler(0, old_policy, old_param)
+                if old_cpus is not None and np_.realtime_cpu >= 0:
+                    os.sched_setaffinity(0, old_cpus)
+            except OSError:
+                pass
+
         if np_.realtime_cpu >= 0:
             try:
                 os.sched_setaffinity(0, {np_.realtime_cpu})
@@ -667,14 +696,18 @@ class PlantNode(Node):
                 notes.append(f"CPU pinning to {np_.realtime_cpu} refused ({exc})")
         if np_.realtime_priority > 0:
             try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(np_.realtime_priority))
-                notes.append(f"SCHED_FIFO priority {np_.realtime_priority}")
+                # RESET_ON_FORK: a process started from here (a test's subprocess) must not inherit
+                # a real-time priority -- a busy loop at SCHED_FIFO starves a shared machine.
+                os.sched_setscheduler(0, os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0),
+                                      os.sched_param(np_.realtime_priority))
+                notes.append(f"SCHED_FIFO priority {np_.realtime_priority} (until the loop ends)")
             except (OSError, AttributeError) as exc:
                 notes.append(f"SCHED_FIFO not permitted ({getattr(exc, 'strerror', None) or exc}; needs "
                              "CAP_SYS_NICE or an rtprio limit, e.g. `ulimit -r 99`): running under the normal "
                              "scheduler, so other processes can delay cycles")
         if notes:
             self.get_logger().info("realtime scheduling: " + "; ".join(notes))
+        return restore
 
     def _realtime_loop(self, executor: Any, until: Callable[[], bool] | None, ctx: Any, period: int,
                        clock: Callable[[], int], deadline: int, since_gc: int) -> None:
