@@ -102,7 +102,10 @@ def test_topics_nodes_parameters_and_services_of_a_running_plant(ros_context):
     from jlo_sim.node import PlantNode
 
     # Lock-step without a controller: the plant re-sends state 0 every 20 ms.
-    plant = PlantNode(context=ros_context, parameter_overrides=_params(node__lockstep_resend_timeout_s=0.02))
+    # No controller answers: a long watchdog keeps the drive enabled (below) however slow the
+    # service call is on a loaded machine (1 s tripped it between the call and the check).
+    plant = PlantNode(context=ros_context, parameter_overrides=_params(node__lockstep_resend_timeout_s=0.02,
+                                                                       node__lockstep_watchdog_timeout_s=600.0))
     with BackgroundSpin(ros_context, plant):
         names = ("/jlo/state [sensor_msgs/msg/JointState]", "/jlo/command", "/clock", "/jlo/gait/phase",
                  "/jlo/drive/status", "/diagnostics", "/jlo/plant/internals", "/jlo/gait/heel_strike")
