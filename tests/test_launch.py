@@ -9,6 +9,7 @@ stops everything with exit code 0.
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 from pathlib import Path
@@ -127,7 +128,21 @@ def _launch(tmp_path: Path, *args: str) -> tuple[subprocess.Popen, Path]:
     return proc, log
 
 
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (the front's nodes), from /proc."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
 def _interrupt(proc: subprocess.Popen, log: Path) -> str:
+    children = _children(proc.pid)  # their own process groups: they outlive a killed front
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
     try:
@@ -135,6 +150,11 @@ def _interrupt(proc: subprocess.Popen, log: Path) -> str:
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait()
+    for pid in children:  # a failed run must not leave lock-step plants spinning on the machine
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
     return log.read_text()
 
 

@@ -77,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
         # Events already published (transient local) are not this switch's.
         _spin_for(node, 0.2)
         seen = len(state["events"])  # type: ignore[arg-type]
+        already = state["active"] == opts.controller  # then no switch event will come
         req = SetParameters.Request(parameters=[Parameter("active_controller", value=opts.controller)
                                                 .to_parameter_msg()])
         fut = client.call_async(req)
@@ -101,10 +102,16 @@ def main(argv: list[str] | None = None) -> int:
                     v = {kv.key: kv.value for kv in ok[-1].values}
                     print(f"switched {v.get('from') or '(none)'} -> {opts.controller}: first command for cycle "
                           f"{v.get('cycle')} (requested at cycle {v.get('requested_at_cycle')})")
-                else:
+                    return 0
+                # /jlo/controller/active and the switch event are separate topics: the event may
+                # arrive after the new name; wait for it unless nothing was to be switched
+                if already:
                     print(f"'{opts.controller}' is active")
-                return 0
+                    return 0
             rclpy.spin_once(node, timeout_sec=0.05)
+        if state["active"] == opts.controller:  # switched, but its event was not seen
+            print(f"'{opts.controller}' is active")
+            return 0
         return fail("switch", f"no outcome within {opts.timeout:g} s")
     except KeyboardInterrupt:
         return 2
