@@ -56,6 +56,12 @@ class MotorParams:
                                      doc="decelerate: brake at the acceleration limit so the motor comes to "
                                          "rest at the endstop; clamp: the thesis's hard stop within one "
                                          "physics sub-step")
+    # issue 11: which reading of the acceleration limit of Eq. 3.11 (docs/plant_model.md).
+    acceleration_limit_mode: str = param(
+        "motion", choices=("motion", "command_derivative"),
+        doc="'motion': the motor's acceleration is limited (the measured slew-rate plateau of Sec. 3.2, "
+            "Figs. 3.3/3.4; default); 'command_derivative': Eq. 3.11 read literally, sat() acts on the "
+            "derivative of the command in the numerator path only")
 
     @property
     def screw_ratio_m_rad(self) -> float:
