@@ -16,6 +16,7 @@ from .ilc import ILCParams
 from .ilc_controllers import FLILC, FLILCParams, PDStarILC, PDStarILCParams
 from .offline import OfflineRun, SwitchedRun, references_for, simulate, simulate_switched
 from .pd_star import PDStar, PDStarParams
+from .phase_estimator import PhaseEstimator, PhaseEstimatorParams, estimate_phases, phase_error
 from .references import (
     SHAPES,
     ChirpParams,
@@ -26,6 +27,7 @@ from .references import (
     SineParams,
     StepParams,
     make_reference,
+    plant_estimated_phases,
     plant_gait_phases,
     reference_params,
     reference_value,
@@ -39,4 +41,5 @@ __all__ = [
     "OfflineRun", "SwitchedRun", "references_for", "simulate", "simulate_switched",
     "SHAPES", "ChirpParams", "CsvParams", "PulseParams", "Reference", "ReferenceParams", "SineParams", "StepParams",
     "make_reference", "plant_gait_phases", "reference_params", "reference_value",
+    "PhaseEstimator", "PhaseEstimatorParams", "estimate_phases", "phase_error", "plant_estimated_phases",
 ]
