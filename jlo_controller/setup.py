@@ -35,6 +35,7 @@ setup(
         'jlo_controller.controllers': [
             'pd_star = jlo_controller.core.pd_star:PDStar',
             'feedback_linearizing = jlo_controller.core.feedback_linearizing:FeedbackLinearizing',
+            'preview = jlo_controller.core.preview:Preview',  # issue 11
         ],
     },
 )

@@ -24,6 +24,7 @@ knows the node's last command is for k - 1. The first command after an activatio
 from __future__ import annotations
 
 import math
+import struct
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -52,7 +53,8 @@ from .ros_common import (
 
 SHELL_GROUPS = ("node", "handover")
 NO_CYCLE = -1
-NO_REFERENCE_WARNING_S = 2.0  # warn when states keep coming but no reference has for this long
+NO_REFERENCE_WARNING_S = 2.0
+HORIZON_RECHECK_S = 0.5  # how often a missing horizon makes the node ask the graph for its publishers  # warn when states keep coming but no reference has for this long
 
 
 @dataclass(frozen=True)
@@ -210,6 +212,11 @@ class ControllerNode(LifecycleNode):
                                                raw=True),
                       self.create_subscription(JointState, topics.REFERENCE, shutdown_safe(ctx, self._on_reference),
                                                q, raw=True)]
+        if self.controller_class.uses_horizon:
+            from std_msgs.msg import Float64MultiArray
+
+            self._subs.append(self.create_subscription(Float64MultiArray, topics.REFERENCE_HORIZON,
+                                                       shutdown_safe(ctx, self._on_horizon), q, raw=True))
         self._cmd = CommandWriter(self.source)
         self._reset_state()
         # Compile (or load from the cache) before the first cycle, so no cycle waits for numba.
@@ -290,6 +297,11 @@ class ControllerNode(LifecycleNode):
         self._processed_commanded = False  # published?
         self._last_commanded = NO_CYCLE  # newest cycle this node published a command for
         self._quiet = False
+        self._horizons: dict[int, Any] = {}  # stamp -> horizon (issue 11, cores with uses_horizon)
+        self._processed_horizon: Any = None
+        self._horizon_publishers = -1  # last count of /jlo/reference/horizon publishers (-1 = not asked)
+        self._horizon_count_wall = -math.inf
+        self.horizon_missing = 0  # cycles processed without a horizon (the core degrades)
 
     def _continues(self, cycle: int) -> bool:
         """True if this node commanded the cycle before ``cycle`` (no takeover, no reset)."""
@@ -345,11 +357,54 @@ class ControllerNode(LifecycleNode):
         if stamp == self._pending_stamp:
             self._try_process()
 
+    def _on_horizon(self, raw: bytes) -> None:
+        from .horizon_io import decode_horizon
+
+        try:
+            stamp, data = decode_horizon(raw)
+        except (IndexError, ValueError, TypeError, struct.error):
+            stamp = None
+        if stamp is None:
+            self.get_logger().error(f"malformed {topics.REFERENCE_HORIZON} (layout.dim[0].label must be "
+                                    "'stamp_ns=<stamp>'); ignored", throttle_duration_sec=5.0)
+            return
+        self._horizons[stamp] = data
+        if len(self._horizons) > self.shell.node.reference_buffer:
+            del self._horizons[min(self._horizons)]
+        if stamp == self._pending_stamp:
+            self._try_process()
+
+    def _horizon_for(self, stamp: int) -> tuple[bool, Any]:
+        """(ready, horizon) of a cycle: wait for it while a horizon publisher is known; without one
+        the core runs without (it degrades to FL+FF) and the node warns."""
+        h = self._horizons.pop(stamp, None)
+        if h is not None:
+            return True, h
+        now = time.monotonic()
+        if now - self._horizon_count_wall > HORIZON_RECHECK_S:
+            self._horizon_count_wall = now
+            self._horizon_publishers = self.count_publishers(topics.REFERENCE_HORIZON)
+        if self._horizon_publishers > 0:
+            return False, None  # lock-step: it comes with the reference of this cycle
+        self.horizon_missing += 1
+        self.get_logger().warning(f"no {topics.REFERENCE_HORIZON} publisher: {self.controller_class.name} runs "
+                                  "without the reference's future (FL+FF); start the reference node with "
+                                  "node.horizon_cycles > 0", throttle_duration_sec=10.0)
+        return True, None
+
     def _try_process(self) -> None:
         """Run the core on the pending state once its reference is here."""
         stamp = self._pending_stamp
         if stamp == NO_CYCLE or self.core is None:
             return
+        if self.controller_class.uses_horizon and stamp in self._refs:
+            ready, horizon = self._horizon_for(stamp)
+            if not ready:
+                return
+            self._processed_horizon = horizon
+            self.core.set_horizon(stamp, horizon)
+            for s in [s for s in self._horizons if s < stamp]:
+                del self._horizons[s]
         ref = self._refs.pop(stamp, None)
         if ref is None:  # wait for /jlo/reference of this cycle
             if time.monotonic() - self._last_reference_wall > NO_REFERENCE_WARNING_S:
@@ -395,6 +450,8 @@ class ControllerNode(LifecycleNode):
             if resend:
                 self._publish(stamp, cycle, self._processed_u)
             return
+        if self.controller_class.uses_horizon:
+            self.core.set_horizon(stamp, self._processed_horizon)
         if not self._continues(cycle) and self.shell.node.reset_on_takeover:
             self.core.reset(self._processed_meas)
             self._processed_u = self.core.update(stamp * 1e-9, self.dt_s, self._processed_meas,

@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from jlo_msgs_py.callbacks import shutdown_safe
 from jlo_msgs_py.config import load, param
@@ -48,6 +49,9 @@ class ReferenceNodeParams:
                                  "strictly on state k); gait-triggered pulses always use 0")
     control_rate_hz: float = param(PlantParams().control_rate_hz, lo=100.0, hi=4000.0,
                                    doc="control rate of the plant [Hz] (stamp of the cycles ahead)")
+    horizon_cycles: int = param(0, lo=0, hi=100000,
+                                doc="issue 11: publish /jlo/reference/horizon, tau_des of the next H cycles, with "
+                                    "each reference (0 = off; time-based shapes only)")
 
     @property
     def period_ns(self) -> int:
@@ -88,6 +92,18 @@ class ReferenceNode(Node):
         self._last_gait: tuple[int, float, float] | None = None
         q = qos_profile(topics.CYCLE_QOS)
         self._pub = self.create_publisher(JointState, topics.REFERENCE, q)
+        self._horizon = _HorizonCache(self.reference, self.shell.horizon_cycles, self.period_ns)
+        self._hpub = None
+        if self.shell.horizon_cycles > 0 and not self.gait_triggered:
+            from std_msgs.msg import Float64MultiArray
+
+            from .horizon_io import HorizonWriter
+
+            self._hwriter = HorizonWriter(self.shell.horizon_cycles)
+            self._hpub = self.create_publisher(Float64MultiArray, topics.REFERENCE_HORIZON, q)
+        elif self.shell.horizon_cycles > 0:
+            self.get_logger().warning(f"no {topics.REFERENCE_HORIZON} for gait-triggered pulses (their future "
+                                      "depends on the wearer's gait phase)")
         ctx = self.context
         self.create_subscription(JointState, topics.STATE, shutdown_safe(ctx, self._on_state), q,
                                  raw=True)  # only the stamp
@@ -100,6 +116,8 @@ class ReferenceNode(Node):
 
     def publish_reference(self, stamp_ns: int, phase: float = math.nan, stride_period_s: float = math.nan) -> None:
         tau, dtau = self.reference.at(stamp_ns * 1e-9, phase, stride_period_s)
+        if self._hpub is not None:  # first, so it is at the controller when reference k is
+            self._hpub.publish(self._hwriter.serialize(stamp_ns, self._horizon.values(stamp_ns // self.period_ns)))
         self._pub.publish(self._writer.serialize(stamp_ns, tau, dtau))
         self.published += 1
 
@@ -130,6 +148,33 @@ class ReferenceNode(Node):
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         self._last_gait = (stamp, msg.vector.x, msg.vector.z)
         self.publish_reference(stamp, msg.vector.x, msg.vector.z)
+
+
+class _HorizonCache:
+    """tau_des of cycles c .. c+H-1, one new value per consecutive cycle (issue 11). Every value is
+    ``reference.at(stamp * 1e-9)`` of its own cycle, what /jlo/reference carries for that cycle and
+    what :func:`jlo_controller.core.preview.horizon_values` gives offline (the same compiled function)."""
+
+    def __init__(self, reference: Reference, n: int, period_ns: int) -> None:
+        self.reference = reference
+        self.n = n
+        self.period_ns = period_ns
+        self.first = -2
+        self.arr = np.zeros(n)
+
+    def _at(self, cycle: int) -> float:
+        return self.reference.at(float(cycle * self.period_ns) * 1e-9)[0]
+
+    def values(self, cycle: int) -> Any:
+        a = self.arr
+        if cycle == self.first + 1 and self.n:
+            a[:-1] = a[1:]
+            a[-1] = self._at(cycle + self.n - 1)
+        elif cycle != self.first:
+            for i in range(self.n):
+                a[i] = self._at(cycle + i)
+        self.first = cycle
+        return a
 
 
 def main(argv: list[str] | None = None) -> int:

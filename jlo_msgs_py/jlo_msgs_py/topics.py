@@ -132,6 +132,17 @@ TOPICS = TOPICS + (
               "control_period_ns, n_cycles, plant_setup}"),
 )
 
+# Added by issue 11 (preview controller): the reference's future, so a controller that plans
+# ahead never has to invent the reference. Published with /jlo/reference of the same cycle.
+REFERENCE_HORIZON = "/jlo/reference/horizon"
+TOPICS = TOPICS + (
+    TopicSpec(REFERENCE_HORIZON, "std_msgs/msg/Float64MultiArray", "every control cycle (when node.horizon_cycles > 0)",
+              CYCLE_QOS, "reference",
+              "data = [tau_s,des Nm of cycles k, k+1, ..., k+H-1] (H = the reference node's node.horizon_cycles); "
+              "layout.dim[0]: label = 'stamp_ns=<stamp of cycle k>', size = H, stride = H; data[0] equals "
+              "/jlo/reference of cycle k"),
+)
+
 SERVICES = (
     (SRV_DRIVE_ENABLE, "std_srvs/srv/SetBool", "plant", "enable (true) / disable (false) the drive"),
     (SRV_DRIVE_RESET_FAULT, "std_srvs/srv/Trigger", "plant", "clear a drive fault (drive comes back disabled "

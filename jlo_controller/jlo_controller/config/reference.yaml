@@ -38,3 +38,4 @@ reference:
     node:
       lead_cycles: 1                # publish this many cycles ahead (time-based shapes)
       control_rate_hz: 1000.0
+      horizon_cycles: 0             # issue 11: > 0 publishes /jlo/reference/horizon (tau_des of the next H cycles)

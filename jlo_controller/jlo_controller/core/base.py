@@ -63,6 +63,8 @@ class Controller:
     n_state: ClassVar[int] = 3
     #: checked-in YAML defaults (ROS params file of node ``name``); None = dataclass defaults only
     default_params_file: ClassVar[Path | None] = None
+    #: True if the core wants /jlo/reference/horizon (issue 11): ``set_horizon`` before each ``update``
+    uses_horizon: ClassVar[bool] = False
 
     def __init__(self, params: Any = None) -> None:
         if params is None:
@@ -100,6 +102,10 @@ class Controller:
     def update(self, t_s: float, dt_s: float, measurement: np.ndarray, reference: np.ndarray) -> float:
         """The command [rad/s] for one cycle. ``measurement``/``reference`` are float64 arrays."""
         return self.law(t_s, dt_s, measurement, reference, self.params_array, self.state)
+
+    def set_horizon(self, stamp_ns: int, values: np.ndarray | None) -> None:
+        """The reference's next cycles (issue 11), given before ``update`` of the cycle at
+        ``stamp_ns`` to a core with ``uses_horizon``; None = no horizon for it. Default: ignored."""
 
     @property
     def compiled(self) -> bool:

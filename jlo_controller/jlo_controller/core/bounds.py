@@ -337,7 +337,7 @@ def _slope(x: np.ndarray, r: np.ndarray, k: float, p: float, lam: float) -> np.n
 @njit(cache=True)
 def gauss_newton(target: np.ndarray, r: np.ndarray, tau_se: np.ndarray, k: float, p: float, lam: float,
                  vdt: float, adt: float, h2: float, h1: float, t0: float, t1: float, n_tail: int,
-                 max_iter: int, tol: float) -> tuple[np.ndarray, int, int]:
+                 max_iter: int, tol: float, qp_tol: float) -> tuple[np.ndarray, int, int]:
     """The window's optimal free positions: Gauss-Newton / Levenberg-Marquardt on
     sum (tau_s(x) - target)^2, each step the banded QP above. Returns (x, GN iterations, QP failures)."""
     n = target.shape[0]
@@ -353,7 +353,7 @@ def gauss_newton(target: np.ndarray, r: np.ndarray, tau_se: np.ndarray, k: float
         wmax = max(wmax, j0[i] * j0[i])
     w = np.maximum(j0 * j0, 1e-6 * wmax)
     fails = 0
-    x, st = qp_solve(2.0 * w, -2.0 * w * xs, xs, cols, coef, const, lim, 1e-9, 200)
+    x, st = qp_solve(2.0 * w, -2.0 * w * xs, xs, cols, coef, const, lim, qp_tol, 100)
     if st == -1:
         fails += 1
     e = _torque(x, r, tau_se, k, p, lam) - target
@@ -370,7 +370,7 @@ def gauss_newton(target: np.ndarray, r: np.ndarray, tau_se: np.ndarray, k: float
         c_new = c
         for _ in range(12):
             x_new, st = qp_solve(2.0 * (jac * jac + mu), -2.0 * (jac * b + mu * x), x, cols, coef, const, lim,
-                                 1e-9, 200)
+                                 qp_tol, 100)
             if st == -1:
                 fails += 1
             e = _torque(x_new, r, tau_se, k, p, lam) - target
@@ -393,14 +393,15 @@ def gauss_newton(target: np.ndarray, r: np.ndarray, tau_se: np.ndarray, k: float
 
 def solve_window(target_nm: np.ndarray, r: np.ndarray, tau_se: np.ndarray, m: FloorModel,
                  hist: tuple[float, float], *, head: int = 0, tail: tuple[float, ...] = (),
-                 head_values: np.ndarray | None = None, max_iter: int = 60, tol: float = 1e-12
-                 ) -> tuple[np.ndarray, int]:
+                 head_values: np.ndarray | None = None, max_iter: int = 60, tol: float = 1e-12,
+                 strict: bool = True, qp_tol: float = 1e-8) -> tuple[np.ndarray, int]:
     """The motor positions of one window minimizing sum (tau_s(x) - target)^2 under the limits.
 
     ``hist`` = (x_{-2}, x_{-1}), the two positions before the window; the first ``head`` positions
     are given (``head_values``, e.g. the no-pulse motion before a causal controller sees a pulse);
     ``tail`` (0-2 values) pins the last positions (the window rejoins a given trajectory).
-    Returns (x over the whole window, Gauss-Newton iterations).
+    Returns (x over the whole window, Gauss-Newton iterations). ``strict``: raise if an
+    interior-point solve failed (else keep the best feasible iterate, as a controller must).
     """
     target = np.ascontiguousarray(target_nm, dtype=np.float64)
     n = target.shape[0]
@@ -421,8 +422,9 @@ def solve_window(target_nm: np.ndarray, r: np.ndarray, tau_se: np.ndarray, m: Fl
     xf, it, fails = gauss_newton(target[a:b], np.ascontiguousarray(r[a:b], dtype=np.float64),
                                  np.ascontiguousarray(tau_se[a:b], dtype=np.float64), m.spring_k, m.spring_p,
                                  m.screw_ratio_m_rad, m.velocity_limit_rad_s * m.dt_s,
-                                 m.acceleration_limit_rad_s2 * m.dt_s ** 2, h2, h1, t[0], t[1], nt, max_iter, tol)
-    if fails:
+                                 m.acceleration_limit_rad_s2 * m.dt_s ** 2, h2, h1, t[0], t[1], nt, max_iter, tol,
+                                 qp_tol)
+    if fails and strict:
         raise RuntimeError(f"floor: {fails} interior-point solves did not converge")
     x[a:b] = xf
     return x, int(it)

@@ -9,7 +9,7 @@ ones the reference node would publish for those cycles.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -56,10 +56,12 @@ def references_for(plant: Plant, reference: Reference, n_cycles: int) -> np.ndar
 
 
 def simulate(plant: Plant, controller: Controller, reference: Reference | np.ndarray, n_cycles: int | None = None,
-             reset: bool = True) -> OfflineRun:
+             reset: bool = True, horizon: Callable[[int], np.ndarray | None] | None = None) -> OfflineRun:
     """Close the loop for ``n_cycles`` cycles from the plant's current state (the plant advances).
 
     ``reference`` is a :class:`Reference` or an (n, 2) array of ``[tau_des, dtau_des]`` rows.
+    ``horizon(k)``: what /jlo/reference/horizon carries with the reference of cycle k (issue 11),
+    given to a core with ``uses_horizon`` before each update; None = no horizon topic.
     """
     if isinstance(reference, Reference):
         if n_cycles is None:
@@ -74,10 +76,11 @@ def simulate(plant: Plant, controller: Controller, reference: Reference | np.nda
     if controller.compiled:
         res = run_closed_loop(plant, controller.law, controller.params_array, controller.state, refs)
         return OfflineRun(res, refs)
-    return OfflineRun(_python_loop(plant, controller, refs), refs)
+    return OfflineRun(_python_loop(plant, controller, refs, horizon), refs)
 
 
-def _python_loop(plant: Plant, controller: Controller, refs: np.ndarray) -> ClosedLoopResult:
+def _python_loop(plant: Plant, controller: Controller, refs: np.ndarray,
+                 horizon: Callable[[int], np.ndarray | None] | None = None) -> ClosedLoopResult:
     n = refs.shape[0]
     period_ns = plant.params.control_period_ns
     dt = period_ns * 1e-9
@@ -86,6 +89,8 @@ def _python_loop(plant: Plant, controller: Controller, refs: np.ndarray) -> Clos
     commands = np.zeros(n)
     for i in range(n):
         k = plant.cycle
+        if controller.uses_horizon:
+            controller.set_horizon(k * period_ns, horizon(k) if horizon is not None else None)
         u = float(controller.update(float(k * period_ns) * 1e-9, dt, outputs[i, :K.N_MEAS].copy(), refs[i]))
         if not np.isfinite(u):
             return ClosedLoopResult(outputs[: i + 1], commands[:i], period_ns, plant.cycle)

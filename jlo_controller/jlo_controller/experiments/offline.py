@@ -71,6 +71,19 @@ def scenario_references(scenario: Scenario, plant_params: PlantParams) -> np.nda
     return references_for(plant, make_scenario_reference(scenario), n_cycles(scenario, plant_params))
 
 
+def scenario_horizon(scenario: Scenario, plant_params: PlantParams, n: int) -> Callable[[int], np.ndarray] | None:
+    """What the reference node publishes on /jlo/reference/horizon with the reference of cycle k
+    (issue 11): the same compiled reference sampled over the next ``horizon_cycles`` cycles."""
+    h = scenario.horizon_cycles
+    ref = make_scenario_reference(scenario)
+    if h <= 0 or ref.needs_gait_phase:
+        return None
+    from jlo_controller.core.preview import horizon_values
+
+    ahead = horizon_values(ref, 0, n + h, plant_params.control_period_ns)
+    return lambda k: ahead[k:k + h]
+
+
 def run_controller(scenario: Scenario, spec: ControllerSpec, references: np.ndarray | None = None,
                    *extra: Mapping[str, Any]) -> RunTrace:
     """One controller over the whole scenario on a fresh plant."""
@@ -78,7 +91,7 @@ def run_controller(scenario: Scenario, spec: ControllerSpec, references: np.ndar
     refs = scenario_references(scenario, pp) if references is None else references
     plant = Plant(pp)
     ctrl = make_controller(spec, *extra)
-    run = simulate(plant, ctrl, refs)
+    run = simulate(plant, ctrl, refs, horizon=scenario_horizon(scenario, pp, refs.shape[0]))
     res = run.result
     tr = from_outputs(spec.label, pp.control_period_ns, res.outputs, res.commands, refs)
     if res.fault_cycle is not None:

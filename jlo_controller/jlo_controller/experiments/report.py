@@ -66,6 +66,7 @@ class ScenarioResult:
     wall_s: dict[str, float] = field(default_factory=dict)
     bags: dict[str, str] = field(default_factory=dict)
     plots: list[str] = field(default_factory=list)
+    floors: Any = None  # issue 11: experiments.floors.Floors when the scenario asks for them
 
 
 def _fmt(metric: str, v: Any) -> str:
@@ -107,6 +108,10 @@ def markdown(results: Sequence[ScenarioResult]) -> str:
     text = "\n".join(out)
     extra = []
     for r in results:
+        if r.floors is not None:
+            from .floors import floors_markdown
+
+            extra.append(floors_markdown(r))
         if r.sweep:
             extra.append(sweep_markdown(r))
         for label, ag in r.agreement.items():
@@ -162,6 +167,7 @@ def to_json(results: Sequence[ScenarioResult]) -> dict[str, Any]:
                        "k_scale": s.k_scale.tolist(), "p_scale": s.p_scale.tolist(), "r_scale": s.r_scale.tolist(),
                        "rmse_nm": [None if math.isnan(v) else float(v) for v in s.rmse_nm]} for s in r.sweep],
             "wall_s": r.wall_s, "bags": r.bags, "plots": r.plots,
+            **(r.floors.as_dict() if r.floors is not None else {}),
         })
     return out
 
@@ -426,5 +432,9 @@ def write_plots(result: ScenarioResult, out_dir: Path, plant: PlantParams, kp: f
             paths.append(plot_switch(result, p))
         elif kind == "sweep" and result.sweep:
             paths.append(plot_sweep(result, p))
+        elif kind == "pulse_floor" and result.floors is not None:
+            from .floors import plot_pulse_floor
+
+            paths.append(plot_pulse_floor(result, p))
     result.plots = [str(p) for p in paths]
     return paths

@@ -178,7 +178,8 @@ class RosRun:
         ref = offline.make_scenario_reference(self.scenario)
         ref_values = to_dict(ref.params)
         ref_values["node"] = {"lead_cycles": REFERENCE_LEAD_CYCLES,
-                              "control_rate_hz": self.plant_params.control_rate_hz}
+                              "control_rate_hz": self.plant_params.control_rate_hz,
+                              "horizon_cycles": self.scenario.horizon_cycles}
         files["reference"] = _write_params(self.param_dir / "reference.yaml", "reference", ref_values)
         for spec in self.plan.controllers:
             ctrl = offline.make_controller(spec)

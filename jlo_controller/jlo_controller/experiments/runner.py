@@ -58,6 +58,13 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
         result.path = "ros"
         result.traces = ros_traces
     result.scores = [score(tr, scenario) for tr in scored]
+    if scenario.floor:
+        from .floors import add_ratios, scenario_floors
+
+        t3 = time.monotonic()
+        result.floors = scenario_floors(scenario, progress)
+        wall["floor_s"] = time.monotonic() - t3
+        add_ratios(result)
     if scenario.sweep.runs > 0:
         t2 = time.monotonic()
         result.sweep, result.nominal_sweep = offline.run_sweep(scenario, progress)

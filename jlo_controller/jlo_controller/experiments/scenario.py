@@ -32,7 +32,7 @@ METRIC_NAMES = (
     "settling_time_s",
 )
 
-PLOTS = ("phase_average", "limits", "step", "pulses", "switch", "sweep")
+PLOTS = ("phase_average", "limits", "step", "pulses", "switch", "sweep", "pulse_floor")
 
 
 @dataclass(frozen=True)
@@ -120,6 +120,12 @@ class Scenario:
     plots: tuple[str, ...] = param((), choices=PLOTS)
     thesis: dict[str, Any] = field(default_factory=dict)  # label -> {metric: value reported in Sec. 5.3}
     source: str = param("", doc="file the scenario was loaded from (set by load_scenario)")
+    # issue 11: the floor and the reference's horizon
+    floor: bool = param(False, doc="compute the floors (jlo_controller.core.bounds): the lowest RMSE any motor "
+                                   "trajectory within the limits reaches, causal and with preview")
+    horizon_cycles: int = param(0, lo=0, hi=100000,
+                                doc="the reference node publishes /jlo/reference/horizon of this many cycles "
+                                    "(0 = off); the offline path gives controllers the same horizon")
 
     def validate(self) -> None:
         for name in ("plant", "reference", "thesis"):

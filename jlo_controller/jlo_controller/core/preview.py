@@ -1,0 +1,179 @@
+"""The ``preview`` controller (issue 11): plan each upcoming pulse within the drive's limits, track the
+plan with feedback linearization + feedforward (Eqs. 5.3-5.11). Pure, no rclpy.
+
+The horizon. The reference node publishes, with the reference of cycle k, the desired torque of
+cycles k .. k+H-1 on /jlo/reference/horizon (:func:`horizon_values`, the same compiled reference
+function as /jlo/reference, so data[0] is the reference of cycle k). The controller is given it
+through :meth:`Preview.set_horizon` before :meth:`Preview.update` of that cycle; offline the runner
+calls the same function. A controller never invents the reference: without the horizon of the
+cycle it runs as FL+FF on the reference alone and counts the cycle (``horizon_missing``).
+
+The planner (an ASSUMPTION beyond the thesis, which has no preview controller). When the horizon
+shows the reference departing from its current value within the next ``plan_lead_cycles``
+cycles and no plan covers the cycle, the motor trajectory of cycles k+1 .. k+H-1 is optimized as
+the preview floor does (:mod:`.bounds`: Gauss-Newton over the limit-constrained banded QP, the
+limits scaled by ``limit_margin`` to leave the drive's own lag, Eq. 3.4, some room), with the
+controller's own model (Eq. 4.3 spring, Eq. 5.5 moment arm) and the wearer held at its current
+torque and moment arm (the controller has no model of the wearer's future). The plan, turned into
+a torque, tau_plan = r k (lambda x_plan)^p - tau_se,0, and its rate replace [tau_des, d tau_des/dt]
+as the reference of the FL+FF law for the cycles it covers (the law's feedforward then adds the
+wearer's actual torque, Eq. 5.3). So before the pulse the plan pre-loads the spring a little
+(the error it costs is what the floor trades against the lag it saves), and with an empty or
+flat horizon the controller is FL+FF exactly (bit for bit: the same compiled law on the same
+inputs).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from jlo_msgs_py.config import param
+from jlo_sim.core.models import moment_arm_derivative_m_rad, moment_arm_m
+from jlo_sim.core.params import PlantParams
+
+from . import bounds
+from .feedback_linearizing import (
+    F_GEO_A,
+    F_GEO_ALPHA,
+    F_GEO_B,
+    F_GEO_BETA,
+    FeedbackLinearizing,
+    FeedbackLinearizingParams,
+    feedback_linearizing_law,
+    load_torque_and_rate,
+)
+from .references import Reference
+
+_PLANT = PlantParams()
+
+
+def horizon_values(reference: Reference, first_cycle: int, n_cycles: int, control_period_ns: int) -> np.ndarray:
+    """tau_des of cycles ``first_cycle .. first_cycle + n_cycles - 1``: what the reference node publishes
+    on /jlo/reference/horizon with the reference of ``first_cycle`` (time-based shapes only)."""
+    return np.ascontiguousarray(reference.sample(n_cycles, control_period_ns, first_cycle)[:, 0])
+
+
+def horizon_label(stamp_ns: int) -> str:
+    return f"stamp_ns={int(stamp_ns)}"
+
+
+def parse_horizon_label(label: str) -> int | None:
+    if not label.startswith("stamp_ns="):
+        return None
+    try:
+        return int(label[len("stamp_ns="):])
+    except ValueError:
+        return None
+
+
+@dataclass(frozen=True)
+class PreviewParams(FeedbackLinearizingParams):
+    """Parameters of ``preview``: the FL+FF tracker's (``kp_per_s``, ``model``, ...) and the planner's."""
+
+    plan_lead_cycles: int = param(80, lo=1, hi=100000,
+                                  doc="plan when the horizon shows the reference departing within this many cycles")
+    departure_threshold_nm: float = param(1e-6, lo=0.0, lo_open=True,
+                                          doc="a horizon sample this far from the current reference is a departure [Nm]")
+    velocity_limit_rad_s: float = param(_PLANT.motor.velocity_limit_rad_s, lo=0.0, lo_open=True,
+                                        doc="motor velocity limit the plan respects [rad/s] (Sec. 5.2)")
+    acceleration_limit_rad_s2: float = param(_PLANT.motor.acceleration_limit_rad_s2, lo=0.0, lo_open=True,
+                                             doc="motor acceleration limit the plan respects [rad/s^2] (Sec. 3.2)")
+    limit_margin: float = param(0.9, lo=0.1, hi=1.0,
+                                doc="the plan uses this share of both limits (room for the drive's lag, Eq. 3.4)")
+    plan_iterations: int = param(10, lo=1, hi=1000, doc="Gauss-Newton iterations of a plan at most")
+
+
+class Preview(FeedbackLinearizing):
+    """Planner + FL+FF tracker using /jlo/reference/horizon; see the module docstring."""
+
+    name = "preview"
+    Params = PreviewParams
+    law = None  # stepped from Python (the plan is made outside the compiled law)
+    uses_horizon = True
+
+    def __init__(self, params: Any = None) -> None:
+        super().__init__(params)
+        self._fl = feedback_linearizing_law
+        self._ref = np.zeros(2)
+        self._h: np.ndarray | None = None
+        self._h_stamp = -1
+        self.reset(np.zeros(6))
+        self.horizon_missing = 0  # cycles run without a horizon (FL+FF)
+        self.plans = 0
+
+    def reset(self, measurement: np.ndarray) -> None:
+        self.state[:] = 0.0
+        self._plan_tau = np.zeros(0)
+        self._plan_dtau = np.zeros(0)
+        self._plan_first = -1  # cycle of _plan_tau[0]
+        # (the horizon is the cycle's input, like the reference: a reset keeps it)
+
+    def set_horizon(self, stamp_ns: int, values: np.ndarray | None) -> None:
+        """The horizon published with the reference of the cycle at ``stamp_ns`` (None: none came)."""
+        self._h_stamp = int(stamp_ns) if values is not None else -1
+        self._h = None if values is None else np.asarray(values, dtype=np.float64)
+
+    # ---- planning -----------------------------------------------------------------------------
+    def _wearer(self, meas: np.ndarray) -> tuple[float, float]:
+        p = self.params_array
+        r = moment_arm_m(meas[1], p[F_GEO_A], p[F_GEO_B], p[F_GEO_ALPHA], p[F_GEO_BETA])
+        dr = moment_arm_derivative_m_rad(meas[1], p[F_GEO_A], p[F_GEO_B], p[F_GEO_ALPHA], p[F_GEO_BETA])
+        tse = 0.0
+        if self.params.feedforward:
+            tse, _ = load_torque_and_rate(meas[1], meas[3], r, dr, p)
+        return float(r), float(tse)
+
+    def _plan(self, cycle: int, dt: float, meas: np.ndarray, h: np.ndarray) -> None:
+        pr = self.params
+        sm = pr.model.spring
+        r0, tse0 = self._wearer(meas)
+        if not (r0 > 1e-3) or h.shape[0] < 3:
+            return
+        m = bounds.FloorModel(pr.velocity_limit_rad_s * pr.limit_margin,
+                              pr.acceleration_limit_rad_s2 * pr.limit_margin,
+                              sm.power_law_k, sm.power_law_p, sm.screw_ratio_m_rad, dt)
+        target = h[1:]
+        n = target.shape[0]
+        rr = np.full(n, r0)
+        tse = np.full(n, tse0)
+        # where the motor is, in the planner's model: the position that gives the measured torque
+        x1 = float(bounds.tracking_position(np.array([meas[5]]), rr[:1], tse[:1], m)[0])
+        v = float(meas[2])
+        v = max(-m.velocity_limit_rad_s, min(m.velocity_limit_rad_s, v))
+        x2 = x1 - v * dt
+        x, _ = bounds.solve_window(target, rr, tse, m, (x2, x1), max_iter=pr.plan_iterations, tol=1e-6,
+                                   strict=False, qp_tol=1e-6)
+        tau = bounds.torque(x, rr, tse, m)
+        xe = np.concatenate([[x1], x, [x[-1]]])
+        dx = (xe[2:] - xe[:-2]) / (2.0 * dt)
+        self._plan_tau = tau
+        self._plan_dtau = bounds.torque_slope(x, rr, m) * dx
+        self._plan_first = cycle + 1
+        self.plans += 1
+
+    def update(self, t_s: float, dt_s: float, measurement: np.ndarray, reference: np.ndarray) -> float:
+        cycle = int(round(t_s / dt_s))
+        h = self._h if (self._h is not None and self._h_stamp >= 0
+                        and int(round(self._h_stamp * 1e-9 / dt_s)) == cycle) else None
+        if h is None:
+            self.horizon_missing += 1
+        i = cycle - self._plan_first
+        covered = self._plan_first >= 0 and 0 <= i < self._plan_tau.shape[0]
+        if not covered and h is not None and h.shape[0] > 1 and math.isfinite(measurement[5]):
+            lead = min(self.params.plan_lead_cycles + 1, h.shape[0])
+            if np.any(np.abs(h[1:lead] - h[0]) > self.params.departure_threshold_nm):
+                self._plan(cycle, dt_s, measurement, h)
+                i = cycle - self._plan_first
+                covered = self._plan_first >= 0 and 0 <= i < self._plan_tau.shape[0]
+        if covered:
+            self._ref[0] = self._plan_tau[i]
+            self._ref[1] = self._plan_dtau[i]
+            return self._fl(t_s, dt_s, measurement, self._ref, self.params_array, self.state)
+        return self._fl(t_s, dt_s, measurement, reference, self.params_array, self.state)
+
+    @property
+    def compiled(self) -> bool:
+        return False
