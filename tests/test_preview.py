@@ -1,0 +1,90 @@
+"""The preview controller and /jlo/reference/horizon (issue 11)."""
+
+from __future__ import annotations
+
+import numpy as np
+from controller_util import CycleRecorder, overrides, plant_node, running
+from jlo_controller.controller_node import ControllerNode
+from jlo_controller.core import FeedbackLinearizing, create, make_reference, simulate
+from jlo_controller.core.preview import Preview, horizon_values
+from jlo_controller.reference_node import ReferenceNode
+from jlo_sim.core import kernel as K
+from jlo_sim.core.params import PlantParams
+from jlo_sim.core.plant import Plant
+from rosutil import spin_until
+
+N = 900
+H = 250
+FIRST = 0.2  # first pulse start [s]
+PERIOD_NS = PlantParams().control_period_ns
+
+
+def _reference():
+    return make_reference("trapezoid_pulses", first_pulse_start_s=FIRST)
+
+
+def _horizon(ref, n: int = N, h: int = H):
+    ahead = horizon_values(ref, 0, n + h, PERIOD_NS)
+    return lambda k: ahead[k:k + h]
+
+
+def _sse(run) -> float:
+    e = run.tau_s[:-1] - run.references[:, 0]
+    return float(e @ e)
+
+
+def test_preview_without_horizon_is_fl_ff_bit_for_bit() -> None:
+    ref = _reference()
+    fl = simulate(Plant(PlantParams()), FeedbackLinearizing(), ref, N)
+    no_topic = simulate(Plant(PlantParams()), Preview(), ref, N)  # no horizon at all
+    flat = simulate(Plant(PlantParams()), Preview(), ref, N,  # a horizon that shows nothing coming
+                    horizon=lambda k: np.zeros(H))
+    empty = simulate(Plant(PlantParams()), Preview(), ref, N, horizon=lambda k: np.zeros(0))  # H = 0
+    for run in (no_topic, flat, empty):
+        assert np.array_equal(run.outputs, fl.outputs) and np.array_equal(run.commands, fl.commands)
+
+
+def test_preview_plans_ahead_and_beats_fl_ff_on_a_pulse() -> None:
+    ref = _reference()
+    ctrl = create("preview")
+    fl = simulate(Plant(PlantParams()), FeedbackLinearizing(), ref, N)
+    pv = simulate(Plant(PlantParams()), ctrl, ref, N, horizon=_horizon(ref))
+    assert ctrl.plans == 1 and ctrl.horizon_missing == 0
+    k0 = int(FIRST * 1000)
+    assert np.array_equal(pv.commands[:k0 - 81], fl.commands[:k0 - 81])  # identical until the plan
+    assert pv.outputs[k0, K.Y_THETA_M] > fl.outputs[k0, K.Y_THETA_M] + 1.0  # moving before the pulse
+    assert _sse(pv) < 0.5 * _sse(fl)
+
+
+def _lockstep(ctx, horizon_cycles: int):
+    plant = plant_node(ctx, {"node.max_cycles": N})
+    ref = ReferenceNode(context=ctx, parameter_overrides=overrides(
+        {"pulses.first_pulse_start_s": FIRST, "node.horizon_cycles": horizon_cycles}))
+    ctrl = ControllerNode("preview", context=ctx)
+    rec = CycleRecorder(ctx)
+    assert ctrl.autostart()
+    with running(ctx, plant, ref, ctrl, rec.node) as run:
+        assert spin_until(run.ex, lambda: plant.finished, 120.0), f"plant stopped at cycle {plant.plant.cycle}"
+        spin_until(run.ex, lambda: False, 0.05)
+    sources, commands = rec.single_commands(N)
+    return ctrl, rec, commands
+
+
+def test_preview_through_ros_equals_offline_bit_for_bit(ros_context) -> None:
+    ctrl, rec, commands = _lockstep(ros_context, H)
+    ref = _reference()
+    core = Preview()
+    offline = simulate(Plant(PlantParams()), core, ref, N, horizon=_horizon(ref))
+    assert core.plans == 1
+    assert np.array_equal(rec.state_array(N + 1), offline.outputs[:, :K.N_MEAS])
+    assert np.array_equal(commands, offline.commands)
+    assert ctrl.horizon_missing == 0
+
+
+def test_preview_without_the_horizon_topic_warns_and_runs_as_fl_ff(ros_context, capfd) -> None:
+    ctrl, rec, commands = _lockstep(ros_context, 0)
+    fl = simulate(Plant(PlantParams()), FeedbackLinearizing(), _reference(), N)
+    assert np.array_equal(commands, fl.commands)
+    assert ctrl.horizon_missing >= N
+    err = capfd.readouterr().err
+    assert "no /jlo/reference/horizon publisher" in err, err[-2000:]
