@@ -53,8 +53,8 @@ from .ros_common import (
 
 SHELL_GROUPS = ("node", "handover")
 NO_CYCLE = -1
-NO_REFERENCE_WARNING_S = 2.0
-HORIZON_RECHECK_S = 0.5  # how often a missing horizon makes the node ask the graph for its publishers  # warn when states keep coming but no reference has for this long
+NO_REFERENCE_WARNING_S = 2.0  # warn when states keep coming but no reference has for this long
+HORIZON_RECHECK_S = 0.5  # how often a missing horizon makes the node ask the graph for its publishers
 
 
 @dataclass(frozen=True)

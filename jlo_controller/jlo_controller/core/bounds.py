@@ -361,7 +361,8 @@ def gauss_newton(target: np.ndarray, r: np.ndarray, tau_se: np.ndarray, k: float
     jac = _slope(x, r, k, p, lam)
     mu = 1e-4 * max(1e-12, np.mean(jac * jac))
     it = 0
-    for it in range(1, max_iter + 1):
+    for _ in range(max_iter):
+        it += 1
         res = _torque(x, r, tau_se, k, p, lam) - target
         jac = _slope(x, r, k, p, lam)
         b = jac * x - res
@@ -437,8 +438,8 @@ def departures(tau_des: np.ndarray, threshold: float = 1e-9) -> list[tuple[int, 
     if d.size == 0:
         return []
     edges = np.diff(d.astype(np.int8))
-    starts = list(np.flatnonzero(edges == 1) + 1)
-    ends = list(np.flatnonzero(edges == -1) + 1)
+    starts = [int(i) for i in np.flatnonzero(edges == 1) + 1]
+    ends = [int(i) for i in np.flatnonzero(edges == -1) + 1]
     if d[0]:
         starts.insert(0, 0)
     if d[-1]:

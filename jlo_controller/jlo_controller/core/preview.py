@@ -76,7 +76,7 @@ class PreviewParams(FeedbackLinearizingParams):
     plan_lead_cycles: int = param(80, lo=1, hi=100000,
                                   doc="plan when the horizon shows the reference departing within this many cycles")
     departure_threshold_nm: float = param(1e-6, lo=0.0, lo_open=True,
-                                          doc="a horizon sample this far from the current reference is a departure [Nm]")
+                                          doc="a horizon sample this far from the current reference departs [Nm]")
     velocity_limit_rad_s: float = param(_PLANT.motor.velocity_limit_rad_s, lo=0.0, lo_open=True,
                                         doc="motor velocity limit the plan respects [rad/s] (Sec. 5.2)")
     acceleration_limit_rad_s2: float = param(_PLANT.motor.acceleration_limit_rad_s2, lo=0.0, lo_open=True,
@@ -91,7 +91,7 @@ class Preview(FeedbackLinearizing):
 
     name = "preview"
     Params = PreviewParams
-    law = None  # stepped from Python (the plan is made outside the compiled law)
+    law = None  # type: ignore[assignment]  # stepped from Python (the plan is made outside the compiled law)
     uses_horizon = True
 
     def __init__(self, params: Any = None) -> None:
