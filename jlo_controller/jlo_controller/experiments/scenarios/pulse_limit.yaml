@@ -9,7 +9,8 @@ name: pulse_limit
 title: 10 Nm pulses at the limits, next to the floors
 figure: Fig. 5.7
 description: >
-  The pulses scenario through the ROS graph with PD*, FL, FL+FF and the preview controller, each
+  The pulses scenario through the ROS graph with PD*, FL, FL+FF, the ILC controllers and the
+  preview controller, each
   RMSE over the run divided by the preview floor (ratio_to_floor) and by the causal floor.
 duration_s: 92.0
 short_duration_s: 3.0
@@ -24,6 +25,8 @@ controllers:
   - {label: "PD*", kind: pd_star, params: {}}
   - {label: "FL", kind: feedback_linearizing, params: {feedforward: false}}
   - {label: "FL+FF", kind: feedback_linearizing, params: {feedforward: true}}
+  - {label: "PD*+ILC", kind: pd_star_ilc, params: {}}
+  - {label: "FL+FF+ILC", kind: fl_ilc, params: {}}
   - {label: "Preview", kind: preview, params: {}}
 metrics:
   pulse_tail_s: 0.1
