@@ -82,8 +82,8 @@ class PreviewParams(FeedbackLinearizingParams):
     acceleration_limit_rad_s2: float = param(_PLANT.motor.acceleration_limit_rad_s2, lo=0.0, lo_open=True,
                                              doc="motor acceleration limit the plan respects [rad/s^2] (Sec. 3.2)")
     limit_margin: float = param(0.7, lo=0.1, hi=1.0,
-                                doc="the plan uses this share of both limits (room for the drive's lag, Eq. 3.4, and the feedback); "
-                                    "0.7: the best of 0.6-1.0 on the pulse experiment (docs/experiments.md)")
+                                doc="the plan uses this share of both limits (room for the drive's lag, Eq. 3.4, "
+                                    "and the feedback); 0.7: the best of 0.6-1.0 on the pulse experiment")
     plan_iterations: int = param(10, lo=1, hi=1000, doc="Gauss-Newton iterations of a plan at most")
 
 
