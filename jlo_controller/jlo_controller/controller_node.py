@@ -226,6 +226,9 @@ class ControllerNode(LifecycleNode):
         if self.core.compiled:
             self.core.update(0.0, self.dt_s, np.zeros(6), np.zeros(2))
             self.core.reset(np.zeros(6))
+        warm_up = getattr(self.core, "warm_up", None)  # a core compiling more than its law (issue 11)
+        if warm_up is not None:
+            warm_up()
         self.get_logger().info(f"configured {self.controller_class.name} ({self.controller_class.__name__}); "
                                f"commands as '{self.source}'")
         return TransitionCallbackReturn.SUCCESS

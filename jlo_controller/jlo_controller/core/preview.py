@@ -112,6 +112,17 @@ class Preview(FeedbackLinearizing):
         self._plan_first = -1  # cycle of _plan_tau[0]
         # (the horizon is the cycle's input, like the reference: a reset keeps it)
 
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) the planner before the first cycle: the node calls it
+        at configure, so no cycle of a run waits for the compiler."""
+        h = np.zeros(12)
+        h[6:] = 1.0
+        self._plan(0, 1e-3, np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), h)
+        self.plans = 0
+        self.reset(np.zeros(6))
+        self._fl(0.0, 1e-3, np.zeros(6), np.zeros(2), self.params_array, self.state)
+        self.state[:] = 0.0
+
     def set_horizon(self, stamp_ns: int, values: np.ndarray | None) -> None:
         """The horizon published with the reference of the cycle at ``stamp_ns`` (None: none came)."""
         self._h_stamp = int(stamp_ns) if values is not None else -1

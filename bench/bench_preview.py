@@ -1,0 +1,174 @@
+"""Cost of the preview controller (issue 11) next to FL+FF, measured side by side in one run.
+
+    .venv/bin/python bench/bench_preview.py [--seconds 5] [--ros-cycles 4000] [--no-ros]
+
+Prints
+
+1. the node-side ``update()`` per cycle over a pulse run (what a controller node does per
+   /jlo/state): FL+FF, and preview with the 250-cycle horizon -- its mean, its median, and the
+   cycles that plan a pulse (one per pulse) separately -- plus the horizon's cost per cycle in the
+   reference node (the incremental cache) and its (de)serialization;
+2. the lock-step ROS loop at 1 kHz, every node its own process (``ros2 run``): plant + reference +
+   FL+FF, and plant + reference publishing the horizon + preview, as real-time factors (simulated
+   seconds per wall second; target >= 2x), with the raw ping-pong of bench_controller.py.
+
+The machine may be shared: compare the numbers of one run with each other, not with another run's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+H = 250
+
+
+def offline_costs(seconds: float) -> None:
+    from jlo_controller.core import FeedbackLinearizing, make_reference
+    from jlo_controller.core.offline import references_for
+    from jlo_controller.core.preview import Preview, horizon_values
+    from jlo_controller.horizon_io import HorizonWriter, decode_horizon
+    from jlo_controller.reference_node import _HorizonCache
+    from jlo_sim.core import kernel as K
+    from jlo_sim.core.params import PlantParams
+    from jlo_sim.core.plant import Plant
+
+    pp = PlantParams()
+    n = int(seconds * pp.control_rate_hz)
+    ref = make_reference("trapezoid_pulses")
+    refs = references_for(Plant(pp), ref, n)
+    ahead = horizon_values(ref, 0, n + H, pp.control_period_ns)
+    dt = pp.control_period_ns * 1e-9
+    out = {}
+    for name, ctrl in (("FL+FF", FeedbackLinearizing()), ("preview", Preview())):
+        if hasattr(ctrl, "warm_up"):
+            ctrl.warm_up()
+        else:
+            ctrl.update(0.0, dt, np.zeros(6), np.zeros(2))
+        plant = Plant(pp)
+        ctrl.reset(plant.y[:K.N_MEAS].copy())
+        cost = np.empty(n)
+        for k in range(n):
+            meas = plant.y[:K.N_MEAS].copy()
+            t0 = time.perf_counter()
+            if ctrl.uses_horizon:
+                ctrl.set_horizon(k * pp.control_period_ns, ahead[k:k + H])
+            u = ctrl.update(k * pp.control_period_ns * 1e-9, dt, meas, refs[k])
+            cost[k] = time.perf_counter() - t0
+            plant.step(u)
+        out[name] = (cost, getattr(ctrl, "plans", 0))
+    print(f"node-side update() per cycle over {seconds:g} s of pulses ({len(out['preview'][0])} cycles):")
+    base = np.median(out["FL+FF"][0])
+    for name, (cost, plans) in out.items():
+        c = np.sort(cost)[::-1]
+        plan_cycles = c[:plans] if plans else np.zeros(0)
+        rest = c[plans:]
+        print(f"  {name:8s} mean {cost.mean() * 1e6:8.1f} us  median {np.median(cost) * 1e6:6.1f} us "
+              f"({np.median(cost) / base:4.1f}x FL+FF)  without the planning cycles: p99 "
+              f"{np.percentile(rest, 99) * 1e6:6.1f} us")
+        if plans:
+            print(f"  {'':8s} {plans} planning cycles (one per pulse): {plan_cycles.mean() * 1e3:.1f} ms mean, "
+                  f"{plan_cycles.max() * 1e3:.1f} ms max")
+    cache = _HorizonCache(ref, H, pp.control_period_ns)
+    cache.values(0)
+    t0 = time.perf_counter()
+    for k in range(1, 5001):
+        cache.values(k)
+    t_cache = (time.perf_counter() - t0) / 5000
+    w = HorizonWriter(H)
+    vals = ahead[:H].copy()
+    t0 = time.perf_counter()
+    for k in range(5000):
+        raw = w.serialize(k * 1_000_000, vals)
+    t_ser = (time.perf_counter() - t0) / 5000
+    t0 = time.perf_counter()
+    for _ in range(5000):
+        decode_horizon(raw)
+    t_de = (time.perf_counter() - t0) / 5000
+    print(f"horizon of {H} cycles: reference-node cache {t_cache * 1e6:.1f} us/cycle, serialize {t_ser * 1e6:.1f} us, "
+          f"decode {t_de * 1e6:.1f} us")
+
+
+def ros_costs(cycles: int) -> None:
+    import domain_coordinator
+    import rclpy
+    from bench_controller import _start, _stop, ping_pong
+    from jlo_controller.manager_node import _raw_stamp
+    from jlo_controller.ros_common import qos_profile
+    from rclpy.experimental import EventsExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from jlo_msgs_py import topics
+
+    def loop(node, ex, active: str, horizon: int) -> float:
+        warm = 500
+        procs = [_start(["ros2", "run", "jlo_controller", "reference", "--ros-args", "-p",
+                         f"node.horizon_cycles:={horizon}"]),
+                 _start(["ros2", "run", "jlo_controller", "controller", active])]
+        marks: dict[str, tuple[int, float]] = {}
+
+        def on_state(raw: bytes) -> None:
+            k = _raw_stamp(raw) // 1_000_000
+            if k >= warm and "start" not in marks:
+                marks["start"] = (k, time.perf_counter())
+            if k >= warm + cycles and "end" not in marks:
+                marks["end"] = (k, time.perf_counter())
+
+        sub = node.create_subscription(JointState, topics.STATE, on_state, qos_profile(topics.CYCLE_QOS), raw=True)
+        try:
+            deadline = time.monotonic() + 300.0
+            while node.count_subscribers(topics.STATE) < 3 and time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.05)
+            procs.append(_start(["ros2", "run", "jlo_sim", "plant", "--ros-args", "-p",
+                                 f"node.max_cycles:={warm + cycles + 10}", "-p", "node.publish_internals:=false"]))
+            while "end" not in marks and time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.05)
+        finally:
+            node.destroy_subscription(sub)
+            _stop(procs)
+        if "end" not in marks:
+            return float("nan")
+        (k0, t0), (k1, t1) = marks["start"], marks["end"]
+        return (k1 - k0) * 1e-3 / (t1 - t0)
+
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    with domain_coordinator.domain_id() as domain:
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
+        rclpy.init()
+        node = Node("bench_preview")
+        ex = EventsExecutor()
+        ex.add_node(node)
+        try:
+            pp = ping_pong(node, ex)
+            fl = loop(node, ex, "feedback_linearizing", 0)
+            pv = loop(node, ex, "preview", H)
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+    print(f"\nROS lock-step closed loop at 1 kHz, {cycles} cycles (4 pulses per 3.9 s), every node its own process:")
+    print(f"  raw ping-pong between two processes:        {pp:8.0f} round trips/s")
+    print(f"  plant + reference + FL+FF:                  RTF {fl:6.2f}")
+    print(f"  plant + reference (horizon {H}) + preview:  RTF {pv:6.2f}  ({pv / fl * 100:.0f} % of FL+FF's loop)")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=5.0)
+    ap.add_argument("--ros-cycles", type=int, default=4000)
+    ap.add_argument("--no-ros", action="store_true")
+    a = ap.parse_args()
+    offline_costs(a.seconds)
+    if not a.no_ros:
+        ros_costs(a.ros_cycles)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
