@@ -93,14 +93,24 @@ def main(argv: list[str] | None = None) -> int:
         for sc in scenarios:
             runner.check_scenario(sc)
         batch = _batch_options(args)
+        from . import entrainment_runner  # issue 12: the entrainment scenarios have their own runner
+
+        special = [sc for sc in scenarios if entrainment_runner.is_entrainment(sc)]
+        scenarios = [sc for sc in scenarios if not entrainment_runner.is_entrainment(sc)]
         t0 = time.monotonic()
-        results = runner.run_all(scenarios, Path(args.output), ros=not args.offline_only, progress=progress,
-                                 timeout_s=args.timeout, batch=batch)
-        md = runner.write_outputs(results, Path(args.output), progress)
+        md = ""
+        if scenarios:
+            results = runner.run_all(scenarios, Path(args.output), ros=not args.offline_only, progress=progress,
+                                     timeout_s=args.timeout, batch=batch)
+            md = runner.write_outputs(results, Path(args.output), progress)
+        for sc in special:
+            md += "\n" + entrainment_runner.run(sc, Path(args.output), ros=not args.offline_only, progress=progress,
+                                                timeout_s=args.timeout, batch=batch)
         print()
         print(md)
         progress(f"done in {time.monotonic() - t0:.1f} s; results in {Path(args.output).resolve()}")
-        runner.raise_on_disagreement(results)
+        if scenarios:
+            runner.raise_on_disagreement(results)
     except AgreementError as exc:
         print(f"experiment: {exc}", file=sys.stderr)
         return 1
