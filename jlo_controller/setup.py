@@ -12,6 +12,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/jlo_controller']),
         ('share/jlo_controller', ['package.xml']),
         ('share/jlo_controller/config', sorted(glob.glob('jlo_controller/config/*.yaml'))),
+        ('share/jlo_controller/launch', sorted(glob.glob('launch/*.launch.xml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=False,
@@ -25,6 +26,7 @@ setup(
         'console_scripts': [
             'experiment = jlo_controller.experiments.cli:main',
             'reference = jlo_controller.reference_node:main',
+            'phase_estimator = jlo_controller.phase_estimator_node:main',
             'pd_star = jlo_controller.controller_main:pd_star',
             'feedback_linearizing = jlo_controller.controller_main:feedback_linearizing',
             'pd_star_ilc = jlo_controller.controller_main:pd_star_ilc',  # issue 11

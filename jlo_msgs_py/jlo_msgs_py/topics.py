@@ -13,21 +13,27 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 # ---- names ---------------------------------------------------------------------------------
-STATE = "/jlo/state"
-COMMAND = "/jlo/command"
+# Relative names (issue 10): a node resolves them in its own namespace, so ``jlo/state`` of a
+# plant started with ``-r __ns:=/left`` is ``/left/jlo/state``; without a namespace they are the
+# absolute names ``/jlo/state`` ... of before. Remapping (``-r jlo/state:=/other``) works as for
+# any ROS name. Only /clock is global (one simulated time per ROS graph; see ``node.publish_clock``
+# of the plant). Tools that compare names as recorded in a bag (always absolute) use
+# :func:`resolve` with the namespace the stack ran in (default ``/``).
+STATE = "jlo/state"
+COMMAND = "jlo/command"
 CLOCK = "/clock"
-REFERENCE = "/jlo/reference"
-GAIT_PHASE = "/jlo/gait/phase"
-HEEL_STRIKE = "/jlo/gait/heel_strike"
-DRIVE_STATUS = "/jlo/drive/status"
-PLANT_INTERNALS = "/jlo/plant/internals"
-DIAGNOSTICS = "/diagnostics"
-SWITCH_EVENTS = "/jlo/controller/switch_events"
-ACTIVE_CONTROLLER = "/jlo/controller/active"
-IDENT_EXPERIMENT = "/jlo/ident/experiment"  # added by jlo_ident: which excitation a bag holds
+REFERENCE = "jlo/reference"
+GAIT_PHASE = "jlo/gait/phase"
+HEEL_STRIKE = "jlo/gait/heel_strike"
+DRIVE_STATUS = "jlo/drive/status"
+PLANT_INTERNALS = "jlo/plant/internals"
+DIAGNOSTICS = "diagnostics"
+SWITCH_EVENTS = "jlo/controller/switch_events"
+ACTIVE_CONTROLLER = "jlo/controller/active"
+IDENT_EXPERIMENT = "jlo/ident/experiment"  # added by jlo_ident: which excitation a bag holds
 
-SRV_DRIVE_ENABLE = "/jlo/drive/enable"
-SRV_DRIVE_RESET_FAULT = "/jlo/drive/reset_fault"
+SRV_DRIVE_ENABLE = "jlo/drive/enable"
+SRV_DRIVE_RESET_FAULT = "jlo/drive/reset_fault"
 
 # Joint names in /jlo/state and /jlo/command.
 STATE_JOINT_NAMES = ("motor", "ankle")
@@ -72,11 +78,24 @@ class QosSpec:
     reliability: str  # "reliable" | "best_effort"
     durability: str  # "volatile" | "transient_local"
     depth: int
+    # Issue 9: "keep_all": the publisher keeps every sample until each matched reliable subscriber
+    # acknowledged it (a publish waits when the history is full: back-pressure instead of loss);
+    # "keep_all_lockstep": keep-all when the plant runs in lock-step, keep-last `depth` in realtime.
+    history: str = "keep_last"
+
+    @property
+    def keep_all(self) -> bool:
+        return self.history == "keep_all"
 
 
 CYCLE_QOS = QosSpec("reliable", "volatile", 10)
 LATCHED_QOS = QosSpec("reliable", "transient_local", 1)
 EVENT_QOS = QosSpec("reliable", "transient_local", 100)
+# Issue 9: what the per-cycle publishers of a lock-step run offer (the plant's: keep-all in
+# lock-step only, so a stalled subscriber never stalls a real-time plant; the controllers' and
+# the reference's: always, they cannot know the plant's mode).
+PLANT_CYCLE_QOS = QosSpec("reliable", "volatile", 10, "keep_all_lockstep")
+CYCLE_PUB_QOS = QosSpec("reliable", "volatile", 10, "keep_all")
 
 
 @dataclass(frozen=True)
@@ -90,19 +109,19 @@ class TopicSpec:
 
 
 TOPICS: tuple[TopicSpec, ...] = (
-    TopicSpec(STATE, "sensor_msgs/msg/JointState", "every control cycle (1 kHz)", CYCLE_QOS, "plant",
+    TopicSpec(STATE, "sensor_msgs/msg/JointState", "every control cycle (1 kHz)", PLANT_CYCLE_QOS, "plant",
               "header.stamp = cycle time; name [motor, ankle]; position [theta_m rad, theta_e rad]; "
               "velocity [dtheta_m rad/s, dtheta_e rad/s]; effort [tau_m Nm (motor torque), "
               "tau_s Nm (loadcell spring torque)]"),
-    TopicSpec(COMMAND, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_QOS, "active controller",
-              "header.stamp = stamp of the /jlo/state it answers; name [motor]; "
+    TopicSpec(COMMAND, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_PUB_QOS, "active controller",
+              "header.stamp = stamp of the jlo/state it answers; name [motor]; "
               "velocity [desired motor velocity rad/s]"),
-    TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "every control cycle (lockstep)", CYCLE_QOS, "plant",
+    TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "every control cycle (lockstep)", PLANT_CYCLE_QOS, "plant",
               "clock = simulated time of the cycle just published (only when the plant runs on sim time)"),
-    TopicSpec(REFERENCE, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_QOS, "reference",
+    TopicSpec(REFERENCE, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_PUB_QOS, "reference",
               "header.stamp = cycle time it belongs to; name [spring_torque]; position [tau_s,des Nm]; "
               "velocity [d tau_s,des / dt Nm/s]"),
-    TopicSpec(GAIT_PHASE, "geometry_msgs/msg/Vector3Stamped", "every control cycle", CYCLE_QOS, "plant",
+    TopicSpec(GAIT_PHASE, "geometry_msgs/msg/Vector3Stamped", "every control cycle", PLANT_CYCLE_QOS, "plant",
               "header.stamp = cycle time; vector.x = gait phase [0, 1) (0 = heel strike); "
               "vector.y = stride index; vector.z = stride period s (nan when the ankle is locked)"),
     TopicSpec(HEEL_STRIKE, "std_msgs/msg/Header", "once per stride", EVENT_QOS, "plant",
@@ -110,7 +129,7 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(DRIVE_STATUS, "diagnostic_msgs/msg/DiagnosticStatus", "on change + 1 Hz", LATCHED_QOS, "plant",
               "level OK (enabled) / WARN (disabled) / ERROR (fault); message = state and reason; "
               "values: state, fault_reason, cycle"),
-    TopicSpec(PLANT_INTERNALS, "std_msgs/msg/Float64MultiArray", "every control cycle", CYCLE_QOS, "plant",
+    TopicSpec(PLANT_INTERNALS, "std_msgs/msg/Float64MultiArray", "every control cycle", PLANT_CYCLE_QOS, "plant",
               "data = [" + ", ".join(INTERNALS_FIELDS) + "] at the end of the cycle; "
               "layout.dim[0].label lists the names; limit_flags bits: "
               + ", ".join(f"{v}={k}" for k, v in LIMIT_BITS.items())),
@@ -120,7 +139,7 @@ TOPICS: tuple[TopicSpec, ...] = (
               "name = jlo/controller/switch; values: from, to, cycle (first cycle of the new controller), "
               "stamp_ns, requested_at_cycle"),
     TopicSpec(ACTIVE_CONTROLLER, "std_msgs/msg/String", "on change", LATCHED_QOS, "manager",
-              "data = name of the controller that drives /jlo/command"),
+              "data = name of the controller that drives jlo/command"),
 )
 
 # Added by jlo_ident (issue 5): the excite node describes the experiment it runs, so that a bag
@@ -132,15 +151,28 @@ TOPICS = TOPICS + (
               "control_period_ns, n_cycles, plant_setup}"),
 )
 
+# Added by issue 12 (item 2): the controller side's own gait-phase estimate, from the ankle angle
+# and velocity of jlo/state only (jlo_controller.core.phase_estimator); same layout as GAIT_PHASE. A
+# per-cycle publisher of the lock-step chain (state -> estimate -> reference), so keep-all as the
+# reference's (issue 9).
+GAIT_PHASE_ESTIMATE = "jlo/gait/phase_estimate"
+TOPICS = TOPICS + (
+    TopicSpec(GAIT_PHASE_ESTIMATE, "geometry_msgs/msg/Vector3Stamped", "every control cycle", CYCLE_PUB_QOS,
+              "jlo_controller phase_estimator",
+              "header.stamp = stamp of the jlo/state it was estimated from; vector.x = estimated gait phase "
+              "[0, 1) (0 = heel strike; nan until the first push-off is seen); vector.y = estimated stride "
+              "index; vector.z = estimated stride period s (nan with the phase)"),
+)
+
 # Added by issue 11 (preview controller): the reference's future, so a controller that plans
 # ahead never has to invent the reference. Published with /jlo/reference of the same cycle.
-REFERENCE_HORIZON = "/jlo/reference/horizon"
+REFERENCE_HORIZON = "jlo/reference/horizon"
 TOPICS = TOPICS + (
     TopicSpec(REFERENCE_HORIZON, "std_msgs/msg/Float64MultiArray", "every control cycle (when node.horizon_cycles > 0)",
-              CYCLE_QOS, "reference",
+              CYCLE_PUB_QOS, "reference",
               "data = [tau_s,des Nm of cycles k, k+1, ..., k+H-1] (H = the reference node's node.horizon_cycles); "
               "layout.dim[0]: label = 'stamp_ns=<stamp of cycle k>', size = H, stride = H; data[0] equals "
-              "/jlo/reference of cycle k"),
+              "jlo/reference of cycle k"),
 )
 
 SERVICES = (
@@ -150,19 +182,89 @@ SERVICES = (
 )
 
 
+NAMESPACE_RULE = (
+    "Names without a leading `/` are relative: every node resolves them in its namespace "
+    "(`jlo/state` of a stack started under `/left` is `/left/jlo/state`; without a namespace it is "
+    "`/jlo/state`), and `-r name:=new` remaps them as any ROS name. `/clock` is global: at most one "
+    "plant publishes it (`node.publish_clock`).")
+
+
 def markdown_table() -> str:
-    rows = ["| topic | type | rate | QoS | publisher | layout and units |", "|---|---|---|---|---|---|"]
+    """The README's topic section: the namespacing rule, the topics, the services."""
+    rows = [NAMESPACE_RULE, "", "| topic | type | rate | QoS | publisher | layout and units |",
+            "|---|---|---|---|---|---|"]
     for t in TOPICS:
-        q = f"{t.qos.reliability}, {t.qos.durability}, depth {t.qos.depth}"
+        q = f"{t.qos.reliability}, {t.qos.durability}, " + {
+            "keep_last": f"depth {t.qos.depth}", "keep_all": "keep-all",
+            "keep_all_lockstep": f"keep-all in lockstep, depth {t.qos.depth} in realtime"}[t.qos.history]
         rows.append(f"| `{t.name}` | `{t.type}` | {t.rate} | {q} | {t.publisher} | {t.layout} |")
+    rows += ["", "| service | type | server | what |", "|---|---|---|---|"]
+    rows += [f"| `{name}` | `{typ}` | {server} | {what} |" for name, typ, server, what in SERVICES]
     return "\n".join(rows)
 
 
-def spec(name: str) -> TopicSpec:
+def spec(name: str, namespace: str = "/") -> TopicSpec:
+    """The contract row of ``name``: a constant (``jlo/state``) or a resolved name
+    (``/jlo/state``, or ``/left/jlo/state`` with ``namespace="/left"``)."""
+    full = resolve(name, namespace)
     for t in TOPICS:
-        if t.name == name:
+        if resolve(t.name, namespace) == full:
             return t
     raise KeyError(name)
+
+
+def normalize_namespace(namespace: str | None) -> str:
+    """``None``, ``""`` and ``"/"`` -> ``"/"``; ``"left"``, ``"/left/"`` -> ``"/left"``."""
+    ns = (namespace or "").strip().strip("/")
+    return "/" + ns
+
+
+def resolve(name: str, namespace: str | None = "/") -> str:
+    """ROS 2's resolution of a (contract) name in a namespace: absolute names stay as they are,
+    relative ones are put under the namespace (``resolve("jlo/state", "/left")`` ->
+    ``/left/jlo/state``). No ``~`` and no remapping: for a node's own names rclpy does that."""
+    if name.startswith("/"):
+        return name
+    ns = normalize_namespace(namespace)
+    return ("" if ns == "/" else ns) + "/" + name.lstrip("/")
+
+
+def in_namespace(full: str, name: str) -> bool:
+    """True if the absolute ``full`` is the contract's ``name`` resolved in some namespace
+    (``/jlo/state``, ``/left/jlo/state`` for ``jlo/state``)."""
+    return full in (name, resolve(name)) or (not name.startswith("/") and full.endswith("/" + name))
+
+
+def namespaces_of(names: object, name: str) -> list[str]:
+    """The namespaces in which the relative contract ``name`` occurs among the absolute ``names``
+    (``["/left", "/right"]`` for a bilateral bag and ``jlo/state``), sorted."""
+    out = set()
+    for full in names:  # type: ignore[attr-defined]
+        if isinstance(full, str) and in_namespace(full, name):
+            out.add(normalize_namespace(full[: len(full) - len(name) - 1]))
+    return sorted(out)
+
+
+class Names(dict):  # type: ignore[type-arg]
+    """A mapping keyed by absolute (resolved) topic names whose lookups also take the contract's
+    relative names, resolved in ``namespace``: ``bag.topics[topics.STATE]`` finds ``/jlo/state``
+    in an un-namespaced bag and ``/left/jlo/state`` in a bag read with ``namespace="/left"``."""
+
+    def __init__(self, data: object = (), namespace: str | None = "/") -> None:
+        super().__init__(data)  # type: ignore[call-overload]
+        self.namespace = normalize_namespace(namespace)
+
+    def _key(self, key: object) -> object:
+        return resolve(key, self.namespace) if isinstance(key, str) else key
+
+    def __contains__(self, key: object) -> bool:
+        return super().__contains__(self._key(key))
+
+    def __getitem__(self, key: object) -> object:
+        return super().__getitem__(self._key(key))
+
+    def get(self, key: object, default: object = None) -> object:  # type: ignore[override]
+        return super().get(self._key(key), default)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -23,7 +23,8 @@ def check_scenario(scenario: Scenario) -> None:
 
 
 def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Progress,
-                 timeout_s: float = 60.0, batch: offline.BatchOptions | None = None) -> ScenarioResult:
+                 timeout_s: float = 60.0, batch: offline.BatchOptions | None = None,
+                 namespace: str = "/") -> ScenarioResult:
     wall: dict[str, float] = {}
     t0 = time.monotonic()
     off = offline.run_offline(scenario, progress)
@@ -35,7 +36,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
 
         t1 = time.monotonic()
         ros_traces, bags = ros_runner.run_scenario(scenario, out_dir / "bags" / scenario.name, progress,
-                                                   timeout_s=timeout_s)
+                                                   timeout_s=timeout_s, namespace=namespace)
         wall["ros_s"] = time.monotonic() - t1
         result.bags = {label: str(p) for label, p in bags.items()}
         if scenario.switch.enabled and ros_traces and ros_traces[0].switch_cycles:
@@ -69,12 +70,20 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
         t2 = time.monotonic()
         result.sweep, result.nominal_sweep = offline.run_sweep(scenario, progress, batch)
         wall["sweep_s"] = time.monotonic() - t2
+    if scenario.sensitivity.enabled:  # issue 11
+        from .sensitivity import run_sensitivity
+
+        t3 = time.monotonic()
+        result.sensitivity = run_sensitivity(scenario, progress, batch)
+        wall["sensitivity_s"] = time.monotonic() - t3
     return result
 
 
 def run_all(scenarios: Sequence[Scenario], out_dir: Path, *, ros: bool, progress: Progress,
-            timeout_s: float = 60.0, batch: offline.BatchOptions | None = None) -> list[ScenarioResult]:
-    return [run_scenario(sc, out_dir, ros=ros, progress=progress, timeout_s=timeout_s, batch=batch)
+            timeout_s: float = 60.0, batch: offline.BatchOptions | None = None,
+            namespace: str = "/") -> list[ScenarioResult]:
+    return [run_scenario(sc, out_dir, ros=ros, progress=progress, timeout_s=timeout_s, batch=batch,
+                         namespace=namespace)
             for sc in scenarios]
 
 
