@@ -13,6 +13,8 @@ from jlo_sim.core.params import PlantParams
 from jlo_sim.core.plant import Plant
 from rosutil import spin_until
 
+from jlo_msgs_py import topics
+
 N = 900
 H = 250
 FIRST = 0.2  # first pulse start [s]
@@ -87,4 +89,4 @@ def test_preview_without_the_horizon_topic_warns_and_runs_as_fl_ff(ros_context, 
     assert np.array_equal(commands, fl.commands)
     assert ctrl.horizon_missing >= N
     err = capfd.readouterr().err
-    assert "no /jlo/reference/horizon publisher" in err, err[-2000:]
+    assert f"no {topics.REFERENCE_HORIZON} publisher" in err, err[-2000:]
