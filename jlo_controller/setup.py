@@ -39,6 +39,7 @@ setup(
         'jlo_controller.controllers': [
             'pd_star = jlo_controller.core.pd_star:PDStar',
             'feedback_linearizing = jlo_controller.core.feedback_linearizing:FeedbackLinearizing',
+            'preview = jlo_controller.core.preview:Preview',  # issue 11
             'pd_star_ilc = jlo_controller.core.ilc_controllers:PDStarILC',  # issue 11
             'fl_ilc = jlo_controller.core.ilc_controllers:FLILC',  # issue 11
         ],

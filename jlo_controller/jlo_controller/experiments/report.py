@@ -68,6 +68,7 @@ class ScenarioResult:
     bags: dict[str, str] = field(default_factory=dict)
     plots: list[str] = field(default_factory=list)
     sensitivity: Any = None  # issue 11: sensitivity.SensitivityResult
+    floors: Any = None  # issue 11: experiments.floors.Floors when the scenario asks for them
 
 
 def _fmt(metric: str, v: Any) -> str:
@@ -109,6 +110,10 @@ def markdown(results: Sequence[ScenarioResult]) -> str:
     text = "\n".join(out)
     extra = []
     for r in results:
+        if r.floors is not None:
+            from .floors import floors_markdown
+
+            extra.append(floors_markdown(r))
         if r.sweep:
             extra.append(sweep_markdown(r))
         if r.sensitivity is not None:  # issue 11
@@ -168,6 +173,7 @@ def to_json(results: Sequence[ScenarioResult]) -> dict[str, Any]:
                        "k_scale": s.k_scale.tolist(), "p_scale": s.p_scale.tolist(), "r_scale": s.r_scale.tolist(),
                        "rmse_nm": [None if math.isnan(v) else float(v) for v in s.rmse_nm]} for s in r.sweep],
             "wall_s": r.wall_s, "bags": r.bags, "plots": r.plots,
+            **(r.floors.as_dict() if r.floors is not None else {}),
         })
         if r.sensitivity is not None:  # issue 11
             from .sensitivity import as_json
@@ -447,5 +453,9 @@ def write_plots(result: ScenarioResult, out_dir: Path, plant: PlantParams, kp: f
             from .sensitivity import plot_tornado
 
             paths.append(plot_tornado(result.sensitivity, p))
+        elif kind == "pulse_floor" and result.floors is not None:
+            from .floors import plot_pulse_floor
+
+            paths.append(plot_pulse_floor(result, p))
     result.plots = [str(p) for p in paths]
     return paths
