@@ -148,8 +148,11 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], *, scheduler: str | None
 
     _quiet_dask()
     with LocalCluster(n_workers=min(n_workers, len(items)), threads_per_worker=1, processes=True,
-                      host="127.0.0.1", dashboard_address=None, silence_logs=logging.CRITICAL,
-                      scheduler_port=0) as cluster:
+                      host="127.0.0.1", silence_logs=logging.CRITICAL, scheduler_port=0,
+                      # dashboard_address=None still binds the default :8787 (and warns when a
+                      # second cluster or another user holds it): the scheduler always runs an
+                      # HTTP server, so give it a free loopback port and no dashboard routes.
+                      dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False}) as cluster:
         return _run_on(cluster.scheduler_address, fn, items, progress=progress, label=label)
 
 
