@@ -1,9 +1,10 @@
 """Issue 9: ``ros2 bag record -a`` started BEFORE a lock-step graph, the machine loaded by two
 busy-loop processes: is every cycle from 0 in the bag?
 
-One run: two ``python -c "while True: pass"`` processes, then ``ros2 bag record -a``, then the
-plant (lock-step, ``node.start_after_subscribers:=2`` so that it waits for the controller and
-the recorder, ``node.max_cycles`` = --cycles), ``jlo_controller reference`` and ``pd_star``. When
+One run: two ``python -c "while True: pass"`` processes, then ``ros2 bag record -a``, then
+``jlo_controller reference`` and ``pd_star``, then the plant (lock-step,
+``node.start_after_subscribers:=3`` so that it waits for the reference, the controller and the
+recorder, ``node.max_cycles`` = --cycles). When
 the plant has exited the recorder gets SIGINT and the bag is read back: per per-cycle topic the
 cycles present out of those published, the first missing one, the lock-step rate. With
 ``--compare`` the same run follows with the plant's keep-last publishers
@@ -59,11 +60,13 @@ def run(cycles: int, workdir: Path, label: str, plant_extra: list[str]) -> None:
         rec = _start([ros2, "bag", "record", "-a", "-o", str(bag), "--polling-interval", "20"],
                      workdir / f"rec_{label}.log")
         procs.append(rec)
+        # reference and controller before the plant: the recorder subscribes to their topics once
+        # it has discovered them, and they only publish in answer to the plant's states
+        procs.append(_start([ros2, "run", "jlo_controller", "reference"], workdir / f"ref_{label}.log"))
+        procs.append(_start([ros2, "run", "jlo_controller", "pd_star"], workdir / f"ctrl_{label}.log"))
         plant = _start([ros2, "run", "jlo_sim", "plant", "--ros-args", "-p", f"node.max_cycles:={cycles}",
                         *sum((["-p", x] for x in plant_extra), [])], workdir / f"plant_{label}.log")
         procs.append(plant)
-        procs.append(_start([ros2, "run", "jlo_controller", "reference"], workdir / f"ref_{label}.log"))
-        procs.append(_start([ros2, "run", "jlo_controller", "pd_star"], workdir / f"ctrl_{label}.log"))
         t0 = time.monotonic()
         plant.wait(timeout=cycles * 1e-3 * 10 + 120)
         wall = time.monotonic() - t0
@@ -103,7 +106,7 @@ def main() -> int:
     with domain_coordinator.domain_id() as domain, tempfile.TemporaryDirectory() as tmp:
         os.environ["ROS_DOMAIN_ID"] = str(domain)
         print(f"bench_lossless: domain {domain}, {os.cpu_count()} CPUs, two busy loops, recorder started first")
-        run(args.cycles, Path(tmp), "keep-all + start gate", ["node.start_after_subscribers:=2"])
+        run(args.cycles, Path(tmp), "keep-all + start gate", ["node.start_after_subscribers:=3"])
         if args.compare:
             run(args.cycles, Path(tmp), "keep-last, no gate (before issue 9)", ["node.lockstep_keep_all:=false"])
     return 0

@@ -225,13 +225,17 @@ def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context,
         assert spin_until(ex, lambda: left.closed_since(lc) and right.closed_since(rc), timeout_s=60.0)
         assert left.sources == {"/left/pd_star"} and right.sources == {"/right/pd_star"}
         # 2. nothing crosses: every endpoint of a /left topic is a /left node, and so on
+        # (Names outside /left and /right are not the stacks': the suite's DDS domain is shared
+        # by the whole pytest run, and an earlier in-process test's node, e.g. /fl_ilc, can still
+        # be in the graph.)
         graph = dict(node.get_topic_names_and_types())
+        for side in ("left", "right"):
+            for t in (topics.STATE, topics.COMMAND, topics.REFERENCE):
+                assert topics.resolve(t, f"/{side}") in graph, (side, t, sorted(graph))
         for name in graph:
-            if name in ("/rosout", "/parameter_events", topics.CLOCK):
-                continue
             side = name.split("/")[1]
-            assert side in ("left", "right"), name
-            assert _endpoint_namespaces(node, name) <= {f"/{side}"}, (name, _endpoint_namespaces(node, name))
+            if side in ("left", "right"):
+                assert _endpoint_namespaces(node, name) <= {f"/{side}"}, (name, _endpoint_namespaces(node, name))
         clocks = node.get_publishers_info_by_topic(topics.CLOCK)
         assert [(c.node_namespace, c.node_name) for c in clocks] == [("/left", "plant")]
         # 3. a switch on /left changes the left controller only

@@ -3,8 +3,8 @@ loops loading both cores, records every cycle from 0, without a gap.
 
 Before issue 9 the recorder got none of the first cycles (the plant ran before discovery had
 matched it) and keep-last writers overwrote samples it had not acknowledged under load. Now the
-plant holds cycle 0 until /jlo/state has two matched subscribers (``node.start_after_subscribers``:
-the controller and the recorder) and keeps every per-cycle sample until it is acknowledged.
+plant holds cycle 0 until /jlo/state has three matched subscribers (``node.start_after_subscribers``:
+the reference, the controller and the recorder) and keeps every per-cycle sample until it is acknowledged.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import sys
 import numpy as np
 import pytest
 from jlo_msgs_py.bag.reader import BagReader
-from rosutil import start_process, stop_process
+from rosutil import make_executor, spin_until, start_process, stop_process
 
 from jlo_msgs_py import topics
 
@@ -24,18 +24,29 @@ PERIOD_NS = 1_000_000
 
 
 @pytest.mark.e2e
-def test_recorder_started_first_gets_every_cycle_from_zero_under_load(tmp_path):
+def test_recorder_started_first_gets_every_cycle_from_zero_under_load(tmp_path, ros_context):
+    from rclpy.node import Node
+
     bag = tmp_path / "run"
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
     procs = []
     try:
         rec = start_process(["ros2", "bag", "record", "-a", "-o", str(bag), "--polling-interval", "20"])
         procs.append(rec)
-        plant = start_process(["ros2", "run", "jlo_sim", "plant", "--ros-args",
-                               "-p", "node.start_after_subscribers:=2", "-p", f"node.max_cycles:={N_CYCLES}"])
-        procs.append(plant)
         procs.append(start_process(["ros2", "run", "jlo_controller", "reference"]))
         procs.append(start_process(["ros2", "run", "jlo_controller", "pd_star"]))
+        # The plant's gate holds its own topics until the recorder has subscribed; /jlo/command is
+        # the controller's, which `record -a` subscribes to once it has discovered the
+        # controller's publisher. The controller only answers states, so wait for that
+        # subscription (an event in the graph, not a fixed time) before the plant comes up.
+        watcher = Node("jlo_test_lossless_watch", context=ros_context)
+        ex = make_executor(ros_context, watcher)
+        cmd = topics.resolve(topics.COMMAND)
+        assert spin_until(ex, lambda: watcher.count_subscribers(cmd) >= 1, timeout_s=180.0), \
+            "the recorder never subscribed to " + cmd
+        plant = start_process(["ros2", "run", "jlo_sim", "plant", "--ros-args",
+                               "-p", "node.start_after_subscribers:=3", "-p", f"node.max_cycles:={N_CYCLES}"])
+        procs.append(plant)
         try:
             plant.wait(timeout=240)
         except subprocess.TimeoutExpired:
