@@ -102,8 +102,10 @@ def test_no_recompilation_per_task_on_a_worker(scheduler: str, small_sweep: tupl
     tasks = [task for task in offline.sweep_tasks(sc) if task[1] == 1]  # FL+FF: nominal + 2 perturbed
     out = batch.map_tasks(_compiles, tasks, scheduler=scheduler, progress=False)
     assert len({pid for _, pid, _ in out}) == 1  # the fixture's single worker
-    # whatever the first task of the law compiled on that worker (if anything), later ones compile nothing
-    assert [n for _, _, n in out[1:]] == [0] * (len(tasks) - 1)
+    # This process ran the sweep (small_sweep), so numba's on-disk cache holds every compiled core the
+    # tasks use, the closed loop of the FL law included (jlo_controller/core/loops.py, issue 12): the
+    # worker loads them, and compiles nothing, not even for its first task.
+    assert [n for _, _, n in out] == [0] * len(tasks)
 
 
 def _free_port() -> int:

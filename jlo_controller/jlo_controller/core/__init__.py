@@ -14,6 +14,7 @@ from .base import ENTRY_POINT_GROUP, Controller, available, create, get, registe
 from .feedback_linearizing import FeedbackLinearizing, FeedbackLinearizingParams, ModelParams, SpringModelParams
 from .ilc import ILCParams
 from .ilc_controllers import FLILC, FLILCParams, PDStarILC, PDStarILCParams
+from .loops import LOOPS  # noqa: F401  registers the on-disk-cached closed loops (issue 12)
 from .offline import OfflineRun, SwitchedRun, references_for, simulate, simulate_switched
 from .pd_star import PDStar, PDStarParams
 from .phase_estimator import PhaseEstimator, PhaseEstimatorParams, estimate_phases, phase_error

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 from jlo_sim.core import kernel as K
-from jlo_sim.core.closed_loop import run_closed_loop
+from jlo_sim.core.closed_loop import run_closed_loop_heel_strikes
 from jlo_sim.core.params import PlantParams, load_plant_params
 from jlo_sim.core.plant import Plant
 
@@ -188,13 +188,15 @@ def cached_controller(spec: ControllerSpec) -> Controller:
 @dataclass(frozen=True)
 class Prepared:
     """The plant parameters, pulse reference and its samples of one (subject, detuning): shared by
-    the controllers compared on it."""
+    the controllers compared on it. ``plant`` is built once (its kernel data: discretisation,
+    gait profile, torque margin) and reset to cycle 0 before each run."""
 
     params: PlantParams
     reference: Reference
     references: np.ndarray
     detuning_ms: float
     initial_phase: float
+    plant: Plant | None = None
 
 
 def prepare(scenario: Scenario, detuning_ms: float, initial_phase: float = 0.0, wearer: dict[str, Any] | None = None,
@@ -207,22 +209,25 @@ def prepare(scenario: Scenario, detuning_ms: float, initial_phase: float = 0.0, 
         raise RunError(f"detuning {detuning_ms} ms leaves no pulse period (preferred period {t0} s)")
     reference = pulse_reference(scenario, tp)
     n = n_cycles_for(pp, en.strides if strides is None else strides)
-    refs = references_for(Plant(pp), reference, n)
-    return Prepared(pp, reference, refs, float(detuning_ms), float(initial_phase))
+    plant = Plant(pp)
+    refs = references_for(plant, reference, n)
+    return Prepared(pp, reference, refs, float(detuning_ms), float(initial_phase), plant)
 
 
 def run_prepared(scenario: Scenario, spec: ControllerSpec, prep: Prepared, keep_series: bool = True) -> EntrainmentRun:
     """One entrainment run on the offline core, scored with ``scenario.entrainment``."""
     pp = prep.params
-    plant = Plant(pp)
+    plant = prep.plant if prep.plant is not None else Plant(pp)
+    plant.reset()  # cycle 0: the same state as a new Plant(pp)
     ctrl = cached_controller(spec)
     ctrl.reset(plant.y[:K.N_MEAS].copy())
     if not ctrl.compiled:
         raise RunError(f"controller '{spec.label}' has no compiled law; entrainment runs need one")
-    res = run_closed_loop(plant, ctrl.law, ctrl.params_array, ctrl.state, prep.references, columns=COLUMNS)
-    if res.fault_cycle is not None:
-        raise RunError(f"controller '{spec.label}' gave a NaN/inf command at cycle {res.fault_cycle}")
-    strikes = heel_strikes(res.column(K.Y_STRIDE), res.column(K.Y_HEEL_STRIKE))
+    # Only the heel strikes are recorded (what heel_strikes() takes from a full Y_STRIDE /
+    # Y_HEEL_STRIKE record; the same numbers, tests/test_closed_loop_runners.py).
+    strikes, fault = run_closed_loop_heel_strikes(plant, ctrl.law, ctrl.params_array, ctrl.state, prep.references)
+    if fault is not None:
+        raise RunError(f"controller '{spec.label}' gave a NaN/inf command at cycle {fault}")
     n = prep.references.shape[0]
     onsets, phases, idx = pulse_phases(pulse_onsets(prep.reference, n * pp.control_period_ns * 1e-9), strikes)
     tp = prep.reference.params.pulses.period_s

@@ -14,6 +14,7 @@ in-process).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -74,6 +75,16 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     return rows
 
 
+def warm_up(task: Task) -> None:
+    """Run ``task`` for 2 strides here, before an embedded cluster starts its workers: whatever numba
+    still has to compile (a fresh clone, an edited core) is compiled once, in this process, and
+    written to the on-disk cache, from which every worker then loads it (instead of each worker
+    compiling the same functions at the same time). A no-op's cost when the cache is warm."""
+    sc = task.scenario
+    short = dataclasses.replace(sc, entrainment=dataclasses.replace(sc.entrainment, strides=2))
+    run_task(dataclasses.replace(task, scenario=short))
+
+
 def tasks_for(scenario: Scenario) -> list[Task]:
     """Every task, subject-major (subject, then detuning)."""
     en = scenario.entrainment
@@ -96,6 +107,8 @@ def run_population(scenario: Scenario, progress: Progress | None = None, batch: 
         progress(f"[population] {scenario.name}: {po.subjects} subjects x {len(scenario.entrainment.detunings_ms)} "
                  f"detunings x {len(scenario.controllers)} controllers = {len(tasks) * len(scenario.controllers)} "
                  f"runs of {scenario.entrainment.strides} strides")
+    if tasks and b.scheduler is None and b.workers != 0 and len(tasks) > 1:
+        warm_up(tasks[0])
     results = map_tasks(run_task, tasks, scheduler=b.scheduler, workers=b.workers, progress=b.progress,
                         label=scenario.name)
     return [row for rows in results for row in rows]

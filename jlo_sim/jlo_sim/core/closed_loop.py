@@ -42,15 +42,17 @@ def _record_row(record: np.ndarray, row: int, y: np.ndarray, columns: np.ndarray
             record[row, c] = y[columns[c]]
 
 
-# Not cached on disk: numba keys a function that takes a compiled law by the law's dispatcher
-# object, so the cache never hits in a new process, and saving its index can even fail
-# ("underlying object has vanished"). It is compiled once per law and process (~0.5 s; the batch
-# version ~2-3 s); the kernel it calls is cached.
-@njit(error_model="numpy")
-def _run_one(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray,
-             coefs: np.ndarray, law: Any, cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray,
-             k0: int, period_ns: int, y: np.ndarray, columns: np.ndarray, all_columns: bool,
-             record: np.ndarray, commands: np.ndarray) -> int:
+# The loop bodies are inlined into their callers at numba's IR level (inline="always"), so a caller
+# that passes a *global* law (``register_compiled_loops``' per-law runners) compiles to a plain static
+# call of that law, which numba can cache on disk; the same body with the law as an argument
+# (``_run_one``) cannot be cached (numba keys it by the law's dispatcher object and refuses the
+# "dynamic global"), so it is compiled once per law and process. Same IR either way: the runners
+# and ``_run_one`` give the same numbers bit for bit (tests/test_closed_loop_runners.py).
+@njit(error_model="numpy", inline="always")
+def closed_loop_body(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray,
+                     coefs: np.ndarray, law: Any, cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray,
+                     k0: int, period_ns: int, y: np.ndarray, columns: np.ndarray, all_columns: bool,
+                     record: np.ndarray, commands: np.ndarray) -> int:
     """Run ``commands.shape[0]`` cycles from cycle k0. Returns the faulting cycle offset or -1.
 
     ``y`` holds the outputs of cycle k0 on entry and of the last cycle on return. Row i of
@@ -60,15 +62,86 @@ def _run_one(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, break
     """
     dt = period_ns * 1e-9
     _record_row(record, 0, y, columns, all_columns)
+    meas = y[:K.N_MEAS]  # a view: step_cycle rewrites y in place
     for i in range(commands.shape[0]):
         k = k0 + i
-        u = law(float(k * period_ns) * 1e-9, dt, y[:K.N_MEAS], refs[i], cparams, cstate)
+        u = law(float(k * period_ns) * 1e-9, dt, meas, refs[i], cparams, cstate)
         if not math.isfinite(u):
             return i
         commands[i] = u
         K.step_cycle(x, u, k, p, ad, bd, breaks, coefs, y)
         _record_row(record, i + 1, y, columns, all_columns)
     return -1
+
+
+@njit(error_model="numpy", inline="always")
+def heel_strike_body(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray,
+                     coefs: np.ndarray, law: Any, cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray,
+                     k0: int, period_ns: int, y: np.ndarray, strikes: np.ndarray, count: np.ndarray) -> int:
+    """``closed_loop_body`` recording only the heel strikes: ``strikes[0]`` = ``y[Y_HEEL_STRIKE]`` on
+    entry, then ``y[Y_HEEL_STRIKE]`` of every cycle whose ``Y_STRIDE`` differs from the previous
+    cycle's (what ``entrainment.heel_strikes`` extracts from a full record, without writing two
+    columns per cycle). ``count[0]`` = entries written. Same loop, same kernel calls: the state and
+    outputs are those of ``closed_loop_body`` bit for bit."""
+    dt = period_ns * 1e-9
+    n = 0
+    strikes[n] = y[K.Y_HEEL_STRIKE]
+    n += 1
+    last = y[K.Y_STRIDE]
+    meas = y[:K.N_MEAS]
+    for i in range(refs.shape[0]):
+        k = k0 + i
+        u = law(float(k * period_ns) * 1e-9, dt, meas, refs[i], cparams, cstate)
+        if not math.isfinite(u):
+            count[0] = n
+            return i
+        K.step_cycle(x, u, k, p, ad, bd, breaks, coefs, y)
+        if y[K.Y_STRIDE] != last:
+            last = y[K.Y_STRIDE]
+            if n < strikes.shape[0]:
+                strikes[n] = y[K.Y_HEEL_STRIKE]
+            n += 1
+    count[0] = n
+    return -1
+
+
+@njit(error_model="numpy")
+def _run_one(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray,
+             coefs: np.ndarray, law: Any, cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray,
+             k0: int, period_ns: int, y: np.ndarray, columns: np.ndarray, all_columns: bool,
+             record: np.ndarray, commands: np.ndarray) -> int:
+    """:func:`closed_loop_body` for any law (compiled once per law and process, not cacheable)."""
+    return closed_loop_body(x, p, ad, bd, breaks, coefs, law, cparams, cstate, refs, k0, period_ns, y, columns,
+                            all_columns, record, commands)
+
+
+@njit(error_model="numpy")
+def _run_heel_strikes(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray,
+                      coefs: np.ndarray, law: Any, cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray,
+                      k0: int, period_ns: int, y: np.ndarray, strikes: np.ndarray, count: np.ndarray) -> int:
+    """:func:`heel_strike_body` for any law (compiled once per law and process)."""
+    return heel_strike_body(x, p, ad, bd, breaks, coefs, law, cparams, cstate, refs, k0, period_ns, y, strikes,
+                            count)
+
+
+# law dispatcher -> (runner, heel-strike runner) without the law argument, cached on disk
+_COMPILED: dict[Any, tuple[Any, Any]] = {}
+
+
+def register_compiled_loops(law: Any, run: Any, heel_strikes: Any) -> None:
+    """Register on-disk-cached loops for ``law``: ``run(x, p, ad, bd, breaks, coefs, cparams, cstate,
+    refs, k0, period_ns, y, columns, all_columns, record, commands)`` and ``heel_strikes(x, p, ad, bd,
+    breaks, coefs, cparams, cstate, refs, k0, period_ns, y, strikes, count)`` must be
+    ``@njit(cache=True)`` functions in a module file that call :func:`closed_loop_body` /
+    :func:`heel_strike_body` with ``law`` as a module global (``jlo_controller.core.loops``).
+    :func:`run_closed_loop` and :func:`run_closed_loop_heel_strikes` then use them: a new process
+    loads them from numba's cache instead of compiling ``_run_one`` for the law."""
+    _COMPILED[law] = (run, heel_strikes)
+
+
+def compiled_loops(law: Any) -> tuple[Any, Any] | None:
+    """The registered (runner, heel-strike runner) of ``law``, or None."""
+    return _COMPILED.get(law)
 
 
 @njit(cache=True, error_model="numpy")
@@ -139,13 +212,57 @@ def run_closed_loop(plant: Plant, law: Any, cparams: np.ndarray, cstate: np.ndar
     commands = np.zeros(n)
     d = plant.data
     start = plant.cycle
-    fault = _run_one(plant.x, d.p, d.ad, d.bd, d.breaks, d.coefs, law,
-                     np.ascontiguousarray(cparams, dtype=np.float64), cstate, refs,
-                     start, plant.params.control_period_ns, plant.y, cols, all_columns, record, commands)
+    cp = np.ascontiguousarray(cparams, dtype=np.float64)
+    loops = _COMPILED.get(law)
+    if loops is not None:
+        fault = loops[0](plant.x, d.p, d.ad, d.bd, d.breaks, d.coefs, cp, cstate, refs, start,
+                         plant.params.control_period_ns, plant.y, cols, all_columns, record, commands)
+    else:
+        fault = _run_one(plant.x, d.p, d.ad, d.bd, d.breaks, d.coefs, law, cp, cstate, refs,
+                         start, plant.params.control_period_ns, plant.y, cols, all_columns, record, commands)
     done = n if fault < 0 else fault
     plant.cycle += done
     return ClosedLoopResult(record[: done + 1], commands[:done], plant.params.control_period_ns,
                             None if fault < 0 else plant.cycle, tuple(int(c) for c in cols), start)
+
+
+def run_closed_loop_heel_strikes(plant: Plant, law: Any, cparams: np.ndarray, cstate: np.ndarray,
+                                 references: np.ndarray) -> tuple[np.ndarray, int | None]:
+    """:func:`run_closed_loop` recording only the heel strikes (entrainment populations, issue 12).
+
+    Returns (heel-strike times [s]: the entry state's ``Y_HEEL_STRIKE`` then that of every cycle
+    whose stride index changed, exactly what a full record's ``Y_STRIDE`` / ``Y_HEEL_STRIKE``
+    columns give; the fault cycle or None). The plant advances as with :func:`run_closed_loop`,
+    bit for bit (same loop body and kernel)."""
+    refs = _references(references)
+    n = refs.shape[0]
+    d = plant.data
+    start = plant.cycle
+    cp = np.ascontiguousarray(cparams, dtype=np.float64)
+    # one heel strike per stride; a stride is never shorter than 1/100 of the cycles it could take,
+    # so 1 + n / 10 entries cover any run with a period above 10 cycles (more are counted, not lost)
+    size = 2 + n // 10
+    while True:
+        strikes = np.empty(size)
+        count = np.zeros(1, dtype=np.int64)
+        x0, y0 = plant.x.copy(), plant.y.copy()
+        s0 = cstate.copy()
+        loops = _COMPILED.get(law)
+        if loops is not None:
+            fault = loops[1](plant.x, d.p, d.ad, d.bd, d.breaks, d.coefs, cp, cstate, refs, start,
+                             plant.params.control_period_ns, plant.y, strikes, count)
+        else:
+            fault = _run_heel_strikes(plant.x, d.p, d.ad, d.bd, d.breaks, d.coefs, law, cp, cstate, refs, start,
+                                      plant.params.control_period_ns, plant.y, strikes, count)
+        if count[0] <= size:
+            break
+        # more strikes than the buffer (a stride of under 10 cycles): run again with room for all
+        plant.x[:], plant.y[:] = x0, y0
+        cstate[:] = s0
+        size = int(count[0])
+    done = n if fault < 0 else fault
+    plant.cycle += done
+    return strikes[:count[0]].copy(), None if fault < 0 else plant.cycle
 
 
 def run_open_loop(plant: Plant, commands: np.ndarray, columns: Sequence[int] | None = None) -> ClosedLoopResult:

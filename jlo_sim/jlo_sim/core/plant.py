@@ -6,6 +6,7 @@ and the offline runners both hold a ``Plant`` and call ``step``; nothing else ad
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -58,7 +59,22 @@ def state_space(params: PlantParams) -> tuple[np.ndarray, np.ndarray]:
 def discretize(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretization, scipy.signal.cont2discrete's ``zoh`` (the matrix
     exponential of [[A, B], [0, 0]] dt; bit for bit the former hand-written expm, so ROS == offline
-    and every stored result are unchanged: tests/test_scipy_equivalence.py)."""
+    and every stored result are unchanged: tests/test_scipy_equivalence.py).
+
+    Memoised on the exact bytes of (A, B, dt) (issue 12: a population builds thousands of plants
+    with the same motor; the matrix exponential was ~30 % of a plant's construction). Returns
+    fresh copies, so callers may keep or modify them."""
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    ad, bd = _discretize_cached(a.tobytes(), a.shape, b.tobytes(), float(dt))
+    return ad.copy(), bd.copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _discretize_cached(a_bytes: bytes, a_shape: tuple[int, ...], b_bytes: bytes, dt: float
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    a = np.frombuffer(a_bytes, dtype=np.float64).reshape(a_shape)
+    b = np.frombuffer(b_bytes, dtype=np.float64)
     n = a.shape[0]
     ad, bd, _c, _d, _dt = signal.cont2discrete((a, b.reshape(n, 1), np.zeros((1, n)), np.zeros((1, 1))), dt,
                                                method="zoh")
