@@ -101,6 +101,7 @@ def main() -> int:
         target_min = 1000.0 / steady * (300.0 / args.strides) / 60.0
         print(f"| {w if w else 'in-process'} | {wall:.1f} | {args.subjects / wall:.3f} | {steady:.3f} | {cps:.3g} | "
               f"{cps / ref_cps:.2f} | {rows == ref_rows} | {target_min:.1f} min |", flush=True)
+    print(f"# load average after the worker rows: {os.getloadavg()[0]:.1f}", flush=True)
     # 1 kHz vs 4 kHz physics on a few subjects: cost and outcome
     n = args.physics_subjects
     fast = dataclasses.replace(sc, entrainment=dataclasses.replace(

@@ -47,12 +47,26 @@ class OfflineRun:
         return self.result.outputs[:, K.Y_TAU_S]
 
 
+def phase_in_loop(plant_params: Any, reference: Reference) -> bool:
+    """True when the reference of a cycle depends on the closed loop itself: gait-triggered pulses
+    (truth or estimate) against the entraining wearer (``gait.mode: entraining``, issue 12), whose
+    phase responds to the torque delivered, so the references cannot be sampled ahead from an
+    open-loop copy of the plant. ``simulate`` then computes each cycle's reference inside the loop
+    from that cycle's outputs, as the reference node does on /jlo/gait/phase (or
+    /jlo/gait/phase_estimate) k."""
+    return bool(reference.needs_gait_phase and plant_params.gait.mode == "entraining")
+
+
 def references_for(plant: Plant, reference: Reference, n_cycles: int, estimator: Any = None) -> np.ndarray:
     """The references of the plant's next ``n_cycles`` cycles, as the reference node publishes them.
 
     Gait-triggered pulses use the plant's true phase, or with ``pulses.phase_source: estimate``
     the phase estimator's (``estimator``: its parameters, default the defaults), as the reference
-    node does on /jlo/gait/phase or /jlo/gait/phase_estimate."""
+    node does on /jlo/gait/phase or /jlo/gait/phase_estimate. Not for :func:`phase_in_loop`
+    (the entraining wearer's phase depends on the commands; ``simulate`` handles it)."""
+    if phase_in_loop(plant.params, reference):
+        raise ValueError("gait-triggered pulses against the entraining wearer depend on the closed loop: "
+                         "pass the Reference to simulate(), which computes them cycle by cycle")
     phases = strides = None
     if reference.needs_phase_estimate:
         phases, strides = plant_estimated_phases(plant, n_cycles, estimator)
@@ -62,17 +76,25 @@ def references_for(plant: Plant, reference: Reference, n_cycles: int, estimator:
 
 
 def simulate(plant: Plant, controller: Controller, reference: Reference | np.ndarray, n_cycles: int | None = None,
-             reset: bool = True, horizon: Callable[[int], np.ndarray | None] | None = None) -> OfflineRun:
+             reset: bool = True, horizon: Callable[[int], np.ndarray | None] | None = None,
+             estimator: Any = None) -> OfflineRun:
     """Close the loop for ``n_cycles`` cycles from the plant's current state (the plant advances).
 
     ``reference`` is a :class:`Reference` or an (n, 2) array of ``[tau_des, dtau_des]`` rows.
     ``horizon(k)``: what /jlo/reference/horizon carries with the reference of cycle k (issue 11),
     given to a core with ``uses_horizon`` before each update; None = no horizon topic.
+    ``estimator``: the phase estimator's parameters for ``pulses.phase_source: estimate``.
+    When :func:`phase_in_loop`, the references are computed cycle by cycle from the loop's own
+    outputs (:func:`_gait_phase_loop`); the returned run carries them.
     """
     if isinstance(reference, Reference):
         if n_cycles is None:
             raise ValueError("n_cycles is needed with a Reference")
-        refs = references_for(plant, reference, n_cycles)
+        if phase_in_loop(plant.params, reference):
+            if reset:
+                controller.reset(plant.y[:K.N_MEAS].copy())
+            return _gait_phase_loop(plant, controller, reference, int(n_cycles), estimator)
+        refs = references_for(plant, reference, n_cycles, estimator)
     else:
         refs = np.ascontiguousarray(reference, dtype=np.float64).reshape(-1, 2)
         if n_cycles is not None:
@@ -103,6 +125,44 @@ def _python_loop(plant: Plant, controller: Controller, refs: np.ndarray,
         commands[i] = u
         outputs[i + 1] = plant.step(u).y
     return ClosedLoopResult(outputs, commands, period_ns)
+
+
+def _gait_phase_loop(plant: Plant, controller: Controller, reference: Reference, n: int, estimator: Any = None
+                     ) -> OfflineRun:
+    """The lock-step ROS graph's order per cycle k, stepped from Python: the gait phase and stride
+    period of cycle k (the plant's outputs, /jlo/gait/phase k: ``Y_PHASE``, ``Y_STRIDE_PERIOD``; or
+    the phase estimator stepped on /jlo/state k, as the ``phase_estimator`` node does), the
+    reference of cycle k from them (the reference node's ``Reference.at``), the controller's update
+    on state k and reference k, the plant's step. Every call is the one the nodes make, so the
+    numbers are those of the ROS graph bit for bit."""
+    from .phase_estimator import PhaseEstimator
+
+    period_ns = plant.params.control_period_ns
+    dt = period_ns * 1e-9
+    est = PhaseEstimator(estimator) if reference.needs_phase_estimate else None
+    outputs = np.empty((n + 1, K.N_OUT))
+    outputs[0] = plant.y
+    commands = np.zeros(n)
+    refs = np.zeros((n, 2))
+    start = plant.cycle
+    for i in range(n):
+        k = plant.cycle
+        stamp = k * period_ns
+        y = outputs[i]
+        if est is not None:
+            phase, _stride, stride_period = est.update(stamp * 1e-9, y[K.Y_THETA_E], y[K.Y_DTHETA_E])
+        else:
+            phase, stride_period = float(y[K.Y_PHASE]), float(y[K.Y_STRIDE_PERIOD])
+        refs[i] = reference.at(stamp * 1e-9, phase, stride_period)
+        if controller.uses_horizon:
+            controller.set_horizon(stamp, None)  # no horizon topic for gait-triggered pulses
+        u = float(controller.update(float(stamp) * 1e-9, dt, y[:K.N_MEAS].copy(), refs[i]))
+        if not np.isfinite(u):
+            res = ClosedLoopResult(outputs[: i + 1], commands[:i], period_ns, plant.cycle, start_cycle=start)
+            return OfflineRun(res, refs[:i])
+        commands[i] = u
+        outputs[i + 1] = plant.step(u).y
+    return OfflineRun(ClosedLoopResult(outputs, commands, period_ns, start_cycle=start), refs)
 
 
 @njit(cache=True)

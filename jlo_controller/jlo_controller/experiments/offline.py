@@ -21,6 +21,7 @@ from jlo_sim.core.params import PlantParams
 from jlo_sim.core.plant import Plant
 
 from jlo_controller.core import Controller, Reference, create, get, make_reference, references_for, simulate
+from jlo_controller.core.offline import phase_in_loop
 
 from . import metrics as M
 from .errors import RunError
@@ -85,14 +86,24 @@ def scenario_horizon(scenario: Scenario, plant_params: PlantParams, n: int) -> C
     return lambda k: ahead[k:k + h]
 
 
+def scenario_phase_in_loop(scenario: Scenario, plant_params: PlantParams) -> bool:
+    """Gait-triggered pulses against the entraining wearer: each run computes its own references in
+    the loop (``core.offline.phase_in_loop``; no shared ``scenario_references``)."""
+    return phase_in_loop(plant_params, make_scenario_reference(scenario))
+
+
 def run_controller(scenario: Scenario, spec: ControllerSpec, references: np.ndarray | None = None,
                    *extra: Mapping[str, Any]) -> RunTrace:
     """One controller over the whole scenario on a fresh plant."""
     pp = scenario.plant_params()
-    refs = scenario_references(scenario, pp) if references is None else references
     plant = Plant(pp)
     ctrl = make_controller(spec, *extra)
-    run = simulate(plant, ctrl, refs, horizon=scenario_horizon(scenario, pp, refs.shape[0]))
+    if references is None and scenario_phase_in_loop(scenario, pp):
+        run = simulate(plant, ctrl, make_scenario_reference(scenario), n_cycles(scenario, pp))
+        refs = run.references
+    else:
+        refs = scenario_references(scenario, pp) if references is None else references
+        run = simulate(plant, ctrl, refs, horizon=scenario_horizon(scenario, pp, refs.shape[0]))
     res = run.result
     tr = from_outputs(spec.label, pp.control_period_ns, res.outputs, res.commands, refs)
     if res.fault_cycle is not None:
@@ -104,6 +115,9 @@ def run_controller(scenario: Scenario, spec: ControllerSpec, references: np.ndar
 def run_switched(scenario: Scenario, references: np.ndarray | None = None) -> RunTrace:
     """First controller until the switch cycle, then ``switch.to`` (reset from the current state)."""
     pp = scenario.plant_params()
+    if references is None and scenario_phase_in_loop(scenario, pp):
+        raise RunError(f"{scenario.name}: a controller switch with gait-triggered pulses against the entraining "
+                       "wearer is not supported offline")
     refs = scenario_references(scenario, pp) if references is None else references
     k_sw = switch_cycle(scenario, pp)
     first = scenario.controllers[0]
@@ -126,7 +140,7 @@ def run_switched(scenario: Scenario, references: np.ndarray | None = None) -> Ru
 def run_offline(scenario: Scenario, progress: Progress = _quiet) -> list[RunTrace]:
     """All runs of a scenario (one per controller, or one switched run)."""
     pp = scenario.plant_params()
-    refs = scenario_references(scenario, pp)
+    refs = None if scenario_phase_in_loop(scenario, pp) else scenario_references(scenario, pp)
     if scenario.switch.enabled:
         progress(f"[offline] {scenario.name}: switched run {scenario.controllers[0].label} -> "
                  f"{scenario.switch.to} at {scenario.switch.at_s:g} s")
@@ -192,7 +206,7 @@ def sweep_task(task: tuple[Scenario, int, tuple[float, float, float] | None]) ->
     scenario, i, scales = task
     spec = scenario.controllers[i]
     pp = scenario.plant_params()
-    refs = scenario_references(scenario, pp)
+    refs = None if scenario_phase_in_loop(scenario, pp) else scenario_references(scenario, pp)
     extra = () if scales is None else (perturbed_model(pp, *scales),)
     try:
         tr = run_controller(scenario, spec, refs, *extra)
