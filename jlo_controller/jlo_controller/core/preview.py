@@ -13,9 +13,11 @@ shows the reference departing from its current value within the next ``plan_lead
 cycles and no plan covers the cycle, the motor trajectory of cycles k+1 .. k+H-1 is optimized as
 the preview floor does (:mod:`.bounds`: Gauss-Newton over the limit-constrained banded QP, the
 limits scaled by ``limit_margin`` to leave the drive's own lag, Eq. 3.4, some room), with the
-controller's own model (Eq. 4.3 spring, Eq. 5.5 moment arm) and the wearer held at its current
-torque and moment arm (the controller has no model of the wearer's future). The plan, turned into
-a torque, tau_plan = r k (lambda x_plan)^p - tau_se,0, and its rate replace [tau_des, d tau_des/dt]
+controller's own model (Eq. 4.3 spring, Eq. 5.5 moment arm, Eq. 4.2/5.2 wearer) along a forecast of
+the wearer's ankle angle (:mod:`.gait_forecast`, an ASSUMPTION: walking is close to periodic, so
+the angle one measured stride ago predicts the next 0.25 s; ``wearer_forecast: hold`` keeps the
+wearer at its value when the plan is made). The plan, turned into a torque, tau_plan,k = r_k k
+(lambda x_plan,k)^p - tau_se,k, and its rate replace [tau_des, d tau_des/dt]
 as the reference of the FL+FF law for the cycles it covers (the law's feedforward then adds the
 wearer's actual torque, Eq. 5.3). So before the pulse the plan pre-loads the spring a little
 (the error it costs is what the floor trades against the lag it saves), and with an empty or
@@ -33,8 +35,10 @@ import numpy as np
 from jlo_msgs_py.config import param
 from jlo_sim.core.models import moment_arm_derivative_m_rad, moment_arm_m
 from jlo_sim.core.params import PlantParams
+from numba import njit
 
 from . import bounds
+from . import gait_forecast as G
 from .feedback_linearizing import (
     F_GEO_A,
     F_GEO_ALPHA,
@@ -48,6 +52,19 @@ from .feedback_linearizing import (
 from .references import Reference
 
 _PLANT = PlantParams()
+
+
+@njit(cache=True)
+def wearer_along(theta_e: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(r, tau_s,e) of the controller's model (Eqs. 5.5, 4.2/5.2) along an ankle-angle trajectory."""
+    n = theta_e.shape[0]
+    r = np.empty(n)
+    tse = np.empty(n)
+    for i in range(n):
+        r[i] = moment_arm_m(theta_e[i], p[F_GEO_A], p[F_GEO_B], p[F_GEO_ALPHA], p[F_GEO_BETA])
+        dr = moment_arm_derivative_m_rad(theta_e[i], p[F_GEO_A], p[F_GEO_B], p[F_GEO_ALPHA], p[F_GEO_BETA])
+        tse[i], _ = load_torque_and_rate(theta_e[i], 0.0, r[i], dr, p)
+    return r, tse
 
 
 def horizon_values(reference: Reference, first_cycle: int, n_cycles: int, control_period_ns: int) -> np.ndarray:
@@ -81,10 +98,20 @@ class PreviewParams(FeedbackLinearizingParams):
                                         doc="motor velocity limit the plan respects [rad/s] (Sec. 5.2)")
     acceleration_limit_rad_s2: float = param(_PLANT.motor.acceleration_limit_rad_s2, lo=0.0, lo_open=True,
                                              doc="motor acceleration limit the plan respects [rad/s^2] (Sec. 3.2)")
-    limit_margin: float = param(0.7, lo=0.1, hi=1.0,
+    limit_margin: float = param(0.8, lo=0.1, hi=1.0,
                                 doc="the plan uses this share of both limits (room for the drive's lag, Eq. 3.4, "
-                                    "and the feedback); 0.7: the best of 0.6-1.0 on the pulse experiment")
+                                    "and the feedback); 0.8: the best of 0.75-0.85 on the 92 s pulse "
+                                    "experiment with the periodic wearer forecast (docs/experiments.md)")
     plan_iterations: int = param(10, lo=1, hi=1000, doc="Gauss-Newton iterations of a plan at most")
+    wearer_forecast: str = param("periodic", choices=("periodic", "hold"),
+                                 doc="the wearer over a plan: 'periodic' = the ankle angle of one stride ago "
+                                     "(stride estimated from the measured angle, core/gait_forecast.py), "
+                                     "'hold' = held at its value when the plan is made")
+    forecast_period_min_s: float = param(0.5, lo=0.01, doc="shortest stride the forecast looks for [s]")
+    forecast_period_max_s: float = param(1.6, lo=0.01, doc="longest stride the forecast looks for [s]")
+    forecast_window_s: float = param(0.3, lo=0.01, doc="history the stride estimate matches [s]")
+    forecast_blend_s: float = param(0.05, lo=1e-4,
+                                    doc="time constant over which the forecast's offset to one stride ago fades [s]")
 
 
 class Preview(FeedbackLinearizing):
@@ -110,6 +137,19 @@ class Preview(FeedbackLinearizing):
         self._plan_tau = np.zeros(0)
         self._plan_dtau = np.zeros(0)
         self._plan_first = -1  # cycle of _plan_tau[0]
+        self._setup_forecast(_PLANT.control_period_ns * 1e-9)
+
+    def _setup_forecast(self, dt: float) -> None:
+        """Size the ankle-angle history for control period ``dt`` (and clear it)."""
+        pr = self.params
+        self._f_dt = dt
+        self._f_pmin = int(round(pr.forecast_period_min_s / dt))
+        self._f_pmax = max(self._f_pmin, int(round(pr.forecast_period_max_s / dt)))
+        self._f_win = max(1, int(round(pr.forecast_window_s / dt)))
+        self._f_blend = pr.forecast_blend_s / dt
+        self._hist = np.zeros(self._f_pmax + self._f_win + 1)  # measured theta_e, newest last (ring)
+        self._hist_n = 0
+        self.stride_lag = 0  # the latest stride estimate [cycles] (0: none yet)
         # (the horizon is the cycle's input, like the reference: a reset keeps it)
 
     def warm_up(self) -> None:
@@ -138,6 +178,18 @@ class Preview(FeedbackLinearizing):
             tse, _ = load_torque_and_rate(meas[1], meas[3], r, dr, p)
         return float(r), float(tse)
 
+    def _forecast(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(r, tau_s,e) of the next n cycles in the controller's model, from the forecast ankle angle."""
+        lag = 0
+        if self.params.wearer_forecast == "periodic":
+            lag = G.stride_lag(self._hist, self._hist_n, self._f_pmin, self._f_pmax, self._f_win)
+        self.stride_lag = lag
+        theta = G.forecast(self._hist, self._hist_n, lag, n, self._f_blend)
+        if not self.params.feedforward:
+            r, _ = wearer_along(theta, self.params_array)
+            return r, np.zeros(n)
+        return wearer_along(theta, self.params_array)
+
     def _plan(self, cycle: int, dt: float, meas: np.ndarray, h: np.ndarray) -> None:
         pr = self.params
         sm = pr.model.spring
@@ -149,20 +201,19 @@ class Preview(FeedbackLinearizing):
                               sm.power_law_k, sm.power_law_p, sm.screw_ratio_m_rad, dt)
         target = h[1:]
         n = target.shape[0]
-        rr = np.full(n, r0)
-        tse = np.full(n, tse0)
+        rr, tse = self._forecast(n)
         # where the motor is, in the planner's model: the position that gives the measured torque
-        x1 = float(bounds.tracking_position(np.array([meas[5]]), rr[:1], tse[:1], m)[0])
+        x1 = float(bounds.tracking_position(np.array([meas[5]]), np.array([r0]), np.array([tse0]), m)[0])
         v = float(meas[2])
         v = max(-m.velocity_limit_rad_s, min(m.velocity_limit_rad_s, v))
         x2 = x1 - v * dt
         x, _ = bounds.solve_window(target, rr, tse, m, (x2, x1), max_iter=pr.plan_iterations, tol=1e-6,
                                    strict=False, qp_tol=1e-6)
         tau = bounds.torque(x, rr, tse, m)
-        xe = np.concatenate([[x1], x, [x[-1]]])
-        dx = (xe[2:] - xe[:-2]) / (2.0 * dt)
+        # its rate by central differences of the planned tau_s (the spring's and the forecast wearer's change)
+        te = np.concatenate([[float(meas[5])], tau, [tau[-1]]])
         self._plan_tau = tau
-        self._plan_dtau = bounds.torque_slope(x, rr, m) * dx
+        self._plan_dtau = (te[2:] - te[:-2]) / (2.0 * dt)
         self._plan_first = cycle + 1
         self.plans += 1
 
@@ -172,6 +223,10 @@ class Preview(FeedbackLinearizing):
                         and int(round(self._h_stamp * 1e-9 / dt_s)) == cycle) else None
         if h is None:
             self.horizon_missing += 1
+        if dt_s != self._f_dt:
+            self._setup_forecast(dt_s)
+        if math.isfinite(measurement[1]):
+            self._hist_n = G.push(self._hist, self._hist_n, float(measurement[1]))
         i = cycle - self._plan_first
         covered = self._plan_first >= 0 and 0 <= i < self._plan_tau.shape[0]
         if not covered and h is not None and h.shape[0] > 1 and math.isfinite(measurement[5]):

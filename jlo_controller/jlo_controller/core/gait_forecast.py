@@ -1,0 +1,74 @@
+"""A forecast of the wearer's ankle angle from its own measured past (issue 11). Pure (numpy + numba).
+
+The ``preview`` planner needs the wearer's torque tau_s,e and the moment arm r over the next
+0.25 s (Eqs. 4.2/5.2, 5.5: both functions of the ankle angle theta_e alone in the controller's
+model). The reference says nothing about the wearer, and a controller must not read the plant's
+gait, so the forecast is made from the measured theta_e only.
+
+ASSUMPTION (beyond the thesis): walking is close to periodic. The forecast of theta_e at cycle
+k + j is the angle measured one stride earlier, theta_e(k + j - P), shifted by the difference
+between now and one stride ago, which fades out with time constant ``blend`` cycles:
+
+    theta_e(k + j) ~ theta_e(k + j - P) + (theta_e(k) - theta_e(k - P)) exp(-j / blend)
+
+The stride P [cycles] is estimated from the history itself: the lag in [p_min, p_max] that
+minimizes the mean squared difference between the last ``window`` cycles and the same cycles one
+lag earlier (the best self-match; no heel-strike detector, no topic). While the history is
+shorter than p_max + window the forecast holds theta_e at its current value (as the planner did
+before: the wearer held constant).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def push(hist: np.ndarray, count: int, value: float) -> int:
+    """Append ``value`` to the ring buffer ``hist`` (``count`` values written so far); returns count + 1."""
+    hist[count % hist.shape[0]] = value
+    return count + 1
+
+
+@njit(cache=True)
+def _at(hist: np.ndarray, count: int, back: int) -> float:
+    """The value written ``back`` cycles before the newest (back = 0: the newest)."""
+    return hist[(count - 1 - back) % hist.shape[0]]
+
+
+@njit(cache=True)
+def stride_lag(hist: np.ndarray, count: int, p_min: int, p_max: int, window: int) -> int:
+    """The lag P in [p_min, p_max] minimizing mean (theta(k - i) - theta(k - i - P))^2 over i < window;
+    0 when the history is too short (count < p_max + window) or flat."""
+    n = hist.shape[0]
+    if count < p_max + window or p_max + window > n or p_min < 1:
+        return 0
+    best = np.inf
+    best_p = 0
+    for p in range(p_min, p_max + 1):
+        s = 0.0
+        for i in range(window):
+            d = _at(hist, count, i) - _at(hist, count, i + p)
+            s += d * d
+            if s >= best:
+                break
+        if s < best:
+            best = s
+            best_p = p
+    return best_p
+
+
+@njit(cache=True)
+def forecast(hist: np.ndarray, count: int, lag: int, n: int, blend: float) -> np.ndarray:
+    """theta_e of the next ``n`` cycles (k + 1 .. k + n, k = the newest sample), see the module docstring;
+    ``lag`` = 0 (or n >= lag): the newest value held."""
+    out = np.empty(n)
+    now = _at(hist, count, 0)
+    if lag <= 0 or n >= lag or count < lag + 1:
+        out[:] = now
+        return out
+    off = now - _at(hist, count, lag)
+    for j in range(1, n + 1):
+        out[j - 1] = _at(hist, count, lag - j) + off * np.exp(-j / blend)
+    return out
