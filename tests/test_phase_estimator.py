@@ -206,3 +206,24 @@ def test_yaml_equals_defaults_and_bad_values_are_refused() -> None:
         estimator_params(initial_stride_period_s=3.0, max_stride_period_s=2.0)
     with pytest.raises(ParameterError, match="phase_source"):
         make_reference("trapezoid_pulses", trigger="gait_phase", phase_source="treadmill")
+
+
+@pytest.mark.parametrize("kick", [0.0, 0.05])
+def test_adaptive_oscillator_option_meets_the_bound_and_trails_the_push_off_method(kick: float) -> None:
+    # issue 12, item 3: method adaptive_oscillator (core/adaptive_oscillator.py) on analytic walking,
+    # 2 % stride CV (steady) and with a 5 % advance inside each stride (as while entraining)
+    t, theta, dtheta, phase, _ = walking(0.02 if kick == 0.0 else 0.01, seed=7, strides=40, kick=kick,
+                                         period_s=1.1 if kick == 0.0 else 1.0)
+    ao = estimate_phases(t, theta, dtheta, estimator_params(method="adaptive_oscillator"))
+    assert np.all(np.isnan(ao[t < 5.0, 0])) and np.all(np.isfinite(ao[t >= 5.0]))  # 5-stride warm-up
+    steady = t >= 10.0
+    e_ao = rms(phase_error(ao[steady, 0], phase[steady]))
+    e_push = rms(phase_error(estimate_phases(t, theta, dtheta)[steady, 0], phase[steady]))
+    assert e_ao <= TARGET_RMS and e_push < e_ao
+    assert e_ao > 1e-3  # it is a different method: not the push-off estimate by another name
+    assert abs(np.median(ao[steady, 2]) - np.median(np.diff(t[np.flatnonzero(np.diff(phase) < -0.5)]))) < 0.01
+    # its stride index advances once per cycle of its phase
+    wraps = np.flatnonzero(np.diff(ao[steady, 0]) < -0.5)
+    assert np.all(np.diff(ao[steady, 1])[wraps] == 1.0) and np.count_nonzero(np.diff(ao[steady, 1])) == wraps.size
+    with pytest.raises(ParameterError, match="method"):
+        estimator_params(method="kalman")

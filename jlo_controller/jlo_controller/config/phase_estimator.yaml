@@ -15,3 +15,9 @@ phase_estimator:
     correction_gain: 0.05           # fraction of the template's phase error corrected per sample
     correction_max_step: 0.002      # largest correction per sample [cycles]
     correction_slope_reg: 0.25      # [rad/cycle]: the correction fades out where the angle hardly changes
+    method: push_off                # push_off | adaptive_oscillator (issue 12, item 3; core/adaptive_oscillator.py)
+    ao_harmonics: 6                 # adaptive_oscillator: oscillators in the pool (ASSUMPTION)
+    ao_phase_gain: 20.0             # adaptive_oscillator: nu_phi [1/s] (ASSUMPTION)
+    ao_frequency_gain: 20.0         # adaptive_oscillator: nu_omega [1/s^2] (ASSUMPTION)
+    ao_amplitude_gain: 1.0          # adaptive_oscillator: eta [1/s] (ASSUMPTION)
+    ao_warmup_strides: 5.0          # adaptive_oscillator: NaN for the first 5 initial stride periods

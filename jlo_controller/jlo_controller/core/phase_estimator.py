@@ -53,6 +53,8 @@ from jlo_msgs_py.config import ParameterError, load, param
 from jlo_sim.core.gait import eval_profile_all, winter_profile
 from numba import njit
 
+from . import adaptive_oscillator as AO
+
 # ---- flat parameter vector ---------------------------------------------------------------------
 E_EVENT_PHASE = 0
 E_LEVEL_FRACTION = 1
@@ -66,7 +68,10 @@ E_CORRECTION = 8  # 0 none, 1 template
 E_GAIN = 9
 E_MAX_STEP = 10
 E_SLOPE_REG = 11
-N_E = 12
+# issue 12, item 3: method (0 push_off, 1 adaptive_oscillator) and the oscillator's block
+E_METHOD = 12
+E_AO = 13  # adaptive_oscillator.N_A entries (A_*)
+N_E = E_AO + AO.N_A
 
 MAX_AVERAGE = 16  # longest history of stride intervals
 
@@ -85,7 +90,8 @@ S_HIST_I = 10  # next slot of the ring buffer
 S_STRIDE_BASE = 11  # stride index of the latest event's stride
 S_CORR = 12  # template correction accumulated since the latest event [cycles]
 S_HIST = 13  # MAX_AVERAGE interval slots
-N_S = S_HIST + MAX_AVERAGE
+S_AO = S_HIST + MAX_AVERAGE  # issue 12, item 3: the adaptive oscillator's state (adaptive_oscillator.B_*)
+N_S = S_AO + AO.N_B
 
 HOLD = 1.0 - 1e-9  # the phase advance is held here when the next event is late
 
@@ -121,6 +127,21 @@ class PhaseEstimatorParams:
     correction_slope_reg: float = param(0.25, lo=0.0, lo_open=True,
                                         doc="regularization of the template slope [rad/cycle]: where the ankle "
                                             "angle hardly changes with the phase, the correction fades out")
+    # issue 12, item 3: an adaptive-oscillator estimator as an alternative (core/adaptive_oscillator.py)
+    method: str = param("push_off", choices=("push_off", "adaptive_oscillator"),
+                        doc="'push_off': the push-off event plus timing and template correction (above); "
+                            "'adaptive_oscillator': a pool of adaptive frequency oscillators on theta_e (Righetti "
+                            "et al. 2006; Ronsse et al. 2011), phase from the fundamental's phase against the "
+                            "template's (Winter; ASSUMPTION)")
+    ao_harmonics: int = param(6, lo=1, hi=AO.MAX_HARMONICS, doc="adaptive_oscillator: oscillators in the pool "
+                                                                  "(harmonics of the waveform); ASSUMPTION")
+    ao_phase_gain: float = param(20.0, lo=0.0, hi=1000.0, doc="adaptive_oscillator: nu_phi [1/s]; ASSUMPTION")
+    ao_frequency_gain: float = param(20.0, lo=0.0, hi=1000.0, doc="adaptive_oscillator: nu_omega [1/s^2]; "
+                                                                   "ASSUMPTION")
+    ao_amplitude_gain: float = param(1.0, lo=0.0, hi=100.0, doc="adaptive_oscillator: eta [1/s]; ASSUMPTION")
+    ao_warmup_strides: float = param(5.0, lo=0.0, hi=100.0,
+                                     doc="adaptive_oscillator: no output (NaN) for this many initial stride periods "
+                                         "while the oscillators converge")
 
     def validate(self) -> None:
         if not self.min_stride_period_s < self.max_stride_period_s:
@@ -146,7 +167,26 @@ def pack(params: PhaseEstimatorParams) -> np.ndarray:
     p[E_GAIN] = params.correction_gain
     p[E_MAX_STEP] = params.correction_max_step
     p[E_SLOPE_REG] = params.correction_slope_reg
+    p[E_METHOD] = 1.0 if params.method == "adaptive_oscillator" else 0.0
+    p[E_AO + AO.A_HARMONICS] = params.ao_harmonics
+    p[E_AO + AO.A_NU_PHI] = params.ao_phase_gain
+    p[E_AO + AO.A_NU_OMEGA] = params.ao_frequency_gain
+    p[E_AO + AO.A_ETA] = params.ao_amplitude_gain
+    p[E_AO + AO.A_OFFSET] = _template_offset()
+    p[E_AO + AO.A_WARMUP] = params.ao_warmup_strides * params.initial_stride_period_s
+    p[E_AO + AO.A_INITIAL_PERIOD] = params.initial_stride_period_s
     return p
+
+
+_OFFSET: list[float] = []
+
+
+def _template_offset() -> float:
+    """Phase of the fundamental of Winter's profile (the template), computed once per process."""
+    if not _OFFSET:
+        g = winter_profile()
+        _OFFSET.append(AO.template_offset(g.breaks, g.coefficients))
+    return _OFFSET[0]
 
 
 @njit(cache=True)
@@ -157,6 +197,7 @@ def estimator_reset(p: np.ndarray, s: np.ndarray) -> None:
     s[S_LEVEL] = p[E_INITIAL_LEVEL]
     s[S_MIN] = math.inf
     s[S_MAX] = -math.inf
+    AO.ao_reset(p, E_AO, s, S_AO)
 
 
 @njit(cache=True)
@@ -164,7 +205,11 @@ def estimator_step(t: float, theta: float, dtheta: float, p: np.ndarray, s: np.n
                    coefs: np.ndarray, out: np.ndarray) -> None:
     """One control cycle: measurement at time ``t`` [s] in, ``out[:] = (phase, stride, period)``.
 
-    ``breaks``/``coefs``: the gait template (``jlo_sim.core.gait`` layout) of ``correction: template``."""
+    ``breaks``/``coefs``: the gait template (``jlo_sim.core.gait`` layout) of ``correction: template``.
+    ``method: adaptive_oscillator`` hands the sample to :func:`adaptive_oscillator.ao_step` instead."""
+    if p[E_METHOD] > 0.5:
+        AO.ao_step(t, theta, p, E_AO, s, S_AO, out)
+        return
     if s[S_HAVE_PREV] > 0.5 and math.isfinite(theta) and math.isfinite(dtheta):
         v0 = s[S_PREV_V]
         if v0 < 0.0 <= dtheta and theta < s[S_LEVEL]:
