@@ -26,20 +26,21 @@ In lock-step the plant waits for command k, so a B that is late only delays the 
 a lead longer than the three service round trips (default 50 cycles = 50 ms) keeps the handover
 on time. Plain lifecycle transitions of the controllers are seen through their transition events
 and reflected on /jlo/controller/active (without the gapless guarantee).
+
+The parameters are in :mod:`jlo_controller.manager_params`, the service procedures in
+:mod:`jlo_controller.manager_procedure`.
 """
 
 from __future__ import annotations
 
 import struct
-from collections.abc import Callable, Generator
-from dataclasses import dataclass
+from collections.abc import Generator
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from jlo_msgs_py.callbacks import shutdown_safe
-from jlo_msgs_py.config import ParameterError, load, param
+from jlo_msgs_py.config import ParameterError, load
 from jlo_msgs_py.endpoint import GidSubscription, gid_bytes
-from jlo_sim.core.params import PlantParams
 from lifecycle_msgs.msg import State, Transition, TransitionEvent
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -53,68 +54,13 @@ from std_msgs.msg import String
 from jlo_msgs_py import topics
 
 from .errors import SwitchError
+from .manager_params import EVENT_NAME, NODE_NAME, ManagerParams
+from .manager_procedure import _Clients, _fqn, _Procedure
 from .ros_common import NODE_KWARGS, declare_dataclass, overrides_of, plain, qos_profile, schema_names
 
-NODE_NAME = "controller_manager"
-EVENT_NAME = "jlo/controller/switch"
+__all__ = ["EVENT_NAME", "NODE_NAME", "DIAGNOSTICS_PERIOD_S", "ManagerParams", "ManagerNode", "main"]
+
 DIAGNOSTICS_PERIOD_S = 1.0
-
-
-@dataclass(frozen=True)
-class ManagerParams:
-    """Parameters of the controller manager."""
-
-    controllers: tuple[str, ...] = param(("pd_star", "feedback_linearizing"),
-                                         doc="node names of the managed controllers")
-    load: tuple[str, ...] = param((), doc="controllers to run inside the manager's process: 'type' or "
-                                          "'node_name:type' (registered types, e.g. pd_star)")
-    params_files: tuple[str, ...] = param((), doc="ROS params files for the in-process controllers")
-    initial_controller: str = param("pd_star", doc="controller made active at start ('' = leave the "
-                                                   "lifecycle states as they are)")
-    switch_lead_cycles: int = param(50, lo=1, hi=1_000_000,
-                                    doc="cycles between the newest state and the first cycle of the new "
-                                        "controller (announced in advance)")
-    service_timeout_s: float = param(2.0, lo=0.01, hi=600.0, doc="timeout of one service call [s]")
-    switch_timeout_s: float = param(10.0, lo=0.01, hi=3600.0,
-                                    doc="time for the new controller's first command to appear [s]")
-    max_attempts: int = param(5, lo=1, hi=100, doc="tries with a later cycle when the old controller passed it")
-    control_rate_hz: float = param(PlantParams().control_rate_hz, lo=100.0, hi=4000.0,
-                                   doc="control rate of the plant [Hz] (stamp -> cycle)")
-
-    @property
-    def period_ns(self) -> int:
-        return int(round(1e9 / self.control_rate_hz))
-
-    def validate(self) -> None:
-        names = self.managed_names
-        if len(set(names)) != len(names):
-            raise ParameterError(f"parameter 'controllers' = {list(names)} names a controller twice")
-        if self.initial_controller and self.initial_controller not in names:
-            raise ParameterError(f"parameter 'initial_controller' = {self.initial_controller!r} is not one of the "
-                                 f"managed controllers {list(names)}")
-
-    @property
-    def loaded(self) -> list[tuple[str, str]]:
-        """(node name, registered type) of the in-process controllers."""
-        out = []
-        for entry in self.load:
-            name, _, kind = entry.partition(":")
-            out.append((name, kind or name))
-        return out
-
-    @property
-    def managed_names(self) -> tuple[str, ...]:
-        names = list(self.controllers)
-        for name, _ in self.loaded:
-            if name not in names:
-                names.append(name)
-        return tuple(names)
-
-
-def _fqn(name: str, namespace: str = "/") -> str:
-    """A managed controller's fully qualified name: relative names are in the manager's
-    namespace (issue 10: the manager of /left manages /left/pd_star)."""
-    return topics.resolve(name, namespace)
 
 
 def _raw_stamp(raw: bytes) -> int:
@@ -122,81 +68,6 @@ def _raw_stamp(raw: bytes) -> int:
     little = raw[1] & 1
     sec, nanosec = struct.unpack_from("<iI" if little else ">iI", raw, 4)
     return sec * 1_000_000_000 + nanosec
-
-
-class _Procedure:
-    """Runs a generator that yields rclpy Futures, resuming it when each completes (or times out).
-
-    Sequential service calls without coroutine support in the executor (the EventsExecutor of
-    rclpy 7.1.6 has none). Everything runs in the executor's thread.
-    """
-
-    def __init__(self, node: Node, gen: Generator[Future, Any, None], on_exit: Callable[[Exception | None], None],
-                 timeout_s: float) -> None:
-        self.node = node
-        self.gen = gen
-        self.on_exit = on_exit
-        self.timeout_s = timeout_s
-        self._timer: Any = None
-        self._waiting: Future | None = None
-        self.finished = False
-
-    def start(self) -> None:
-        self._resume(None, None)
-
-    def _resume(self, value: Any, exc: Exception | None) -> None:
-        self._cancel_timer()
-        try:
-            step = self.gen.throw(exc) if exc is not None else self.gen.send(value)
-        except StopIteration:
-            self._finish(None)
-            return
-        except Exception as err:  # a failed step ends the procedure with its reason
-            self._finish(err)
-            return
-        fut, timeout = step if isinstance(step, tuple) else (step, self.timeout_s)
-        self._waiting = fut
-        if timeout > 0:
-            self._timer = self.node.create_timer(timeout, lambda f=fut: self._on_timeout(f))
-        fut.add_done_callback(self._on_done)
-
-    def _on_done(self, fut: Future) -> None:
-        if fut is not self._waiting or self.finished:
-            return
-        self._waiting = None
-        exc = fut.exception()
-        self._resume(None if exc else fut.result(), exc)
-
-    def _on_timeout(self, fut: Future) -> None:
-        if fut is not self._waiting or self.finished:
-            return
-        self._waiting = None
-        self._resume(None, TimeoutError("timed out"))
-
-    def _cancel_timer(self) -> None:
-        if self._timer is not None:
-            self._timer.cancel()
-            self.node.destroy_timer(self._timer)
-            self._timer = None
-
-    def _finish(self, exc: Exception | None) -> None:
-        self.finished = True
-        self._cancel_timer()
-        self.on_exit(exc)
-
-
-class _Clients:
-    def __init__(self, node: Node, name: str) -> None:
-        base = _fqn(name, node.get_namespace())
-        self.name = name
-        self.source = base
-        self.get_state = node.create_client(GetState, f"{base}/get_state")
-        self.change_state = node.create_client(ChangeState, f"{base}/change_state")
-        self.set_parameters = node.create_client(SetParameters, f"{base}/set_parameters")
-
-    def ready(self) -> bool:
-        return self.get_state.service_is_ready() and self.change_state.service_is_ready() and \
-            self.set_parameters.service_is_ready()
 
 
 class ManagerNode(Node):

@@ -1,0 +1,96 @@
+"""The manager's sequential service procedures (:mod:`jlo_controller.manager_node`): a generator
+of rclpy Futures resumed as each completes, and the lifecycle/parameter clients of one managed
+controller."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Generator
+from typing import Any
+
+from lifecycle_msgs.srv import ChangeState, GetState
+from rcl_interfaces.srv import SetParameters
+from rclpy.node import Node
+from rclpy.task import Future
+
+from jlo_msgs_py import topics
+
+
+def _fqn(name: str, namespace: str = "/") -> str:
+    """A managed controller's fully qualified name: relative names are in the manager's
+    namespace (issue 10: the manager of /left manages /left/pd_star)."""
+    return topics.resolve(name, namespace)
+
+
+class _Procedure:
+    """Runs a generator that yields rclpy Futures, resuming it when each completes (or times out).
+
+    Sequential service calls without coroutine support in the executor (the EventsExecutor of
+    rclpy 7.1.6 has none). Everything runs in the executor's thread.
+    """
+
+    def __init__(self, node: Node, gen: Generator[Future, Any, None], on_exit: Callable[[Exception | None], None],
+                 timeout_s: float) -> None:
+        self.node = node
+        self.gen = gen
+        self.on_exit = on_exit
+        self.timeout_s = timeout_s
+        self._timer: Any = None
+        self._waiting: Future | None = None
+        self.finished = False
+
+    def start(self) -> None:
+        self._resume(None, None)
+
+    def _resume(self, value: Any, exc: Exception | None) -> None:
+        self._cancel_timer()
+        try:
+            step = self.gen.throw(exc) if exc is not None else self.gen.send(value)
+        except StopIteration:
+            self._finish(None)
+            return
+        except Exception as err:  # a failed step ends the procedure with its reason
+            self._finish(err)
+            return
+        fut, timeout = step if isinstance(step, tuple) else (step, self.timeout_s)
+        self._waiting = fut
+        if timeout > 0:
+            self._timer = self.node.create_timer(timeout, lambda f=fut: self._on_timeout(f))
+        fut.add_done_callback(self._on_done)
+
+    def _on_done(self, fut: Future) -> None:
+        if fut is not self._waiting or self.finished:
+            return
+        self._waiting = None
+        exc = fut.exception()
+        self._resume(None if exc else fut.result(), exc)
+
+    def _on_timeout(self, fut: Future) -> None:
+        if fut is not self._waiting or self.finished:
+            return
+        self._waiting = None
+        self._resume(None, TimeoutError("timed out"))
+
+    def _cancel_timer(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+            self.node.destroy_timer(self._timer)
+            self._timer = None
+
+    def _finish(self, exc: Exception | None) -> None:
+        self.finished = True
+        self._cancel_timer()
+        self.on_exit(exc)
+
+
+class _Clients:
+    def __init__(self, node: Node, name: str) -> None:
+        base = _fqn(name, node.get_namespace())
+        self.name = name
+        self.source = base
+        self.get_state = node.create_client(GetState, f"{base}/get_state")
+        self.change_state = node.create_client(ChangeState, f"{base}/change_state")
+        self.set_parameters = node.create_client(SetParameters, f"{base}/set_parameters")
+
+    def ready(self) -> bool:
+        return self.get_state.service_is_ready() and self.change_state.service_is_ready() and \
+            self.set_parameters.service_is_ready()
