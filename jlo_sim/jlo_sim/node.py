@@ -33,25 +33,23 @@ subscribers, so a recorder started first records from cycle 0.
 
 Topics, types and QoS are those of :mod:`jlo_msgs_py.topics`; messages are built with
 :mod:`jlo_msgs_py.convert`.
+
+Split by idea: the shell's parameters and the params-file split (:mod:`jlo_sim.node_config`), QoS
+profiles (:mod:`jlo_sim.qos`), the realtime loop (:mod:`jlo_sim.node_realtime`) and the drive
+status / diagnostics (:mod:`jlo_sim.node_status`) are mixed into or imported by
+:class:`PlantNode`; their public names stay importable from here.
 """
 
 from __future__ import annotations
 
-import array
-import gc
-import math
-import os
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, fields
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from jlo_msgs_py.callbacks import shutdown_safe
-from jlo_msgs_py.config import ParameterError, field_docs, flatten, load, param, read_yaml, strip_ros_params
+from jlo_msgs_py.config import ParameterError, field_docs, flatten, load
 from jlo_msgs_py.endpoint import GidSubscription
 from jlo_msgs_py.ros_params import NODE_KWARGS, declare_schema, schema_names, take_overrides
 from rcl_interfaces.msg import SetParametersResult
@@ -59,7 +57,6 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
@@ -70,158 +67,28 @@ from jlo_sim.core import kernel as K
 from jlo_sim.core.drive import Drive, DriveParams, DriveState, FaultReason
 from jlo_sim.core.params import PlantParams, load_plant_params
 from jlo_sim.core.plant import Plant
+from jlo_sim.node_config import (
+    NODE_GROUPS,
+    NODE_NAME,
+    NodeParams,
+    ShellParams,
+    _plain,
+    load_config,
+    split_parameters,
+)
+from jlo_sim.node_realtime import GC_EVERY_CYCLES, STATS_WINDOW, RealtimeMixin, _Window
+from jlo_sim.node_status import StatusMixin
+from jlo_sim.qos import qos_profile
 
-NODE_NAME = "plant"
-NODE_GROUPS = ("node", "drive")  # parameter groups of the shell; everything else is PlantParams
-# Parameters rclpy manages itself; they are not ours to validate.
-_ROS_MANAGED = ("use_sim_time", "start_type_description_service", "qos_overrides.")
-
-
-@dataclass(frozen=True)
-class NodeParams:
-    """Parameters of the ROS shell (ROS parameters ``node.*``)."""
-
-    mode: str = param("lockstep", choices=("lockstep", "realtime"),
-                      doc="lockstep: step when the command for the published state arrives (deterministic); "
-                          "realtime: wall-clock cycle at control_rate_hz, newest command held")
-    publish_clock: bool = param(True, doc="publish /clock with the simulated time of each published cycle; /clock is "
-                                "global, so with several plants in one graph only one may (issue 10)")
-    publish_gait: bool = param(True, doc="publish /jlo/gait/phase every cycle and /jlo/gait/heel_strike")
-    publish_internals: bool = param(True, doc="publish /jlo/plant/internals every cycle")
-    lockstep_resend_timeout_s: float = param(0.05, lo=0.001, hi=60.0,
-                                             doc="re-send the pending /jlo/state when unanswered this long "
-                                                 "(wall clock) [s]")
-    lockstep_watchdog_timeout_s: float = param(1.0, lo=0.01, hi=3600.0,
-                                               doc="a controller silent this long (wall clock) while the drive "
-                                                   "is enabled trips the drive watchdog; the plant then "
-                                                   "free-runs with the motor stopped [s]")
-    realtime_max_command_age_cycles: int = param(2, lo=0, hi=1000,
-                                                 doc="realtime: a command up to this many cycles old is still "
-                                                     "applied (counted late)")
-    realtime_busy_wait_s: float = param(0.0002, lo=0.0, hi=0.01,
-                                        doc="realtime: busy-wait on the clock for the last part of each cycle "
-                                            "for a precise cycle start (costs that fraction of a core; a "
-                                            "command must arrive before this part starts) [s]")
-    diagnostics_period_s: float = param(1.0, lo=0.05, hi=60.0, doc="period of /diagnostics (wall clock) [s]")
-    max_cycles: int = param(0, lo=0, doc="stop after this many control cycles (0 = run until shut down)")
-    # Issue 9: lossless observation of a lock-step run, and real-time scheduling.
-    start_after_subscribers: int = param(0, lo=0, hi=1000,
-                                         doc="hold cycle 0 until /jlo/state has this many matched subscribers "
-                                             "(e.g. 2: a controller and a recorder started first; 0 = start at once)")
-    lockstep_keep_all: bool = param(True, doc="lockstep: per-cycle topics keep every sample until each matched "
-                                              "reliable subscriber acknowledged it (lossless; a publish waits "
-                                              "when the history is full); false: keep-last depth 10")
-    realtime_priority: int = param(50, lo=0, hi=99,
-                                   doc="realtime: SCHED_FIFO priority of the plant's thread where permitted "
-                                       "(0 = leave the scheduler alone); a log line says when it is not")
-    realtime_cpu: int = param(-1, lo=-1, hi=1023, doc="realtime: pin the plant process to this CPU (-1 = no pinning)")
-
-    def validate(self) -> None:
-        if self.lockstep_watchdog_timeout_s <= self.lockstep_resend_timeout_s:
-            raise ParameterError(
-                f"parameter 'node.lockstep_watchdog_timeout_s' = {self.lockstep_watchdog_timeout_s} must be "
-                f"above 'node.lockstep_resend_timeout_s' = {self.lockstep_resend_timeout_s}")
-
-
-@dataclass(frozen=True)
-class ShellParams:
-    """The ``node`` and ``drive`` groups of plant.yaml, loaded apart from PlantParams."""
-
-    node: NodeParams = field(default_factory=NodeParams)
-    drive: DriveParams = field(default_factory=DriveParams)
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, array.array):
-        return list(value)
-    return value
-
-
-def split_parameters(flat: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Dotted ROS parameters -> (plant part, shell part ``node.*``/``drive.*``)."""
-    plant: dict[str, Any] = {}
-    shell: dict[str, Any] = {}
-    for name, value in flat.items():
-        if name.startswith(_ROS_MANAGED):
-            continue
-        target = shell if name.split(".", 1)[0] in NODE_GROUPS else plant
-        target[name] = _plain(value)
-    return plant, shell
-
-
-def load_config(*sources: str | Path | Mapping[str, Any] | None, node_name: str = NODE_NAME
-                ) -> tuple[PlantParams, ShellParams]:
-    """Plant and shell parameters from YAML files / flat or nested mappings (later wins).
-
-    The plant's params file holds both (the shell groups at its end); this is the one place that
-    splits them, so PlantParams never sees ``node``/``drive``.
-    """
-    flat: dict[str, Any] = {}
-    for src in sources:
-        if src is None:
-            continue
-        data = read_yaml(src) if isinstance(src, (str, Path)) else src
-        flat.update(_flatten_nested(strip_ros_params(data, node_name)))
-    plant_part, shell_part = split_parameters(flat)
-    return load_plant_params(plant_part, node_name=None), load(ShellParams, shell_part)
-
-
-def _flatten_nested(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        if isinstance(v, Mapping):
-            out.update(_flatten_nested(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
-def qos_profile(spec: topics.QosSpec, lockstep: bool = False) -> QoSProfile:
-    """The contract's QoS (:mod:`jlo_msgs_py.topics`) as an rclpy profile (the lock-step variant:
-    keep-all where the contract says so)."""
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_ALL if spec.keep_all or (lockstep and spec.history == "keep_all_lockstep")
-        else HistoryPolicy.KEEP_LAST,
-        depth=spec.depth,
-        reliability=ReliabilityPolicy.RELIABLE if spec.reliability == "reliable" else ReliabilityPolicy.BEST_EFFORT,
-        durability=(DurabilityPolicy.TRANSIENT_LOCAL if spec.durability == "transient_local"
-                    else DurabilityPolicy.VOLATILE),
-    )
-
+__all__ = ["NODE_NAME", "NODE_GROUPS", "NodeParams", "ShellParams", "split_parameters", "load_config",
+           "qos_profile", "STATS_WINDOW", "GC_EVERY_CYCLES", "PlantNode"]
 
 _LIMIT_ITEMS = tuple(topics.LIMIT_BITS.items())
-STATS_WINDOW = 8192  # cycles the realtime percentiles are taken over
 _SENT_RING = 64  # send times of the last cycles' states (the command delay of late answers)
-GC_EVERY_CYCLES = 1000  # realtime: a gen-0 collection this often, right after a step (issue 9)
-
-
-class _Window:
-    """A ring buffer of the last STATS_WINDOW samples [ns] and the maximum since start."""
-
-    def __init__(self) -> None:
-        self.values = np.zeros(STATS_WINDOW)
-        self.n = 0
-        self.max_ns = -math.inf
-
-    def record(self, ns: float) -> None:
-        self.values[self.n % STATS_WINDOW] = ns
-        self.n += 1
-        if ns > self.max_ns:
-            self.max_ns = ns
-
-    def summary_us(self) -> tuple[float, float, float]:
-        """(p50, p99, max) [us]; nan if nothing was recorded."""
-        n = min(self.n, STATS_WINDOW)
-        if n == 0:
-            return math.nan, math.nan, math.nan
-        p50, p99 = np.percentile(self.values[:n], [50.0, 99.0])
-        return float(p50) * 1e-3, float(p99) * 1e-3, self.max_ns * 1e-3
-
-
 _RUNTIME_SETTABLE = ("node.", "drive.")  # plant parameters are fixed at start (kernel data is built once)
 
 
-class PlantNode(Node):
+class PlantNode(RealtimeMixin, StatusMixin, Node):
     """``ros2 run jlo_sim plant``: see the module docstring. Construct, add to an executor, spin.
 
     Raises :class:`ParameterError` (naming the parameter) on an invalid parameter value.
@@ -612,234 +479,8 @@ class PlantNode(Node):
             ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
         return ok
 
-    def spin_realtime(self, executor: Any, until: Callable[[], bool] | None = None) -> None:
-        """Run the wall-clock cycle until shutdown, ``max_cycles`` or ``until()``.
-
-        Cycle k+1 is due at ``deadline = t0 + (k+1) * period`` (CLOCK_MONOTONIC). Until
-        ``realtime_busy_wait_s`` before it, the executor handles commands, services and timers
-        (``spin_once`` with the remaining time as timeout: its wake-up is 50-100 us late here,
-        which the busy part absorbs). For the last ``realtime_busy_wait_s`` the thread *busy-waits*
-        on the clock -- a full core for that fraction of every cycle (20 % of a core at the default
-        200 us / 1 ms; ``busy_wait_percent`` and ``cpu_percent`` in /diagnostics) -- and no message
-        is handled: a command must reach the plant that long before the deadline, else it counts
-        late (applied one cycle later, if at most ``realtime_max_command_age_cycles`` old). Then
-        the drive window closes, the plant steps and /jlo/state of the new cycle is published.
-
-        Measured per cycle (last 8192 cycles; max since start), published on /diagnostics:
-
-        * ``jitter``: cycle start (the moment the step begins) minus its deadline. With the busy
-          wait reached in time this is the clock-poll granularity (a fraction of a microsecond);
-          it is large only when the OS preempts the process or a callback overran into the
-          busy part. This is the plant's scheduling precision, not the controller's.
-        * ``publish_latency``: /jlo/state of the new cycle handed to DDS minus the deadline
-          (the step's physics and message building included): when a controller can start.
-        * ``command_delay``: /jlo/command k taken in minus /jlo/state k sent (the controller's
-          round trip, as the plant sees it; the first answer per cycle, late ones included); an
-          answer is on time while this stays below period - busy wait - publish latency.
-
-        A cycle that starts more than one period late is an overrun: the missed cycles are then
-        stepped back to back, without handling messages in between, so that simulated time stays
-        on wall time (their commands are late or missed); after more than 100 missed cycles the
-        schedule restarts from now (``schedule_resets``).
-        """
-        if self.node_params.mode != "realtime":
-            raise RuntimeError("spin_realtime needs node.mode = realtime")
-        ctx = self.context
-        while self._gated and ctx.ok() and not (until is not None and until()):
-            executor.spin_once(timeout_sec=0.01)
-        restore = self._realtime_setup()
-        # GC (issue 9): every object alive now is frozen out of the collector, and the automatic
-        # collector is off during the loop (a gen-2 pass costs milliseconds); a gen-0 pass runs
-        # every GC_EVERY_CYCLES cycles right after a step, where the cycle has the most slack.
-        gc.collect()
-        gc.freeze()
-        was_enabled = gc.isenabled()
-        gc.disable()
-        since_gc = 0
-        period = self.period_ns
-        clock = time.monotonic_ns
-        deadline = clock() + period
-        try:
-            self._realtime_loop(executor, until, ctx, period, clock, deadline, since_gc)
-        finally:
-            if was_enabled:
-                gc.enable()
-            gc.unfreeze()
-            restore()
-
-    def _realtime_setup(self) -> Callable[[], None]:
-        """SCHED_FIFO and CPU affinity where permitted (``realtime_priority``, ``realtime_cpu``),
-        with one log line saying what was and was not granted. Returns what puts the previous
-        scheduling back (the loop may run inside a larger process, e.g. a test)."""
-        np_ = self.node_params
-        notes = []
-        try:
-            old_policy, old_param = os.sched_getscheduler(0), os.sched_getparam(0)
-            old_cpus = os.sched_getaffinity(0)
-        except (OSError, AttributeError):
-            old_policy, old_param, old_cpus = None, None, None
-
-        def restore() -> None:
-            try:
-                if old_policy is not None:
-                    os.sched_setscheduler(0, old_policy, old_param)
-                if old_cpus is not None and np_.realtime_cpu >= 0:
-                    os.sched_setaffinity(0, old_cpus)
-            except OSError:
-                pass
-
-        if np_.realtime_cpu >= 0:
-            try:
-                os.sched_setaffinity(0, {np_.realtime_cpu})
-                notes.append(f"pinned to CPU {np_.realtime_cpu}")
-            except (OSError, ValueError) as exc:
-                notes.append(f"CPU pinning to {np_.realtime_cpu} refused ({exc})")
-        if np_.realtime_priority > 0:
-            try:
-                # RESET_ON_FORK: a process started from here (a test's subprocess) must not inherit
-                # a real-time priority -- a busy loop at SCHED_FIFO starves a shared machine.
-                os.sched_setscheduler(0, os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0),
-                                      os.sched_param(np_.realtime_priority))
-                notes.append(f"SCHED_FIFO priority {np_.realtime_priority} (until the loop ends)")
-            except (OSError, AttributeError) as exc:
-                notes.append(f"SCHED_FIFO not permitted ({getattr(exc, 'strerror', None) or exc}; needs "
-                             "CAP_SYS_NICE or an rtprio limit, e.g. `ulimit -r 99`): running under the normal "
-                             "scheduler, so other processes can delay cycles")
-        if notes:
-            self.get_logger().info("realtime scheduling: " + "; ".join(notes))
-        return restore
-
-    def _realtime_loop(self, executor: Any, until: Callable[[], bool] | None, ctx: Any, period: int,
-                       clock: Callable[[], int], deadline: int, since_gc: int) -> None:
-        while ctx.ok() and not self.finished and not (until is not None and until()):
-            busy_ns = self.node_params.realtime_busy_wait_s * 1e9
-            rem = deadline - clock()
-            if rem > busy_ns:
-                executor.spin_once(timeout_sec=(rem - busy_ns) * 1e-9)
-                continue
-            t_busy = clock()
-            while clock() < deadline:
-                pass
-            start = clock()
-            if t_busy < deadline:
-                self._busy_ns += start - t_busy
-            late = start - deadline
-            self.start_lateness.record(late)
-            if late > period:
-                self.overruns += 1
-                if late > 100 * period:
-                    self.schedule_resets += 1
-                    deadline = start
-            self.step()
-            self.publish_lateness.record(self._last_send_ns - deadline)
-            deadline += period
-            since_gc += 1
-            if since_gc >= GC_EVERY_CYCLES:
-                since_gc = 0
-                gc.collect(0)
-
-    def jitter_us(self) -> tuple[float, float, float]:
-        """(p50, p99, max) of the cycle start lateness [us] (see spin_realtime); nan if none."""
-        return self.start_lateness.summary_us()
-
-    # ---- status ---------------------------------------------------------------------------
-    def _drive_level(self) -> bytes:
-        if self.drive.faulted:
-            return DiagnosticStatus.ERROR
-        return DiagnosticStatus.OK if self.drive.enabled else DiagnosticStatus.WARN
-
-    def drive_status(self) -> DiagnosticStatus:
-        d = self.drive
-        return DiagnosticStatus(
-            level=self._drive_level(), name="jlo_sim/drive", hardware_id="jlo_sim",
-            message=d.describe(),
-            values=[KeyValue(key="state", value=d.state.value),
-                    KeyValue(key="fault_reason", value=d.fault_reason.value),
-                    KeyValue(key="fault_detail", value=d.fault_detail),
-                    KeyValue(key="cycle", value=str(self.plant.cycle))])
-
-    def _sync_drive(self) -> None:
-        """The drive changed: log a new fault (once, at ERROR) or quick stop, publish the status."""
-        d = self.drive
-        if d.counters.faults != self._faults_logged:
-            self._faults_logged = d.counters.faults
-            if d.faulted:
-                self.get_logger().error(f"drive fault '{d.fault_reason.value}' at cycle {d.fault_cycle}, source "
-                                        f"{d.fault_source or '(none)'}: {d.fault_detail}; the motor is stopped "
-                                        "until /jlo/drive/reset_fault")
-        if d.quick_stopping:
-            self.get_logger().warning(f"quick stop at cycle {d.cycle}: no command for more than "
-                                      f"{d.max_command_age_cycles} cycle(s), the setpoint ramps to 0 at the "
-                                      "acceleration limit", throttle_duration_sec=1.0)
-        self._publish_drive_status()
-
-    def _publish_drive_status(self) -> None:
-        self._drive_revision = self.drive.revision
-        self._pub_drive.publish(self.drive_status())
-
-    def diagnostics(self) -> DiagnosticArray:
-        """The /diagnostics message: plant status (limits, RTF, jitter, commands) and drive status."""
-        now = time.monotonic_ns()
-        wall_s = (now - self._diag_wall_ns) * 1e-9
-        sim_s = (self.plant.cycle - self._diag_cycle) * self.period_ns * 1e-9
-        rtf = sim_s / wall_s if wall_s > 0 else math.nan
-        self._diag_wall_ns, self._diag_cycle = now, self.plant.cycle
-        cpu = time.process_time_ns()
-        cpu_pct = 100.0 * (cpu - self._diag_cpu_ns) * 1e-9 / wall_s if wall_s > 0 else math.nan
-        busy_pct = 100.0 * (self._busy_ns - self._diag_busy_ns) * 1e-9 / wall_s if wall_s > 0 else math.nan
-        self._diag_cpu_ns, self._diag_busy_ns = cpu, self._busy_ns
-        p50, p99, jmax = self.jitter_us()
-        l50, l99, lmax = self.publish_lateness.summary_us()
-        d50, d99, dmax = self.command_delay.summary_us()
-        c = self.drive.counters
-        values = {
-            "mode": self.node_params.mode,
-            "cycle": self.plant.cycle,
-            "sim_time_s": f"{self.plant.stamp_ns * 1e-9:.6f}",
-            "real_time_factor": f"{rtf:.3f}",
-            "drive_state": self.drive.state.value,
-            "fault_reason": self.drive.fault_reason.value,
-            "fault_detail": self.drive.fault_detail,
-            "free_running": self._free_running,
-            **{f"commands.{f.name}": getattr(c, f.name) for f in fields(c)},
-            "resends": self.resends,
-            "free_run_cycles": self.free_run_cycles,
-            **{f"limit_hits.{name}": n for name, n in self.limit_hits.items()},
-            "cpu_percent": f"{cpu_pct:.1f}",
-            "jitter_p50_us": f"{p50:.1f}",
-            "jitter_p99_us": f"{p99:.1f}",
-            "jitter_max_us": f"{jmax:.1f}",
-            "publish_latency_p50_us": f"{l50:.1f}",
-            "publish_latency_p99_us": f"{l99:.1f}",
-            "publish_latency_max_us": f"{lmax:.1f}",
-            "command_delay_p50_us": f"{d50:.1f}",
-            "command_delay_p99_us": f"{d99:.1f}",
-            "command_delay_max_us": f"{dmax:.1f}",
-            "busy_wait_percent": f"{busy_pct:.1f}",
-            "overruns": self.overruns,
-            "schedule_resets": self.schedule_resets,
-            "backpressure_waits": self.backpressure_waits,
-            "gated": self._gated,
-        }
-        hits = sum(self.limit_hits.values())
-        level = DiagnosticStatus.ERROR if self.drive.faulted else (
-            DiagnosticStatus.WARN if (hits or c.missed_cycles or c.late_commands or self.overruns) else
-            DiagnosticStatus.OK)
-        plant_status = DiagnosticStatus(
-            level=level, name="jlo_sim/plant", hardware_id="jlo_sim",
-            message=(f"{self.node_params.mode} cycle {self.plant.cycle}, rtf {rtf:.2f}, drive {self.drive.describe()}, "
-                     f"limit hits {hits}, missed {c.missed_cycles}, late {c.late_commands}"),
-            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
-        arr = DiagnosticArray(status=[plant_status, self.drive_status()])
-        arr.header.stamp = convert.time_from_ns(self.plant.stamp_ns)
-        return arr
-
     def destroy_node(self) -> None:
         sub = getattr(self, "_sub_cmd", None)
         if sub is not None:
             sub.destroy()
         super().destroy_node()
-
-    def publish_diagnostics(self) -> None:
-        self._pub_diag.publish(self.diagnostics())
-        self._publish_drive_status()

@@ -1,0 +1,189 @@
+"""The plant node's realtime mode (``node.mode: realtime``): the wall-clock cycle, its scheduling
+set-up and the ring buffers of its timing statistics. A part of :class:`jlo_sim.node.PlantNode`
+(a mixin: it uses the node's plant, drive, executor-facing state and statistics)."""
+
+from __future__ import annotations
+
+import gc
+import math
+import os
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+STATS_WINDOW = 8192  # cycles the realtime percentiles are taken over
+GC_EVERY_CYCLES = 1000  # realtime: a gen-0 collection this often, right after a step (issue 9)
+
+
+class _Window:
+    """A ring buffer of the last STATS_WINDOW samples [ns] and the maximum since start."""
+
+    def __init__(self) -> None:
+        self.values = np.zeros(STATS_WINDOW)
+        self.n = 0
+        self.max_ns = -math.inf
+
+    def record(self, ns: float) -> None:
+        self.values[self.n % STATS_WINDOW] = ns
+        self.n += 1
+        if ns > self.max_ns:
+            self.max_ns = ns
+
+    def summary_us(self) -> tuple[float, float, float]:
+        """(p50, p99, max) [us]; nan if nothing was recorded."""
+        n = min(self.n, STATS_WINDOW)
+        if n == 0:
+            return math.nan, math.nan, math.nan
+        p50, p99 = np.percentile(self.values[:n], [50.0, 99.0])
+        return float(p50) * 1e-3, float(p99) * 1e-3, self.max_ns * 1e-3
+
+
+
+class RealtimeMixin:
+    """``spin_realtime`` and its helpers, mixed into :class:`jlo_sim.node.PlantNode`.
+
+    The annotations name the node's attributes these methods use (set by ``PlantNode``)."""
+
+    node_params: Any
+    start_lateness: _Window
+    publish_lateness: _Window
+    finished: bool
+    _gated: bool
+    _busy_ns: int
+    _last_send_ns: int
+    overruns: int
+    schedule_resets: int
+    context: Any
+    period_ns: int
+
+    def spin_realtime(self, executor: Any, until: Callable[[], bool] | None = None) -> None:
+        """Run the wall-clock cycle until shutdown, ``max_cycles`` or ``until()``.
+
+        Cycle k+1 is due at ``deadline = t0 + (k+1) * period`` (CLOCK_MONOTONIC). Until
+        ``realtime_busy_wait_s`` before it, the executor handles commands, services and timers
+        (``spin_once`` with the remaining time as timeout: its wake-up is 50-100 us late here,
+        which the busy part absorbs). For the last ``realtime_busy_wait_s`` the thread *busy-waits*
+        on the clock -- a full core for that fraction of every cycle (20 % of a core at the default
+        200 us / 1 ms; ``busy_wait_percent`` and ``cpu_percent`` in /diagnostics) -- and no message
+        is handled: a command must reach the plant that long before the deadline, else it counts
+        late (applied one cycle later, if at most ``realtime_max_command_age_cycles`` old). Then
+        the drive window closes, the plant steps and /jlo/state of the new cycle is published.
+
+        Measured per cycle (last 8192 cycles; max since start), published on /diagnostics:
+
+        * ``jitter``: cycle start (the moment the step begins) minus its deadline. With the busy
+          wait reached in time this is the clock-poll granularity (a fraction of a microsecond);
+          it is large only when the OS preempts the process or a callback overran into the
+          busy part. This is the plant's scheduling precision, not the controller's.
+        * ``publish_latency``: /jlo/state of the new cycle handed to DDS minus the deadline
+          (the step's physics and message building included): when a controller can start.
+        * ``command_delay``: /jlo/command k taken in minus /jlo/state k sent (the controller's
+          round trip, as the plant sees it; the first answer per cycle, late ones included); an
+          answer is on time while this stays below period - busy wait - publish latency.
+
+        A cycle that starts more than one period late is an overrun: the missed cycles are then
+        stepped back to back, without handling messages in between, so that simulated time stays
+        on wall time (their commands are late or missed); after more than 100 missed cycles the
+        schedule restarts from now (``schedule_resets``).
+        """
+        if self.node_params.mode != "realtime":
+            raise RuntimeError("spin_realtime needs node.mode = realtime")
+        ctx = self.context
+        while self._gated and ctx.ok() and not (until is not None and until()):
+            executor.spin_once(timeout_sec=0.01)
+        restore = self._realtime_setup()
+        # GC (issue 9): every object alive now is frozen out of the collector, and the automatic
+        # collector is off during the loop (a gen-2 pass costs milliseconds); a gen-0 pass runs
+        # every GC_EVERY_CYCLES cycles right after a step, where the cycle has the most slack.
+        gc.collect()
+        gc.freeze()
+        was_enabled = gc.isenabled()
+        gc.disable()
+        since_gc = 0
+        period = self.period_ns
+        clock = time.monotonic_ns
+        deadline = clock() + period
+        try:
+            self._realtime_loop(executor, until, ctx, period, clock, deadline, since_gc)
+        finally:
+            if was_enabled:
+                gc.enable()
+            gc.unfreeze()
+            restore()
+
+    def _realtime_setup(self) -> Callable[[], None]:
+        """SCHED_FIFO and CPU affinity where permitted (``realtime_priority``, ``realtime_cpu``),
+        with one log line saying what was and was not granted. Returns what puts the previous
+        scheduling back (the loop may run inside a larger process, e.g. a test)."""
+        np_ = self.node_params
+        notes = []
+        try:
+            old_policy, old_param = os.sched_getscheduler(0), os.sched_getparam(0)
+            old_cpus = os.sched_getaffinity(0)
+        except (OSError, AttributeError):
+            old_policy, old_param, old_cpus = None, None, None
+
+        def restore() -> None:
+            try:
+                if old_policy is not None:
+                    os.sched_setscheduler(0, old_policy, old_param)
+                if old_cpus is not None and np_.realtime_cpu >= 0:
+                    os.sched_setaffinity(0, old_cpus)
+            except OSError:
+                pass
+
+        if np_.realtime_cpu >= 0:
+            try:
+                os.sched_setaffinity(0, {np_.realtime_cpu})
+                notes.append(f"pinned to CPU {np_.realtime_cpu}")
+            except (OSError, ValueError) as exc:
+                notes.append(f"CPU pinning to {np_.realtime_cpu} refused ({exc})")
+        if np_.realtime_priority > 0:
+            try:
+                # RESET_ON_FORK: a process started from here (a test's subprocess) must not inherit
+                # a real-time priority -- a busy loop at SCHED_FIFO starves a shared machine.
+                os.sched_setscheduler(0, os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0),
+                                      os.sched_param(np_.realtime_priority))
+                notes.append(f"SCHED_FIFO priority {np_.realtime_priority} (until the loop ends)")
+            except (OSError, AttributeError) as exc:
+                notes.append(f"SCHED_FIFO not permitted ({getattr(exc, 'strerror', None) or exc}; needs "
+                             "CAP_SYS_NICE or an rtprio limit, e.g. `ulimit -r 99`): running under the normal "
+                             "scheduler, so other processes can delay cycles")
+        if notes:
+            self.get_logger().info("realtime scheduling: " + "; ".join(notes))
+        return restore
+
+    def _realtime_loop(self, executor: Any, until: Callable[[], bool] | None, ctx: Any, period: int,
+                       clock: Callable[[], int], deadline: int, since_gc: int) -> None:
+        while ctx.ok() and not self.finished and not (until is not None and until()):
+            busy_ns = self.node_params.realtime_busy_wait_s * 1e9
+            rem = deadline - clock()
+            if rem > busy_ns:
+                executor.spin_once(timeout_sec=(rem - busy_ns) * 1e-9)
+                continue
+            t_busy = clock()
+            while clock() < deadline:
+                pass
+            start = clock()
+            if t_busy < deadline:
+                self._busy_ns += start - t_busy
+            late = start - deadline
+            self.start_lateness.record(late)
+            if late > period:
+                self.overruns += 1
+                if late > 100 * period:
+                    self.schedule_resets += 1
+                    deadline = start
+            self.step()
+            self.publish_lateness.record(self._last_send_ns - deadline)
+            deadline += period
+            since_gc += 1
+            if since_gc >= GC_EVERY_CYCLES:
+                since_gc = 0
+                gc.collect(0)
+
+    def jitter_us(self) -> tuple[float, float, float]:
+        """(p50, p99, max) of the cycle start lateness [us] (see spin_realtime); nan if none."""
+        return self.start_lateness.summary_us()

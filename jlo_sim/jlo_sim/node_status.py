@@ -1,0 +1,112 @@
+"""The plant node's status: /jlo/drive/status and /diagnostics (limit hits, real-time factor,
+jitter, command counters), and the logging of drive faults. A part of
+:class:`jlo_sim.node.PlantNode` (a mixin over the node's drive, plant and statistics)."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import fields
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from jlo_msgs_py import convert
+
+
+class StatusMixin:
+    """Drive status and diagnostics, mixed into :class:`jlo_sim.node.PlantNode`."""
+
+    def _drive_level(self) -> bytes:
+        if self.drive.faulted:
+            return DiagnosticStatus.ERROR
+        return DiagnosticStatus.OK if self.drive.enabled else DiagnosticStatus.WARN
+
+    def drive_status(self) -> DiagnosticStatus:
+        d = self.drive
+        return DiagnosticStatus(
+            level=self._drive_level(), name="jlo_sim/drive", hardware_id="jlo_sim",
+            message=d.describe(),
+            values=[KeyValue(key="state", value=d.state.value),
+                    KeyValue(key="fault_reason", value=d.fault_reason.value),
+                    KeyValue(key="fault_detail", value=d.fault_detail),
+                    KeyValue(key="cycle", value=str(self.plant.cycle))])
+
+    def _sync_drive(self) -> None:
+        """The drive changed: log a new fault (once, at ERROR) or quick stop, publish the status."""
+        d = self.drive
+        if d.counters.faults != self._faults_logged:
+            self._faults_logged = d.counters.faults
+            if d.faulted:
+                self.get_logger().error(f"drive fault '{d.fault_reason.value}' at cycle {d.fault_cycle}, source "
+                                        f"{d.fault_source or '(none)'}: {d.fault_detail}; the motor is stopped "
+                                        "until /jlo/drive/reset_fault")
+        if d.quick_stopping:
+            self.get_logger().warning(f"quick stop at cycle {d.cycle}: no command for more than "
+                                      f"{d.max_command_age_cycles} cycle(s), the setpoint ramps to 0 at the "
+                                      "acceleration limit", throttle_duration_sec=1.0)
+        self._publish_drive_status()
+
+    def _publish_drive_status(self) -> None:
+        self._drive_revision = self.drive.revision
+        self._pub_drive.publish(self.drive_status())
+
+    def diagnostics(self) -> DiagnosticArray:
+        """The /diagnostics message: plant status (limits, RTF, jitter, commands) and drive status."""
+        now = time.monotonic_ns()
+        wall_s = (now - self._diag_wall_ns) * 1e-9
+        sim_s = (self.plant.cycle - self._diag_cycle) * self.period_ns * 1e-9
+        rtf = sim_s / wall_s if wall_s > 0 else math.nan
+        self._diag_wall_ns, self._diag_cycle = now, self.plant.cycle
+        cpu = time.process_time_ns()
+        cpu_pct = 100.0 * (cpu - self._diag_cpu_ns) * 1e-9 / wall_s if wall_s > 0 else math.nan
+        busy_pct = 100.0 * (self._busy_ns - self._diag_busy_ns) * 1e-9 / wall_s if wall_s > 0 else math.nan
+        self._diag_cpu_ns, self._diag_busy_ns = cpu, self._busy_ns
+        p50, p99, jmax = self.jitter_us()
+        l50, l99, lmax = self.publish_lateness.summary_us()
+        d50, d99, dmax = self.command_delay.summary_us()
+        c = self.drive.counters
+        values = {
+            "mode": self.node_params.mode,
+            "cycle": self.plant.cycle,
+            "sim_time_s": f"{self.plant.stamp_ns * 1e-9:.6f}",
+            "real_time_factor": f"{rtf:.3f}",
+            "drive_state": self.drive.state.value,
+            "fault_reason": self.drive.fault_reason.value,
+            "fault_detail": self.drive.fault_detail,
+            "free_running": self._free_running,
+            **{f"commands.{f.name}": getattr(c, f.name) for f in fields(c)},
+            "resends": self.resends,
+            "free_run_cycles": self.free_run_cycles,
+            **{f"limit_hits.{name}": n for name, n in self.limit_hits.items()},
+            "cpu_percent": f"{cpu_pct:.1f}",
+            "jitter_p50_us": f"{p50:.1f}",
+            "jitter_p99_us": f"{p99:.1f}",
+            "jitter_max_us": f"{jmax:.1f}",
+            "publish_latency_p50_us": f"{l50:.1f}",
+            "publish_latency_p99_us": f"{l99:.1f}",
+            "publish_latency_max_us": f"{lmax:.1f}",
+            "command_delay_p50_us": f"{d50:.1f}",
+            "command_delay_p99_us": f"{d99:.1f}",
+            "command_delay_max_us": f"{dmax:.1f}",
+            "busy_wait_percent": f"{busy_pct:.1f}",
+            "overruns": self.overruns,
+            "schedule_resets": self.schedule_resets,
+            "backpressure_waits": self.backpressure_waits,
+            "gated": self._gated,
+        }
+        hits = sum(self.limit_hits.values())
+        level = DiagnosticStatus.ERROR if self.drive.faulted else (
+            DiagnosticStatus.WARN if (hits or c.missed_cycles or c.late_commands or self.overruns) else
+            DiagnosticStatus.OK)
+        plant_status = DiagnosticStatus(
+            level=level, name="jlo_sim/plant", hardware_id="jlo_sim",
+            message=(f"{self.node_params.mode} cycle {self.plant.cycle}, rtf {rtf:.2f}, drive {self.drive.describe()}, "
+                     f"limit hits {hits}, missed {c.missed_cycles}, late {c.late_commands}"),
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+        arr = DiagnosticArray(status=[plant_status, self.drive_status()])
+        arr.header.stamp = convert.time_from_ns(self.plant.stamp_ns)
+        return arr
+
+    def publish_diagnostics(self) -> None:
+        self._pub_diag.publish(self.diagnostics())
+        self._publish_drive_status()
