@@ -3,6 +3,10 @@
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` keeps discovery on this machine, and a ROS_DOMAIN_ID
 reserved from ros-jazzy-domain-coordinator (held for the whole session) keeps concurrent test
 runs apart. Both are set before anything initialises rclpy, and subprocesses inherit them.
+
+SIGTERM (``timeout``, a supervisor) ends a test run as Ctrl-C does: pytest then runs the
+fixtures' and tests' clean-up, which stops the processes a test started, instead of dying on the
+spot and leaving them running with ppid 1 (jlo_msgs_py.termination).
 """
 
 from __future__ import annotations
@@ -17,6 +21,9 @@ _domain_ctx = None
 
 def pytest_configure(config: pytest.Config) -> None:
     global _domain_ctx
+    from jlo_msgs_py.termination import sigterm_like_sigint
+
+    sigterm_like_sigint()
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.pop("ROS_STATIC_PEERS", None)
     if "JLO_TEST_DOMAIN_ID" in os.environ:

@@ -5,7 +5,9 @@ per run, scores the runs from the bags, and must agree exactly with the offline 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -123,3 +125,52 @@ def test_bag_rows_are_refused_when_a_cycle_is_missing_or_ambiguous() -> None:
         bagtrace._by_cycle("/jlo/state", stamps[:3], np.array([[0.0], [1.0], [1.5]]), 1_000_000, 2)
     with pytest.raises(RunError, match="not a control-cycle stamp"):
         bagtrace._by_cycle("/jlo/state", np.array([0, 1_500_000]), vals[:2], 1_000_000, 2)
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
+    except OSError:
+        return []
+    return [int(p) for p in text.split()]
+
+
+@pytest.mark.e2e
+def test_sigterm_stops_the_runner_and_the_processes_it_started(tmp_path: Path) -> None:
+    """SIGTERM to ``ros2 run jlo_controller experiment`` while its plant, reference and controller
+    run: the runner stops them as on Ctrl-C and exits 130. (Before jlo_msgs_py.termination the
+    runner, whose rclpy context installs no signal handlers, died on the spot with -15 and left
+    the three running with ppid 1.)"""
+    import signal
+    import time
+
+    # a run long enough (60 s of walking) that SIGTERM always finds it running
+    cmd = [str(VENV_BIN / "ros2"), "run", "jlo_controller", "experiment", "step_1nm", "--short",
+           "--set", "short_duration_s=60", "-o", str(tmp_path), "--timeout", "120"]
+    proc = subprocess.Popen(cmd, env=ros_env(), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    kids: list[int] = []
+    try:
+        deadline = time.monotonic() + 240.0
+        while len(kids) < 3 and proc.poll() is None and time.monotonic() < deadline:
+            kids = _children(proc.pid)
+            try:
+                proc.wait(timeout=0.2)  # returns at once if the runner exits
+            except subprocess.TimeoutExpired:
+                pass
+        assert len(kids) >= 3, f"the runner did not start plant, reference and controller: {kids}"
+        proc.send_signal(signal.SIGTERM)
+        out = proc.communicate(timeout=120)[0]
+        assert proc.returncode == 130, out[-3000:]
+        assert "experiment: interrupted" in out
+        left = [k for k in kids if Path(f"/proc/{k}").exists()]
+        assert not left, f"processes left running after the runner exited: {left}"
+    finally:
+        for k in kids:
+            try:
+                os.kill(k, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()

@@ -113,6 +113,9 @@ def init_ros(prog: str, argv: list[str] | None, usage: str, positional: int = 0
     if len(extra) > positional:
         return fail(prog, f"unexpected argument(s) {' '.join(extra[positional:])} (parameters go after "
                           "--ros-args: -p name:=value or --params-file FILE)"), args, []
+    from jlo_msgs_py.termination import sigterm_like_sigint
+
+    sigterm_like_sigint()  # before rclpy.init: SIGTERM then stops the node as Ctrl-C does
     try:
         rclpy.init(args=args)
     except Exception as exc:

@@ -271,12 +271,14 @@ def check_plant(node: Any, executor: Any, excitation: ex.Excitation, force: bool
 
 def run_ros(excitation: ex.Excitation, ns: argparse.Namespace, args: list[str]) -> int:
     import rclpy
+    from jlo_msgs_py.termination import sigterm_like_sigint
     from rclpy.experimental import EventsExecutor
 
     from jlo_msgs_py import topics
 
     from .excite_node import ExciteNode
 
+    sigterm_like_sigint()  # before rclpy.init: SIGTERM then stops the run (and closes the bag) as Ctrl-C does
     try:
         rclpy.init(args=args)
     except Exception as exc:  # malformed --ros-args

@@ -187,6 +187,9 @@ def _print_summary(outcome: Outcome) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
+    from jlo_msgs_py.termination import sigterm_like_sigint
+
+    sigterm_like_sigint()  # SIGTERM as Ctrl-C: 'interrupted', nothing half-written
     if "--ros-args" in args:
         from .identify_node import main as node_main
 

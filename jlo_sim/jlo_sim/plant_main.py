@@ -39,6 +39,9 @@ def main(argv: list[str] | None = None) -> int:
     if extra:
         return _fail(f"unexpected argument(s) {' '.join(extra)} (parameters go after --ros-args: "
                      "-p name:=value or --params-file FILE)")
+    from jlo_msgs_py.termination import sigterm_like_sigint
+
+    sigterm_like_sigint()  # before rclpy.init: SIGTERM then stops the plant as Ctrl-C does
     try:
         rclpy.init(args=args)
     except Exception as exc:  # rcl refuses malformed --ros-args / params files

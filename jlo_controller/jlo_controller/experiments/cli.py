@@ -16,6 +16,7 @@ from pathlib import Path
 
 from jlo_msgs_py.bag.errors import BagError
 from jlo_msgs_py.config import ParameterError
+from jlo_msgs_py.termination import sigterm_like_sigint
 
 from jlo_controller.errors import ControllerError
 
@@ -82,6 +83,9 @@ def _batch_options(args: argparse.Namespace) -> BatchOptions:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    # SIGTERM as Ctrl-C: the runner then stops the plant, reference and controllers it started
+    # (without it SIGTERM killed the runner on the spot and left them running with ppid 1).
+    sigterm_like_sigint()
     progress = (lambda _m: None) if args.quiet else _print
     names = available_scenarios() if args.scenarios == ["all"] else args.scenarios
     try:

@@ -15,6 +15,7 @@ import importlib
 import importlib.util
 import sys
 
+from ..termination import sigterm_like_sigint
 from .common import ArgumentParser, CliError
 
 COMMANDS = {
@@ -73,6 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     if verb == "bag":
         return _bag(rest)
     module = importlib.import_module(COMMANDS[verb][0])
+    sigterm_like_sigint()  # `ros2 topic echo` & co. end on SIGTERM as on Ctrl-C (bag and launch set their own)
     try:
         return int(module.main(rest) or 0)
     except CliError as exc:
