@@ -337,16 +337,24 @@ def test_realtime_mode_holds_the_last_command_and_measures_jitter(ros_context):
     ctrl = RecordingController(ros_context, "rt", lambda s, m: 20.0,
                                answers=lambda k: plant.drive.counters.accepted_commands < 100)
     ex = make_executor(ros_context, plant, ctrl.node, events=True)
-    plant.spin_realtime(ex, until=lambda: plant.drive.faulted or plant.plant.cycle > 20000)
+    # Ends at the watchdog fault; the cycle bound is only a timeout (10 min of wall clock): the drive
+    # stays disabled, without a watchdog, until the controller's first command arrives, however
+    # long discovery takes on a loaded machine.
+    plant.spin_realtime(ex, until=lambda: plant.drive.faulted or plant.plant.cycle > 600_000)
     d = plant.drive
     assert d.faulted and d.fault_reason is FaultReason.WATCHDOG  # silent controller, real-time watchdog
     assert d.counters.accepted_commands >= 1 and d.counters.missed_cycles >= 30
     p50, p99, jmax = plant.jitter_us()
     assert plant.start_lateness.n == plant.plant.cycle and 0.0 <= p50 <= p99 <= jmax
-    # Per cycle: the state goes out after the step began (both against the same deadline).
+    # Per cycle: the state goes out after the step began (both against the same deadline). A cycle
+    # that started more than 100 periods late (a stall of the loaded machine) restarts the schedule
+    # (schedule_resets): its state is measured against the new deadline, so it is left out.
     n = plant.plant.cycle
     assert plant.publish_lateness.n == n
-    assert np.all(plant.publish_lateness.values[:n] >= plant.start_lateness.values[:n])
+    start, publish = plant.start_lateness.values[:n], plant.publish_lateness.values[:n]
+    same_deadline = start <= 100 * plant.period_ns
+    assert np.count_nonzero(~same_deadline) <= plant.schedule_resets
+    assert np.all(publish[same_deadline] >= start[same_deadline])
     # The controller's round trip: once per answered cycle (late answers included).
     assert 1 <= plant.command_delay.n <= len(ctrl.sent)
     assert np.all(plant.command_delay.values[:plant.command_delay.n] > 0)
