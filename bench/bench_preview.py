@@ -8,7 +8,12 @@ Prints
    /jlo/state): FL+FF, and preview with the 250-cycle horizon -- its mean, its median, and the
    cycles that plan a pulse (one per pulse) separately -- plus the horizon's cost per cycle in the
    reference node (the incremental cache) and its (de)serialization;
-2. the lock-step ROS loop at 1 kHz, every node its own process (``ros2 run``): plant + reference +
+2. the same loop paced at 1 kHz (each cycle starts at its deadline, as the plant's realtime mode does):
+   the cycles whose update() alone takes longer than the 1 ms period (a deadline miss of the
+   controller) and the cycles the OS started more than a period late (scheduling, not the
+   controller) -- the planning runs in a worker thread and drives ``plan_delay_cycles`` later, so
+   no cycle should wait for it;
+3. the lock-step ROS loop at 1 kHz, every node its own process (``ros2 run``): plant + reference +
    FL+FF, and plant + reference publishing the horizon + preview, as real-time factors (simulated
    seconds per wall second; target >= 2x), with the raw ping-pong of bench_controller.py.
 
@@ -95,6 +100,54 @@ def offline_costs(seconds: float) -> None:
           f"decode {t_de * 1e6:.1f} us")
 
 
+def paced_misses(seconds: float) -> None:
+    """Offline loop paced at 1 kHz wall time: deadline misses of FL+FF and preview, side by side."""
+    from jlo_controller.core import FeedbackLinearizing, make_reference
+    from jlo_controller.core.offline import references_for
+    from jlo_controller.core.preview import Preview, horizon_values
+    from jlo_sim.core import kernel as K
+    from jlo_sim.core.params import PlantParams
+    from jlo_sim.core.plant import Plant
+
+    pp = PlantParams()
+    n = int(seconds * pp.control_rate_hz)
+    ref = make_reference("trapezoid_pulses")
+    refs = references_for(Plant(pp), ref, n)
+    ahead = horizon_values(ref, 0, n + H, pp.control_period_ns)
+    dt = pp.control_period_ns * 1e-9
+    print(f"\npaced at 1 kHz wall time, {seconds:g} s of pulses (the plan runs in preview's worker thread "
+          "meanwhile):")
+    for name, ctrl in (("FL+FF", FeedbackLinearizing()), ("preview", Preview())):
+        if hasattr(ctrl, "warm_up"):
+            ctrl.warm_up()
+        else:
+            ctrl.update(0.0, dt, np.zeros(6), np.zeros(2))
+        plant = Plant(pp)
+        ctrl.reset(plant.y[:K.N_MEAS].copy())
+        cost = np.empty(n)
+        late = 0
+        t_next = time.perf_counter() + 0.01
+        for k in range(n):
+            now = time.perf_counter()
+            if now > t_next + dt:  # the OS let us start more than a cycle late: count it, re-anchor
+                late += 1
+                t_next = now
+            while time.perf_counter() < t_next:
+                pass
+            meas = plant.y[:K.N_MEAS].copy()
+            t0 = time.perf_counter()
+            if ctrl.uses_horizon:
+                ctrl.set_horizon(k * pp.control_period_ns, ahead[k:k + H])
+            u = ctrl.update(k * dt, dt, meas, refs[k])
+            cost[k] = time.perf_counter() - t0
+            plant.step(u)
+            t_next += dt
+        over = int(np.sum(cost > dt))
+        print(f"  {name:8s} update() > 1 ms in {over:3d} of {n} cycles (p50 {np.median(cost) * 1e6:5.1f} us, "
+              f"p99.9 {np.percentile(cost, 99.9) * 1e6:7.1f} us, max {cost.max() * 1e3:6.2f} ms; "
+              f"{getattr(ctrl, 'plans', 0)} plans); cycles started > 1 cycle late: {late}")
+
+
 def ros_costs(cycles: int) -> None:
     import domain_coordinator
     import rclpy
@@ -163,8 +216,12 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--ros-cycles", type=int, default=4000)
     ap.add_argument("--no-ros", action="store_true")
+    ap.add_argument("--paced-seconds", type=float, default=5.0, help="seconds of the 1 kHz paced loop (0 = skip)")
     a = ap.parse_args()
+    print(f"load average at start: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
     offline_costs(a.seconds)
+    if a.paced_seconds > 0:
+        paced_misses(a.paced_seconds)
     if not a.no_ros:
         ros_costs(a.ros_cycles)
     return 0

@@ -90,3 +90,24 @@ def test_preview_without_the_horizon_topic_warns_and_runs_as_fl_ff(ros_context, 
     assert ctrl.horizon_missing >= N
     err = capfd.readouterr().err
     assert f"no {topics.REFERENCE_HORIZON} publisher" in err, err[-2000:]
+
+
+def test_a_plan_made_in_the_worker_thread_drives_exactly_plan_delay_cycles_later() -> None:
+    ref = _reference()
+    ahead = horizon_values(ref, 0, N + H, PERIOD_NS)
+    kd = int(np.flatnonzero(ahead != ahead[0])[0])  # first cycle whose reference departs
+    fl = simulate(Plant(PlantParams()), FeedbackLinearizing(), ref, N)
+    runs = []
+    for _ in range(2):
+        ctrl = Preview()
+        runs.append(simulate(Plant(PlantParams()), ctrl, ref, N, horizon=_horizon(ref)))
+        assert ctrl.plans == 1
+    p = ctrl.params
+    assert p.plan_delay_cycles > 1  # the default plans in the worker thread
+    k_apply = kd - p.plan_lead_cycles + p.plan_delay_cycles  # planned at kd - lead, drives from + D
+    diff = np.flatnonzero(runs[0].commands != fl.commands)
+    assert diff[0] == k_apply
+    assert np.array_equal(runs[0].commands, runs[1].commands)  # the thread changes nothing
+    sync = Preview(type(p)(plan_delay_cycles=1, plan_lead_cycles=p.plan_lead_cycles - p.plan_delay_cycles + 1))
+    rs = simulate(Plant(PlantParams()), sync, ref, N, horizon=_horizon(ref))
+    assert np.flatnonzero(rs.commands != fl.commands)[0] == kd - sync.params.plan_lead_cycles + 1

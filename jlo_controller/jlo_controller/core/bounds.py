@@ -334,7 +334,7 @@ def _slope(x: np.ndarray, r: np.ndarray, k: float, p: float, lam: float) -> np.n
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def gauss_newton(target: np.ndarray, r: np.ndarray, tau_se: np.ndarray, k: float, p: float, lam: float,
                  vdt: float, adt: float, h2: float, h1: float, t0: float, t1: float, n_tail: int,
                  max_iter: int, tol: float, qp_tol: float) -> tuple[np.ndarray, int, int]:

@@ -24,20 +24,20 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def push(hist: np.ndarray, count: int, value: float) -> int:
     """Append ``value`` to the ring buffer ``hist`` (``count`` values written so far); returns count + 1."""
     hist[count % hist.shape[0]] = value
     return count + 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _at(hist: np.ndarray, count: int, back: int) -> float:
     """The value written ``back`` cycles before the newest (back = 0: the newest)."""
     return hist[(count - 1 - back) % hist.shape[0]]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def stride_lag(hist: np.ndarray, count: int, p_min: int, p_max: int, window: int) -> int:
     """The lag P in [p_min, p_max] minimizing mean (theta(k - i) - theta(k - i - P))^2 over i < window;
     0 when the history is too short (count < p_max + window) or flat."""
@@ -59,7 +59,7 @@ def stride_lag(hist: np.ndarray, count: int, p_min: int, p_max: int, window: int
     return best_p
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def forecast(hist: np.ndarray, count: int, lag: int, n: int, blend: float) -> np.ndarray:
     """theta_e of the next ``n`` cycles (k + 1 .. k + n, k = the newest sample), see the module docstring;
     ``lag`` = 0 (or n >= lag): the newest value held."""

@@ -10,7 +10,12 @@ cycle it runs as FL+FF on the reference alone and counts the cycle (``horizon_mi
 
 The planner (an ASSUMPTION beyond the thesis, which has no preview controller). When the horizon
 shows the reference departing from its current value within the next ``plan_lead_cycles``
-cycles and no plan covers the cycle, the motor trajectory of cycles k+1 .. k+H-1 is optimized as
+cycles and no plan covers the cycle, the motor trajectory of cycles k+1 .. k+H-1 is optimized
+(:func:`compute_plan`, from copies of cycle k's inputs, in a worker thread) and drives from cycle
+k + ``plan_delay_cycles`` on: a plan costs several milliseconds, more than a 1 kHz cycle, so it is
+spread over the lead cycles instead of stalling one. The cycle k + D takes the result, waiting only
+if the worker is not done; since the plan depends on its inputs alone, lock-step, realtime and
+offline runs apply the same plan at the same cycle (bit for bit). It is optimized as
 the preview floor does (:mod:`.bounds`: Gauss-Newton over the limit-constrained banded QP, the
 limits scaled by ``limit_margin`` to leave the drive's own lag, Eq. 3.4, some room), with the
 controller's own model (Eq. 4.3 spring, Eq. 5.5 moment arm, Eq. 4.2/5.2 wearer) along a forecast of
@@ -19,7 +24,9 @@ the angle one measured stride ago predicts the next 0.25 s; ``wearer_forecast: h
 wearer at its value when the plan is made). The plan, turned into a torque, tau_plan,k = r_k k
 (lambda x_plan,k)^p - tau_se,k, and its rate replace [tau_des, d tau_des/dt]
 as the reference of the FL+FF law for the cycles it covers (the law's feedforward then adds the
-wearer's actual torque, Eq. 5.3). So before the pulse the plan pre-loads the spring a little
+wearer's actual torque, Eq. 5.3), and the command gets the planned acceleration and jerk through
+the drive's velocity loop inverted (Eq. 3.4: u = v + (a1 a + j) / a0; ``drive_lag_compensation``,
+an ASSUMPTION: the controller knows the identified loop). So before the pulse the plan pre-loads the spring a little
 (the error it costs is what the floor trades against the lag it saves), and with an empty or
 flat horizon the controller is FL+FF exactly (bit for bit: the same compiled law on the same
 inputs).
@@ -27,7 +34,10 @@ inputs).
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,7 +64,7 @@ from .references import Reference
 _PLANT = PlantParams()
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def wearer_along(theta_e: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(r, tau_s,e) of the controller's model (Eqs. 5.5, 4.2/5.2) along an ankle-angle trajectory."""
     n = theta_e.shape[0]
@@ -90,19 +100,30 @@ def parse_horizon_label(label: str) -> int | None:
 class PreviewParams(FeedbackLinearizingParams):
     """Parameters of ``preview``: the FL+FF tracker's (``kp_per_s``, ``model``, ...) and the planner's."""
 
-    plan_lead_cycles: int = param(80, lo=1, hi=100000,
-                                  doc="plan when the horizon shows the reference departing within this many cycles")
+    plan_lead_cycles: int = param(110, lo=1, hi=100000,
+                                  doc="plan when the horizon shows the reference departing within this many cycles "
+                                      "(the plan drives plan_delay_cycles later: 80 cycles ahead of the departure)")
     departure_threshold_nm: float = param(1e-6, lo=0.0, lo_open=True,
                                           doc="a horizon sample this far from the current reference departs [Nm]")
     velocity_limit_rad_s: float = param(_PLANT.motor.velocity_limit_rad_s, lo=0.0, lo_open=True,
                                         doc="motor velocity limit the plan respects [rad/s] (Sec. 5.2)")
     acceleration_limit_rad_s2: float = param(_PLANT.motor.acceleration_limit_rad_s2, lo=0.0, lo_open=True,
                                              doc="motor acceleration limit the plan respects [rad/s^2] (Sec. 3.2)")
-    limit_margin: float = param(0.8, lo=0.1, hi=1.0,
+    limit_margin: float = param(0.85, lo=0.1, hi=1.0,
                                 doc="the plan uses this share of both limits (room for the drive's lag, Eq. 3.4, "
-                                    "and the feedback); 0.8: the best of 0.75-0.85 on the 92 s pulse "
-                                    "experiment with the periodic wearer forecast (docs/experiments.md)")
-    plan_iterations: int = param(10, lo=1, hi=1000, doc="Gauss-Newton iterations of a plan at most")
+                                    "and the feedback); 0.85: the best of 0.8-0.9 on the 92 s pulse "
+                                    "experiment (docs/experiments.md)")
+    drive_lag_compensation: bool = param(True, doc="add the planned acceleration and jerk through the drive's "
+                                                   "velocity loop (Eq. 3.4) inverted to the command")
+    drive_a1_per_s: float = param(_PLANT.motor.tf_a1_per_s, lo=0.0, lo_open=True,
+                                  doc="2 zeta omega_n of the velocity loop the compensation inverts (Eq. 3.4) [1/s]")
+    drive_a0_per_s2: float = param(_PLANT.motor.tf_a0_per_s2, lo=0.0, lo_open=True,
+                                   doc="omega_n^2 of the velocity loop the compensation inverts (Eq. 3.4) [1/s^2]")
+    plan_iterations: int = param(3, lo=1, hi=1000, doc="Gauss-Newton iterations of a plan at most (3: as good "
+                                                       "as 10 on the pulse experiment, a third of the cost)")
+    plan_delay_cycles: int = param(30, lo=1, hi=1000,
+                                   doc="a plan made at cycle k drives from cycle k + D on, computed meanwhile in a "
+                                       "worker thread (1: made and applied in the cycle's own thread)")
     wearer_forecast: str = param("periodic", choices=("periodic", "hold"),
                                  doc="the wearer over a plan: 'periodic' = the ankle angle of one stride ago "
                                      "(stride estimated from the measured angle, core/gait_forecast.py), "
@@ -112,6 +133,69 @@ class PreviewParams(FeedbackLinearizingParams):
     forecast_window_s: float = param(0.3, lo=0.01, doc="history the stride estimate matches [s]")
     forecast_blend_s: float = param(0.05, lo=1e-4,
                                     doc="time constant over which the forecast's offset to one stride ago fades [s]")
+
+
+_Plan = tuple[np.ndarray, np.ndarray, np.ndarray, int, int]  # tau, dtau, du, first cycle, stride lag
+
+
+@njit(cache=True, nogil=True)
+def departs(h: np.ndarray, lead: int, threshold: float) -> bool:
+    """Does the horizon depart from its first value within the next ``lead`` cycles?"""
+    for j in range(1, min(lead + 1, h.shape[0])):
+        if abs(h[j] - h[0]) > threshold:
+            return True
+    return False
+
+
+def _wearer_now(pr: PreviewParams, p: np.ndarray, meas: np.ndarray) -> tuple[float, float]:
+    r = moment_arm_m(meas[1], p[F_GEO_A], p[F_GEO_B], p[F_GEO_ALPHA], p[F_GEO_BETA])
+    dr = moment_arm_derivative_m_rad(meas[1], p[F_GEO_A], p[F_GEO_B], p[F_GEO_ALPHA], p[F_GEO_BETA])
+    tse = 0.0
+    if pr.feedforward:
+        tse, _ = load_torque_and_rate(meas[1], meas[3], r, dr, p)
+    return float(r), float(tse)
+
+
+def compute_plan(pr: PreviewParams, p: np.ndarray, cycle: int, dt: float, meas: np.ndarray, h: np.ndarray,
+                 hist: np.ndarray, hist_n: int, fsize: tuple[int, int, int, float]) -> _Plan | None:
+    """The plan made at ``cycle`` (see the module docstring) from the measurement, the horizon and the
+    ankle-angle history of that cycle; None when there is nothing to plan. Pure: reads only its
+    arguments, so it gives the same plan in whichever thread it runs."""
+    sm = pr.model.spring
+    r0, tse0 = _wearer_now(pr, p, meas)
+    if not (r0 > 1e-3) or h.shape[0] < 3:
+        return None
+    m = bounds.FloorModel(pr.velocity_limit_rad_s * pr.limit_margin, pr.acceleration_limit_rad_s2 * pr.limit_margin,
+                          sm.power_law_k, sm.power_law_p, sm.screw_ratio_m_rad, dt)
+    target = h[1:]
+    n = target.shape[0]
+    # the wearer over the plan: (r, tau_s,e) of the controller's model along the forecast ankle angle
+    lag = 0
+    if pr.wearer_forecast == "periodic":
+        lag = G.stride_lag(hist, hist_n, fsize[0], fsize[1], fsize[2])
+    rr, tse = wearer_along(G.forecast(hist, hist_n, lag, n, fsize[3]), p)
+    if not pr.feedforward:
+        tse = np.zeros(n)
+    # where the motor is, in the planner's model: the position that gives the measured torque
+    x1 = float(bounds.tracking_position(np.array([meas[5]]), np.array([r0]), np.array([tse0]), m)[0])
+    v = max(-m.velocity_limit_rad_s, min(m.velocity_limit_rad_s, float(meas[2])))
+    x2 = x1 - v * dt
+    x, _ = bounds.solve_window(target, rr, tse, m, (x2, x1), max_iter=pr.plan_iterations, tol=1e-6,
+                               strict=False, qp_tol=1e-6)
+    tau = bounds.torque(x, rr, tse, m)
+    # its rate by central differences of the planned tau_s (the spring's and the forecast wearer's change)
+    te = np.concatenate([[float(meas[5])], tau, [tau[-1]]])
+    dtau = (te[2:] - te[:-2]) / (2.0 * dt)
+    # the drive's velocity loop (Eq. 3.4, a0 / (s^2 + a1 s + a0)) inverted along the plan: the command
+    # that makes the motor's velocity follow the planned one is v + (a1 a + j) / a0 (a, j: the planned
+    # acceleration and jerk at the cycle, by differences of the planned positions)
+    du = np.zeros(n)
+    if pr.drive_lag_compensation:
+        z = np.concatenate([[x1], x, [x[-1], x[-1]]])  # z[j] = position of cycle `cycle` + j
+        acc = (z[2:-1] - 2.0 * z[1:-2] + z[:-3]) / dt ** 2
+        jerk = (z[3:] - 3.0 * z[2:-1] + 3.0 * z[1:-2] - z[:-3]) / dt ** 3
+        du = (pr.drive_a1_per_s * acc + jerk) / pr.drive_a0_per_s2
+    return tau, dtau, du, cycle + 1, lag
 
 
 class Preview(FeedbackLinearizing):
@@ -126,6 +210,7 @@ class Preview(FeedbackLinearizing):
         super().__init__(params)
         self._fl = feedback_linearizing_law
         self._ref = np.zeros(2)
+        self._pool: ThreadPoolExecutor | None = None
         self._h: np.ndarray | None = None
         self._h_stamp = -1
         self.reset(np.zeros(6))
@@ -136,7 +221,11 @@ class Preview(FeedbackLinearizing):
         self.state[:] = 0.0
         self._plan_tau = np.zeros(0)
         self._plan_dtau = np.zeros(0)
+        self._plan_du = np.zeros(0)
         self._plan_first = -1  # cycle of _plan_tau[0]
+        self._plan_apply = -1  # first cycle the plan drives
+        self._pending: Future[_Plan | None] | None = None  # a plan being made in the worker thread
+        self._pending_apply = -1
         self._setup_forecast(_PLANT.control_period_ns * 1e-9)
 
     def _setup_forecast(self, dt: float) -> None:
@@ -158,6 +247,8 @@ class Preview(FeedbackLinearizing):
         h = np.zeros(12)
         h[6:] = 1.0
         self._plan(0, 1e-3, np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), h)
+        departs(h, 3, 1e-6)
+        G.push(np.zeros(2), 0, 0.0)
         self.plans = 0
         self.reset(np.zeros(6))
         self._fl(0.0, 1e-3, np.zeros(6), np.zeros(2), self.params_array, self.state)
@@ -169,53 +260,22 @@ class Preview(FeedbackLinearizing):
         self._h = None if values is None else np.asarray(values, dtype=np.float64)
 
     # ---- planning -----------------------------------------------------------------------------
-    def _wearer(self, meas: np.ndarray) -> tuple[float, float]:
-        p = self.params_array
-        r = moment_arm_m(meas[1], p[F_GEO_A], p[F_GEO_B], p[F_GEO_ALPHA], p[F_GEO_BETA])
-        dr = moment_arm_derivative_m_rad(meas[1], p[F_GEO_A], p[F_GEO_B], p[F_GEO_ALPHA], p[F_GEO_BETA])
-        tse = 0.0
-        if self.params.feedforward:
-            tse, _ = load_torque_and_rate(meas[1], meas[3], r, dr, p)
-        return float(r), float(tse)
+    def _job(self, cycle: int, dt: float, meas: np.ndarray, h: np.ndarray) -> Callable[[], _Plan | None]:
+        """The plan of cycle ``cycle`` as a job that reads only copies (it may run in the worker thread)."""
+        hist = self._hist.copy()
+        return functools.partial(compute_plan, self.params, self.params_array.copy(), cycle, dt, meas.copy(),
+                                 h.copy(), hist, self._hist_n, (self._f_pmin, self._f_pmax, self._f_win, self._f_blend))
 
-    def _forecast(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """(r, tau_s,e) of the next n cycles in the controller's model, from the forecast ankle angle."""
-        lag = 0
-        if self.params.wearer_forecast == "periodic":
-            lag = G.stride_lag(self._hist, self._hist_n, self._f_pmin, self._f_pmax, self._f_win)
-        self.stride_lag = lag
-        theta = G.forecast(self._hist, self._hist_n, lag, n, self._f_blend)
-        if not self.params.feedforward:
-            r, _ = wearer_along(theta, self.params_array)
-            return r, np.zeros(n)
-        return wearer_along(theta, self.params_array)
+    def _install(self, plan: _Plan | None, apply_from: int) -> None:
+        if plan is None:
+            return
+        self._plan_tau, self._plan_dtau, self._plan_du, self._plan_first, self.stride_lag = plan
+        self._plan_apply = max(apply_from, self._plan_first)
+        self.plans += 1
 
     def _plan(self, cycle: int, dt: float, meas: np.ndarray, h: np.ndarray) -> None:
-        pr = self.params
-        sm = pr.model.spring
-        r0, tse0 = self._wearer(meas)
-        if not (r0 > 1e-3) or h.shape[0] < 3:
-            return
-        m = bounds.FloorModel(pr.velocity_limit_rad_s * pr.limit_margin,
-                              pr.acceleration_limit_rad_s2 * pr.limit_margin,
-                              sm.power_law_k, sm.power_law_p, sm.screw_ratio_m_rad, dt)
-        target = h[1:]
-        n = target.shape[0]
-        rr, tse = self._forecast(n)
-        # where the motor is, in the planner's model: the position that gives the measured torque
-        x1 = float(bounds.tracking_position(np.array([meas[5]]), np.array([r0]), np.array([tse0]), m)[0])
-        v = float(meas[2])
-        v = max(-m.velocity_limit_rad_s, min(m.velocity_limit_rad_s, v))
-        x2 = x1 - v * dt
-        x, _ = bounds.solve_window(target, rr, tse, m, (x2, x1), max_iter=pr.plan_iterations, tol=1e-6,
-                                   strict=False, qp_tol=1e-6)
-        tau = bounds.torque(x, rr, tse, m)
-        # its rate by central differences of the planned tau_s (the spring's and the forecast wearer's change)
-        te = np.concatenate([[float(meas[5])], tau, [tau[-1]]])
-        self._plan_tau = tau
-        self._plan_dtau = (te[2:] - te[:-2]) / (2.0 * dt)
-        self._plan_first = cycle + 1
-        self.plans += 1
+        """Plan at ``cycle`` in this thread and apply it from the next cycle (what warm_up compiles)."""
+        self._install(self._job(cycle, dt, meas, h)(), cycle + 1)
 
     def update(self, t_s: float, dt_s: float, measurement: np.ndarray, reference: np.ndarray) -> float:
         cycle = int(round(t_s / dt_s))
@@ -227,18 +287,33 @@ class Preview(FeedbackLinearizing):
             self._setup_forecast(dt_s)
         if math.isfinite(measurement[1]):
             self._hist_n = G.push(self._hist, self._hist_n, float(measurement[1]))
+        if self._pending is not None and cycle >= self._pending_apply:
+            # the plan made D cycles ago: its result (waits only if the worker is not done yet; the plan
+            # depends only on its inputs, so lock-step, realtime and offline runs apply the same plan)
+            self._install(self._pending.result(), self._pending_apply)
+            self._pending = None
         i = cycle - self._plan_first
-        covered = self._plan_first >= 0 and 0 <= i < self._plan_tau.shape[0]
-        if not covered and h is not None and h.shape[0] > 1 and math.isfinite(measurement[5]):
-            lead = min(self.params.plan_lead_cycles + 1, h.shape[0])
-            if np.any(np.abs(h[1:lead] - h[0]) > self.params.departure_threshold_nm):
-                self._plan(cycle, dt_s, measurement, h)
-                i = cycle - self._plan_first
-                covered = self._plan_first >= 0 and 0 <= i < self._plan_tau.shape[0]
+        covered = self._plan_first >= 0 and self._plan_apply <= cycle and i < self._plan_tau.shape[0]
+        if (not covered and self._pending is None and h is not None and h.shape[0] > 1
+                and math.isfinite(measurement[5])
+                and departs(h, self.params.plan_lead_cycles, self.params.departure_threshold_nm)):
+            job = self._job(cycle, dt_s, measurement, h)
+            d = self.params.plan_delay_cycles
+            if d <= 1:
+                self._install(job(), cycle + 1)
+            else:
+                if self._pool is None:
+                    self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="preview-plan")
+                self._pending = self._pool.submit(job)
+                self._pending_apply = cycle + d
         if covered:
             self._ref[0] = self._plan_tau[i]
             self._ref[1] = self._plan_dtau[i]
-            return self._fl(t_s, dt_s, measurement, self._ref, self.params_array, self.state)
+            u = self._fl(t_s, dt_s, measurement, self._ref, self.params_array, self.state)
+            if self._plan_du[i] != 0.0:
+                lim = self.params.command_limit_rad_s
+                u = max(-lim, min(lim, u + self._plan_du[i]))
+            return u
         return self._fl(t_s, dt_s, measurement, reference, self.params_array, self.state)
 
     @property
