@@ -132,8 +132,9 @@ def paced_misses(seconds: float) -> None:
             if now > t_next + dt:  # the OS let us start more than a cycle late: count it, re-anchor
                 late += 1
                 t_next = now
-            while time.perf_counter() < t_next:
-                pass
+            wait = t_next - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)  # sleeping releases the GIL, as a node waiting in its executor does
             meas = plant.y[:K.N_MEAS].copy()
             t0 = time.perf_counter()
             if ctrl.uses_horizon:
