@@ -6,20 +6,20 @@ rosbag2_bagfile_information:
     jlo.recorder: jlo_msgs_py.bag
     jlo.written_messages: '9331'
   duration:
-    nanoseconds: 2099827845
+    nanoseconds: 4437906974
   files:
   - duration:
-      nanoseconds: 2099827845
+      nanoseconds: 4437906974
     message_count: 9331
     path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797430327743373622
+      nanoseconds_since_epoch: 1797453999912189079
   message_count: 9331
   relative_file_paths:
   - bag.mcap
-  ros_distro: rosbags
+  ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797430327743373622
+    nanoseconds_since_epoch: 1797453999912189079
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 3100

@@ -20,6 +20,8 @@ plant:
       screw_lead_m: 0.005
       cable_mass_kg: 0.0
       gravity_m_s2: 9.81
+      position_limit_mode: decelerate
+      acceleration_limit_mode: motion
     spring:
       motor_side_model: power_law
       power_law_k: 49039.0
@@ -64,6 +66,14 @@ plant:
       loadcell_offset_nm: 0.0
       motor_encoder_counts_per_rev: 0
       ankle_encoder_counts_per_rev: 0
+    wearer:
+      coupling_per_nm_s: 0.12
+      prc_advance_phase: 0.5
+      prc_delay_phase: 0.15
+      prc_delay_ratio: 0.5
+      prc_concentration: 4.0
+      stride_noise_cv: 0.01
+      seed: 0
     node:
       mode: lockstep
       max_cycles: 3250

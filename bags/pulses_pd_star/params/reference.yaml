@@ -12,6 +12,7 @@ reference:
       count: 0
       trigger: time
       trigger_phase: 0.5
+      phase_source: truth
     step:
       amplitude_nm: 1.0
       time_s: 0.1
@@ -35,3 +36,4 @@ reference:
     node:
       lead_cycles: 20
       control_rate_hz: 1000.0
+      horizon_cycles: 0
