@@ -167,8 +167,14 @@ def test_every_scenario_short_offline_writes_its_outputs(tmp_path) -> None:
     # The short version of each checked-in scenario through the command line (offline core):
     # one results entry per scenario, finite scores for every controller, every plot it names.
     out = tmp_path / "all"
-    # --workers 0: the sweep in-process (its Dask path, the command line's default, is tests/test_batch.py's)
-    assert experiment_main(["all", "--offline-only", "--short", "--quiet", "--workers", "0", "-o", str(out)]) == 0
+    # --workers 0: the sweep in-process (its Dask path, the command line's default, is tests/test_batch.py's).
+    # The entrainment scenarios only have to write their folders here; their short runs (60 runs of
+    # 40 strides, the slowest part of this test) are tests/test_entrainment.py's, so here one initial
+    # phase, 5 strides and one virtual subject (the entrainment.* keys are unused by the others).
+    few = ["--set", "entrainment.short_strides=5", "--set", "entrainment.initial_phases=[0.5]",
+           "--set", "entrainment.population.short_subjects=1"]
+    assert experiment_main(["all", "--offline-only", "--short", "--quiet", "--workers", "0", *few,
+                            "-o", str(out)]) == 0
     data = {s["name"]: s for s in json.loads((out / "results.json").read_text())["scenarios"]}
     # the entrainment scenarios (issue 12) write their own folders (tests/test_entrainment.py)
     entrainment = {n for n in available_scenarios() if load_scenario(n).entrainment.detunings_ms}
