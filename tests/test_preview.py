@@ -6,7 +6,7 @@ import numpy as np
 from controller_util import CycleRecorder, overrides, plant_node, running
 from jlo_controller.controller_node import ControllerNode
 from jlo_controller.core import FeedbackLinearizing, create, make_reference, simulate
-from jlo_controller.core.preview import Preview, horizon_values
+from jlo_controller.core.preview import Preview, PreviewParams, horizon_values
 from jlo_controller.reference_node import ReferenceNode
 from jlo_sim.core import kernel as K
 from jlo_sim.core.params import PlantParams
@@ -111,3 +111,15 @@ def test_a_plan_made_in_the_worker_thread_drives_exactly_plan_delay_cycles_later
     sync = Preview(type(p)(plan_delay_cycles=1, plan_lead_cycles=p.plan_lead_cycles - p.plan_delay_cycles + 1))
     rs = simulate(Plant(PlantParams()), sync, ref, N, horizon=_horizon(ref))
     assert np.flatnonzero(rs.commands != fl.commands)[0] == kd - sync.params.plan_lead_cycles + 1
+
+
+def test_inverting_the_drives_velocity_loop_along_the_plan_tracks_it_better() -> None:
+    # Eq. 3.4 inverted along the planned positions (drive_lag_compensation): the motor's velocity
+    # follows the plan's instead of lagging it at every change of acceleration
+    ref = _reference()
+    sse = {}
+    for comp in (True, False):
+        ctrl = Preview(PreviewParams(drive_lag_compensation=comp))
+        sse[comp] = _sse(simulate(Plant(PlantParams()), ctrl, ref, N, horizon=_horizon(ref)))
+        assert ctrl.plans == 1
+    assert sse[True] < 0.95 * sse[False], sse
