@@ -123,3 +123,15 @@ def test_inverting_the_drives_velocity_loop_along_the_plan_tracks_it_better() ->
         sse[comp] = _sse(simulate(Plant(PlantParams()), ctrl, ref, N, horizon=_horizon(ref)))
         assert ctrl.plans == 1
     assert sse[True] < 0.95 * sse[False], sse
+
+
+def test_a_reference_that_keeps_departing_is_planned_back_to_back() -> None:
+    # the next plan is made plan_delay_cycles before the driving one ends, so it takes over at once
+    ref = make_reference("sine", amplitude_nm=2.0, frequency_hz=2.0)
+    n = 1500
+    ahead = horizon_values(ref, 0, n + H, PERIOD_NS)
+    ctrl = Preview()
+    simulate(Plant(PlantParams()), ctrl, ref, n, horizon=lambda k: ahead[k:k + H])
+    d = ctrl.params.plan_delay_cycles
+    span = H - 1 - d  # a plan made at k drives k + D .. k + H - 1; the next is made at k + H - 1 - D
+    assert ctrl.plans == len(range(0, n - d, span))

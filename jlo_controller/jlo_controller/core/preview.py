@@ -294,11 +294,13 @@ class Preview(FeedbackLinearizing):
             self._pending = None
         i = cycle - self._plan_first
         covered = self._plan_first >= 0 and self._plan_apply <= cycle and i < self._plan_tau.shape[0]
-        if (not covered and self._pending is None and h is not None and h.shape[0] > 1
+        d = self.params.plan_delay_cycles
+        # plan when no plan drives, or when the one that drives ends before a new one could take over
+        ending = covered and d > 1 and self._plan_first + self._plan_tau.shape[0] - cycle <= d
+        if ((not covered or ending) and self._pending is None and h is not None and h.shape[0] > 1
                 and math.isfinite(measurement[5])
                 and departs(h, self.params.plan_lead_cycles, self.params.departure_threshold_nm)):
             job = self._job(cycle, dt_s, measurement, h)
-            d = self.params.plan_delay_cycles
             if d <= 1:
                 self._install(job(), cycle + 1)
             else:
