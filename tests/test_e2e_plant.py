@@ -60,13 +60,12 @@ def test_ros2_run_plant_lockstep_against_controller_in_another_process(ros_conte
     assert np.array_equal(ctrl.trajectory(0, n), offline_closed_loop(params, pulse_law, n))
 
 
-@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
-def test_ctrl_c_of_a_running_plant_and_controller_is_a_clean_exit(ros_context, sig: str):
-    """SIGINT (Ctrl-C) or SIGTERM (what ``kill`` and process supervisors send) to ``ros2 run
-    jlo_sim plant`` and ``ros2 run jlo_controller pd_star`` while they run the loop flat out: a
-    callback is nearly always running then, and its publish races the shutdown. Both must exit
-    with 0 and print no traceback or fatal callback error (jlo_msgs_py.termination: SIGTERM does
-    what Ctrl-C does)."""
+def test_ctrl_c_of_a_running_plant_and_controller_is_a_clean_exit(ros_context):
+    """SIGTERM (what ``kill`` and process supervisors send) to ``ros2 run jlo_sim plant`` and SIGINT
+    (Ctrl-C) to ``ros2 run jlo_controller pd_star`` while they run the loop flat out: a callback is
+    nearly always running then, and its publish races the shutdown. Both must exit with 0 and print
+    no traceback or fatal callback error (jlo_msgs_py.termination: SIGTERM does what Ctrl-C does;
+    one run covers both signals)."""
     import signal
 
     from jlo_controller.reference_node import ReferenceNode
@@ -88,8 +87,8 @@ def test_ctrl_c_of_a_running_plant_and_controller_is_a_clean_exit(ros_context, s
         assert spin_until(ex, lambda: len(set(stamps)) >= 500 or plant.poll() is not None
                           or ctrl.poll() is not None, timeout_s=120.0)
         assert len(set(stamps)) >= 500, "the loop never ran"
-        for proc in (plant, ctrl):
-            proc.send_signal(getattr(signal, sig))
+        for proc, sig in ((plant, signal.SIGTERM), (ctrl, signal.SIGINT)):
+            proc.send_signal(sig)
         spin_until(ex, lambda: plant.poll() is not None and ctrl.poll() is not None, timeout_s=30.0)
     finally:
         outs = [stop_process(p) for p in (plant, ctrl)]
