@@ -6,7 +6,7 @@ import numpy as np
 from controller_util import CycleRecorder, overrides, plant_node, running
 from jlo_controller.controller_node import ControllerNode
 from jlo_controller.core import FeedbackLinearizing, create, make_reference, simulate
-from jlo_controller.core.preview import Preview, horizon_values
+from jlo_controller.core.preview import Preview, PreviewParams, horizon_values
 from jlo_controller.reference_node import ReferenceNode
 from jlo_sim.core import kernel as K
 from jlo_sim.core.params import PlantParams
@@ -90,3 +90,48 @@ def test_preview_without_the_horizon_topic_warns_and_runs_as_fl_ff(ros_context, 
     assert ctrl.horizon_missing >= N
     err = capfd.readouterr().err
     assert f"no {topics.REFERENCE_HORIZON} publisher" in err, err[-2000:]
+
+
+def test_a_plan_made_in_the_worker_thread_drives_exactly_plan_delay_cycles_later() -> None:
+    ref = _reference()
+    ahead = horizon_values(ref, 0, N + H, PERIOD_NS)
+    kd = int(np.flatnonzero(ahead != ahead[0])[0])  # first cycle whose reference departs
+    fl = simulate(Plant(PlantParams()), FeedbackLinearizing(), ref, N)
+    runs = []
+    for _ in range(2):
+        ctrl = Preview()
+        runs.append(simulate(Plant(PlantParams()), ctrl, ref, N, horizon=_horizon(ref)))
+        assert ctrl.plans == 1
+    p = ctrl.params
+    assert p.plan_delay_cycles > 1  # the default plans in the worker thread
+    k_apply = kd - p.plan_lead_cycles + p.plan_delay_cycles  # planned at kd - lead, drives from + D
+    diff = np.flatnonzero(runs[0].commands != fl.commands)
+    assert diff[0] == k_apply
+    assert np.array_equal(runs[0].commands, runs[1].commands)  # the thread changes nothing
+    sync = Preview(type(p)(plan_delay_cycles=1, plan_lead_cycles=p.plan_lead_cycles - p.plan_delay_cycles + 1))
+    rs = simulate(Plant(PlantParams()), sync, ref, N, horizon=_horizon(ref))
+    assert np.flatnonzero(rs.commands != fl.commands)[0] == kd - sync.params.plan_lead_cycles + 1
+
+
+def test_inverting_the_drives_velocity_loop_along_the_plan_tracks_it_better() -> None:
+    # Eq. 3.4 inverted along the planned positions (drive_lag_compensation): the motor's velocity
+    # follows the plan's instead of lagging it at every change of acceleration
+    ref = _reference()
+    sse = {}
+    for comp in (True, False):
+        ctrl = Preview(PreviewParams(drive_lag_compensation=comp))
+        sse[comp] = _sse(simulate(Plant(PlantParams()), ctrl, ref, N, horizon=_horizon(ref)))
+        assert ctrl.plans == 1
+    assert sse[True] < 0.95 * sse[False], sse
+
+
+def test_a_reference_that_keeps_departing_is_planned_back_to_back() -> None:
+    # the next plan is made plan_delay_cycles before the driving one ends, so it takes over at once
+    ref = make_reference("sine", amplitude_nm=2.0, frequency_hz=2.0)
+    n = 1500
+    ahead = horizon_values(ref, 0, n + H, PERIOD_NS)
+    ctrl = Preview()
+    simulate(Plant(PlantParams()), ctrl, ref, n, horizon=lambda k: ahead[k:k + H])
+    d = ctrl.params.plan_delay_cycles
+    span = H - 1 - d  # a plan made at k drives k + D .. k + H - 1; the next is made at k + H - 1 - D
+    assert ctrl.plans == len(range(0, n - d, span))
