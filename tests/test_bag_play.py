@@ -187,7 +187,11 @@ def test_topics_remap_start_offset_and_clock(ros_context, bags) -> None:
     # cycle k is logged at (k + 1) ms; the offset skips log times before first + 100 ms
     assert got == [k * MS for k in range(100, 200)]
     assert stats.published == {topics.resolve(topics.STATE): 100}
-    assert clocks and all(101 * MS <= c <= 201 * MS for c in clocks) and clocks == sorted(clocks)
+    # /clock is the playback time: from the offset on, advancing with the wall clock (x rate 1) for
+    # as long as the play ran (stats.wall_s). It passes the last message's 200 ms only by how far
+    # the play fell behind its schedule, which a loaded machine decides (201 ms used to fail there).
+    end = 101 * MS + stats.wall_s * 1e9
+    assert clocks and all(101 * MS <= c <= end for c in clocks) and clocks == sorted(clocks), (clocks, end)
 
 
 def test_loop_plays_again(ros_context, bags) -> None:
