@@ -27,6 +27,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -34,13 +35,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 H = 250
 
 
-def offline_costs(seconds: float) -> None:
-    from jlo_controller.core import FeedbackLinearizing, make_reference
+def _pulse_inputs(seconds: float) -> tuple[Any, int, Any, np.ndarray, np.ndarray, float]:
+    """The pulse experiment's plant parameters, cycle count, reference, references and horizon (both benches)."""
+    from jlo_controller.core import make_reference
     from jlo_controller.core.offline import references_for
-    from jlo_controller.core.preview import Preview, horizon_values
-    from jlo_controller.horizon_io import HorizonWriter, decode_horizon
-    from jlo_controller.reference_node import _HorizonCache
-    from jlo_sim.core import kernel as K
+    from jlo_controller.core.preview import horizon_values
     from jlo_sim.core.params import PlantParams
     from jlo_sim.core.plant import Plant
 
@@ -49,7 +48,18 @@ def offline_costs(seconds: float) -> None:
     ref = make_reference("trapezoid_pulses")
     refs = references_for(Plant(pp), ref, n)
     ahead = horizon_values(ref, 0, n + H, pp.control_period_ns)
-    dt = pp.control_period_ns * 1e-9
+    return pp, n, ref, refs, ahead, pp.control_period_ns * 1e-9
+
+
+def offline_costs(seconds: float) -> None:
+    from jlo_controller.core import FeedbackLinearizing
+    from jlo_controller.core.preview import Preview
+    from jlo_controller.horizon_io import HorizonWriter, decode_horizon
+    from jlo_controller.reference_node import _HorizonCache
+    from jlo_sim.core import kernel as K
+    from jlo_sim.core.plant import Plant
+
+    pp, n, ref, refs, ahead, dt = _pulse_inputs(seconds)
     out = {}
     for name, ctrl in (("FL+FF", FeedbackLinearizing()), ("preview", Preview())):
         if hasattr(ctrl, "warm_up"):
@@ -102,19 +112,12 @@ def offline_costs(seconds: float) -> None:
 
 def paced_misses(seconds: float) -> None:
     """Offline loop paced at 1 kHz wall time: deadline misses of FL+FF and preview, side by side."""
-    from jlo_controller.core import FeedbackLinearizing, make_reference
-    from jlo_controller.core.offline import references_for
-    from jlo_controller.core.preview import Preview, horizon_values
+    from jlo_controller.core import FeedbackLinearizing
+    from jlo_controller.core.preview import Preview
     from jlo_sim.core import kernel as K
-    from jlo_sim.core.params import PlantParams
     from jlo_sim.core.plant import Plant
 
-    pp = PlantParams()
-    n = int(seconds * pp.control_rate_hz)
-    ref = make_reference("trapezoid_pulses")
-    refs = references_for(Plant(pp), ref, n)
-    ahead = horizon_values(ref, 0, n + H, pp.control_period_ns)
-    dt = pp.control_period_ns * 1e-9
+    pp, n, ref, refs, ahead, dt = _pulse_inputs(seconds)
     print(f"\npaced at 1 kHz wall time, {seconds:g} s of pulses (the plan runs in preview's worker thread "
           "meanwhile):")
     for name, ctrl in (("FL+FF", FeedbackLinearizing()), ("preview", Preview())):
