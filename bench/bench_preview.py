@@ -51,9 +51,18 @@ def _pulse_inputs(seconds: float) -> tuple[Any, int, Any, np.ndarray, np.ndarray
     return pp, n, ref, refs, ahead, pp.control_period_ns * 1e-9
 
 
-def offline_costs(seconds: float) -> None:
+def _warm_controllers(dt: float) -> tuple[tuple[str, Any], ...]:
+    """FL+FF and preview, compiled (preview's planner too) before any cycle is timed."""
     from jlo_controller.core import FeedbackLinearizing
     from jlo_controller.core.preview import Preview
+
+    fl, preview = FeedbackLinearizing(), Preview()
+    fl.update(0.0, dt, np.zeros(6), np.zeros(2))
+    preview.warm_up()
+    return (("FL+FF", fl), ("preview", preview))
+
+
+def offline_costs(seconds: float) -> None:
     from jlo_controller.horizon_io import HorizonWriter, decode_horizon
     from jlo_controller.reference_node import _HorizonCache
     from jlo_sim.core import kernel as K
@@ -61,11 +70,7 @@ def offline_costs(seconds: float) -> None:
 
     pp, n, ref, refs, ahead, dt = _pulse_inputs(seconds)
     out = {}
-    for name, ctrl in (("FL+FF", FeedbackLinearizing()), ("preview", Preview())):
-        if hasattr(ctrl, "warm_up"):
-            ctrl.warm_up()
-        else:
-            ctrl.update(0.0, dt, np.zeros(6), np.zeros(2))
+    for name, ctrl in _warm_controllers(dt):
         plant = Plant(pp)
         ctrl.reset(plant.y[:K.N_MEAS].copy())
         cost = np.empty(n)
@@ -112,19 +117,13 @@ def offline_costs(seconds: float) -> None:
 
 def paced_misses(seconds: float) -> None:
     """Offline loop paced at 1 kHz wall time: deadline misses of FL+FF and preview, side by side."""
-    from jlo_controller.core import FeedbackLinearizing
-    from jlo_controller.core.preview import Preview
     from jlo_sim.core import kernel as K
     from jlo_sim.core.plant import Plant
 
     pp, n, ref, refs, ahead, dt = _pulse_inputs(seconds)
     print(f"\npaced at 1 kHz wall time, {seconds:g} s of pulses (the plan runs in preview's worker thread "
           "meanwhile):")
-    for name, ctrl in (("FL+FF", FeedbackLinearizing()), ("preview", Preview())):
-        if hasattr(ctrl, "warm_up"):
-            ctrl.warm_up()
-        else:
-            ctrl.update(0.0, dt, np.zeros(6), np.zeros(2))
+    for name, ctrl in _warm_controllers(dt):
         plant = Plant(pp)
         ctrl.reset(plant.y[:K.N_MEAS].copy())
         cost = np.empty(n)
