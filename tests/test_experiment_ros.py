@@ -21,7 +21,13 @@ from rosutil import REPO, VENV_BIN, ros_env
 from jlo_msgs_py import topics as T
 
 SCENARIOS = ("pulses", "step_1nm", "switch_walking")
-SHORT_S = 1.5
+# Each run as short as its assertions allow (every ROS run costs start-up plus its cycles in
+# lock-step): pulses: the first pulse (0.5-0.6 s) and its tail, with the wearer's disturbance
+# before and after it (FL+FF's RMSE between pulses is 0.27-0.33 of FL's over 0.7-1.5 s, offline);
+# step_1nm: its own short run (the step at 0.1 s and the 0.45 s window after it); switch_walking:
+# the switch at 0.75 s, as in the full scenario between two pulses (after the first one's tail).
+SHORT_S = {"pulses": 1.0, "step_1nm": 0.6, "switch_walking": 1.0}
+SWITCH_AT_S = 0.75
 
 
 # The checked-in scenarios, with only the controllers each assertion needs (the suite must stay
@@ -37,11 +43,14 @@ def ros_results(tmp_path_factory: pytest.TempPathFactory) -> dict:
         doc = yaml.safe_load(scenario_path(name).read_text())
         doc["controllers"] = [c for c in doc["controllers"] if c["label"] in KEEP[name]]
         doc["thesis"] = {k: v for k, v in doc.get("thesis", {}).items() if k in KEEP[name]}
+        doc["short_duration_s"] = SHORT_S[name]
+        if "switch" in doc:
+            doc["switch"]["short_at_s"] = SWITCH_AT_S
         path = out / f"{name}.yaml"
         path.write_text(yaml.safe_dump(doc, sort_keys=False))
         files.append(str(path))
     cmd = [str(VENV_BIN / "ros2"), "run", "jlo_controller", "experiment", *files, "--short",
-           "--set", f"short_duration_s={SHORT_S}", "-o", str(out), "--timeout", "120"]
+           "-o", str(out), "--timeout", "120"]
     proc = subprocess.run(cmd, env=ros_env(), cwd=REPO, capture_output=True, text=True, timeout=280)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     data = json.loads((out / "results.json").read_text())
@@ -61,7 +70,7 @@ def test_ros_and_offline_paths_agree_exactly(ros_results: dict) -> None:
         assert sc["scored_from"] == "ros"
         for label, ag in sc["agreement"].items():
             assert ag["agree"], (sc["name"], label, ag)
-            assert ag["worst"] == 0.0 and ag["cycles"] == int(SHORT_S * 1000)
+            assert ag["worst"] == 0.0 and ag["cycles"] == int(SHORT_S[sc["name"]] * 1000)
             runs += 1
     assert runs == 2 + 1 + 1
     assert ros_results["stdout"].count("ROS and offline paths agree: max |diff| = 0 ") >= runs
@@ -83,13 +92,13 @@ def test_orderings_hold_when_scored_from_the_bags(ros_results: dict) -> None:
 def test_switch_bag_has_one_command_per_cycle_and_the_event(ros_results: dict) -> None:
     sw = ros_results["data"]["switch_walking"]
     (bag,) = sw["bags"].values()
-    n = int(SHORT_S * 1000)
+    n = int(SHORT_S["switch_walking"] * 1000)
     trace, info = bagtrace.trace_from_bag(bag, "switch", 1_000_000, n, ("PD*", "FL+FF"))
     # every cycle has a command, and every copy of a cycle's command is the same (re-answers of a
     # re-sent state): the plant never saw a gap or two different commands
     assert info["commands_per_cycle_min"] == 1
     (k,) = trace.switch_cycles
-    assert 0 < k < n
+    assert int(SWITCH_AT_S * 1000) <= k < n  # the manager's announced cycle, at or after the request
     assert np.all(trace.active[:k] == 0) and np.all(trace.active[k:] == 1)
     assert sw["agreement"]["PD* -> FL+FF"]["switch_cycles_ros"] == [k]
     events = info["switch_events"]
@@ -110,7 +119,7 @@ def test_outputs_of_the_ros_run(ros_results: dict) -> None:
         with BagReader(bag) as b:
             assert b.health.closed_cleanly, label
             for topic in bagtrace.PER_CYCLE:
-                assert b.topics[topic].message_count >= int(SHORT_S * 1000), (label, topic)
+                assert b.topics[topic].message_count >= int(SHORT_S["pulses"] * 1000), (label, topic)
 
 
 def test_bag_rows_are_refused_when_a_cycle_is_missing_or_ambiguous() -> None:
