@@ -259,22 +259,44 @@ def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context,
     assert "[left/plant] " in out and "[right/controller_manager] " in out and "Traceback" not in out
 
 
+def _alive(pid: int) -> bool:
+    """``pid`` exists and is not a zombie (an orphan's zombie waits for whoever reaps for pid 1)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 @pytest.mark.e2e
-def test_stack_launch_file_without_namespace_runs_and_stops_cleanly(ros_context, tmp_path: Path) -> None:
+def test_stack_launch_file_without_namespace_runs_and_its_nodes_end_when_the_front_is_killed(
+        ros_context, tmp_path: Path) -> None:
+    """The stack launch file closes the loop; a front SIGKILLed (no handler runs) takes its five
+    nodes with it (child_guard: each gets SIGTERM, which stops it as Ctrl-C does) instead of
+    leaving a plant spinning with ppid 1. The Ctrl-C path is the bilateral test's."""
     from rclpy.node import Node
 
     proc, log = _launch(tmp_path, "stack.launch.xml", "controller:=feedback_linearizing")
     node = Node("jlo_test_stack", context=ros_context)
     watch = Watch(node, "/")
     ex = make_executor(ros_context, node)
+    children: list[int] = []
     try:
         up = spin_until(ex, lambda: watch.closed_since(0) and watch.active == "feedback_linearizing",
                         timeout_s=120.0)
         assert up, (vars(watch), log.read_text()[-3000:])
         assert watch.sources == {"/feedback_linearizing"}
+        children = _children(proc.pid)
+        assert len(children) == 5, (children, log.read_text()[-3000:])
+        proc.kill()
+        proc.wait()
+        gone = spin_until(ex, lambda: not any(_alive(pid) for pid in children), timeout_s=60.0)
+        assert gone, [pid for pid in children if _alive(pid)]
     finally:
-        out = _interrupt(proc, log)
+        _interrupt(proc, log)
+        for pid in children:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
         ex.shutdown()
         node.destroy_node()
-    assert proc.returncode == 0, out[-3000:]
-    assert out.count("stopped (exit code 0)") == 5 and "[plant] " in out and "Traceback" not in out

@@ -6,6 +6,10 @@ reaches only this runner, which then stops the processes in start order: SIGINT 
 waits for them, with SIGTERM / SIGKILL for one that does not stop within its grace time. stdout and stderr of every
 process are merged and printed line by line with ``[<node label>] `` in front.
 
+Every node is started through :func:`..child_guard.guarded`: it gets SIGTERM (which acts like
+Ctrl-C in every executable of the stack) if this runner dies without stopping it, e.g. when it is
+SIGKILLed, instead of living on with ppid 1.
+
 Exit status: 0 after Ctrl-C/SIGINT/SIGTERM (everything stopped), or once every process has
 exited by itself with status 0; 1 if one exited with another status (the others keep running, as
 with launch; the runner ends when all are gone).
@@ -23,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+from ..child_guard import guarded
 from .parser import LaunchError, LaunchPlan, NodeSpec
 
 STOP_GRACE_S = 10.0  # SIGINT -> SIGTERM
@@ -75,7 +80,7 @@ class Runner:
 
     def start(self) -> None:
         for spec, cmd in zip(self.plan.nodes, self.commands, strict=True):
-            popen = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            popen = subprocess.Popen(guarded(cmd), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                      env=self.env, start_new_session=True)
             t = threading.Thread(target=self._pump, args=(spec.label, popen.stdout), daemon=True)
             t.start()
