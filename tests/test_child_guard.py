@@ -10,9 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from rosutil import REPO
-
 from jlo_msgs_py.child_guard import guarded
+from rosutil import REPO
 
 # The child: says it runs (after the exec, so the prctl is done), then waits; on SIGTERM it
 # writes which signal ended it.

@@ -80,8 +80,8 @@ class Runner:
 
     def start(self) -> None:
         for spec, cmd in zip(self.plan.nodes, self.commands, strict=True):
-            popen = subprocess.Popen(guarded(cmd), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                     env=self.env, start_new_session=True)
+            popen = subprocess.Popen(guarded(cmd), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, env=self.env, start_new_session=True)
             t = threading.Thread(target=self._pump, args=(spec.label, popen.stdout), daemon=True)
             t.start()
             self.procs.append(_Proc(spec, popen, t))
