@@ -24,8 +24,11 @@ def test_pulse_limit_short_offline(tmp_path) -> None:
     doc["thesis"] = {k: v for k, v in doc["thesis"].items() if k in KEEP}
     path = tmp_path / "pulse_limit.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    # --workers 0: the sweep in-process; the default, an embedded Dask cluster (two worker processes
+    # for two tasks: most of this test's time), is tests/test_batch.py's.
     cmd = [str(VENV_BIN / "ros2"), "run", "jlo_controller", "experiment", str(path), "--short", "--offline-only",
-           "--set", "short_duration_s=1.5", "--set", "sweep.short_runs=1", "-o", str(tmp_path / "out")]
+           "--set", "short_duration_s=1.5", "--set", "sweep.short_runs=1", "--workers", "0",
+           "-o", str(tmp_path / "out")]
     proc = subprocess.run(cmd, env=ros_env(), cwd=REPO, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     data = json.loads((tmp_path / "out" / "results.json").read_text())["scenarios"][0]
