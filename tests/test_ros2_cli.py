@@ -185,16 +185,23 @@ def test_lifecycle_get_set_list(ros_context):
 
     node = Managed("lc_demo", context=ros_context)
     with BackgroundSpin(ros_context, node):
-        assert ros2("lifecycle", "get", "/lc_demo").stdout.strip() == "unconfigured [1]"
-        listing = ros2("lifecycle", "list", "lc_demo").stdout
-        assert "- configure [1]" in listing and "Start: unconfigured" in listing
+        # queries that change nothing at once (each call is a process that starts rclpy and waits
+        # for discovery); the transition alone, then two calls that only see its result
+        got, listing, nodes = ros2_parallel(["lifecycle", "get", "/lc_demo"], ["lifecycle", "list", "lc_demo"],
+                                            ["lifecycle", "nodes", "--spin-time", "2"])
+        assert got.stdout.strip() == "unconfigured [1]", got.stdout + got.stderr
+        assert "- configure [1]" in listing.stdout and "Start: unconfigured" in listing.stdout
         res = ros2("lifecycle", "set", "/lc_demo", "configure")
         assert res.returncode == 0 and res.stdout.strip() == "Transitioning successful"
         assert node.configured == 1
-        assert ros2("lifecycle", "get", "/lc_demo").stdout.strip() == "inactive [2]"
-        bad = ros2("lifecycle", "set", "/lc_demo", "configure")  # not available when inactive
+        # a second configure is not available when inactive: refused, the state stays inactive
+        got, bad = ros2_parallel(["lifecycle", "get", "/lc_demo"], ["lifecycle", "set", "/lc_demo", "configure"])
+        assert got.stdout.strip() == "inactive [2]", got.stdout + got.stderr
         assert_one_line_error(bad, "configure", "activate [3]")
-        assert "/lc_demo" in until_output(["lifecycle", "nodes", "--spin-time", "2"], "/lc_demo").stdout.split()
+        assert node.configured == 1
+        if "/lc_demo" not in nodes.stdout.split():
+            nodes = until_output(["lifecycle", "nodes", "--spin-time", "2"], "/lc_demo")
+        assert "/lc_demo" in nodes.stdout.split()
     node.destroy_node()
 
 
