@@ -179,10 +179,11 @@ def load_torque_and_rate(theta_e: float, dtheta_e: float, r: float, dr: float, p
     return r * force, dr * dtheta_e * force + r * dforce_dx * dx_dt
 
 
-@njit(cache=True)
-def feedback_linearizing_law(t: float, dt: float, meas: np.ndarray, ref: np.ndarray, params: np.ndarray,
-                             state: np.ndarray) -> float:
-    """Eqs. 5.3-5.11 with the singular region handled (module docstring)."""
+@njit(cache=True, inline="always")
+def feedback_linearizing_step(t: float, dt: float, meas: np.ndarray, ref: np.ndarray, params: np.ndarray,
+                              state: np.ndarray) -> float:
+    """The body of :func:`feedback_linearizing_law`, inlined where it is called: the per-law offline loops
+    (``core/loops.py``) call it directly, the law (ROS node, any other caller) wraps it."""
     theta_e = meas[1]
     dtheta_e = meas[3]
     tau_s = meas[5]
@@ -254,6 +255,14 @@ def feedback_linearizing_law(t: float, dt: float, meas: np.ndarray, ref: np.ndar
         state[S_LIMITED] += 1.0
     state[S_LAST_COMMAND] = u
     return u
+
+
+@njit(cache=True)
+def feedback_linearizing_law(t: float, dt: float, meas: np.ndarray, ref: np.ndarray, params: np.ndarray,
+                             state: np.ndarray) -> float:
+    """Eqs. 5.3-5.11 with the singular region handled (module docstring)."""
+    return feedback_linearizing_step(t, dt, meas, ref, params, state)
+
 
 
 class FeedbackLinearizing(Controller):

@@ -19,9 +19,9 @@ import numpy as np
 from jlo_sim.core.closed_loop import closed_loop_body, heel_strike_body, register_compiled_loops
 from numba import njit
 
-from .feedback_linearizing import feedback_linearizing_law
+from .feedback_linearizing import feedback_linearizing_law, feedback_linearizing_step
 from .ilc_controllers import fl_ilc_law, pd_star_ilc_law
-from .pd_star import pd_star_law
+from .pd_star import pd_star_law, pd_star_step
 
 # The argument lists of closed_loop_body / heel_strike_body without the law (see there).
 
@@ -30,7 +30,7 @@ from .pd_star import pd_star_law
 def _pd_star_run(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray, coefs: np.ndarray,
                  cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray, k0: int, period_ns: int, y: np.ndarray,
                  columns: np.ndarray, all_columns: bool, record: np.ndarray, commands: np.ndarray) -> int:
-    return closed_loop_body(x, p, ad, bd, breaks, coefs, pd_star_law, cparams, cstate, refs, k0, period_ns, y,
+    return closed_loop_body(x, p, ad, bd, breaks, coefs, pd_star_step, cparams, cstate, refs, k0, period_ns, y,
                             columns, all_columns, record, commands)
 
 
@@ -38,7 +38,7 @@ def _pd_star_run(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, b
 def _pd_star_heel_strikes(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray,
                           coefs: np.ndarray, cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray, k0: int,
                           period_ns: int, y: np.ndarray, strikes: np.ndarray, count: np.ndarray) -> int:
-    return heel_strike_body(x, p, ad, bd, breaks, coefs, pd_star_law, cparams, cstate, refs, k0, period_ns, y,
+    return heel_strike_body(x, p, ad, bd, breaks, coefs, pd_star_step, cparams, cstate, refs, k0, period_ns, y,
                             strikes, count)
 
 
@@ -46,7 +46,7 @@ def _pd_star_heel_strikes(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.n
 def _fl_run(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray, coefs: np.ndarray,
             cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray, k0: int, period_ns: int, y: np.ndarray,
             columns: np.ndarray, all_columns: bool, record: np.ndarray, commands: np.ndarray) -> int:
-    return closed_loop_body(x, p, ad, bd, breaks, coefs, feedback_linearizing_law, cparams, cstate, refs, k0,
+    return closed_loop_body(x, p, ad, bd, breaks, coefs, feedback_linearizing_step, cparams, cstate, refs, k0,
                             period_ns, y, columns, all_columns, record, commands)
 
 
@@ -54,7 +54,7 @@ def _fl_run(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks
 def _fl_heel_strikes(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray,
                      coefs: np.ndarray, cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray, k0: int,
                      period_ns: int, y: np.ndarray, strikes: np.ndarray, count: np.ndarray) -> int:
-    return heel_strike_body(x, p, ad, bd, breaks, coefs, feedback_linearizing_law, cparams, cstate, refs, k0,
+    return heel_strike_body(x, p, ad, bd, breaks, coefs, feedback_linearizing_step, cparams, cstate, refs, k0,
                             period_ns, y, strikes, count)
 
 

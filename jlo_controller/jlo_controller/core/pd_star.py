@@ -64,10 +64,11 @@ class PDStarParams:
                 "velocity feedback with k_d >= 1 makes the velocity loop unstable")
 
 
-@njit(cache=True)
-def pd_star_law(t: float, dt: float, meas: np.ndarray, ref: np.ndarray, params: np.ndarray,
-                state: np.ndarray) -> float:
-    """Eq. 5.12: dtheta_m,des = k_p (tau_des - tau_s) + s k_d dtheta_m, clipped; 0 on NaN/inf input."""
+@njit(cache=True, inline="always")
+def pd_star_step(t: float, dt: float, meas: np.ndarray, ref: np.ndarray, params: np.ndarray,
+                 state: np.ndarray) -> float:
+    """The body of :func:`pd_star_law`, inlined where it is called: the per-law offline loops
+    (``core/loops.py``) call it directly, the law (ROS node, any other caller) wraps it."""
     tau_s = meas[5]
     dtheta_m = meas[2]
     tau_des = ref[0]
@@ -86,6 +87,14 @@ def pd_star_law(t: float, dt: float, meas: np.ndarray, ref: np.ndarray, params: 
         state[S_LIMITED] += 1.0
     state[S_LAST_COMMAND] = u
     return u
+
+
+@njit(cache=True)
+def pd_star_law(t: float, dt: float, meas: np.ndarray, ref: np.ndarray, params: np.ndarray,
+                state: np.ndarray) -> float:
+    """Eq. 5.12: dtheta_m,des = k_p (tau_des - tau_s) + s k_d dtheta_m, clipped; 0 on NaN/inf input."""
+    return pd_star_step(t, dt, meas, ref, params, state)
+
 
 
 class PDStar(Controller):

@@ -12,8 +12,10 @@ lock-step ROS runs and this loop give equal numbers. Time is always ``stamp_ns *
 
 One loop body (``_run_one``) serves the single run and the batch run (N parameter sets at once,
 threads over the runs), so a batch run equals N single runs bit for bit; the open-loop run
-(``_run_open``) feeds given commands. All of them advance the plant with ``kernel.step_cycle``,
-the function the ROS plant node calls.
+(``_run_open``) feeds given commands. All of them advance the plant with ``kernel.step_cycle_with``,
+the body of ``kernel.step_cycle`` (the function the ROS plant node calls) inlined into the loop, with
+the coefficient bundles built once per run and the arrays borrowed without reference counting
+(``borrow.py``): the same arithmetic, bit for bit, at about half the cost per cycle.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import kernel as K
+from .borrow import borrowed
 from .plant import Plant
 
 ALL_COLUMNS = np.arange(K.N_OUT, dtype=np.int64)
@@ -61,6 +64,19 @@ def closed_loop_body(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarra
     the run there (the drive would fault) and its offset is returned.
     """
     dt = period_ns * 1e-9
+    kc = K.kernel_coefficients(p, ad, bd)  # step_cycle's bundles, once per run (K.step_cycle_with)
+    # views without reference counting for the cycles (borrow.py): the arguments outlive the loop
+    x = borrowed(x)
+    p = borrowed(p)
+    breaks = borrowed(breaks)
+    coefs = borrowed(coefs)
+    cparams = borrowed(cparams)
+    cstate = borrowed(cstate)
+    refs = borrowed(refs)
+    y = borrowed(y)
+    record = borrowed(record)
+    columns = borrowed(columns)
+    commands = borrowed(commands)
     _record_row(record, 0, y, columns, all_columns)
     meas = y[:K.N_MEAS]  # a view: step_cycle rewrites y in place
     for i in range(commands.shape[0]):
@@ -69,7 +85,7 @@ def closed_loop_body(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarra
         if not math.isfinite(u):
             return i
         commands[i] = u
-        K.step_cycle(x, u, k, p, ad, bd, breaks, coefs, y)
+        K.step_cycle_with(x, u, k, p, kc, breaks, coefs, y)
         _record_row(record, i + 1, y, columns, all_columns)
     return -1
 
@@ -84,6 +100,17 @@ def heel_strike_body(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarra
     columns per cycle). ``count[0]`` = entries written. Same loop, same kernel calls: the state and
     outputs are those of ``closed_loop_body`` bit for bit."""
     dt = period_ns * 1e-9
+    kc = K.kernel_coefficients(p, ad, bd)
+    # views without reference counting for the cycles (borrow.py): the arguments outlive the loop
+    x = borrowed(x)
+    p = borrowed(p)
+    breaks = borrowed(breaks)
+    coefs = borrowed(coefs)
+    cparams = borrowed(cparams)
+    cstate = borrowed(cstate)
+    refs = borrowed(refs)
+    y = borrowed(y)
+    strikes = borrowed(strikes)
     n = 0
     strikes[n] = y[K.Y_HEEL_STRIKE]
     n += 1
@@ -95,7 +122,7 @@ def heel_strike_body(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarra
         if not math.isfinite(u):
             count[0] = n
             return i
-        K.step_cycle(x, u, k, p, ad, bd, breaks, coefs, y)
+        K.step_cycle_with(x, u, k, p, kc, breaks, coefs, y)
         if y[K.Y_STRIDE] != last:
             last = y[K.Y_STRIDE]
             if n < strikes.shape[0]:
@@ -149,9 +176,18 @@ def _run_open(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, brea
               coefs: np.ndarray, k0: int, y: np.ndarray, columns: np.ndarray, all_columns: bool,
               record: np.ndarray, commands: np.ndarray) -> None:
     """``_run_one`` with given commands (no law: this one is cached on disk)."""
+    kc = K.kernel_coefficients(p, ad, bd)
+    x = borrowed(x)
+    p = borrowed(p)
+    breaks = borrowed(breaks)
+    coefs = borrowed(coefs)
+    y = borrowed(y)
+    record = borrowed(record)
+    columns = borrowed(columns)
+    commands = borrowed(commands)
     _record_row(record, 0, y, columns, all_columns)
     for i in range(commands.shape[0]):
-        K.step_cycle(x, commands[i], k0 + i, p, ad, bd, breaks, coefs, y)
+        K.step_cycle_with(x, commands[i], k0 + i, p, kc, breaks, coefs, y)
         _record_row(record, i + 1, y, columns, all_columns)
 
 

@@ -3,9 +3,9 @@
 ``step_cycle(x, u, k, p, ad, bd, breaks, coefs, y)`` advances the plant state ``x`` from cycle k
 (time k T) to cycle k+1 with the motor velocity command ``u`` held over the cycle (zero-order
 hold: the EtherCAT drive sees one setpoint per cycle) in ``n = physics_rate / control_rate``
-physics sub-steps, and writes the outputs at time (k+1) T into ``y``. Both the offline closed
-loop and the ROS plant node call exactly this function, so in lock-step they produce the same
-numbers bit for bit. It allocates nothing: all intermediate values are scalar locals, and the
+physics sub-steps, and writes the outputs at time (k+1) T into ``y``. The ROS plant node calls
+this function and the offline closed loops its body ``step_cycle_with`` (inlined, the coefficient
+bundles built once per run), so in lock-step they produce the same numbers bit for bit. It allocates nothing: all intermediate values are scalar locals, and the
 parameters reach the hot-path helpers as value namedtuples (``MotorCoefficients``,
 ``LoadCoefficients``): helpers that take arrays make numba emit atomic reference counting in
 the sub-step loop, which cost more than the physics.
@@ -20,6 +20,7 @@ sub-step for the torque-limit flag and at the end of the cycle for the outputs. 
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
@@ -213,6 +214,17 @@ def outputs(x: np.ndarray, u: float, accel: float, t: float, cycle: int, flags: 
                    wearer_coefficients(p), x)
 
 
+KernelCoefficients = namedtuple("KernelCoefficients", ("mc", "lc", "wc"))
+KernelCoefficients.__doc__ = "The coefficient bundles of one plant (``kernel_coefficients``), built once per run."
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def kernel_coefficients(p: np.ndarray, ad: np.ndarray, bd: np.ndarray) -> KernelCoefficients:
+    """The motor, load and wearer bundles of ``p``, ``ad``, ``bd`` (what ``step_cycle`` builds every
+    call; a closed loop builds them once before its cycles and calls :func:`step_cycle_with`)."""
+    return KernelCoefficients(motor_coefficients(p, ad, bd), load_coefficients(p), wearer_coefficients(p))
+
+
 @njit(cache=True, error_model="numpy")
 def step_cycle(x: np.ndarray, u: float, k: int, p: np.ndarray, ad: np.ndarray, bd: np.ndarray,
                breaks: np.ndarray, coefs: np.ndarray, y: np.ndarray) -> None:
@@ -223,8 +235,18 @@ def step_cycle(x: np.ndarray, u: float, k: int, p: np.ndarray, ad: np.ndarray, b
     ``plant.kernel_data``); ad, bd: ZOH sub-step matrices; breaks, coefs: the gait profile;
     y: output vector (``Y_*``, length ``N_OUT``), overwritten.
     """
-    mc = motor_coefficients(p, ad, bd)
-    lc = load_coefficients(p)
+    step_cycle_with(x, u, k, p, kernel_coefficients(p, ad, bd), breaks, coefs, y)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def step_cycle_with(x: np.ndarray, u: float, k: int, p: np.ndarray, kc: KernelCoefficients, breaks: np.ndarray,
+                    coefs: np.ndarray, y: np.ndarray) -> None:
+    """:func:`step_cycle` with the coefficient bundles of ``kernel_coefficients(p, ad, bd)`` given:
+    the same function (``step_cycle`` is this with the bundles built in the call), inlined into the
+    compiled closed loops, which build the bundles once per run instead of once per cycle."""
+    mc = kc.mc
+    lc = kc.lc
+    wc = kc.wc
     n_sub = int(p[P_SUBSTEPS])
     # Times from integer nanoseconds (stamp = k * period_ns, as on the topics), correctly rounded
     # to seconds, so heel strikes fall exactly on the cycles whose stamp is a stride multiple.
@@ -243,7 +265,6 @@ def step_cycle(x: np.ndarray, u: float, k: int, p: np.ndarray, ad: np.ndarray, b
     if literal:
         x2 += mc.b_top * (ur - u)  # issue 11: to the coordinates of command_derivative_shift
     # issue 12: the entraining wearer's oscillator, stepped with the delivered torque (wearer.py)
-    wc = wearer_coefficients(p)
     phase = x[X_PHASE]
     omega = x[X_OMEGA]
     rate = x[X_RATE]
