@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from jlo_sim.core.borrow import borrowed
 from numba import njit
 
 # ---- flat parameter vector of reference_value ---------------------------------------------------
@@ -200,7 +201,13 @@ def reference_value(t: float, phase: float, stride_period: float, p: np.ndarray,
 @njit(cache=True)
 def sample_cycles(k0: int, period_ns: int, phases: np.ndarray, stride_periods: np.ndarray, p: np.ndarray,
                   breaks: np.ndarray, coefs: np.ndarray, out: np.ndarray) -> None:
-    """``out[i] = reference_value(t_k, ...)`` for cycles k = k0 + i, t_k = (k period_ns) * 1e-9."""
+    """``out[i] = reference_value(t_k, ...)`` for cycles k = k0 + i, t_k = (k period_ns) * 1e-9.
+
+    The arrays are borrowed (``jlo_sim.core.borrow``): passing them into ``reference_value`` each
+    cycle otherwise costs atomic reference counts, ~60 ns per cycle, 18 ms of an entrainment run of
+    300 strides (issue 12). The caller holds the arrays for the call; no number changes."""
+    phases, stride_periods = borrowed(phases), borrowed(stride_periods)
+    p, breaks, coefs, out = borrowed(p), borrowed(breaks), borrowed(coefs), borrowed(out)
     for i in range(out.shape[0]):
         t = float((k0 + i) * period_ns) * 1e-9
         a, b = reference_value(t, phases[i], stride_periods[i], p, breaks, coefs)
@@ -211,6 +218,9 @@ def sample_cycles(k0: int, period_ns: int, phases: np.ndarray, stride_periods: n
 @njit(cache=True)
 def sample_times(t: np.ndarray, phases: np.ndarray, stride_periods: np.ndarray, p: np.ndarray,
                  breaks: np.ndarray, coefs: np.ndarray, out: np.ndarray) -> None:
+    """As :func:`sample_cycles` at the instants ``t`` [s] (arrays borrowed the same way)."""
+    t, phases, stride_periods = borrowed(t), borrowed(phases), borrowed(stride_periods)
+    p, breaks, coefs, out = borrowed(p), borrowed(breaks), borrowed(coefs), borrowed(out)
     for i in range(t.shape[0]):
         a, b = reference_value(t[i], phases[i], stride_periods[i], p, breaks, coefs)
         out[i, 0] = a
