@@ -185,14 +185,19 @@ def test_invalid_parameters_are_refused_by_name(ros_context, tmp_path) -> None:
 
 
 @pytest.mark.e2e
-def test_executables_exit_2_with_one_line_on_user_errors() -> None:
+def test_executables_exit_2_with_one_line_on_user_errors(tmp_path) -> None:
+    bad_reference = tmp_path / "reference.yaml"
+    bad_reference.write_text("reference:\n  ros__parameters:\n    shape: saw\n")
     cases = ((["ros2", "run", "jlo_controller", "pd_star", "--ros-args", "-p", "kd:=-1.0"], "'kd'"),
              (["ros2", "run", "jlo_controller", "reference", "--ros-args", "-p", "shape:=saw"], "'shape'"),
              (["ros2", "run", "jlo_controller", "controller", "lqr"], "unknown controller 'lqr'"),
              (["ros2", "run", "jlo_controller", "phase_estimator", "--ros-args", "-p", "event_phase:=1.5"],
               "'event_phase'"),
              (["ros2", "run", "jlo_controller", "manager", "--ros-args", "-p", "initial_controller:=lqr"],
-              "initial_controller"))
+              "initial_controller"),
+             (["ros2", "run", "jlo_controller", "pd_star", f"--with-reference={bad_reference}"], "'shape'"),
+             (["ros2", "run", "jlo_controller", "pd_star", f"--with-reference={tmp_path / 'none.yaml'}"],
+              "no such params file"))
     procs = [start_process(args) for args, _ in cases]  # in parallel: each start imports rclpy and numba
     for proc, (args, needle) in zip(procs, cases, strict=True):
         try:

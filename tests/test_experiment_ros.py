@@ -28,6 +28,7 @@ SCENARIOS = ("pulses", "step_1nm", "switch_walking")
 # the switch at 0.75 s, as in the full scenario between two pulses (after the first one's tail).
 SHORT_S = {"pulses": 1.0, "step_1nm": 0.6, "switch_walking": 1.0}
 SWITCH_AT_S = 0.75
+SEPARATE_REFERENCE = ("step_1nm",)
 
 
 # The checked-in scenarios, with only the controllers each assertion needs (the suite must stay
@@ -46,6 +47,9 @@ def ros_results(tmp_path_factory: pytest.TempPathFactory) -> dict:
         doc["short_duration_s"] = SHORT_S[name]
         if "switch" in doc:
             doc["switch"]["short_at_s"] = SWITCH_AT_S
+        # the reference node in the first controller's process (the default), and for step_1nm in
+        # its own process: both graphs must give the offline numbers
+        doc["compose_reference"] = name not in SEPARATE_REFERENCE
         path = out / f"{name}.yaml"
         path.write_text(yaml.safe_dump(doc, sort_keys=False))
         files.append(str(path))
@@ -74,6 +78,10 @@ def test_ros_and_offline_paths_agree_exactly(ros_results: dict) -> None:
             runs += 1
     assert runs == 2 + 1 + 1
     assert ros_results["stdout"].count("ROS and offline paths agree: max |diff| = 0 ") >= runs
+    started = [ln for ln in ros_results["stdout"].splitlines() if ": started plant, reference" in ln]
+    assert len(started) == runs, started
+    for ln in started:  # where the reference node ran, as the scenario asked
+        assert ("'s process)" in ln) == (not any(f"] {n} /" in ln for n in SEPARATE_REFERENCE)), ln
 
 
 @pytest.mark.e2e
@@ -146,10 +154,10 @@ def _children(pid: int) -> list[int]:
 
 @pytest.mark.e2e
 def test_sigterm_stops_the_runner_and_the_processes_it_started(tmp_path: Path) -> None:
-    """SIGTERM to ``ros2 run jlo_controller experiment`` while its plant, reference and controller
-    run: the runner stops them as on Ctrl-C and exits 130. (Before jlo_msgs_py.termination the
-    runner, whose rclpy context installs no signal handlers, died on the spot with -15 and left
-    the three running with ppid 1.)"""
+    """SIGTERM to ``ros2 run jlo_controller experiment`` while its plant and controller (with the
+    reference node in its process) run: the runner stops them as on Ctrl-C and exits 130. (Before
+    jlo_msgs_py.termination the runner, whose rclpy context installs no signal handlers, died on
+    the spot with -15 and left them running with ppid 1.)"""
     import signal
     import time
 
@@ -161,13 +169,13 @@ def test_sigterm_stops_the_runner_and_the_processes_it_started(tmp_path: Path) -
     kids: list[int] = []
     try:
         deadline = time.monotonic() + 240.0
-        while len(kids) < 3 and proc.poll() is None and time.monotonic() < deadline:
+        while len(kids) < 2 and proc.poll() is None and time.monotonic() < deadline:
             kids = _children(proc.pid)
             try:
                 proc.wait(timeout=0.2)  # returns at once if the runner exits
             except subprocess.TimeoutExpired:
                 pass
-        assert len(kids) >= 3, f"the runner did not start plant, reference and controller: {kids}"
+        assert len(kids) >= 2, f"the runner did not start plant and controller: {kids}"
         proc.send_signal(signal.SIGTERM)
         out = proc.communicate(timeout=120)[0]
         assert proc.returncode == 130, out[-3000:]

@@ -213,15 +213,21 @@ class ControllerNode(LifecycleNode):
                                                     qos_profile(topics.spec(topics.COMMAND).qos))
         # raw: the few numbers are read from the serialized bytes (see cdr.py: ~20 us less per message).
         ctx = self.context
+        # The references come ahead of their states, several at once (node.lead_cycles; at once
+        # when the reference node runs in the same process): keep-all like their publisher, so a
+        # burst never overflows a depth-10 history before this node takes it.
+        rq = qos_profile(topics.spec(topics.REFERENCE).qos)
         self._subs = [self.create_subscription(JointState, topics.STATE, shutdown_safe(ctx, self._on_state), q,
                                                raw=True),
                       self.create_subscription(JointState, topics.REFERENCE, shutdown_safe(ctx, self._on_reference),
-                                               q, raw=True)]
+                                               rq, raw=True)]
         if self.controller_class.uses_horizon:
             from std_msgs.msg import Float64MultiArray
 
             self._subs.append(self.create_subscription(Float64MultiArray, topics.REFERENCE_HORIZON,
-                                                       shutdown_safe(ctx, self._on_horizon), q, raw=True))
+                                                       shutdown_safe(ctx, self._on_horizon),
+                                                       qos_profile(topics.spec(topics.REFERENCE_HORIZON).qos),
+                                                       raw=True))
         self._cmd = CommandWriter(self.source)
         self._reset_state()
         # Compile (or load from the cache) before the first cycle, so no cycle waits for numba.

@@ -1,9 +1,11 @@
 """The ROS path of a scenario: the real node graph in lock-step, one bag per run.
 
 Per run the runner starts, as separate processes through ``ros2 run``, the plant
-(``jlo_sim plant``, lock-step, ``node.max_cycles`` = the scenario's cycles), the reference
-(``jlo_controller reference``) and the controller node(s) (``jlo_controller controller <kind>``,
-configured but inactive), plus the manager for a switched run. It records every topic of the
+(``jlo_sim plant``, lock-step, ``node.max_cycles`` = the scenario's cycles), the controller
+node(s) (``jlo_controller controller <kind>``, configured but inactive) and the reference node,
+by default in the first controller's process (``--with-reference``, ``compose_reference``: one
+lock-step process fewer on two cores, issue 11) or as ``jlo_controller reference``, plus the
+manager for a switched run. Every child is ``guarded`` (it ends when this process dies). It records every topic of the
 run with the project's recorder (:class:`jlo_msgs_py.bag.recorder.Recorder`, in this process),
 and only activates the first controller once the recorder holds the plant's and the reference's
 cycle-0 messages, so the bag starts at cycle 0. The plant exits after the last cycle; the
@@ -29,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from jlo_msgs_py.child_guard import guarded
 from jlo_msgs_py.config import to_dict
 
 from jlo_msgs_py import topics as T
@@ -210,7 +213,8 @@ class RosRun:
         log_path = self.log_dir / f"{name}.log"
         log = log_path.open("w")
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        popen = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=subprocess.DEVNULL)
+        # guarded: the node gets SIGTERM if this process dies (SIGKILL, OOM), instead of living on
+        popen = subprocess.Popen(guarded(cmd), stdout=log, stderr=subprocess.STDOUT, env=env, stdin=subprocess.DEVNULL)
         proc = Proc(name, popen, log_path, log)
         self.procs.append(proc)
         return proc
@@ -244,21 +248,27 @@ class RosRun:
             self.executor, self.node, self.recorder = ex, node, recorder
 
             ctrl_names = [node_name_for(s) for s in self.plan.controllers]
-            self._start("reference", "jlo_controller", ["reference"], files["reference"], "reference")
+            # The reference node in the first controller's process (scenario.compose_reference) or
+            # in its own: the same node, topics and numbers either way.
+            compose = self.scenario.compose_reference
+            if not compose:
+                self._start("reference", "jlo_controller", ["reference"], files["reference"], "reference")
             if offline.make_scenario_reference(self.scenario).needs_phase_estimate:
                 # pulses.phase_source: estimate (issue 12): the reference waits for the estimator's
                 # /jlo/gait/phase_estimate (default parameters, as the offline path uses)
                 self._start("phase_estimator", "jlo_controller", ["phase_estimator"], None, "phase_estimator")
             self._start("plant", "jlo_sim", ["plant"], files["plant"], "plant")
-            for spec, name in zip(self.plan.controllers, ctrl_names, strict=True):
-                self._start(name, "jlo_controller", ["controller", spec.kind], files[name], name)
+            for i, (spec, name) in enumerate(zip(self.plan.controllers, ctrl_names, strict=True)):
+                extra = [f"--with-reference={files['reference']}"] if compose and i == 0 else []
+                self._start(name, "jlo_controller", ["controller", spec.kind, *extra], files[name], name)
             if self.plan.switch_cycle is not None:
                 self._start("manager", "jlo_controller", ["manager"], files["manager"], MANAGER_NODE)
                 ctrl_names_shown = ctrl_names + ["manager"]
             else:
                 ctrl_names_shown = ctrl_names
-            self.progress(f"[ros] {self.scenario.name} / {self.plan.label}: started plant, reference, "
-                          f"{', '.join(ctrl_names_shown)}")
+            self.progress(f"[ros] {self.scenario.name} / {self.plan.label}: started plant, reference"
+                          + (f" (in {ctrl_names[0]}'s process)" if compose else "")
+                          + f", {', '.join(ctrl_names_shown)}")
 
             # 1. the recorder holds cycle 0 of the plant and the reference (re-sent until answered)
             def recorded_cycle_zero() -> bool:

@@ -204,6 +204,9 @@ class Scenario:
     sweep: SweepSpec = field(default_factory=SweepSpec)
     sensitivity: SensitivitySpec = field(default_factory=SensitivitySpec)  # issue 11
     ros: bool = param(True, doc="also run through the ROS node graph (false: offline core only, e.g. sweeps)")
+    compose_reference: bool = param(True, doc="ROS runs: the reference node runs in the first controller's process "
+                                              "(`controller <kind> --with-reference`), one lock-step process fewer "
+                                              "on the 2 cores (issue 11); false: its own process")
     plots: tuple[str, ...] = param((), choices=PLOTS)
     thesis: dict[str, Any] = field(default_factory=dict)  # label -> {metric: value reported in Sec. 5.3}
     source: str = param("", doc="file the scenario was loaded from (set by load_scenario)")
