@@ -165,8 +165,9 @@ def _stop(procs: list[subprocess.Popen]) -> None:
             p.kill()
 
 
-def ros_loop(node, executor, cycles: int, shadow: bool, active: str = "pd_star") -> float:
-    """RTF of the lock-step loop over ``cycles`` cycles after a 500-cycle warm-up."""
+def ros_loop(node, executor, cycles: int, shadow: bool, active: str = "pd_star", compose: bool = False) -> float:
+    """RTF of the lock-step loop over ``cycles`` cycles after a 500-cycle warm-up. ``compose``: the
+    reference node in the controller's process (``--with-reference``, as the experiments run it)."""
     from jlo_controller.manager_node import _raw_stamp
     from jlo_controller.ros_common import qos_profile
     from sensor_msgs.msg import JointState
@@ -174,8 +175,12 @@ def ros_loop(node, executor, cycles: int, shadow: bool, active: str = "pd_star")
     from jlo_msgs_py import topics
 
     warm = 500
-    procs = [_start(["ros2", "run", "jlo_controller", "reference"]),
-             _start(["ros2", "run", "jlo_controller", active])]
+    if compose:
+        procs = [_start(["ros2", "run", "jlo_controller", active, "--with-reference"])]
+    else:
+        procs = [_start(["ros2", "run", "jlo_controller", "reference"]),
+                 _start(["ros2", "run", "jlo_controller", active])]
+    subscribers = 3 + int(shadow)  # reference, controller(s) and this process on /jlo/state
     if shadow:
         procs.append(_start(["ros2", "run", "jlo_controller", "feedback_linearizing", "--ros-args", "-p",
                              "node.autostart:=inactive", "-p", "node.shadow:=true"]))
@@ -194,10 +199,13 @@ def ros_loop(node, executor, cycles: int, shadow: bool, active: str = "pd_star")
         # Every controller configured (subscribed to /jlo/state) before the plant starts, so the
         # shadow runs in every measured cycle.
         deadline = time.monotonic() + 120.0
-        while node.count_subscribers(topics.STATE) < len(procs) + 1 and time.monotonic() < deadline:
+        while node.count_subscribers(topics.STATE) < subscribers and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
+        # start gate: without it the plant may run before this process's subscription matched and
+        # finish unseen (a NaN figure)
         procs.append(_start(["ros2", "run", "jlo_sim", "plant", "--ros-args", "-p",
-                             f"node.max_cycles:={warm + cycles + 10}", "-p", "node.publish_internals:=false"]))
+                             f"node.max_cycles:={warm + cycles + 10}", "-p", "node.publish_internals:=false",
+                             "-p", f"node.start_after_subscribers:={subscribers}"]))
         while "end" not in marks and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
     finally:
@@ -272,6 +280,8 @@ def ros_costs(cycles: int) -> None:
             two = ros_loop(node, ex, cycles, shadow=True)
             learning = {name: ros_loop(node, ex, cycles, shadow=False, active=name)
                         for name in ("pd_star_ilc", "fl_ilc")}
+            composed = {name: ros_loop(node, ex, cycles, shadow=False, active=name, compose=True)
+                        for name in ("pd_star", "pd_star_ilc", "fl_ilc")}
         finally:
             node.destroy_node()
             rclpy.try_shutdown()
@@ -282,6 +292,10 @@ def ros_costs(cycles: int) -> None:
           f"{two / one * 100:.0f} % of one controller)")
     for name, rtf in learning.items():
         print(f"  plant + reference + {name:16s} RTF {rtf:6.2f}  ({rtf / one * 100:.0f} % of PD*'s loop)")
+    print("  the reference node in the controller's process (--with-reference, as the experiments run):")
+    for name, rtf in composed.items():
+        sep = one if name == "pd_star" else learning[name]
+        print(f"  plant + {name + ' + reference':28s} RTF {rtf:6.2f}  ({rtf / sep:.2f}x its own-process figure above)")
 
 
 def main() -> int:

@@ -13,9 +13,11 @@ Prints
    controller) and the cycles the OS started more than a period late (scheduling, not the
    controller) -- the planning runs in a worker thread and drives ``plan_delay_cycles`` later, so
    no cycle should wait for it;
-3. the lock-step ROS loop at 1 kHz, every node its own process (``ros2 run``): plant + reference +
-   FL+FF, and plant + reference publishing the horizon + preview, as real-time factors (simulated
-   seconds per wall second; target >= 2x), with the raw ping-pong of bench_controller.py.
+3. the lock-step ROS loop at 1 kHz through ``ros2 run`` processes: plant + reference + FL+FF, and
+   plant + reference publishing the horizon + preview, as real-time factors (simulated seconds per
+   wall second; target >= 2x), side by side with the reference node in its own process (old) and in
+   the controller's process (``--with-reference``, new: what the experiments run), medians of
+   ``--ros-rounds`` interleaved runs, with the raw ping-pong of bench_controller.py.
 
 The machine may be shared: compare the numbers of one run with each other, not with another run's.
 """
@@ -151,7 +153,7 @@ def paced_misses(seconds: float) -> None:
               f"{getattr(ctrl, 'plans', 0)} plans); cycles started > 1 cycle late: {late}")
 
 
-def ros_costs(cycles: int) -> None:
+def ros_costs(cycles: int, rounds: int = 3) -> None:
     import domain_coordinator
     import rclpy
     from bench_controller import _start, _stop, ping_pong
@@ -163,11 +165,16 @@ def ros_costs(cycles: int) -> None:
 
     from jlo_msgs_py import topics
 
-    def loop(node, ex, active: str, horizon: int) -> float:
+    def loop(node, ex, active: str, horizon: int, compose: bool) -> float:
         warm = 500
-        procs = [_start(["ros2", "run", "jlo_controller", "reference", "--ros-args", "-p",
-                         f"node.horizon_cycles:={horizon}"]),
-                 _start(["ros2", "run", "jlo_controller", "controller", active])]
+        if compose:  # the reference node in the controller's process (what the experiments run)
+            ref_file = Path(tmp) / f"reference_{horizon}.yaml"
+            ref_file.write_text(f"reference:\n  ros__parameters:\n    node:\n      horizon_cycles: {horizon}\n")
+            procs = [_start(["ros2", "run", "jlo_controller", "controller", active, f"--with-reference={ref_file}"])]
+        else:
+            procs = [_start(["ros2", "run", "jlo_controller", "reference", "--ros-args", "-p",
+                             f"node.horizon_cycles:={horizon}"]),
+                     _start(["ros2", "run", "jlo_controller", "controller", active])]
         marks: dict[str, tuple[int, float]] = {}
 
         def on_state(raw: bytes) -> None:
@@ -182,8 +189,11 @@ def ros_costs(cycles: int) -> None:
             deadline = time.monotonic() + 300.0
             while node.count_subscribers(topics.STATE) < 3 and time.monotonic() < deadline:
                 ex.spin_once(timeout_sec=0.05)
+            # start gate: the controller's, the reference's and this process's subscriptions matched,
+            # or the plant may finish before this process sees its states (no figure at all)
             procs.append(_start(["ros2", "run", "jlo_sim", "plant", "--ros-args", "-p",
-                                 f"node.max_cycles:={warm + cycles + 10}", "-p", "node.publish_internals:=false"]))
+                                 f"node.max_cycles:={warm + cycles + 10}", "-p", "node.publish_internals:=false",
+                                 "-p", "node.start_after_subscribers:=3"]))
             while "end" not in marks and time.monotonic() < deadline:
                 ex.spin_once(timeout_sec=0.05)
         finally:
@@ -194,8 +204,13 @@ def ros_costs(cycles: int) -> None:
         (k0, t0), (k1, t1) = marks["start"], marks["end"]
         return (k1 - k0) * 1e-3 / (t1 - t0)
 
+    import statistics
+    import tempfile
+
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    with domain_coordinator.domain_id() as domain:
+    cases = (("FL+FF", "feedback_linearizing", 0), (f"preview (horizon {H})", "preview", H))
+    rtf: dict[tuple[str, bool], list[float]] = {}
+    with domain_coordinator.domain_id() as domain, tempfile.TemporaryDirectory() as tmp:
         os.environ["ROS_DOMAIN_ID"] = str(domain)
         rclpy.init()
         node = Node("bench_preview")
@@ -203,15 +218,23 @@ def ros_costs(cycles: int) -> None:
         ex.add_node(node)
         try:
             pp = ping_pong(node, ex)
-            fl = loop(node, ex, "feedback_linearizing", 0)
-            pv = loop(node, ex, "preview", H)
+            for _ in range(rounds):  # interleaved, so both layouts see the same machine
+                for label, active, horizon in cases:
+                    for compose in (False, True):
+                        rtf.setdefault((label, compose), []).append(loop(node, ex, active, horizon, compose))
         finally:
             node.destroy_node()
             rclpy.try_shutdown()
-    print(f"\nROS lock-step closed loop at 1 kHz, {cycles} cycles (4 pulses per 3.9 s), every node its own process:")
-    print(f"  raw ping-pong between two processes:        {pp:8.0f} round trips/s")
-    print(f"  plant + reference + FL+FF:                  RTF {fl:6.2f}")
-    print(f"  plant + reference (horizon {H}) + preview:  RTF {pv:6.2f}  ({pv / fl * 100:.0f} % of FL+FF's loop)")
+    print(f"\nROS lock-step closed loop at 1 kHz, {cycles} cycles (4 pulses per 3.9 s), {rounds} round(s) "
+          f"interleaved; load average now {os.getloadavg()[0]:.2f}:")
+    print(f"  raw ping-pong between two processes: {pp:8.0f} round trips/s")
+    print("  | controller | reference in its own process (old) | in the controller's process (new) | new / old |")
+    print("  |---|---|---|---|")
+    for label, _a, _h in cases:
+        old, new = (statistics.median(rtf[(label, c)]) for c in (False, True))
+        runs = "; ".join(f"{x:.2f}" for x in rtf[(label, False)]), "; ".join(f"{x:.2f}" for x in rtf[(label, True)])
+        print(f"  | plant + reference + {label} | RTF {old:.2f} (runs {runs[0]}) | RTF {new:.2f} (runs {runs[1]}) "
+              f"| {new / old:.2f} |")
 
 
 def main() -> int:
@@ -219,6 +242,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--ros-cycles", type=int, default=4000)
     ap.add_argument("--no-ros", action="store_true")
+    ap.add_argument("--ros-rounds", type=int, default=3, help="lock-step runs per layout and controller (median)")
     ap.add_argument("--paced-seconds", type=float, default=5.0, help="seconds of the 1 kHz paced loop (0 = skip)")
     a = ap.parse_args()
     print(f"load average at start: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
@@ -226,7 +250,7 @@ def main() -> int:
     if a.paced_seconds > 0:
         paced_misses(a.paced_seconds)
     if not a.no_ros:
-        ros_costs(a.ros_cycles)
+        ros_costs(a.ros_cycles, a.ros_rounds)
     return 0
 
 
