@@ -22,15 +22,12 @@ from __future__ import annotations
 import dataclasses
 import os
 import shutil
-import signal
 import subprocess
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import yaml
 from jlo_msgs_py.child_guard import guarded
 from jlo_msgs_py.config import to_dict
 
@@ -39,6 +36,7 @@ from jlo_msgs_py import topics as T
 from . import offline
 from .bagtrace import PER_CYCLE, trace_from_bag
 from .errors import IncompleteRecordingError, RunError
+from .ros_processes import Proc, ensure_isolated_domain, ros2_executable, write_params
 from .scenario import ControllerSpec, Scenario
 from .trace import RunTrace
 
@@ -76,54 +74,6 @@ FOLLOW_SLICE_S = 0.05
 SWITCH_SLICE_S = 0.005
 ALIVE_CHECK_PERIOD_S = 0.2
 PROGRESS_PERIOD_S = 5.0
-
-
-def ros2_executable() -> str:
-    found = shutil.which("ros2")
-    if found:
-        return found
-    candidate = Path(sys.executable).parent / "ros2"
-    if candidate.exists():
-        return str(candidate)
-    raise RunError("no 'ros2' command on PATH (run scripts/setup.sh and use the venv)")
-
-
-@dataclasses.dataclass
-class Proc:
-    name: str
-    popen: subprocess.Popen
-    log_path: Path
-    log_file: Any
-
-    def alive(self) -> bool:
-        return self.popen.poll() is None
-
-    def tail(self, n: int = 12) -> str:
-        try:
-            self.log_file.flush()
-            lines = self.log_path.read_text(errors="replace").splitlines()
-        except OSError:
-            return ""
-        return "\n".join("    " + s for s in lines[-n:])
-
-    def stop(self, timeout_s: float = 10.0) -> int | None:
-        if self.alive():
-            self.popen.send_signal(signal.SIGINT)
-            try:
-                self.popen.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait()
-        self.log_file.close()
-        return self.popen.returncode
-
-
-def _write_params(path: Path, node_name: str, values: dict[str, Any], namespace: str = "/") -> Path:
-    """A params file for one node, keyed by its fully qualified name (a bare ``plant`` key would
-    not apply to ``/left/plant``)."""
-    key = node_name if namespace == "/" else T.resolve(node_name, namespace)
-    path.write_text(yaml.safe_dump({key: {"ros__parameters": values}}, sort_keys=False))
-    return path
 
 
 def node_name_for(spec: ControllerSpec) -> str:
@@ -181,21 +131,21 @@ class RosRun:
         plant_values["node"] = {"mode": "lockstep", "max_cycles": self.n + TAIL_CYCLES, "publish_clock": False,
                                 "lockstep_watchdog_timeout_s": WATCHDOG_TIMEOUT_S,
                                 "lockstep_resend_timeout_s": RESEND_TIMEOUT_S}
-        files["plant"] = _write_params(self.param_dir / "plant.yaml", "plant", plant_values, self.namespace)
+        files["plant"] = write_params(self.param_dir / "plant.yaml", "plant", plant_values, self.namespace)
         ref = offline.make_scenario_reference(self.scenario)
         ref_values = to_dict(ref.params)
         ref_values["node"] = {"lead_cycles": REFERENCE_LEAD_CYCLES,
                               "control_rate_hz": self.plant_params.control_rate_hz,
                               "horizon_cycles": self.scenario.horizon_cycles}
-        files["reference"] = _write_params(self.param_dir / "reference.yaml", "reference", ref_values, self.namespace)
+        files["reference"] = write_params(self.param_dir / "reference.yaml", "reference", ref_values, self.namespace)
         for spec in self.plan.controllers:
             ctrl = offline.make_controller(spec)
             values = to_dict(ctrl.params)
             values["node"] = {"autostart": "inactive", "control_rate_hz": self.plant_params.control_rate_hz}
             name = node_name_for(spec)
-            files[name] = _write_params(self.param_dir / f"{name}.yaml", name, values, self.namespace)
+            files[name] = write_params(self.param_dir / f"{name}.yaml", name, values, self.namespace)
         if self.plan.switch_cycle is not None:
-            files["manager"] = _write_params(self.param_dir / "manager.yaml", MANAGER_NODE, {
+            files["manager"] = write_params(self.param_dir / "manager.yaml", MANAGER_NODE, {
                 "controllers": [node_name_for(s) for s in self.plan.controllers],
                 "initial_controller": "",  # the runner starts the first one once the bag is ready
                 "switch_lead_cycles": SWITCH_LEAD_CYCLES,
@@ -463,32 +413,10 @@ class RosRun:
                 quiet_since, last_total = time.monotonic(), rec.received
 
 
-def _ensure_isolated_domain() -> Any:
-    """Keep an experiment's DDS traffic to this machine, on a domain nobody else here uses."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    if "ROS_DOMAIN_ID" in os.environ:
-        return None
-    import random
-
-    import domain_coordinator
-
-    # A random first candidate: a script that reserved an id and released it at once (and then
-    # used it) most likely holds one of the low ids the coordinator hands out first.
-    first = random.randrange(100)
-
-    def selector(state: list[int] = [first]) -> int:  # noqa: B006 - the selector's own counter
-        state[0] += 1
-        return state[0] % 100 + 1
-
-    ctx = domain_coordinator.domain_id(selector)
-    os.environ["ROS_DOMAIN_ID"] = str(ctx.__enter__())
-    return ctx
-
-
 def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_s: float = 60.0,
                  namespace: str = "/") -> tuple[list[RunTrace], dict[str, Path]]:
     """All runs of a scenario through the node graph; returns the traces read from the bags."""
-    domain = _ensure_isolated_domain()
+    domain = ensure_isolated_domain()
     try:
         traces: list[RunTrace] = []
         bags: dict[str, Path] = {}
