@@ -3,12 +3,13 @@
 ``step_cycle(x, u, k, p, ad, bd, breaks, coefs, y)`` advances the plant state ``x`` from cycle k
 (time k T) to cycle k+1 with the motor velocity command ``u`` held over the cycle (zero-order
 hold: the EtherCAT drive sees one setpoint per cycle) in ``n = physics_rate / control_rate``
-physics sub-steps, and writes the outputs at time (k+1) T into ``y``. The ROS plant node calls
-this function and the offline closed loops its body ``step_cycle_with`` (inlined, the coefficient
-bundles built once per run), so in lock-step they produce the same numbers bit for bit. It allocates nothing: all intermediate values are scalar locals, and the
-parameters reach the hot-path helpers as value namedtuples (``MotorCoefficients``,
-``LoadCoefficients``): helpers that take arrays make numba emit atomic reference counting in
-the sub-step loop, which cost more than the physics.
+physics sub-steps, and writes the outputs at time (k+1) T into ``y``. The ROS plant node calls this
+function and the offline closed loops its body ``step_cycle_with`` (inlined, the coefficient
+bundles built once per run), so in lock-step they produce the same numbers bit for bit. It
+allocates nothing: all intermediate values are scalar locals, and the parameters reach the hot-path
+helpers as value namedtuples (``MotorCoefficients``, ``LoadCoefficients``): helpers that take
+arrays make numba emit atomic reference counting in the sub-step loop, which cost more than the
+physics.
 
 Motor (Chapter 3): ``motor.py``. Spring and load (Chapters 4, 5), motor torque (Eq. 2.4, B.3), current
 (Eq. 2.7): ``spring_load.py``, evaluated from the motor position and the ankle angle at every
@@ -81,7 +82,6 @@ from .layout import (
     Y_THETA_M_TRUE,
     Y_U_APPLIED,
 )
-from .models import moment_arm_m
 from .motor import (  # noqa: F401  (re-exported)
     MotorCoefficients,
     _braking_velocity,
@@ -95,6 +95,7 @@ from .spring_load import (  # noqa: F401  (re-exported)
     _load_state,
     ankle_kinematics,
     load_coefficients,
+    load_forces,
     motor_torque_nm,
     spring_forces,
     spring_torques_nm,
@@ -117,13 +118,7 @@ def _load_state_wearer(phase: float, omega: float, theta_m: float, lc: LoadCoeff
     phase; the ankle velocity and acceleration from the phase rate with the torque delivered at
     this instant (d2theta/dt2 = theta'' rate^2; the rate's own change is neglected, an assumption)."""
     th, d1, d2 = eval_profile_all(breaks, coefs, phase)
-    if lc.connected:
-        f_m, f_e, r, flags = spring_forces(theta_m, th, lc)
-    else:
-        f_m = 0.0
-        f_e = 0.0
-        r = moment_arm_m(th, lc.geo_a, lc.geo_b, lc.geo_alpha, lc.geo_beta)
-        flags = 0
+    f_m, f_e, r, flags = load_forces(theta_m, th, lc)
     rate = phase_rate(phase, omega, r * (f_m - f_e), wc)
     return th, d1 * rate, d2 * rate * rate, f_m, f_e, r, flags, rate
 

@@ -156,12 +156,15 @@ def _load_state(t: float, theta_m: float, lc: LoadCoefficients, breaks: np.ndarr
                 ) -> tuple[float, float, float, float, float, float, int]:
     """(theta_e, dtheta_e, ddtheta_e, F_s,m, F_s,e, r, bits) at time t and motor position theta_m."""
     th, dth, ddth = ankle_kinematics(t, lc, breaks, coefs)
-    if lc.connected:
-        f_m, f_e, r, flags = spring_forces(theta_m, th, lc)
-    else:
-        # Disconnected (Ch. 3): no cable, no spring; r is still reported for the record.
-        f_m = 0.0
-        f_e = 0.0
-        r = moment_arm_m(th, lc.geo_a, lc.geo_b, lc.geo_alpha, lc.geo_beta)
-        flags = 0
+    f_m, f_e, r, flags = load_forces(theta_m, th, lc)
     return th, dth, ddth, f_m, f_e, r, flags
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def load_forces(theta_m: float, theta_e: float, lc: LoadCoefficients) -> tuple[float, float, float, int]:
+    """(F_s,m, F_s,e, r, bits) at motor position theta_m and ankle angle theta_e: the spring's
+    forces when the cable is connected, none when it is not (Ch. 3: no cable, no spring; r is still
+    reported for the record)."""
+    if lc.connected:
+        return spring_forces(theta_m, theta_e, lc)
+    return 0.0, 0.0, moment_arm_m(theta_e, lc.geo_a, lc.geo_b, lc.geo_alpha, lc.geo_beta), 0
