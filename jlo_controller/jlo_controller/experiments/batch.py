@@ -18,13 +18,15 @@ Compiled (numba) kernels are loaded from the on-disk cache (``jlo_sim.core._numb
 per worker process, when the task's module is first imported there, and not per task: a worker
 process lives for the whole batch (bench/bench_batch.py measures the cost per task).
 
-A progress bar (tasks done / total, rate, time left) goes to stderr while the batch runs, only when
-stderr is a terminal and ``progress`` is true.
+A progress bar (tasks done / total, rate, time left) goes to stderr while the batch runs when
+``progress`` is true: redrawn in place on a terminal, and as a plain line every 30 s when stderr
+is a file or a pipe (a log of a 7-minute population shows how far it got).
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import os
 import re
 import sys
@@ -80,46 +82,62 @@ def default_workers() -> int:
 
 
 class Progress:
-    """``[batch] 12/64 tasks  3.1/s  ~17 s left`` on one stderr line, redrawn in place; silent when
-    disabled or when the stream is not a terminal."""
+    """``[batch] 12/64 tasks  3.1/s  ~17 s left`` on stderr: one line redrawn in place on a terminal
+    (at most every ``min_interval_s``), a plain line every ``line_interval_s`` otherwise (log files,
+    pipes), and a last line at the end once any plain line was written. ``clock``: seconds, monotonic."""
 
     def __init__(self, total: int, *, enabled: bool = True, label: str = "batch", stream: TextIO | None = None,
-                 min_interval_s: float = 0.2) -> None:
+                 min_interval_s: float = 0.2, line_interval_s: float = 30.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.stream = sys.stderr if stream is None else stream
         isatty = getattr(self.stream, "isatty", None)
-        self.enabled = bool(enabled and total > 0 and callable(isatty) and isatty())
+        self.tty = bool(callable(isatty) and isatty())
+        self.enabled = bool(enabled and total > 0)
         self.total = total
         self.done = 0
         self.label = label
-        self._t0 = time.monotonic()
-        self._last = -1.0
-        self._min_interval = min_interval_s
-        self._draw(force=True)
+        self._clock = clock
+        self._t0 = clock()
+        self._last = self._t0 if not self.tty else -math.inf
+        self._interval = min_interval_s if self.tty else line_interval_s
+        self._lines = 0
+        if self.tty:
+            self._draw(force=True)
 
     def advance(self, n: int = 1) -> None:
         self.done += n
-        self._draw(force=self.done >= self.total)
+        self._draw(force=self.tty and self.done >= self.total)
+
+    def text(self, now: float) -> str:
+        el = now - self._t0
+        rate = self.done / el if el > 0 and self.done else 0.0
+        left = f"  ~{(self.total - self.done) / rate:.0f} s left" if rate > 0 and self.done < self.total else ""
+        if not self.tty:
+            return f"[{self.label}] {self.done}/{self.total} tasks  {rate:.2f}/s  {el:.0f} s{left}"
+        width = 24
+        fill = int(width * self.done / self.total)
+        return f"[{self.label}] [{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} tasks  {rate:.2f}/s{left}"
 
     def _draw(self, force: bool = False) -> None:
         if not self.enabled:
             return
-        now = time.monotonic()
-        if not force and now - self._last < self._min_interval:
+        now = self._clock()
+        if not force and now - self._last < self._interval:
             return
         self._last = now
-        el = now - self._t0
-        width = 24
-        fill = int(width * self.done / self.total)
-        rate = self.done / el if el > 0 and self.done else 0.0
-        left = f"  ~{(self.total - self.done) / rate:.0f} s left" if rate > 0 and self.done < self.total else ""
-        self.stream.write(f"\r[{self.label}] [{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} tasks"
-                          f"  {rate:.2f}/s{left}   ")
+        if self.tty:
+            self.stream.write(f"\r{self.text(now)}   ")
+        else:
+            self.stream.write(self.text(now) + "\n")
+            self._lines += 1
         self.stream.flush()
 
     def close(self) -> None:
         if self.enabled:
-            self._draw(force=True)
-            self.stream.write("\n")
+            if self.tty or self._lines:
+                self._draw(force=True)
+            if self.tty:
+                self.stream.write("\n")
             self.stream.flush()
             self.enabled = False
 
