@@ -165,9 +165,18 @@ class PdController:
         self.t_first = 0.0
         self.t_mark = 0.0
         self.mark_at = 0
+        self.closed = False
+        self.node = node
         self.sub = node.create_subscription(JointState, topics.STATE, self.on_state, q)
 
+    def close(self) -> None:
+        self.closed = True
+        self.node.destroy_subscription(self.sub)
+        self.node.destroy_publisher(self.pub)
+
     def on_state(self, msg) -> None:
+        if self.closed:  # the EventsExecutor may still deliver a state queued before close()
+            return
         stamp = msg.header.stamp
         ns = stamp.sec * 1_000_000_000 + stamp.nanosec
         if ns != self.last_ns:
@@ -213,8 +222,7 @@ def lockstep(node, ex, n: int, *extra: str) -> float:
         return n / (time.perf_counter() - ctrl.t_mark)
     finally:
         stop(proc)
-        node.destroy_subscription(ctrl.sub)
-        node.destroy_publisher(ctrl.pub)
+        ctrl.close()
 
 
 def realtime(node, ex, seconds: float) -> dict[str, str]:
@@ -248,8 +256,7 @@ def realtime(node, ex, seconds: float) -> dict[str, str]:
     finally:
         stop(proc)
         node.destroy_subscription(sub)
-        node.destroy_subscription(ctrl.sub)
-        node.destroy_publisher(ctrl.pub)
+        ctrl.close()
 
 
 def main() -> int:
