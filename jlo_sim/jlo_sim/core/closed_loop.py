@@ -12,10 +12,13 @@ lock-step ROS runs and this loop give equal numbers. Time is always ``stamp_ns *
 
 One loop body (``_run_one``) serves the single run and the batch run (N parameter sets at once,
 threads over the runs), so a batch run equals N single runs bit for bit; the open-loop run
-(``_run_open``) feeds given commands. All of them advance the plant with ``kernel.step_cycle_with``,
-the body of ``kernel.step_cycle`` (the function the ROS plant node calls) inlined into the loop, with
-the coefficient bundles built once per run and the arrays borrowed without reference counting
-(``borrow.py``): the same arithmetic, bit for bit, at about half the cost per cycle.
+(``_run_open``) feeds given commands. All of them advance the plant with the body of
+``kernel.step_cycle`` (the function the ROS plant node calls), with the coefficient bundles built
+once per run and the arrays borrowed without reference counting (``borrow.py``): the same
+arithmetic, bit for bit. The loops that record every cycle call it compiled once
+(``kernel.step_cycle_called``: each per-law loop then compiles in seconds, not ~20 s); the
+heel-strike loops of the population inline it (``kernel.step_cycle_with``), 15-30 % less per
+cycle where 4.5e9 cycles are run.
 """
 
 from __future__ import annotations
@@ -64,7 +67,7 @@ def closed_loop_body(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarra
     the run there (the drive would fault) and its offset is returned.
     """
     dt = period_ns * 1e-9
-    kc = K.kernel_coefficients(p, ad, bd)  # step_cycle's bundles, once per run (K.step_cycle_with)
+    kc = K.kernel_coefficients(p, ad, bd)  # step_cycle's bundles, once per run (K.step_cycle_called)
     # views without reference counting for the cycles (borrow.py): the arguments outlive the loop
     x = borrowed(x)
     p = borrowed(p)
@@ -85,7 +88,7 @@ def closed_loop_body(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarra
         if not math.isfinite(u):
             return i
         commands[i] = u
-        K.step_cycle_with(x, u, k, p, kc, breaks, coefs, y)
+        K.step_cycle_called(x, u, k, p, kc, breaks, coefs, y)  # called, not inlined: see there
         _record_row(record, i + 1, y, columns, all_columns)
     return -1
 
@@ -187,7 +190,7 @@ def _run_open(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, brea
     commands = borrowed(commands)
     _record_row(record, 0, y, columns, all_columns)
     for i in range(commands.shape[0]):
-        K.step_cycle_with(x, commands[i], k0 + i, p, kc, breaks, coefs, y)
+        K.step_cycle_called(x, commands[i], k0 + i, p, kc, breaks, coefs, y)
         _record_row(record, i + 1, y, columns, all_columns)
 
 

@@ -4,12 +4,12 @@
 (time k T) to cycle k+1 with the motor velocity command ``u`` held over the cycle (zero-order
 hold: the EtherCAT drive sees one setpoint per cycle) in ``n = physics_rate / control_rate``
 physics sub-steps, and writes the outputs at time (k+1) T into ``y``. The ROS plant node calls this
-function and the offline closed loops its body ``step_cycle_with`` (inlined, the coefficient
-bundles built once per run), so in lock-step they produce the same numbers bit for bit. It
-allocates nothing: all intermediate values are scalar locals, and the parameters reach the hot-path
-helpers as value namedtuples (``MotorCoefficients``, ``LoadCoefficients``): helpers that take
-arrays make numba emit atomic reference counting in the sub-step loop, which cost more than the
-physics.
+function and the offline closed loops its body ``step_cycle_with`` (the coefficient bundles built
+once per run; inlined or called, see ``step_cycle_called``), so in lock-step they produce the same
+numbers bit for bit. It allocates nothing: all intermediate values are scalar locals, and the
+parameters reach the hot-path helpers as value namedtuples (``MotorCoefficients``,
+``LoadCoefficients``): helpers that take arrays make numba emit atomic reference counting in the
+sub-step loop, which cost more than the physics.
 
 Motor (Chapter 3): ``motor.py``. Spring and load (Chapters 4, 5), motor torque (Eq. 2.4, B.3), current
 (Eq. 2.7): ``spring_load.py``, evaluated from the motor position and the ankle angle at every
@@ -314,3 +314,14 @@ def step_cycle_with(x: np.ndarray, u: float, k: int, p: np.ndarray, kc: KernelCo
     x[X_OMEGA] = omega
     t_end = float((k + 1) * int(period_ns)) / 1e9
     _write_outputs(x0, x1, u, accel, t_end, k + 1, flags, lc, p, breaks, coefs, y, wc, x)
+
+
+@njit(cache=True, error_model="numpy")
+def step_cycle_called(x: np.ndarray, u: float, k: int, p: np.ndarray, kc: KernelCoefficients, breaks: np.ndarray,
+                      coefs: np.ndarray, y: np.ndarray) -> None:
+    """:func:`step_cycle_with` as a called function, compiled (and cached) once. The loops that
+    record every cycle call it, so each of them compiles in a few seconds instead of ~20 s with
+    the kernel inlined (the 8 per-law loops of a fresh clone: 156 s). A call costs 15-30 % of a
+    cycle (the bundles go by value), which only the population would feel: its heel-strike loops
+    inline :func:`step_cycle_with`. The same operations either way, so the same numbers."""
+    step_cycle_with(x, u, k, p, kc, breaks, coefs, y)
