@@ -62,3 +62,29 @@ def test_a_publish_after_shutdown_is_quiet_and_an_error_before_is_raised() -> No
         pub.publish(String(data="x"))  # what the race looks like unguarded
     guarded()  # guarded: quiet
     node.destroy_node()
+
+
+def test_try_shutdown_quietly_tolerates_the_signal_handlers_shutdown(monkeypatch) -> None:
+    """rclpy's try_shutdown checks ok() and then shuts down; a signal handled in between shuts the
+    context down first, and the shutdown raises. That race is a normal stop; any other failure
+    (the context still up) is not."""
+    import rclpy
+    from jlo_msgs_py.callbacks import try_shutdown_quietly
+
+    state = {"ok": True}
+
+    def racing_shutdown(context=None) -> None:  # noqa: ANN001
+        state["ok"] = False  # the signal handler won
+        raise RuntimeError("failed to shutdown: rcl_shutdown already called on the given context")
+
+    monkeypatch.setattr(rclpy, "try_shutdown", racing_shutdown)
+    monkeypatch.setattr(rclpy, "ok", lambda context=None: state["ok"])
+    try_shutdown_quietly()  # no exception
+
+    def failing_shutdown(context=None) -> None:  # noqa: ANN001
+        raise RuntimeError("something else")
+
+    state["ok"] = True
+    monkeypatch.setattr(rclpy, "try_shutdown", failing_shutdown)
+    with pytest.raises(RuntimeError, match="something else"):
+        try_shutdown_quietly()

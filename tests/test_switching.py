@@ -200,3 +200,36 @@ def test_killed_controller_trips_the_watchdog_and_another_takes_over(ros_context
             stop_process(proc)
     late = [c for c in range(resumed_at + 1, resumed_at + 300) if rec.commands.get(c)]
     assert late and all(rec.commands[c][0][0] == "/feedback_linearizing" for c in late)
+
+
+def test_a_switch_waits_for_the_first_state_of_a_plant_the_manager_has_not_heard_yet(ros_context) -> None:
+    """A plant publishes /jlo/state, a controller drives, but no state has reached the manager yet
+    (its subscription still matching: a fresh-clone CI run under load hit this). The handover
+    needs a cycle number: the manager waits for the first state instead of letting the new
+    controller drive from cycle 0 at once (which handed over at no cycle at all)."""
+    from jlo_controller.ros_common import qos_profile
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from jlo_msgs_py import convert, topics
+
+    ctx = ros_context
+    shell = {"node.autostart": "unconfigured"}
+    a = ControllerNode("pd_star", context=ctx, parameter_overrides=overrides(shell))
+    b = ControllerNode("feedback_linearizing", context=ctx, parameter_overrides=overrides(shell))
+    man = ManagerNode(context=ctx, parameter_overrides=overrides({"switch_lead_cycles": 50}))
+    silent_plant = Node("plant", context=ctx)
+    pub = silent_plant.create_publisher(JointState, topics.STATE, qos_profile(topics.PLANT_CYCLE_QOS))
+    with running(ctx, a, b, man, silent_plant) as run:
+        ex = run.ex
+        assert spin_until(ex, lambda: man.ready, 20.0) and man.active == "pd_star"
+        assert spin_until(ex, lambda: man.count_publishers(topics.STATE) > 0, 10.0)
+        res = man.set_parameters([Parameter("active_controller", value="feedback_linearizing")])[0]
+        assert res.successful, res.reason
+        assert spin_until(ex, lambda: man.states.get("feedback_linearizing") == "inactive", 20.0)  # B configured
+        spin_until(ex, lambda: b.active, 1.0)  # what the manager does next while no state comes
+        assert not b.active and a.active and man._proc is not None and man.last_cycle == -1
+        pub.publish(convert.state_to_msg(100 * 1_000_000, np.zeros(K.N_MEAS)))
+        # the handover is announced at the first state seen + the lead, not at cycle 0
+        assert spin_until(ex, lambda: b._window_from == 150, 10.0), b._window_from
+        assert a._window_until == 150

@@ -98,6 +98,7 @@ class ManagerNode(Node):
         self._proc: _Procedure | None = None
         self._quiet = False
         self._command_waiters: list[tuple[int, str, Future]] = []
+        self._state_waiters: list[Future] = []  # a switch waiting for the first /jlo/state
         self._gid_owner: dict[bytes, str] = {}  # /jlo/command endpoint GID -> node (issue 9)
         self._sub_cmd: Any = None
         self.declare_parameter("active_controller", requested or p.initial_controller,
@@ -147,6 +148,10 @@ class ManagerNode(Node):
     # ---- observation ------------------------------------------------------------------------
     def _on_state(self, raw: bytes) -> None:
         self.last_cycle = _raw_stamp(raw) // self.period_ns
+        while self._state_waiters:
+            fut = self._state_waiters.pop()
+            if not fut.done():
+                fut.set_result(self.last_cycle)
 
     def _on_command(self, raw: bytes, gid: bytes) -> None:
         """A /jlo/command while a switch waits for the new controller's first one. The sender is
@@ -302,6 +307,21 @@ class ManagerNode(Node):
     def _switch(self, old: str, target: str, requested_at: int) -> Generator[Future, Any, None]:
         p = self.params
         yield from self._ensure(target, "inactive")
+        if self.last_cycle < 0 and old and self.count_publishers(topics.STATE) > 0:
+            # A plant publishes /jlo/state while a controller drives, but no state has reached
+            # this manager yet (its subscription still matching, e.g. nodes started under load):
+            # the handover needs the cycle number. Wait for the first state instead of taking the
+            # "no plant" path below, which would let the new controller drive from cycle 0 at once.
+            seen = Future()
+            self._state_waiters.append(seen)
+            try:
+                yield (seen, p.switch_timeout_s)
+            except TimeoutError:
+                raise SwitchError(f"a plant publishes {topics.STATE}, but none of its states reached the manager "
+                                  f"within {p.switch_timeout_s} s: no cycle to hand over at") from None
+            finally:
+                if seen in self._state_waiters:
+                    self._state_waiters.remove(seen)
         if self.last_cycle < 0 or not old:
             # No plant running (or nobody driving): nothing to hand over at a cycle boundary.
             if old:

@@ -146,4 +146,6 @@ def spin_events(node_or_nodes: Any, done: Callable[[], bool] | None = None) -> N
     finally:
         for n in nodes:
             n.destroy_node()
-        rclpy.try_shutdown()
+        from jlo_msgs_py.callbacks import try_shutdown_quietly
+
+        try_shutdown_quietly()  # a signal may have shut the context down a moment ago

@@ -117,7 +117,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     finally:
         node.destroy_node()
-        rclpy.try_shutdown()
+        from jlo_msgs_py.callbacks import try_shutdown_quietly
+
+        try_shutdown_quietly()  # a signal may have shut the context down a moment ago
 
 
 def _spin_for(node, seconds: float) -> None:

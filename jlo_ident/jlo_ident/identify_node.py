@@ -79,4 +79,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        from jlo_msgs_py.callbacks import try_shutdown_quietly
+
+        try_shutdown_quietly()  # a signal may have shut the context down a moment ago

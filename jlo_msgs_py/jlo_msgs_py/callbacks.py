@@ -29,3 +29,19 @@ def shutdown_safe(context: Any, callback: Callable[..., Any]) -> Callable[..., N
                 raise
 
     return guarded
+
+
+def try_shutdown_quietly(context: Any = None) -> None:
+    """``rclpy.try_shutdown(context)`` that tolerates losing the race with rclpy's signal handler.
+
+    ``try_shutdown`` checks ``ok()`` and then shuts down; a SIGINT/SIGTERM handled between the two
+    (rclpy's handler shuts the contexts down on its own) makes it raise "rcl_shutdown already
+    called" at the end of a normal stop: a node ending with status 1 and a traceback for a clean
+    Ctrl-C (seen once in a fresh-clone CI run, a launch stopping ten nodes)."""
+    import rclpy
+
+    try:
+        rclpy.try_shutdown(context=context)
+    except Exception:
+        if rclpy.ok(context=context):
+            raise

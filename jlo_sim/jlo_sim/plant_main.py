@@ -88,7 +88,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         executor.shutdown(timeout_sec=0.0) if hasattr(executor, "shutdown") else None
         node.destroy_node()
-        rclpy.try_shutdown()
+        from jlo_msgs_py.callbacks import try_shutdown_quietly
+
+        try_shutdown_quietly()  # a signal may have shut the context down a moment ago
     return 0
 
 

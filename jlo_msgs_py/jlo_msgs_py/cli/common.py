@@ -71,7 +71,9 @@ def cli_node(name: str = "ros2cli") -> Iterator[Any]:
         yield node
     finally:
         node.destroy_node()
-        rclpy.try_shutdown()
+        from jlo_msgs_py.callbacks import try_shutdown_quietly
+
+        try_shutdown_quietly()  # a signal may have shut the context down a moment ago
 
 
 def spin_for(node: Any, seconds: float) -> None:

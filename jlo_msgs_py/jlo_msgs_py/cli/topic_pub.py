@@ -122,5 +122,7 @@ def main(args: argparse.Namespace) -> int:
         time.sleep(args.keep_alive)
     finally:
         node.destroy_node()
-        rclpy.try_shutdown()
+        from jlo_msgs_py.callbacks import try_shutdown_quietly
+
+        try_shutdown_quietly()  # a signal may have shut the context down a moment ago
     return 0
