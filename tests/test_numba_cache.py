@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numba
@@ -16,7 +17,10 @@ def test_cache_covers_every_compiled_core() -> None:
                      ("jlo_controller", "feedback_linearizing.py"), ("jlo_ident", "stiffness.py")):
         assert expected in names
     assert numba.config.CACHE_DIR == cache.CACHE_DIR
-    assert Path(cache.CACHE_DIR).name == cache.source_digest()
+    if os.environ.get("NUMBA_CACHE_DIR"):  # the user's choice wins (test_user_cache_dir_is_respected)
+        assert cache.CACHE_DIR == os.environ["NUMBA_CACHE_DIR"]
+    else:
+        assert Path(cache.CACHE_DIR).name == cache.source_digest()
 
 
 def test_an_edit_to_any_core_file_changes_the_cache_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
