@@ -83,6 +83,13 @@ def run(controller: str | None, argv: list[str] | None = None) -> int:
         controller = positional[0]
         prog = controller
     nodes: list[Any] = []
+
+    def abort(message: str | None) -> int:  # start-up failed: no node left behind, one line
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown()
+        return 0 if message is None else fail(prog, message)
+
     try:
         node = ControllerNode(controller)
         nodes.append(node)
@@ -90,22 +97,12 @@ def run(controller: str | None, argv: list[str] | None = None) -> int:
         if compose:
             nodes.append(make_reference_node(node, ref_file))
         if not node.autostart():
-            error = node.last_error or "configure failed"
-            for n in nodes:
-                n.destroy_node()
-            rclpy.try_shutdown()
-            return fail(prog, error)
+            return abort(node.last_error or "configure failed")
     except (ParameterError, UnknownControllerError, TorqueReferenceError) as exc:
-        for n in nodes:
-            n.destroy_node()
-        rclpy.try_shutdown()
-        return fail(prog, str(exc))
+        return abort(str(exc))
     except Exception as exc:  # e.g. rclpy refusing a parameter value's type
         interrupted = not rclpy.ok()  # Ctrl-C during start-up: the context is already shut down
-        for n in nodes:
-            n.destroy_node()
-        rclpy.try_shutdown()
-        return 0 if interrupted else fail(prog, f"{type(exc).__name__}: {exc}")
+        return abort(None if interrupted else f"{type(exc).__name__}: {exc}")
     spin_events(nodes)
     return 0
 

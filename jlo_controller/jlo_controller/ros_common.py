@@ -12,6 +12,7 @@ import sys
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from jlo_msgs_py.callbacks import try_shutdown_quietly
 from jlo_msgs_py.config import field_docs
 from jlo_msgs_py.ros_params import (
     NODE_KWARGS,
@@ -146,6 +147,4 @@ def spin_events(node_or_nodes: Any, done: Callable[[], bool] | None = None) -> N
     finally:
         for n in nodes:
             n.destroy_node()
-        from jlo_msgs_py.callbacks import try_shutdown_quietly
-
         try_shutdown_quietly()  # a signal may have shut the context down a moment ago

@@ -17,6 +17,8 @@ import argparse
 import sys
 import time
 
+from jlo_msgs_py.callbacks import try_shutdown_quietly
+
 from .manager_node import EVENT_NAME, NODE_NAME
 
 
@@ -117,8 +119,6 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     finally:
         node.destroy_node()
-        from jlo_msgs_py.callbacks import try_shutdown_quietly
-
         try_shutdown_quietly()  # a signal may have shut the context down a moment ago
 
 

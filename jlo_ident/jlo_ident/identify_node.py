@@ -14,6 +14,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from jlo_msgs_py.callbacks import try_shutdown_quietly
+
 NODE_NAME = "identify"
 
 
@@ -79,6 +81,4 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if node is not None:
             node.destroy_node()
-        from jlo_msgs_py.callbacks import try_shutdown_quietly
-
         try_shutdown_quietly()  # a signal may have shut the context down a moment ago

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import sys
 
+from jlo_msgs_py.callbacks import try_shutdown_quietly
+
 USAGE = ("usage: ros2 run jlo_sim plant [--ros-args --params-file FILE] [-p NAME:=VALUE ...]\n"
          "  parameters: plant.yaml groups (motor.*, spring.*, load.*, geometry.*, friction.*, gait.*, "
          "sensors.*) and node.* / drive.* (see docs/plant_node.md)")
@@ -88,8 +90,6 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         executor.shutdown(timeout_sec=0.0) if hasattr(executor, "shutdown") else None
         node.destroy_node()
-        from jlo_msgs_py.callbacks import try_shutdown_quietly
-
         try_shutdown_quietly()  # a signal may have shut the context down a moment ago
     return 0
 

@@ -264,7 +264,6 @@ def feedback_linearizing_law(t: float, dt: float, meas: np.ndarray, ref: np.ndar
     return feedback_linearizing_step(t, dt, meas, ref, params, state)
 
 
-
 class FeedbackLinearizing(Controller):
     """Feedback linearization + feedforward (Eqs. 5.3-5.11); see the module docstring."""
 

@@ -96,7 +96,6 @@ def pd_star_law(t: float, dt: float, meas: np.ndarray, ref: np.ndarray, params: 
     return pd_star_step(t, dt, meas, ref, params, state)
 
 
-
 class PDStar(Controller):
     """PD* (Eq. 5.12); see the module docstring for the sign of the motor-velocity term."""
 

@@ -1,17 +1,17 @@
 """The ROS path of a scenario: the real node graph in lock-step, one bag per run.
 
-Per run the runner starts, as separate processes through ``ros2 run``, the plant
-(``jlo_sim plant``, lock-step, ``node.max_cycles`` = the scenario's cycles), the controller
-node(s) (``jlo_controller controller <kind>``, configured but inactive) and the reference node,
-by default in the first controller's process (``--with-reference``, ``compose_reference``: one
-lock-step process fewer on two cores, issue 11) or as ``jlo_controller reference``, plus the
-manager for a switched run. Every child is ``guarded`` (it ends when this process dies). It records every topic of the
-run with the project's recorder (:class:`jlo_msgs_py.bag.recorder.Recorder`, in this process),
-and only activates the first controller once the recorder holds the plant's and the reference's
-cycle-0 messages, so the bag starts at cycle 0. The plant exits after the last cycle; the
-runner waits until the recorder has received everything, closes the bag and reads the run back
-from it (:func:`.bagtrace.trace_from_bag`). All parameters go to the nodes as params files
-written from the same validated dataclasses the offline path uses.
+Per run the runner starts, as separate processes through ``ros2 run``, the plant (``jlo_sim
+plant``, lock-step, ``node.max_cycles`` = the scenario's cycles), the controller node(s)
+(``jlo_controller controller <kind>``, configured but inactive) and the reference node, by default
+in the first controller's process (``--with-reference``, ``compose_reference``: one lock-step
+process fewer on two cores, issue 11) or as ``jlo_controller reference``, plus the manager for a
+switched run. Every child is ``guarded`` (it ends when this process dies). It records every topic
+of the run with the project's recorder (:class:`jlo_msgs_py.bag.recorder.Recorder`, in this
+process), and only activates the first controller once the recorder holds the plant's and the
+reference's cycle-0 messages, so the bag starts at cycle 0. The plant exits after the last cycle;
+the runner waits until the recorder has received everything, closes the bag and reads the run back
+from it (:func:`.bagtrace.trace_from_bag`). All parameters go to the nodes as params files written
+from the same validated dataclasses the offline path uses.
 
 Processes log into ``<run dir>/logs``; a process that dies, or a run that makes no progress for
 ``timeout_s`` of wall time, ends the run with a :class:`RunError` quoting the process's last lines.

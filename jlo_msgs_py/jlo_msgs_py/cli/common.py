@@ -13,6 +13,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any, NoReturn
 
+from ..callbacks import try_shutdown_quietly
 from ..topics import is_hidden
 
 
@@ -71,8 +72,6 @@ def cli_node(name: str = "ros2cli") -> Iterator[Any]:
         yield node
     finally:
         node.destroy_node()
-        from jlo_msgs_py.callbacks import try_shutdown_quietly
-
         try_shutdown_quietly()  # a signal may have shut the context down a moment ago
 
 

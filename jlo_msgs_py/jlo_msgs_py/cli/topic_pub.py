@@ -16,6 +16,7 @@ import sys
 import time
 from typing import Any
 
+from ..callbacks import try_shutdown_quietly
 from .common import CliError, get_type
 from .message import fill_message
 from .qos import add_qos_arguments, profile_from_args
@@ -122,7 +123,5 @@ def main(args: argparse.Namespace) -> int:
         time.sleep(args.keep_alive)
     finally:
         node.destroy_node()
-        from jlo_msgs_py.callbacks import try_shutdown_quietly
-
         try_shutdown_quietly()  # a signal may have shut the context down a moment ago
     return 0
