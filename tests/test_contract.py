@@ -71,3 +71,11 @@ def test_internals_layout_is_self_describing() -> None:
     d = convert.internals_from_msg(convert.internals_to_msg(values))
     assert list(d) == list(topics.INTERNALS_FIELDS)
     assert list(d.values()) == values.tolist()
+
+
+def test_sim_only_topics_are_marked_in_the_contract_and_the_readme() -> None:
+    # what a plant that is not our simulator (the hardware bridge) never publishes
+    assert topics.SIM_ONLY == {topics.GAIT_PHASE, topics.HEEL_STRIKE, topics.PLANT_INTERNALS, topics.CLOCK}
+    assert topics.is_sim_only("/left/jlo/gait/phase", "/left") and not topics.is_sim_only(topics.STATE)
+    rows = [r for r in topics.markdown_table().splitlines() if "(simulator only)" in r]
+    assert sorted(r.split("`")[1] for r in rows) == sorted(topics.SIM_ONLY)

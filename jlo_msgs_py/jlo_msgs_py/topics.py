@@ -106,6 +106,11 @@ class TopicSpec:
     qos: QosSpec
     publisher: str
     layout: str
+    # True for what only a simulated plant knows and publishes (its true gait phase and heel
+    # strikes, its model internals, its simulated clock). A plant that is not our simulator (the
+    # hardware bridge) publishes none of these; every tool that reads them (the experiment runner,
+    # the bag scorer, identify) works without them (:data:`SIM_ONLY`).
+    sim_only: bool = False
 
 
 TOPICS: tuple[TopicSpec, ...] = (
@@ -117,22 +122,23 @@ TOPICS: tuple[TopicSpec, ...] = (
               "header.stamp = stamp of the jlo/state it answers; name [motor]; "
               "velocity [desired motor velocity rad/s]"),
     TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "every control cycle (lockstep)", PLANT_CYCLE_QOS, "plant",
-              "clock = simulated time of the cycle just published (only when the plant runs on sim time)"),
+              "clock = simulated time of the cycle just published (only when the plant runs on sim time)",
+              sim_only=True),
     TopicSpec(REFERENCE, "sensor_msgs/msg/JointState", "every control cycle", CYCLE_PUB_QOS, "reference",
               "header.stamp = cycle time it belongs to; name [spring_torque]; position [tau_s,des Nm]; "
               "velocity [d tau_s,des / dt Nm/s]"),
     TopicSpec(GAIT_PHASE, "geometry_msgs/msg/Vector3Stamped", "every control cycle", PLANT_CYCLE_QOS, "plant",
               "header.stamp = cycle time; vector.x = gait phase [0, 1) (0 = heel strike); "
-              "vector.y = stride index; vector.z = stride period s (nan when the ankle is locked)"),
+              "vector.y = stride index; vector.z = stride period s (nan when the ankle is locked)", sim_only=True),
     TopicSpec(HEEL_STRIKE, "std_msgs/msg/Header", "once per stride", EVENT_QOS, "plant",
-              "stamp = time of the heel strike; frame_id = stride index"),
+              "stamp = time of the heel strike; frame_id = stride index", sim_only=True),
     TopicSpec(DRIVE_STATUS, "diagnostic_msgs/msg/DiagnosticStatus", "on change + 1 Hz", LATCHED_QOS, "plant",
               "level OK (enabled) / WARN (disabled) / ERROR (fault); message = state and reason; "
               "values: state, fault_reason, cycle"),
     TopicSpec(PLANT_INTERNALS, "std_msgs/msg/Float64MultiArray", "every control cycle", PLANT_CYCLE_QOS, "plant",
               "data = [" + ", ".join(INTERNALS_FIELDS) + "] at the end of the cycle; "
               "layout.dim[0].label lists the names; limit_flags bits: "
-              + ", ".join(f"{v}={k}" for k, v in LIMIT_BITS.items())),
+              + ", ".join(f"{v}={k}" for k, v in LIMIT_BITS.items()), sim_only=True),
     TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "1 Hz", CYCLE_QOS, "plant, manager",
               "plant: limit hits, faults, missed/late/duplicate commands, real-time factor, jitter, overruns"),
     TopicSpec(SWITCH_EVENTS, "diagnostic_msgs/msg/DiagnosticStatus", "per switch", EVENT_QOS, "manager",
@@ -189,15 +195,34 @@ NAMESPACE_RULE = (
     "plant publishes it (`node.publish_clock`).")
 
 
+# The topics only a simulated plant publishes (TopicSpec.sim_only), as contract names.
+SIM_ONLY: frozenset[str] = frozenset(t.name for t in TOPICS if t.sim_only)
+
+SIM_ONLY_RULE = (
+    "Topics whose publisher says *simulator only* come from `jlo_sim plant` alone: a plant that is "
+    "not our simulator (the hardware bridge) does not publish them, and the experiment runner "
+    "(`--plant external`), the bag scorer and `identify` work without them.")
+
+
+def is_sim_only(name: str, namespace: str = "/") -> bool:
+    """True if ``name`` (a contract name or a name resolved in ``namespace``) is a topic only a
+    simulated plant publishes."""
+    try:
+        return spec(name, namespace).sim_only
+    except KeyError:
+        return False
+
+
 def markdown_table() -> str:
     """The README's topic section: the namespacing rule, the topics, the services."""
-    rows = [NAMESPACE_RULE, "", "| topic | type | rate | QoS | publisher | layout and units |",
+    rows = [NAMESPACE_RULE, "", SIM_ONLY_RULE, "", "| topic | type | rate | QoS | publisher | layout and units |",
             "|---|---|---|---|---|---|"]
     for t in TOPICS:
         q = f"{t.qos.reliability}, {t.qos.durability}, " + {
             "keep_last": f"depth {t.qos.depth}", "keep_all": "keep-all",
             "keep_all_lockstep": f"keep-all in lockstep, depth {t.qos.depth} in realtime"}[t.qos.history]
-        rows.append(f"| `{t.name}` | `{t.type}` | {t.rate} | {q} | {t.publisher} | {t.layout} |")
+        pub = t.publisher + (" (simulator only)" if t.sim_only else "")
+        rows.append(f"| `{t.name}` | `{t.type}` | {t.rate} | {q} | {pub} | {t.layout} |")
     rows += ["", "| service | type | server | what |", "|---|---|---|---|"]
     rows += [f"| `{name}` | `{typ}` | {server} | {what} |" for name, typ, server, what in SERVICES]
     return "\n".join(rows)
