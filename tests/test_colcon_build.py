@@ -7,6 +7,8 @@ install tree's code and must publish /jlo/state.
 
 from __future__ import annotations
 
+import os
+import runpy
 import shlex
 import subprocess
 from pathlib import Path
@@ -15,6 +17,21 @@ import pytest
 from rosutil import REPO, VENV_BIN, make_executor, ros_env, spin_until, stop_process
 
 pytestmark = pytest.mark.e2e
+
+
+# What colcon writes for its own environment set-up, beside the package's files.
+COLCON_OWN = ("hook", "package.bash", "package.dsv", "package.ps1", "package.sh", "package.zsh")
+
+
+def layout(root: Path) -> tuple[set[str], set[str]]:
+    """(files, real directories) ``os.walk`` reaches under ``root``, without following links."""
+    files: set[str] = set()
+    dirs: set[str] = set()
+    for dirpath, subdirs, names in os.walk(root):
+        rel = Path(dirpath).relative_to(root)
+        dirs.update(str(rel / d) for d in subdirs if not (Path(dirpath) / d).is_symlink())
+        files.update(str(rel / n) for n in names)
+    return files, dirs
 
 
 def sourced(install: Path, command: str) -> list[str]:
@@ -38,6 +55,20 @@ def test_colcon_build_then_run_the_plant_from_the_install_tree(ros_context, tmp_
     assert "4 packages finished" in build.stdout
     assert (install / "jlo_sim" / "lib" / "jlo_sim" / "plant").is_file()
     assert (install / "jlo_sim" / "share" / "jlo_sim" / "config" / "plant.yaml").is_file()
+
+    # The venv's registration (scripts/register_ament.py) has colcon's layout: every file colcon
+    # installs under share/<pkg> and lib/<pkg> is reachable by os.walk there too, in real directories.
+    venv_like = tmp_path / "registered"
+    runpy.run_path(str(REPO / "scripts" / "register_ament.py"), run_name="register_ament")["main"](
+        str(venv_like), str(REPO))
+    for pkg in ("jlo_msgs_py", "jlo_sim", "jlo_controller", "jlo_ident"):
+        for sub in (Path("share") / pkg, Path("lib") / pkg):
+            theirs, their_dirs = layout(install / pkg / sub)
+            ours, our_dirs = layout(venv_like / sub)
+            theirs = {f for f in theirs if f.split("/")[0] not in COLCON_OWN}
+            their_dirs = {d for d in their_dirs if d.split("/")[0] not in COLCON_OWN}
+            assert theirs and theirs <= ours, (pkg, sub, sorted(theirs - ours))
+            assert their_dirs <= our_dirs, (pkg, sub, sorted(their_dirs - our_dirs))
 
     where = subprocess.run(sourced(install, "ros2 pkg prefix jlo_sim && python -c 'import jlo_sim; "
                                             "print(jlo_sim.__file__)'"),

@@ -36,7 +36,7 @@ def find_share(pkg: str) -> str:
 def test_bilateral_plan_is_two_namespaced_stacks_with_one_clock() -> None:
     plan = lp.parse(LAUNCH_DIR / "bilateral.launch.xml", find_share=find_share)
     names = [n.full_name for n in plan.nodes]
-    stack = ["plant", "reference", "pd_star", "feedback_linearizing", "controller_manager"]
+    stack = ["plant", "reference", "pd_star", "feedback_linearizing", "jlo_manager"]
     assert names == [f"/left/{s}" for s in stack] + [f"/right/{s}" for s in stack]
     assert [n.label for n in plan.nodes][:2] == ["left/plant", "left/reference"]
     plants = {n.namespace: n for n in plan.nodes if n.exec == "plant"}
@@ -54,7 +54,7 @@ def test_stack_plan_without_namespace_and_with_arguments() -> None:
     plan = lp.parse(LAUNCH_DIR / "stack.launch.xml", {"controller": "feedback_linearizing",
                                                       "reference_shape": "step"}, find_share=find_share)
     assert [n.full_name for n in plan.nodes] == ["/plant", "/reference", "/pd_star", "/feedback_linearizing",
-                                                 "/controller_manager"]
+                                                 "/jlo_manager"]
     assert all("-r" in n.ros_args and not any(a.startswith("__ns") for a in n.ros_args) for n in plan.nodes)
     assert "shape:=step" in plan.nodes[1].ros_args
     assert "initial_controller:=feedback_linearizing" in plan.nodes[4].ros_args
@@ -256,7 +256,7 @@ def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context,
     # 4. Ctrl-C stops all ten processes, exit code 0, output prefixed with the node names
     assert proc.returncode == 0, out[-3000:]
     assert out.count("stopped (exit code 0)") == 10, out[-3000:]
-    assert "[left/plant] " in out and "[right/controller_manager] " in out and "Traceback" not in out
+    assert "[left/plant] " in out and "[right/jlo_manager] " in out and "Traceback" not in out
 
 
 def _alive(pid: int) -> bool:

@@ -5,7 +5,7 @@ their standard services (``<name>/get_state``, ``<name>/change_state``, ``<name>
 the controllers may live in other processes or in the manager's own (parameter ``load``).
 
 Switch request: set the manager's parameter ``active_controller`` (``ros2 run jlo_controller
-switch <name>``, or ``ros2 param set /controller_manager active_controller <name>``, or any
+switch <name>``, or ``ros2 param set /jlo_manager active_controller <name>``, or any
 SetParameters client). Why a parameter: it is a standard, typed request/response with a reason on
 refusal (unknown name, switch in progress) that every ROS tool already speaks, and reading it back
 tells which controller drives; the outcome is published as an event.

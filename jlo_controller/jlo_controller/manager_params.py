@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from jlo_msgs_py.config import ParameterError, param
 from jlo_sim.core.params import PlantParams
 
-NODE_NAME = "controller_manager"
+NODE_NAME = "jlo_manager"
 EVENT_NAME = "jlo/controller/switch"
 
 

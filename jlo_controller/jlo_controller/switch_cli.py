@@ -2,7 +2,7 @@
 controller switch.
 
 The manager and its topics are looked up in a namespace (issue 10): ``--namespace /left``, or the
-namespace of an absolute ``--manager /left/controller_manager``, or ``--ros-args -r __ns:=/left``;
+namespace of an absolute ``--manager /left/jlo_manager``, or ``--ros-args -r __ns:=/left``;
 by default ``/``.
 
 Sets the manager's ``active_controller`` parameter (SetParameters service) and waits until the

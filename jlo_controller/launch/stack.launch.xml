@@ -7,7 +7,7 @@
     ros2 launch jlo_controller stack.launch.xml namespace:=left controller:=feedback_linearizing
 
   Every topic and service is relative (jlo/state ...), so under namespace:=left the stack is
-  /left/jlo/state, /left/pd_star, /left/controller_manager ... ; switch with
+  /left/jlo/state, /left/pd_star, /left/jlo_manager ... ; switch with
   `ros2 run jlo_controller switch feedback_linearizing` with the option namespace /left.
 -->
 <launch>
@@ -35,7 +35,7 @@
     <node pkg="jlo_controller" exec="feedback_linearizing" name="feedback_linearizing">
       <param name="node.autostart" value="inactive"/>
     </node>
-    <node pkg="jlo_controller" exec="manager" name="controller_manager">
+    <node pkg="jlo_controller" exec="manager" name="jlo_manager">
       <param name="initial_controller" value="$(var controller)"/>
     </node>
   </group>

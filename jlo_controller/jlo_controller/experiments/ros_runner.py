@@ -64,7 +64,7 @@ RESEND_TIMEOUT_S = 0.05
 # fetched yet with it, so the scenario's last cycles must not be the plant's last words.
 TAIL_CYCLES = 250
 MATCH_MARGIN_S = 0.3  # after the recorder subscribed to /jlo/command, before the first command
-MANAGER_NODE = "controller_manager"
+MANAGER_NODE = "jlo_manager"
 # The manager puts a switch at (newest cycle it saw) + this lead; the runner asks that many cycles
 # before the scenario's switch time, so the switch lands at (or a few cycles after) it.
 SWITCH_LEAD_CYCLES = 50
