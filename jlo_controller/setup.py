@@ -31,6 +31,7 @@ setup(
             'feedback_linearizing = jlo_controller.controller_main:feedback_linearizing',
             'pd_star_ilc = jlo_controller.controller_main:pd_star_ilc',  # issue 11
             'fl_ilc = jlo_controller.controller_main:fl_ilc',  # issue 11
+            'preview = jlo_controller.controller_main:preview',
             'controller = jlo_controller.controller_main:controller',
             'manager = jlo_controller.manager_node:main',
             'switch = jlo_controller.switch_cli:main',

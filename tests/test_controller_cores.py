@@ -20,6 +20,7 @@ from jlo_controller.core import (
     simulate,
 )
 from jlo_controller.core.feedback_linearizing import POINTS
+from jlo_controller.core.preview import Preview
 from jlo_msgs_py.config import ParameterError, to_dict
 from jlo_sim.core import kernel as K
 from jlo_sim.core.models import moment_arm_m, polynomial_force_n
@@ -228,7 +229,8 @@ def test_controller_model_is_its_own_copy() -> None:
 
 
 @pytest.mark.parametrize("name, cls", [("pd_star", PDStar), ("feedback_linearizing", FeedbackLinearizing),
-                                       ("pd_star_ilc", PDStarILC), ("fl_ilc", FLILC)])
+                                       ("pd_star_ilc", PDStarILC), ("fl_ilc", FLILC),
+                                       ("preview", Preview)])
 def test_checked_in_yaml_equals_the_defaults(name: str, cls) -> None:
     data = yaml.safe_load((CONFIG / f"{name}.yaml").read_text())[name]["ros__parameters"]
     data.pop("node")

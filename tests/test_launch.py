@@ -62,6 +62,36 @@ def test_stack_plan_without_namespace_and_with_arguments() -> None:
     assert {n.namespace for n in nested.nodes} == {"/robot/left"}
 
 
+def test_stack_plan_with_the_preview_controller_publishes_the_horizon() -> None:
+    plan = lp.parse(LAUNCH_DIR / "stack.launch.xml", {"controller": "preview"}, find_share=find_share)
+    by_name = {n.full_name: n for n in plan.nodes}
+    assert list(by_name) == ["/plant", "/reference", "/pd_star", "/feedback_linearizing", "/preview",
+                             "/jlo_manager"]
+    assert by_name["/preview"].exec == "preview" and "node.autostart:=inactive" in by_name["/preview"].ros_args
+    assert "node.horizon_cycles:=250" in by_name["/reference"].ros_args
+    manager = by_name["/jlo_manager"].ros_args
+    assert "controllers:=[pd_star, feedback_linearizing, preview]" in manager
+    assert "initial_controller:=preview" in manager
+    plain = lp.parse(LAUNCH_DIR / "stack.launch.xml", find_share=find_share)
+    assert "/preview" not in [n.full_name for n in plain.nodes]
+    assert "node.horizon_cycles:=0" in plain.nodes[1].ros_args
+
+
+def test_if_unless_and_equals(tmp_path: Path) -> None:
+    f = tmp_path / "cond.launch.xml"
+    f.write_text('<launch>\n  <arg name="c" default="a"/>\n  <let name="x" value="0"/>\n'
+                 '  <let name="x" value="1" if="$(equals $(var c) b)"/>\n'
+                 '  <node pkg="p" exec="e" name="n$(var x)"/>\n'
+                 '  <node pkg="p" exec="e" name="only_b" if="$(equals $(var c) b)"/>\n'
+                 '  <group unless="$(not-equals $(var c) b)">\n    <node pkg="p" exec="e" name="g"/>\n  </group>\n'
+                 '  <node pkg="p" exec="e" name="bad" if="$(var c)"/>\n</launch>\n')
+    with pytest.raises(lp.LaunchError, match=r"cond.launch.xml:10: if='a' must be true, false, 1 or 0"):
+        lp.parse(f, find_share=find_share)
+    f.write_text(f.read_text().replace('if="$(var c)"', 'unless="1"'))
+    assert [n.full_name for n in lp.parse(f, find_share=find_share).nodes] == ["/n0"]
+    assert [n.full_name for n in lp.parse(f, {"c": "b"}, find_share=find_share).nodes] == ["/n1", "/only_b", "/g"]
+
+
 @pytest.mark.parametrize(("current", "pushed", "result"), [
     ("/", "", "/"), ("/", "left", "/left"), ("/outer", "left", "/outer/left"), ("/outer", "/left", "/left"),
     ("/", "left/", "/left"), ("/a", "b/c", "/a/b/c")])

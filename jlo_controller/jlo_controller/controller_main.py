@@ -1,7 +1,8 @@
 """Entry points of the controller nodes.
 
 ``ros2 run jlo_controller pd_star [--ros-args ...]``, ``ros2 run jlo_controller feedback_linearizing``,
-``pd_star_ilc`` and ``fl_ilc`` (the learning versions, issue 11) and, for any registered controller
+``pd_star_ilc`` and ``fl_ilc`` (the learning versions), ``preview`` (plans each pulse from
+/jlo/reference/horizon, FL+FF tracks) and, for any registered controller
 (entry point group ``jlo_controller.controllers``),
 ``ros2 run jlo_controller controller <name> [--ros-args ...]``. Parameters: the controller's own
 (see its YAML in ``jlo_controller/config``) plus ``node.*`` and ``handover.*`` (docs/controllers.md).
@@ -121,6 +122,10 @@ def pd_star_ilc() -> int:
 
 def fl_ilc() -> int:
     return run("fl_ilc")
+
+
+def preview() -> int:
+    return run("preview")
 
 
 def controller() -> int:

@@ -2,9 +2,12 @@
 <!--
   One complete JLO stack: the lock-step plant, the torque reference, both controllers (PD*, Eq. 5.12,
   and feedback linearization, Eqs. 5.3-5.11) and the manager that makes one of them drive jlo/command.
+  controller:=preview adds the preview controller (plans each pulse from jlo/reference/horizon, FL+FF
+  tracks) and makes the reference publish that horizon (horizon_cycles, default 250 = 0.25 s).
 
     ros2 launch jlo_controller stack.launch.xml
     ros2 launch jlo_controller stack.launch.xml namespace:=left controller:=feedback_linearizing
+    ros2 launch jlo_controller stack.launch.xml controller:=preview
 
   Every topic and service is relative (jlo/state ...), so under namespace:=left the stack is
   /left/jlo/state, /left/pd_star, /left/jlo_manager ... ; switch with
@@ -12,12 +15,20 @@
 -->
 <launch>
   <arg name="namespace" default="" description="namespace of the whole stack ('' = none: /jlo/state ...)"/>
-  <arg name="controller" default="pd_star" description="controller that drives first: pd_star or feedback_linearizing"/>
+  <arg name="controller" default="pd_star"
+       description="controller that drives first: pd_star, feedback_linearizing or preview"/>
   <arg name="plant_params" default="$(find-pkg-share jlo_sim)/config/plant.yaml"
        description="plant params file; under a namespace its section must be keyed /**/plant: (or /NS/plant:)"/>
   <arg name="reference_shape" default="trapezoid_pulses"
        description="torque reference: constant, trapezoid_pulses, logistic_pulses, step, sine, chirp or csv"/>
   <arg name="publish_clock" default="true" description="the plant publishes /clock (only one plant of a graph may)"/>
+  <arg name="horizon_cycles" default="250"
+       description="with controller:=preview: cycles of jlo/reference/horizon the reference publishes"/>
+  <let name="preview" value="$(equals $(var controller) preview)"/>
+  <let name="controllers" value="[pd_star, feedback_linearizing]"/>
+  <let name="controllers" value="[pd_star, feedback_linearizing, preview]" if="$(var preview)"/>
+  <let name="reference_horizon" value="0"/>
+  <let name="reference_horizon" value="$(var horizon_cycles)" if="$(var preview)"/>
 
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
@@ -27,6 +38,7 @@
     </node>
     <node pkg="jlo_controller" exec="reference" name="reference">
       <param name="shape" value="$(var reference_shape)"/>
+      <param name="node.horizon_cycles" value="$(var reference_horizon)"/>
     </node>
     <!-- both configured and inactive: the manager activates $(var controller) -->
     <node pkg="jlo_controller" exec="pd_star" name="pd_star">
@@ -35,7 +47,11 @@
     <node pkg="jlo_controller" exec="feedback_linearizing" name="feedback_linearizing">
       <param name="node.autostart" value="inactive"/>
     </node>
+    <node pkg="jlo_controller" exec="preview" name="preview" if="$(var preview)">
+      <param name="node.autostart" value="inactive"/>
+    </node>
     <node pkg="jlo_controller" exec="manager" name="jlo_manager">
+      <param name="controllers" value="$(var controllers)"/>
       <param name="initial_controller" value="$(var controller)"/>
     </node>
   </group>

@@ -17,7 +17,11 @@ the file and line):
   is ``/outer/left``; an empty one is a no-op),
 * ``<include file>`` with ``<arg name value>`` children (the included file sees the includer's
   configurations plus these; it is scoped, as if it were in a group),
-* substitutions ``$(var NAME)`` and ``$(find-pkg-share PKG)``, nestable, in any attribute.
+* ``if`` / ``unless`` on ``<let>``, ``<node>``, ``<group>`` and ``<include>`` (the action is taken
+  only when the condition is ``true``/``1`` (``if``) or ``false``/``0`` (``unless``); anything else is
+  an error, as ``launch``'s condition expressions),
+* substitutions ``$(var NAME)``, ``$(find-pkg-share PKG)`` and ``$(equals A B)`` /
+  ``$(not-equals A B)`` (``true`` or ``false``), nestable, in any attribute.
 
 Assumption (the launch format leaves it to launch_ros): ``<param name value>`` becomes
 ``-p name:=value`` and ``<param from>`` ``--params-file FILE``, in the order they are written;
@@ -86,13 +90,13 @@ class ArgSpec:
 _TAGS: dict[str, tuple[set[str], set[str]]] = {
     "launch": (set(), set()),
     "arg": ({"name", "default", "description", "value"}, {"name"}),  # value: only inside <include>
-    "let": ({"name", "value"}, {"name", "value"}),
-    "node": ({"pkg", "exec", "name", "namespace", "args", "output"}, {"pkg", "exec"}),
+    "let": ({"name", "value", "if", "unless"}, {"name", "value"}),
+    "node": ({"pkg", "exec", "name", "namespace", "args", "output", "if", "unless"}, {"pkg", "exec"}),
     "param": ({"name", "value", "from"}, set()),
     "remap": ({"from", "to"}, {"from", "to"}),
-    "group": ({"scoped"}, set()),
+    "group": ({"scoped", "if", "unless"}, set()),
     "push-ros-namespace": ({"namespace"}, {"namespace"}),
-    "include": ({"file"}, {"file"}),
+    "include": ({"file", "if", "unless"}, {"file"}),
 }
 # Where each tag may appear.
 _PARENTS = {
@@ -219,7 +223,22 @@ def _evaluate(expr: str, config: Mapping[str, str], find_share: Callable[[str], 
             return find_share(args[0])
         except LookupError as exc:
             raise LaunchError(f"{where}: $(find-pkg-share {args[0]}): {exc}") from None
-    raise LaunchError(f"{where}: unknown substitution $({kind} ...) (this front knows var, find-pkg-share)")
+    if kind in ("equals", "not-equals"):
+        if len(args) != 2:
+            raise LaunchError(f"{where}: $({kind} A B) takes two values, got $({expr})")
+        return "true" if (args[0] == args[1]) == (kind == "equals") else "false"
+    raise LaunchError(f"{where}: unknown substitution $({kind} ...) (this front knows var, find-pkg-share, "
+                      "equals, not-equals)")
+
+
+def condition(value: str, attr: str, where: str) -> bool:
+    """``launch``'s condition expression: true/1 or false/0 (any case), else an error."""
+    v = value.strip().lower()
+    if v in ("true", "1"):
+        return True
+    if v in ("false", "0"):
+        return False
+    raise LaunchError(f"{where}: {attr}={value!r} must be true, false, 1 or 0")
 
 
 # ---- evaluation ------------------------------------------------------------------------------
@@ -261,6 +280,10 @@ class _Evaluator:
             def sub(name: str, el: Element = el, where: str = where) -> str:
                 return substitute(el.attrs[name], scope.config, self.find_share, where)
 
+            if "if" in el.attrs and not condition(sub("if"), "if", where):
+                continue
+            if "unless" in el.attrs and condition(sub("unless"), "unless", where):
+                continue
             if el.tag == "arg":
                 default = sub("default") if "default" in el.attrs else None
                 if top:

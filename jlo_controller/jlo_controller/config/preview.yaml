@@ -1,0 +1,38 @@
+# Preview controller: `ros2 run jlo_controller preview --ros-args --params-file FILE`.
+# Loaded into jlo_controller.core.preview.PreviewParams (validated; a test keeps this file equal to
+# the dataclass defaults). The tracker is FL+FF (feedback_linearizing.yaml's parameters, model.* as
+# there, defaults = the plant's); the planner reads jlo/reference/horizon, so the reference node must
+# publish it (node.horizon_cycles > 0; 250 covers a 0.1 s pulse with its lead and settling):
+#   ros2 run jlo_controller preview --with-reference=FILE   (FILE sets node.horizon_cycles: 250)
+#   ros2 launch jlo_controller stack.launch.xml controller:=preview   (does that itself)
+# Without a horizon it tracks as FL+FF and warns. docs/experiments.md has the reasoning and numbers.
+preview:
+  ros__parameters:
+    kp_per_s: 62.83                 # k_p of Eq. 5.8 (as feedback_linearizing)
+    feedforward: true               # Eq. 5.3
+    linearization_point: larger
+    torque_floor_nm: 0.05
+    slack_velocity_limit_rad_s: 400.0
+    command_limit_rad_s: 628.0
+    plan_lead_cycles: 110           # plan when the horizon shows a departure within this many cycles
+    departure_threshold_nm: 1.0e-06
+    velocity_limit_rad_s: 628.0     # the limits the plan respects (Sec. 5.2, Sec. 3.2) ...
+    acceleration_limit_rad_s2: 24678.0
+    limit_margin: 0.85              # ... times this share (room for the drive's lag and the feedback)
+    drive_lag_compensation: true    # invert the velocity loop (Eq. 3.4) on the planned acceleration
+    drive_a1_per_s: 666.9
+    drive_a0_per_s2: 399300.0
+    plan_iterations: 3
+    plan_delay_cycles: 30           # a plan made at cycle k drives from k + 30 (worker thread)
+    wearer_forecast: periodic       # periodic (the ankle angle one stride ago, an assumption) | hold
+    forecast_period_min_s: 0.5
+    forecast_period_max_s: 1.6
+    forecast_window_s: 0.3
+    forecast_blend_s: 0.05
+    node:
+      autostart: active             # active | inactive | unconfigured
+      shadow: true
+      reset_on_takeover: true
+      control_rate_hz: 1000.0
+      source: ''
+      reference_buffer: 64
