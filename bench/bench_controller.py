@@ -47,9 +47,9 @@ def _best(fn, repeats: int) -> float:
 def offline_costs(cycles: int, repeats: int) -> None:
     from jlo_controller.core import FLILC, FeedbackLinearizing, PDStar, PDStarILC, make_reference
     from jlo_controller.core.offline import _shadow_run, references_for
+    from jlo_model.params import PlantParams
     from jlo_sim.core import kernel as K
     from jlo_sim.core.closed_loop import run_closed_loop, run_open_loop
-    from jlo_sim.core.params import PlantParams
     from jlo_sim.core.plant import Plant
 
     pp = PlantParams()

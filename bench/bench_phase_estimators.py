@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 from jlo_controller.core import create, make_reference, references_for
 from jlo_controller.core.phase_estimator import estimate_phases, estimator_params, phase_error
+from jlo_model.params import load_plant_params
 from jlo_sim.core import kernel as K
 from jlo_sim.core.closed_loop import run_closed_loop
-from jlo_sim.core.params import load_plant_params
 from jlo_sim.core.plant import Plant
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))

@@ -39,9 +39,9 @@ def reference_cycles_per_s(seconds: float = 20.0) -> float:
     """Control cycles per second of one normative (4 kHz physics) PD* closed loop, the figure of
     bench_offline.py, measured here side by side with the population."""
     from jlo_controller.core import create, make_reference, references_for
+    from jlo_model.params import load_plant_params
     from jlo_sim.core import kernel as K
     from jlo_sim.core.closed_loop import run_closed_loop
-    from jlo_sim.core.params import load_plant_params
     from jlo_sim.core.plant import Plant
 
     ctrl = create("pd_star")

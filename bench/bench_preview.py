@@ -42,7 +42,7 @@ def _pulse_inputs(seconds: float) -> tuple[Any, int, Any, np.ndarray, np.ndarray
     from jlo_controller.core import make_reference
     from jlo_controller.core.offline import references_for
     from jlo_controller.core.preview import horizon_values
-    from jlo_sim.core.params import PlantParams
+    from jlo_model.params import PlantParams
     from jlo_sim.core.plant import Plant
 
     pp = PlantParams()

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Idempotent set-up: creates .venv at the repo root and installs the pinned ROS 2 Jazzy wheels,
-# the scientific stack and the four jlo packages (editable). Safe to run again: pip skips what is
+# the scientific stack and the jlo packages (editable). Safe to run again: pip skips what is
 # already satisfied, so a second run takes a few seconds.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -21,7 +21,7 @@ fi
 echo "[setup] installing dependencies into $venv"
 "$venv/bin/python" -m pip install -q --upgrade pip setuptools wheel
 "$venv/bin/python" -m pip install -q -r "$repo/scripts/requirements.txt"
-for pkg in jlo_msgs_py jlo_sim jlo_controller jlo_ident; do
+for pkg in jlo_msgs_py jlo_model jlo_sim jlo_controller jlo_ident; do
   # compat mode puts the package's source folder on sys.path, so the repo-root folder of the
   # same name (a namespace package) can never shadow it when running from the repo root.
   "$venv/bin/python" -m pip install -q --no-deps --no-build-isolation -e "$repo/$pkg" \

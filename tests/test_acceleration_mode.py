@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.signal
+from jlo_model.params import PlantParams, load_plant_params
 from jlo_sim.core import kernel as K
-from jlo_sim.core.params import PlantParams, load_plant_params
 from jlo_sim.core.plant import Plant, state_space
 
 

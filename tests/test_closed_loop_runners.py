@@ -10,6 +10,7 @@ import math
 import numpy as np
 from jlo_controller.core import create, make_reference, references_for
 from jlo_controller.core.loops import LOOPS
+from jlo_model.params import load_plant_params
 from jlo_sim.core import kernel as K
 from jlo_sim.core.closed_loop import (
     _columns,
@@ -18,7 +19,6 @@ from jlo_sim.core.closed_loop import (
     run_closed_loop,
     run_closed_loop_heel_strikes,
 )
-from jlo_sim.core.params import load_plant_params
 from jlo_sim.core.plant import Plant
 from numba import njit
 

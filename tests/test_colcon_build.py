@@ -52,7 +52,7 @@ def test_colcon_build_then_run_the_plant_from_the_install_tree(ros_context, tmp_
          "--base-paths", str(REPO / "ros2_ws" / "src")],
         cwd=REPO / "ros2_ws", env=ros_env(), capture_output=True, text=True, timeout=600)
     assert build.returncode == 0, build.stdout + build.stderr
-    assert "4 packages finished" in build.stdout
+    assert f"{len(list((REPO / 'ros2_ws' / 'src').iterdir()))} packages finished" in build.stdout
     assert (install / "jlo_sim" / "lib" / "jlo_sim" / "plant").is_file()
     assert (install / "jlo_sim" / "share" / "jlo_sim" / "config" / "plant.yaml").is_file()
 

@@ -21,10 +21,10 @@ from jlo_controller.core import (
 )
 from jlo_controller.core.feedback_linearizing import POINTS
 from jlo_controller.core.preview import Preview
+from jlo_model.models import moment_arm_m, polynomial_force_n
+from jlo_model.params import PlantParams, load_plant_params
 from jlo_msgs_py.config import ParameterError, to_dict
 from jlo_sim.core import kernel as K
-from jlo_sim.core.models import moment_arm_m, polynomial_force_n
-from jlo_sim.core.params import PlantParams, load_plant_params
 from jlo_sim.core.plant import Plant
 
 CONFIG = Path(__file__).resolve().parents[1] / "jlo_controller/jlo_controller/config"

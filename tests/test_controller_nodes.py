@@ -11,9 +11,9 @@ from jlo_controller.controller_node import ControllerNode
 from jlo_controller.core import FeedbackLinearizing, PDStar, make_reference, simulate
 from jlo_controller.errors import TorqueReferenceError
 from jlo_controller.reference_node import ReferenceNode
+from jlo_model.params import PlantParams
 from jlo_msgs_py.config import ParameterError
 from jlo_sim.core import kernel as K
-from jlo_sim.core.params import PlantParams
 from jlo_sim.core.plant import Plant
 from rosutil import spin_until, start_process, stop_process
 

@@ -11,8 +11,8 @@ import pytest
 from jlo_controller.core import ENTRY_POINT_GROUP, FeedbackLinearizing, PDStar, available, create, get, simulate
 from jlo_controller.core import base as registry
 from jlo_controller.errors import UnknownControllerError
+from jlo_model.params import PlantParams
 from jlo_msgs_py.config import ParameterError
-from jlo_sim.core.params import PlantParams
 from jlo_sim.core.plant import Plant
 
 PLUGIN = '''

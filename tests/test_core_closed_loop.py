@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from jlo_model.params import load_plant_params
 from jlo_sim.core import kernel as K
 from jlo_sim.core.closed_loop import run_closed_loop, run_closed_loop_batch, run_open_loop
 from jlo_sim.core.errors import CommandError
-from jlo_sim.core.params import load_plant_params
 from jlo_sim.core.plant import Plant
 from numba import njit
 

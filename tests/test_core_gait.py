@@ -6,13 +6,14 @@ import math
 
 import numpy as np
 import pytest
+from jlo_model.errors import GaitProfileError
+from jlo_model.params import load_plant_params
 from jlo_msgs_py.config import ParameterError
-from jlo_sim.core import gait as G
 from jlo_sim.core import kernel as K
 from jlo_sim.core.closed_loop import run_open_loop
-from jlo_sim.core.errors import GaitProfileError
-from jlo_sim.core.params import load_plant_params
 from jlo_sim.core.plant import Plant
+
+from jlo_model import gait as G
 
 
 def _eval(profile: G.GaitProfile, phase: float, derivative: int) -> float:

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 import scipy.signal as sg
+from jlo_model.params import load_plant_params
 from jlo_sim.core import kernel as K
 from jlo_sim.core.closed_loop import run_open_loop
-from jlo_sim.core.params import load_plant_params
 from jlo_sim.core.plant import Plant, transfer_function
 
 from jlo_msgs_py import topics

@@ -8,11 +8,11 @@ from typing import Any
 
 import numpy as np
 import pytest
+from jlo_model.params import PlantParams, load_plant_params
 from jlo_msgs_py.config import ParameterError, dump_ros_params, flatten, read_yaml, strip_ros_params
 from jlo_sim.core import kernel as K
 from jlo_sim.core.closed_loop import run_open_loop
-from jlo_sim.core.params import DEFAULT_PARAMS_FILE, PlantParams, load_plant_params
-from jlo_sim.core.plant import Plant
+from jlo_sim.core.plant import DEFAULT_PARAMS_FILE, Plant
 
 
 def test_default_file_equals_the_dataclass_defaults() -> None:

@@ -6,11 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from jlo_model.params import PlantParams, load_plant_params
 from jlo_sim.core import kernel as K
-from jlo_sim.core import models as M
 from jlo_sim.core.closed_loop import run_open_loop
-from jlo_sim.core.params import PlantParams, load_plant_params
 from jlo_sim.core.plant import Plant
+
+from jlo_model import models as M
 
 LAMBDA = 0.005 / (2.0 * math.pi)  # Table 2.1
 K_M, P_M = 4.9039e4, 1.6274  # Sec. 4.2

@@ -119,7 +119,7 @@ def test_sweep_is_seeded_and_perturbs_only_model_controllers() -> None:
 
 
 def test_perturbed_model_scales_the_moment_arm_exactly() -> None:
-    from jlo_sim.core.models import moment_arm_m
+    from jlo_model.models import moment_arm_m
 
     pp = load_scenario("robustness").plant_params()
     m = offline.perturbed_model(pp, 1.1, 0.9, 1.07)["model"]

@@ -6,7 +6,7 @@ import numpy as np
 from jlo_controller.core import gait_forecast as G
 from jlo_controller.core import make_reference, simulate
 from jlo_controller.core.preview import Preview, PreviewParams, horizon_values
-from jlo_sim.core.params import PlantParams
+from jlo_model.params import PlantParams
 from jlo_sim.core.plant import Plant
 
 P = 973  # a stride that is no round number of cycles

@@ -10,8 +10,8 @@ import pytest
 from jlo_controller.core import PhaseEstimator, create, make_reference, plant_gait_phases, references_for, simulate
 from jlo_controller.experiments import offline
 from jlo_controller.experiments.scenario import load_scenario
+from jlo_model.params import load_plant_params
 from jlo_sim.core import kernel as K
-from jlo_sim.core.params import load_plant_params
 from jlo_sim.core.plant import Plant
 
 PLANT = {"gait": {"mode": "entraining", "phase_offset": 0.3}, "wearer": {"seed": 4, "coupling_per_nm_s": 0.2}}

@@ -8,7 +8,7 @@ from jlo_ident.core import excitation as ex
 from jlo_ident.core import friction as F
 from jlo_ident.errors import DataError
 from jlo_ident.offline import plant_for, simulate_run
-from jlo_sim.core.models import friction_force_n
+from jlo_model.models import friction_force_n
 
 # A Stribeck velocity inside the cable velocities of Sec. B.1's 0.1-10 rad/s (lambda * 0.1 .. 10 =
 # 0.08 .. 8 mm/s); the thesis's v0 = 0.54 m/s lies far above them (see test_default_map_...).

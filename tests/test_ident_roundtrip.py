@@ -21,8 +21,9 @@ from jlo_ident.bagwrite import write_run_bag
 from jlo_ident.core import excitation as ex
 from jlo_ident.offline import simulate, write_bag
 from jlo_ident.params_io import PLANT_NODE_SHELL_GROUPS, plant_params_from
+from jlo_model.params import load_plant_params
 from jlo_msgs_py.config import load
-from jlo_sim.core.params import DEFAULT_PARAMS_FILE, load_plant_params
+from jlo_sim.core.plant import DEFAULT_PARAMS_FILE
 
 from jlo_ident import identify_main
 

@@ -20,8 +20,8 @@ from jlo_controller.core import (
 )
 from jlo_controller.core.ilc import butterworth2, filtfilt2
 from jlo_controller.reference_node import ReferenceNode
+from jlo_model.params import PlantParams, load_plant_params
 from jlo_sim.core import kernel as K
-from jlo_sim.core.params import PlantParams, load_plant_params
 from jlo_sim.core.plant import Plant
 from rosutil import spin_until
 

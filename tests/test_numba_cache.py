@@ -1,4 +1,4 @@
-"""The compiled cores' on-disk cache is keyed on all core sources (jlo_sim.core._numba_cache)."""
+"""The compiled cores' on-disk cache is keyed on all core sources (jlo_model._numba_cache)."""
 
 from __future__ import annotations
 
@@ -7,13 +7,15 @@ from pathlib import Path
 
 import numba
 import pytest
-from jlo_sim.core import _numba_cache as cache
+
+from jlo_model import _numba_cache as cache
 
 
 def test_cache_covers_every_compiled_core() -> None:
-    names = {(p.parent.parent.name, p.name) for p in cache.core_sources()}
+    names = {(p.resolve().parent.parent.name, p.name) for p in cache.core_sources()}
     # kernel.py inlines models.py, the controller laws inline it too: all must be in the key.
-    for expected in (("jlo_sim", "models.py"), ("jlo_sim", "kernel.py"), ("jlo_sim", "closed_loop.py"),
+    for expected in (("jlo_model", "models.py"), ("jlo_model", "gait.py"), ("jlo_sim", "kernel.py"),
+                     ("jlo_sim", "closed_loop.py"),
                      ("jlo_controller", "feedback_linearizing.py"), ("jlo_ident", "stiffness.py")):
         assert expected in names
     assert numba.config.CACHE_DIR == cache.CACHE_DIR

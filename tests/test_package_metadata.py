@@ -1,5 +1,5 @@
 """Package metadata (issue 10, item 3): every package.xml is a valid format-3 manifest that
-catkin_pkg (what colcon, rosdep and bloom read) parses, colcon identifies all four packages as
+catkin_pkg (what colcon, rosdep and bloom read) parses, colcon identifies all the packages as
 ``ros.ament_python``, and every third-party import of a package is an exec dependency on its
 rosdep key (keys as in rosdistro's ``rosdep/python.yaml``)."""
 
@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from rosutil import REPO, VENV_BIN, ros_env
 
-PACKAGES = ("jlo_msgs_py", "jlo_sim", "jlo_controller", "jlo_ident")
+PACKAGES = ("jlo_msgs_py", "jlo_model", "jlo_sim", "jlo_controller", "jlo_ident")
 
 # Top-level module -> rosdep key (rosdistro rosdep/python.yaml) or None where rosdistro has no key
 # (the README says so; those come from pip). ROS packages are their own keys.
@@ -69,7 +69,7 @@ def test_catkin_pkg_parses_every_package_xml_and_it_declares_the_imports(pkg):
         assert dep in _imports(pkg), f"{pkg} declares {dep} but never imports it"
 
 
-def test_colcon_lists_all_four_as_ament_python():
+def test_colcon_lists_every_package_as_ament_python():
     res = subprocess.run([str(VENV_BIN / "colcon"), "--log-base", "/dev/null", "list",
                           "--base-paths", str(REPO / "ros2_ws" / "src")],
                          env=ros_env(), capture_output=True, text=True, timeout=120, cwd=REPO)

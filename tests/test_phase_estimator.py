@@ -22,11 +22,11 @@ from jlo_controller.core.phase_estimator import (
 from jlo_controller.core.references import plant_estimated_phases, plant_gait_phases
 from jlo_controller.phase_estimator_node import PhaseEstimatorNode
 from jlo_controller.reference_node import ReferenceNode
+from jlo_model.gait import eval_profile_all, winter_profile
+from jlo_model.params import PlantParams, load_plant_params
 from jlo_msgs_py.config import ParameterError
 from jlo_sim.core import kernel as K
 from jlo_sim.core.closed_loop import run_open_loop
-from jlo_sim.core.gait import eval_profile_all, winter_profile
-from jlo_sim.core.params import PlantParams, load_plant_params
 from jlo_sim.core.plant import Plant
 from rclpy.qos import QoSProfile
 from rosutil import spin_until

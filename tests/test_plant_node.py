@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 import pytest
+from jlo_model.params import PlantParams
 from jlo_msgs_py.config import ParameterError
 from jlo_sim.core.drive import DriveState, FaultReason
-from jlo_sim.core.params import PlantParams
 from jlo_sim.core.plant import Plant
 from jlo_sim.node import PlantNode, load_config
 from rclpy.parameter import Parameter
@@ -259,7 +259,7 @@ def test_params_file_and_overrides_become_ros_parameters(ros_context, tmp_path):
 
 
 def test_default_params_file_holds_core_and_node_groups():
-    from jlo_sim.core.params import DEFAULT_PARAMS_FILE
+    from jlo_sim.core.plant import DEFAULT_PARAMS_FILE
 
     plant_params, shell = load_config(DEFAULT_PARAMS_FILE)
     assert plant_params == PlantParams()

@@ -8,8 +8,8 @@ from jlo_controller.controller_node import ControllerNode
 from jlo_controller.core import FeedbackLinearizing, create, make_reference, simulate
 from jlo_controller.core.preview import Preview, PreviewParams, horizon_values
 from jlo_controller.reference_node import ReferenceNode
+from jlo_model.params import PlantParams
 from jlo_sim.core import kernel as K
-from jlo_sim.core.params import PlantParams
 from jlo_sim.core.plant import Plant
 from rosutil import spin_until
 

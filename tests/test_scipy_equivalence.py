@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 from jlo_ident.core import motor
+from jlo_model.params import PlantParams
 from jlo_sim.core import plant as plant_mod
-from jlo_sim.core.params import PlantParams
 from scipy import signal
 from scipy.linalg import expm
 

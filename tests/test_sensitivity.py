@@ -18,7 +18,7 @@ from jlo_controller.experiments.sensitivity import (
     run_sensitivity,
     targets,
 )
-from jlo_sim.core.params import load_plant_params
+from jlo_model.params import load_plant_params
 
 
 def test_distance_is_the_rms_of_the_log_ratios() -> None:

@@ -12,8 +12,8 @@ from jlo_controller.controller_node import ControllerNode
 from jlo_controller.core import FeedbackLinearizing, PDStar, make_reference, simulate, simulate_switched
 from jlo_controller.manager_node import ManagerNode
 from jlo_controller.reference_node import ReferenceNode
+from jlo_model.params import load_plant_params
 from jlo_sim.core import kernel as K
-from jlo_sim.core.params import load_plant_params
 from jlo_sim.core.plant import Plant
 from rclpy.parameter import Parameter
 from rosutil import spin_until, start_process, stop_process

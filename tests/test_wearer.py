@@ -9,11 +9,11 @@ import math
 import numpy as np
 import pytest
 from jlo_controller.core import create, make_reference, references_for
+from jlo_model.params import load_plant_params
 from jlo_msgs_py.config import ParameterError
 from jlo_sim.core import kernel as K
 from jlo_sim.core import wearer as W
 from jlo_sim.core.closed_loop import run_closed_loop, run_open_loop
-from jlo_sim.core.params import load_plant_params
 from jlo_sim.core.plant import Plant
 
 

@@ -30,9 +30,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from jlo_model.params import PlantParams
 from jlo_msgs_py.callbacks import shutdown_safe
 from jlo_msgs_py.config import ParameterError, load, param
-from jlo_sim.core.params import PlantParams
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.lifecycle import Node as LifecycleNode
@@ -42,6 +42,7 @@ from jlo_msgs_py import topics
 
 from .cdr import CommandWriter, decode_joint_state
 from .core.base import Controller, get
+from .core.feedback_linearizing import ModelParams
 from .ros_common import (
     NODE_KWARGS,
     current_values,
@@ -93,6 +94,13 @@ class ShellParams:
     handover: HandoverParams = field(default_factory=HandoverParams)
 
 
+def uses_nominal_model(core_params: Any) -> bool:
+    """True when a controller with a model of the device (a ``model`` group: FL, FL-ILC, preview)
+    has that model at its nominal defaults, i.e. no identified model was given."""
+    model = getattr(core_params, "model", None)
+    return isinstance(model, ModelParams) and model == ModelParams()
+
+
 class ControllerNode(LifecycleNode):
     """Lifecycle node around one controller core; see the module docstring.
 
@@ -138,6 +146,11 @@ class ControllerNode(LifecycleNode):
         declare_dataclass(self, self.shell.handover, "handover.")
         self._core_names = declare_dataclass(self, core_params)
         self.core_params = core_params
+        if uses_nominal_model(core_params):
+            self.get_logger().warning(
+                "no identified model given: running on the nominal model (the thesis's values, jlo_model); "
+                "identify the device and pass the result with --params-file identified.yaml "
+                "(docs/identification.md)")
 
     def _read_parameters(self) -> None:
         """Validate the current parameter values (``ros2 param set`` while unconfigured counts)."""

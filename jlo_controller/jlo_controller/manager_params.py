@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from jlo_model.params import PlantParams
 from jlo_msgs_py.config import ParameterError, param
-from jlo_sim.core.params import PlantParams
 
 NODE_NAME = "jlo_manager"
 EVENT_NAME = "jlo/controller/switch"

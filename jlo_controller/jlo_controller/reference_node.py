@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import Vector3Stamped
+from jlo_model.params import PlantParams
 from jlo_msgs_py.callbacks import shutdown_safe
 from jlo_msgs_py.config import load, param
-from jlo_sim.core.params import PlantParams
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 

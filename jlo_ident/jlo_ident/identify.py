@@ -12,8 +12,8 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from jlo_model.params import PlantParams, load_plant_params
 from jlo_msgs_py.config import to_dict
-from jlo_sim.core.params import PlantParams, load_plant_params
 
 from jlo_msgs_py import topics
 
@@ -265,7 +265,7 @@ def failures_of(er: ExperimentResult) -> list[str]:
 
 # ---- parameters -------------------------------------------------------------------------------------
 def identified_plant_parameters(results: list[ExperimentResult]) -> dict[str, dict[str, Any]]:
-    """Nested plant parameters (``jlo_sim.core.params`` names) of every successful fit."""
+    """Nested plant parameters (``jlo_model.params`` names) of every successful fit."""
     out: dict[str, dict[str, Any]] = {}
     for er in results:
         if not er.ok:

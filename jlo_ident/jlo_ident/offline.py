@@ -12,9 +12,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from jlo_model.params import PlantParams
 from jlo_msgs_py.config import ParameterError
 from jlo_sim.core.closed_loop import ClosedLoopResult, run_open_loop
-from jlo_sim.core.params import PlantParams
 from jlo_sim.core.plant import Plant
 
 from .bagwrite import experiment_marker, write_run_bag

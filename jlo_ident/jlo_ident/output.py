@@ -1,7 +1,7 @@
 """Files ``identify`` writes: parameter files the plant and controllers load, and a summary.
 
 * ``identified.yaml``: a ROS 2 params file with only the identified keys, for node ``plant``
-  (``jlo_sim.core.params`` names; ``ros2 run jlo_sim plant --ros-args --params-file plant.yaml
+  (``jlo_model.params`` names; ``ros2 run jlo_sim plant --ros-args --params-file plant.yaml
   --params-file identified.yaml`` puts them on top of a full file) and, when a spring or load model
   was identified, for node ``feedback_linearizing`` (its ``model`` group, jlo_controller).
 * ``plant_identified.yaml``: the full plant file: the base parameters (defaults or
@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from jlo_model.params import PlantParams
 from jlo_msgs_py.config import dump_ros_params
-from jlo_sim.core.params import PlantParams
 
 from .identify import CONTROLLER_NODE, ExperimentResult, controller_model_parameters
 

@@ -13,8 +13,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from jlo_model.params import PlantParams, load_plant_params
 from jlo_msgs_py.config import merge, read_yaml, strip_ros_params
-from jlo_sim.core.params import PlantParams, load_plant_params
 
 PLANT_NODE_SHELL_GROUPS = ("node", "drive")  # == jlo_sim.node.NODE_GROUPS
 Source = str | Path | Mapping[str, Any] | None

@@ -23,9 +23,9 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+from jlo_model.params import PlantParams
 from jlo_sim.core import kernel as K
 from jlo_sim.core.closed_loop import run_open_loop
-from jlo_sim.core.params import PlantParams
 from jlo_sim.core.plant import Plant, kernel_data
 
 from .core.friction import steady_samples

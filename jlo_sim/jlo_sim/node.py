@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
+from jlo_model.params import PlantParams, load_plant_params
 from jlo_msgs_py.callbacks import shutdown_safe
 from jlo_msgs_py.config import ParameterError, field_docs, flatten, load
 from jlo_msgs_py.endpoint import GidSubscription
@@ -65,7 +66,6 @@ from std_srvs.srv import SetBool, Trigger
 from jlo_msgs_py import convert, topics
 from jlo_sim.core import kernel as K
 from jlo_sim.core.drive import Drive, DriveParams, DriveState, FaultReason
-from jlo_sim.core.params import PlantParams, load_plant_params
 from jlo_sim.core.plant import Plant
 from jlo_sim.node_config import (
     NODE_GROUPS,

@@ -1,5 +1,5 @@
 """Parameters of the plant node's ROS shell (``node.*``, ``drive.*``) and the one place that splits
-a plant params file into them and :class:`jlo_sim.core.params.PlantParams`
+a plant params file into them and :class:`jlo_model.params.PlantParams`
 (:func:`load_config`). Part of :mod:`jlo_sim.node`, which re-exports every name."""
 
 from __future__ import annotations
@@ -10,10 +10,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from jlo_model.params import PlantParams, load_plant_params
 from jlo_msgs_py.config import ParameterError, load, param, read_yaml, strip_ros_params
 
 from jlo_sim.core.drive import DriveParams
-from jlo_sim.core.params import PlantParams, load_plant_params
 
 NODE_NAME = "plant"
 NODE_GROUPS = ("node", "drive")  # parameter groups of the shell; everything else is PlantParams

@@ -57,7 +57,7 @@ N_B = B_ALPHA + MAX_HARMONICS + 1
 
 def template_offset(breaks: np.ndarray, coefs: np.ndarray, samples: int = 2000) -> float:
     """c / 2 pi: the phase of the template's fundamental as ``A sin(2 pi p + c)`` [cycles]."""
-    from jlo_sim.core.gait import eval_profile
+    from jlo_model.gait import eval_profile
 
     ph = np.arange(samples) / samples
     th = np.array([eval_profile(breaks, coefs, float(p), 0) for p in ph])

@@ -53,8 +53,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from jlo_msgs_py.config import param
-from jlo_sim.core.models import (
+from jlo_model.models import (
     load_deflection_m,
     moment_arm_derivative_m_rad,
     moment_arm_m,
@@ -62,7 +61,8 @@ from jlo_sim.core.models import (
     power_law_force_n,
     power_law_inverse_m,
 )
-from jlo_sim.core.params import GeometryParams, LoadParams, PlantParams
+from jlo_model.params import GeometryParams, LoadParams, PlantParams
+from jlo_msgs_py.config import param
 from numba import njit
 
 from .base import S_LAST_COMMAND, S_LIMITED, S_NONFINITE_INPUTS, Controller

@@ -5,7 +5,7 @@ function on disk, so every process (every Dask worker, every test process) used 
 once per law (several seconds each, 10-30 s under load). Here each law gets its own runners,
 which call the closed loop's inlined bodies (``closed_loop_body``, ``heel_strike_body``) with the
 law as a module global: a plain static call that numba caches (``cache=True``). After the first
-compilation on a machine, every process loads them from the cache (``jlo_sim.core._numba_cache``).
+compilation on a machine, every process loads them from the cache (``jlo_model._numba_cache``).
 They are registered with ``closed_loop.register_compiled_loops``, so ``run_closed_loop`` (and
 with it ``simulate``, the experiments, the sweeps and the populations) uses them transparently;
 the loop body is the same IR as ``_run_one``'s, so the numbers are the same bit for bit

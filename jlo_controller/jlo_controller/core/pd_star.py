@@ -29,8 +29,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from jlo_model.params import PlantParams
 from jlo_msgs_py.config import ParameterError, param
-from jlo_sim.core.params import PlantParams
 from numba import njit
 
 from .base import S_LAST_COMMAND, S_LIMITED, S_NONFINITE_INPUTS, Controller

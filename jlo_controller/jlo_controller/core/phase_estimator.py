@@ -49,8 +49,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from jlo_model.gait import eval_profile_all, winter_profile
 from jlo_msgs_py.config import ParameterError, load, param
-from jlo_sim.core.gait import eval_profile_all, winter_profile
 from numba import njit
 
 from . import adaptive_oscillator as AO
@@ -205,7 +205,7 @@ def estimator_step(t: float, theta: float, dtheta: float, p: np.ndarray, s: np.n
                    coefs: np.ndarray, out: np.ndarray) -> None:
     """One control cycle: measurement at time ``t`` [s] in, ``out[:] = (phase, stride, period)``.
 
-    ``breaks``/``coefs``: the gait template (``jlo_sim.core.gait`` layout) of ``correction: template``.
+    ``breaks``/``coefs``: the gait template (``jlo_model.gait`` layout) of ``correction: template``.
     ``method: adaptive_oscillator`` hands the sample to :func:`adaptive_oscillator.ao_step` instead."""
     if p[E_METHOD] > 0.5:
         AO.ao_step(t, theta, p, E_AO, s, S_AO, out)

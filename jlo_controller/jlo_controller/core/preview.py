@@ -42,9 +42,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from jlo_model.models import moment_arm_derivative_m_rad, moment_arm_m
+from jlo_model.params import PlantParams
 from jlo_msgs_py.config import param
-from jlo_sim.core.models import moment_arm_derivative_m_rad, moment_arm_m
-from jlo_sim.core.params import PlantParams
 from numba import njit
 
 from . import bounds

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from jlo_sim.core.borrow import borrowed
+from jlo_model.borrow import borrowed
 from numba import njit
 
 # ---- flat parameter vector of reference_value ---------------------------------------------------
@@ -203,7 +203,7 @@ def sample_cycles(k0: int, period_ns: int, phases: np.ndarray, stride_periods: n
                   breaks: np.ndarray, coefs: np.ndarray, out: np.ndarray) -> None:
     """``out[i] = reference_value(t_k, ...)`` for cycles k = k0 + i, t_k = (k period_ns) * 1e-9.
 
-    The arrays are borrowed (``jlo_sim.core.borrow``): passing them into ``reference_value`` each
+    The arrays are borrowed (``jlo_model.borrow``): passing them into ``reference_value`` each
     cycle otherwise costs atomic reference counts, ~60 ns per cycle, 18 ms of an entrainment run of
     300 strides (issue 12). The caller holds the arrays for the call; no number changes."""
     phases, stride_periods = borrowed(phases), borrowed(stride_periods)

@@ -14,7 +14,7 @@ The results do not depend on where a task runs: every task carries everything it
 (scenario, draw, seed) and the cores are deterministic, so the three paths agree bit for bit
 (tested). A task that raises makes ``map_tasks`` raise that exception.
 
-Compiled (numba) kernels are loaded from the on-disk cache (``jlo_sim.core._numba_cache``) once
+Compiled (numba) kernels are loaded from the on-disk cache (``jlo_model._numba_cache``) once
 per worker process, when the task's module is first imported there, and not per task: a worker
 process lives for the whole batch (bench/bench_batch.py measures the cost per task).
 

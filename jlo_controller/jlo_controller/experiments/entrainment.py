@@ -26,9 +26,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from jlo_model.params import PlantParams, load_plant_params
 from jlo_sim.core import kernel as K
 from jlo_sim.core.closed_loop import run_closed_loop_heel_strikes
-from jlo_sim.core.params import PlantParams, load_plant_params
 from jlo_sim.core.plant import Plant
 
 from jlo_controller.core import Controller, Reference, make_reference, references_for

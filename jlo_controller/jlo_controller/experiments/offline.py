@@ -16,8 +16,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from jlo_model.params import PlantParams
 from jlo_msgs_py.config import ParameterError
-from jlo_sim.core.params import PlantParams
 from jlo_sim.core.plant import Plant
 
 from jlo_controller.core import Controller, Reference, create, get, make_reference, references_for, simulate

@@ -13,9 +13,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from jlo_model.params import PlantParams
 from jlo_msgs_py.atomic import atomic_path, atomic_write_text
 from jlo_msgs_py.topics import LIMIT_ACCELERATION, LIMIT_POSITION, LIMIT_VELOCITY
-from jlo_sim.core.params import PlantParams
 
 from . import metrics as M
 from .scenario import Scenario

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from jlo_model.params import PlantParams, load_plant_params
 from jlo_msgs_py.config import ParameterError, load, param
-from jlo_sim.core.params import PlantParams, load_plant_params
 
 from .errors import ScenarioError
 

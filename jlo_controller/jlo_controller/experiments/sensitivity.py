@@ -30,9 +30,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from jlo_model.models import moment_arm_m
+from jlo_model.params import PlantParams, load_plant_params
 from jlo_msgs_py.config import to_dict
-from jlo_sim.core.models import moment_arm_m
-from jlo_sim.core.params import PlantParams, load_plant_params
 
 from jlo_controller.core.feedback_linearizing import ModelParams
 

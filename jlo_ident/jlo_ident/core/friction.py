@@ -46,7 +46,7 @@ MIN_RUN_S = 0.2
 
 
 def friction_map(v: np.ndarray, alpha0: float, alpha1: float, alpha2: float, v0: float) -> np.ndarray:
-    """Eq. B.3 (vectorized ``jlo_sim.core.models.friction_force_n``)."""
+    """Eq. B.3 (vectorized ``jlo_model.models.friction_force_n``)."""
     v = np.asarray(v, dtype=float)
     return (alpha0 + alpha1 * np.exp(-(v / v0) ** 2)) * np.sign(v) + alpha2 * v
 

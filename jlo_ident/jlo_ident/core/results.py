@@ -27,7 +27,7 @@ class FitResult:
     """One fitted model.
 
     ``params`` holds the model's parameters under their names in the plant parameter file
-    (``jlo_sim.core.params``), SI units. ``fit_error`` is the model's figure of merit: the cost V of
+    (``jlo_model.params``), SI units. ``fit_error`` is the model's figure of merit: the cost V of
     Eq. 3.9 for the motor models, the mean estimation NRMSE for the stiffness and friction models.
     ``details`` holds arrays for the report's plots (not part of the result's contract).
     """

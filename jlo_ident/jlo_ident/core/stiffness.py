@@ -5,7 +5,7 @@ tau_s = r (F_s,m - F_s,e)):
 
 * motor side (experiment 1, ankle locked, F_s,e = 0): tau_s = r F_s,m(lambda theta_m);
 * load side (experiment 2, motor held, F_s,m = 0): -tau_s = r F_s,e(x_e), x_e = c r theta_e with
-  c the plant's ``load.transmission_ratio`` (``jlo_sim.core.models.load_deflection_m``: only that
+  c the plant's ``load.transmission_ratio`` (``jlo_model.models.load_deflection_m``: only that
   share of the attachment travel deflects the spring). c and the coefficients of Eq. 4.2 / 4.4 are
   not separately identifiable (F(c x) = k c^p x^p): the fit regresses on x_e with c taken from the
   base parameter file, and the coefficients it returns are only valid with that c.
@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from jlo_sim.core.models import moment_arm_m
+from jlo_model.models import moment_arm_m
 from numba import njit
 from scipy import optimize
 

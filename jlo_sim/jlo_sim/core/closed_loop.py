@@ -30,10 +30,10 @@ from typing import Any
 
 import numba
 import numpy as np
+from jlo_model.borrow import borrowed
 from numba import njit, prange
 
 from . import kernel as K
-from .borrow import borrowed
 from .plant import Plant
 
 ALL_COLUMNS = np.arange(K.N_OUT, dtype=np.int64)

@@ -7,12 +7,8 @@ class PlantError(Exception):
     """Base of the plant core's errors."""
 
 
-class GaitProfileError(PlantError, ValueError):
-    """A gait profile (CSV or samples) cannot be used."""
-
-
 class CommandError(PlantError, ValueError):
     """A command that the drive refuses (NaN/inf)."""
 
 
-__all__ = ["PlantError", "GaitProfileError", "CommandError", "ParameterError"]
+__all__ = ["PlantError", "CommandError", "ParameterError"]

@@ -24,9 +24,9 @@ import math
 from collections import namedtuple
 
 import numpy as np
+from jlo_model.gait import eval_profile_all, gait_phase, stride_index
 from numba import njit
 
-from .gait import eval_profile_all, gait_phase, stride_index
 from .layout import *  # noqa: F403  (re-exported: kernel.P_*, X_*, Y_*, N_*, LIMIT_*)
 from .layout import (
     LIMIT_TORQUE,

@@ -9,14 +9,18 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+from jlo_model.gait import GaitProfile, profile_for
+from jlo_model.params import PlantParams
 from scipy import signal
 
 from . import kernel as K
 from .errors import CommandError
-from .gait import GaitProfile, profile_for
-from .params import PlantParams
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+DEFAULT_PARAMS_FILE = CONFIG_DIR / "plant.yaml"  # the plant node's checked-in defaults (= PlantParams())
 
 
 def transfer_function(params: PlantParams) -> tuple[np.ndarray, np.ndarray]:

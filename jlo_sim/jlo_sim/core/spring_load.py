@@ -8,9 +8,16 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
+from jlo_model.gait import eval_profile_all, gait_phase
+from jlo_model.models import (
+    friction_force_n,
+    load_deflection_m,
+    moment_arm_m,
+    polynomial_force_n,
+    power_law_force_n,
+)
 from numba import njit
 
-from .gait import eval_profile_all, gait_phase
 from .layout import (
     LIMIT_LOAD_MODEL_RANGE,
     P_CABLE_MASS,
@@ -41,13 +48,6 @@ from .layout import (
     P_SPRING_POLY,
     P_STRIDE,
     P_TAU_MAX,
-)
-from .models import (
-    friction_force_n,
-    load_deflection_m,
-    moment_arm_m,
-    polynomial_force_n,
-    power_law_force_n,
 )
 
 LoadCoefficients = namedtuple("LoadCoefficients", (

@@ -1,8 +1,9 @@
 """Plant parameters: typed, SI, validated on load. Every default cites the thesis.
 
 Thesis: "Modeling and model-based torque control of the JLO ankle exoskeleton" (University of
-Twente), ``shared/seeds/000_1c2bf3c714daa945.txt``. The checked-in default file
-``jlo_sim/config/plant.yaml`` holds exactly these defaults; a test keeps the two equal.
+Twente), ``shared/seeds/000_1c2bf3c714daa945.txt``. These defaults are the nominal model: the
+simulated plant's defaults (its checked-in file ``jlo_sim/config/plant.yaml`` holds exactly these
+values; a test keeps the two equal) and the controllers' model until an identified file replaces it.
 """
 
 from __future__ import annotations
@@ -14,9 +15,6 @@ from pathlib import Path
 from typing import Any
 
 from jlo_msgs_py.config import ParameterError, load, param
-
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
-DEFAULT_PARAMS_FILE = CONFIG_DIR / "plant.yaml"
 
 # Range of motion of the exoskeleton in the sagittal plane [rad] (Sec. 5.4).
 ANKLE_RANGE_OF_MOTION_RAD = (-0.70, 0.52)
