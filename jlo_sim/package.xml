@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
   <exec_depend>jlo_msgs_py</exec_depend>
   <exec_depend>jlo_model</exec_depend>
+  <exec_depend>jlo_device</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>

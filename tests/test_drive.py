@@ -1,12 +1,12 @@
-"""Unit tests of the pure drive state machine (jlo_sim.core.drive), no ROS."""
+"""Unit tests of the pure drive state machine (jlo_device.drive), no ROS."""
 
 from __future__ import annotations
 
 import math
 
 import pytest
+from jlo_device.drive import Drive, DriveParams, DriveState, FaultReason, Verdict
 from jlo_msgs_py.config import ParameterError, load
-from jlo_sim.core.drive import Drive, DriveParams, DriveState, FaultReason, Verdict
 
 
 def run_cycles(drive: Drive, values: list[float], source: str = "c") -> list[float]:

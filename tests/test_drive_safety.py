@@ -7,9 +7,9 @@ import dataclasses
 
 import numpy as np
 import pytest
+from jlo_device.drive import Drive, DriveParams, FaultReason, Verdict
 from jlo_model.params import PlantParams
 from jlo_sim.core import kernel as K
-from jlo_sim.core.drive import Drive, DriveParams, FaultReason, Verdict
 from jlo_sim.core.plant import Plant
 
 PARAMS = PlantParams()

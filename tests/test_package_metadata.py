@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from rosutil import REPO, VENV_BIN, ros_env
 
-PACKAGES = ("jlo_msgs_py", "jlo_model", "jlo_sim", "jlo_controller", "jlo_ident")
+PACKAGES = ("jlo_msgs_py", "jlo_model", "jlo_device", "jlo_sim", "jlo_controller", "jlo_ident")
 
 # Top-level module -> rosdep key (rosdistro rosdep/python.yaml) or None where rosdistro has no key
 # (the README says so; those come from pip). ROS packages are their own keys.

@@ -8,9 +8,9 @@ import math
 
 import pytest
 from jlo_controller.controller_node import ControllerNode
+from jlo_device.drive import DriveParams
 from jlo_msgs_py.config import ParameterError, field_specs, param
 from jlo_msgs_py.ros_params import descriptor
-from jlo_sim.core.drive import DriveParams
 from jlo_sim.node import PlantNode
 from rclpy.parameter import Parameter
 

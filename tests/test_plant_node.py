@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 import pytest
+from jlo_device.drive import DriveState, FaultReason
 from jlo_model.params import PlantParams
 from jlo_msgs_py.config import ParameterError
-from jlo_sim.core.drive import DriveState, FaultReason
 from jlo_sim.core.plant import Plant
 from jlo_sim.node import PlantNode, load_config
 from rclpy.parameter import Parameter

@@ -98,7 +98,7 @@ def test_bag_is_delegated_or_reported_missing():
 
 
 def test_topics_nodes_parameters_and_services_of_a_running_plant(ros_context):
-    from jlo_sim.core.drive import FaultReason
+    from jlo_device.drive import FaultReason
     from jlo_sim.node import PlantNode
 
     # Lock-step without a controller: the plant re-sends state 0 every 20 ms.

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from jlo_sim.core.drive import DriveState, FaultReason
+from jlo_device.drive import DriveState, FaultReason
 from jlo_sim.node import PlantNode
 from rclpy.parameter import Parameter
 from rosutil import RecordingController, make_executor, spin_until

@@ -1,5 +1,7 @@
-"""The plant as a ROS 2 node: a thin shell around :class:`jlo_sim.core.plant.Plant` and
-:class:`jlo_sim.core.drive.Drive`.
+"""The plant as a ROS 2 node: the simulated backend of the device shell
+(:class:`jlo_device.shell.DeviceNode`: drive supervision, command arbitration by publisher GID,
+the enable/reset services, realtime pacing, drive status and diagnostics), stepping
+:class:`jlo_sim.core.plant.Plant`.
 
 The node translates messages and parameters into calls of those two cores and nothing else: the
 physics is ``Plant.step`` (the same call the offline runners make), the command supervision is
@@ -34,10 +36,10 @@ subscribers, so a recorder started first records from cycle 0.
 Topics, types and QoS are those of :mod:`jlo_msgs_py.topics`; messages are built with
 :mod:`jlo_msgs_py.convert`.
 
-Split by idea: the shell's parameters and the params-file split (:mod:`jlo_sim.node_config`), QoS
-profiles (:mod:`jlo_sim.qos`), the realtime loop (:mod:`jlo_sim.node_realtime`) and the drive
-status / diagnostics (:mod:`jlo_sim.node_status`) are mixed into or imported by
-:class:`PlantNode`; their public names stay importable from here.
+Split by idea: the shell's parameters and the params-file split (:mod:`jlo_sim.node_config`); the
+device shell's QoS profiles (:mod:`jlo_device.qos`), realtime loop (:mod:`jlo_device.realtime`)
+and drive status / diagnostics (:mod:`jlo_device.status`) are shared with the ADS bridge
+(``jlo_hw``); their public names stay importable from here.
 """
 
 from __future__ import annotations
@@ -46,26 +48,24 @@ import time
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
+from jlo_device.drive import DriveParams, DriveState, FaultReason
+from jlo_device.qos import qos_profile
+from jlo_device.realtime import GC_EVERY_CYCLES, STATS_WINDOW
+from jlo_device.shell import DeviceNode
 from jlo_model.params import PlantParams, load_plant_params
 from jlo_msgs_py.callbacks import shutdown_safe
 from jlo_msgs_py.config import ParameterError, field_docs, flatten, load
-from jlo_msgs_py.endpoint import GidSubscription
 from jlo_msgs_py.ros_params import NODE_KWARGS, declare_schema, schema_names, take_overrides
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
-from std_srvs.srv import SetBool, Trigger
 
 from jlo_msgs_py import convert, topics
 from jlo_sim.core import kernel as K
-from jlo_sim.core.drive import Drive, DriveParams, DriveState, FaultReason
 from jlo_sim.core.plant import Plant
 from jlo_sim.node_config import (
     NODE_GROUPS,
@@ -76,19 +76,15 @@ from jlo_sim.node_config import (
     load_config,
     split_parameters,
 )
-from jlo_sim.node_realtime import GC_EVERY_CYCLES, STATS_WINDOW, RealtimeMixin, _Window
-from jlo_sim.node_status import StatusMixin
-from jlo_sim.qos import qos_profile
 
 __all__ = ["NODE_NAME", "NODE_GROUPS", "NodeParams", "ShellParams", "split_parameters", "load_config",
            "qos_profile", "STATS_WINDOW", "GC_EVERY_CYCLES", "PlantNode"]
 
 _LIMIT_ITEMS = tuple(topics.LIMIT_BITS.items())
-_SENT_RING = 64  # send times of the last cycles' states (the command delay of late answers)
 _RUNTIME_SETTABLE = ("node.", "drive.")  # plant parameters are fixed at start (kernel data is built once)
 
 
-class PlantNode(RealtimeMixin, StatusMixin, Node):
+class PlantNode(DeviceNode):
     """``ros2 run jlo_sim plant``: see the module docstring. Construct, add to an executor, spin.
 
     Raises :class:`ParameterError` (naming the parameter) on an invalid parameter value.
@@ -122,13 +118,14 @@ class PlantNode(RealtimeMixin, StatusMixin, Node):
         Plant(p).step(0.0)
         self.plant = Plant(p)
         age = self.node_params.realtime_max_command_age_cycles if self.node_params.mode == "realtime" else 0
-        # Quick stop (issue 9): a stale setpoint ramps to 0 at the motor's acceleration limit (Sec. 5.2).
-        self.drive = Drive(self.drive_params, max_command_age_cycles=age,
-                           quick_stop_step_rad_s=p.motor.acceleration_limit_rad_s2 * p.control_period_ns * 1e-9)
+        # The device shell: drive, its status and services, jlo/command by GID, diagnostics.
+        # Quick stop: a stale setpoint ramps to 0 at the motor's acceleration limit (Sec. 5.2).
+        self._setup_device(self.drive_params, period_ns=self.period_ns, realtime=self.node_params.mode == "realtime",
+                           max_command_age_cycles=age,
+                           quick_stop_step_rad_s=p.motor.acceleration_limit_rad_s2 * p.control_period_ns * 1e-9,
+                           diagnostics_period_s=self.node_params.diagnostics_period_s)
         self._locked = p.gait.mode == "locked"
 
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        cq = qos_profile(topics.CYCLE_QOS)
         lossless = self.node_params.mode == "lockstep" and self.node_params.lockstep_keep_all
         pq = qos_profile(topics.PLANT_CYCLE_QOS, lockstep=lossless)  # keep-all in lock-step
         self._cycle_qos = pq
@@ -140,14 +137,7 @@ class PlantNode(RealtimeMixin, StatusMixin, Node):
         self._pub_phase = self.create_publisher(Vector3Stamped, topics.GAIT_PHASE, pq)
         self._pub_heel = self.create_publisher(Header, topics.HEEL_STRIKE, qos_profile(topics.EVENT_QOS))
         self._pub_internals = self.create_publisher(Float64MultiArray, topics.PLANT_INTERNALS, pq)
-        self._pub_drive = self.create_publisher(DiagnosticStatus, topics.DRIVE_STATUS,
-                                                qos_profile(topics.LATCHED_QOS))
-        self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, cq)
         ctx = self.context  # every callback is quiet once Ctrl-C shut the context down (shutdown_safe)
-        # The command subscription hands the publisher's GID with each message (issue 9).
-        self._sub_cmd = GidSubscription(self, JointState, topics.COMMAND, cq, shutdown_safe(ctx, self._on_command_raw))
-        self.create_service(SetBool, topics.SRV_DRIVE_ENABLE, self._on_enable)
-        self.create_service(Trigger, topics.SRV_DRIVE_RESET_FAULT, self._on_reset_fault)
 
         # Reused messages (no per-cycle message allocation for the per-cycle topics).
         self._state_msg = JointState()
@@ -161,27 +151,10 @@ class PlantNode(RealtimeMixin, StatusMixin, Node):
         self.limit_hits = {name: 0 for name in topics.LIMIT_BITS}
         self.resends = 0
         self.free_run_cycles = 0
-        self.overruns = 0
-        self.schedule_resets = 0
-        # Realtime statistics (see spin_realtime), over the last STATS_WINDOW cycles.
-        self.start_lateness = _Window()  # cycle start (step() begins) - its deadline
-        self.publish_lateness = _Window()  # /jlo/state of the new cycle sent - the deadline
-        self.command_delay = _Window()  # /jlo/command k processed - /jlo/state k sent
-        self._realtime = self.node_params.mode == "realtime"
-        self._sent_ns = [0] * _SENT_RING  # when /jlo/state of cycle k was sent, at k % _SENT_RING
-        self._delay_cycle = -1  # newest cycle whose command delay was recorded
-        self._busy_ns = 0  # spent polling the clock (realtime)
-        self._diag_busy_ns = 0
-        self._diag_cpu_ns = time.process_time_ns()
         self._last_stride = None
-        self._drive_revision = -1
-        self._faults_logged = 0  # drive.counters.faults already logged (issue 9: each fault once, at ERROR)
         self.backpressure_waits = 0  # publishes that found a keep-all history full and waited
         self._gated = self.node_params.start_after_subscribers > 0
         self._gate_state_since = 0  # when /jlo/state got its subscribers (monotonic ns; 0 = not yet)
-        self._diag_wall_ns = time.monotonic_ns()
-        self._diag_cycle = 0
-        self.finished = False
 
         # Lock-step supervision (wall clock).
         self._free_running = False
@@ -196,8 +169,6 @@ class PlantNode(RealtimeMixin, StatusMixin, Node):
                                              clock=self._steady)
         self._free_timer = self.create_timer(self.period_ns * 1e-9, shutdown_safe(ctx, self._free_run_tick),
                                              clock=self._steady, autostart=False)
-        self._diag_timer = self.create_timer(np_.diagnostics_period_s, shutdown_safe(ctx, self.publish_diagnostics),
-                                             clock=self._steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.plant.reset()
@@ -239,30 +210,15 @@ class PlantNode(RealtimeMixin, StatusMixin, Node):
         return SetParametersResult(successful=True)
 
     # ---- per cycle ------------------------------------------------------------------------
-    def _on_command_raw(self, raw: bytes, gid: bytes) -> None:
-        """A /jlo/command as CDR bytes with its publisher's GID (:mod:`jlo_msgs_py.endpoint`): the
-        GID identifies the source, ``header.frame_id`` names it (issue 9)."""
-        if self._gated:
-            return  # cycle 0 is not out yet: nothing can answer it
-        try:
-            stamp_ns, value, label = convert.command_from_cdr(raw)
-        except convert.ContractError:
-            self.drive.reject()
-            return
-        self._on_command(stamp_ns, value, label, gid)
+    @property
+    def device_cycle(self) -> int:
+        return self.plant.cycle
 
-    def _on_command(self, stamp_ns: int, value: float, label: str, source: Any) -> None:
-        cycle, rest = divmod(stamp_ns, self.period_ns)
-        if rest:  # not a cycle stamp: it cannot answer any published state
-            self.drive.reject()
-            return
-        if self._realtime and self._delay_cycle < cycle <= self.drive.cycle \
-                and self.drive.cycle - cycle < _SENT_RING:  # the first answer per cycle, late ones too
-            self._delay_cycle = cycle
-            self.command_delay.record(time.monotonic_ns() - self._sent_ns[cycle % _SENT_RING])
-        self.drive.receive(cycle, value, source, label)
-        if self.drive.revision != self._drive_revision:
-            self._sync_drive()
+    @property
+    def device_stamp_ns(self) -> int:
+        return self.plant.stamp_ns
+
+    def _on_answered(self) -> None:
         if self.drive.answered and self.node_params.mode == "lockstep" and not self._free_running \
                 and not self.finished:
             self.step()
@@ -291,8 +247,7 @@ class PlantNode(RealtimeMixin, StatusMixin, Node):
         stamp_ns = self.plant.stamp_ns
         publish = self._publish
         publish(self._pub_state, convert.state_to_msg(stamp_ns, y, self._state_msg))
-        self._last_send_ns = time.monotonic_ns()
-        self._sent_ns[self.plant.cycle % _SENT_RING] = self._last_send_ns
+        self._note_sent(self.plant.cycle)
         np_ = self.node_params
         if np_.publish_clock:
             self._clock_msg.clock = self._state_msg.header.stamp
@@ -443,26 +398,28 @@ class PlantNode(RealtimeMixin, StatusMixin, Node):
         if due > 10:
             self._free_run_done += int(due) - 10
 
-    # ---- services -------------------------------------------------------------------------
-    def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        ok, message = self.drive.enable() if request.data else self.drive.disable()
-        response.success, response.message = ok, message
+    # ---- device shell hooks -----------------------------------------------------------------
+    def _after_enable(self) -> None:
         self._last_progress_ns = time.monotonic_ns()
-        self._publish_drive_status()
-        return response
 
-    def _on_reset_fault(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        was_faulted = self.drive.faulted
-        ok, message = self.drive.reset_fault()
-        response.success, response.message = ok, message
-        if was_faulted:
-            self.get_logger().info(f"drive fault reset at cycle {self.plant.cycle}: {message}")
+    def _after_reset_fault(self) -> None:
         if self._free_running:
             self._stop_free_run()
             if self.node_params.mode == "lockstep":
                 self.resend_state()
-        self._publish_drive_status()
-        return response
+
+    def _device_values(self) -> dict[str, Any]:
+        return {"sim_time_s": f"{self.plant.stamp_ns * 1e-9:.6f}",
+                "free_running": self._free_running,
+                "resends": self.resends,
+                "free_run_cycles": self.free_run_cycles,
+                **{f"limit_hits.{name}": n for name, n in self.limit_hits.items()},
+                "backpressure_waits": self.backpressure_waits,
+                "gated": self._gated}
+
+    def _device_summary(self) -> tuple[int, str]:
+        hits = sum(self.limit_hits.values())
+        return hits, f"limit hits {hits}"
 
     # ---- realtime mode --------------------------------------------------------------------
     def flush(self, timeout_s: float = 2.0) -> bool:
@@ -478,9 +435,3 @@ class PlantNode(RealtimeMixin, StatusMixin, Node):
             left = max(0.0, deadline - time.monotonic())
             ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
         return ok
-
-    def destroy_node(self) -> None:
-        sub = getattr(self, "_sub_cmd", None)
-        if sub is not None:
-            sub.destroy()
-        super().destroy_node()

@@ -10,10 +10,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from jlo_device.drive import DriveParams
 from jlo_model.params import PlantParams, load_plant_params
 from jlo_msgs_py.config import ParameterError, load, param, read_yaml, strip_ros_params
-
-from jlo_sim.core.drive import DriveParams
 
 NODE_NAME = "plant"
 NODE_GROUPS = ("node", "drive")  # parameter groups of the shell; everything else is PlantParams

@@ -1,6 +1,7 @@
-"""The plant node's realtime mode (``node.mode: realtime``): the wall-clock cycle, its scheduling
-set-up and the ring buffers of its timing statistics. A part of :class:`jlo_sim.node.PlantNode`
-(a mixin: it uses the node's plant, drive, executor-facing state and statistics)."""
+"""The device's realtime mode (``node.mode: realtime``): the wall-clock cycle, its scheduling
+set-up and the ring buffers of its timing statistics. A part of :class:`jlo_device.shell.DeviceNode`
+(a mixin: it calls the backend's ``step`` and uses the node's executor-facing state and statistics),
+so the simulated plant and the ADS bridge are paced by the same loop."""
 
 from __future__ import annotations
 
@@ -42,7 +43,7 @@ class _Window:
 
 
 class RealtimeMixin:
-    """``spin_realtime`` and its helpers, mixed into :class:`jlo_sim.node.PlantNode`.
+    """``spin_realtime`` and its helpers, mixed into :class:`jlo_device.shell.DeviceNode`.
 
     The annotations name the node's attributes these methods use (set by ``PlantNode``)."""
 

@@ -1,12 +1,14 @@
-"""The plant node's status: /jlo/drive/status and /diagnostics (limit hits, real-time factor,
-jitter, command counters), and the logging of drive faults. A part of
-:class:`jlo_sim.node.PlantNode` (a mixin over the node's drive, plant and statistics)."""
+"""The device's status: jlo/drive/status and diagnostics (real-time factor, jitter, command
+counters, and the backend's own values: the plant's limit hits, the bridge's link), and the
+logging of drive faults. A part of :class:`jlo_device.shell.DeviceNode` (a mixin over the node's
+drive and statistics)."""
 
 from __future__ import annotations
 
 import math
 import time
 from dataclasses import fields
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -14,7 +16,15 @@ from jlo_msgs_py import convert
 
 
 class StatusMixin:
-    """Drive status and diagnostics, mixed into :class:`jlo_sim.node.PlantNode`."""
+    """Drive status and diagnostics, mixed into :class:`jlo_device.shell.DeviceNode`."""
+
+    def _device_values(self) -> dict[str, Any]:
+        """The backend's own diagnostic values (after the command counters)."""
+        return {}
+
+    def _device_summary(self) -> tuple[int, str]:
+        """(events that make the status WARN, their text in the message), e.g. the plant's limit hits."""
+        return 0, ""
 
     def _drive_level(self) -> bytes:
         if self.drive.faulted:
@@ -24,12 +34,12 @@ class StatusMixin:
     def drive_status(self) -> DiagnosticStatus:
         d = self.drive
         return DiagnosticStatus(
-            level=self._drive_level(), name="jlo_sim/drive", hardware_id="jlo_sim",
+            level=self._drive_level(), name=f"{self.device_id}/drive", hardware_id=self.device_id,
             message=d.describe(),
             values=[KeyValue(key="state", value=d.state.value),
                     KeyValue(key="fault_reason", value=d.fault_reason.value),
                     KeyValue(key="fault_detail", value=d.fault_detail),
-                    KeyValue(key="cycle", value=str(self.plant.cycle))])
+                    KeyValue(key="cycle", value=str(self.device_cycle))])
 
     def _sync_drive(self) -> None:
         """The drive changed: log a new fault (once, at ERROR) or quick stop, publish the status."""
@@ -51,12 +61,13 @@ class StatusMixin:
         self._pub_drive.publish(self.drive_status())
 
     def diagnostics(self) -> DiagnosticArray:
-        """The /diagnostics message: plant status (limits, RTF, jitter, commands) and drive status."""
+        """The diagnostics message: device status (RTF, jitter, commands, the backend's values) and drive status."""
         now = time.monotonic_ns()
         wall_s = (now - self._diag_wall_ns) * 1e-9
-        sim_s = (self.plant.cycle - self._diag_cycle) * self.period_ns * 1e-9
+        cycle = self.device_cycle
+        sim_s = (cycle - self._diag_cycle) * self.period_ns * 1e-9
         rtf = sim_s / wall_s if wall_s > 0 else math.nan
-        self._diag_wall_ns, self._diag_cycle = now, self.plant.cycle
+        self._diag_wall_ns, self._diag_cycle = now, cycle
         cpu = time.process_time_ns()
         cpu_pct = 100.0 * (cpu - self._diag_cpu_ns) * 1e-9 / wall_s if wall_s > 0 else math.nan
         busy_pct = 100.0 * (self._busy_ns - self._diag_busy_ns) * 1e-9 / wall_s if wall_s > 0 else math.nan
@@ -67,17 +78,13 @@ class StatusMixin:
         c = self.drive.counters
         values = {
             "mode": self.node_params.mode,
-            "cycle": self.plant.cycle,
-            "sim_time_s": f"{self.plant.stamp_ns * 1e-9:.6f}",
+            "cycle": cycle,
             "real_time_factor": f"{rtf:.3f}",
             "drive_state": self.drive.state.value,
             "fault_reason": self.drive.fault_reason.value,
             "fault_detail": self.drive.fault_detail,
-            "free_running": self._free_running,
             **{f"commands.{f.name}": getattr(c, f.name) for f in fields(c)},
-            "resends": self.resends,
-            "free_run_cycles": self.free_run_cycles,
-            **{f"limit_hits.{name}": n for name, n in self.limit_hits.items()},
+            **self._device_values(),
             "cpu_percent": f"{cpu_pct:.1f}",
             "jitter_p50_us": f"{p50:.1f}",
             "jitter_p99_us": f"{p99:.1f}",
@@ -91,20 +98,18 @@ class StatusMixin:
             "busy_wait_percent": f"{busy_pct:.1f}",
             "overruns": self.overruns,
             "schedule_resets": self.schedule_resets,
-            "backpressure_waits": self.backpressure_waits,
-            "gated": self._gated,
         }
-        hits = sum(self.limit_hits.values())
+        events, summary = self._device_summary()
         level = DiagnosticStatus.ERROR if self.drive.faulted else (
-            DiagnosticStatus.WARN if (hits or c.missed_cycles or c.late_commands or self.overruns) else
+            DiagnosticStatus.WARN if (events or c.missed_cycles or c.late_commands or self.overruns) else
             DiagnosticStatus.OK)
-        plant_status = DiagnosticStatus(
-            level=level, name="jlo_sim/plant", hardware_id="jlo_sim",
-            message=(f"{self.node_params.mode} cycle {self.plant.cycle}, rtf {rtf:.2f}, drive {self.drive.describe()}, "
-                     f"limit hits {hits}, missed {c.missed_cycles}, late {c.late_commands}"),
+        device_status = DiagnosticStatus(
+            level=level, name=f"{self.device_id}/{self.device_role}", hardware_id=self.device_id,
+            message=(f"{self.node_params.mode} cycle {cycle}, rtf {rtf:.2f}, drive {self.drive.describe()}, "
+                     f"{summary + ', ' if summary else ''}missed {c.missed_cycles}, late {c.late_commands}"),
             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
-        arr = DiagnosticArray(status=[plant_status, self.drive_status()])
-        arr.header.stamp = convert.time_from_ns(self.plant.stamp_ns)
+        arr = DiagnosticArray(status=[device_status, self.drive_status()])
+        arr.header.stamp = convert.time_from_ns(self.device_stamp_ns)
         return arr
 
     def publish_diagnostics(self) -> None:
