@@ -139,3 +139,48 @@ def test_loadcell_offset_and_encoder_quantisation() -> None:
         err = y[:, true] - y[:, meas]
         assert np.all(err >= 0.0) and np.all(err < q)
         np.testing.assert_allclose(y[:, meas] / q, np.round(y[:, meas] / q), atol=1e-6)
+
+
+def _velocity_run(sensors: dict | None, n: int = 1500) -> np.ndarray:
+    groups: dict = {"initial_motor_position_rad": 10.0}
+    if sensors is not None:
+        groups["sensors"] = {"enabled": True, "seed": 3, **sensors}
+    commands = 40.0 * np.sin(np.arange(n) * 0.01)
+    return run_open_loop(Plant(load_plant_params(groups)), commands).outputs
+
+
+def test_velocities_come_from_the_quantized_encoders_with_sensors_on() -> None:
+    """With quantized encoders the velocities on /jlo/state are the drive's estimate (filtered
+    count differences), not the exact state; without sensors they are exact, as before."""
+    exact = _velocity_run(None)
+    sensed = _velocity_run({"motor_encoder_counts_per_rev": 8192, "ankle_encoder_counts_per_rev": 4096})
+    again = _velocity_run({"motor_encoder_counts_per_rev": 8192, "ankle_encoder_counts_per_rev": 4096})
+    np.testing.assert_array_equal(sensed, again)  # seeded, deterministic
+    np.testing.assert_array_equal(sensed[:, K.Y_THETA_M_TRUE], exact[:, K.Y_THETA_M_TRUE])  # physics untouched
+    for col, counts, fc in ((K.Y_DTHETA_M, 8192, 500.0), (K.Y_DTHETA_E, 4096, 50.0)):
+        err = sensed[1:, col] - exact[1:, col]
+        assert np.any(err != 0.0)
+        # A count difference per 1 ms cycle is one count / 1 ms; the low-pass adds its lag on top.
+        q_rate = 2 * math.pi / counts / 1e-3
+        lag = np.max(np.abs(np.diff(exact[:, col]))) / (1.0 - math.exp(-2 * math.pi * fc * 1e-3))
+        assert np.max(np.abs(err)) < 2 * q_rate + lag
+    # The reset starts the filter at the exact velocity (a drive already running).
+    assert sensed[0, K.Y_DTHETA_E] == exact[0, K.Y_DTHETA_E]
+    # Counts 0 = an ideal encoder: exact velocities even with the sensors on.
+    noisy_only = _velocity_run({})
+    np.testing.assert_array_equal(noisy_only[:, K.Y_DTHETA_M], exact[:, K.Y_DTHETA_M])
+    np.testing.assert_array_equal(noisy_only[:, K.Y_DTHETA_E], exact[:, K.Y_DTHETA_E])
+
+
+def test_realistic_sensor_file_loads_and_labels_every_value() -> None:
+    from importlib.resources import files
+
+    path = files("jlo_sim") / "config" / "sensors_realistic.yaml"
+    pp = load_plant_params(str(path))
+    assert pp.sensors.enabled and pp.sensors.motor_encoder_counts_per_rev > 0
+    assert pp.sensors.ankle_encoder_counts_per_rev > 0
+    text = path.read_text()
+    for name in ("loadcell_noise_std_nm", "motor_encoder_counts_per_rev", "ankle_encoder_counts_per_rev",
+                 "motor_velocity_filter_hz", "ankle_velocity_filter_hz"):
+        line = next(ln for ln in text.splitlines() if ln.strip().startswith(name))
+        assert "assumption" in line

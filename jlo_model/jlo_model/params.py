@@ -189,15 +189,27 @@ class GaitParams:
 
 @dataclass(frozen=True)
 class SensorParams:
-    """Optional sensor realism, off by default; seeded and counter-based, so deterministic."""
+    """Optional sensor realism, off by default; seeded and counter-based, so deterministic. The
+    realistic set the experiments use is ``jlo_sim/config/sensors_realistic.yaml`` (each value's
+    source there)."""
 
     enabled: bool = param(False, doc="add loadcell noise/offset and encoder quantization")
     seed: int = param(0, lo=0, hi=2**53 - 1, doc="seed of the sensor noise (exact in the float "
                                                  "parameter vector up to 2^53 - 1)")
     loadcell_noise_std_nm: float = param(0.05, lo=0.0, doc="white noise on tau_s [Nm]")
     loadcell_offset_nm: float = param(0.0, doc="constant loadcell offset [Nm]")
-    motor_encoder_counts_per_rev: int = param(0, lo=0, doc="motor encoder resolution; 0 = ideal")
-    ankle_encoder_counts_per_rev: int = param(0, lo=0, doc="ankle absolute encoder resolution; 0 = ideal")
+    motor_encoder_counts_per_rev: int = param(0, lo=0, doc="motor encoder resolution; 0 = ideal (exact position "
+                                                           "and velocity)")
+    ankle_encoder_counts_per_rev: int = param(0, lo=0, doc="ankle absolute encoder resolution; 0 = ideal (exact "
+                                                           "angle and velocity)")
+    motor_velocity_filter_hz: float = param(
+        500.0, lo=0.0, hi=100000.0,
+        doc="cut-off of the first-order low-pass on the motor encoder's count noise in the velocity the drive "
+            "reports (the drive's own lag is part of Eq. 3.4; assumption; 0 = unfiltered) [Hz]")
+    ankle_velocity_filter_hz: float = param(
+        50.0, lo=0.0, hi=100000.0,
+        doc="cut-off of the first-order low-pass on the ankle encoder's count difference per cycle "
+            "(assumption; 0 = unfiltered difference) [Hz]")
 
 
 @dataclass(frozen=True)

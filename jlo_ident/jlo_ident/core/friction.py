@@ -87,6 +87,20 @@ def steady_samples(command: np.ndarray, sample_rate_hz: float, settle_s: float =
     return mask, runs
 
 
+def run_mean_velocity(dtheta_m: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The motor velocity of each constant-velocity run (``mask``'s stretches) as the run's mean.
+
+    The velocity is constant there by design, and the mean of a drive's per-cycle velocity is the
+    encoder's count over the run divided by its duration, exact to one count; a per-sample
+    velocity from a coarse encoder is not (at 0.1 rad/s a 4096-count encoder moves one count
+    every 15 ms, a pulse train that a 100 Hz filter passes)."""
+    out = np.zeros_like(dtheta_m)
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.astype(np.int8), [0]))))
+    for a, b in zip(edges[0::2], edges[1::2], strict=True):
+        out[a:b] = float(np.mean(dtheta_m[a:b]))
+    return out
+
+
 def friction_data(command: np.ndarray, dtheta_m: np.ndarray, theta_e: np.ndarray, tau_m: np.ndarray,
                   tau_s: np.ndarray, sample_rate_hz: float, screw_ratio_m_rad: float,
                   geometry: tuple[float, float, float, float]) -> FrictionData:
@@ -105,10 +119,9 @@ def friction_data(command: np.ndarray, dtheta_m: np.ndarray, theta_e: np.ndarray
                         "(Sec. B.1 uses constant velocities 0.1-10 rad/s)")
     tm_f = zero_phase_lowpass(tm, sample_rate_hz)
     ts_f = zero_phase_lowpass(ts, sample_rate_hz)
-    v_f = zero_phase_lowpass(v, sample_rate_hz)
     r = moment_arm_array(np.ascontiguousarray(te), *geometry)
     force = tm_f / screw_ratio_m_rad - ts_f / r
-    vel = screw_ratio_m_rad * v_f
+    vel = screw_ratio_m_rad * run_mean_velocity(v, mask)
     vel, force = vel[mask], force[mask]
     if not (np.any(vel > 0) and np.any(vel < 0)):
         raise DataError("no excitation: friction needs constant velocities in both directions (the map is odd "

@@ -75,6 +75,8 @@ plant:
       loadcell_offset_nm: 0.0
       motor_encoder_counts_per_rev: 0
       ankle_encoder_counts_per_rev: 0
+      motor_velocity_filter_hz: 500.0
+      ankle_velocity_filter_hz: 50.0
     wearer:                         # issue 12: gait.mode entraining (docs/entrainment.md); all assumptions
       coupling_per_nm_s: 0.12       # phase advance [cycles] per N m s at the PRC's advance peak
       prc_advance_phase: 0.5        # advance lobe in push-off

@@ -31,6 +31,7 @@ from .layout import *  # noqa: F403  (re-exported: kernel.P_*, X_*, Y_*, N_*, LI
 from .layout import (
     LIMIT_TORQUE,
     P_ACC_MODE,
+    P_CONTROL_PERIOD,
     P_CONTROL_PERIOD_NS,
     P_DT,
     P_ENC_ANKLE,
@@ -44,6 +45,8 @@ from .layout import (
     P_STRIDE,
     P_SUBSTEPS,
     P_TORQUE_MARGIN,
+    P_VFILT_ANKLE,
+    P_VFILT_MOTOR,
     P_W_ADVANCE,
     P_W_COUPLING,
     P_W_DELAY,
@@ -52,6 +55,8 @@ from .layout import (
     P_W_ON,
     P_W_RATIO,
     P_W_SEED,
+    X_ENC_E,
+    X_ENC_M,
     X_HEEL_STRIKE,
     X_OMEGA,
     X_PHASE,
@@ -59,6 +64,8 @@ from .layout import (
     X_STRIDE,
     X_STRIDE_PERIOD,
     X_UR,
+    X_VEL_E,
+    X_VEL_M,
     Y_ACCEL,
     Y_CURRENT,
     Y_DDTHETA_E,
@@ -137,9 +144,37 @@ def init_wearer(x: np.ndarray, p: np.ndarray) -> None:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _encoder(value: float, exact_velocity: float, counts: float, gain: float, period_s: float, x: np.ndarray,
+             i_mem: int, i_vel: int, advance: bool, lagged: bool) -> tuple[float, float]:
+    """An encoder of ``counts`` per revolution read once per control cycle: the position floored to
+    a whole count, and the velocity reported from it, through a first-order low-pass (per-cycle
+    gain ``gain`` = 1 - exp(-2 pi f_c T), 1 = unfiltered):
+
+    * ``lagged`` (the ankle: the controller differentiates the angle): the filtered count
+      difference per cycle, with the half-cycle delay of the difference and the filter's lag;
+    * not ``lagged`` (the motor: the drive's own velocity estimate, whose dynamics are already in
+      the velocity loop that Eq. 3.4 was identified from, command to *reported* velocity): the exact
+      velocity plus the filtered rate of change of the quantization error, i.e. the count noise
+      without a lag of its own.
+
+    ``advance`` False (the reset): the filter starts at the exact velocity and the current count,
+    as for a drive that was already running."""
+    q = 2.0 * math.pi / counts
+    pos = math.floor(value / q) * q
+    mem = pos if lagged else pos - value  # the previous count, or the previous quantization error
+    if advance:
+        filtered = x[i_vel] + gain * ((mem - x[i_mem]) / period_s - x[i_vel])
+    else:
+        filtered = exact_velocity if lagged else 0.0
+    x[i_mem] = mem
+    x[i_vel] = filtered
+    return pos, filtered if lagged else exact_velocity + filtered
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _write_outputs(theta_m: float, vel: float, u: float, accel: float, t: float, cycle: int, flags: int,
                    lc: LoadCoefficients, p: np.ndarray, breaks: np.ndarray, coefs: np.ndarray,
-                   y: np.ndarray, wc: WearerCoefficients, x: np.ndarray) -> None:
+                   y: np.ndarray, wc: WearerCoefficients, x: np.ndarray, advance: bool) -> None:
     if wc.on:
         th, dth, ddth, f_m, f_e, r, f, rate = _load_state_wearer(x[X_PHASE], x[X_OMEGA], theta_m, lc, wc, breaks,
                                                                 coefs)
@@ -153,19 +188,22 @@ def _write_outputs(theta_m: float, vel: float, u: float, accel: float, t: float,
     tau_s = r * (f_m - f_e)  # Eq. 4.6 / 5.2
     theta_m_meas = theta_m
     theta_e_meas = th
+    vel_meas = vel
+    dth_meas = dth
     tau_s_meas = tau_s
     if p[P_NOISE_ON] > 0.5:
         tau_s_meas = tau_s + p[P_NOISE_OFFSET] + p[P_NOISE_STD] * gaussian(p[P_SEED], cycle, 0)
+        period_s = p[P_CONTROL_PERIOD]
         if p[P_ENC_MOTOR] > 0.5:
-            q = 2.0 * math.pi / p[P_ENC_MOTOR]
-            theta_m_meas = math.floor(theta_m / q) * q
+            theta_m_meas, vel_meas = _encoder(theta_m, vel, p[P_ENC_MOTOR], p[P_VFILT_MOTOR], period_s, x, X_ENC_M,
+                                              X_VEL_M, advance, False)
         if p[P_ENC_ANKLE] > 0.5:
-            q = 2.0 * math.pi / p[P_ENC_ANKLE]
-            theta_e_meas = math.floor(th / q) * q
+            theta_e_meas, dth_meas = _encoder(th, dth, p[P_ENC_ANKLE], p[P_VFILT_ANKLE], period_s, x, X_ENC_E,
+                                              X_VEL_E, advance, True)
     y[Y_THETA_M] = theta_m_meas
     y[Y_THETA_E] = theta_e_meas
-    y[Y_DTHETA_M] = vel
-    y[Y_DTHETA_E] = dth
+    y[Y_DTHETA_M] = vel_meas
+    y[Y_DTHETA_E] = dth_meas
     y[Y_TAU_M] = tau_m
     y[Y_TAU_S] = tau_s_meas
     y[Y_U_APPLIED] = u
@@ -202,11 +240,13 @@ def outputs(x: np.ndarray, u: float, accel: float, t: float, cycle: int, flags: 
     load-model bits of this instant are added. With ``sensors.enabled`` the measured loadcell
     torque gets the offset and seeded white noise (the sample of (seed, cycle)), and the
     measured positions are quantised to the encoder resolutions (floor to a whole count, as an
-    encoder's count); velocities are the drive's and the playback's exact values.
-    ``step_cycle`` writes its outputs through the same code.
+    encoder's count); with a quantised encoder its velocity is what the drive (motor) or the
+    controller (ankle) estimates from the counts (:func:`_encoder`), which this call (the
+    reset's) starts at the exact velocity.
+    ``step_cycle`` writes its outputs through the same code, advancing that filter.
     """
     _write_outputs(x[0], x[1], u, accel, t, cycle, flags, load_coefficients(p), p, breaks, coefs, y,
-                   wearer_coefficients(p), x)
+                   wearer_coefficients(p), x, False)
 
 
 KernelCoefficients = namedtuple("KernelCoefficients", ("mc", "lc", "wc"))
@@ -313,7 +353,7 @@ def step_cycle_with(x: np.ndarray, u: float, k: int, p: np.ndarray, kc: KernelCo
     x[X_PHASE] = phase
     x[X_OMEGA] = omega
     t_end = float((k + 1) * int(period_ns)) / 1e9
-    _write_outputs(x0, x1, u, accel, t_end, k + 1, flags, lc, p, breaks, coefs, y, wc, x)
+    _write_outputs(x0, x1, u, accel, t_end, k + 1, flags, lc, p, breaks, coefs, y, wc, x, True)
 
 
 @njit(cache=True, error_model="numpy")

@@ -71,7 +71,11 @@ P_POS_LIMIT_DECEL = 65
 # state shift Ad^-1 Gamma e2 of a unit constant input on x2' (4 entries; see step_cycle).
 P_ACC_MODE = 66
 P_ACC_SHIFT = 67
-N_PARAMS = 71
+# sensors.*_velocity_filter_hz as the first-order low-pass's per-cycle gain 1 - exp(-2 pi f_c T)
+# (1 = no filter) of the velocities measured from the quantized encoders (sensors on, counts > 0)
+P_VFILT_MOTOR = 71
+P_VFILT_ANKLE = 72
+N_PARAMS = 73
 
 # ---- state vector layout ----------------------------------------------------------------------
 X_THETA_M = 0  # motor position [rad]; x[1..3]: the drive's states (x1 = motor velocity)
@@ -85,14 +89,21 @@ X_RATE = 9  # phase rate at the end of the previous cycle [1/s] (with the torque
 # issue 11: the rate-limited copy of the command that the numerator's derivative path sees in
 # acceleration_limit_mode 'command_derivative' (0 otherwise)
 X_UR = 10
-N_STATE = 11
+# The measured velocities with sensors on (encoder counts > 0; kernel._encoder): motor: the previous
+# cycle's quantization error and its filtered rate; ankle: the previous count and the filtered count
+# difference per cycle (0 otherwise)
+X_ENC_M = 11
+X_VEL_M = 12
+X_ENC_E = 13
+X_VEL_E = 14
+N_STATE = 15
 
 # ---- output vector layout (end of a cycle) ----------------------------------------------------
 # The first six entries are what the controller sees on /jlo/state, in that order.
 Y_THETA_M = 0  # measured motor position [rad]
 Y_THETA_E = 1  # measured ankle angle [rad]
-Y_DTHETA_M = 2  # motor velocity [rad/s]
-Y_DTHETA_E = 3  # ankle velocity [rad/s]
+Y_DTHETA_M = 2  # motor velocity [rad/s] (sensors on: from the quantized encoder, filtered)
+Y_DTHETA_E = 3  # ankle velocity [rad/s] (sensors on: from the quantized encoder, filtered)
 Y_TAU_M = 4  # motor torque, Eq. 2.4 [Nm]
 Y_TAU_S = 5  # loadcell spring torque, Eq. 4.6 (+ sensor model) [Nm]
 Y_U_APPLIED = 6  # velocity setpoint the drive applied over the cycle [rad/s]

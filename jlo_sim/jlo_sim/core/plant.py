@@ -219,6 +219,11 @@ def kernel_data(params: PlantParams, profile: GaitProfile | None = None) -> Kern
     p[K.P_ENC_MOTOR] = se.motor_encoder_counts_per_rev
     p[K.P_ENC_ANKLE] = se.ankle_encoder_counts_per_rev
     p[K.P_SEED] = float(se.seed % (2**53))
+    period = 1.0 / params.control_rate_hz
+    p[K.P_VFILT_MOTOR] = 1.0 - math.exp(-2.0 * math.pi * se.motor_velocity_filter_hz * period) \
+        if se.motor_velocity_filter_hz > 0.0 else 1.0
+    p[K.P_VFILT_ANKLE] = 1.0 - math.exp(-2.0 * math.pi * se.ankle_velocity_filter_hz * period) \
+        if se.ankle_velocity_filter_hz > 0.0 else 1.0
     p[K.P_TORQUE_MARGIN] = torque_margin_nm(params, profile)
     w = params.wearer  # issue 12: the entraining wearer
     p[K.P_W_ON] = 1.0 if gt.mode == "entraining" else 0.0
