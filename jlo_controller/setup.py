@@ -24,17 +24,17 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'experiment = jlo_controller.experiments.cli:main',
-            'reference = jlo_controller.reference_node:main',
-            'phase_estimator = jlo_controller.phase_estimator_node:main',
-            'pd_star = jlo_controller.controller_main:pd_star',
-            'feedback_linearizing = jlo_controller.controller_main:feedback_linearizing',
-            'pd_star_ilc = jlo_controller.controller_main:pd_star_ilc',  # issue 11
-            'fl_ilc = jlo_controller.controller_main:fl_ilc',  # issue 11
-            'preview = jlo_controller.controller_main:preview',
-            'controller = jlo_controller.controller_main:controller',
-            'manager = jlo_controller.manager_node:main',
-            'switch = jlo_controller.switch_cli:main',
+            'experiment = jlo_controller.entry_points:experiment',
+            'reference = jlo_controller.entry_points:reference',
+            'phase_estimator = jlo_controller.entry_points:phase_estimator',
+            'pd_star = jlo_controller.entry_points:pd_star',
+            'feedback_linearizing = jlo_controller.entry_points:feedback_linearizing',
+            'pd_star_ilc = jlo_controller.entry_points:pd_star_ilc',  # issue 11
+            'fl_ilc = jlo_controller.entry_points:fl_ilc',  # issue 11
+            'preview = jlo_controller.entry_points:preview',
+            'controller = jlo_controller.entry_points:controller',
+            'manager = jlo_controller.entry_points:manager',
+            'switch = jlo_controller.entry_points:switch',
         ],
         # Controller cores; a user's package registers its own under the same group.
         'jlo_controller.controllers': [

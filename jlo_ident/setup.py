@@ -20,8 +20,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'excite = jlo_ident.excite_main:main',
-            'identify = jlo_ident.identify_main:main',
+            'excite = jlo_ident.entry_points:excite',
+            'identify = jlo_ident.entry_points:identify',
         ],
     },
 )

@@ -6,7 +6,8 @@ runs apart. Both are set before anything initialises rclpy, and subprocesses inh
 
 SIGTERM (``timeout``, a supervisor) ends a test run as Ctrl-C does: pytest then runs the
 fixtures' and tests' clean-up, which stops the processes a test started, instead of dying on the
-spot and leaving them running with ppid 1 (jlo_msgs_py.termination).
+spot and leaving them running with ppid 1. (pytest's own way to stop is KeyboardInterrupt; the
+stack's executables use jlo_msgs_py.termination instead.)
 """
 
 from __future__ import annotations
@@ -21,9 +22,9 @@ _domain_ctx = None
 
 def pytest_configure(config: pytest.Config) -> None:
     global _domain_ctx
-    from jlo_msgs_py.termination import sigterm_like_sigint
+    import signal
 
-    sigterm_like_sigint()
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.pop("ROS_STATIC_PEERS", None)
     if "JLO_TEST_DOMAIN_ID" in os.environ:

@@ -109,3 +109,41 @@ def test_realtime_loop_leaves_the_scheduling_as_it_found_it(ros_context):
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
     ex.shutdown()
     plant.destroy_node()
+
+
+def test_a_command_naming_no_joint_is_refused_as_one_naming_the_wrong_joint(ros_context):
+    """One rule for malformed names: ``name: []`` with a velocity is refused exactly as
+    ``name: [ankle]`` is (counted malformed; the drive never enables, the motor does not turn),
+    while ``name: [motor]`` drives it."""
+    from jlo_sim.node import qos_profile
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from jlo_msgs_py import convert
+
+    q = qos_profile(topics.CYCLE_QOS)
+    for names, drives in (([], False), (["ankle"], False), (["motor"], True)):
+        plant = PlantNode(context=ros_context)
+        sender = Node("named_" + "_".join(names or ["none"]), context=ros_context)
+        pub = sender.create_publisher(JointState, topics.COMMAND, q)
+        motor_speed = [0.0]
+
+        def answer(msg, pub=pub, names=names, motor_speed=motor_speed) -> None:
+            st = convert.state_from_msg(msg)
+            motor_speed[0] = max(motor_speed[0], abs(st.dtheta_m_rad_s))
+            cmd = convert.command_to_msg(st.stamp_ns, 5.0, "/sender")
+            cmd.name = names
+            pub.publish(cmd)
+
+        sender.create_subscription(JointState, topics.STATE, answer, q)
+        ex = make_executor(ros_context, plant, sender, events=True)
+        c = plant.drive.counters
+        assert spin_until(ex, lambda c=c: c.malformed_commands + c.accepted_commands >= 50)
+        if drives:
+            assert c.malformed_commands == 0 and plant.drive.enabled and motor_speed[0] > 1.0
+        else:
+            assert c.accepted_commands == 0 and not plant.drive.enabled and motor_speed[0] == 0.0, \
+                (names, motor_speed)
+        ex.shutdown()
+        sender.destroy_node()
+        plant.destroy_node()

@@ -85,11 +85,11 @@ def run(controller: str | None, argv: list[str] | None = None) -> int:
         prog = controller
     nodes: list[Any] = []
 
-    def abort(message: str | None) -> int:  # start-up failed: no node left behind, one line
+    def abort(message: str) -> int:  # start-up failed: no node left behind, one line
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown()
-        return 0 if message is None else fail(prog, message)
+        return fail(prog, message)
 
     try:
         node = ControllerNode(controller)
@@ -102,35 +102,12 @@ def run(controller: str | None, argv: list[str] | None = None) -> int:
     except (ParameterError, UnknownControllerError, TorqueReferenceError) as exc:
         return abort(str(exc))
     except Exception as exc:  # e.g. rclpy refusing a parameter value's type
-        interrupted = not rclpy.ok()  # Ctrl-C during start-up: the context is already shut down
-        return abort(None if interrupted else f"{type(exc).__name__}: {exc}")
+        return abort(f"{type(exc).__name__}: {exc}")
     spin_events(nodes)
     return 0
 
 
-def pd_star() -> int:
-    return run("pd_star")
-
-
-def feedback_linearizing() -> int:
-    return run("feedback_linearizing")
-
-
-def pd_star_ilc() -> int:
-    return run("pd_star_ilc")
-
-
-def fl_ilc() -> int:
-    return run("fl_ilc")
-
-
-def preview() -> int:
-    return run("preview")
-
-
-def controller() -> int:
-    return run(None)
-
-
 if __name__ == "__main__":
+    from .entry_points import controller
+
     raise SystemExit(controller())

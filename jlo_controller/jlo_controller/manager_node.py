@@ -440,14 +440,15 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return fail("manager", str(exc))
     except Exception as exc:
-        interrupted = not rclpy.ok()  # Ctrl-C during start-up: the context is already shut down
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown()
-        return 0 if interrupted else fail("manager", f"{type(exc).__name__}: {exc}")
+        return fail("manager", f"{type(exc).__name__}: {exc}")
     spin_events(nodes)
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from .entry_points import manager
+
+    raise SystemExit(manager())

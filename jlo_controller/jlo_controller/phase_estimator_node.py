@@ -94,12 +94,13 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return fail("phase_estimator", str(exc))
     except Exception as exc:
-        interrupted = not rclpy.ok()
         rclpy.try_shutdown()
-        return 0 if interrupted else fail("phase_estimator", f"{type(exc).__name__}: {exc}")
+        return fail("phase_estimator", f"{type(exc).__name__}: {exc}")
     spin_events(node)
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from .entry_points import phase_estimator
+
+    raise SystemExit(phase_estimator())

@@ -205,12 +205,13 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return fail("reference", str(exc))
     except Exception as exc:
-        interrupted = not rclpy.ok()  # Ctrl-C during start-up: the context is already shut down
         rclpy.try_shutdown()
-        return 0 if interrupted else fail("reference", f"{type(exc).__name__}: {exc}")
+        return fail("reference", f"{type(exc).__name__}: {exc}")
     spin_events(node)
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from .entry_points import reference
+
+    raise SystemExit(reference())

@@ -12,7 +12,6 @@ import sys
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from jlo_msgs_py.callbacks import try_shutdown_quietly
 from jlo_msgs_py.config import field_docs
 from jlo_msgs_py.ros_params import (
     NODE_KWARGS,
@@ -25,7 +24,7 @@ from jlo_msgs_py.ros_params import (
 )
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from jlo_msgs_py import topics
+from jlo_msgs_py import termination, topics
 
 __all__ = ["NODE_KWARGS", "ROS_MANAGED", "plain", "ros_value", "schema_names"]
 
@@ -100,7 +99,6 @@ def init_ros(prog: str, argv: list[str] | None, usage: str, positional: int = 0
 
     ``positional`` is the number of plain arguments the entry point accepts before ``--ros-args``.
     """
-    import rclpy
     from rclpy.utilities import remove_ros_args
 
     args = list(sys.argv if argv is None else argv)
@@ -114,37 +112,29 @@ def init_ros(prog: str, argv: list[str] | None, usage: str, positional: int = 0
     if len(extra) > positional:
         return fail(prog, f"unexpected argument(s) {' '.join(extra[positional:])} (parameters go after "
                           "--ros-args: -p name:=value or --params-file FILE)"), args, []
-    from jlo_msgs_py.termination import sigterm_like_sigint
-
-    sigterm_like_sigint()  # before rclpy.init: SIGTERM then stops the node as Ctrl-C does
     try:
-        rclpy.init(args=args)
+        termination.init_rclpy(args)  # without rclpy's signal handlers: the entry point owns them
     except Exception as exc:
         return fail(prog, first_line(exc)), args, []
     return None, args, extra
 
 
 def spin_events(node_or_nodes: Any, done: Callable[[], bool] | None = None) -> None:
-    """Spin nodes with the EventsExecutor (driven by spin_once: its spin() hangs in rclpy 7.1.6)."""
+    """Spin nodes with the EventsExecutor (driven by spin_once: its spin() hangs in rclpy 7.1.6)
+    until ``done()``, a signal (:mod:`jlo_msgs_py.termination`) or the context's shutdown; then
+    destroy them and shut the context down."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
 
     nodes = node_or_nodes if isinstance(node_or_nodes, (list, tuple)) else [node_or_nodes]
     executor = EventsExecutor()
     for n in nodes:
         executor.add_node(n)
-    try:
-        while rclpy.ok() and not (done is not None and done()):
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # Ctrl-C shuts the context down from the signal handler; a callback already running then
-        # fails to publish ("publisher's context is invalid"). That is a normal exit, not a crash.
-        if rclpy.ok():
-            raise
-    finally:
-        for n in nodes:
-            n.destroy_node()
-        try_shutdown_quietly()  # a signal may have shut the context down a moment ago
+    with termination.hold():
+        try:
+            while termination.ok() and not (done is not None and done()):
+                executor.spin_once(timeout_sec=0.1)
+        finally:
+            for n in nodes:
+                n.destroy_node()
+            rclpy.try_shutdown()

@@ -17,7 +17,7 @@ import argparse
 import sys
 import time
 
-from jlo_msgs_py.callbacks import try_shutdown_quietly
+from jlo_msgs_py import termination
 
 from .manager_node import EVENT_NAME, NODE_NAME
 
@@ -73,62 +73,77 @@ def main(argv: list[str] | None = None) -> int:
                              lambda m: state["events"].append(m) if m.name == EVENT_NAME else None,  # type: ignore
                              qos_profile(topics.EVENT_QOS))
     deadline = time.monotonic() + opts.timeout
-    try:
-        if not client.wait_for_service(timeout_sec=min(opts.timeout, 10.0)):
-            return fail("switch", f"no controller manager '{manager}' is running (ros2 run jlo_controller manager)")
-        # Events already published (transient local) are not this switch's.
-        _spin_for(node, 0.2)
-        seen = len(state["events"])  # type: ignore[arg-type]
-        already = state["active"] == opts.controller  # then no switch event will come
-        req = SetParameters.Request(parameters=[Parameter("active_controller", value=opts.controller)
-                                                .to_parameter_msg()])
-        fut = client.call_async(req)
-        while not fut.done():
-            if time.monotonic() > deadline:
-                return fail("switch", "the manager did not answer")
-            rclpy.spin_once(node, timeout_sec=0.05)
-        res = fut.result().results[0]
-        if not res.successful:
-            return fail("switch", res.reason)
-        while time.monotonic() < deadline:
-            events = state["events"][seen:]  # type: ignore[index]
-            for ev in events:
-                values = {kv.key: kv.value for kv in ev.values}
-                if values.get("to") != opts.controller:
-                    continue
-                if ev.level != DiagnosticStatus.OK:
-                    return fail("switch", ev.message)
-            if state["active"] == opts.controller:
-                ok = [ev for ev in events if ev.level == DiagnosticStatus.OK]
-                if ok:
-                    v = {kv.key: kv.value for kv in ok[-1].values}
-                    print(f"switched {v.get('from') or '(none)'} -> {opts.controller}: first command for cycle "
-                          f"{v.get('cycle')} (requested at cycle {v.get('requested_at_cycle')})")
-                    return 0
-                # /jlo/controller/active and the switch event are separate topics: the event may
-                # arrive after the new name; wait for it unless nothing was to be switched
-                if already:
-                    print(f"'{opts.controller}' is active")
-                    return 0
-            rclpy.spin_once(node, timeout_sec=0.05)
-        if state["active"] == opts.controller:  # switched, but its event was not seen
-            print(f"'{opts.controller}' is active")
-            return 0
-        return fail("switch", f"no outcome within {opts.timeout:g} s")
-    except KeyboardInterrupt:
-        return 2
-    finally:
-        node.destroy_node()
-        try_shutdown_quietly()  # a signal may have shut the context down a moment ago
+    with termination.hold():  # a signal ends the waits below at their next turn (exit 130)
+        try:
+            if not _wait_for_service(node, client, min(opts.timeout, 10.0)):
+                return fail("switch", f"no controller manager '{manager}' is running (ros2 run jlo_controller manager)")
+            # Events already published (transient local) are not this switch's.
+            _spin_for(node, 0.2)
+            seen = len(state["events"])  # type: ignore[arg-type]
+            already = state["active"] == opts.controller  # then no switch event will come
+            req = SetParameters.Request(parameters=[Parameter("active_controller", value=opts.controller)
+                                                    .to_parameter_msg()])
+            fut = client.call_async(req)
+            while not fut.done():
+                if time.monotonic() > deadline:
+                    return fail("switch", "the manager did not answer")
+                _spin_once(node, 0.05)
+            res = fut.result().results[0]
+            if not res.successful:
+                return fail("switch", res.reason)
+            while time.monotonic() < deadline:
+                events = state["events"][seen:]  # type: ignore[index]
+                for ev in events:
+                    values = {kv.key: kv.value for kv in ev.values}
+                    if values.get("to") != opts.controller:
+                        continue
+                    if ev.level != DiagnosticStatus.OK:
+                        return fail("switch", ev.message)
+                if state["active"] == opts.controller:
+                    ok = [ev for ev in events if ev.level == DiagnosticStatus.OK]
+                    if ok:
+                        v = {kv.key: kv.value for kv in ok[-1].values}
+                        print(f"switched {v.get('from') or '(none)'} -> {opts.controller}: first command for cycle "
+                              f"{v.get('cycle')} (requested at cycle {v.get('requested_at_cycle')})")
+                        return 0
+                    # /jlo/controller/active and the switch event are separate topics: the event may
+                    # arrive after the new name; wait for it unless nothing was to be switched
+                    if already:
+                        print(f"'{opts.controller}' is active")
+                        return 0
+                _spin_once(node, 0.05)
+            if state["active"] == opts.controller:  # switched, but its event was not seen
+                print(f"'{opts.controller}' is active")
+                return 0
+            return fail("switch", f"no outcome within {opts.timeout:g} s")
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+
+
+def _spin_once(node, timeout_s: float) -> None:
+    import rclpy
+
+    termination.check()
+    rclpy.spin_once(node, timeout_sec=timeout_s)
 
 
 def _spin_for(node, seconds: float) -> None:
-    import rclpy
-
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.02)
+        _spin_once(node, 0.02)
+
+
+def _wait_for_service(node, client, timeout_s: float) -> bool:
+    end = time.monotonic() + timeout_s
+    while not client.service_is_ready():
+        if time.monotonic() > end:
+            return False
+        _spin_once(node, 0.05)
+    return True
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from .entry_points import switch
+
+    raise SystemExit(switch())

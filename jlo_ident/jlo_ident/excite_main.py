@@ -37,6 +37,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from jlo_msgs_py import termination
+
 from .core import excitation as ex
 from .errors import ExperimentError, IdentError
 
@@ -133,6 +135,7 @@ def _spin_until(executor: Any, cond: Any, timeout_s: float) -> bool:
     while not cond():
         if time.monotonic() > deadline:
             return False
+        termination.check()  # a signal: unwind (the recorder is closed on the way out)
         executor.spin_once(timeout_sec=0.01)
     return True
 
@@ -152,6 +155,7 @@ def wait_for_subscribers(node: Any, executor: Any, settle_s: float, timeout_s: f
     count = pub.get_subscription_count()
     since = time.monotonic()
     while time.monotonic() < deadline:
+        termination.check()
         executor.spin_once(timeout_sec=0.02)
         now_count = pub.get_subscription_count()
         if now_count != count:
@@ -271,16 +275,14 @@ def check_plant(node: Any, executor: Any, excitation: ex.Excitation, force: bool
 
 def run_ros(excitation: ex.Excitation, ns: argparse.Namespace, args: list[str]) -> int:
     import rclpy
-    from jlo_msgs_py.termination import sigterm_like_sigint
     from rclpy.experimental import EventsExecutor
 
     from jlo_msgs_py import topics
 
     from .excite_node import ExciteNode
 
-    sigterm_like_sigint()  # before rclpy.init: SIGTERM then stops the run (and closes the bag) as Ctrl-C does
     try:
-        rclpy.init(args=args)
+        termination.init_rclpy(args)
     except Exception as exc:  # malformed --ros-args
         print(f"{PROG}: error: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
@@ -328,7 +330,7 @@ def run_ros(excitation: ex.Excitation, ns: argparse.Namespace, args: list[str]) 
               f"({excitation.duration_s:.1f} s of plant time)", file=sys.stderr)
         last_progress = time.monotonic()
         last_answered = -1
-        while rclpy.ok() and not node.finished and node.error is None:
+        while termination.ok() and not node.finished and node.error is None:
             executor.spin_once(timeout_sec=0.05)
             if node.answered != last_answered:
                 last_answered = node.answered
@@ -341,8 +343,6 @@ def run_ros(excitation: ex.Excitation, ns: argparse.Namespace, args: list[str]) 
             status = 2
         elif node.finished:
             print(f"{PROG}: done: answered {node.answered} cycles from cycle {node.first_cycle}", file=sys.stderr)
-    except KeyboardInterrupt:
-        status = 130
     finally:
         if recorder is not None:
             # let the last messages arrive, then close the bag cleanly
@@ -398,8 +398,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{PROG}: error: {exc}", file=sys.stderr)
             return 2
         raise
-    return run_ros(excitation, ns, full)
+    with termination.hold():  # a signal ends the run; the bag being recorded is closed (exit 130)
+        return run_ros(excitation, ns, full)
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from .entry_points import excite
+
+    raise SystemExit(excite())

@@ -187,9 +187,6 @@ def _print_summary(outcome: Outcome) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
-    from jlo_msgs_py.termination import sigterm_like_sigint
-
-    sigterm_like_sigint()  # SIGTERM as Ctrl-C: 'interrupted', nothing half-written
     if "--ros-args" in args:
         from .identify_node import main as node_main
 
@@ -211,9 +208,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             bar.finish()
         print(f"{PROG}: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
     if not ns.quiet:
         _print_summary(outcome)
     if outcome.failures:
@@ -223,4 +217,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from .entry_points import identify
+
+    raise SystemExit(identify())

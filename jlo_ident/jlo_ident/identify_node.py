@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from jlo_msgs_py.callbacks import try_shutdown_quietly
+from jlo_msgs_py import termination
 
 NODE_NAME = "identify"
 
@@ -30,7 +30,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     args = list(sys.argv if argv is None else argv)
     try:
-        rclpy.init(args=args)
+        termination.init_rclpy(args)
     except Exception as exc:
         print(f"identify: error: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
@@ -81,4 +81,4 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if node is not None:
             node.destroy_node()
-        try_shutdown_quietly()  # a signal may have shut the context down a moment ago
+        rclpy.try_shutdown()

@@ -18,7 +18,8 @@ complete new one, never a half-written or empty one:
         write_the_bag(tmp)                            # renamed onto out/bag when complete
 
 The temporary name is in the same directory as the target (``os.replace`` is atomic only within
-one file system) and starts with a dot, so listings and globs for the real names skip it.
+one file system) and starts with a dot, so listings and globs for the real names skip it. A
+SIGINT/SIGTERM during a write waits until it is complete (:func:`jlo_msgs_py.termination.hold`).
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from . import termination
+
 
 def _tmp_name(path: Path) -> Path:
     return path.with_name(f".{path.name}.{os.getpid()}.tmp")
@@ -38,18 +41,19 @@ def _tmp_name(path: Path) -> Path:
 @contextlib.contextmanager
 def atomic_path(path: Path | str) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; on success rename it onto ``path``, on an error
-    (any exception, also KeyboardInterrupt) remove it. The parent directory must exist."""
+    (any exception) remove it. The parent directory must exist."""
     target = Path(path)
     tmp = _tmp_name(target)
-    try:
-        yield tmp
-        if not tmp.exists():
-            raise FileNotFoundError(f"nothing was written to {tmp} for {target}")
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
+    with termination.hold():
+        try:
+            yield tmp
+            if not tmp.exists():
+                raise FileNotFoundError(f"nothing was written to {tmp} for {target}")
+            os.replace(tmp, target)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+            raise
 
 
 def atomic_write_text(path: Path | str, text: str, encoding: str = "utf-8") -> Path:
@@ -74,21 +78,22 @@ def staged_files(out_dir: Path | str) -> Iterator[Path]:
     the staging directory is removed and ``out_dir`` keeps what it held before (a directory that
     this call created is removed again when it stays empty)."""
     out = Path(out_dir)
-    created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
-    try:
-        yield stage
-        for item in sorted(stage.iterdir()):
-            os.replace(item, out / item.name)
-    except BaseException:
-        if created:
-            with contextlib.suppress(OSError):
-                shutil.rmtree(stage)
-                out.rmdir()  # only if nothing else is in it
-        raise
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
+    with termination.hold():
+        created = not out.exists()
+        out.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
+        try:
+            yield stage
+            for item in sorted(stage.iterdir()):
+                os.replace(item, out / item.name)
+        except BaseException:
+            if created:
+                with contextlib.suppress(OSError):
+                    shutil.rmtree(stage)
+                    out.rmdir()  # only if nothing else is in it
+            raise
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
 
 
 @contextlib.contextmanager
@@ -98,13 +103,14 @@ def atomic_dir(path: Path | str) -> Iterator[Path]:
     target = Path(path)
     if target.exists():
         raise FileExistsError(f"{target} exists already")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=target.parent))
-    try:
-        yield stage / target.name
-        os.rename(stage / target.name, target)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
+    with termination.hold():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=target.parent))
+        try:
+            yield stage / target.name
+            os.rename(stage / target.name, target)
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
 
 
 __all__ = ["atomic_dir", "atomic_path", "atomic_write_bytes", "atomic_write_text", "staged_files"]

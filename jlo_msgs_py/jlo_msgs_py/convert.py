@@ -94,10 +94,17 @@ def command_from_msg(msg: JointState) -> tuple[int, float]:
 
     A NaN/inf value is *returned* (not raised): the drive decides what a non-finite command does.
     """
-    if len(msg.velocity) != 1 or (len(msg.name) and list(msg.name) != list(topics.COMMAND_JOINT_NAMES)):
-        raise ContractError(f"{topics.COMMAND} must carry name ['motor'] and exactly one velocity; got "
-                            f"names {list(msg.name)} and {len(msg.velocity)} velocities")
+    _check_command(list(msg.name), len(msg.velocity))
     return ns_from_time(msg.header.stamp), float(msg.velocity[0])
+
+
+def _check_command(names: list[str], n_velocities: int) -> None:
+    """The one rule for a well-formed /jlo/command, whichever way it was read: the names are
+    exactly ``COMMAND_JOINT_NAMES`` (an empty list names no joint, so it is as malformed as
+    ``[ankle]``) and there is exactly one velocity."""
+    if n_velocities != 1 or names != list(topics.COMMAND_JOINT_NAMES):
+        raise ContractError(f"{topics.COMMAND} must carry name {list(topics.COMMAND_JOINT_NAMES)} and "
+                            f"exactly one velocity; got names {names} and {n_velocities} velocities")
 
 
 def reference_to_msg(stamp_ns: int, tau_des_nm: float, dtau_des_nm_s: float) -> JointState:
@@ -200,7 +207,5 @@ def command_from_cdr(raw: bytes) -> tuple[int, float, str]:
         value = _CDR_F64.unpack_from(raw, _cdr_align(off, 8))[0] if n_vel == 1 else math.nan
     except (struct.error, IndexError) as exc:
         raise ContractError(f"{topics.COMMAND}: truncated message ({exc})") from None
-    if n_vel != 1 or (names and names != list(topics.COMMAND_JOINT_NAMES)):
-        raise ContractError(f"{topics.COMMAND} must carry name ['motor'] and exactly one velocity; got "
-                            f"names {names} and {n_vel} velocities")
+    _check_command(names, n_vel)
     return sec * 1_000_000_000 + nanosec, value, frame

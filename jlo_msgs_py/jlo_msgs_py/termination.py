@@ -1,34 +1,252 @@
-"""SIGTERM ends every executable of the stack as Ctrl-C (SIGINT) does.
+"""The one signal layer of every executable of the stack: SIGINT and SIGTERM stop a process at
+any moment, from its first import to its last line, promptly, quietly and with its documented
+exit code (docs/signals.md).
 
-Why this is needed: rclpy's signal handlers (installed by ``rclpy.init()`` on the default context)
-treat the two signals differently. On SIGINT they shut the context down *and* chain to Python's
-handler, which raises ``KeyboardInterrupt`` in the main thread, so a node blocked in a sleep, a
-``Future``/process wait or a loop that does not test ``rclpy.ok()`` stops at once and its
-``finally`` clauses run. On SIGTERM the previous handler is the default action, which rclpy does
-not chain to: only the context is shut down, and whatever the main thread waits in goes on. A
-process that initialises rclpy with its own context and ``SignalHandlerOptions.NO`` (the
-experiment runner) has no SIGTERM handler at all and dies on the spot, without stopping the
-plant, reference and controllers it started, which then live on with ppid 1.
+Why it is built this way. Python's own SIGINT handler raises ``KeyboardInterrupt`` at whatever
+bytecode the main thread runs: inside an import, a numba compile, rclpy's executor (which logs
+``[FATAL] ... Exception in 'timers' callback``), a ``Task`` half constructed (``Exception ignored
+in ... __del__``); SIGTERM's default action kills the process on the spot, children left behind.
+rclpy's handlers (``rclpy.init`` with the default ``SignalHandlerOptions``) shut the context
+down and then chain to Python's. So every entry point owns the two handlers instead, and they
+never raise:
 
-:func:`sigterm_like_sigint` makes SIGTERM raise ``KeyboardInterrupt`` too. Called *before*
-``rclpy.init()``, rclpy's handler chains to it (rclpy calls a previous handler that is not the
-default action), so SIGTERM then does exactly what SIGINT does: context shut down, and
-``KeyboardInterrupt`` in the main thread.
+* **Nothing to clean up** (imports, argument parsing, a compile, a node being constructed: no
+  child process started, no file being written, no spin loop running yet): the handler writes at
+  most one line, flushes the standard streams and ends the process at once with the exit code.
+* **Inside** :func:`hold` (a spin loop and its teardown, children running, a bag open, an output
+  being written): the handler only records the request. The loops there test :func:`stopping`
+  (or wait on :func:`stop_event`) and end; when the outermost :func:`hold` is left with a request
+  pending, :class:`Interrupted` is raised there, at a known line of normal code, and unwinds
+  through the ``finally`` clauses in order; the entry point (:func:`entry_point`) turns it into
+  the exit code.
+
+The handler itself touches no lock: it sets plain attributes and writes one byte to a pipe, which
+a small thread turns into :func:`stop_event` (``Event.set`` from inside a handler can deadlock
+the main thread waiting on the same event). Contexts are never shut down from the handler
+either (rclpy's ``Context`` lock may be held by the interrupted main thread); the loops end and
+shut their context down themselves. rclpy must therefore be initialised with
+``SignalHandlerOptions.NO`` (:func:`init_rclpy`), or its handlers replace these.
+
+This module imports only the standard library: it runs before anything heavy is imported.
 """
 
 from __future__ import annotations
 
+import functools
+import os
 import signal
+import sys
 import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: Exit code of a finite job (experiment, identify, excite, switch) cut short by a signal:
+#: 128 + SIGINT, whichever of the two signals it was (the shell's code for Ctrl-C).
+INTERRUPTED = 130
+#: Exit code of a process whose job is to run until it is stopped (nodes, launch, bag record/play,
+#: the ros2 front's verbs): being stopped is its normal end.
+STOPPED = 0
 
 
-def sigterm_like_sigint() -> bool:
-    """Let SIGTERM raise ``KeyboardInterrupt`` in the main thread, as SIGINT does.
+class Interrupted(BaseException):
+    """A signal asked the process to stop (raised when the outermost :func:`hold` is left).
 
-    Call it before ``rclpy.init()``. Does nothing (returns False) outside the main thread, where
-    Python cannot install signal handlers (e.g. a node started by a test in a worker thread).
-    """
+    A ``BaseException``, so that ``except Exception`` blocks let it through to the entry point."""
+
+
+class _State:
+    def __init__(self) -> None:
+        self.installed = False
+        self.code = STOPPED
+        self.prog = ""
+        self.requested = False
+        self.signum = 0
+        self.depth = 0
+        self.final: int | None = None  # the entry point returned this code (interpreter teardown)
+        self.event = threading.Event()
+        self.pipe_w = -1
+        self.previous: dict[int, Any] = {}
+
+
+_state = _State()
+
+
+def stopping() -> bool:
+    """A signal asked this process to stop (loops inside :func:`hold` end when this is true)."""
+    return _state.requested
+
+
+def stop_event() -> threading.Event:
+    """Set (by a helper thread, moments after the signal) when a signal asked the process to stop:
+    for waits, ``stop_event().wait(timeout)`` instead of ``time.sleep``."""
+    return _state.event
+
+
+def exit_code() -> int:
+    """The exit code of this executable when a signal stops it."""
+    return _state.code
+
+
+def check() -> None:
+    """Raise :class:`Interrupted` if a signal asked the process to stop (call it in normal code only)."""
+    if _state.requested:
+        raise Interrupted()
+
+
+def wait(seconds: float) -> bool:
+    """Sleep up to ``seconds``; True (early) if a signal asked the process to stop."""
+    if _state.requested:
+        return True
+    _state.event.wait(max(0.0, seconds))
+    return _state.requested
+
+
+@contextmanager
+def hold(interrupt: bool = True) -> Iterator[None]:
+    """A section that must not be cut off: a signal inside only asks for a stop (:func:`stopping`).
+    Leaving the outermost section with a stop pending raises :class:`Interrupted` (unless an
+    exception is already on its way out, or ``interrupt`` is False: a section whose normal end is
+    the stop, e.g. a recorder, which then returns its own result). Without :func:`install` (a
+    library call, a test) it does nothing but count."""
+    _state.depth += 1
+    ok = False
+    try:
+        yield
+        ok = True
+    finally:
+        _state.depth -= 1
+    if ok and interrupt and _state.depth == 0 and _state.requested:
+        raise Interrupted()
+
+
+def _quiet_exit(code: int) -> None:
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None:
+                stream.flush()
+        except Exception:  # noqa: BLE001 - a reentrant flush (the signal interrupted a write)
+            pass
+    os._exit(code)
+
+
+def _line(text: str) -> None:
+    try:
+        os.write(2, (text + "\n").encode())
+    except OSError:
+        pass
+
+
+def _handler(signum: int, _frame: Any) -> None:
+    st = _state
+    if st.final is not None:  # the job is done, the interpreter is tearing down
+        _quiet_exit(st.final)
+    if not st.requested:
+        st.requested = True
+        st.signum = signum
+        try:
+            os.write(st.pipe_w, b"s")
+        except OSError:
+            pass
+    if st.depth == 0:
+        if st.code != STOPPED and st.prog:
+            _line(f"{st.prog}: interrupted")
+        _quiet_exit(st.code)
+
+
+def _waker(pipe_r: int) -> None:
+    try:
+        while os.read(pipe_r, 1) == b"s":
+            _state.event.set()
+    except OSError:
+        pass
+
+
+def install(code: int = STOPPED, prog: str = "") -> bool:
+    """Own SIGINT and SIGTERM from now on (see the module docstring): ``code`` is the exit code
+    when a signal stops the process, ``prog`` names it in the one line a finite job prints
+    (``<prog>: interrupted``). False (nothing done) outside the main thread, where Python cannot
+    install signal handlers (a node started by a test in a worker thread)."""
     if threading.current_thread() is not threading.main_thread():
         return False
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    st = _state
+    st.code, st.prog = code, prog
+    st.requested, st.signum, st.final = False, 0, None
+    st.event.clear()
+    if st.pipe_w < 0:
+        pipe_r, st.pipe_w = os.pipe()
+        threading.Thread(target=_waker, args=(pipe_r,), name="jlo-signals", daemon=True).start()
+    for s in SIGNALS:
+        previous = signal.signal(s, _handler)
+        if not st.installed:
+            st.previous[s] = previous
+    st.installed = True
     return True
+
+
+def uninstall() -> None:
+    """Give SIGINT and SIGTERM back to the handlers :func:`install` found (a main called as a
+    function, e.g. by a test, leaves the process as it was)."""
+    st = _state
+    if not st.installed or threading.current_thread() is not threading.main_thread():
+        return
+    for s, previous in st.previous.items():
+        signal.signal(s, previous)
+    st.previous.clear()
+    st.installed = False
+    st.requested, st.depth, st.final = False, 0, None
+    st.event.clear()
+
+
+def entry_point(code: int = STOPPED, prog: str = "") -> Callable[[Callable[..., int]], Callable[..., int]]:
+    """Decorate a console entry point ``main(argv=None) -> int``: the signal layer is installed
+    before its first line runs (keep the module's own imports light: the heavy ones belong inside
+    the function), :class:`Interrupted` becomes ``code``, and a stop requested while the function
+    returned 0 is ``code`` too. Called without arguments (a console script), the handlers stay to
+    the very end of the process, and a signal during the interpreter's teardown ends it with the
+    code the function returned; called with arguments (a library call, a test), they are given
+    back on return."""
+
+    def decorate(fn: Callable[..., int]) -> Callable[..., int]:
+        @functools.wraps(fn)
+        def run(*args: Any, **kwargs: Any) -> int:
+            as_library = bool(args or kwargs)
+            install(code, prog)
+            rc: int | None = None
+            try:
+                rc = int(fn(*args, **kwargs) or 0)
+            except Interrupted:
+                rc = code
+                if code != STOPPED and prog:
+                    _line(f"{prog}: interrupted")
+            finally:
+                if rc is not None and stopping() and rc == 0:
+                    rc = code
+                if as_library:
+                    uninstall()
+                elif rc is not None:
+                    _state.final = rc
+            return rc
+
+        return run
+
+    return decorate
+
+
+def init_rclpy(args: list[str] | None = None, context: Any = None) -> Any:
+    """``rclpy.init`` without rclpy's signal handlers (they would replace this layer's); returns
+    the context (the default one when ``context`` is None)."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    return rclpy.get_default_context() if context is None else context
+
+
+def ok(context: Any = None) -> bool:
+    """``rclpy.ok(context)`` and no stop asked for: the condition of every spin loop."""
+    import rclpy
+
+    return not _state.requested and rclpy.ok(context=context)
+

@@ -64,7 +64,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 
-from jlo_msgs_py import convert, topics
+from jlo_msgs_py import convert, termination, topics
 from jlo_sim.core import kernel as K
 from jlo_sim.core.plant import Plant
 from jlo_sim.node_config import (
@@ -296,7 +296,7 @@ class PlantNode(DeviceNode):
         self.backpressure_waits += 1
         self.get_logger().warning(f"{pub.topic_name}: a subscriber has not acknowledged the history; the plant "
                                   "waits for it (lock-step back-pressure)", throttle_duration_sec=5.0)
-        while self.context.ok():
+        while self.context.ok() and not termination.stopping():  # a signal ends the wait
             pub.wait_for_all_acked(Duration(seconds=1.0))
             try:
                 pub.publish(msg)

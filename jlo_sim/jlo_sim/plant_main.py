@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from jlo_msgs_py.callbacks import try_shutdown_quietly
+from jlo_msgs_py import termination
 
 USAGE = ("usage: ros2 run jlo_sim plant [--ros-args --params-file FILE] [-p NAME:=VALUE ...]\n"
          "  parameters: plant.yaml groups (motor.*, spring.*, load.*, geometry.*, friction.*, gait.*, "
@@ -25,10 +25,23 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
+def _flush(node: object, timeout_s: float) -> bool:
+    """``node.flush`` in slices, so that a signal during the wait ends it within one slice."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while termination.ok():
+        if node.flush(timeout_s=min(0.2, max(0.0, deadline - time.monotonic()))):  # type: ignore[attr-defined]
+            return True
+        if time.monotonic() >= deadline:
+            return False
+    return False
+
+
+@termination.entry_point(termination.STOPPED)
 def main(argv: list[str] | None = None) -> int:
     args = list(sys.argv if argv is None else argv)
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.utilities import remove_ros_args
 
     try:
@@ -41,11 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     if extra:
         return _fail(f"unexpected argument(s) {' '.join(extra)} (parameters go after --ros-args: "
                      "-p name:=value or --params-file FILE)")
-    from jlo_msgs_py.termination import sigterm_like_sigint
-
-    sigterm_like_sigint()  # before rclpy.init: SIGTERM then stops the plant as Ctrl-C does
     try:
-        rclpy.init(args=args)
+        termination.init_rclpy(args)
     except Exception as exc:  # rcl refuses malformed --ros-args / params files
         return _fail(_first_line(exc))
 
@@ -60,37 +70,30 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return _fail(str(exc))
     except Exception as exc:  # e.g. rclpy refusing a parameter value's type
-        interrupted = not rclpy.ok()  # Ctrl-C during start-up: the context is already shut down
         rclpy.try_shutdown()
-        return 0 if interrupted else _fail(f"{type(exc).__name__}: {exc}")
+        return _fail(f"{type(exc).__name__}: {exc}")
     # EventsExecutor is several times faster per callback than SingleThreadedExecutor; its spin()
     # hangs in rclpy 7.1.6, so it is always driven by spin_once.
     executor = EventsExecutor()
     executor.add_node(node)
-    try:
-        if node.node_params.mode == "realtime":
-            node.spin_realtime(executor)
-        else:
-            while rclpy.ok() and not node.finished:
-                executor.spin_once(timeout_sec=0.1)
-        # max_cycles reached: hand the last cycles over before the process (and its DDS writer
-        # history) goes away, or a recorder misses them.
-        # Keep-all in lock-step (issue 9): a subscriber may be thousands of samples behind, so give
-        # it longer to catch up than in realtime (the wait ends as soon as everything is acknowledged).
-        lossless = node.node_params.mode == "lockstep" and node.node_params.lockstep_keep_all
-        if node.finished and rclpy.ok() and not node.flush(timeout_s=30.0 if lossless else 2.0):
-            node.get_logger().warning("exiting before every subscriber acknowledged the last cycles")
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # Ctrl-C shuts the context down from the signal handler; a callback already running then
-        # fails to publish ("publisher's context is invalid"). That is a normal exit, not a crash.
-        if rclpy.ok():
-            raise
-    finally:
-        executor.shutdown(timeout_sec=0.0) if hasattr(executor, "shutdown") else None
-        node.destroy_node()
-        try_shutdown_quietly()  # a signal may have shut the context down a moment ago
+    with termination.hold():  # a signal from here on ends the loop; the node is torn down in order
+        try:
+            if node.node_params.mode == "realtime":
+                node.spin_realtime(executor, until=termination.stopping)
+            else:
+                while termination.ok() and not node.finished:
+                    executor.spin_once(timeout_sec=0.1)
+            # max_cycles reached: hand the last cycles over before the process (and its DDS writer
+            # history) goes away, or a recorder misses them.
+            # Keep-all in lock-step (issue 9): a subscriber may be thousands of samples behind, so give
+            # it longer to catch up than in realtime (the wait ends as soon as everything is acknowledged).
+            lossless = node.node_params.mode == "lockstep" and node.node_params.lockstep_keep_all
+            if node.finished and not _flush(node, 30.0 if lossless else 2.0):
+                node.get_logger().warning("exiting before every subscriber acknowledged the last cycles")
+        finally:
+            executor.shutdown(timeout_sec=0.0) if hasattr(executor, "shutdown") else None
+            node.destroy_node()
+            rclpy.try_shutdown()
     return 0
 
 

@@ -34,6 +34,10 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any, TextIO, TypeVar
 
+from jlo_msgs_py.termination import Interrupted
+
+from jlo_msgs_py import termination
+
 from .errors import ExperimentError
 
 T = TypeVar("T")
@@ -41,6 +45,7 @@ R = TypeVar("R")
 
 _ADDRESS = re.compile(r"^tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>[0-9]{1,5})$")
 CONNECT_TIMEOUT_S = 10.0
+POLL_S = 0.25  # how often a batch on Dask looks for a signal while it waits for results
 
 
 class SchedulerError(ExperimentError):
@@ -165,7 +170,9 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], *, scheduler: str | None
     from dask.distributed import LocalCluster
 
     _quiet_dask()
-    with LocalCluster(n_workers=min(n_workers, len(items)), threads_per_worker=1, processes=True,
+    # A signal while the cluster lives ends the batch at its next poll and closes the cluster (its
+    # worker processes with it) before the process exits (jlo_msgs_py.termination).
+    with termination.hold(), LocalCluster(n_workers=min(n_workers, len(items)), threads_per_worker=1, processes=True,
                       host="127.0.0.1", silence_logs=logging.CRITICAL, scheduler_port=0,
                       # dashboard_address=None still binds the default :8787 (and warns when a
                       # second cluster or another user holds it): the scheduler always runs an
@@ -187,27 +194,39 @@ def _run_here(fn: Callable[[T], R], items: Sequence[T], *, progress: bool, label
 
 
 def _run_on(address: str, fn: Callable[[T], R], items: Sequence[T], *, progress: bool, label: str) -> list[R]:
-    from dask.distributed import as_completed
+    from dask.distributed import wait
 
-    client = _connect(address)
-    bar = Progress(len(items), enabled=progress, label=label)
-    try:
-        # pure=False: every task is computed, even two equal ones; results come back by index.
-        futures = client.map(fn, items, pure=False)
-        index = {f.key: i for i, f in enumerate(futures)}
-        results: list[Any] = [None] * len(items)
-        for fut in as_completed(futures, loop=client.loop):
-            if fut.status == "error":
-                # raise the task's own exception, as in-process would, and drop the rest
-                exc = fut.exception()
-                client.cancel(futures)
-                raise exc
-            results[index[fut.key]] = fut.result()
-            bar.advance()
-        return results
-    finally:
-        bar.close()
-        client.close()
+    with termination.hold():  # the client is closed (and the futures cancelled) on a signal
+        client = _connect(address)
+        bar = Progress(len(items), enabled=progress, label=label)
+        futures: list[Any] = []
+        try:
+            # pure=False: every task is computed, even two equal ones; results come back by index.
+            futures = client.map(fn, items, pure=False)
+            index = {f.key: i for i, f in enumerate(futures)}
+            results: list[Any] = [None] * len(items)
+            pending = set(futures)
+            while pending:
+                termination.check()  # a signal: cancel what is left, close the client (and the cluster)
+                try:
+                    done, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    continue
+                for fut in done:
+                    if fut.status == "error":
+                        # raise the task's own exception, as in-process would, and drop the rest
+                        exc = fut.exception()
+                        client.cancel(futures)
+                        raise exc
+                    results[index[fut.key]] = fut.result()
+                    bar.advance()
+            return results
+        except Interrupted:
+            client.cancel(futures)
+            raise
+        finally:
+            bar.close()
+            client.close()
 
 
 def numba_compilations(prefix: str = "jlo") -> tuple[int, int]:

@@ -16,7 +16,6 @@ from pathlib import Path
 
 from jlo_msgs_py.bag.errors import BagError
 from jlo_msgs_py.config import ParameterError
-from jlo_msgs_py.termination import sigterm_like_sigint
 
 from jlo_controller.errors import ControllerError
 
@@ -83,9 +82,6 @@ def _batch_options(args: argparse.Namespace) -> BatchOptions:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
-    # SIGTERM as Ctrl-C: the runner then stops the plant, reference and controllers it started
-    # (without it SIGTERM killed the runner on the spot and left them running with ppid 1).
-    sigterm_like_sigint()
     progress = (lambda _m: None) if args.quiet else _print
     names = available_scenarios() if args.scenarios == ["all"] else args.scenarios
     try:
@@ -123,11 +119,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ExperimentError, ControllerError, BagError, ParameterError, OSError) as exc:
         print(f"experiment: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("experiment: interrupted", file=sys.stderr)
-        return 130
     return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    from jlo_controller.entry_points import experiment
+
+    sys.exit(experiment())

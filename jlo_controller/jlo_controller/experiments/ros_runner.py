@@ -31,6 +31,7 @@ from typing import Any
 from jlo_msgs_py.child_guard import guarded
 from jlo_msgs_py.config import to_dict
 
+from jlo_msgs_py import termination
 from jlo_msgs_py import topics as T
 
 from . import offline
@@ -177,13 +178,20 @@ class RosRun:
 
     # ---- the run --------------------------------------------------------------------------
     def execute(self) -> tuple[RunTrace, dict[str, Any]]:
+        """The run. A signal meanwhile (jlo_msgs_py.termination) ends its waits at the next turn;
+        its processes are stopped in reverse start order and the bag is closed before
+        ``Interrupted`` leaves this call."""
+        with termination.hold():
+            return self._execute()
+
+    def _execute(self) -> tuple[RunTrace, dict[str, Any]]:
         import rclpy
         from jlo_msgs_py.bag.recorder import Recorder, RecordOptions
         from rclpy.experimental import EventsExecutor
 
         files = self._prepare()
         ctx = rclpy.context.Context()
-        rclpy.init(context=ctx, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        termination.init_rclpy(context=ctx)
         rec = None
         t_start = time.monotonic()
         try:
@@ -282,6 +290,7 @@ class RosRun:
 
     # ---- spinning helpers -----------------------------------------------------------------
     def _spin_once(self, timeout_s: float = 0.05) -> None:
+        termination.check()
         self.executor.spin_once(timeout_sec=timeout_s)
 
     def _spin_until(self, predicate: Callable[[], bool], what: str, allow_exit: tuple[str, ...] = (),
@@ -352,6 +361,7 @@ class RosRun:
         a lock-step run; ``spin_until_future_complete`` on a future that never completes keeps the
         EventsExecutor in its C++ loop for the whole slice (its ``spin()`` hangs in rclpy 7.1.6).
         """
+        termination.check()
         self.executor.spin_until_future_complete(self._never, timeout_sec=seconds)
 
     def _follow(self, t_go: float) -> None:

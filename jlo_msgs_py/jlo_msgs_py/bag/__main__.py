@@ -1,5 +1,9 @@
 import sys
 
-from .cli import main
+from jlo_msgs_py import termination
 
-sys.exit(main(sys.argv[1:]))
+termination.install(termination.STOPPED)  # before the bag modules are imported
+
+from .cli import console_main  # noqa: E402
+
+sys.exit(console_main())

@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import signal
 import sys
-import threading
 from pathlib import Path
 from typing import NoReturn
 
+from .. import termination
 from .errors import BagError
 
 ROSBAG2_SPLIT_OPTIONS = ("-b", "--max-bag-size", "-d", "--max-bag-duration")
@@ -120,14 +119,6 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _handle_signals(stop: threading.Event) -> None:
-    def handler(signum: int, _frame: object) -> None:
-        stop.set()
-
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, handler)
-
-
 def _rcl_args(verb: str, ros_args: list[str]) -> list[str]:
     """What rcl parses: only the words after --ros-args (never sys.argv, whose OLD:=NEW remap
     arguments of ``play --remap`` rcl would take as its own deprecated remap syntax)."""
@@ -152,12 +143,12 @@ def _record(a: argparse.Namespace, ros_args: list[str]) -> int:
         qos_overrides=load_overrides(a.qos_profile_overrides_path) if a.qos_profile_overrides_path else {},
         node_name=a.node_name, compression=a.compression_format)
     check_output_path(out)  # a path the bag cannot be created at: one line, before anything starts
-    stop = threading.Event()
-    _handle_signals(stop)
-    stats = record(opts, stop=stop, args=_rcl_args("record", ros_args),
-                   started=lambda: print(f"[bag record] recording into {out} (Ctrl-C to stop)", file=sys.stderr,
-                                         flush=True))
-    print(stats.report(), flush=True)
+    # SIGINT/SIGTERM (jlo_msgs_py.termination) end the recording; the bag is closed, not cut off
+    with termination.hold(interrupt=False):
+        stats = record(opts, stop=termination.stop_event(), args=_rcl_args("record", ros_args),
+                       started=lambda: print(f"[bag record] recording into {out} (Ctrl-C to stop)",
+                                             file=sys.stderr, flush=True))
+        print(stats.report(), flush=True)
     return 0 if stats.lost == 0 else 1
 
 
@@ -175,10 +166,9 @@ def _play(a: argparse.Namespace, ros_args: list[str]) -> int:
         wait_timeout_s=a.wait_timeout, recover=a.recover, skip_corrupt=a.skip_corrupt,
         qos_overrides=load_overrides(a.qos_profile_overrides_path) if a.qos_profile_overrides_path else {},
         node_name=a.node_name)
-    stop = threading.Event()
-    _handle_signals(stop)
-    stats = play(opts, stop=stop, args=_rcl_args("play", ros_args))
-    print(stats.report(), flush=True)
+    with termination.hold(interrupt=False):  # SIGINT/SIGTERM end the playback
+        stats = play(opts, stop=termination.stop_event(), args=_rcl_args("play", ros_args))
+        print(stats.report(), flush=True)
     return 0
 
 
@@ -218,10 +208,14 @@ def main(argv: list[str] | None = None) -> int:
     except BagError as exc:
         print(f"ros2 bag {a.verb}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        return 130
     return 2
 
 
+@termination.entry_point(termination.STOPPED)
+def console_main() -> int:
+    """``python -m jlo_msgs_py.bag ...``: :func:`main` under the stack's signal layer."""
+    return main(sys.argv[1:])
+
+
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(console_main())

@@ -13,7 +13,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any, NoReturn
 
-from ..callbacks import try_shutdown_quietly
+from .. import termination
 from ..topics import is_hidden
 
 
@@ -66,13 +66,13 @@ def cli_node(name: str = "ros2cli") -> Iterator[Any]:
     """An rclpy node for one command (hidden name, as ros2cli's), shut down afterwards."""
     import rclpy
 
-    rclpy.init(args=[])
+    termination.init_rclpy([])  # the front's signal layer stays in charge (a signal ends the verb at once)
     node = rclpy.create_node(f"_{name}_{os.getpid()}", start_parameter_services=False)
     try:
         yield node
     finally:
         node.destroy_node()
-        try_shutdown_quietly()  # a signal may have shut the context down a moment ago
+        rclpy.try_shutdown()
 
 
 def spin_for(node: Any, seconds: float) -> None:

@@ -6,7 +6,9 @@ ros2cli's argument syntax and output for ``run``, ``topic list|echo|hz|pub|info|
 (:mod:`jlo_msgs_py.launchfile`).
 
 User errors (unknown verb, missing package, malformed arguments, unknown node) print one line on
-stderr and exit with code 2.
+stderr and exit with code 2. SIGINT/SIGTERM end every verb at once with code 0 (``launch`` and
+``bag`` after stopping their processes / closing their bag): :mod:`jlo_msgs_py.termination`,
+installed before anything else is imported.
 """
 
 from __future__ import annotations
@@ -15,8 +17,7 @@ import importlib
 import importlib.util
 import sys
 
-from ..termination import sigterm_like_sigint
-from .common import ArgumentParser, CliError
+from .. import termination
 
 COMMANDS = {
     "run": ("jlo_msgs_py.cli.run", "run an executable of a package"),
@@ -58,7 +59,10 @@ def _bag(argv: list[str]) -> int:
     return int(module.main(argv) or 0)
 
 
+@termination.entry_point(termination.STOPPED)
 def main(argv: list[str] | None = None) -> int:
+    from .common import CliError
+
     if argv is None:
         real = _real_ros2cli()
         if real is not None:  # the genuine ros2cli, unchanged
@@ -74,25 +78,14 @@ def main(argv: list[str] | None = None) -> int:
     if verb == "bag":
         return _bag(rest)
     module = importlib.import_module(COMMANDS[verb][0])
-    sigterm_like_sigint()  # `ros2 topic echo` & co. end on SIGTERM as on Ctrl-C (bag and launch set their own)
     try:
         return int(module.main(rest) or 0)
     except CliError as exc:
         print(f"ros2 {verb}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        return 0
     except BrokenPipeError:  # `ros2 topic echo ... | head`
         sys.stderr.close()
         return 0
-    except Exception as exc:  # Ctrl-C while rclpy spins arrives as ExternalShutdownException
-        if type(exc).__name__ == "ExternalShutdownException":
-            return 0
-        raise
-
-
-def make_parser(prog: str, description: str) -> ArgumentParser:
-    return ArgumentParser(prog=prog, description=description)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ import sys
 import time
 from typing import Any
 
-from ..callbacks import try_shutdown_quietly
+from .. import termination
 from .common import CliError, get_type
 from .message import fill_message
 from .qos import add_qos_arguments, profile_from_args
@@ -85,7 +85,7 @@ def main(args: argparse.Namespace) -> int:
     msg = msg_type()
     setters = fill_message(msg, values)  # before any DDS traffic: a bad field is one line, exit 2
     qos = profile_from_args(args)
-    rclpy.init(args=[])
+    termination.init_rclpy([])
     node = rclpy.create_node(args.node_name or f"_ros2cli_{os.getpid()}", start_parameter_services=False)
     try:
         pub = node.create_publisher(msg_type, args.topic_name, qos)
@@ -123,5 +123,5 @@ def main(args: argparse.Namespace) -> int:
         time.sleep(args.keep_alive)
     finally:
         node.destroy_node()
-        try_shutdown_quietly()  # a signal may have shut the context down a moment ago
+        rclpy.try_shutdown()
     return 0

@@ -25,8 +25,9 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO
 
+from .. import termination
 from ..child_guard import guarded
 from .parser import LaunchError, LaunchPlan, NodeSpec
 
@@ -65,7 +66,6 @@ class Runner:
         self.env = dict(os.environ if env is None else env, PYTHONUNBUFFERED="1")
         self.procs: list[_Proc] = []
         self._lock = threading.Lock()
-        self._stop = threading.Event()
         self.commands = [[str(resolve_executable(n)), *n.args, "--ros-args", *n.ros_args] for n in plan.nodes]
 
     def say(self, text: str) -> None:
@@ -80,6 +80,8 @@ class Runner:
 
     def start(self) -> None:
         for spec, cmd in zip(self.plan.nodes, self.commands, strict=True):
+            if termination.stopping():  # a signal while starting: start no more, stop the started ones
+                return
             popen = subprocess.Popen(guarded(cmd), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, env=self.env, start_new_session=True)
             t = threading.Thread(target=self._pump, args=(spec.label, popen.stdout), daemon=True)
@@ -87,12 +89,10 @@ class Runner:
             self.procs.append(_Proc(spec, popen, t))
             self.say(f"[launch] started {spec.full_name} ({spec.pkg} {spec.exec}, pid {popen.pid})")
 
-    def request_stop(self, *_: Any) -> None:
-        self._stop.set()
-
     def wait(self, poll_s: float = 0.1) -> int:
-        """Until Ctrl-C (-> stop all, 0) or until every process has exited (0 if all with 0)."""
-        while not self._stop.is_set():
+        """Until Ctrl-C or SIGTERM (:mod:`..termination`; -> stop all, 0) or until every process
+        has exited (0 if all with 0)."""
+        while not termination.stopping():
             alive = 0
             for p in self.procs:
                 rc = p.popen.poll()
@@ -104,7 +104,7 @@ class Runner:
                     self.say(f"[launch] {p.spec.full_name}: process {how} (pid {p.popen.pid})")
             if not alive:
                 return 0 if all(p.popen.returncode == 0 for p in self.procs) else 1
-            self._stop.wait(poll_s)
+            termination.wait(poll_s)
         self.stop_all()
         return 0
 
@@ -137,18 +137,17 @@ class Runner:
             self.say(f"[launch] {p.spec.full_name}: stopped (exit code {p.popen.returncode})")
 
 
-def run(plan: LaunchPlan, install_signals: bool = True) -> int:
-    """Start ``plan`` and wait (see the module docstring); returns the exit status."""
+def run(plan: LaunchPlan) -> int:
+    """Start ``plan`` and wait (see the module docstring); returns the exit status. A signal
+    (the entry point's :mod:`..termination` layer) stops the processes in start order."""
     runner = Runner(plan)
-    if install_signals:
-        signal.signal(signal.SIGINT, runner.request_stop)
-        signal.signal(signal.SIGTERM, runner.request_stop)
-    try:
-        runner.start()
-        return runner.wait()
-    except OSError as exc:  # an executable that cannot be started
-        runner.stop_all()
-        raise LaunchError(f"cannot start a process: {exc.strerror or exc}") from None
-    except BaseException:
-        runner.stop_all()
-        raise
+    with termination.hold():
+        try:
+            runner.start()
+            return runner.wait()
+        except OSError as exc:  # an executable that cannot be started
+            runner.stop_all()
+            raise LaunchError(f"cannot start a process: {exc.strerror or exc}") from None
+        except BaseException:
+            runner.stop_all()
+            raise

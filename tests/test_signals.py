@@ -1,0 +1,113 @@
+"""The signal layer (jlo_msgs_py.termination), end to end on the real executables: SIGINT or
+SIGTERM during start-up (imports, numba cache load, before the first log line) ends the process
+at once with its documented exit code (docs/signals.md) and at most one line, never a traceback;
+the same once it runs.
+
+Synchronization: the signal is sent the moment the process has installed the layer's handlers,
+read from ``/proc/<pid>/status`` (SIGTERM caught: Python catches SIGINT from its own start-up,
+SIGTERM only once the layer is in place), never after a sleep. That moment is before anything
+heavy is imported, so the process is in the middle of its start-up."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from rosutil import REPO, ros_env
+
+LIB = Path(sys.executable).parent.parent / "lib"
+BIN = Path(sys.executable).parent
+BAD = ("Traceback", "[FATAL]", "Exception ignored", "KeyboardInterrupt")
+
+
+def _caught(pid: int) -> int:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("SigCgt:"):
+            return int(line.split()[1], 16)
+    return 0
+
+
+def _wait_until_handled(proc: subprocess.Popen, timeout_s: float = 60.0) -> bool:
+    """Until the process catches SIGTERM (the layer is installed), or it ended."""
+    bit = 1 << (signal.SIGTERM - 1)
+    deadline = time.monotonic() + timeout_s
+    while proc.poll() is None and time.monotonic() < deadline:
+        try:
+            if _caught(proc.pid) & bit:
+                return True
+        except OSError:
+            return False
+    return False
+
+
+def _start(cmd: list[str]) -> subprocess.Popen:
+    return subprocess.Popen(cmd, env=ros_env(PYTHONUNBUFFERED="1"), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, cwd=REPO, stdin=subprocess.DEVNULL)
+
+
+def _finish(proc: subprocess.Popen, timeout_s: float = 60.0) -> str:
+    try:
+        out, _ = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+        pytest.fail(f"{proc.args} did not end within {timeout_s} s of the signal:\n{out}")
+    return out
+
+
+STARTUP_CASES = [
+    # (command, signal, documented exit code, the first line of a started process)
+    ([str(LIB / "jlo_sim" / "plant")], signal.SIGINT, 0, "plant ready"),
+    ([str(LIB / "jlo_controller" / "fl_ilc")], signal.SIGTERM, 0, "[INFO]"),
+    ([str(LIB / "jlo_controller" / "controller"), "preview"], signal.SIGINT, 0, "[INFO]"),
+    ([str(LIB / "jlo_controller" / "phase_estimator")], signal.SIGTERM, 0, "[INFO]"),
+    ([str(LIB / "jlo_controller" / "experiment"), "step_1nm", "--short", "-o", "{tmp}/exp"],
+     signal.SIGTERM, 130, "[ros]"),
+    ([str(LIB / "jlo_ident" / "identify"), str(REPO / "bags" / "motor_steps" / "bag"), "-o", "{tmp}/ident"],
+     signal.SIGINT, 130, "wrote"),
+    ([str(BIN / "ros2"), "bag", "record", "-a", "-o", "{tmp}/bag"], signal.SIGTERM, 0, "recording into"),
+    ([str(BIN / "ros2"), "launch", "jlo_controller", "stack.launch.xml"], signal.SIGINT, 0, "[launch] started"),
+]
+
+
+@pytest.mark.e2e
+def test_a_signal_during_start_up_ends_every_executable_quietly_with_its_code(tmp_path) -> None:
+    cases = [([a.replace("{tmp}", str(tmp_path)) for a in cmd], sig, code, first)
+             for cmd, sig, code, first in STARTUP_CASES]
+    procs = []
+    for cmd, sig, _code, _first in cases:  # one after the other: each signal lands in its start-up
+        proc = _start(cmd)
+        assert _wait_until_handled(proc), (cmd, proc.poll())
+        proc.send_signal(sig)
+        procs.append(proc)
+    for proc, (cmd, sig, code, first) in zip(procs, cases, strict=True):
+        out = _finish(proc)
+        name = Path(cmd[0]).name
+        assert proc.returncode == code, (cmd, signal.Signals(sig).name, proc.returncode, out)
+        assert not any(b in out for b in BAD), (cmd, out)
+        lines = [ln for ln in out.splitlines() if ln.strip()]
+        assert len(lines) <= 1 and first not in out, (cmd, out)  # stopped before its first log line
+        if lines:
+            assert lines == [f"{name}: interrupted"], (cmd, out)
+    assert not (tmp_path / "ident").exists() and not (tmp_path / "exp" / "results.md").exists()
+
+
+@pytest.mark.e2e
+def test_a_signal_once_running_stops_the_node_cleanly() -> None:
+    """After its first log line: the plant stops within its spin loop, exit 0, no traceback."""
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        proc = _start([str(LIB / "jlo_sim" / "plant")])
+        assert proc.stdout is not None
+        seen = ""
+        for line in proc.stdout:  # synchronize on the output: the node is up and spinning
+            seen += line
+            if "plant ready" in line:
+                break
+        proc.send_signal(sig)
+        out = seen + _finish(proc)
+        assert proc.returncode == 0, (sig, out)
+        assert not any(b in out for b in BAD), out
