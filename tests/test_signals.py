@@ -111,3 +111,28 @@ def test_a_signal_once_running_stops_the_node_cleanly() -> None:
         out = seen + _finish(proc)
         assert proc.returncode == 0, (sig, out)
         assert not any(b in out for b in BAD), out
+
+
+def test_every_console_entry_point_installs_the_signal_layer_first() -> None:
+    """Each console script of the four packages is a function wrapped by
+    termination.entry_point (or marked as installing it itself), in a module that imports
+    nothing heavy at its top: the handlers are in place before rclpy, numpy or numba load."""
+    import importlib
+    from importlib.metadata import distribution
+
+    seen = []
+    for dist in ("jlo_msgs_py", "jlo_sim", "jlo_controller", "jlo_ident"):
+        for ep in distribution(dist).entry_points:
+            if ep.group != "console_scripts":
+                continue
+            module = importlib.import_module(ep.module)
+            fn = getattr(module, ep.attr)
+            assert getattr(fn, "jlo_signal_layer", False), ep
+            seen.append(ep.name)
+    assert {"plant", "experiment", "identify", "excite", "ros2", "switch", "fl_ilc"} <= set(seen)
+    heavy = ("rclpy", "numpy", "numba", "scipy", "dask")
+    code = ("import sys\n"
+            "import jlo_msgs_py.cli.main, jlo_sim.plant_main, jlo_controller.entry_points, jlo_ident.entry_points\n"
+            f"print(sorted(m for m in {heavy!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]", out

@@ -376,14 +376,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     ns = build_parser().parse_args(user)
     try:
         excitation = excitation_from_args(ns)
+        from jlo_msgs_py.bag.writer import check_output_path
+
         if ns.offline:
             if not ns.output:
                 raise ExperimentError("--offline needs -o/--output DIR")
+            check_output_path(Path(ns.output))  # before the simulation: one line if it cannot be written
             path = run_offline(excitation, Path(ns.output), ns.plant_params)
             print(f"{PROG}: wrote {path} ({excitation.n_cycles} cycles, {excitation.experiment})", file=sys.stderr)
             return 0
         if ns.output or ns.plant_params:
             raise ExperimentError("-o and --plant-params belong to --offline (use --record DIR with the plant node)")
+        if ns.record:
+            check_output_path(Path(ns.record))  # before anything is sent to the plant
         for name, value, low in (("--subscribers", ns.subscribers, 1), ("--settle-s", ns.settle_s, 0.0),
                                  ("--timeout-s", ns.timeout_s, 1e-9)):
             if not value >= low:

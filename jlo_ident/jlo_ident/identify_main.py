@@ -192,6 +192,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return node_main([sys.argv[0], *args])
     ns = build_parser().parse_args(args)
+    from jlo_msgs_py.atomic import OutputPathError, check_output_dir
+
+    try:  # before any bag is read or fit started: a place that cannot be written is one line
+        check_output_dir(ns.output, "-o")
+    except OutputPathError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
     from .progress import ProgressBar
 
     bar = None if ns.quiet else ProgressBar()

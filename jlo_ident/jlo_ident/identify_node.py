@@ -59,6 +59,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         if experiment not in EXPERIMENT_CHOICES:
             log.error(f"parameter 'experiment' = {experiment!r} is not one of {', '.join(EXPERIMENT_CHOICES)}")
             return 2
+        from jlo_msgs_py.atomic import OutputPathError, check_output_dir
+
+        try:  # before any bag is read or fit started
+            check_output_dir(str(output), "output_dir")
+        except OutputPathError as exc:
+            log.error(str(exc))
+            return 2
         from .progress import LogProgress
 
         try:

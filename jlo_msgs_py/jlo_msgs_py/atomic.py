@@ -113,4 +113,48 @@ def atomic_dir(path: Path | str) -> Iterator[Path]:
             shutil.rmtree(stage, ignore_errors=True)
 
 
-__all__ = ["atomic_dir", "atomic_path", "atomic_write_bytes", "atomic_write_text", "staged_files"]
+class OutputPathError(OSError):
+    """An output path that cannot be written (one line: the path and why)."""
+
+
+def _nearest_existing(path: Path) -> Path:
+    ancestor = path
+    while not ancestor.exists():
+        if ancestor.is_symlink():
+            raise OutputPathError(f"{path}: {ancestor} is a broken symbolic link")
+        if ancestor.parent == ancestor:
+            break
+        ancestor = ancestor.parent
+    return ancestor
+
+
+def probe_writable(directory: Path) -> None:
+    """Create and remove a file in ``directory``: the honest test (``os.access`` says yes to root
+    on a read-only file system or where the kernel refuses files, e.g. /proc)."""
+    try:
+        fd, name = tempfile.mkstemp(prefix=".jlo-write-test-", dir=directory)
+    except OSError as exc:
+        raise OutputPathError(f"cannot write in {directory}: {exc.strerror or exc}") from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(name)
+
+
+def check_output_dir(path: Path | str, what: str = "output") -> Path:
+    """Before any work: ``path`` is a directory that can be written, or one that can be created
+    (its nearest existing ancestor is a writable directory). Nothing is created (a test file is
+    written and removed). Raises :class:`OutputPathError` with one line."""
+    target = Path(path)
+    ancestor = _nearest_existing(target)
+    if not ancestor.is_dir():
+        where = "is a file" if ancestor == target else f"cannot be created: {ancestor} is a file"
+        raise OutputPathError(f"{what} {target} {where}, not a directory")
+    try:
+        probe_writable(ancestor)
+    except OutputPathError as exc:
+        raise OutputPathError(f"{what} {target}: {exc}") from None
+    return target
+
+
+__all__ = ["OutputPathError", "atomic_dir", "atomic_path", "atomic_write_bytes", "atomic_write_text",
+           "check_output_dir", "probe_writable", "staged_files"]

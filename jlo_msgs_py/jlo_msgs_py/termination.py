@@ -163,11 +163,13 @@ def _waker(pipe_r: int) -> None:
         pass
 
 
-def install(code: int = STOPPED, prog: str = "") -> bool:
+def install(code: int = STOPPED, prog: str = "", unblock: bool = True) -> bool:
     """Own SIGINT and SIGTERM from now on (see the module docstring): ``code`` is the exit code
     when a signal stops the process, ``prog`` names it in the one line a finite job prints
-    (``<prog>: interrupted``). False (nothing done) outside the main thread, where Python cannot
-    install signal handlers (a node started by a test in a worker thread)."""
+    (``<prog>: interrupted``). ``unblock`` False leaves the two signals blocked if they are
+    (``ros2 run``, which execs another jlo executable: that one handles a pending signal, with
+    its own code). False (nothing done) outside the main thread, where Python cannot install
+    signal handlers (a node started by a test in a worker thread)."""
     if threading.current_thread() is not threading.main_thread():
         return False
     st = _state
@@ -182,7 +184,34 @@ def install(code: int = STOPPED, prog: str = "") -> bool:
         if not st.installed:
             st.previous[s] = previous
     st.installed = True
+    # Held back since the interpreter started (jlo_msgs_py.early_signals, or a parent that started
+    # this process with them blocked): a signal that came meanwhile is handled now, by _handler.
+    if unblock:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
     return True
+
+
+@contextmanager
+def blocked_for(executable: str) -> Iterator[None]:
+    """Start a child inside this block when it is a jlo executable (``ros2 run``'s exec, the
+    launch front's and the experiment runner's children): it starts with SIGINT and SIGTERM
+    blocked, so a signal during its interpreter's start-up waits until its entry point has
+    installed the layer (which unblocks them). Any other executable is started as it is (it
+    would never unblock them). Blocks in the calling thread only; a signal for this process
+    meanwhile is handled when the block ends."""
+    import shutil
+
+    from .early_signals import is_jlo_script
+
+    path = executable if "/" in executable else (shutil.which(executable) or executable)
+    if not is_jlo_script(path) or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def uninstall() -> None:
@@ -211,27 +240,34 @@ def entry_point(code: int = STOPPED, prog: str = "") -> Callable[[Callable[..., 
     def decorate(fn: Callable[..., int]) -> Callable[..., int]:
         @functools.wraps(fn)
         def run(*args: Any, **kwargs: Any) -> int:
-            as_library = bool(args or kwargs)
-            install(code, prog)
-            rc: int | None = None
-            try:
-                rc = int(fn(*args, **kwargs) or 0)
-            except Interrupted:
-                rc = code
-                if code != STOPPED and prog:
-                    _line(f"{prog}: interrupted")
-            finally:
-                if rc is not None and stopping() and rc == 0:
-                    rc = code
-                if as_library:
-                    uninstall()
-                elif rc is not None:
-                    _state.final = rc
-            return rc
+            return run_entry_point(fn, args, kwargs, code, prog)
 
+        run.jlo_signal_layer = True  # type: ignore[attr-defined]  # checked by tests/test_signals.py
         return run
 
     return decorate
+
+
+def run_entry_point(fn: Callable[..., int], args: tuple[Any, ...], kwargs: dict[str, Any], code: int,
+                    prog: str = "", unblock: bool = True) -> int:
+    """What :func:`entry_point` does around ``fn(*args, **kwargs)``."""
+    as_library = bool(args or kwargs)
+    install(code, prog, unblock=unblock)
+    rc: int | None = None
+    try:
+        rc = int(fn(*args, **kwargs) or 0)
+    except Interrupted:
+        rc = code
+        if code != STOPPED and prog:
+            _line(f"{prog}: interrupted")
+    finally:
+        if rc is not None and stopping() and rc == 0:
+            rc = code
+        if as_library:
+            uninstall()
+        elif rc is not None:
+            _state.final = rc
+    return rc
 
 
 def init_rclpy(args: list[str] | None = None, context: Any = None) -> Any:

@@ -28,7 +28,6 @@ from __future__ import annotations
 import logging
 import math
 import os
-import re
 import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -38,34 +37,12 @@ from jlo_msgs_py.termination import Interrupted
 
 from jlo_msgs_py import termination
 
-from .errors import ExperimentError
+from .dask_endpoint import CONNECT_TIMEOUT_S, SchedulerError, check_scheduler_address, probe_scheduler
 
 T = TypeVar("T")
 R = TypeVar("R")
 
-_ADDRESS = re.compile(r"^tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>[0-9]{1,5})$")
-CONNECT_TIMEOUT_S = 10.0
-POLL_S = 0.25  # how often a batch on Dask looks for a signal while it waits for results
-
-
-class SchedulerError(ExperimentError):
-    """The Dask scheduler address is malformed or nothing answers there."""
-
-
-def check_scheduler_address(address: str) -> str:
-    """``tcp://HOST:PORT`` or raise :class:`SchedulerError` (one line)."""
-    m = _ADDRESS.match(address.strip())
-    if m is None or not 0 < int(m.group("port")) < 65536:
-        raise SchedulerError(f"--scheduler {address!r}: expected tcp://HOST:PORT (a Dask scheduler's address)")
-    return address.strip()
-
-
-def probe_scheduler(address: str) -> str:
-    """Connect once to the scheduler at ``address`` (checked first), so a wrong address fails before
-    any run; raises :class:`SchedulerError`."""
-    address = check_scheduler_address(address)
-    _connect(address).close()
-    return address
+POLL_S = 0.1  # how often a batch on Dask looks for a signal while it waits for results
 
 
 def _connect(address: str) -> Any:
@@ -194,7 +171,7 @@ def _run_here(fn: Callable[[T], R], items: Sequence[T], *, progress: bool, label
 
 
 def _run_on(address: str, fn: Callable[[T], R], items: Sequence[T], *, progress: bool, label: str) -> list[R]:
-    from dask.distributed import wait
+    from dask.distributed import as_completed
 
     with termination.hold():  # the client is closed (and the futures cancelled) on a signal
         client = _connect(address)
@@ -205,12 +182,12 @@ def _run_on(address: str, fn: Callable[[T], R], items: Sequence[T], *, progress:
             futures = client.map(fn, items, pure=False)
             index = {f.key: i for i, f in enumerate(futures)}
             results: list[Any] = [None] * len(items)
-            pending = set(futures)
-            while pending:
+            finished = as_completed(futures, loop=client.loop)
+            while not finished.is_empty():
                 termination.check()  # a signal: cancel what is left, close the client (and the cluster)
-                try:
-                    done, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
-                except TimeoutError:
+                done = finished.next_batch(block=False)
+                if not done:
+                    termination.wait(POLL_S)
                     continue
                 for fut in done:
                     if fut.status == "error":

@@ -14,26 +14,36 @@ import sys
 import time
 from pathlib import Path
 
+from jlo_msgs_py.atomic import OutputPathError, check_output_dir
 from jlo_msgs_py.bag.errors import BagError
 from jlo_msgs_py.config import ParameterError
 
 from jlo_controller.errors import ControllerError
 
-from .batch import SchedulerError, probe_scheduler
+from .dask_endpoint import SchedulerError, probe_scheduler
 from .errors import AgreementError, ExperimentError
-from .offline import BatchOptions
-from .scenario import available_scenarios, load_scenario
+
+# The offline core (numba, scipy) and the scenarios are imported only after the arguments, the
+# output folder and a --scheduler have been checked: a wrong one is one line within seconds.
 
 
 def _print(msg: str) -> None:
     print(msg, flush=True)
 
 
+def _scenario_names() -> list[str]:
+    if not any(a in ("-h", "--help") for a in sys.argv[1:]):
+        return ["(see --help)"]
+    from .scenario import available_scenarios
+
+    return available_scenarios()
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="experiment",
         description="Reproduce the thesis's Chapter 5 experiments through the ROS graph and the offline core.",
-        epilog="scenarios: " + ", ".join(available_scenarios()) + " (or a path to a scenario YAML file); "
+        epilog="scenarios: " + ", ".join(_scenario_names()) + " (or a path to a scenario YAML file); "
                "'all' runs every checked-in scenario")
     ap.add_argument("scenarios", nargs="+", metavar="scenario")
     ap.add_argument("-o", "--output", default="output", help="output folder (default: output/)")
@@ -72,20 +82,25 @@ def parse_sets(items: list[str]) -> dict[str, object]:
     return out
 
 
-def _batch_options(args: argparse.Namespace) -> BatchOptions:
-    """Validated --scheduler/--workers (a bad value fails before any run)."""
+def _check_before_work(args: argparse.Namespace) -> str | None:
+    """--workers, the output folder and --scheduler, before anything heavy is imported or run;
+    returns the checked scheduler address (SchedulerError / OutputPathError otherwise)."""
     if args.workers is not None and args.workers < 0:
         raise SchedulerError(f"--workers {args.workers}: must be >= 0 (0 = in-process)")
-    scheduler = None if args.scheduler is None else probe_scheduler(args.scheduler)
-    return BatchOptions(scheduler=scheduler, workers=args.workers, progress=not args.quiet)
+    check_output_dir(args.output, "-o")
+    return None if args.scheduler is None else probe_scheduler(args.scheduler)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     progress = (lambda _m: None) if args.quiet else _print
-    names = available_scenarios() if args.scenarios == ["all"] else args.scenarios
     try:
+        scheduler = _check_before_work(args)
         from . import runner
+        from .offline import BatchOptions
+        from .scenario import available_scenarios, load_scenario
+
+        names = available_scenarios() if args.scenarios == ["all"] else args.scenarios
 
         overrides = parse_sets(args.set)
         scenarios = []
@@ -94,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
             scenarios.append(sc.shortened() if args.short else sc)
         for sc in scenarios:
             runner.check_scenario(sc)
-        batch = _batch_options(args)
+        batch = BatchOptions(scheduler=scheduler, workers=args.workers, progress=not args.quiet)
         from . import entrainment_runner  # issue 12: the entrainment scenarios have their own runner
 
         special = [sc for sc in scenarios if entrainment_runner.is_entrainment(sc)]
@@ -116,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     except AgreementError as exc:
         print(f"experiment: {exc}", file=sys.stderr)
         return 1
-    except (ExperimentError, ControllerError, BagError, ParameterError, OSError) as exc:
+    except (ExperimentError, ControllerError, BagError, ParameterError, OutputPathError, OSError) as exc:
         print(f"experiment: {exc}", file=sys.stderr)
         return 2
     return 0

@@ -165,7 +165,9 @@ class RosRun:
         log = log_path.open("w")
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         # guarded: the node gets SIGTERM if this process dies (SIGKILL, OOM), instead of living on
-        popen = subprocess.Popen(guarded(cmd), stdout=log, stderr=subprocess.STDOUT, env=env, stdin=subprocess.DEVNULL)
+        with termination.blocked_for(cmd[0]):  # the ros2 front: signals wait for its handlers
+            popen = subprocess.Popen(guarded(cmd), stdout=log, stderr=subprocess.STDOUT, env=env,
+                                     stdin=subprocess.DEVNULL)
         proc = Proc(name, popen, log_path, log)
         self.procs.append(proc)
         return proc

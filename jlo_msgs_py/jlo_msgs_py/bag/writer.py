@@ -62,8 +62,12 @@ def check_output_path(path: Path) -> None:
         ancestor = ancestor.parent
     if not ancestor.is_dir():
         raise RecordError(f"cannot create bag {path}: {ancestor} is a file, not a directory")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise RecordError(f"cannot create bag {path}: no permission to write in {ancestor}")
+    from ..atomic import OutputPathError, probe_writable
+
+    try:  # a real write test: os.access says yes to root on a read-only file system
+        probe_writable(ancestor)
+    except OutputPathError as exc:
+        raise RecordError(f"cannot create bag {path}: {exc}") from None
 
 
 def _with_chunk_crc(storage: Any) -> None:

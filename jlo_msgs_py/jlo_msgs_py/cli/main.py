@@ -59,8 +59,20 @@ def _bag(argv: list[str]) -> int:
     return int(module.main(argv) or 0)
 
 
-@termination.entry_point(termination.STOPPED)
 def main(argv: list[str] | None = None) -> int:
+    """The stack's signal layer first (code 0: every verb runs until it is stopped or done); for
+    ``run`` the signals stay blocked if they are (early_signals), so that a signal before the exec
+    is handled by the executable it execs, with that one's exit code."""
+    words = sys.argv[1:] if argv is None else argv
+    args = () if argv is None else (argv,)
+    return termination.run_entry_point(_main, args, {}, termination.STOPPED,
+                                       unblock=not (words and words[0] == "run"))
+
+
+main.jlo_signal_layer = True  # type: ignore[attr-defined]  # checked by tests/test_signals.py
+
+
+def _main(argv: list[str] | None = None) -> int:
     from .common import CliError
 
     if argv is None:

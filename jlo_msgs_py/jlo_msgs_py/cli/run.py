@@ -2,7 +2,8 @@
 
 Resolved through the ament index (:mod:`jlo_msgs_py.cli.ament`) and exec'd in place, so the
 executable gets this process's signals (Ctrl-C) and exit code directly, and all arguments,
-``--ros-args`` included, unchanged.
+``--ros-args`` included, unchanged. A jlo executable is exec'd with SIGINT/SIGTERM blocked until
+its signal layer is installed (:func:`jlo_msgs_py.termination.blocked_for`).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import os
 import shlex
 
+from .. import termination
 from . import ament
 from .common import ArgumentParser, CliError
 
@@ -42,8 +44,11 @@ def main(argv: list[str]) -> int:
     cmd = [path, *extra]
     if args.prefix:
         cmd = [*shlex.split(args.prefix), *cmd]
-    try:
-        os.execvp(cmd[0], cmd)
-    except OSError as exc:
-        raise CliError(f"cannot execute {cmd[0]}: {exc.strerror}") from None
+    # A jlo executable starts with SIGINT/SIGTERM blocked (inherited through exec): a signal during
+    # its interpreter's start-up waits for its signal layer, which unblocks them (termination.py).
+    with termination.blocked_for(cmd[0]):
+        try:
+            os.execvp(cmd[0], cmd)
+        except OSError as exc:
+            raise CliError(f"cannot execute {cmd[0]}: {exc.strerror}") from None
     return 0  # not reached

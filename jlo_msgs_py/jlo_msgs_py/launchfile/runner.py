@@ -82,8 +82,9 @@ class Runner:
         for spec, cmd in zip(self.plan.nodes, self.commands, strict=True):
             if termination.stopping():  # a signal while starting: start no more, stop the started ones
                 return
-            popen = subprocess.Popen(guarded(cmd), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, env=self.env, start_new_session=True)
+            with termination.blocked_for(cmd[0]):  # a jlo node: signals wait for its handlers
+                popen = subprocess.Popen(guarded(cmd), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                         stdin=subprocess.DEVNULL, env=self.env, start_new_session=True)
             t = threading.Thread(target=self._pump, args=(spec.label, popen.stdout), daemon=True)
             t.start()
             self.procs.append(_Proc(spec, popen, t))
