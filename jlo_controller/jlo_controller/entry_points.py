@@ -8,49 +8,30 @@ the nodes 0, the finite jobs (``experiment``, ``switch``) 130.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from jlo_msgs_py import termination
 
 
-@termination.entry_point(termination.STOPPED)
-def pd_star() -> int:
-    from .controller_main import run
+def _controller(kind: str | None) -> Callable[[], int]:
+    """``ros2 run jlo_controller <kind>`` (``controller <kind>`` when ``kind`` is None)."""
 
-    return run("pd_star")
+    @termination.entry_point(termination.STOPPED)
+    def main() -> int:
+        from .controller_main import run
 
+        return run(kind)
 
-@termination.entry_point(termination.STOPPED)
-def feedback_linearizing() -> int:
-    from .controller_main import run
-
-    return run("feedback_linearizing")
-
-
-@termination.entry_point(termination.STOPPED)
-def pd_star_ilc() -> int:
-    from .controller_main import run
-
-    return run("pd_star_ilc")
+    main.__name__ = main.__qualname__ = kind or "controller"
+    return main
 
 
-@termination.entry_point(termination.STOPPED)
-def fl_ilc() -> int:
-    from .controller_main import run
-
-    return run("fl_ilc")
-
-
-@termination.entry_point(termination.STOPPED)
-def preview() -> int:
-    from .controller_main import run
-
-    return run("preview")
-
-
-@termination.entry_point(termination.STOPPED)
-def controller() -> int:
-    from .controller_main import run
-
-    return run(None)
+pd_star = _controller("pd_star")
+feedback_linearizing = _controller("feedback_linearizing")
+pd_star_ilc = _controller("pd_star_ilc")
+fl_ilc = _controller("fl_ilc")
+preview = _controller("preview")
+controller = _controller(None)
 
 
 @termination.entry_point(termination.STOPPED)
