@@ -23,7 +23,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-PACKAGES = ("jlo_msgs_py", "jlo_model", "jlo_device", "jlo_sim", "jlo_controller", "jlo_ident")
+PACKAGES = ("jlo_msgs_py", "jlo_model", "jlo_device", "jlo_sim", "jlo_controller", "jlo_ident", "jlo_hw")
 
 
 def data_files(package_dir: Path) -> list[tuple[str, list[str]]]:

@@ -21,7 +21,7 @@ fi
 echo "[setup] installing dependencies into $venv"
 "$venv/bin/python" -m pip install -q --upgrade pip setuptools wheel
 "$venv/bin/python" -m pip install -q -r "$repo/scripts/requirements.txt"
-for pkg in jlo_msgs_py jlo_model jlo_device jlo_sim jlo_controller jlo_ident; do
+for pkg in jlo_msgs_py jlo_model jlo_device jlo_sim jlo_controller jlo_ident jlo_hw; do
   # compat mode puts the package's source folder on sys.path, so the repo-root folder of the
   # same name (a namespace package) can never shadow it when running from the repo root.
   "$venv/bin/python" -m pip install -q --no-deps --no-build-isolation -e "$repo/$pkg" \

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from rosutil import REPO, VENV_BIN, ros_env
 
-PACKAGES = ("jlo_msgs_py", "jlo_model", "jlo_device", "jlo_sim", "jlo_controller", "jlo_ident")
+PACKAGES = ("jlo_msgs_py", "jlo_model", "jlo_device", "jlo_sim", "jlo_controller", "jlo_ident", "jlo_hw")
 
 # Top-level module -> rosdep key (rosdistro rosdep/python.yaml) or None where rosdistro has no key
 # (the README says so; those come from pip). ROS packages are their own keys.
@@ -27,6 +27,7 @@ ROSDEP_KEYS: dict[str, str | None] = {
     "zstandard": None,  # no key in rosdistro (Debian's python3-zstandard is not mapped)
     "lz4": None,  # only to read lz4-compressed bags of other recorders, imported on demand
     "dask": None,  # issue 12 (experiments.batch, dask.distributed): no key in rosdistro (checked, issue 10)
+    "pyads": None,  # jlo_hw (the ADS client and the emulator's server): no key in rosdistro, pip (pinned)
     "ros2cli": None,  # optional: the `ros2` front hands over to it when it is importable
 }
 ROS_PACKAGES = {"rclpy", "sensor_msgs", "std_msgs", "std_srvs", "diagnostic_msgs", "rosgraph_msgs",

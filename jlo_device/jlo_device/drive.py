@@ -11,7 +11,8 @@ drive in cyclic synchronous velocity mode, reduced to three states:
 * ``FAULT``     something went wrong; the applied velocity command is 0 and the reason is kept
   until :meth:`Drive.reset_fault`. Faults: the watchdog (no command for ``watchdog_cycles``
   cycles while enabled, or a wall-clock silence the ROS node reports via :meth:`Drive.trip`),
-  a non-finite (NaN/inf) command, and commands from two sources for one cycle.
+  a non-finite (NaN/inf) command, and commands from two sources for one cycle; on hardware also
+  the link to the PLC lost and a fault the PLC reports (the ADS bridge trips those).
 
 Commands are collected per control cycle ("window"): :meth:`Drive.receive` for every command
 that arrives, then :meth:`Drive.advance` closes the window and returns the velocity applied over
@@ -56,6 +57,8 @@ class FaultReason(enum.StrEnum):
     WATCHDOG = "watchdog"
     NON_FINITE_COMMAND = "non_finite_command"
     TWO_SOURCES = "two_sources"
+    LINK = "link"  # the link to a real drive's controller (the ADS bridge's PLC) is lost
+    DEVICE = "device"  # the device itself reports a fault or stopped cycling
 
 
 class Verdict(enum.StrEnum):

@@ -1,0 +1,229 @@
+"""``ros2 run jlo_hw ads_bridge``: to the graph it *is* the plant, backed by a TwinCAT PLC over ADS.
+
+The ADS backend of the device shell (:class:`jlo_device.shell.DeviceNode`): the same drive
+supervision, command arbitration by publisher GID, ``jlo/drive/enable`` and
+``jlo/drive/reset_fault``, realtime pacing, ``jlo/drive/status`` and ``diagnostics`` as the
+simulated plant, and ``jlo/state`` with the same layout and stamps (cycle k at k * period). It
+does not publish what only a simulator knows (``jlo/plant/internals``, the true gait phase,
+``/clock``): :data:`jlo_msgs_py.topics.SIM_ONLY`.
+
+Every cycle (:meth:`AdsBridgeNode.step`), at the cycle's deadline: the drive closes its window
+and gives the command to apply (0 unless enabled; a stale command quick-stops at the
+acceleration limit), the bridge clamps it to the contract's velocity limit and writes it with the
+next heartbeat count, the enable bit and the reset pulse in **one ADS sum-write**; then it reads
+the PLC's state in **one ADS sum-read** and publishes it as ``jlo/state`` of the new cycle.
+
+Safety: the drive starts disabled and the bridge writes zero; only a ``jlo/drive/enable`` call
+enables it (``drive.auto_enable`` is refused). A non-finite command faults the drive. A fault the
+PLC reports, or its cycle counter standing still for ``ads.plc_heartbeat_timeout_s``, faults the
+drive. ``ads.link_fault_cycles`` consecutive cycles with a failed ADS request fault it
+(``link``, logged once at ERROR); the bridge then reconnects with a doubling backoff, logs the
+reconnection at INFO, and the drive stays in fault (writing zero, disabled) until
+``jlo/drive/reset_fault``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+from jlo_device.drive import DriveState, FaultReason
+from jlo_device.qos import qos_profile
+from jlo_device.realtime import _Window
+from jlo_device.shell import DeviceNode
+from jlo_msgs_py.config import field_docs
+from jlo_msgs_py.ros_params import NODE_KWARGS, declare_schema, schema_names, take_overrides
+from sensor_msgs.msg import JointState
+
+from jlo_msgs_py import convert, topics
+
+from .ads_link import AdsLink, LinkError, PlcState
+from .bridge_params import NODE_NAME, BridgeParams, load_bridge_params
+from .plc_logic import FAULT_NAMES
+from .symbol_map import load_symbol_map
+
+
+class AdsBridgeNode(DeviceNode):
+    """See the module docstring. Raises ParameterError (bad parameter or symbol map) or LinkError
+    (PLC unreachable, wrong AMS Net ID, a symbol missing or of the wrong type) at construction."""
+
+    device_id = "jlo_hw"
+    device_role = "ads_bridge"
+
+    def __init__(self, *, node_name: str = NODE_NAME, context: Any = None, cli_args: list[str] | None = None,
+                 parameter_overrides: list[Any] | None = None, namespace: str | None = None) -> None:
+        super().__init__(node_name, context=context, cli_args=cli_args, namespace=namespace,
+                         parameter_overrides=parameter_overrides, **NODE_KWARGS)
+        self.link: AdsLink | None = None
+        try:
+            self._configure(cli_args)
+        except BaseException:
+            if self.link is not None:
+                self.link.close()
+            self.destroy_node()
+            raise
+
+    def _configure(self, cli_args: list[str] | None) -> None:
+        known = schema_names(BridgeParams)
+        overrides = take_overrides(self, known, cli_args=cli_args)
+        self.params: BridgeParams = load_bridge_params(overrides, node_name=None)
+        p = self.params
+        self.node_params = p.node
+        for obj, prefix in ((p.ads, "ads."), (p.node, "node."), (p.limits, "limits."), (p.drive, "drive.")):
+            declare_schema(self, obj, prefix, read_only=True, docs=field_docs(type(obj)))
+        symbols = load_symbol_map(p.ads.symbol_map_file or None)
+        self.link = AdsLink(p.ads.ams_net_id, p.ads.ip_address, p.ads.tcp_port, p.ads.ams_port, symbols,
+                            p.ads.request_timeout_s)
+        self.link.open()  # LinkError: one line, the caller exits 2
+        period_ns = p.node.period_ns
+        self._setup_device(p.drive, period_ns=period_ns, realtime=True,
+                           max_command_age_cycles=p.node.realtime_max_command_age_cycles,
+                           quick_stop_step_rad_s=p.limits.acceleration_rad_s2 * period_ns * 1e-9,
+                           diagnostics_period_s=p.node.diagnostics_period_s)
+        self._pub_state = self.create_publisher(JointState, topics.STATE, qos_profile(topics.PLANT_CYCLE_QOS))
+        self._state_msg = JointState()
+        self._state_msg.name = list(topics.STATE_JOINT_NAMES)
+        self._meas = np.zeros(6)
+        self.cycle = 0
+        self.heartbeat = 0
+        self._reset_pulse = False
+        self.last_state: PlcState | None = None
+        self._plc_cycle = -1
+        self._plc_cycle_since_ns = time.monotonic_ns()
+        # link supervision
+        self.link_failures = 0  # consecutive cycles with a failed request
+        self.link_losses = 0
+        self.reconnects = 0
+        self.clamped_commands = 0
+        self.link_up = True
+        self._backoff_s = p.ads.reconnect_backoff_s
+        self._next_attempt_ns = 0
+        self.cycle_cost = _Window()  # step(): the two ADS transactions and the publish [ns]
+        # Start: disabled, zero written, the state of cycle 0 published.
+        self.link.write_command(0.0, self.heartbeat, False, False)
+        self._read_and_publish()
+        self._publish_drive_status()
+        self.get_logger().info(
+            f"ads_bridge ready: PLC {self.link.where}, {p.node.control_rate_hz:g} Hz, symbol map "
+            f"{p.ads.symbol_map_file or 'default'}; drive {self.drive.describe()} (enable with jlo/drive/enable)")
+
+    # ---- the device shell's backend -------------------------------------------------------
+    @property
+    def device_cycle(self) -> int:
+        return self.cycle
+
+    @property
+    def device_stamp_ns(self) -> int:
+        return self.cycle * self.period_ns
+
+    def step(self) -> None:
+        """One cycle: apply the drive's command (one sum-write), read the PLC (one sum-read), publish."""
+        t0 = time.perf_counter_ns()
+        u = self.drive.advance()
+        self.cycle += 1
+        limit = self.params.limits.velocity_rad_s
+        if abs(u) > limit:
+            u = math.copysign(limit, u)
+            self.clamped_commands += 1
+        if not self.drive.enabled:
+            u = 0.0
+        self.heartbeat = (self.heartbeat + 1) & 0xFFFFFFFF
+        if self.link_up:
+            try:
+                self.link.write_command(u, self.heartbeat, self.drive.enabled, self._reset_pulse)  # type: ignore
+                self._reset_pulse = False
+                self._read_and_publish()
+                self.link_failures = 0
+            except LinkError as exc:
+                self._link_failed(str(exc))
+        else:
+            self._try_reconnect()
+        if self.drive.revision != self._drive_revision:
+            self._sync_drive()
+        self.cycle_cost.record(time.perf_counter_ns() - t0)
+        mc = self.node_params.max_cycles
+        if mc and self.cycle >= mc:
+            self.finished = True
+
+    def _read_and_publish(self) -> None:
+        s = self.link.read_state()  # type: ignore[union-attr]
+        self.last_state = s
+        m = self._meas
+        m[0], m[1], m[2], m[3], m[4], m[5] = (s.motor_position, s.ankle_position, s.motor_velocity,
+                                              s.ankle_velocity, s.motor_torque, s.spring_torque)
+        self._pub_state.publish(convert.state_to_msg(self.cycle * self.period_ns, m, self._state_msg))
+        self._note_sent(self.cycle)
+        now = time.monotonic_ns()
+        if s.cycle != self._plc_cycle:
+            self._plc_cycle, self._plc_cycle_since_ns = s.cycle, now
+        elif (now - self._plc_cycle_since_ns) * 1e-9 > self.params.ads.plc_heartbeat_timeout_s \
+                and not self.drive.faulted:
+            self.drive.trip(FaultReason.DEVICE, f"the PLC's cycle counter stood at {s.cycle} for more than "
+                                                f"{self.params.ads.plc_heartbeat_timeout_s} s (PLC task stopped?)")
+        if s.fault and not self.drive.faulted and self.drive.state is not DriveState.DISABLED:
+            self.drive.trip(FaultReason.DEVICE, f"the PLC reports fault {s.fault_code} "
+                                                f"({FAULT_NAMES.get(s.fault_code, 'unknown')})")
+
+    # ---- link supervision -----------------------------------------------------------------
+    def _link_failed(self, detail: str) -> None:
+        self.link_failures += 1
+        if self.link_failures < self.params.ads.link_fault_cycles:
+            return
+        self.link_up = False
+        self.link_losses += 1
+        self.drive.trip(FaultReason.LINK, f"{self.link_failures} cycles without an answer: {detail}")
+        self.link.close()  # type: ignore[union-attr]
+        self._backoff_s = self.params.ads.reconnect_backoff_s
+        self._next_attempt_ns = time.monotonic_ns() + int(self._backoff_s * 1e9)
+
+    def _try_reconnect(self) -> None:
+        now = time.monotonic_ns()
+        if now < self._next_attempt_ns:
+            return
+        try:
+            self.link.open()  # type: ignore[union-attr]
+            self.link.write_command(0.0, self.heartbeat, False, False)  # type: ignore[union-attr]
+        except LinkError:
+            self.link.close()  # type: ignore[union-attr]
+            self._backoff_s = min(2.0 * self._backoff_s, self.params.ads.reconnect_backoff_max_s)
+            self._next_attempt_ns = now + int(self._backoff_s * 1e9)
+            return
+        self.link_up = True
+        self.link_failures = 0
+        self.reconnects += 1
+        self._plc_cycle = -1
+        self.get_logger().info(f"reconnected to the PLC at {self.link.where}; the drive stays in fault "  # type: ignore
+                               "until jlo/drive/reset_fault")
+
+    def _after_reset_fault(self) -> None:
+        self._reset_pulse = True  # the PLC's fault is cleared by the next write's rising edge
+
+    def _device_values(self) -> dict[str, Any]:
+        p50, p99, cmax = self.cycle_cost.summary_us()
+        s = self.last_state
+        return {"device_time_s": f"{self.device_stamp_ns * 1e-9:.6f}",
+                "plc": self.link.where if self.link is not None else "",
+                "link_up": self.link_up,
+                "link_losses": self.link_losses,
+                "reconnects": self.reconnects,
+                "ads_requests": self.link.requests if self.link is not None else 0,
+                "clamped_commands": self.clamped_commands,
+                "plc_cycle": s.cycle if s is not None else -1,
+                "plc_enabled": s.enabled if s is not None else False,
+                "plc_quick_stop": s.quick_stop if s is not None else False,
+                "cycle_cost_p50_us": f"{p50:.1f}", "cycle_cost_p99_us": f"{p99:.1f}",
+                "cycle_cost_max_us": f"{cmax:.1f}"}
+
+    def _device_summary(self) -> tuple[int, str]:
+        return (0 if self.link_up else 1), ("link up" if self.link_up else "link DOWN")
+
+    def destroy_node(self) -> None:
+        if self.link is not None and self.link.is_open:
+            try:
+                self.link.write_command(0.0, self.heartbeat + 1, False, False)  # leave the PLC disabled at zero
+            except LinkError:
+                pass
+            self.link.close()
+        super().destroy_node()

@@ -1,0 +1,189 @@
+"""A TwinCAT 3 PLC stand-in that speaks real ADS over TCP: what tests, CI and a user without the
+device run (``ros2 run jlo_hw plc_emulator``).
+
+* **ADS.** pyads's own test server (``pyads.testserver.AdsTestServer``) with its
+  ``AdvancedHandler`` (symbols by name, handles, index group/offset, ADS sum read and sum write),
+  extended where a PLC behaves differently: a request for another AMS Net ID is refused with ADS
+  error 7 (target machine not found) and one for another AMS port with error 6 (target port not
+  found); an unknown symbol is ADS error 1808 (symbol not found) instead of the test server's
+  dying client thread; the ADS state is RUN while the PLC task cycles and STOP otherwise; every
+  request and every PLC cycle hold one lock, so a sum-read sees one PLC cycle.
+* **Symbols.** Those of the template's GVL (``plc/GVL_JLO.TcGVL``), named and typed as the
+  symbol map says (default: ``config/symbol_map.yaml``), values in the map's PLC units.
+* **The PLC task.** A thread cycling on wall time at ``cycle_time_s``: read the command symbols,
+  run ``FB_JloDrive``'s semantics (:class:`jlo_hw.plc_logic.PlcDrive`: heartbeat watchdog, quick
+  stop, enable, clamps, faults), step the simulated JLO (``jlo_sim``'s plant kernel, one control
+  cycle) with the setpoint, write the state symbols.
+"""
+
+from __future__ import annotations
+
+import struct
+import threading
+import time
+from typing import Any
+
+from jlo_model.params import PlantParams
+from jlo_sim.core import kernel as K
+from jlo_sim.core.plant import Plant
+from pyads import constants
+from pyads.testserver import AdsTestServer, AdvancedHandler, PLCVariable
+from pyads.testserver.handler import AmsPacket, AmsResponseData
+
+from .plc_logic import PlcDrive, PlcParams
+from .symbol_map import SymbolEntry, SymbolMap
+
+DEFAULT_NET_ID = "127.0.0.1.1.1"
+DEFAULT_AMS_PORT = 851  # a TwinCAT 3 PLC runtime's
+ADSERR_TARGET_PORT_NOT_FOUND = 6
+ADSERR_TARGET_MACHINE_NOT_FOUND = 7
+ADSERR_SYMBOL_NOT_FOUND = 1808
+
+# PLC type -> (ADS data type, struct format)
+_TYPES = {
+    "LREAL": (constants.ADST_REAL64, "<d"), "REAL": (constants.ADST_REAL32, "<f"),
+    "DINT": (constants.ADST_INT32, "<i"), "UDINT": (constants.ADST_UINT32, "<I"),
+    "INT": (constants.ADST_INT16, "<h"), "UINT": (constants.ADST_UINT16, "<H"),
+    "SINT": (constants.ADST_INT8, "<b"), "USINT": (constants.ADST_UINT8, "<B"),
+    "BOOL": (constants.ADST_BIT, "<?"),
+}
+
+
+def net_id_bytes(net_id: str) -> bytes:
+    parts = net_id.split(".")
+    if len(parts) != 6 or not all(p.isdigit() and 0 <= int(p) <= 255 for p in parts):
+        raise ValueError(f"AMS Net ID {net_id!r} is not six numbers 0-255 separated by dots")
+    return bytes(int(p) for p in parts)
+
+
+class PlcHandler(AdvancedHandler):
+    """pyads's AdvancedHandler as a PLC answers (see the module docstring)."""
+
+    def __init__(self, net_id: str, ams_port: int) -> None:
+        super().__init__()
+        self.lock = threading.Lock()
+        self.net_id = net_id_bytes(net_id)
+        self.ams_port = struct.pack("<H", ams_port)
+        self.running = False
+        self.requests = 0
+
+    def handle_request(self, request: AmsPacket) -> AmsResponseData:
+        h = request.ams_header
+        state = struct.pack("<H", struct.unpack("<H", h.state_flags)[0] | 0x0001)
+        if h.target_net_id != self.net_id:
+            return AmsResponseData(state, struct.pack("<I", ADSERR_TARGET_MACHINE_NOT_FOUND), b"")
+        if h.target_port != self.ams_port:
+            return AmsResponseData(state, struct.pack("<I", ADSERR_TARGET_PORT_NOT_FOUND), b"")
+        command = struct.unpack("<H", h.command_id)[0]
+        if command == constants.ADSCOMMAND_READSTATE:
+            ads_state = constants.ADSSTATE_RUN if self.running else constants.ADSSTATE_STOP
+            return AmsResponseData(state, h.error_code, struct.pack("<IHH", 0, ads_state, 0))
+        with self.lock:
+            self.requests += 1
+            try:
+                return super().handle_request(request)
+            except KeyError:
+                # ADS result 1808 in the response data; a read/write response also carries a length
+                body = struct.pack("<I", ADSERR_SYMBOL_NOT_FOUND)
+                if command in (constants.ADSCOMMAND_READWRITE, constants.ADSCOMMAND_READ):
+                    body += struct.pack("<I", 0)
+                return AmsResponseData(state, h.error_code, body)
+
+    def add(self, entry: SymbolEntry, value: Any = 0) -> PLCVariable:
+        ads_type, fmt = _TYPES[entry.type]
+        var = PLCVariable(entry.symbol, struct.pack(fmt, value), ads_type, entry.type)
+        self.add_variable(var)
+        return var
+
+
+class PlcEmulator:
+    """The ADS server and the PLC task (module docstring). ``start()``, then ``stop()``."""
+
+    def __init__(self, *, ip_address: str = "127.0.0.1", tcp_port: int = 48898, net_id: str = DEFAULT_NET_ID,
+                 ams_port: int = DEFAULT_AMS_PORT, symbols: SymbolMap | None = None,
+                 plc: PlcParams | None = None, plant: PlantParams | None = None) -> None:
+        self.symbols = symbols or SymbolMap()
+        self.plc_params = plc or PlcParams()
+        self.plant_params = plant or PlantParams()
+        self.handler = PlcHandler(net_id, ams_port)
+        self._state: list[tuple[str, SymbolEntry, PLCVariable, str]] = []
+        for key, entry in self.symbols.entries("state"):
+            self._state.append((key, entry, self.handler.add(entry), _TYPES[entry.type][1]))
+        self._command = {key: (entry, self.handler.add(entry), _TYPES[entry.type][1])
+                         for key, entry in self.symbols.entries("command")}
+        self.drive = PlcDrive(self.plc_params)
+        self.plant = Plant(self.plant_params)
+        self.plant.step(0.0)  # compile (or load) the kernel before the task starts
+        self.plant.reset()
+        self.cycles = 0
+        self.overruns = 0
+        self.server = AdsTestServer(handler=self.handler, ip_address=ip_address, port=tcp_port, logging=False)
+        self._stop = threading.Event()
+        self._task = threading.Thread(target=self._run, name="plc_task", daemon=True)
+        self._publish_state()
+
+    # ---- the PLC task ---------------------------------------------------------------------
+    def _read_command(self) -> dict[str, Any]:
+        out = {}
+        for key, (entry, var, fmt) in self._command.items():
+            raw = struct.unpack(fmt, var.value[:struct.calcsize(fmt)])[0]
+            out[key] = bool(raw) if entry.type == "BOOL" else (
+                raw * entry.factor if key == "motor_velocity" else int(raw))
+        return out
+
+    def _publish_state(self) -> None:
+        y = self.plant.y
+        d = self.drive
+        si = {"cycle": self.cycles, "motor_position": y[K.Y_THETA_M], "motor_velocity": y[K.Y_DTHETA_M],
+              "ankle_position": y[K.Y_THETA_E], "ankle_velocity": y[K.Y_DTHETA_E], "motor_torque": y[K.Y_TAU_M],
+              "spring_torque": y[K.Y_TAU_S], "enabled": d.enabled, "fault": d.faulted,
+              "fault_code": d.fault_code, "quick_stop": d.quick_stop}
+        for key, entry, var, fmt in self._state:
+            v = si[key]
+            if entry.type == "BOOL":
+                raw: Any = bool(v)
+            elif entry.type in ("LREAL", "REAL"):
+                raw = float(v) / entry.factor
+            else:
+                raw = int(round(v / entry.factor)) if key not in ("cycle", "fault_code") else int(v) & 0xFFFFFFFF
+            var.value = struct.pack(fmt, raw)
+
+    def step(self) -> None:
+        """One PLC cycle (the task calls it; a test may too, with the task not started)."""
+        with self.handler.lock:
+            c = self._read_command()
+            u = self.drive.cycle(c["motor_velocity"], c["heartbeat"], c["enable"], c["reset_fault"],
+                                 float(self.plant.y[K.Y_THETA_M]))
+            self.plant.step(u)
+            self.cycles += 1
+            self._publish_state()
+
+    def _run(self) -> None:
+        period = int(round(self.plc_params.cycle_time_s * 1e9))
+        deadline = time.monotonic_ns() + period
+        self.handler.running = True
+        try:
+            while not self._stop.is_set():
+                rem = deadline - time.monotonic_ns()
+                if rem > 0:
+                    time.sleep(rem * 1e-9)
+                self.step()
+                deadline += period
+                late = time.monotonic_ns() - deadline
+                if late > period:
+                    self.overruns += 1
+                    if late > 100 * period:  # far behind (a stall): restart the schedule from now
+                        deadline = time.monotonic_ns() + period
+        finally:
+            self.handler.running = False
+
+    # ---- life cycle -----------------------------------------------------------------------
+    def start(self) -> None:
+        self.server.start()
+        self._task.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._task.is_alive():
+            self._task.join(timeout=2.0)
+        self.server.close()
