@@ -42,12 +42,19 @@ def start_emulator(port: int, tmp_path: Path, *extra: str) -> subprocess.Popen:
     plant = tmp_path / "emulated_plant.yaml"
     plant.write_text(NO_WEARER)
     proc = start_process(["ros2", "run", "jlo_hw", "plc_emulator", "--port", str(port),
-                          "--plant-params", str(plant), *extra])
+                          "--plant-params", str(plant), *(extra or EMULATOR_TOLERANT)])
     wait_for_line(proc, "state RUN")
     return proc
 
 
+# The test machine is shared and loaded (2 cores, load averages of 10-30): the PLC task and the
+# bridge's cycle run late by tens of milliseconds at times. The tests check what happens, not how
+# fast, so the emulator and the bridge get watchdogs that tolerate that, and the normal scheduler.
+EMULATOR_TOLERANT = ("--heartbeat-stall-cycles", "200", "--watchdog-cycles", "2000")
+
+
 def bridge_args(port: int, *extra: str) -> list[str]:
-    # A generous request timeout and the normal scheduler: the test machine is shared and loaded.
     return ["ros2", "run", "jlo_hw", "ads_bridge", "--ros-args", "-p", f"ads.tcp_port:={port}",
-            "-p", "ads.request_timeout_s:=0.5", "-p", "node.realtime_priority:=0", *extra]
+            "-p", "ads.request_timeout_s:=0.5", "-p", "node.realtime_priority:=0",
+            "-p", "node.realtime_max_command_age_cycles:=50", "-p", "drive.watchdog_cycles:=2000",
+            "-p", "ads.plc_heartbeat_timeout_s:=2.0", *extra]

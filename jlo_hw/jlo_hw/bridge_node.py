@@ -39,7 +39,7 @@ from sensor_msgs.msg import JointState
 
 from jlo_msgs_py import convert, topics
 
-from .ads_link import AdsLink, LinkError, PlcState
+from .ads_link import AdsLink, LinkError, PlcState, SymbolError
 from .bridge_params import NODE_NAME, BridgeParams, load_bridge_params
 from .plc_logic import FAULT_NAMES
 from .symbol_map import load_symbol_map
@@ -76,7 +76,7 @@ class AdsBridgeNode(DeviceNode):
         symbols = load_symbol_map(p.ads.symbol_map_file or None)
         self.link = AdsLink(p.ads.ams_net_id, p.ads.ip_address, p.ads.tcp_port, p.ads.ams_port, symbols,
                             p.ads.request_timeout_s)
-        self.link.open()  # LinkError: one line, the caller exits 2
+        self._open_link(p.ads.connect_timeout_s)  # LinkError: one line, the caller exits 2
         period_ns = p.node.period_ns
         self._setup_device(p.drive, period_ns=period_ns, realtime=True,
                            max_command_age_cycles=p.node.realtime_max_command_age_cycles,
@@ -100,6 +100,7 @@ class AdsBridgeNode(DeviceNode):
         self.link_up = True
         self._backoff_s = p.ads.reconnect_backoff_s
         self._next_attempt_ns = 0
+        self._executor: Any = None
         self.cycle_cost = _Window()  # step(): the two ADS transactions and the publish [ns]
         # Start: disabled, zero written, the state of cycle 0 published.
         self.link.write_command(0.0, self.heartbeat, False, False)
@@ -108,6 +109,20 @@ class AdsBridgeNode(DeviceNode):
         self.get_logger().info(
             f"ads_bridge ready: PLC {self.link.where}, {p.node.control_rate_hz:g} Hz, symbol map "
             f"{p.ads.symbol_map_file or 'default'}; drive {self.drive.describe()} (enable with jlo/drive/enable)")
+
+    def _open_link(self, timeout_s: float) -> None:
+        """Open the link, retrying a PLC that does not answer (yet) for ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                self.link.open()  # type: ignore[union-attr]
+                return
+            except SymbolError:
+                raise
+            except LinkError:
+                if time.monotonic() >= deadline or not self.context.ok():
+                    raise
+                time.sleep(0.1)
 
     # ---- the device shell's backend -------------------------------------------------------
     @property
@@ -143,9 +158,21 @@ class AdsBridgeNode(DeviceNode):
         if self.drive.revision != self._drive_revision:
             self._sync_drive()
         self.cycle_cost.record(time.perf_counter_ns() - t0)
+        if self._executor is not None:
+            self._executor.spin_once(timeout_sec=0.0)
         mc = self.node_params.max_cycles
         if mc and self.cycle >= mc:
             self.finished = True
+
+    def spin_realtime(self, executor: Any, until: Any = None) -> None:
+        """The device shell's realtime loop; the bridge also hands the executor one turn per cycle
+        right after its two ADS transactions (:meth:`step`): a cycle whose transactions took longer
+        than the period would otherwise leave no time for commands and service calls."""
+        self._executor = executor
+        try:
+            super().spin_realtime(executor, until)
+        finally:
+            self._executor = None
 
     def _read_and_publish(self) -> None:
         s = self.link.read_state()  # type: ignore[union-attr]

@@ -32,6 +32,9 @@ class AdsParams:
     ams_port: int = param(851, lo=1, hi=65535, doc="AMS port of the PLC runtime (851: TwinCAT 3 PLC 1)")
     symbol_map_file: str = param("", doc="symbol map YAML; '' = jlo_hw/config/symbol_map.yaml (docs/hardware.md)")
     request_timeout_s: float = param(0.05, lo=0.001, hi=5.0, doc="timeout of one ADS request [s]")
+    connect_timeout_s: float = param(3.0, lo=0.0, hi=600.0,
+                                     doc="at start-up, keep trying to reach the PLC this long before giving up "
+                                         "(exit 2) [s]; a symbol missing or of the wrong type ends it at once")
     link_fault_cycles: int = param(3, lo=1, hi=1000,
                                    doc="this many consecutive cycles with a failed ADS request fault the drive "
                                        "(connection lost)")

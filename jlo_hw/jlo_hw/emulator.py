@@ -8,7 +8,7 @@ device run (``ros2 run jlo_hw plc_emulator``).
   found); an unknown symbol is ADS error 1808 (symbol not found) instead of the test server's
   dying client thread; the ADS state is RUN while the PLC task cycles and STOP otherwise; every
   request and every PLC cycle hold one lock, so a sum-read sees one PLC cycle.
-* **Symbols.** Those of the template's GVL (``plc/GVL_JLO.TcGVL``), named and typed as the
+* **Symbols.** Those of the template's GVL (``plc/GVL_JLO.st``), named and typed as the
   symbol map says (default: ``config/symbol_map.yaml``), values in the map's PLC units.
 * **The PLC task.** A thread cycling on wall time at ``cycle_time_s``: read the command symbols,
   run ``FB_JloDrive``'s semantics (:class:`jlo_hw.plc_logic.PlcDrive`: heartbeat watchdog, quick

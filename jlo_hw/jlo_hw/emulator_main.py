@@ -38,6 +38,19 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _without_ros_args(argv: list[str]) -> list[str]:
+    """Drop a ``--ros-args ... [--]`` block (a launch file's node tag adds one; the emulator is no ROS node)."""
+    out, inside = [], False
+    for a in argv:
+        if a == "--ros-args":
+            inside = True
+        elif inside and a == "--":
+            inside = False
+        elif not inside:
+            out.append(a)
+    return out
+
+
 class _Exit(Exception):
     pass
 
@@ -50,7 +63,7 @@ class _Parser(argparse.ArgumentParser):
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     try:
-        args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+        args = parser.parse_args(_without_ros_args(sys.argv[1:] if argv is None else argv))
     except _Exit as exc:
         return _fail(str(exc))
     from jlo_model.params import load_plant_params

@@ -1,4 +1,4 @@
-"""The PLC side of the contract as executable semantics: what ``FB_JloDrive`` (``plc/FB_JloDrive.TcPOU``)
+"""The PLC side of the contract as executable semantics: what ``FB_JloDrive`` (``plc/FB_JloDrive.st``)
 does every PLC cycle, in Python, for the emulator (and as the specification the template follows).
 
 Per PLC cycle, with the command the bridge wrote (velocity, heartbeat counter, enable, reset_fault):

@@ -4,7 +4,7 @@ Every entry names the symbol, its PLC type, a scale, a sign and the unit of the 
 ``physical = sign * scale * plc_value`` for the state the bridge reads, and
 ``plc_value = physical / (sign * scale)`` for the command it writes (booleans and counters are
 taken as they are). The default (``jlo_hw/config/symbol_map.yaml``, equal to these defaults,
-tested) is the template's GVL (``jlo_hw/plc/GVL_JLO.TcGVL``): SI units, scale 1, sign +1. A lab whose
+tested) is the template's GVL (``jlo_hw/plc/GVL_JLO.st``): SI units, scale 1, sign +1. A lab whose
 PLC counts encoder ticks or mNm maps them here, e.g. ``scale: 0.0015339808`` (2 pi / 4096 rad per
 tick). Pure: no rclpy, no pyads.
 """
@@ -104,6 +104,8 @@ class SymbolMap:
                 if e.type not in kinds:
                     raise ParameterError(f"symbol map entry '{where}.type' = {e.type!r} cannot hold it: one of "
                                          f"{', '.join(kinds)}")
+                if e.sign not in (1, -1):
+                    raise ParameterError(f"symbol map entry '{where}.sign' = {e.sign!r} must be 1 or -1")
                 if e.scale == 0.0:
                     raise ParameterError(f"symbol map entry '{where}.scale' must not be 0")
                 if e.symbol in seen:

@@ -8,6 +8,7 @@ ads_bridge:
       ams_port: 851
       symbol_map_file: ''
       request_timeout_s: 0.05
+      connect_timeout_s: 3.0
       link_fault_cycles: 3
       plc_heartbeat_timeout_s: 0.1
       reconnect_backoff_s: 0.1

@@ -1,4 +1,4 @@
-# The ADS symbols of the JLO's PLC (the template's GVL, jlo_hw/plc/GVL_JLO.TcGVL) and what they hold.
+# The ADS symbols of the JLO's PLC (the template's GVL, jlo_hw/plc/GVL_JLO.st) and what they hold.
 # physical (SI) = sign * scale * PLC value for the state; PLC value = physical / (sign * scale) for the
 # command. Map your own PLC project here: its symbol names, types (LREAL, REAL, DINT, UDINT, INT,
 # UINT, SINT, USINT, BOOL), scales and signs. Equal to jlo_hw.symbol_map's defaults (tested).

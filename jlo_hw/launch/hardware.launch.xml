@@ -1,0 +1,58 @@
+<?xml version="1.0"?>
+<!--
+  The JLO stack on hardware: the ADS bridge (the plant on the graph, a TwinCAT 3 PLC behind it), the
+  torque reference, PD* and feedback linearization (FL+FF) and the manager that makes one of them drive
+  jlo/command. With emulator:=true the PLC emulator (real ADS over TCP, the simulated JLO behind it)
+  stands in for the PLC, on the given address.
+
+    ros2 launch jlo_hw hardware.launch.xml ams_net_id:=5.12.34.56.1.1 ip_address:=192.168.1.10
+    ros2 launch jlo_hw hardware.launch.xml emulator:=true
+    ros2 service call /jlo/drive/enable std_srvs/srv/SetBool "{data: true}"   # never automatic
+
+  The drive starts disabled: nothing moves until jlo/drive/enable is called. docs/hardware.md.
+-->
+<launch>
+  <arg name="namespace" default="" description="namespace of the whole stack ('' = none: /jlo/state ...)"/>
+  <arg name="emulator" default="false" description="true: start plc_emulator in place of a real PLC"/>
+  <arg name="ams_net_id" default="127.0.0.1.1.1" description="the PLC's AMS Net ID"/>
+  <arg name="ip_address" default="127.0.0.1" description="the PLC's IP address"/>
+  <arg name="tcp_port" default="48898" description="ADS TCP port (48898)"/>
+  <arg name="ams_port" default="851" description="AMS port of the PLC runtime (851)"/>
+  <arg name="symbol_map" default="$(find-pkg-share jlo_hw)/config/symbol_map.yaml" description="symbol map YAML"/>
+  <arg name="connect_timeout_s" default="3.0"
+       description="how long the bridge tries to reach the PLC at start-up (with emulator:=true: 120 s)"/>
+  <let name="connect_timeout_s" value="120.0" if="$(var emulator)"/>
+  <arg name="bridge_params" default="$(find-pkg-share jlo_hw)/config/ads_bridge.yaml"
+       description="the bridge's params file"/>
+  <arg name="controller" default="pd_star" description="controller that drives first: pd_star or feedback_linearizing"/>
+  <arg name="reference_shape" default="trapezoid_pulses"
+       description="torque reference: constant, trapezoid_pulses, logistic_pulses, step, sine, chirp or csv"/>
+
+  <group>
+    <push-ros-namespace namespace="$(var namespace)"/>
+    <node pkg="jlo_hw" exec="plc_emulator" name="plc_emulator" if="$(var emulator)"
+          args="--ip $(var ip_address) --port $(var tcp_port) --ams-net-id $(var ams_net_id) --ams-port $(var ams_port)"/>
+    <node pkg="jlo_hw" exec="ads_bridge" name="ads_bridge">
+      <param from="$(var bridge_params)"/>
+      <param name="ads.ams_net_id" value="$(var ams_net_id)"/>
+      <param name="ads.ip_address" value="$(var ip_address)"/>
+      <param name="ads.tcp_port" value="$(var tcp_port)"/>
+      <param name="ads.ams_port" value="$(var ams_port)"/>
+      <param name="ads.symbol_map_file" value="$(var symbol_map)"/>
+      <param name="ads.connect_timeout_s" value="$(var connect_timeout_s)"/>
+    </node>
+    <node pkg="jlo_controller" exec="reference" name="reference">
+      <param name="shape" value="$(var reference_shape)"/>
+    </node>
+    <node pkg="jlo_controller" exec="pd_star" name="pd_star">
+      <param name="node.autostart" value="inactive"/>
+    </node>
+    <node pkg="jlo_controller" exec="feedback_linearizing" name="feedback_linearizing">
+      <param name="node.autostart" value="inactive"/>
+    </node>
+    <node pkg="jlo_controller" exec="manager" name="jlo_manager">
+      <param name="controllers" value="[pd_star, feedback_linearizing]"/>
+      <param name="initial_controller" value="$(var controller)"/>
+    </node>
+  </group>
+</launch>
