@@ -93,3 +93,20 @@ def test_the_bridge_runs_without_the_simulator(tmp_path) -> None:
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "sim modules: []" in res.stdout
+
+
+def test_the_hardware_launch_file_starts_the_bridge_and_with_emulator_true_the_emulator() -> None:
+    from jlo_msgs_py.launchfile import parser as lp
+
+    root = DEFAULT_SYMBOL_MAP.parent.parent.parent
+    shares = {"jlo_hw": str(root / "jlo_hw")}
+    find_share = shares.__getitem__
+    launch = root / "launch" / "hardware.launch.xml"
+    real = lp.parse(launch, {"ams_net_id": "5.12.34.56.1.1", "ip_address": "192.168.1.10"}, find_share=find_share)
+    names = [n.exec for n in real.nodes]
+    assert names == ["ads_bridge", "reference", "pd_star", "feedback_linearizing", "manager"]
+    bridge = real.nodes[0]
+    assert "ads.ams_net_id:=5.12.34.56.1.1" in bridge.ros_args and "ads.ip_address:=192.168.1.10" in bridge.ros_args
+    emu = lp.parse(launch, {"emulator": "true", "tcp_port": "48990"}, find_share=find_share)
+    assert [n.exec for n in emu.nodes][:2] == ["plc_emulator", "ads_bridge"]
+    assert "48990" in emu.nodes[0].args and "ads.connect_timeout_s:=120.0" in emu.nodes[1].ros_args
