@@ -34,15 +34,19 @@ from typing import Any, ClassVar
 
 import numpy as np
 from jlo_msgs_py.config import load, to_dict
+from jlo_msgs_py.flat_layout import FlatLayout
 
 from ..errors import UnknownControllerError
 
 ENTRY_POINT_GROUP = "jlo_controller.controllers"
 
 # Layout of the first entries of every built-in controller's state vector.
-S_LAST_COMMAND = 0  # last command returned [rad/s]
-S_NONFINITE_INPUTS = 1  # cycles with a NaN/inf measurement or reference (command 0 then)
-S_LIMITED = 2  # cycles whose command was clipped to the command limit
+_S = FlatLayout("S_")
+S_LAST_COMMAND = _S.add("S_LAST_COMMAND")  # last command returned [rad/s]
+S_NONFINITE_INPUTS = _S.add("S_NONFINITE_INPUTS")  # cycles with a NaN/inf measurement or reference (command 0 then)
+S_LIMITED = _S.add("S_LIMITED")  # cycles whose command was clipped to the command limit
+N_S_BASE = _S.end()  # a law's own state entries start here (its layout's ``start``)
+_S.check(globals())
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,7 +64,7 @@ class Controller:
     #: numba-compiled law or None (then override ``update``)
     law: ClassVar[Any] = None
     #: length of the state vector the law keeps between cycles
-    n_state: ClassVar[int] = 3
+    n_state: ClassVar[int] = N_S_BASE
     #: checked-in YAML defaults (ROS params file of node ``name``); None = dataclass defaults only
     default_params_file: ClassVar[Path | None] = None
     #: True if the core wants /jlo/reference/horizon (issue 11): ``set_horizon`` before each ``update``

@@ -63,40 +63,45 @@ from jlo_model.models import (
 )
 from jlo_model.params import GeometryParams, LoadParams, PlantParams
 from jlo_msgs_py.config import param
+from jlo_msgs_py.flat_layout import FlatLayout
 from numba import njit
 
-from .base import S_LAST_COMMAND, S_LIMITED, S_NONFINITE_INPUTS, Controller
+from .base import N_S_BASE, S_LAST_COMMAND, S_LIMITED, S_NONFINITE_INPUTS, Controller
 
 _PLANT = PlantParams()  # the one source of default model numbers
 
 MIN_MOMENT_ARM_M = 1e-3  # below this the cable has no lever on the ankle: command 0
 
 # ---- flat parameter vector ------------------------------------------------------------------
-F_KP = 0
-F_FEEDFORWARD = 1
-F_POINT = 2  # 0 desired, 1 measured, 2 larger
-F_TORQUE_FLOOR = 3
-F_SLACK_VELOCITY = 4
-F_COMMAND_LIMIT = 5
-F_SPRING_K = 6
-F_SPRING_P = 7
-F_LAMBDA = 8
-F_GEO_A = 9
-F_GEO_B = 10
-F_GEO_ALPHA = 11
-F_GEO_BETA = 12
-F_LOAD_MODEL = 13  # 0 polynomial, 1 power law, 2 none
-F_LOAD_POLY = 14  # 5 entries
-F_LOAD_K = 19
-F_LOAD_P = 20
-F_LOAD_XMAX = 21
-F_LOAD_RATIO = 22
-N_F = 23
+_F = FlatLayout("F_")
+F_KP = _F.add("F_KP")
+F_FEEDFORWARD = _F.add("F_FEEDFORWARD")
+F_POINT = _F.add("F_POINT")  # 0 desired, 1 measured, 2 larger
+F_TORQUE_FLOOR = _F.add("F_TORQUE_FLOOR")
+F_SLACK_VELOCITY = _F.add("F_SLACK_VELOCITY")
+F_COMMAND_LIMIT = _F.add("F_COMMAND_LIMIT")
+F_SPRING_K = _F.add("F_SPRING_K")
+F_SPRING_P = _F.add("F_SPRING_P")
+F_LAMBDA = _F.add("F_LAMBDA")
+F_GEO_A = _F.add("F_GEO_A")
+F_GEO_B = _F.add("F_GEO_B")
+F_GEO_ALPHA = _F.add("F_GEO_ALPHA")
+F_GEO_BETA = _F.add("F_GEO_BETA")
+F_LOAD_MODEL = _F.add("F_LOAD_MODEL")  # 0 polynomial, 1 power law, 2 none
+F_LOAD_POLY = _F.add("F_LOAD_POLY", 5)
+F_LOAD_K = _F.add("F_LOAD_K")
+F_LOAD_P = _F.add("F_LOAD_P")
+F_LOAD_XMAX = _F.add("F_LOAD_XMAX")
+F_LOAD_RATIO = _F.add("F_LOAD_RATIO")
+N_F = _F.end()
+_F.check(globals())
 
 # ---- state vector -------------------------------------------------------------------------------
-S_SLACK = 3  # cycles in which the cable was taken as slack
-S_NO_LEVER = 4  # cycles with a vanishing moment arm
-N_S = 5
+_S = FlatLayout("S_", start=N_S_BASE)  # after the entries every built-in law keeps (base.S_*)
+S_SLACK = _S.add("S_SLACK")  # cycles in which the cable was taken as slack
+S_NO_LEVER = _S.add("S_NO_LEVER")  # cycles with a vanishing moment arm
+N_S = _S.end()
+_S.check(globals())
 
 POINTS = ("desired", "measured", "larger")
 

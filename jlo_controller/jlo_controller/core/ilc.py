@@ -59,6 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from jlo_msgs_py.config import param
+from jlo_msgs_py.flat_layout import FlatLayout
 from numba import njit
 
 # Buffers are sized for the highest control rate the controller node accepts (node.control_rate_hz).
@@ -66,36 +67,40 @@ MAX_RATE_HZ = 4000.0
 RING = 64  # maximum detection window [cycles]
 
 # ---- parameter vector (offset ``po`` inside the controller's parameter vector) ------------------
-Q_GAIN = 0
-Q_LEAD = 1
-Q_CUTOFF = 2
-Q_FORGET = 3
-Q_LIMIT = 4
-Q_THRESHOLD = 5
-Q_WINDOW = 6
-Q_PAD = 7
-Q_NBUF = 8
-Q_ENABLED = 9
-Q_AFTER = 10
-Q_BEFORE = 11
-N_Q = 12
+_Q = FlatLayout("Q_")
+Q_GAIN = _Q.add("Q_GAIN")
+Q_LEAD = _Q.add("Q_LEAD")
+Q_CUTOFF = _Q.add("Q_CUTOFF")
+Q_FORGET = _Q.add("Q_FORGET")
+Q_LIMIT = _Q.add("Q_LIMIT")
+Q_THRESHOLD = _Q.add("Q_THRESHOLD")
+Q_WINDOW = _Q.add("Q_WINDOW")
+Q_PAD = _Q.add("Q_PAD")
+Q_NBUF = _Q.add("Q_NBUF")
+Q_ENABLED = _Q.add("Q_ENABLED")
+Q_AFTER = _Q.add("Q_AFTER")
+Q_BEFORE = _Q.add("Q_BEFORE")
+N_Q = _Q.end()
+_Q.check(globals())
 
 # ---- state vector (offset ``so`` inside the controller's state vector) -----------------------------
-I_INIT = 0  # 1 once the detector has seen a reference
-I_ARMED = 1  # 1: waiting for a pulse start
-I_BASE = 2  # pre-pulse reference value [Nm]
-I_N = 3  # cycles since the latest pulse start (-1 before the first)
-I_M_PREV = 4  # length of the trial waiting for its update (0 = none)
-I_M_FF = 5  # length of the learned correction (0 = none yet)
-I_UPDATES = 6  # learning updates since the last reset
-I_PULSES = 7  # pulse starts detected since the last reset
-I_CORRECTION = 8  # correction applied in the last cycle [Nm]
-I_MAX_CORRECTION = 9  # largest |c| of the learned correction [Nm]
-I_RING_POS = 10
-I_REF = 11  # the modified reference handed to the feedback law (2 entries)
-I_TRIAL_SSE = 13  # sum of e^2 over the current trial [Nm^2] (for per-pulse RMSE)
-I_LAST_TRIAL_RMSE = 14  # RMSE of the trial that ended last [Nm]
-N_HEADER = 16
+_I = FlatLayout("I_")
+I_INIT = _I.add("I_INIT")  # 1 once the detector has seen a reference
+I_ARMED = _I.add("I_ARMED")  # 1: waiting for a pulse start
+I_BASE = _I.add("I_BASE")  # pre-pulse reference value [Nm]
+I_N = _I.add("I_N")  # cycles since the latest pulse start (-1 before the first)
+I_M_PREV = _I.add("I_M_PREV")  # length of the trial waiting for its update (0 = none)
+I_M_FF = _I.add("I_M_FF")  # length of the learned correction (0 = none yet)
+I_UPDATES = _I.add("I_UPDATES")  # learning updates since the last reset
+I_PULSES = _I.add("I_PULSES")  # pulse starts detected since the last reset
+I_CORRECTION = _I.add("I_CORRECTION")  # correction applied in the last cycle [Nm]
+I_MAX_CORRECTION = _I.add("I_MAX_CORRECTION")  # largest |c| of the learned correction [Nm]
+I_RING_POS = _I.add("I_RING_POS")
+I_REF = _I.add("I_REF", 2)  # the modified reference handed to the feedback law
+I_TRIAL_SSE = _I.add("I_TRIAL_SSE")  # sum of e^2 over the current trial [Nm^2] (for per-pulse RMSE)
+I_LAST_TRIAL_RMSE = _I.add("I_LAST_TRIAL_RMSE")  # RMSE of the trial that ended last [Nm]
+N_HEADER = _I.end()
+_I.check(globals())
 
 
 def buffer_cycles(max_trial_s: float) -> int:

@@ -17,9 +17,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from jlo_msgs_py.flat_layout import LayoutError
 from numba import njit
 
 from .feedback_linearizing import N_F as FL_N_P
+from .feedback_linearizing import N_S as FL_N_S
 from .feedback_linearizing import FeedbackLinearizing, FeedbackLinearizingParams, feedback_linearizing_law
 from .ilc import (
     I_LAST_TRIAL_RMSE,
@@ -36,7 +38,9 @@ from .ilc import (
 from .pd_star import N_P as PD_N_P
 from .pd_star import PDStar, PDStarParams, pd_star_law
 
-S_ILC = 8  # the learning layer's state starts here (after the feedback laws' own entries)
+# The learning layer's state starts after the longer of the two feedback laws' own states (their
+# layouts' ends), so a law that grows its state moves the learning layer instead of sharing slots.
+S_ILC = max(PDStar.n_state, FL_N_S)
 
 
 @dataclass(frozen=True)
@@ -77,9 +81,14 @@ class _Learning:
     params: Any
     params_array: np.ndarray
     state: np.ndarray
+    n_state: int  # the feedback law's (the class after _Learning in the MRO)
     _po: int = 0
 
     def _size_state(self) -> None:
+        own = self.n_state
+        if own > S_ILC:
+            raise LayoutError(f"{type(self).__name__}: the feedback law keeps {own} state entries, "
+                              f"the learning layer's start at {S_ILC}")
         self.state = np.zeros(S_ILC + state_size(self.params.ilc.max_trial_s))
 
     def correction(self) -> np.ndarray:

@@ -31,17 +31,20 @@ from dataclasses import dataclass
 import numpy as np
 from jlo_model.params import PlantParams
 from jlo_msgs_py.config import ParameterError, param
+from jlo_msgs_py.flat_layout import FlatLayout
 from numba import njit
 
-from .base import S_LAST_COMMAND, S_LIMITED, S_NONFINITE_INPUTS, Controller
+from .base import N_S_BASE, S_LAST_COMMAND, S_LIMITED, S_NONFINITE_INPUTS, Controller
 
 _PLANT = PlantParams()  # the one source of default model numbers
 
-P_KP = 0
-P_KD = 1
-P_SIGN = 2
-P_LIMIT = 3
-N_P = 4
+_P = FlatLayout("P_")
+P_KP = _P.add("P_KP")
+P_KD = _P.add("P_KD")
+P_SIGN = _P.add("P_SIGN")
+P_LIMIT = _P.add("P_LIMIT")
+N_P = _P.end()
+_P.check(globals())
 
 
 @dataclass(frozen=True)
@@ -102,7 +105,7 @@ class PDStar(Controller):
     name = "pd_star"
     Params = PDStarParams
     law = staticmethod(pd_star_law)
-    n_state = 3
+    n_state = N_S_BASE
 
     @staticmethod
     def pack(params: PDStarParams) -> np.ndarray:
