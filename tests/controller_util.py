@@ -62,6 +62,12 @@ class CycleRecorder:
         values = {kv.key: kv.value for kv in msg.values}
         self.drive.append((values.get("state", ""), values.get("fault_reason", "")))
 
+    def has_cycles(self, n: int) -> bool:
+        """True once the states of cycles 0..n and the references and commands of cycles 0..n-1 arrived
+        (what a lock-step run of ``n`` cycles publishes): wait on this, never on a fixed time."""
+        return (len(self.states) > n and all(k in self.states for k in range(n + 1))
+                and all(k in self.references for k in range(n)) and all(k in self.commands for k in range(n)))
+
     def state_array(self, n: int) -> np.ndarray:
         return np.array([self.states[k] for k in range(n)])
 

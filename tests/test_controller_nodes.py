@@ -22,11 +22,11 @@ from jlo_msgs_py import topics
 N = 1200
 
 
-def _run_until_finished(ctx, nodes, plant, timeout_s: float = 60.0) -> None:
+def _run_until_finished(ctx, nodes, plant, rec: CycleRecorder, n: int, timeout_s: float = 60.0) -> None:
     with running(ctx, *nodes) as run:
         ex = run.ex
         assert spin_until(ex, lambda: plant.finished, timeout_s), f"plant stopped at cycle {plant.plant.cycle}"
-        spin_until(ex, lambda: False, 0.05)  # deliver the last messages to the recorder
+        assert spin_until(ex, lambda: rec.has_cycles(n), 20.0), "the recorder missed the last cycles"
 
 
 def test_reference_plant_pd_star_lockstep_equals_offline(ros_context) -> None:
@@ -36,7 +36,7 @@ def test_reference_plant_pd_star_lockstep_equals_offline(ros_context) -> None:
     ctrl = ControllerNode("pd_star", context=ctx)
     rec = CycleRecorder(ctx)
     assert ctrl.autostart()
-    _run_until_finished(ctx, [plant, ref, ctrl, rec.node], plant)
+    _run_until_finished(ctx, [plant, ref, ctrl, rec.node], plant, rec, N)
     assert plant.drive.counters.faults == 0
     sources, commands = rec.single_commands(N)
     assert set(sources) == {"/pd_star"}
@@ -58,7 +58,7 @@ def test_gait_triggered_pulses_through_ros_equal_offline(ros_context) -> None:
     ctrl = ControllerNode("feedback_linearizing", context=ctx)
     rec = CycleRecorder(ctx)
     assert ctrl.autostart() and ref.gait_triggered and ref.lead == 0
-    _run_until_finished(ctx, [plant, ref, ctrl, rec.node], plant)
+    _run_until_finished(ctx, [plant, ref, ctrl, rec.node], plant, rec, n)
     _, commands = rec.single_commands(n)
     reference = make_reference("logistic_pulses", trigger="gait_phase", trigger_phase=0.3, first_pulse_start_s=0.0)
     offline = simulate(Plant(PlantParams()), FeedbackLinearizing(), reference, n)
@@ -104,9 +104,10 @@ def test_lifecycle_transitions_gate_the_commands(ros_context) -> None:
         assert call(change, ChangeState.Request(transition=Transition(id=Transition.TRANSITION_ACTIVATE))).success
         assert spin_until(ex, lambda: plant.plant.cycle >= 300, 20.0)
         assert call(change, ChangeState.Request(transition=Transition(id=Transition.TRANSITION_DEACTIVATE))).success
-        stopped_at = plant.plant.cycle
-        spin_until(ex, lambda: False, 0.2)
-        assert plant.plant.cycle == stopped_at  # lock-step: nobody answers, the plant waits
+        stopped_at, resends = plant.plant.cycle, plant.resends
+        # Lock-step: nobody answers, the plant waits and re-sends its state (twice, to be sure).
+        assert spin_until(ex, lambda: plant.resends >= resends + 2, 20.0)
+        assert plant.plant.cycle == stopped_at
         assert ctrl.get_parameter("handover.drive_until_cycle").value == -1
         assert call(change, ChangeState.Request(transition=Transition(id=Transition.TRANSITION_ACTIVATE))).success
         assert spin_until(ex, lambda: plant.plant.cycle >= stopped_at + 100, 20.0)
@@ -154,7 +155,8 @@ def test_window_parameters_refuse_a_cycle_already_commanded(ros_context) -> None
         stop = ctrl.last_commanded_cycle + 30
         assert ctrl.set_parameters([Parameter("handover.drive_until_cycle", value=stop)])[0].successful
         assert spin_until(ex, lambda: plant.plant.cycle >= stop, 20.0)
-        spin_until(ex, lambda: False, 0.2)
+        resends = plant.resends  # the plant re-sends the unanswered state of cycle stop (twice, to be sure)
+        assert spin_until(ex, lambda: plant.resends >= resends + 2, 20.0)
         assert plant.plant.cycle == stop and ctrl.last_commanded_cycle == stop - 1  # stopped exactly before
         # Revoking the end answers the state that was held back, and the loop runs on.
         assert ctrl.set_parameters([Parameter("handover.drive_until_cycle", value=-1)])[0].successful
@@ -228,10 +230,10 @@ def test_reference_node_publishes_ahead_and_again_on_a_resent_state(ros_context)
     with running(ctx, ref, pub_node, rec.node) as run:
         ex = run.ex
         assert spin_until(ex, lambda: pub.get_subscription_count() >= 2, 10.0)
-        for k in (0, 1, 1, 2):  # cycle 1 is re-sent once
+        # cycle 1 is re-sent once; each state is answered (k .. k + lead, what is not yet sent) before the next
+        for k, total in ((0, 4), (1, 5), (1, 9), (2, 10)):
             pub.publish(convert.state_to_msg(k * 1_000_000, np.zeros(6)))
-            spin_until(ex, lambda: False, 0.05)
-        assert spin_until(ex, lambda: len(got) >= 10, 5.0)
+            assert spin_until(ex, lambda total=total: len(got) >= total, 10.0), (k, got)
     assert got == [0, 1, 2, 3, 4, 1, 2, 3, 4, 5]
     ref_obj = make_reference("sine")
     assert rec.references[3] == ref_obj.at_stamp(3_000_000)

@@ -136,7 +136,7 @@ def test_lockstep_ros_run_equals_offline_bit_for_bit(ros_context, name: str, cls
     assert ctrl.autostart()
     with running(ctx, plant, ref, ctrl, rec.node) as run:
         assert spin_until(run.ex, lambda: plant.finished, 90.0), f"plant stopped at cycle {plant.plant.cycle}"
-        spin_until(run.ex, lambda: False, 0.05)
+        assert spin_until(run.ex, lambda: rec.has_cycles(n), 20.0), "the recorder missed the last cycles"
         node_updates = ctrl.core.updates
     sources, commands = rec.single_commands(n)
     assert set(sources) == {f"/{name}"}

@@ -67,7 +67,7 @@ def _lockstep(ctx, horizon_cycles: int):
     assert ctrl.autostart()
     with running(ctx, plant, ref, ctrl, rec.node) as run:
         assert spin_until(run.ex, lambda: plant.finished, 120.0), f"plant stopped at cycle {plant.plant.cycle}"
-        spin_until(run.ex, lambda: False, 0.05)
+        assert spin_until(run.ex, lambda: rec.has_cycles(N), 20.0), "the recorder missed the last cycles"
     sources, commands = rec.single_commands(N)
     return ctrl, rec, commands
 
