@@ -14,7 +14,7 @@ setup(
     install_requires=['setuptools'],
     zip_safe=False,
     include_package_data=True,
-    package_data={package_name: ['py.typed']},
+    package_data={package_name: ['py.typed', 'fastdds_profiles.xml']},
     maintainer='JLO stack developers',
     maintainer_email='jlo@example.org',
     description=('Topic contract of the JLO stack: names, QoS, message <-> numpy helpers, parameter loading, '

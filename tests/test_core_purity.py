@@ -12,13 +12,14 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = {"jlo_sim": ROOT / "jlo_sim", "jlo_controller": ROOT / "jlo_controller",
+PACKAGES = {"jlo_model": ROOT / "jlo_model", "jlo_sim": ROOT / "jlo_sim", "jlo_controller": ROOT / "jlo_controller",
             "jlo_ident": ROOT / "jlo_ident", "jlo_msgs_py": ROOT / "jlo_msgs_py"}
 # what a core must never reach: the ROS client library, its C bindings and generated message types
 FORBIDDEN = ("rclpy", "rcl_interfaces", "rosidl_runtime_py", "rosidl_parser", "builtin_interfaces",
              "std_msgs", "sensor_msgs", "diagnostic_msgs", "lifecycle_msgs", "std_srvs", "rosgraph_msgs",
              "launch", "launch_ros", "ros2cli", "rosbag2_py")
-# modules that are cores without living in a core/ package (the team rule names metrics)
+# modules that are cores without living in a core/ package: the model equations' package, metrics
+CORE_PACKAGES = ("jlo_model",)
 EXTRA_CORES = ("jlo_controller.experiments.metrics",)
 
 
@@ -71,12 +72,14 @@ def _parents(name: str) -> list[str]:
 
 def core_modules() -> list[str]:
     names = [_module_name(p) for top, d in PACKAGES.items() for p in sorted((d / top).glob("core/*.py"))]
+    names += [_module_name(p) for top in CORE_PACKAGES for p in sorted((PACKAGES[top] / top).glob("*.py"))]
     return sorted(set(names) | set(EXTRA_CORES))
 
 
 def test_there_are_cores_to_check() -> None:
     cores = core_modules()
-    assert {"jlo_sim.core.kernel", "jlo_controller.core.pd_star", "jlo_ident.core.friction"} <= set(cores)
+    assert {"jlo_sim.core.kernel", "jlo_controller.core.pd_star", "jlo_ident.core.friction", "jlo_model.models"
+            } <= set(cores)
     assert all(_module_file(c) is not None for c in cores), cores
 
 

@@ -56,6 +56,7 @@ from jlo_device.shell import DeviceNode
 from jlo_model.params import PlantParams, load_plant_params
 from jlo_msgs_py.callbacks import shutdown_safe
 from jlo_msgs_py.config import ParameterError, field_docs, flatten, load
+from jlo_msgs_py.dds_profile import LEASE_S
 from jlo_msgs_py.ros_params import NODE_KWARGS, declare_schema, schema_names, take_overrides
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
@@ -153,6 +154,10 @@ class PlantNode(DeviceNode):
         self.free_run_cycles = 0
         self._last_stride = None
         self.backpressure_waits = 0  # publishes that found a keep-all history full and waited
+        # /jlo/state's subscribers as last seen (endpoint GID -> node), to name one that goes away
+        self._subscribers: dict[bytes, str] = {}
+        self._subscribers_seen_ns = 0
+        self.departed_subscribers: list[str] = []  # nodes whose /jlo/state subscription went away mid-run
         self._gated = self.node_params.start_after_subscribers > 0
         self._gate_state_since = 0  # when /jlo/state got its subscribers (monotonic ns; 0 = not yet)
 
@@ -361,6 +366,7 @@ class PlantNode(DeviceNode):
             return
         now = time.monotonic_ns()
         np_ = self.node_params
+        self._watch_subscribers(now)
         if self._free_running:
             return
         silent_s = (now - self._last_progress_ns) * 1e-9
@@ -373,6 +379,25 @@ class PlantNode(DeviceNode):
             self._start_free_run()
         elif (now - self._last_send_ns) * 1e-9 > np_.lockstep_resend_timeout_s:
             self.resend_state()
+
+    def _watch_subscribers(self, now_ns: int) -> None:
+        """Every 0.5 s: name, once at WARN, a /jlo/state subscriber that went away while the loop
+        runs. A reader that stopped acknowledging because its process died (SIGKILL) holds the
+        keep-all writers' history until its participant's lease runs out (``LEASE_S``, the stack's
+        Fast DDS profile, :mod:`jlo_msgs_py.dds_profile`); then Fast DDS drops it and the loop goes on."""
+        if now_ns - self._subscribers_seen_ns < 500_000_000:
+            return
+        self._subscribers_seen_ns = now_ns
+        current = {bytes(i.endpoint_gid): f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                   for i in self.get_subscriptions_info_by_topic(self._pub_state.topic_name)}
+        for gid, node in self._subscribers.items():
+            if gid not in current:
+                self.departed_subscribers.append(node)
+                self.get_logger().warning(
+                    f"{self._pub_state.topic_name}: subscriber {node} went away at cycle {self.plant.cycle} "
+                    f"(stopped, or its process died and was dropped after its {LEASE_S:g} s lease); "
+                    "the loop goes on without it")
+        self._subscribers = current
 
     def _start_free_run(self) -> None:
         self._free_running = True
