@@ -250,11 +250,24 @@ def main() -> int:
     return report(trials, a, load_before, load_after, wall)
 
 
+def _before_python(t: Trial) -> bool:
+    """Wrong, and in the interpreter's own start-up, before any line of the stack could run:
+    killed by the signal without a word, or KeyboardInterrupt raised inside ``site`` before the
+    venv's first .pth file (the traceback's frames are all <frozen ...>)."""
+    if t.ok_code:
+        return False
+    if (t.rc or 0) < 0 and not t.out.strip():
+        return True
+    frames = [ln for ln in t.out.splitlines() if ln.strip().startswith("File ")]
+    return "KeyboardInterrupt" in t.out and bool(frames) and all('"<frozen' in f or '"<string>"' in f
+                                                                  for f in frames)
+
+
 def _row(ts: list[Trial]) -> dict[str, object]:
     lat = [t.exit_after_s for t in ts if not t.hung]
     return dict(
         signals=len(ts), code=sum(not t.ok_code for t in ts),
-        early=sum(not t.ok_code and (t.rc or 0) < 0 and not t.out.strip() for t in ts),
+        early=sum(_before_python(t) for t in ts),
         tb=sum(t.bad.get("traceback", 0) > 0 for t in ts), fatal=sum(t.bad.get("fatal", 0) > 0 for t in ts),
         ign=sum((t.bad.get("ignored", 0) + t.bad.get("keyboardinterrupt", 0)) > 0 for t in ts),
         hung=sum(t.hung for t in ts), left=sum(t.left for t in ts),
@@ -262,7 +275,7 @@ def _row(ts: list[Trial]) -> dict[str, object]:
         lines=max((t.lines_after for t in ts), default=0))
 
 
-COLUMNS = (("signals", "signals"), ("code", "wrong code"), ("early", "of which killed before Python ran"),
+COLUMNS = (("signals", "signals"), ("code", "wrong code"), ("early", "of which in the interpreter's start-up"),
            ("tb", "tracebacks"), ("fatal", "FATAL"), ("ign", "ignored/KeyboardInterrupt"), ("hung", "hung"),
            ("left", "left behind"), ("p50", "exit after signal p50 [s]"), ("max", "max [s]"),
            ("lines", "lines after signal, max"))

@@ -114,15 +114,16 @@ def test_a_signal_once_running_stops_the_node_cleanly() -> None:
 
 
 def test_every_console_entry_point_installs_the_signal_layer_first() -> None:
-    """Each console script of the four packages is a function wrapped by
+    """Each console script of the stack's packages is a function wrapped by
     termination.entry_point (or marked as installing it itself), in a module that imports
     nothing heavy at its top: the handlers are in place before rclpy, numpy or numba load."""
     import importlib
-    from importlib.metadata import distribution
+    from importlib.metadata import distributions
 
     seen = []
-    for dist in ("jlo_msgs_py", "jlo_sim", "jlo_controller", "jlo_ident"):
-        for ep in distribution(dist).entry_points:
+    ours = [d for d in distributions() if (d.metadata["Name"] or "").replace("-", "_").startswith("jlo_")]
+    for dist in ours:  # every package of the stack, a new one too
+        for ep in dist.entry_points:
             if ep.group != "console_scripts":
                 continue
             module = importlib.import_module(ep.module)

@@ -140,7 +140,7 @@ def _line(text: str) -> None:
 
 def _handler(signum: int, _frame: Any) -> None:
     st = _state
-    if st.final is not None:  # the job is done, the interpreter is tearing down
+    if st.final is not None:  # the job is done (its signals are blocked from then on)
         _quiet_exit(st.final)
     if not st.requested:
         st.requested = True
@@ -267,6 +267,10 @@ def run_entry_point(fn: Callable[..., int], args: tuple[Any, ...], kwargs: dict[
             uninstall()
         elif rc is not None:
             _state.final = rc
+            # The job is done: the interpreter's teardown gives the signals back to their defaults
+            # at some point (a SIGTERM there killed the process, -15, instead of exiting with rc).
+            # Blocked, a signal from now on just lets the process end with rc.
+            signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
     return rc
 
 

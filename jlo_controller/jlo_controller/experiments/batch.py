@@ -25,12 +25,13 @@ is a file or a pipe (a log of a 7-minute population shows how far it got).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
 import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, TextIO, TypeVar
 
 from jlo_msgs_py.termination import Interrupted
@@ -149,13 +150,26 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], *, scheduler: str | None
     _quiet_dask()
     # A signal while the cluster lives ends the batch at its next poll and closes the cluster (its
     # worker processes with it) before the process exits (jlo_msgs_py.termination).
-    with termination.hold(), LocalCluster(n_workers=min(n_workers, len(items)), threads_per_worker=1, processes=True,
-                      host="127.0.0.1", silence_logs=logging.CRITICAL, scheduler_port=0,
-                      # dashboard_address=None still binds the default :8787 (and warns when a
-                      # second cluster or another user holds it): the scheduler always runs an
-                      # HTTP server, so give it a free loopback port and no dashboard routes.
-                      dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False}) as cluster:
+    # dashboard_address=None still binds the default :8787 (and warns when a second cluster or
+    # another user holds it): the scheduler always runs an HTTP server, so give it a free loopback
+    # port and no dashboard routes.
+    options = dict(n_workers=min(n_workers, len(items)), threads_per_worker=1, processes=True, host="127.0.0.1",
+                   silence_logs=logging.CRITICAL, scheduler_port=0, dashboard_address="127.0.0.1:0",
+                   scheduler_kwargs={"dashboard": False})
+    with termination.hold(), _stopped_is_interrupted(), LocalCluster(**options) as cluster:
         return _run_on(cluster.scheduler_address, fn, items, progress=progress, label=label)
+
+
+@contextlib.contextmanager
+def _stopped_is_interrupted() -> Iterator[None]:
+    """A failure once a signal asked for a stop is the signal's doing (a Ctrl-C in the terminal
+    reaches the cluster's own processes too: "Nanny failed to start"): Interrupted, not that error."""
+    try:
+        yield
+    except Exception:
+        if termination.stopping():
+            raise Interrupted() from None
+        raise
 
 
 def _run_here(fn: Callable[[T], R], items: Sequence[T], *, progress: bool, label: str) -> list[R]:
@@ -173,7 +187,8 @@ def _run_here(fn: Callable[[T], R], items: Sequence[T], *, progress: bool, label
 def _run_on(address: str, fn: Callable[[T], R], items: Sequence[T], *, progress: bool, label: str) -> list[R]:
     from dask.distributed import as_completed
 
-    with termination.hold():  # the client is closed (and the futures cancelled) on a signal
+    # the client is closed (and the futures cancelled) on a signal
+    with termination.hold(), _stopped_is_interrupted():
         client = _connect(address)
         bar = Progress(len(items), enabled=progress, label=label)
         futures: list[Any] = []

@@ -173,6 +173,7 @@ class RosRun:
         return proc
 
     def _check_alive(self, allow_exit: tuple[str, ...] = ()) -> None:
+        termination.check()  # a Ctrl-C in the terminal stops the children too: that is no node failure
         for p in self.procs:
             if not p.alive() and p.name not in allow_exit:
                 raise RunError(f"{p.name} exited with status {p.popen.returncode} during "
