@@ -67,7 +67,7 @@ def test_switch_pd_star_to_fl_mid_run_is_gapless_bumpless_and_equals_offline(ros
         refused = man.set_parameters([Parameter("active_controller", value="lqr")])[0]
         assert not refused.successful and "unknown controller 'lqr'" in refused.reason
         assert spin_until(ex, lambda: plant.finished, 60.0)
-        spin_until(ex, lambda: False, 0.1)
+        assert spin_until(ex, lambda: rec.has_cycles(n) and len(rec.events) == len(requests), 20.0)
         # The manager's /diagnostics status says who drives and what the others are doing.
         diag = man.diagnostics().status[0]
     values = {kv.key: kv.value for kv in diag.values}
@@ -118,7 +118,14 @@ def test_switch_in_realtime_mode_hands_over_at_the_announced_cycle(ros_context) 
             return False
 
         plant.spin_realtime(ex, until=until)
-        spin_until(ex, lambda: False, 0.1)
+
+        def fl_drove_after_the_switch() -> bool:  # what the assertions below look at has arrived
+            if not rec.events:
+                return False
+            k = int(rec.events[0]["cycle"])
+            return any(c >= k + 100 and cmds[0][0] == "/feedback_linearizing" for c, cmds in rec.commands.items())
+
+        assert spin_until(ex, fl_drove_after_the_switch, 20.0), (rec.events, max(rec.commands, default=None))
     assert requested and requested[0].successful
     assert man.active == "feedback_linearizing" and len(rec.events) == 1
     k = int(rec.events[0]["cycle"])
@@ -151,7 +158,12 @@ def test_switch_cli_with_a_manager_hosting_both_controllers(ros_context) -> None
             good = start_process(["ros2", "run", "jlo_controller", "switch", "feedback_linearizing"])
             procs += [bad, good]
             assert spin_until(ex, lambda: bad.poll() is not None and good.poll() is not None, 60.0)
-            spin_until(ex, lambda: False, 0.2)
+
+            def handover_recorded() -> bool:  # the switch event and the commands on both sides of it
+                k = int(rec.events[-1]["cycle"]) if rec.events else -1
+                return k > 0 and bool(rec.commands.get(k - 1)) and bool(rec.commands.get(k))
+
+            assert spin_until(ex, handover_recorded, 20.0), rec.events
         finally:
             outs = [stop_process(p) for p in procs]
     assert bad.returncode == 2 and "unknown controller 'lqr'" in outs[1] and len(outs[1].strip().splitlines()) == 1
