@@ -36,7 +36,11 @@ Rounds 1 and 2 alternate (``--rounds``) so that both see the same machine load.
 from __future__ import annotations
 
 import argparse
+import gc
+import math
 import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -167,6 +171,10 @@ class PdController:
         self.mark_at = 0
         self.closed = False
         self.node = node
+        # arrival of each new state in this process (monotonic ns): the controller side's stalls
+        self.last_arrival = 0
+        self.max_gap_ns = 0
+        self.gaps_over_2ms = 0
         self.sub = node.create_subscription(JointState, topics.STATE, self.on_state, q)
 
     def close(self) -> None:
@@ -182,6 +190,14 @@ class PdController:
         if ns != self.last_ns:
             self.last_ns = ns
             self.cycles += 1
+            now = time.monotonic_ns()
+            if self.last_arrival:
+                gap = now - self.last_arrival
+                if gap > self.max_gap_ns:
+                    self.max_gap_ns = gap
+                if gap > 2_000_000:
+                    self.gaps_over_2ms += 1
+            self.last_arrival = now
             if self.cycles == self.mark_at:
                 self.t_mark = time.perf_counter()
         self.cmd.header.stamp = stamp
@@ -225,9 +241,30 @@ def lockstep(node, ex, n: int, *extra: str) -> float:
         ctrl.close()
 
 
-def realtime(node, ex, seconds: float) -> dict[str, str]:
-    """Run the plant in realtime mode with the controller; its last /diagnostics values."""
+def cyclictest(seconds: float) -> subprocess.Popen | None:
+    """``cyclictest -m -p 80 -i 1000`` (Debian package rt-tests) for ``seconds``, beside the run:
+    the machine's own wake-up latency at the same period in the same minutes; None if not installed."""
+    exe = shutil.which("cyclictest")
+    if exe is None:
+        return None
+    return subprocess.Popen([exe, "-m", "-p", "80", "-i", "1000", "-l", str(int(seconds * 1000)), "-q"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def cyclictest_max_us(proc: subprocess.Popen | None) -> float:
+    """cyclictest's worst wake-up latency [us] (its ``Max:``), nan if it did not run."""
+    if proc is None:
+        return math.nan
+    out, _ = proc.communicate(timeout=120)
+    m = re.findall(r"Max:\s*(\d+)", out)
+    return float(max(int(x) for x in m)) if m else math.nan
+
+
+def realtime(node, ex, seconds: float, priority: int) -> tuple[dict[str, str], float, PdController, list[str]]:
+    """Run the plant in realtime mode with the controller, cyclictest beside them; the plant's last
+    /diagnostics values, cyclictest's worst wake-up [us], the controller, its scheduling notes."""
     from diagnostic_msgs.msg import DiagnosticArray
+    from jlo_msgs_py.realtime import make_realtime
 
     from jlo_msgs_py import topics
 
@@ -237,7 +274,7 @@ def realtime(node, ex, seconds: float) -> dict[str, str]:
 
     def on_diag(msg) -> None:
         for st in msg.status:
-            if st.name == "jlo_sim/plant":
+            if any(kv.key == "jitter_max_us" for kv in st.values):  # the plant's device status
                 last.clear()
                 last.update({kv.key: kv.value for kv in st.values})
 
@@ -247,12 +284,25 @@ def realtime(node, ex, seconds: float) -> dict[str, str]:
         while ctrl.cycles == 0 and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.1)
         start_cycle = ctrl.cycles
+        # The controller process as a real-time process too (all its threads, as the plant's),
+        # and no garbage collection pass in the middle of a cycle: what the plant does.
+        notes, restore = make_realtime(priority, lock_memory=priority > 0)
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        ctrl.max_gap_ns, ctrl.gaps_over_2ms, ctrl.last_arrival = 0, 0, 0
+        cyc = cyclictest(seconds)
         t_end = time.monotonic() + seconds
-        while time.monotonic() < t_end:
-            ex.spin_once(timeout_sec=0.1)
+        try:
+            while time.monotonic() < t_end:
+                ex.spin_once(timeout_sec=0.1)
+        finally:
+            gc.enable()
+            gc.unfreeze()
+            restore()
         snapshot = dict(last)
         snapshot["controller_cycles"] = str(ctrl.cycles - start_cycle)
-        return snapshot
+        return snapshot, cyclictest_max_us(cyc), ctrl, notes
     finally:
         stop(proc)
         node.destroy_subscription(sub)
@@ -267,6 +317,9 @@ def main() -> int:
     ap.add_argument("--realtime-only", action="store_true",
                     help="skip the ping-pong and lock-step rounds (e.g. a 60 s realtime run, or against an older "
                          "plant: run this script with that checkout's venv python)")
+    ap.add_argument("--hogs", type=int, default=0, help="busy-loop processes beside the realtime run")
+    ap.add_argument("--controller-priority", type=int, default=50,
+                    help="SCHED_FIFO priority of this (the controller's) process in the realtime run; 0 = none")
     ap.add_argument("--role", default="main", help=argparse.SUPPRESS)
     args = ap.parse_args()
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -305,7 +358,15 @@ def main() -> int:
         finally:
             stop(echo)
             stop(echo_gid)
-        rt = realtime(node, ex, args.realtime_s)
+        hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
+        load0 = os.getloadavg()
+        try:
+            rt, cyc_max, ctrl, ctrl_notes = realtime(node, ex, args.realtime_s, args.controller_priority)
+        finally:
+            for h in hogs:
+                h.kill()
+                h.wait()
+        load1 = os.getloadavg()
         g = rt.get
         print(f"realtime 1 kHz, {g('cycle', '?')} cycles ({args.realtime_s:g} s with the controller; "
               f"percentiles over the last 8192 cycles, max since start):")
@@ -321,7 +382,13 @@ def main() -> int:
         p99 = float(rt.get("jitter_p99_us", "nan"))
         cycles = float(rt.get("cycle", "nan"))
         missed = float(rt.get("commands.missed_cycles", "nan"))
-        print(f"  missed cycles per 10000: {1e4 * missed / cycles:.1f} (target <= 1, issue 9)")
+        worst = float(rt.get("jitter_max_us", "nan"))
+        print(f"  missed cycles per 10000: {1e4 * missed / cycles:.1f} (target <= 1)")
+        print(f"  worst start delay: plant {worst:.0f} us, cyclictest -m -p 80 -i 1000 in the same seconds "
+              f"{cyc_max:.0f} us (ratio {worst / cyc_max:.2f}, target <= 2); {args.hogs} CPU hog(s); load average "
+              f"{load0[0]:.2f} before, {load1[0]:.2f} after")
+        print(f"  controller process: longest gap between two states {ctrl.max_gap_ns * 1e-3:.0f} us, gaps over "
+              f"2 ms {ctrl.gaps_over_2ms}; scheduling: {'; '.join(ctrl_notes) or 'normal'}")
         if rtfs:
             print(f"targets: lock-step >= 2x real time: {min(rtfs):.2f}x {'ok' if min(rtfs) >= 2 else 'MISSED'}; "
                   f">= 60 % of ping-pong: {min(ratios):.0%} {'ok' if min(ratios) >= 0.6 else 'MISSED'}; "

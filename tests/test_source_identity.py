@@ -101,12 +101,28 @@ def test_realtime_loop_leaves_the_scheduling_as_it_found_it(ros_context):
     on its previous policy, or every process it starts later inherits a real-time priority."""
     import os
 
-    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    def policies() -> dict[int, tuple[int, int]]:  # every thread: the loop sets all of them (DDS's too)
+        out = {}
+        for tid in map(int, os.listdir("/proc/self/task")):
+            try:
+                out[tid] = (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
+            except OSError:  # a thread that ended meanwhile
+                pass
+        return out
+
     plant = PlantNode(context=ros_context, parameter_overrides=[Parameter("node.mode", value="realtime")])
     ctrl = RecordingController(ros_context, "rt_sched", hold_law(1.0))
     ex = make_executor(ros_context, plant, ctrl.node, events=True)
-    plant.spin_realtime(ex, until=lambda: plant.plant.cycle >= 50)
-    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    before = policies()
+    during: list[dict[int, tuple[int, int]]] = []
+    plant.spin_realtime(ex, until=lambda: plant.plant.cycle >= 50 or (plant.plant.cycle == 10 and
+                                                                      not during.append(policies())))
+    after = policies()
+    assert {t: p for t, p in after.items() if t in before} == {t: p for t, p in before.items() if t in after}
+    if any(p[0] & ~getattr(os, "SCHED_RESET_ON_FORK", 0) == os.SCHED_FIFO for p in during[0].values()):
+        # granted (root or an rtprio limit): then for every thread that existed, not the main one alone
+        assert all(during[0][t][0] & ~getattr(os, "SCHED_RESET_ON_FORK", 0) == os.SCHED_FIFO
+                   for t in before if t in during[0])
     ex.shutdown()
     plant.destroy_node()
 

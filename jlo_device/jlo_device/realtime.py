@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import gc
 import math
-import os
 import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from jlo_msgs_py.realtime import make_realtime
 
 STATS_WINDOW = 8192  # cycles the realtime percentiles are taken over
 GC_EVERY_CYCLES = 1000  # realtime: a gen-0 collection this often, right after a step (issue 9)
@@ -33,12 +33,20 @@ class _Window:
             self.max_ns = ns
 
     def summary_us(self) -> tuple[float, float, float]:
-        """(p50, p99, max) [us]; nan if nothing was recorded."""
+        """(p50, p99, max) [us]; nan if nothing was recorded. The percentiles as numpy's default
+        (linear between the two nearest ranks) from one partial sort: ``np.percentile`` cost ~1 ms
+        per window, and the three windows are summarized in a realtime cycle."""
         n = min(self.n, STATS_WINDOW)
         if n == 0:
             return math.nan, math.nan, math.nan
-        p50, p99 = np.percentile(self.values[:n], [50.0, 99.0])
-        return float(p50) * 1e-3, float(p99) * 1e-3, self.max_ns * 1e-3
+        pos = [q * (n - 1) for q in (0.5, 0.99)]
+        ranks = sorted({int(math.floor(x)) for x in pos} | {int(math.ceil(x)) for x in pos})
+        part = np.partition(self.values[:n], ranks)
+        out = []
+        for x in pos:
+            lo, hi = int(math.floor(x)), int(math.ceil(x))
+            out.append(part[lo] + (part[hi] - part[lo]) * (x - lo))
+        return float(out[0]) * 1e-3, float(out[1]) * 1e-3, self.max_ns * 1e-3
 
 
 
@@ -48,6 +56,7 @@ class RealtimeMixin:
     The annotations name the node's attributes these methods use (set by ``PlantNode``)."""
 
     node_params: Any
+    _diag_timer: Any
     start_lateness: _Window
     publish_lateness: _Window
     finished: bool
@@ -106,58 +115,36 @@ class RealtimeMixin:
         period = self.period_ns
         clock = time.monotonic_ns
         deadline = clock() + period
+        # /diagnostics right after a step, where the cycle has the most slack, instead of from its
+        # timer inside the executor's wait (which can fire just before a deadline: building the
+        # message costs ~0.5 ms, several under load, and the cycle then starts late)
+        self._diag_timer.cancel()
         try:
             self._realtime_loop(executor, until, ctx, period, clock, deadline, since_gc)
         finally:
+            self._diag_timer.reset()
             if was_enabled:
                 gc.enable()
             gc.unfreeze()
             restore()
 
     def _realtime_setup(self) -> Callable[[], None]:
-        """SCHED_FIFO and CPU affinity where permitted (``realtime_priority``, ``realtime_cpu``),
-        with one log line saying what was and was not granted. Returns what puts the previous
-        scheduling back (the loop may run inside a larger process, e.g. a test)."""
+        """SCHED_FIFO for every thread of the process (the DDS threads that deliver the commands
+        too), memory locked and CPU affinity, where permitted (``realtime_priority``,
+        ``realtime_cpu``; :func:`jlo_msgs_py.realtime.make_realtime`), with one log line saying
+        what was and was not granted. Returns what puts the previous scheduling back (the loop may
+        run inside a larger process, e.g. a test)."""
         np_ = self.node_params
-        notes = []
-        try:
-            old_policy, old_param = os.sched_getscheduler(0), os.sched_getparam(0)
-            old_cpus = os.sched_getaffinity(0)
-        except (OSError, AttributeError):
-            old_policy, old_param, old_cpus = None, None, None
-
-        def restore() -> None:
-            try:
-                if old_policy is not None:
-                    os.sched_setscheduler(0, old_policy, old_param)
-                if old_cpus is not None and np_.realtime_cpu >= 0:
-                    os.sched_setaffinity(0, old_cpus)
-            except OSError:
-                pass
-
-        if np_.realtime_cpu >= 0:
-            try:
-                os.sched_setaffinity(0, {np_.realtime_cpu})
-                notes.append(f"pinned to CPU {np_.realtime_cpu}")
-            except (OSError, ValueError) as exc:
-                notes.append(f"CPU pinning to {np_.realtime_cpu} refused ({exc})")
-        if np_.realtime_priority > 0:
-            try:
-                # RESET_ON_FORK: a process started from here (a test's subprocess) must not inherit
-                # a real-time priority -- a busy loop at SCHED_FIFO starves a shared machine.
-                os.sched_setscheduler(0, os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0),
-                                      os.sched_param(np_.realtime_priority))
-                notes.append(f"SCHED_FIFO priority {np_.realtime_priority} (until the loop ends)")
-            except (OSError, AttributeError) as exc:
-                notes.append(f"SCHED_FIFO not permitted ({getattr(exc, 'strerror', None) or exc}; needs "
-                             "CAP_SYS_NICE or an rtprio limit, e.g. `ulimit -r 99`): running under the normal "
-                             "scheduler, so other processes can delay cycles")
+        notes, restore = make_realtime(np_.realtime_priority, np_.realtime_cpu,
+                                       lock_memory=np_.realtime_priority > 0)
         if notes:
             self.get_logger().info("realtime scheduling: " + "; ".join(notes))
         return restore
 
     def _realtime_loop(self, executor: Any, until: Callable[[], bool] | None, ctx: Any, period: int,
                        clock: Callable[[], int], deadline: int, since_gc: int) -> None:
+        diag_period = int(self._diag_timer.timer_period_ns)
+        next_diag = clock() + diag_period
         while ctx.ok() and not self.finished and not (until is not None and until()):
             busy_ns = self.node_params.realtime_busy_wait_s * 1e9
             rem = deadline - clock()
@@ -179,6 +166,9 @@ class RealtimeMixin:
                     deadline = start
             self.step()
             self.publish_lateness.record(self._last_send_ns - deadline)
+            if start >= next_diag:
+                next_diag = start + diag_period
+                self.publish_diagnostics()
             deadline += period
             since_gc += 1
             if since_gc >= GC_EVERY_CYCLES:

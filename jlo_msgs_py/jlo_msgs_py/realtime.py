@@ -1,0 +1,93 @@
+"""Real-time scheduling of a whole process where the OS permits it, with a fallback that says why.
+
+A real-time loop in Python is more than its main thread: the DDS middleware receives every message
+in threads of its own (Fast DDS's shared-memory and UDP listeners, its event thread), which exist
+from ``rclpy.init`` on and run under the normal scheduler. Giving SCHED_FIFO to the main thread
+alone (what ``os.sched_setscheduler(0, ...)`` does on Linux: 0 is the calling *thread*) leaves the
+command that the loop waits for queued behind every other process on a loaded machine. So
+:func:`make_realtime` gives every thread of the process the policy (``/proc/self/task``), locks
+the process's memory (``mlockall``: no page fault in the cycle; as ``cyclictest -m`` does) and
+pins it to a CPU if asked; SCHED_RESET_ON_FORK keeps a child process (a test's subprocess) from
+inheriting the priority. Each step that is refused is named in the returned notes; the process
+then runs under the normal scheduler. Never imports rclpy.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import functools
+import os
+from collections.abc import Callable
+
+MCL_CURRENT = 1
+MCL_FUTURE = 2
+
+
+def _threads() -> list[int]:
+    try:
+        return sorted(int(t) for t in os.listdir("/proc/self/task"))
+    except OSError:
+        return [0]
+
+
+def _libc() -> ctypes.CDLL | None:
+    name = ctypes.util.find_library("c")
+    try:
+        return ctypes.CDLL(name or "libc.so.6", use_errno=True)
+    except OSError:
+        return None
+
+
+def make_realtime(priority: int, cpu: int = -1, lock_memory: bool = True) -> tuple[list[str], Callable[[], None]]:
+    """SCHED_FIFO ``priority`` for every thread of this process (0: leave the scheduler alone),
+    CPU ``cpu`` (-1: no pinning), ``mlockall`` (``lock_memory``). Returns (notes for one log line,
+    a function that puts the previous policies, affinity and memory locking back)."""
+    notes: list[str] = []
+    undo: list[Callable[[], None]] = []
+
+    def restore() -> None:
+        for fn in reversed(undo):
+            try:
+                fn()
+            except OSError:
+                pass
+
+    if cpu >= 0:
+        try:
+            old_cpus = os.sched_getaffinity(0)
+            os.sched_setaffinity(0, {cpu})
+            undo.append(lambda: os.sched_setaffinity(0, old_cpus))
+            notes.append(f"pinned to CPU {cpu}")
+        except (OSError, ValueError) as exc:
+            notes.append(f"CPU pinning to {cpu} refused ({exc})")
+    if priority > 0:
+        policy = os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0)
+        done, refused = 0, ""
+        for tid in _threads():
+            try:
+                old = (os.sched_getscheduler(tid), os.sched_getparam(tid))
+                os.sched_setscheduler(tid, policy, os.sched_param(priority))
+            except (OSError, AttributeError) as exc:
+                if tid in (0, os.getpid()):  # the main thread refused: nothing is real time
+                    refused = getattr(exc, "strerror", None) or str(exc)
+                    break
+                continue  # a thread that ended meanwhile
+            done += 1
+            undo.append(functools.partial(os.sched_setscheduler, tid, old[0], old[1]))
+        if refused:
+            restore()
+            undo.clear()
+            notes.append(f"SCHED_FIFO not permitted ({refused}; needs CAP_SYS_NICE or an rtprio limit, e.g. "
+                         "`ulimit -r 99`): running under the normal scheduler, so other processes can delay cycles")
+        else:
+            notes.append(f"SCHED_FIFO priority {priority} for all {done} threads (until the loop ends)")
+    if lock_memory:
+        libc = _libc()
+        if libc is not None and libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+            undo.append(lambda: libc.munlockall())
+            notes.append("memory locked")
+        else:
+            err = ctypes.get_errno() if libc is not None else 0
+            notes.append(f"memory not locked ({os.strerror(err) if err else 'no libc'})")
+    return notes, restore
