@@ -1,4 +1,4 @@
-"""What checking the MCAP chunk CRC32s costs a reader (issue 9): one offline bag read twice side by
+"""What checking the MCAP chunk CRC32s costs a reader: one offline bag read twice side by
 side, once as written (every chunk has its CRC) and once with the CRCs zeroed (not checked).
 
     .venv/bin/python bench/bench_bag_crc.py [--seconds 60] [--repeats 3]

@@ -1,4 +1,4 @@
-"""Why the hand-written CDR paths stay (issue 10): each against the library call it would be replaced by,
+"""Why the hand-written CDR paths stay: each against the library call it would be replaced by,
 measured side by side on the same bytes.
 
     .venv/bin/python bench/bench_cdr.py [--messages 20000]

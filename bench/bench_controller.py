@@ -5,7 +5,7 @@
 Prints
 
 1. the cost of one controller update, per cycle, for PD*, the feedback-linearizing law and their
-   learning versions pd_star_ilc / fl_ilc (issue 11; the learning update's cycle separately):
+   learning versions pd_star_ilc / fl_ilc (the learning update's cycle separately):
    * ``update()`` called from Python (what a controller node does per /jlo/state),
    * the law alone inside a compiled loop (``_shadow_run``: what a background controller costs
      offline), and the law's share of the compiled closed loop (``run_closed_loop`` minus
@@ -15,7 +15,7 @@ Prints
    (the inactive one computing every cycle in the background), as real-time factors (simulated
    seconds per wall second), next to a raw rclpy ping-pong between two processes measured in
    the same run (the floor of one cycle's round trip); and the loop with each learning
-   controller driving (issue 11).
+   controller driving.
 
 Best of ``--repeats`` for the offline timings (compilation excluded). The machine may be shared:
 compare the numbers of one run with each other, not with another run's.

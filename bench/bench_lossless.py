@@ -1,4 +1,4 @@
-"""Issue 9: ``ros2 bag record -a`` started BEFORE a lock-step graph, the machine loaded by two
+"""``ros2 bag record -a`` started BEFORE a lock-step graph, the machine loaded by two
 busy-loop processes: is every cycle from 0 in the bag?
 
 One run: two ``python -c "while True: pass"`` processes, then ``ros2 bag record -a``, then
@@ -8,7 +8,7 @@ recorder, ``node.max_cycles`` = --cycles). When
 the plant has exited the recorder gets SIGINT and the bag is read back: per per-cycle topic the
 cycles present out of those published, the first missing one, the lock-step rate. With
 ``--compare`` the same run follows with the plant's keep-last publishers
-(``node.lockstep_keep_all:=false``, the behaviour before issue 9; controllers and reference
+(``node.lockstep_keep_all:=false``; controllers and reference
 stay keep-all) and without the start gate, side by side.
 
     .venv/bin/python bench/bench_lossless.py [--cycles 60000] [--compare]
@@ -108,7 +108,7 @@ def main() -> int:
         print(f"bench_lossless: domain {domain}, {os.cpu_count()} CPUs, two busy loops, recorder started first")
         run(args.cycles, Path(tmp), "keep-all + start gate", ["node.start_after_subscribers:=3"])
         if args.compare:
-            run(args.cycles, Path(tmp), "keep-last, no gate (before issue 9)", ["node.lockstep_keep_all:=false"])
+            run(args.cycles, Path(tmp), "keep-last, no gate", ["node.lockstep_keep_all:=false"])
     return 0
 
 

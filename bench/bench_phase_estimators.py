@@ -1,4 +1,4 @@
-"""Gait-phase estimators side by side (issue 12, items 2 and 3): RMS phase error in % of the cycle.
+"""Gait-phase estimators side by side: RMS phase error in % of the cycle.
 
     .venv/bin/python bench/bench_phase_estimators.py [--strides 60]
 

@@ -1,4 +1,4 @@
-"""Throughput of the entrainment population (issue 12), side by side: subjects per second.
+"""Throughput of the entrainment population, side by side: subjects per second.
 
     .venv/bin/python bench/bench_population.py [--subjects 6] [--strides 300] [--workers 0,1,2]
 

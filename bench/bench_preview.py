@@ -1,4 +1,4 @@
-"""Cost of the preview controller (issue 11) next to FL+FF, measured side by side in one run.
+"""Cost of the preview controller next to FL+FF, measured side by side in one run.
 
     .venv/bin/python bench/bench_preview.py [--seconds 5] [--ros-cycles 4000] [--no-ros]
 

@@ -26,7 +26,7 @@
      means 100 cycles in a row without a command (a 100 ms stall of the controller);
    * overruns: cycles that started more than one period late (then stepped back to back).
 
-Targets (issue 2): lock-step >= 2x real time and >= 60 % of the ping-pong rate; p99 <= 200 us
+Targets: lock-step >= 2x real time and >= 60 % of the ping-pong rate; p99 <= 200 us
 (the jitter's p99; the publish latency's p99 is printed next to it).
 Rounds 1 and 2 alternate (``--rounds``) so that both see the same machine load.
 

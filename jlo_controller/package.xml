@@ -17,11 +17,11 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <!-- the real `ros2 launch` of launch/*.launch.xml (issue 10) -->
+  <!-- the real `ros2 launch` of launch/*.launch.xml -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>launch_xml</exec_depend>
-  <!-- third-party Python imports, as rosdep keys (rosdistro rosdep/python.yaml; issue 10) -->
+  <!-- third-party Python imports, as rosdep keys (rosdistro rosdep/python.yaml) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-numba</exec_depend>

@@ -29,8 +29,8 @@ setup(
             'phase_estimator = jlo_controller.entry_points:phase_estimator',
             'pd_star = jlo_controller.entry_points:pd_star',
             'feedback_linearizing = jlo_controller.entry_points:feedback_linearizing',
-            'pd_star_ilc = jlo_controller.entry_points:pd_star_ilc',  # issue 11
-            'fl_ilc = jlo_controller.entry_points:fl_ilc',  # issue 11
+            'pd_star_ilc = jlo_controller.entry_points:pd_star_ilc',
+            'fl_ilc = jlo_controller.entry_points:fl_ilc',
             'preview = jlo_controller.entry_points:preview',
             'controller = jlo_controller.entry_points:controller',
             'manager = jlo_controller.entry_points:manager',
@@ -40,9 +40,9 @@ setup(
         'jlo_controller.controllers': [
             'pd_star = jlo_controller.core.pd_star:PDStar',
             'feedback_linearizing = jlo_controller.core.feedback_linearizing:FeedbackLinearizing',
-            'preview = jlo_controller.core.preview:Preview',  # issue 11
-            'pd_star_ilc = jlo_controller.core.ilc_controllers:PDStarILC',  # issue 11
-            'fl_ilc = jlo_controller.core.ilc_controllers:FLILC',  # issue 11
+            'preview = jlo_controller.core.preview:Preview',
+            'pd_star_ilc = jlo_controller.core.ilc_controllers:PDStarILC',
+            'fl_ilc = jlo_controller.core.ilc_controllers:FLILC',
         ],
     },
 )

@@ -15,7 +15,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <!-- third-party Python imports, as rosdep keys (rosdistro rosdep/python.yaml; issue 10) -->
+  <!-- third-party Python imports, as rosdep keys (rosdistro rosdep/python.yaml) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-numba</exec_depend>

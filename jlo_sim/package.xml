@@ -17,7 +17,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <!-- third-party Python imports, as rosdep keys (rosdistro rosdep/python.yaml; issue 10) -->
+  <!-- third-party Python imports, as rosdep keys (rosdistro rosdep/python.yaml) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-numba</exec_depend>

@@ -1,4 +1,4 @@
-"""motor.acceleration_limit_mode (issue 11): the motion's acceleration limited, or Eq. 3.11 read literally."""
+"""motor.acceleration_limit_mode: the motion's acceleration limited, or Eq. 3.11 read literally."""
 
 from __future__ import annotations
 

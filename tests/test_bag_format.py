@@ -1,4 +1,4 @@
-"""Issue 10: ``ros2 bag info`` prints rosbag2's layout (rosbag2_py format_bag_meta_data, Jazzy) and
+"""``ros2 bag info`` prints rosbag2's layout (rosbag2_py format_bag_meta_data, Jazzy) and
 nothing else, bags record ``ros_distro: jazzy``, and ``--compression-format zstd`` writes zstd MCAP
 chunks that rosbags, the mcap reader and our reader all read back identically."""
 

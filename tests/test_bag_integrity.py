@@ -1,4 +1,4 @@
-"""Issue 9: chunk CRCs written and checked (an altered chunk is reported, not read back silently
+"""Chunk CRCs written and checked (an altered chunk is reported, not read back silently
 altered), and user errors of ``ros2 bag record`` are one line with exit status 2 and leave nothing."""
 
 from __future__ import annotations
@@ -95,7 +95,7 @@ def test_an_altered_chunk_is_detected_by_info_and_the_reader(bag: Path, tmp_path
     expected = np.array([_value(i) for i in range(N) if not start_ns <= T0_NS + i * PERIOD_NS <= end_ns])
     np.testing.assert_array_equal(pos, expected)
     assert bag_main(["info", str(bad)]) == 0
-    out = capsys.readouterr().err  # a warning on stderr: stdout is rosbag2's layout (issue 10)
+    out = capsys.readouterr().err  # a warning on stderr: stdout is rosbag2's layout
     line = next(x for x in out.splitlines() if "CORRUPT CHUNK" in x)
     assert f"log times {start_ns}..{end_ns} ns), {n_chunk} messages" in line
     assert f"({start_ns // 10**9}.{start_ns % 10**9:09d})" in line and "CRC32" in line

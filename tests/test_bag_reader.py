@@ -219,7 +219,7 @@ def test_info_lists_topics(small_chunk_bag: Path, capsys) -> None:
     drive = topics.resolve(topics.DRIVE_STATUS)
     assert f"Topic: {drive} | Type: diagnostic_msgs/msg/DiagnosticStatus | Count: {CYCLES // 50}" in text
     assert "Duration:          0.399000000s" in text
-    assert "Rate:" not in text and "Status:" not in text and err == ""  # rosbag2's fields only (issue 10)
+    assert "Rate:" not in text and "Status:" not in text and err == ""  # rosbag2's fields only
 
 
 def test_single_mcap_file_is_readable(small_chunk_bag: Path) -> None:

@@ -1,4 +1,4 @@
-"""The offline batch engine on Dask (issue 12, item 4): same results in-process and on Dask, in task
+"""The offline batch engine on Dask: same results in-process and on Dask, in task
 order; the robustness sweep through it bit for bit; a bad scheduler address is one line, exit 2;
 no numba recompilation per task on a worker."""
 
@@ -103,7 +103,7 @@ def test_no_recompilation_per_task_on_a_worker(scheduler: str, small_sweep: tupl
     out = batch.map_tasks(_compiles, tasks, scheduler=scheduler, progress=False)
     assert len({pid for _, pid, _ in out}) == 1  # the fixture's single worker
     # This process ran the sweep (small_sweep), so numba's on-disk cache holds every compiled core the
-    # tasks use, the closed loop of the FL law included (jlo_controller/core/loops.py, issue 12): the
+    # tasks use, the closed loop of the FL law included (jlo_controller/core/loops.py): the
     # worker loads them, and compiles nothing, not even for its first task.
     assert [n for _, _, n in out] == [0] * len(tasks)
 

@@ -1,4 +1,4 @@
-"""The floor (jlo_controller.core.bounds, issue 11) on cases with a known answer."""
+"""The floor (jlo_controller.core.bounds) on cases with a known answer."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The on-disk-cached per-law closed loops (issue 12, jlo_controller/core/loops.py) and the
+"""The on-disk-cached per-law closed loops (jlo_controller/core/loops.py) and the
 heel-strike-only loop of the entrainment runs: the same numbers as the generic loop, bit for bit,
 that they load from numba's on-disk cache in a new process is checked on a Dask worker
 (tests/test_batch.py::test_no_recompilation_per_task_on_a_worker)."""

@@ -53,7 +53,7 @@ def test_moment_arm_is_the_distance_of_the_axis_from_the_cable_line() -> None:
         b_pt = g.b_m * np.array([math.cos(phi), math.sin(phi)])
         cross = a_pt[0] * b_pt[1] - a_pt[1] * b_pt[0]
         assert _r(theta_e) == pytest.approx(cross / np.linalg.norm(a_pt - b_pt), rel=1e-13)
-    assert 0.08 <= _r(0.0) <= 0.10  # issue 2: r of about 0.08-0.10 m at neutral
+    assert 0.08 <= _r(0.0) <= 0.10  # r of about 0.08-0.10 m at neutral (the geometry the model assumes)
 
 
 def test_moment_arm_derivative_matches_finite_differences() -> None:
@@ -137,7 +137,7 @@ def test_load_side_bound_holds_the_model_at_its_validity_limit() -> None:
 
 
 def test_default_load_disturbance_is_realistic_and_follows_the_gait() -> None:
-    """Defaults (ratio 0.19): a ~10 Nm peak (issue 2: 5-15 Nm), never held at the bound, smooth."""
+    """Defaults (ratio 0.19): a ~10 Nm peak (5-15 Nm), never held at the bound, smooth."""
     ratio = PlantParams().load.transmission_ratio
     result = run_open_loop(Plant(load_plant_params()), np.zeros(2000))
     th, r, tau_se = result.column(K.Y_THETA_E), result.column(K.Y_R), result.column(K.Y_TAU_SE)

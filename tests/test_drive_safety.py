@@ -1,4 +1,4 @@
-"""Issue 9, pure cores: command sources by endpoint, the quick stop of a stale command, and the
+"""Pure cores: command sources by endpoint, the quick stop of a stale command, and the
 software endstops that brake at the acceleration limit (no ROS)."""
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ def with_motor(**kw) -> PlantParams:
 
 
 def test_two_endpoints_with_the_same_name_fault_two_sources():
-    # Before issue 9 the source was the name (frame_id): the twin's command was a "duplicate".
+    # The source is the endpoint, not the name (frame_id): the twin's command is no "duplicate".
     d = Drive(DriveParams())
     assert d.receive(0, 1.0, b"gid-a", "/pd_star") is Verdict.ACCEPTED
     assert d.receive(0, 0.0, b"gid-b", "/pd_star") is Verdict.FAULT

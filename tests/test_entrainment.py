@@ -1,4 +1,4 @@
-"""Entrainment experiments (issue 12) on the offline core: the basin and the phase locking of the
+"""Entrainment experiments on the offline core: the basin and the phase locking of the
 default wearer with FL+FF, the scoring against hand-made series, the population's seeding, the
 command line's outputs and its one-line refusals; and one short lock-step ROS run of the
 ``entrainment`` scenario that must equal the offline core bit for bit."""

@@ -176,7 +176,7 @@ def test_every_scenario_short_offline_writes_its_outputs(tmp_path) -> None:
     assert experiment_main(["all", "--offline-only", "--short", "--quiet", "--workers", "0", *few,
                             "-o", str(out)]) == 0
     data = {s["name"]: s for s in json.loads((out / "results.json").read_text())["scenarios"]}
-    # the entrainment scenarios (issue 12) write their own folders (tests/test_entrainment.py)
+    # the entrainment scenarios write their own folders (tests/test_entrainment.py)
     entrainment = {n for n in available_scenarios() if load_scenario(n).entrainment.detunings_ms}
     assert set(data) == set(available_scenarios()) - entrainment
     for name in entrainment:

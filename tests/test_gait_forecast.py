@@ -1,4 +1,4 @@
-"""The preview planner's forecast of the wearer's ankle angle (issue 11, core/gait_forecast.py)."""
+"""The preview planner's forecast of the wearer's ankle angle (core/gait_forecast.py)."""
 
 from __future__ import annotations
 

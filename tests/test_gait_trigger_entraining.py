@@ -1,4 +1,4 @@
-"""Gait-phase-triggered pulses against the entraining wearer offline (issue 12): the reference of
+"""Gait-phase-triggered pulses against the entraining wearer offline: the reference of
 cycle k follows the closed-loop wearer's phase of cycle k (truth: /jlo/gait/phase k; estimate: the
 phase estimator stepped on /jlo/state k), as in the lock-step ROS graph, not the phase of an
 open-loop copy of the plant (which the pulses never pushed)."""

@@ -101,7 +101,7 @@ def _noisy(run, std_rad_s: float, seed: int):
 
 
 def test_third_pole_needs_the_f_test():
-    """Issue 9: on noisy 4 kHz steps of a 2nd-order plant the free 3rd pole lands at 15-90 krad/s
+    """On noisy 4 kHz steps of a 2nd-order plant the free 3rd pole lands at 15-90 krad/s
     (above the Nyquist frequency) and was written; the F-test on Eq. 3.9's cost rejects it there
     and keeps a slow pole of a 3rd-order plant under the same noise."""
     from jlo_ident.identify import ExperimentResult, identified_plant_parameters

@@ -1,4 +1,4 @@
-"""Issue 9: ``identify`` refuses what it cannot support and then writes nothing: a bag without an
+"""``identify`` refuses what it cannot support and then writes nothing: a bag without an
 experiment description whose data show no identification set-up (a walking pulse bag), a fit that
 ends at its optimizer bound; and the shared atomic-output helper it writes through."""
 

@@ -160,7 +160,7 @@ def test_refusals():
 
 
 def test_power_law_at_its_optimizer_bound_is_no_success():
-    """Issue 9: a stiffer law than Sec. 4.2's box holds (p = 6 > 5): the fit ends at the bound and
+    """A stiffer law than Sec. 4.2's box holds (p = 6 > 5): the fit ends at the bound and
     is not a success (a walking bag gave k = 1.93e9 at the 2e9 bound, reported as success)."""
     n = 5000
     geo = (0.1, 0.35, 1.7, 0.17)

@@ -1,4 +1,4 @@
-"""Iterative learning control (issue 11): pd_star_ilc and fl_ilc and their shared learning layer."""
+"""Iterative learning control: pd_star_ilc and fl_ilc and their shared learning layer."""
 
 from __future__ import annotations
 

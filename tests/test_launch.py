@@ -1,4 +1,4 @@
-"""``ros2 launch`` (issue 10): the XML parser against hand-checked plans, one-line errors, and the
+"""``ros2 launch``: the XML parser against hand-checked plans, one-line errors, and the
 two launch files of jlo_controller started by the front as a subprocess.
 
 The bilateral test brings up two complete stacks under /left and /right and checks that each loop

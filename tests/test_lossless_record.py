@@ -1,8 +1,8 @@
-"""Issue 9, end to end: ``ros2 bag record -a`` started before a lock-step graph, with two busy
+"""End to end: ``ros2 bag record -a`` started before a lock-step graph, with two busy
 loops loading both cores, records every cycle from 0, without a gap.
 
-Before issue 9 the recorder got none of the first cycles (the plant ran before discovery had
-matched it) and keep-last writers overwrote samples it had not acknowledged under load. Now the
+Without the start gate the recorder gets none of the first cycles (the plant runs before discovery
+has matched it), and keep-last writers overwrite samples it has not acknowledged under load. So the
 plant holds cycle 0 until /jlo/state has three matched subscribers (``node.start_after_subscribers``:
 the reference, the controller and the recorder) and keeps every per-cycle sample until it is acknowledged.
 """

@@ -1,4 +1,4 @@
-"""Package metadata (issue 10, item 3): every package.xml is a valid format-3 manifest that
+"""Package metadata: every package.xml is a valid format-3 manifest that
 catkin_pkg (what colcon, rosdep and bloom read) parses, colcon identifies all the packages as
 ``ros.ament_python``, and every third-party import of a package is an exec dependency on its
 rosdep key (keys as in rosdistro's ``rosdep/python.yaml``)."""
@@ -26,7 +26,7 @@ ROSDEP_KEYS: dict[str, str | None] = {
     "rosbags": "python3-rosbags-pip",
     "zstandard": None,  # no key in rosdistro (Debian's python3-zstandard is not mapped)
     "lz4": None,  # only to read lz4-compressed bags of other recorders, imported on demand
-    "dask": None,  # issue 12 (experiments.batch, dask.distributed): no key in rosdistro (checked, issue 10)
+    "dask": None,  # (experiments.batch, dask.distributed): no key in rosdistro (checked)
     "pyads": None,  # jlo_hw (the ADS client and the emulator's server): no key in rosdistro, pip (pinned)
     "ros2cli": None,  # optional: the `ros2` front hands over to it when it is importable
 }

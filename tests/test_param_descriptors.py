@@ -1,4 +1,4 @@
-"""Parameter descriptors from the dataclass schema (issue 10, item 5): real FloatingPointRange /
+"""Parameter descriptors from the dataclass schema: real FloatingPointRange /
 IntegerRange and read_only, so rclpy's own check refuses an out-of-range set; ``/**`` entries a
 node does not know are a warning, node-specific sections and ``-p`` stay strict."""
 

@@ -1,4 +1,4 @@
-"""Gait-phase estimation from the ankle alone (issue 12, item 2): the core against analytic walking
+"""Gait-phase estimation from the ankle alone: the core against analytic walking
 with stride-to-stride variability, on a recorded bag of the plant's playback, the node in the
 lock-step graph (= the offline core bit for bit) and pulses triggered by the estimate."""
 
@@ -34,7 +34,7 @@ from rosutil import spin_until
 from jlo_msgs_py import convert, topics
 
 CONFIG = Path(__file__).resolve().parents[1] / "jlo_controller/jlo_controller/config"
-TARGET_RMS = 0.02  # issue 12: RMS phase error <= 2 % of the cycle in steady walking
+TARGET_RMS = 0.02  # RMS phase error <= 2 % of the cycle in steady walking
 
 
 def rms(x: np.ndarray) -> float:
@@ -210,7 +210,7 @@ def test_yaml_equals_defaults_and_bad_values_are_refused() -> None:
 
 @pytest.mark.parametrize("kick", [0.0, 0.05])
 def test_adaptive_oscillator_option_meets_the_bound_and_trails_the_push_off_method(kick: float) -> None:
-    # issue 12, item 3: method adaptive_oscillator (core/adaptive_oscillator.py) on analytic walking,
+    # Method adaptive_oscillator (core/adaptive_oscillator.py) on analytic walking,
     # 2 % stride CV (steady) and with a 5 % advance inside each stride (as while entraining)
     t, theta, dtheta, phase, _ = walking(0.02 if kick == 0.0 else 0.01, seed=7, strides=40, kick=kick,
                                          period_s=1.1 if kick == 0.0 else 1.0)

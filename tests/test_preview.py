@@ -1,4 +1,4 @@
-"""The preview controller and /jlo/reference/horizon (issue 11)."""
+"""The preview controller and /jlo/reference/horizon."""
 
 from __future__ import annotations
 

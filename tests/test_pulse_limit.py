@@ -1,4 +1,4 @@
-"""``ros2 run jlo_controller experiment pulse_limit --short`` (issue 11): results.json carries every
+"""``ros2 run jlo_controller experiment pulse_limit --short``: results.json carries every
 controller's RMSE and its ratio to the floors, the floors themselves, the sweep and the pulse plot.
 (The ROS path of the preview controller is checked bit for bit in tests/test_preview.py.)"""
 

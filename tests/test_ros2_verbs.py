@@ -1,4 +1,4 @@
-"""The ros2 verbs added for issue 10 (item 4), each a real ``ros2`` subprocess against a plant that
+"""The ros2 verbs this project adds to the ``ros2`` front, each a real ``ros2`` subprocess against a plant that
 runs in this process; the expected text follows ros2cli's (Jazzy) format, built from the graph the
 test itself sees, never copied from the front's own output."""
 

@@ -1,4 +1,4 @@
-"""Issue 10, item 6: the FRF estimate (scipy.signal.csd/welch) and the ZOH discretizations
+"""The FRF estimate (scipy.signal.csd/welch) and the ZOH discretizations
 (scipy.signal.cont2discrete) agree with the hand-written code they replaced, kept here verbatim as
 the reference (Eqs. 3.1-3.3, 3.10 and the augmented matrix exponential)."""
 

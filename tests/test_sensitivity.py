@@ -1,4 +1,4 @@
-"""The sensitivity study (issue 11): the thesis's numbers against the unknowns, offline."""
+"""The sensitivity study: the thesis's numbers against the unknowns, offline."""
 
 from __future__ import annotations
 

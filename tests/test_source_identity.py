@@ -1,4 +1,4 @@
-"""Issue 9, in-process: the plant tells command sources apart by the publishing endpoint, and logs
+"""In-process: the plant tells command sources apart by the publishing endpoint, and logs
 every drive fault once, at ERROR, when it happens (and its reset)."""
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ def hold_law(value: float):
 
 
 def test_two_controllers_with_the_same_name_fault_two_sources(ros_context):
-    # Two nodes named pd_star with the same frame_id: before issue 9 the drive took them for one
-    # source and counted the second command of every cycle a "duplicate".
+    # Two nodes named pd_star with the same frame_id: a drive that told sources apart by
+    # name would take them for one source and count the second command of every cycle a "duplicate".
     plant = PlantNode(context=ros_context)
     first = RecordingController(ros_context, "pd_star", hold_law(5.0), source="/pd_star")
     ex = make_executor(ros_context, plant, first.node, events=True)

@@ -1,4 +1,4 @@
-"""The entraining wearer (issue 12, jlo_sim/core/wearer.py) on the plant core: the oscillator's
+"""The entraining wearer (jlo_sim/core/wearer.py) on the plant core: the oscillator's
 period without input, the phase shift of a pulse against the PRC, determinism of the stride
 noise, and bad wearer parameters refused with one line."""
 

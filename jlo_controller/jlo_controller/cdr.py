@@ -11,7 +11,7 @@ alignment relative to that point): Header {stamp {int32 sec, uint32 nanosec}, st
 sequence<string> name, sequence<double> position, velocity, effort. Anything unexpected (big
 endian, another encapsulation) falls back to rclpy's own deserialization.
 
-Why hand-written rather than a library (issue 10 kept it on purpose): rclpy's and rosbags' CDR
+Why hand-written rather than a library (kept on purpose): rclpy's and rosbags' CDR
 (de)serializers build a Python message object per call; ``bench/bench_cdr.py`` measures
 ``decode_joint_state`` 4.8-5.7x faster than rclpy's ``deserialize_message`` side by side (on the
 2-core loaded machine), and the controllers do this every 1 ms cycle.

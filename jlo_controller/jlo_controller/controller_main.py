@@ -12,7 +12,7 @@ A user error (invalid parameter, unknown controller) prints one line and exits w
 (:mod:`.reference_node`, the node of ``ros2 run jlo_controller reference``) in this process, both
 nodes under one executor: a two-node component container. The graph is the same (node
 ``reference``, /jlo/reference, /jlo/reference/horizon), one process fewer; that is what keeps the
-lock-step loop >= 2x real time on two cores (issue 11, docs/experiments.md). FILE is the reference
+lock-step loop >= 2x real time on two cores (docs/experiments.md). FILE is the reference
 node's params file (default: its defaults); the reference node takes nothing else from the command
 line (``-p``, ``-r __node:=`` there belong to the controller) and runs in the controller's namespace.
 """

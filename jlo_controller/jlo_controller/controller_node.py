@@ -221,7 +221,7 @@ class ControllerNode(LifecycleNode):
         self.dt_s = self.period_ns * 1e-9
         self.source = sh.source or self.get_fully_qualified_name()
         q = qos_profile(topics.CYCLE_QOS)
-        # keep-all (issue 9): a recorder beside a lock-step run misses no command
+        # keep-all: a recorder beside a lock-step run misses no command
         self._pub = self.create_lifecycle_publisher(JointState, topics.COMMAND,
                                                     qos_profile(topics.spec(topics.COMMAND).qos))
         # raw: the few numbers are read from the serialized bytes (see cdr.py: ~20 us less per message).
@@ -247,7 +247,7 @@ class ControllerNode(LifecycleNode):
         if self.core.compiled:
             self.core.update(0.0, self.dt_s, np.zeros(6), np.zeros(2))
             self.core.reset(np.zeros(6))
-        warm_up = getattr(self.core, "warm_up", None)  # a core compiling more than its law (issue 11)
+        warm_up = getattr(self.core, "warm_up", None)  # a core compiling more than its law
         if warm_up is not None:
             warm_up()
         self.get_logger().info(f"configured {self.controller_class.name} ({self.controller_class.__name__}); "
@@ -324,7 +324,7 @@ class ControllerNode(LifecycleNode):
         self._processed_commanded = False  # published?
         self._last_commanded = NO_CYCLE  # newest cycle this node published a command for
         self._quiet = False
-        self._horizons: dict[int, Any] = {}  # stamp -> horizon (issue 11, cores with uses_horizon)
+        self._horizons: dict[int, Any] = {}  # stamp -> horizon (cores with uses_horizon)
         self._processed_horizon: Any = None
         self._horizon_publishers = -1  # last count of /jlo/reference/horizon publishers (-1 = not asked)
         self._horizon_count_wall = -math.inf

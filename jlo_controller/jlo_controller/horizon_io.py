@@ -1,4 +1,4 @@
-"""/jlo/reference/horizon (issue 11) as serialized std_msgs/Float64MultiArray, both ways.
+"""/jlo/reference/horizon as serialized std_msgs/Float64MultiArray, both ways.
 
 The reference node publishes H doubles every cycle; building a Float64MultiArray in Python and
 letting rclpy convert it costs far more than patching a pre-serialized template (the approach of

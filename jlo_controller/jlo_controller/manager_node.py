@@ -99,7 +99,7 @@ class ManagerNode(Node):
         self._quiet = False
         self._command_waiters: list[tuple[int, str, Future]] = []
         self._state_waiters: list[Future] = []  # a switch waiting for the first /jlo/state
-        self._gid_owner: dict[bytes, str] = {}  # /jlo/command endpoint GID -> node (issue 9)
+        self._gid_owner: dict[bytes, str] = {}  # /jlo/command endpoint GID -> node
         self._sub_cmd: Any = None
         self.declare_parameter("active_controller", requested or p.initial_controller,
                                ParameterDescriptor(description="the controller that drives /jlo/command; set it "
@@ -155,7 +155,7 @@ class ManagerNode(Node):
 
     def _on_command(self, raw: bytes, gid: bytes) -> None:
         """A /jlo/command while a switch waits for the new controller's first one. The sender is
-        the publishing endpoint (its GID, issue 9), not the message's frame_id, which any process
+        the publishing endpoint (its GID), not the message's frame_id, which any process
         can copy."""
         if not self._command_waiters:
             return

@@ -17,7 +17,7 @@ from jlo_msgs_py import topics
 
 def _fqn(name: str, namespace: str = "/") -> str:
     """A managed controller's fully qualified name: relative names are in the manager's
-    namespace (issue 10: the manager of /left manages /left/pd_star)."""
+    namespace (the manager of /left manages /left/pd_star)."""
     return topics.resolve(name, namespace)
 
 

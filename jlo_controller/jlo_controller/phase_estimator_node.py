@@ -1,6 +1,6 @@
 """``ros2 run jlo_controller phase_estimator``: publishes /jlo/gait/phase_estimate once per /jlo/state.
 
-A thin shell around :class:`jlo_controller.core.phase_estimator.PhaseEstimator` (issue 12, item 2):
+A thin shell around :class:`jlo_controller.core.phase_estimator.PhaseEstimator`:
 on /jlo/state k it steps the estimator with ``t = stamp_k * 1e-9`` and the ankle angle and velocity
 (position[1], velocity[1]), and publishes the estimate stamped with state k, in the layout of
 /jlo/gait/phase (x = phase [0, 1), y = stride index, z = stride period s; NaN until the first

@@ -51,7 +51,7 @@ class ReferenceNodeParams:
     control_rate_hz: float = param(PlantParams().control_rate_hz, lo=100.0, hi=4000.0,
                                    doc="control rate of the plant [Hz] (stamp of the cycles ahead)")
     horizon_cycles: int = param(0, lo=0, hi=100000,
-                                doc="issue 11: publish /jlo/reference/horizon, tau_des of the next H cycles, with "
+                                doc="publish /jlo/reference/horizon, tau_des of the next H cycles, with "
                                     "each reference (0 = off; time-based shapes only)")
 
     @property
@@ -94,7 +94,7 @@ class ReferenceNode(Node):
         self._next_stamp = -1  # first stamp not published yet (time-based shapes)
         self._last_gait: tuple[int, float, float] | None = None
         q = qos_profile(topics.CYCLE_QOS)
-        # keep-all (issue 9): a recorder beside a lock-step run misses no reference
+        # keep-all: a recorder beside a lock-step run misses no reference
         self._pub = self.create_publisher(JointState, topics.REFERENCE, qos_profile(topics.spec(topics.REFERENCE).qos))
         self._horizon = _HorizonCache(self.reference, self.shell.horizon_cycles, self.period_ns)
         self._hpub = None
@@ -113,7 +113,7 @@ class ReferenceNode(Node):
         self.create_subscription(JointState, topics.STATE, shutdown_safe(ctx, self._on_state), q,
                                  raw=True)  # only the stamp
         if self.gait_triggered:
-            # pulses.phase_source: the plant's true phase or the controller side's estimate (issue 12)
+            # pulses.phase_source: the plant's true phase or the controller side's estimate
             gait_topic = topics.GAIT_PHASE_ESTIMATE if self.reference.needs_phase_estimate else topics.GAIT_PHASE
             self.create_subscription(Vector3Stamped, gait_topic, shutdown_safe(ctx, self._on_gait), q)
         self.reference.at(0.0, 0.0, 1.0)  # compile (or load the numba cache) before the first cycle
@@ -159,7 +159,7 @@ class ReferenceNode(Node):
 
 
 class _HorizonCache:
-    """tau_des of cycles c .. c+H-1, one new value per consecutive cycle (issue 11). Every value is
+    """tau_des of cycles c .. c+H-1, one new value per consecutive cycle. Every value is
     ``reference.at(stamp * 1e-9)`` of its own cycle, what /jlo/reference carries for that cycle and
     what :func:`jlo_controller.core.preview.horizon_values` gives offline (the same compiled function)."""
 

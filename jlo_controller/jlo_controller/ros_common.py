@@ -31,7 +31,7 @@ __all__ = ["NODE_KWARGS", "ROS_MANAGED", "plain", "ros_value", "schema_names"]
 
 def qos_profile(spec: topics.QosSpec) -> QoSProfile:
     """The contract's QoS (:mod:`jlo_msgs_py.topics`) as an rclpy profile (keep-all where the
-    contract says ``keep_all``: the per-cycle publishers, issue 9)."""
+    contract says ``keep_all``: the per-cycle publishers)."""
     return QoSProfile(
         history=HistoryPolicy.KEEP_ALL if spec.keep_all else HistoryPolicy.KEEP_LAST,
         depth=spec.depth,

@@ -1,7 +1,7 @@
 """``ros2 run jlo_controller switch <name> [--manager NAME] [--namespace NS] [--timeout S]``: gapless
 controller switch.
 
-The manager and its topics are looked up in a namespace (issue 10): ``--namespace /left``, or the
+The manager and its topics are looked up in a namespace: ``--namespace /left``, or the
 namespace of an absolute ``--manager /left/jlo_manager``, or ``--ros-args -r __ns:=/left``;
 by default ``/``.
 

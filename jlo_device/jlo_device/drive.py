@@ -18,14 +18,14 @@ Commands are collected per control cycle ("window"): :meth:`Drive.receive` for e
 that arrives, then :meth:`Drive.advance` closes the window and returns the velocity applied over
 that cycle. A command carries the cycle it answers (``stamp_cycle``, the stamp of the /jlo/state
 it was computed from), a ``source`` that identifies the sender (any hashable; the ROS node passes
-the publishing endpoint's GID, which another process cannot copy -- issue 9) and a ``label`` to
+the publishing endpoint's GID, which another process cannot copy) and a ``label`` to
 show in messages (/jlo/command's ``header.frame_id``).
 
 With ``max_command_age_cycles = 0`` (lock-step) only a command stamped for the window's own cycle
 is used; in real-time mode a command up to that many cycles old is still applied (it is the
 newest the drive has, as on a real bus) but counted late.
 
-Quick stop (issue 9; an assumption beyond the thesis, modelled on a CiA 402 drive's quick-stop
+Quick stop (an assumption beyond the thesis, modelled on a CiA 402 drive's quick-stop
 ramp): while enabled, a window closed without a command holds the previous command (ZOH) for at
 most ``max_command_age_cycles`` cycles; from the next missed cycle on, the applied setpoint ramps
 towards 0 by ``quick_stop_step_rad_s`` per cycle (the node passes the motor's acceleration limit
@@ -33,7 +33,7 @@ times the control period, Sec. 5.2: 24678 rad/s^2 * 1 ms), so a frozen controlle
 the motor running at its last speed until the watchdog. A fresh command ends the ramp; the
 watchdog still faults after ``watchdog_cycles``. With ``quick_stop_step_rad_s = inf`` the setpoint
 drops to 0 at once; with None (the default of the pure core) there is no quick stop: the last
-command is held until the watchdog (the behaviour before issue 9).
+command is held until the watchdog.
 """
 
 from __future__ import annotations
@@ -96,7 +96,7 @@ class DriveCounters:
     faults: int = 0
     watchdog_trips: int = 0
     enables: int = 0
-    quick_stops: int = 0  # stale-command ramps to 0 started (issue 9)
+    quick_stops: int = 0  # stale-command ramps to 0 started
 
 
 class Drive:

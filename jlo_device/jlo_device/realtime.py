@@ -15,7 +15,7 @@ import numpy as np
 from jlo_msgs_py.realtime import make_realtime
 
 STATS_WINDOW = 8192  # cycles the realtime percentiles are taken over
-GC_EVERY_CYCLES = 1000  # realtime: a gen-0 collection this often, right after a step (issue 9)
+GC_EVERY_CYCLES = 1000  # realtime: a gen-0 collection this often, right after a step
 
 
 class _Window:
@@ -104,7 +104,7 @@ class RealtimeMixin:
         while self._gated and ctx.ok() and not (until is not None and until()):
             executor.spin_once(timeout_sec=0.01)
         restore = self._realtime_setup()
-        # GC (issue 9): every object alive now is frozen out of the collector, and the automatic
+        # GC: every object alive now is frozen out of the collector, and the automatic
         # collector is off during the loop (a gen-2 pass costs milliseconds); a gen-0 pass runs
         # every GC_EVERY_CYCLES cycles right after a step, where the cycle has the most slack.
         gc.collect()

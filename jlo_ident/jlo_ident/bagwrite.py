@@ -92,7 +92,7 @@ def write_run_bag(path: str | Path, outputs: np.ndarray, commands: np.ndarray, p
     qos_latched = [{"history": "keep_last", "depth": 1, "reliability": "reliable", "durability": "transient_local"}]
     out = Path(path)
     check_output_path(out)
-    # written under a temporary name and renamed when closed (issue 9): an error or Ctrl-C halfway
+    # written under a temporary name and renamed when closed: an error or Ctrl-C halfway
     # leaves no bag, not an unclosed one
     with atomic_dir(out) as tmp, BagWriter(tmp) as w:
         i_state = w.add_topic(topics.STATE, js, offered_qos_profiles=qos_cycle)

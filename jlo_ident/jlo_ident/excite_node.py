@@ -45,7 +45,7 @@ class ExciteNode(Node):
 
     def __init__(self, excitation: Excitation, *, tail_cycles: int = 100, context: Any = None,
                  node_name: str = "jlo_ident_excite", start: bool = True, namespace: str | None = None) -> None:
-        # namespace None: the context's (``--ros-args -r __ns:=/left``); topics are relative (issue 10)
+        # namespace None: the context's (``--ros-args -r __ns:=/left``); topics are relative
         super().__init__(node_name, context=context, **({} if namespace is None else {"namespace": namespace}))
         self.excitation = excitation
         self.period_ns = int(round(1e9 / excitation.control_rate_hz))

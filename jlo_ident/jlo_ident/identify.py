@@ -42,7 +42,7 @@ class IdentifyOptions:
     folds: int = 5
     seed: int = 0
     validate: bool = True
-    max_nrmse: float = 0.25  # ASSUMPTION (issue 9): above the thesis's worst fit, friction's 0.137 (App. B.2)
+    max_nrmse: float = 0.25  # ASSUMPTION: above the thesis's worst fit, friction's 0.137 (App. B.2)
 
 
 @dataclass
@@ -75,7 +75,7 @@ def _runs(u: np.ndarray) -> list[tuple[int, int, float]]:
 
 
 # What the data must show of an experiment's set-up when the bag has no /jlo/ident/experiment
-# description (issue 9: a walking bag was taken for the stiffness experiment and fitted to the
+# description (a walking bag was taken for the stiffness experiment and fitted to the
 # optimizer's bound). ASSUMPTIONS, the thesis gives no numbers: Sec. 4.1 locks the ankle for
 # experiment 1 and App. B.1 for the friction runs; Sec. 3.1 disconnects the motor from the screw,
 # so the loadcell reads no spring torque; Sec. 4.1 exp. 2 holds the motor still.

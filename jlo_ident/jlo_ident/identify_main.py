@@ -153,7 +153,7 @@ def run(bags: Sequence[str], experiment: str, output: Path, *, base_params: str 
                                             f"closed-loop validation: {er.validation.signal} NRMSE {nrmse:.3g} > "
                                             f"{max_nrmse:g} (--max-nrmse)")
     if outcome.failures:
-        return outcome  # an error writes nothing (issue 9): no parameter file from a failed fit
+        return outcome  # an error writes nothing: no parameter file from a failed fit
     # every file is written into a staging directory and renamed into `output` only when all are
     # complete (jlo_msgs_py.atomic): an error or Ctrl-C on the way leaves `output` as it was
     with staged_files(output) as stage:

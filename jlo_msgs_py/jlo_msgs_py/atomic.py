@@ -1,4 +1,4 @@
-"""Atomic output files: write under a temporary name, rename on success (issue 9, item 6).
+"""Atomic output files: write under a temporary name, rename on success.
 
 Every command that writes results (``identify``, ``experiment``, ``ros2 bag reindex``) goes
 through these helpers, so that an error or an interrupt leaves either the previous file or the

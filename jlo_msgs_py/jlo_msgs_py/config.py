@@ -272,7 +272,7 @@ class FieldSpec:
 
 
 def field_specs(cls: type) -> dict[str, FieldSpec]:
-    """Dotted name -> :class:`FieldSpec` of every leaf of ``cls`` (issue 10: the ROS parameter
+    """Dotted name -> :class:`FieldSpec` of every leaf of ``cls`` (the ROS parameter
     descriptors' ranges are generated from these, so the schema stays the one source of truth)."""
     out: dict[str, FieldSpec] = {}
     hints = typing.get_type_hints(cls)

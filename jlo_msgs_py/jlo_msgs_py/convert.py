@@ -157,7 +157,7 @@ def internals_from_msg(msg: Float64MultiArray) -> dict[str, float]:
     return dict(zip(names, (float(v) for v in msg.data), strict=False))
 
 
-# ---- /jlo/command straight from its serialized bytes (issue 9) -----------------------------
+# ---- /jlo/command straight from its serialized bytes -----------------------------
 # The plant takes commands as CDR bytes with the publisher's GID (jlo_msgs_py.endpoint); rclpy's
 # deserialize_message costs ~100 us per call on the loaded 2-core machine, reading the three
 # fields from the bytes a few microseconds. Plain little-endian CDR (what Fast DDS writes);

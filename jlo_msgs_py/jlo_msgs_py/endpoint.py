@@ -1,6 +1,6 @@
 """A subscription that hands every message over together with the GID of the publisher that sent it.
 
-Why (issue 9): the drive and the controller manager must tell command *sources* apart. A name in
+Why: the drive and the controller manager must tell command *sources* apart. A name in
 the message (``header.frame_id``) can be copied by any process -- two controllers started under
 the same name look like one. The publishing endpoint's GID (``rmw_message_info_t.publisher_gid``,
 set by the middleware on the receiving side from the writer's GUID) cannot: every publisher has

@@ -1,4 +1,4 @@
-"""The parameter dataclasses as ROS 2 parameters (issue 10, item 5). Imports rclpy: for nodes only.
+"""The parameter dataclasses as ROS 2 parameters. Imports rclpy: for nodes only.
 
 * :func:`take_overrides` reads a node's overrides (``--params-file``, ``-p``, the constructor's
   ``parameter_overrides``) through rclpy's public API: the node is built with

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 # ---- names ---------------------------------------------------------------------------------
-# Relative names (issue 10): a node resolves them in its own namespace, so ``jlo/state`` of a
+# Relative names: a node resolves them in its own namespace, so ``jlo/state`` of a
 # plant started with ``-r __ns:=/left`` is ``/left/jlo/state``; without a namespace they are the
 # absolute names ``/jlo/state`` ... of before. Remapping (``-r jlo/state:=/other``) works as for
 # any ROS name. Only /clock is global (one simulated time per ROS graph; see ``node.publish_clock``
@@ -78,7 +78,7 @@ class QosSpec:
     reliability: str  # "reliable" | "best_effort"
     durability: str  # "volatile" | "transient_local"
     depth: int
-    # Issue 9: "keep_all": the publisher keeps every sample until each matched reliable subscriber
+    # "keep_all": the publisher keeps every sample until each matched reliable subscriber
     # acknowledged it (a publish waits when the history is full: back-pressure instead of loss);
     # "keep_all_lockstep": keep-all when the plant runs in lock-step, keep-last `depth` in realtime.
     history: str = "keep_last"
@@ -91,7 +91,7 @@ class QosSpec:
 CYCLE_QOS = QosSpec("reliable", "volatile", 10)
 LATCHED_QOS = QosSpec("reliable", "transient_local", 1)
 EVENT_QOS = QosSpec("reliable", "transient_local", 100)
-# Issue 9: what the per-cycle publishers of a lock-step run offer (the plant's: keep-all in
+# What the per-cycle publishers of a lock-step run offer (the plant's: keep-all in
 # lock-step only, so a stalled subscriber never stalls a real-time plant; the controllers' and
 # the reference's: always, they cannot know the plant's mode).
 PLANT_CYCLE_QOS = QosSpec("reliable", "volatile", 10, "keep_all_lockstep")
@@ -148,7 +148,7 @@ TOPICS: tuple[TopicSpec, ...] = (
               "data = name of the controller that drives jlo/command"),
 )
 
-# Added by jlo_ident (issue 5): the excite node describes the experiment it runs, so that a bag
+# Added by jlo_ident: the excite node describes the experiment it runs, so that a bag
 # says which experiment it holds and `identify` can regenerate the exact schedule.
 TOPICS = TOPICS + (
     TopicSpec(IDENT_EXPERIMENT, "std_msgs/msg/String", "once at the start of an experiment, then 1 Hz",
@@ -157,10 +157,10 @@ TOPICS = TOPICS + (
               "control_period_ns, n_cycles, plant_setup}"),
 )
 
-# Added by issue 12 (item 2): the controller side's own gait-phase estimate, from the ankle angle
+# The controller side's own gait-phase estimate, from the ankle angle
 # and velocity of jlo/state only (jlo_controller.core.phase_estimator); same layout as GAIT_PHASE. A
 # per-cycle publisher of the lock-step chain (state -> estimate -> reference), so keep-all as the
-# reference's (issue 9).
+# reference's.
 GAIT_PHASE_ESTIMATE = "jlo/gait/phase_estimate"
 TOPICS = TOPICS + (
     TopicSpec(GAIT_PHASE_ESTIMATE, "geometry_msgs/msg/Vector3Stamped", "every control cycle", CYCLE_PUB_QOS,
@@ -170,7 +170,7 @@ TOPICS = TOPICS + (
               "index; vector.z = estimated stride period s (nan with the phase)"),
 )
 
-# Added by issue 11 (preview controller): the reference's future, so a controller that plans
+# For the preview controller: the reference's future, so a controller that plans
 # ahead never has to invent the reference. Published with /jlo/reference of the same cycle.
 REFERENCE_HORIZON = "jlo/reference/horizon"
 TOPICS = TOPICS + (

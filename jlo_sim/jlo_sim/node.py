@@ -25,9 +25,9 @@ Modes (``node.mode``):
 Command sources are told apart by the publishing endpoint's GID (:mod:`jlo_msgs_py.endpoint`),
 not by ``header.frame_id`` (kept for display): two controllers under one name fault
 ``two_sources``. Every drive fault is logged once, at ERROR, when it happens (reason, cycle,
-source); its reset at INFO (issue 9).
+source); its reset at INFO.
 
-Lossless observation (issue 9): in lock-step the per-cycle publishers keep their whole history
+Lossless observation: in lock-step the per-cycle publishers keep their whole history
 until every matched reliable subscriber acknowledged it (keep-all; a publish that finds the
 history full waits for acknowledgements: back-pressure), so a recorder beside the loop loses
 nothing, and ``start_after_subscribers`` holds cycle 0 until /jlo/state has that many matched
@@ -104,7 +104,7 @@ class PlantNode(DeviceNode):
     # ---- set-up ---------------------------------------------------------------------------
     def _configure(self, cli_args: list[str] | None) -> None:
         known = schema_names(PlantParams) | schema_names(NodeParams, "node.") | schema_names(DriveParams, "drive.")
-        overrides = take_overrides(self, known, cli_args=cli_args)  # rclpy's public API (issue 10)
+        overrides = take_overrides(self, known, cli_args=cli_args)  # rclpy's public API
         plant_part, shell_part = split_parameters(overrides)
         self.plant_params: PlantParams = load_plant_params(plant_part, node_name=None)
         shell: ShellParams = load(ShellParams, shell_part)
@@ -132,7 +132,7 @@ class PlantNode(DeviceNode):
         self._cycle_qos = pq
         self._pub_state = self.create_publisher(JointState, topics.STATE, pq)
         # /clock is global (topics.CLOCK is absolute): a plant with publish_clock off does not even
-        # advertise it, so a second (namespaced) plant is no second /clock publisher (issue 10).
+        # advertise it, so a second (namespaced) plant is no second /clock publisher.
         self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, pq) if self.node_params.publish_clock \
             else None
         self._pub_phase = self.create_publisher(Vector3Stamped, topics.GAIT_PHASE, pq)
@@ -262,7 +262,7 @@ class PlantNode(DeviceNode):
             m.header.stamp = self._state_msg.header.stamp
             m.vector.x = float(y[K.Y_PHASE])
             m.vector.y = float(y[K.Y_STRIDE])
-            m.vector.z = float(y[K.Y_STRIDE_PERIOD])  # nan when locked; the oscillator's (issue 12)
+            m.vector.z = float(y[K.Y_STRIDE_PERIOD])  # nan when locked; the oscillator's
             publish(self._pub_phase, m)
             stride = int(y[K.Y_STRIDE])
             if (self._last_stride is None and y[K.Y_PHASE] == 0.0) or \
@@ -291,7 +291,7 @@ class PlantNode(DeviceNode):
 
     def _publish(self, pub: Any, msg: Any) -> None:
         """Publish; on a full keep-all history (lock-step, a subscriber behind) wait for the
-        acknowledgements and publish again: back-pressure instead of a lost sample (issue 9)."""
+        acknowledgements and publish again: back-pressure instead of a lost sample."""
         try:
             pub.publish(msg)
             return

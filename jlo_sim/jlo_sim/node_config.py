@@ -28,7 +28,7 @@ class NodeParams:
                       doc="lockstep: step when the command for the published state arrives (deterministic); "
                           "realtime: wall-clock cycle at control_rate_hz, newest command held")
     publish_clock: bool = param(True, doc="publish /clock with the simulated time of each published cycle; /clock is "
-                                "global, so with several plants in one graph only one may (issue 10)")
+                                "global, so with several plants in one graph only one may")
     publish_gait: bool = param(True, doc="publish /jlo/gait/phase every cycle and /jlo/gait/heel_strike")
     publish_internals: bool = param(True, doc="publish /jlo/plant/internals every cycle")
     lockstep_resend_timeout_s: float = param(0.05, lo=0.001, hi=60.0,
@@ -47,7 +47,7 @@ class NodeParams:
                                             "command must arrive before this part starts) [s]")
     diagnostics_period_s: float = param(1.0, lo=0.05, hi=60.0, doc="period of /diagnostics (wall clock) [s]")
     max_cycles: int = param(0, lo=0, doc="stop after this many control cycles (0 = run until shut down)")
-    # Issue 9: lossless observation of a lock-step run, and real-time scheduling.
+    # Lossless observation of a lock-step run, and real-time scheduling.
     start_after_subscribers: int = param(0, lo=0, hi=1000,
                                          doc="hold cycle 0 until /jlo/state has this many matched subscribers "
                                              "(e.g. 2: a controller and a recorder started first; 0 = start at once)")

@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
                     executor.spin_once(timeout_sec=0.1)
             # max_cycles reached: hand the last cycles over before the process (and its DDS writer
             # history) goes away, or a recorder misses them.
-            # Keep-all in lock-step (issue 9): a subscriber may be thousands of samples behind, so give
+            # Keep-all in lock-step: a subscriber may be thousands of samples behind, so give
             # it longer to catch up than in realtime (the wait ends as soon as everything is acknowledged).
             lossless = node.node_params.mode == "lockstep" and node.node_params.lockstep_keep_all
             if node.finished and not _flush(node, 30.0 if lossless else 2.0):

@@ -1,4 +1,4 @@
-# FL+FF + iterative learning control (issue 11): `ros2 run jlo_controller fl_ilc --ros-args --params-file FILE`.
+# FL+FF + iterative learning control: `ros2 run jlo_controller fl_ilc --ros-args --params-file FILE`.
 # Loaded into jlo_controller.core.ilc_controllers.FLILCParams (validated; a test keeps this file equal
 # to the dataclass defaults). The FL part is feedback_linearizing.yaml's (Eqs. 5.3-5.11; model.* as
 # there, defaults = the plant's), the ilc.* group is the learning layer shared with pd_star_ilc.

@@ -1,4 +1,4 @@
-# PD* + iterative learning control (issue 11; thesis Sec. 1.2, refs [11], [13]):
+# PD* + iterative learning control (thesis Sec. 1.2, refs [11], [13]):
 # `ros2 run jlo_controller pd_star_ilc --ros-args --params-file FILE`.
 # Loaded into jlo_controller.core.ilc_controllers.PDStarILCParams (validated; a test keeps this file
 # equal to the dataclass defaults). The PD* part is pd_star.yaml's (Eq. 5.12), the ilc.* group is

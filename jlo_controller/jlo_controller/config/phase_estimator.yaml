@@ -1,4 +1,4 @@
-# Gait-phase estimator (`ros2 run jlo_controller phase_estimator --ros-args --params-file FILE`; issue 12).
+# Gait-phase estimator (`ros2 run jlo_controller phase_estimator --ros-args --params-file FILE`).
 # Loaded into jlo_controller.core.phase_estimator.PhaseEstimatorParams (validated; a test keeps this
 # file equal to the dataclass defaults). The offline path (pulses.phase_source: estimate) uses them.
 phase_estimator:
@@ -15,7 +15,7 @@ phase_estimator:
     correction_gain: 0.05           # fraction of the template's phase error corrected per sample
     correction_max_step: 0.002      # largest correction per sample [cycles]
     correction_slope_reg: 0.25      # [rad/cycle]: the correction fades out where the angle hardly changes
-    method: push_off                # push_off | adaptive_oscillator (issue 12, item 3; core/adaptive_oscillator.py)
+    method: push_off                # push_off | adaptive_oscillator (core/adaptive_oscillator.py)
     ao_harmonics: 6                 # adaptive_oscillator: oscillators in the pool (ASSUMPTION)
     ao_phase_gain: 20.0             # adaptive_oscillator: nu_phi [1/s] (ASSUMPTION)
     ao_frequency_gain: 20.0         # adaptive_oscillator: nu_omega [1/s^2] (ASSUMPTION)

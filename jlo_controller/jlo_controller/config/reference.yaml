@@ -15,7 +15,7 @@ reference:
       count: 0                      # 0 = unlimited
       trigger: time                 # time | gait_phase (one pulse per stride at trigger_phase)
       trigger_phase: 0.5            # gait phase of the pulse start, 0 = heel strike
-      phase_source: truth           # truth (/jlo/gait/phase) | estimate (/jlo/gait/phase_estimate, issue 12)
+      phase_source: truth           # truth (/jlo/gait/phase) | estimate (/jlo/gait/phase_estimate)
     step:                           # Fig. 5.6
       amplitude_nm: 1.0
       time_s: 0.1
@@ -39,4 +39,4 @@ reference:
     node:
       lead_cycles: 1                # publish this many cycles ahead (time-based shapes)
       control_rate_hz: 1000.0
-      horizon_cycles: 0             # issue 11: > 0 publishes /jlo/reference/horizon (tau_des of the next H cycles)
+      horizon_cycles: 0             # > 0 publishes /jlo/reference/horizon (tau_des of the next H cycles)

@@ -99,7 +99,7 @@ def trace_from_bag(path: str | Path, label: str, control_period_ns: int, n_cycle
     switch_cycles: tuple[int, ...] = ()
     active = np.zeros(n, dtype=np.int64)
     if switches is not None and len(switches):
-        # Handovers between two controllers ("announced", issue 3's manager); the start of the
+        # Handovers between two controllers (the manager's "announced" switch); the start of the
         # first controller (from nobody, "immediate") is not a switch, a failed one changed nothing.
         sw = sorted(int(switches["values.cycle"][i]) for i in range(len(switches))
                     if str(switches["values.from"][i]) and str(switches["values.status"][i]) == "announced")

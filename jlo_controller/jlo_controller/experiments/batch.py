@@ -1,4 +1,4 @@
-"""Scale-out of offline batches on Dask (issue 12, item 4): :func:`map_tasks`.
+"""Scale-out of offline batches on Dask: :func:`map_tasks`.
 
 ``map_tasks(fn, tasks)`` returns ``[fn(t) for t in tasks]``, in task order, computed
 

@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         for sc in scenarios:
             runner.check_scenario(sc)
         batch = BatchOptions(scheduler=scheduler, workers=args.workers, progress=not args.quiet)
-        from . import entrainment_runner  # issue 12: the entrainment scenarios have their own runner
+        from . import entrainment_runner  # The entrainment scenarios have their own runner
 
         special = [sc for sc in scenarios if entrainment_runner.is_entrainment(sc)]
         scenarios = [sc for sc in scenarios if not entrainment_runner.is_entrainment(sc)]

@@ -1,7 +1,7 @@
-"""Entrainment runs (issue 12): fixed-period torque pulses against the entraining wearer.
+"""Entrainment runs: fixed-period torque pulses against the entraining wearer.
 
 For each controller, detuning d and initial gait phase, the plant (``gait.mode: entraining``,
-``jlo_sim/core/wearer.py``) walks ``strides`` preferred strides while the reference issues 10 Nm
+``jlo_sim/core/wearer.py``) walks ``strides`` preferred strides while the reference sends 10 Nm
 pulses every T0 - d seconds (time-triggered: the pulses do not follow the gait). Scored per run:
 
 * stride periods, from the oscillator's heel strikes (``Y_HEEL_STRIKE``, exact within the sub-step);

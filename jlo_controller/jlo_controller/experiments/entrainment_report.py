@@ -1,4 +1,4 @@
-"""Tables and plots of the entrainment scenarios (issue 12): CSV + results.json + PNG per scenario.
+"""Tables and plots of the entrainment scenarios: CSV + results.json + PNG per scenario.
 
 Everything goes into ``<out>/<scenario name>/``: ``runs.csv`` (one row per run), ``strides.csv`` and
 ``pulses.csv`` (the series, long format) for ``entrainment``; ``population.csv`` (one row per

@@ -1,4 +1,4 @@
-"""Run the entrainment scenarios (issue 12) from the experiment command line.
+"""Run the entrainment scenarios from the experiment command line.
 
 ``entrainment``: every controller x detuning x initial phase on the offline core, then (unless
 ``--offline-only``) one short lock-step ROS run of the first controller at ``ros_detuning_ms``

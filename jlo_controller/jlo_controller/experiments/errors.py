@@ -21,7 +21,7 @@ class RunError(ExperimentError, RuntimeError):
 
 class IncompleteRecordingError(RunError):
     """The bag of a run misses cycles: the recorder did not receive everything the graph published.
-    Since issue 9 the per-cycle publishers are keep-all (a lagging recorder slows the loop down
+    The per-cycle publishers are keep-all (a lagging recorder slows the loop down
     instead of losing samples), so this is a bug to report; the runner does not repeat the run."""
 
 

@@ -1,4 +1,4 @@
-"""The floors of a scenario (issue 11) next to the controllers' scores: tables, JSON, the pulse plot.
+"""The floors of a scenario next to the controllers' scores: tables, JSON, the pulse plot.
 
 The floor (:mod:`jlo_controller.core.bounds`) is computed for the scenario's plant (its limits,
 its spring Eq. 4.3 and its wearer: the prescribed gait through Eq. 5.5 and the load-side model)

@@ -74,8 +74,8 @@ def scenario_references(scenario: Scenario, plant_params: PlantParams) -> np.nda
 
 
 def scenario_horizon(scenario: Scenario, plant_params: PlantParams, n: int) -> Callable[[int], np.ndarray] | None:
-    """What the reference node publishes on /jlo/reference/horizon with the reference of cycle k
-    (issue 11): the same compiled reference sampled over the next ``horizon_cycles`` cycles."""
+    """What the reference node publishes on /jlo/reference/horizon with the reference of cycle k:
+    the same compiled reference sampled over the next ``horizon_cycles`` cycles."""
     h = scenario.horizon_cycles
     ref = make_scenario_reference(scenario)
     if h <= 0 or ref.needs_gait_phase:

@@ -1,4 +1,4 @@
-"""Entrainment over a virtual population (issue 12): subjects x detunings x controllers.
+"""Entrainment over a virtual population: subjects x detunings x controllers.
 
 Each virtual subject i is drawn from ``numpy.random.default_rng([population.seed, i])`` only, so a
 subject is the same whatever the population size, the order of the tasks, the number of workers

@@ -67,8 +67,8 @@ class ScenarioResult:
     wall_s: dict[str, float] = field(default_factory=dict)
     bags: dict[str, str] = field(default_factory=dict)
     plots: list[str] = field(default_factory=list)
-    sensitivity: Any = None  # issue 11: sensitivity.SensitivityResult
-    floors: Any = None  # issue 11: experiments.floors.Floors when the scenario asks for them
+    sensitivity: Any = None  # sensitivity.SensitivityResult
+    floors: Any = None  # experiments.floors.Floors when the scenario asks for them
 
 
 def _fmt(metric: str, v: Any) -> str:
@@ -116,7 +116,7 @@ def markdown(results: Sequence[ScenarioResult]) -> str:
             extra.append(floors_markdown(r))
         if r.sweep:
             extra.append(sweep_markdown(r))
-        if r.sensitivity is not None:  # issue 11
+        if r.sensitivity is not None:
             from .sensitivity import markdown as sensitivity_markdown
 
             extra.append(sensitivity_markdown(r.sensitivity))
@@ -175,7 +175,7 @@ def to_json(results: Sequence[ScenarioResult]) -> dict[str, Any]:
             "wall_s": r.wall_s, "bags": r.bags, "plots": r.plots,
             **(r.floors.as_dict() if r.floors is not None else {}),
         })
-        if r.sensitivity is not None:  # issue 11
+        if r.sensitivity is not None:
             from .sensitivity import as_json
 
             out["scenarios"][-1]["sensitivity"] = as_json(r.sensitivity)
@@ -187,7 +187,7 @@ def write_tables(results: Sequence[ScenarioResult], out_dir: Path) -> tuple[Path
     md = out_dir / "results.md"
     js = out_dir / "results.json"
     text = json.dumps(to_json(results), indent=1, allow_nan=False)  # fails before anything is written
-    atomic_write_text(md, markdown(results))  # temporary name, renamed when complete (issue 9)
+    atomic_write_text(md, markdown(results))  # temporary name, renamed when complete
     atomic_write_text(js, text)
     return md, js
 
@@ -196,7 +196,7 @@ def write_tables(results: Sequence[ScenarioResult], out_dir: Path) -> tuple[Path
 
 
 def _savefig(fig: Any, path: Path, dpi: int) -> None:
-    """savefig under a temporary name, renamed when complete (jlo_msgs_py.atomic, issue 9)."""
+    """savefig under a temporary name, renamed when complete (jlo_msgs_py.atomic)."""
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
 
@@ -449,7 +449,7 @@ def write_plots(result: ScenarioResult, out_dir: Path, plant: PlantParams, kp: f
             paths.append(plot_switch(result, p))
         elif kind == "sweep" and result.sweep:
             paths.append(plot_sweep(result, p))
-        elif kind == "tornado" and result.sensitivity is not None:  # issue 11
+        elif kind == "tornado" and result.sensitivity is not None:
             from .sensitivity import plot_tornado
 
             paths.append(plot_tornado(result.sensitivity, p))

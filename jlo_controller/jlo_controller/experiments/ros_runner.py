@@ -4,7 +4,7 @@ Per run the runner starts, as separate processes through ``ros2 run``, the plant
 plant``, lock-step, ``node.max_cycles`` = the scenario's cycles), the controller node(s)
 (``jlo_controller controller <kind>``, configured but inactive) and the reference node, by default
 in the first controller's process (``--with-reference``, ``compose_reference``: one lock-step
-process fewer on two cores, issue 11) or as ``jlo_controller reference``, plus the manager for a
+process fewer on two cores) or as ``jlo_controller reference``, plus the manager for a
 switched run. Every child is ``guarded`` (it ends when this process dies). It records every topic
 of the run with the project's recorder (:class:`jlo_msgs_py.bag.recorder.Recorder`, in this
 process), and only activates the first controller once the recorder holds the plant's and the
@@ -105,7 +105,7 @@ class RosRun:
     def __init__(self, scenario: Scenario, plan: RunPlan, run_dir: Path, progress: Progress,
                  timeout_s: float = 60.0, namespace: str = "/") -> None:
         # The whole graph of the run (its nodes, the recorder, the runner's clients) lives in
-        # this namespace (issue 10); the bag holds the resolved names (/left/jlo/state ...).
+        # this namespace; the bag holds the resolved names (/left/jlo/state ...).
         self.namespace = T.normalize_namespace(namespace)
         self.scenario = scenario
         self.plan = plan
@@ -215,7 +215,7 @@ class RosRun:
             if not compose:
                 self._start("reference", "jlo_controller", ["reference"], files["reference"], "reference")
             if offline.make_scenario_reference(self.scenario).needs_phase_estimate:
-                # pulses.phase_source: estimate (issue 12): the reference waits for the estimator's
+                # pulses.phase_source: estimate: the reference waits for the estimator's
                 # /jlo/gait/phase_estimate (default parameters, as the offline path uses)
                 self._start("phase_estimator", "jlo_controller", ["phase_estimator"], None, "phase_estimator")
             self._start("plant", "jlo_sim", ["plant"], files["plant"], "plant")
@@ -434,7 +434,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
         traces: list[RunTrace] = []
         bags: dict[str, Path] = {}
         for plan in plans(scenario):
-            # No repeat on an incomplete bag (issue 9): the plant's per-cycle topics keep every
+            # No repeat on an incomplete bag: the plant's per-cycle topics keep every
             # sample until the recorder acknowledged it, so a missing cycle is a bug, reported
             # (IncompleteRecordingError), never hidden by running again.
             run = RosRun(scenario, plan, out_dir / (offline_slug(plan.label)), progress, timeout_s, namespace)

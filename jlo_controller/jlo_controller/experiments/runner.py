@@ -70,7 +70,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
         t2 = time.monotonic()
         result.sweep, result.nominal_sweep = offline.run_sweep(scenario, progress, batch)
         wall["sweep_s"] = time.monotonic() - t2
-    if scenario.sensitivity.enabled:  # issue 11
+    if scenario.sensitivity.enabled:
         from .sensitivity import run_sensitivity
 
         t3 = time.monotonic()

@@ -67,7 +67,7 @@ def slug(label: str) -> str:
 
 @dataclass(frozen=True)
 class SwitchSpec:
-    """A live switch (issue 3's manager): the first controller drives, then ``to`` from ``at_s`` on."""
+    """A live switch (through the manager): the first controller drives, then ``to`` from ``at_s`` on."""
 
     enabled: bool = param(False, doc="run the controllers as one switched run instead of one run each")
     at_s: float = param(0.0, lo=0.0, doc="simulated time of the switch [s]; rounded to a control cycle")
@@ -104,7 +104,7 @@ class SweepSpec:
 
 @dataclass(frozen=True)
 class SensitivitySpec:
-    """issue 11: the thesis's numbers against the unknowns (experiments/sensitivity.py). Each list
+    """The thesis's numbers against the unknowns (experiments/sensitivity.py). Each list
     holds the levels of one factor; the grid is their full product, the tornado moves one factor at
     a time from our defaults."""
 
@@ -134,7 +134,7 @@ class SensitivitySpec:
 
 @dataclass(frozen=True)
 class PopulationSpec:
-    """Virtual subjects of ``entrainment_population`` (issue 12), each drawn from (seed, subject index)
+    """Virtual subjects of ``entrainment_population``, each drawn from (seed, subject index)
     only: the same subject whatever the number of subjects, workers or the scheduler (where the
     runs are computed is the command line's ``--scheduler`` / ``--workers``, docs/scale_out.md)."""
 
@@ -157,7 +157,7 @@ class PopulationSpec:
 
 @dataclass(frozen=True)
 class EntrainmentSpec:
-    """Entrainment runs (issue 12): fixed-period pulses at T0 - d for each detuning d, scored per
+    """Entrainment runs: fixed-period pulses at T0 - d for each detuning d, scored per
     stride; see ``experiments/entrainment.py`` and docs/entrainment.md."""
 
     detunings_ms: tuple[float, ...] = param((), doc="d: pulse period = preferred stride period - d [ms]; "
@@ -197,27 +197,26 @@ class Scenario:
     duration_s: float = param(92.0, lo=0.0, lo_open=True, hi=3600.0, doc="simulated duration [s]")
     short_duration_s: float = param(3.0, lo=0.0, lo_open=True, hi=3600.0, doc="duration with --short [s]")
     plant: dict[str, Any] = field(default_factory=dict)  # overrides of jlo_sim/config/plant.yaml
-    reference: dict[str, Any] = field(default_factory=dict)  # parameters of the reference (issue 3)
+    reference: dict[str, Any] = field(default_factory=dict)  # parameters of the reference
     controllers: tuple[ControllerSpec, ...] = param(())
     switch: SwitchSpec = field(default_factory=SwitchSpec)
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
     sweep: SweepSpec = field(default_factory=SweepSpec)
-    sensitivity: SensitivitySpec = field(default_factory=SensitivitySpec)  # issue 11
+    sensitivity: SensitivitySpec = field(default_factory=SensitivitySpec)
     ros: bool = param(True, doc="also run through the ROS node graph (false: offline core only, e.g. sweeps)")
     compose_reference: bool = param(True, doc="ROS runs: the reference node runs in the first controller's process "
                                               "(`controller <kind> --with-reference`), one lock-step process fewer "
-                                              "on the 2 cores (issue 11); false: its own process")
+                                              "on the 2 cores; false: its own process")
     plots: tuple[str, ...] = param((), choices=PLOTS)
     thesis: dict[str, Any] = field(default_factory=dict)  # label -> {metric: value reported in Sec. 5.3}
     source: str = param("", doc="file the scenario was loaded from (set by load_scenario)")
-    # issue 11: the floor and the reference's horizon
+    # The floor and the reference's horizon
     floor: bool = param(False, doc="compute the floors (jlo_controller.core.bounds): the lowest RMSE any motor "
                                    "trajectory within the limits reaches, causal and with preview")
     horizon_cycles: int = param(0, lo=0, hi=100000,
                                 doc="the reference node publishes /jlo/reference/horizon of this many cycles "
                                     "(0 = off); the offline path gives controllers the same horizon")
-    entrainment: EntrainmentSpec = field(default_factory=EntrainmentSpec)  # issue 12
-
+    entrainment: EntrainmentSpec = field(default_factory=EntrainmentSpec)
     def validate(self) -> None:
         for name in ("plant", "reference", "thesis"):
             if not isinstance(getattr(self, name), Mapping):

@@ -1,4 +1,4 @@
-"""Sensitivity of the thesis's five headline numbers to what the thesis does not give (issue 11).
+"""Sensitivity of the thesis's five headline numbers to what the thesis does not give.
 
 The thesis reports three pulse numbers (Fig. 5.7: RMSE over the run of PD*, FL and FL+FF) and two
 step numbers (Fig. 5.4: RMSE of the stride average of PD* and FL+FF). Our model needs several

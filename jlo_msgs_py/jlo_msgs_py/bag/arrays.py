@@ -28,7 +28,7 @@ for all per-cycle topics of the stack) the numbers sit at the same byte offsets 
 message, so :func:`fixed_layout_columns` reads each column straight out of one (n, bytes) array.
 It proves the layout is fixed (compares every structural byte) and falls back to decoding
 message by message otherwise; the tests check both paths give identical columns. It stays
-hand-written (issue 10): no library reads columns from CDR; ``bench/bench_cdr.py`` measures it
+hand-written: no library reads columns from CDR; ``bench/bench_cdr.py`` measures it
 9-35x faster per message than rosbags' ``deserialize_cdr`` alone (before any column is built).
 """
 

@@ -7,7 +7,7 @@ each record by its length prefix, remembers where every complete chunk is, and s
 record that the file does not hold completely. It reports exactly what it found: whether the
 file was closed (DataEnd + Footer + trailing magic), where it ends, how many complete chunks it
 holds and how many bytes at the end belong to an incomplete record. That is why it is kept
-next to the libraries (issue 10): rosbags and the mcap reader read the same bags in the tests,
+next to the libraries: rosbags and the mcap reader read the same bags in the tests,
 but neither can describe or recover a bag whose recorder was killed.
 
 Chunk bodies are parsed lazily (:meth:`McapFile.chunk_messages`), so opening a 60 s bag only

@@ -38,12 +38,12 @@ class PlayOptions:
     wait_for_subscribers: bool | None = None  # None: yes in fast/lockstep mode, no in timed mode
     wait_timeout_s: float = 30.0
     recover: bool = False
-    skip_corrupt: bool = False  # skip chunks that fail their CRC32 check (issue 9)
+    skip_corrupt: bool = False  # skip chunks that fail their CRC32 check
     qos_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
     node_name: str = "jlo_bag_player"
     record_timing: bool = False  # keep (scheduled, published) wall times for the benchmark
     # Relative names in ``topics`` and the lock-step topics (the contract's ``jlo/state``) are
-    # resolved in this namespace (issue 10): bags hold absolute names.
+    # resolved in this namespace: bags hold absolute names.
     namespace: str = "/"
 
     def __post_init__(self) -> None:

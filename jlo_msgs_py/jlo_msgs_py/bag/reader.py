@@ -151,7 +151,7 @@ class BagReader:
             last complete chunk instead of raising :class:`TruncatedBagError`.
         skip_corrupt: skip a chunk whose data fail their CRC32 check (listed in
             :attr:`skipped_chunks`) instead of raising :class:`CorruptChunkError` when it is read.
-        namespace: the namespace relative topic names are resolved in (issue 10): with the
+        namespace: the namespace relative topic names are resolved in: with the
             default ``/``, ``topic_arrays("jlo/state")`` reads ``/jlo/state``; with ``/left`` it
             reads ``/left/jlo/state``. Absolute names are always taken as they are.
     """

@@ -62,8 +62,8 @@ class RecordOptions:
     polling_interval_s: float = 0.1
     qos_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
     node_name: str = "jlo_bag_recorder"
-    compression: str = ""  # "zstd": MCAP chunk compression (--compression-format zstd; issue 10)
-    # Where relative topic names (``jlo/state``) are resolved (issue 10): None = the recorder
+    compression: str = ""  # "zstd": MCAP chunk compression (--compression-format zstd)
+    # Where relative topic names (``jlo/state``) are resolved: None = the recorder
     # node's namespace ('/' unless ``--ros-args -r __ns:=/left``). Recorded names are absolute.
     namespace: str | None = None
 
@@ -358,7 +358,7 @@ class Recorder:
 def _drain(ex: Any, rec: Recorder, quiet_s: float = 0.2, limit_s: float = 2.0) -> None:
     """On a stop request, take in what the middleware already holds for the recorder (delivered,
     and acknowledged to its publishers, but not taken yet) before the bag closes: until nothing
-    new arrived for ``quiet_s``, at most ``limit_s`` (issue 9: a recorder beside a lock-step run
+    new arrived for ``quiet_s``, at most ``limit_s`` (a recorder beside a lock-step run
     loses nothing its publishers saw acknowledged)."""
     end = time.monotonic() + limit_s
     last, since = rec.received, time.monotonic()

@@ -9,7 +9,7 @@ rosbags' MCAP storage collects messages in an in-memory chunk and writes a chunk
   hands (a killed process cannot take it with it), and
 * writes each chunk's ``uncompressed_crc`` (CRC32 of the uncompressed chunk records, MCAP spec;
   rosbags writes 0 = "not computed"), which the reader checks (:mod:`.mcapfile`), so a chunk
-  whose bytes were altered is detected instead of read back silently altered (issue 9).
+  whose bytes were altered is detected instead of read back silently altered.
 
 The chunk/flush hooks use two attributes of ``rosbags.rosbag2.storage_mcap.McapWriter`` (``chunk``,
 ``close_chunk``, ``bio``); rosbags is pinned (scripts/requirements.txt) and the bag tests check
@@ -44,13 +44,13 @@ DEFAULT_FLUSH_INTERVAL_S = 0.5
 # the Chunk record: opcode u8, length u64, message_start_time u64, message_end_time u64,
 # uncompressed_size u64, uncompressed_crc u32 (MCAP spec)
 CHUNK_CRC_OFFSET = 1 + 8 + 8 + 8 + 8
-# What rosbag2 records as ``ros_distro`` ($ROS_DISTRO); the pinned wheels are Jazzy's (issue 10).
+# What rosbag2 records as ``ros_distro`` ($ROS_DISTRO); the pinned wheels are Jazzy's.
 ROS_DISTRO = os.environ.get("ROS_DISTRO") or "jazzy"
 COMPRESSION_FORMATS = ("zstd",)  # MCAP chunk compression, `ros2 bag record --compression-format zstd`
 
 
 def check_output_path(path: Path) -> None:
-    """Refuse, with one line, an output bag path the recorder cannot create (issue 9: these were
+    """Refuse, with one line, an output bag path the recorder cannot create (these were
     48-line tracebacks): it exists, its parent is a file, or the parent cannot be written."""
     if path.exists() or path.is_symlink():
         raise BagExistsError(f"{path} exists already; bags are never overwritten (choose another -o)")

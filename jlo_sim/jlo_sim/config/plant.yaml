@@ -37,8 +37,8 @@ plant:
       screw_lead_m: 0.005           # lambda = 0.005 / 2 pi m/rad (Table 2.1)
       cable_mass_kg: 0.0            # m_c of Eq. 2.4, negligible (Sec. B.1)
       gravity_m_s2: 9.81            # Table 2.1
-      position_limit_mode: decelerate  # ASSUMPTION (issue 9): endstops brake at the acceleration limit; clamp = thesis
-      # issue 11: motion = the motor's acceleration is limited (measured plateau, Sec. 3.2; default);
+      position_limit_mode: decelerate  # ASSUMPTION: endstops brake at the acceleration limit; clamp = thesis
+      # motion = the motor's acceleration is limited (measured plateau, Sec. 3.2; default);
       # command_derivative = Eq. 3.11 read literally (sat on d/dt of the command; docs/plant_model.md)
       acceleration_limit_mode: motion
     spring:
@@ -64,7 +64,7 @@ plant:
       alpha2_n_s_m: 14.15
       stribeck_velocity_m_s: 0.54
     gait:
-      mode: normative               # Winter Table A.4 profile; csv; locked (theta_e = 0); entraining (issue 12)
+      mode: normative               # Winter Table A.4 profile; csv; locked (theta_e = 0); entraining
       stride_period_s: 1.0          # Sec. 5.2: a typical gait cycle lasts 1 s
       csv_path: ''
       phase_offset: 0.0
@@ -77,7 +77,7 @@ plant:
       ankle_encoder_counts_per_rev: 0
       motor_velocity_filter_hz: 500.0
       ankle_velocity_filter_hz: 50.0
-    wearer:                         # issue 12: gait.mode entraining (docs/entrainment.md); all assumptions
+    wearer:                         # gait.mode entraining (docs/entrainment.md); all assumptions
       coupling_per_nm_s: 0.12       # phase advance [cycles] per N m s at the PRC's advance peak
       prc_advance_phase: 0.5        # advance lobe in push-off
       prc_delay_phase: 0.15         # delay lobe in early stance

@@ -1,6 +1,6 @@
-# Entrainment (issue 12, docs/entrainment.md): the entraining wearer (gait.mode entraining, the
+# Entrainment (docs/entrainment.md): the entraining wearer (gait.mode entraining, the
 # phase oscillator of jlo_sim/core/wearer.py, default wearer parameters) walks 300 preferred strides
-# while the reference issues 10 Nm pulses on a fixed period T0 - d (time-triggered, Sec. 5.2's
+# while the reference sends 10 Nm pulses on a fixed period T0 - d (time-triggered, Sec. 5.2's
 # shape; Sec. 1.1: periods 25-50 ms shorter than the stride). Scored per run: stride periods, the
 # gait phase of each pulse onset, whether and from which stride it entrained, the locked phase.
 name: entrainment

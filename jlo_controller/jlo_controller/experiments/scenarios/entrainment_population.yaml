@@ -1,4 +1,4 @@
-# Entrainment over a virtual population (issue 12, docs/entrainment.md): N subjects, each with its
+# Entrainment over a virtual population (docs/entrainment.md): N subjects, each with its
 # own preferred stride period, coupling, stride noise and initial phase (seeded per subject), x the
 # detunings x the controllers, 300 strides each, on the offline core. Reports the fraction of
 # subjects entrained vs detuning (the basin of entrainment) per controller and the time to entrain.

@@ -1,4 +1,4 @@
-# Issue 11: the default pulse experiment (92 s of walking, 10 Nm trapezoids of 0.1 s every 0.975 s,
+# The default pulse experiment (92 s of walking, 10 Nm trapezoids of 0.1 s every 0.975 s,
 # 20 ms edges, every default) next to the floors: the lowest RMSE any motor trajectory within the
 # drive's limits reaches, without preview (causal: nothing moves before a pulse is seen) and with
 # it. The reference node also publishes the horizon (/jlo/reference/horizon) that `preview` plans

@@ -1,5 +1,5 @@
 # Sensitivity of the thesis's five headline numbers (Fig. 5.7: PD*, FL, FL+FF pulse RMSE; Fig. 5.4:
-# PD*, FL+FF stride-averaged step RMSE) to what the thesis does not give (issue 11; see
+# PD*, FL+FF stride-averaged step RMSE) to what the thesis does not give (see
 # experiments/sensitivity.py and docs/experiments.md). Offline only. The runs here (the scenario's
 # own controllers and reference) are the nominal pulse experiment; the study reruns the base
 # scenarios `pulses` and `step_disturbance` for every set of the grid. NOTHING becomes a default

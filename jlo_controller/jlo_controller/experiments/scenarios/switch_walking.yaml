@@ -1,4 +1,4 @@
-# Live switching (issue 3): start on PD*, switch to FL+FF mid-walk through the manager, at a
+# Live switching: start on PD*, switch to FL+FF mid-walk through the manager, at a
 # cycle boundary announced in advance. One run; the plot shows torque and command around the
 # switch (no missing or doubled command, no torque spike beyond what the reference asks).
 name: switch_walking
