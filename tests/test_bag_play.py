@@ -189,7 +189,7 @@ def test_topics_remap_start_offset_and_clock(ros_context, bags) -> None:
     assert stats.published == {topics.resolve(topics.STATE): 100}
     # /clock is the playback time: from the offset on, advancing with the wall clock (x rate 1) for
     # as long as the play ran (stats.wall_s). It passes the last message's 200 ms only by how far
-    # the play fell behind its schedule, which a loaded machine decides (201 ms used to fail there).
+    # the play fell behind its schedule, which a loaded machine decides (a fixed bound such as 201 ms fails there).
     end = 101 * MS + stats.wall_s * 1e9
     assert clocks and all(101 * MS <= c <= end for c in clocks) and clocks == sorted(clocks), (clocks, end)
 

@@ -1,5 +1,5 @@
-"""jlo_msgs_py.child_guard: a guarded child ends when its parent is SIGKILLed (the launch front's
-nodes no longer outlive a killed front); the parent-already-gone race and bad arguments."""
+"""jlo_msgs_py.child_guard: a guarded child ends when its parent is SIGKILLed (so the launch front's
+nodes do not outlive a killed front); the parent-already-gone race and bad arguments."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """``excite`` before its first command: who publishes /jlo/state is found out by discovery, not by a
-short timeout (a plant node slow to appear on a loaded machine used to be taken for hardware)."""
+short timeout (with a timeout, a plant node slow to appear on a loaded machine would be taken for hardware)."""
 
 from __future__ import annotations
 
