@@ -2,9 +2,9 @@
 
 The plant node's params file (``jlo_sim/config/plant.yaml``) holds the plant's parameters and, at
 its end, the node's own groups ``node`` and ``drive`` (``jlo_sim.node.NODE_GROUPS``), which
-``PlantParams`` does not know. ``jlo_sim.node.load_config`` splits them, but imports rclpy; the
-identification cores stay free of rclpy, so this module drops those two groups itself (a test
-checks the names against ``jlo_sim.node``) and loads the rest with ``load_plant_params``.
+``PlantParams`` does not know. The plant node splits them off with
+``jlo_sim.node_config.load_config``; this module drops those two groups itself (a test checks the
+names against ``jlo_sim.node``) and loads the rest with ``load_plant_params``.
 """
 
 from __future__ import annotations

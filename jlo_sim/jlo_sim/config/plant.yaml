@@ -1,5 +1,5 @@
 # Default parameters of the JLO plant (`ros2 run jlo_sim plant --ros-args --params-file FILE`).
-# Loaded into jlo_sim.core.params.PlantParams, which validates every value on load; a test keeps
+# Loaded into jlo_model.params.PlantParams, which validates every value on load; a test keeps
 # this file equal to the dataclass defaults. SI units, the unit is in each name. Equation numbers
 # refer to the thesis (shared/seeds/000_1c2bf3c714daa945.txt).
 #
@@ -85,8 +85,8 @@ plant:
       prc_concentration: 4.0        # von Mises concentration of both lobes
       stride_noise_cv: 0.01         # stride-to-stride variability of the intrinsic period
       seed: 0                       # seed of that noise (counter-based per stride)
-    # ---- the ROS node's own groups (jlo_sim.node.NodeParams / jlo_sim.core.drive.DriveParams) ----
-    # Loaded apart from PlantParams (jlo_sim.node.load_config splits them off).
+    # ---- the ROS node's own groups (jlo_sim.node_config.NodeParams / jlo_device.drive.DriveParams) ----
+    # Loaded apart from PlantParams (jlo_sim.node_config.load_config splits them off).
     node:
       mode: lockstep                # lockstep (deterministic, default) | realtime (wall-clock cycle)
       publish_clock: true           # /clock = simulated time of each published cycle
