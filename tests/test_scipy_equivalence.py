@@ -1,6 +1,6 @@
 """The FRF estimate (scipy.signal.csd/welch) and the ZOH discretizations
-(scipy.signal.cont2discrete) agree with the hand-written code they replaced, kept here verbatim as
-the reference (Eqs. 3.1-3.3, 3.10 and the augmented matrix exponential)."""
+(scipy.signal.cont2discrete) agree with direct hand-written implementations of the equations, kept
+here as the reference (Eqs. 3.1-3.3, 3.10 and the augmented matrix exponential)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from scipy.linalg import expm
 
 
 def _reference_frf(records, segments_per_record):
-    """The estimate as it was hand-written: S_yu = (1/N) conj(F(u)) F(y) per Hann segment, averaged."""
+    """The estimate written out by hand: S_yu = (1/N) conj(F(u)) F(y) per Hann segment, averaged."""
     fs = records[0].sample_rate_hz
     seg = min(r.command.size for r in records) // segments_per_record
     win = signal.windows.hann(seg, sym=False)
