@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 
-from jlo_msgs_py.callbacks import try_shutdown_quietly
+from jlo_msgs_py import termination
 
 USAGE = ("usage: ros2 run jlo_hw ads_bridge [--ros-args --params-file FILE] [-p NAME:=VALUE ...]\n"
          "  parameters: ads.* (ams_net_id, ip_address, tcp_port, ams_port, symbol_map_file, ...), node.*, "
@@ -27,10 +27,10 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
+@termination.entry_point(termination.STOPPED)
 def main(argv: list[str] | None = None) -> int:
     args = list(sys.argv if argv is None else argv)
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.utilities import remove_ros_args
 
     try:
@@ -42,11 +42,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if extra:
         return _fail(f"unexpected argument(s) {' '.join(extra)} (parameters go after --ros-args)")
-    from jlo_msgs_py.termination import sigterm_like_sigint
-
-    sigterm_like_sigint()
     try:
-        rclpy.init(args=args)
+        termination.init_rclpy(args)  # the entry point owns SIGINT/SIGTERM (docs/signals.md)
     except Exception as exc:
         return _fail(_first_line(exc))
 
@@ -61,26 +58,18 @@ def main(argv: list[str] | None = None) -> int:
     except (ParameterError, LinkError) as exc:
         rclpy.try_shutdown()
         return _fail(_first_line(exc))
-    except KeyboardInterrupt:
-        try_shutdown_quietly()
-        return 0
     except Exception as exc:  # e.g. rclpy refusing a parameter value's type
-        interrupted = not rclpy.ok()
-        try_shutdown_quietly()
-        return 0 if interrupted else _fail(f"{type(exc).__name__}: {_first_line(exc)}")
+        rclpy.try_shutdown()
+        return _fail(f"{type(exc).__name__}: {_first_line(exc)}")
     executor = EventsExecutor()
     executor.add_node(node)
-    try:
-        node.spin_realtime(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok():
-            raise
-    finally:
-        executor.shutdown(timeout_sec=0.0) if hasattr(executor, "shutdown") else None
-        node.destroy_node()
-        try_shutdown_quietly()
+    with termination.hold():  # a signal ends the loop; destroy_node writes zero, drive disabled
+        try:
+            node.spin_realtime(executor, until=termination.stopping)
+        finally:
+            executor.shutdown(timeout_sec=0.0) if hasattr(executor, "shutdown") else None
+            node.destroy_node()
+            rclpy.try_shutdown()
     return 0
 
 

@@ -5,11 +5,10 @@ SIGINT/SIGTERM stop it cleanly."""
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
+from typing import Any
 
-from jlo_msgs_py.config import ParameterError, load
+from jlo_msgs_py import termination
 
 USAGE = "ros2 run jlo_hw plc_emulator [options]"
 
@@ -60,6 +59,7 @@ class _Parser(argparse.ArgumentParser):
         raise _Exit(message)
 
 
+@termination.entry_point(termination.STOPPED)
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     try:
@@ -67,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     except _Exit as exc:
         return _fail(str(exc))
     from jlo_model.params import load_plant_params
+    from jlo_msgs_py.config import ParameterError, load
 
     from .emulator import PlcEmulator, net_id_bytes
     from .plc_logic import PlcParams
@@ -90,23 +91,21 @@ def main(argv: list[str] | None = None) -> int:
                              f"{1.0 / plant.control_rate_hz} s (control_rate_hz)")
     except (ParameterError, ValueError) as exc:
         return _fail(str(exc))
-    stop = threading.Event()
-
-    def on_signal(_sig: int, _frame: object) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
     try:
         emu = PlcEmulator(ip_address=args.ip, tcp_port=args.port, net_id=args.ams_net_id, ams_port=args.ams_port,
                           symbols=symbols, plc=plc, plant=plant)
     except OSError as exc:  # the address is taken or not ours
         return _fail(f"cannot listen on {args.ip}:{args.port}: {exc.strerror or exc}")
+    with termination.hold(interrupt=False):  # SIGINT/SIGTERM end the loop below; the server is stopped
+        return _serve(emu, args, plc)
+
+
+def _serve(emu: Any, args: argparse.Namespace, plc: Any) -> int:
     emu.start()
     print(f"plc_emulator: ADS on {args.ip}:{args.port}, AMS Net ID {args.ams_net_id} port {args.ams_port}, "
           f"PLC cycle {plc.cycle_time_s * 1e3:g} ms, state RUN", flush=True)
     try:
-        while not stop.wait(0.1):
+        while not termination.wait(0.1):
             if args.max_cycles and emu.cycles >= args.max_cycles:
                 break
     finally:
