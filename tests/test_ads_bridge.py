@@ -102,8 +102,9 @@ def test_pd_star_tracks_a_step_over_the_bridge(ros_context, emulator, tmp_path):
         k1 = probe.last_cycle
         assert spin_until(ex, lambda: probe.last_cycle > k1 + 2000, timeout_s=120.0)  # 2 s of closed loop
         tau = np.array([probe.states[k][5] for k in range(k1 + 1500, k1 + 2000) if k in probe.states])
+        n = len(probe.drive)
         assert _enable(probe, ex, False).success
-        assert spin_until(ex, lambda: probe.drive[-1][0] == "disabled", timeout_s=30.0)
+        assert spin_until(ex, lambda: ("disabled", "") in probe.drive[n:], timeout_s=30.0), probe.drive[n:]
     finally:
         ex.shutdown()
         probe.node.destroy_node()
