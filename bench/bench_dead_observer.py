@@ -9,6 +9,14 @@ never holds the loop back) and notes the arrival time of every cycle. Once the l
 per second before and after the kill, and the plant's own lines about the dropped reader.
 
     .venv/bin/python bench/bench_dead_observer.py [--before 3000] [--after 15] [--hogs 0]
+
+On a loaded machine the lock-step loop may run too slowly to fill a keep-all history (5000
+samples) before even a 20 s lease ends, and then shows no pause with or without the profile.
+``--raw`` measures the mechanism itself at full speed: a keep-all reliable publisher of this
+process publishing flat out to a keep-all reliable subscriber in a child process, which is
+SIGKILLed; printed: the longest time without a successful publish (each attempt on a full history
+blocks Fast DDS's max_blocking_time, 100 ms, then fails) in the ``--after`` seconds, and when the
+dead reader was dropped.
 """
 
 from __future__ import annotations
@@ -27,12 +35,82 @@ from bench_lossless import _start, _stop  # the same process handling as the los
 VENV_BIN = Path(sys.executable).parent
 
 
+def raw(after_s: float, rate_hz: float) -> int:
+    import rclpy
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Header
+
+    qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    topic = f"/bench_dead_observer_{os.getpid()}"
+    rclpy.init()
+    node = rclpy.create_node("dead_observer_raw")
+    pub = node.create_publisher(Header, topic, qos)
+    code = ("import sys, rclpy, jlo_msgs_py\n"
+            "from rclpy.qos import QoSProfile, HistoryPolicy, ReliabilityPolicy\n"
+            "from std_msgs.msg import Header\n"
+            "rclpy.init(); n = rclpy.create_node('dead_reader')\n"
+            "n.create_subscription(Header, sys.argv[1], lambda m: None, QoSProfile(history=HistoryPolicy.KEEP_ALL, "
+            "depth=10, reliability=ReliabilityPolicy.RELIABLE))\n"
+            "rclpy.spin(n)\n")
+    reader = subprocess.Popen([sys.executable, "-c", code, topic])
+    try:
+        deadline = time.monotonic() + 60
+        while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        msg = Header()
+        for _ in range(1000):  # matched and acknowledged both ways
+            pub.publish(msg)
+        time.sleep(1.0)
+        reader.kill()
+        reader.wait()
+        t0 = time.monotonic()
+        worst, published, failed, dropped, last_ok = 0.0, 0, 0, None, t0
+        period = 1.0 / rate_hz if rate_hz > 0 else 0.0
+        next_t = t0
+        while time.monotonic() - t0 < after_s:
+            if period:
+                next_t += period
+                while time.monotonic() < next_t:
+                    pass
+            try:
+                pub.publish(msg)
+                published += 1
+                now = time.monotonic()
+                worst, last_ok = max(worst, now - last_ok), now
+            except _rclpy.RCLError:  # history full: Fast DDS blocked max_blocking_time, then refused
+                failed += 1
+            if dropped is None and pub.get_subscription_count() == 0:
+                dropped = time.monotonic() - t0
+        worst = max(worst, time.monotonic() - last_ok)  # a stall still running at the end counts
+    finally:
+        if reader.poll() is None:
+            reader.kill()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    load = os.getloadavg()
+    print(f"raw keep-all publisher, subscriber SIGKILLed (profile {os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE')}; "
+          f"load {load[0]:.2f} {load[1]:.2f} {load[2]:.2f})")
+    print(f"  in the {after_s:.0f} s after the kill at {rate_hz:g}/s: {published} published, {failed} refused "
+          f"(history full); longest time without a successful publish {worst:.3f} s")
+    print("  dead reader dropped " + (f"{dropped:.2f} s after the kill" if dropped is not None
+                                      else f"not within {after_s:.0f} s"))
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--before", type=int, default=3000, help="cycles run before the recorder is killed")
     ap.add_argument("--after", type=float, default=15.0, help="seconds watched after the kill")
     ap.add_argument("--hogs", type=int, default=0, help="busy-loop processes beside the run")
+    ap.add_argument("--raw", action="store_true", help="the mechanism alone: a raw keep-all publisher (see above)")
+    ap.add_argument("--rate", type=float, default=5000.0,
+                    help="--raw: publishes per second (a lock-step loop idle: ~5000 cycles/s; 0 = flat out)")
     args = ap.parse_args()
+    if args.raw:
+        import jlo_msgs_py  # noqa: F401  (the stack's Fast DDS profile, as in every executable)
+
+        return raw(args.after, args.rate)
 
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -76,6 +154,7 @@ def main() -> int:
             print(f"the loop never reached cycle {args.before}; logs in {work}")
             return 1
         t_kill = time.monotonic()
+        wall_kill = time.time()
         k_kill = arrivals[-1][1]
         rec.kill()
         rec.wait()
@@ -105,6 +184,9 @@ def main() -> int:
     print(f"  cycles/s: {rate_before:.0f} before the kill, {rate_after:.0f} in the {args.after:.0f} s after "
           f"({(after[-1][1] - k_kill) if after else 0} cycles)")
     lines = [ln for ln in (work / "plant.log").read_text().splitlines() if "WARN" in ln or "ERROR" in ln]
+    gone = [float(ln.split("[")[2].split("]")[0]) for ln in lines if "went away" in ln and "bag_recorder" in ln]
+    print("  the plant saw the dead recorder go " + (f"{gone[0] - wall_kill:.2f} s after the kill" if gone else
+                                                     f"not within {args.after:.0f} s"))
     print("  plant:", *(lines or ["(no WARN/ERROR line)"]), sep="\n    ")
     print(f"  logs: {work}")
     return 0

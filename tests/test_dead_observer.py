@@ -3,7 +3,7 @@
 The killed recorder's reader never acknowledges again; the plant's keep-all writers keep what it
 did not acknowledge until its participant's lease runs out, and publishing waits once that history
 (5000 samples) is full. With Fast DDS's default 20 s lease that froze the loop for ~12 s; the
-stack's profile (jlo_msgs_py.dds_profile, 2 s) has every process announce a short lease, so the
+stack's profile (jlo_msgs_py.dds_profile, 1.5 s) has every process announce a short lease, so the
 plant sees the dead reader go within a few seconds, names it once at WARN and runs on.
 """
 
@@ -33,7 +33,7 @@ def test_every_process_gets_the_stacks_fast_dds_profile() -> None:
     mine = subprocess.run([sys.executable, "-c", code], env={**env, dds_profile.ENV: "/my/profiles.xml"},
                           capture_output=True, text=True, check=True)
     assert mine.stdout.strip() == "/my/profiles.xml"
-    assert "<leaseDuration><sec>2</sec>" in dds_profile.PROFILES_FILE.read_text()
+    assert "<leaseDuration><sec>1</sec><nanosec>500000000</nanosec>" in dds_profile.PROFILES_FILE.read_text()
 
 
 def test_a_killed_recorder_does_not_stop_the_lockstep_loop(ros_context, tmp_path, capfd) -> None:
@@ -52,7 +52,7 @@ def test_a_killed_recorder_does_not_stop_the_lockstep_loop(ros_context, tmp_path
             recorder.kill()
             recorder.wait()
             killed_at = plant.plant.cycle
-            # The plant notices the dead reader go (its lease, 2 s, ran out: a default 20 s lease
+            # The plant notices the dead reader go (its lease, 1.5 s, ran out: a default 20 s lease
             # would not have ended yet) and names it ...
             assert spin_until(ex, lambda: plant.departed_subscribers, 10.0), \
                 f"the dead recorder still matched; loop at cycle {plant.plant.cycle} (killed at {killed_at})"

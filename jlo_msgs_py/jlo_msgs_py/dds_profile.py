@@ -1,5 +1,5 @@
-"""The stack's Fast DDS profile (``fastdds_profiles.xml`` beside this module): a 2 s participant
-lease, so a dead observer (a SIGKILLed recorder) is dropped within 2 s instead of Fast DDS's 20 s
+"""The stack's Fast DDS profile (``fastdds_profiles.xml`` beside this module): a 1.5 s participant
+lease, so a dead observer (a SIGKILLed recorder) is dropped within ~1.6 s instead of Fast DDS's 20 s
 and cannot hold a lock-step loop's keep-all writers hostage.
 
 :func:`apply` points ``FASTRTPS_DEFAULT_PROFILES_FILE`` at it unless the variable is set (a user's
@@ -15,7 +15,7 @@ from pathlib import Path
 
 PROFILES_FILE = Path(__file__).with_name("fastdds_profiles.xml")
 ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
-LEASE_S = 2.0  # the participant lease in PROFILES_FILE (for messages)
+LEASE_S = 1.5  # the participant lease in PROFILES_FILE (for messages)
 
 
 def apply() -> str:
