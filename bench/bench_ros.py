@@ -247,20 +247,24 @@ def cyclictest(seconds: float) -> subprocess.Popen | None:
     exe = shutil.which("cyclictest")
     if exe is None:
         return None
-    return subprocess.Popen([exe, "-m", "-p", "80", "-i", "1000", "-l", str(int(seconds * 1000)), "-q"],
+    return subprocess.Popen([exe, "-m", "-p", "80", "-i", "1000", "-l", str(int(seconds * 1000)), "-q", "-h", "1000"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
-def cyclictest_max_us(proc: subprocess.Popen | None) -> float:
-    """cyclictest's worst wake-up latency [us] (its ``Max:``), nan if it did not run."""
+def cyclictest_result(proc: subprocess.Popen | None) -> tuple[float, float]:
+    """cyclictest's worst wake-up latency [us] (``Max``) and its wake-ups later than 1 ms (the
+    histogram's overflows, ``-h 1000``); nan if it did not run."""
     if proc is None:
-        return math.nan
+        return math.nan, math.nan
     out, _ = proc.communicate(timeout=120)
-    m = re.findall(r"Max:\s*(\d+)", out)
-    return float(max(int(x) for x in m)) if m else math.nan
+    worst = re.findall(r"Max(?: Latencies)?:\s*(\d+)", out)
+    over = re.findall(r"Histogram Overflows:\s*(\d+)", out)
+    return (float(max(int(x) for x in worst)) if worst else math.nan,
+            float(sum(int(x) for x in over)) if over else math.nan)
 
 
-def realtime(node, ex, seconds: float, priority: int) -> tuple[dict[str, str], float, PdController, list[str]]:
+def realtime(node, ex, seconds: float, priority: int
+             ) -> tuple[dict[str, str], tuple[float, float], PdController, list[str]]:
     """Run the plant in realtime mode with the controller, cyclictest beside them; the plant's last
     /diagnostics values, cyclictest's worst wake-up [us], the controller, its scheduling notes."""
     from diagnostic_msgs.msg import DiagnosticArray
@@ -270,15 +274,20 @@ def realtime(node, ex, seconds: float, priority: int) -> tuple[dict[str, str], f
 
     proc = start_plant("node.mode:=realtime", "node.diagnostics_period_s:=0.5")
     ctrl = PdController(node)
-    last: dict[str, str] = {}
+    from rclpy.serialization import deserialize_message
 
-    def on_diag(msg) -> None:
-        for st in msg.status:
-            if any(kv.key == "jitter_max_us" for kv in st.values):  # the plant's device status
-                last.clear()
-                last.update({kv.key: kv.value for kv in st.values})
+    # The plant's /diagnostics kept as bytes and read after the run: turning a DiagnosticArray of
+    # ~50 values into Python objects costs ~1 ms, a stall of this (the controller's) process
+    # every diagnostics period if it were done in the loop.
+    raw: list[bytes] = []
+    sub = node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, raw.append, _qos(), raw=True)
 
-    sub = node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, _qos())
+    def last_values() -> dict[str, str]:
+        for data in reversed(raw):
+            for st in deserialize_message(data, DiagnosticArray).status:
+                if any(kv.key == "jitter_max_us" for kv in st.values):  # the plant's device status
+                    return {kv.key: kv.value for kv in st.values}
+        return {}
     try:
         deadline = time.monotonic() + 60.0
         while ctrl.cycles == 0 and time.monotonic() < deadline:
@@ -300,9 +309,9 @@ def realtime(node, ex, seconds: float, priority: int) -> tuple[dict[str, str], f
             gc.enable()
             gc.unfreeze()
             restore()
-        snapshot = dict(last)
+        snapshot = last_values()
         snapshot["controller_cycles"] = str(ctrl.cycles - start_cycle)
-        return snapshot, cyclictest_max_us(cyc), ctrl, notes
+        return snapshot, cyclictest_result(cyc), ctrl, notes
     finally:
         stop(proc)
         node.destroy_subscription(sub)
@@ -361,7 +370,7 @@ def main() -> int:
         hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
         load0 = os.getloadavg()
         try:
-            rt, cyc_max, ctrl, ctrl_notes = realtime(node, ex, args.realtime_s, args.controller_priority)
+            rt, (cyc_max, cyc_over), ctrl, ctrl_notes = realtime(node, ex, args.realtime_s, args.controller_priority)
         finally:
             for h in hogs:
                 h.kill()
@@ -387,6 +396,7 @@ def main() -> int:
         print(f"  worst start delay: plant {worst:.0f} us, cyclictest -m -p 80 -i 1000 in the same seconds "
               f"{cyc_max:.0f} us (ratio {worst / cyc_max:.2f}, target <= 2); {args.hogs} CPU hog(s); load average "
               f"{load0[0]:.2f} before, {load1[0]:.2f} after")
+        print(f"  wake-ups more than 1 ms late: plant {g('overruns', '?')} (overruns), cyclictest {cyc_over:.0f}")
         print(f"  controller process: longest gap between two states {ctrl.max_gap_ns * 1e-3:.0f} us, gaps over "
               f"2 ms {ctrl.gaps_over_2ms}; scheduling: {'; '.join(ctrl_notes) or 'normal'}")
         if rtfs:
