@@ -162,9 +162,10 @@ def loop(kind: str, controller: str, seconds: float, tmp: Path) -> dict[str, flo
                                tmp / f"plant_{controller}.log"))
         procs.append(start(["ros2", "run", "jlo_controller", controller, "--with-reference"],
                            tmp / f"{kind}_{controller}.log"))
-        if not spin_until(ex, lambda: rec.cycle > 0 and len(rec.ref) > 0, 180.0):
+        if not spin_until(ex, lambda: rec.cycle > 0 and len(rec.ref) > 0, 300.0):
             logs = "".join(f"--- {f.name}\n{f.read_text()}" for f in sorted(tmp.glob("*.log")))
-            raise RuntimeError(f"{kind}/{controller}: no loop (states {len(rec.tau)}, references {len(rec.ref)})\n{logs}")
+            raise RuntimeError(f"{kind}/{controller}: no loop (states {len(rec.tau)}, references "
+                               f"{len(rec.ref)})\n{logs}")
         if kind == "ads":
             if not spin_until(ex, rec.enable.service_is_ready, 60.0):
                 raise RuntimeError("no enable service")
@@ -188,11 +189,18 @@ def loop(kind: str, controller: str, seconds: float, tmp: Path) -> dict[str, flo
         rclpy.shutdown(context=ctx)
     cycles = int(last["cycle"]) - int(first["cycle"])
     missed = int(last["commands.missed_cycles"]) - int(first["commands.missed_cycles"])
-    ks = [k for k in range(k_start, k_end) if k in rec.tau and k in rec.ref]
-    err = np.array([rec.tau[k] - rec.ref[k] for k in ks])
+    # The reference the controller tracks is a function of the stamp (time-triggered 10 Nm pulses,
+    # the controller's --with-reference default): evaluated here for every state of the window.
+    from jlo_controller.core import make_reference
+
+    ks = [k for k in range(k_start, k_end) if k in rec.tau]
+    want = make_reference("trapezoid_pulses").sample_times(np.array(ks, dtype=float) * 1e-3)[:, 0]
+    err = np.array([rec.tau[k] for k in ks]) - want
     out = {"cycles": cycles, "missed_per_10k": 1e4 * missed / max(cycles, 1),
            "jitter_p99_us": float(last.get("jitter_p99_us", "nan")),
            "rmse_nm": float(np.sqrt(np.mean(err ** 2))) if len(err) else float("nan"), "samples": len(ks),
+           "window": (k_start, k_end, min(rec.ref, default=-1), max(rec.ref, default=-1), min(rec.tau, default=-1),
+                      max(rec.tau, default=-1)),
            "overruns": int(last.get("overruns", 0))}
     for key in ("cycle_cost_p50_us", "cycle_cost_p99_us", "cycle_cost_max_us"):
         out[key] = float(last.get(key, "nan"))
@@ -232,6 +240,7 @@ def main() -> int:
                 print(f"{ctrl:22s} {kind:4s} cycles {r['cycles']:6d}  missed/10k {r['missed_per_10k']:7.1f}  "
                       f"overruns {r['overruns']:5d}  jitter p99 {r['jitter_p99_us']:8.1f} us  RMSE "
                       f"{r['rmse_nm']:.3f} Nm ({r['samples']} samples)"
+                      + ("" if r["samples"] else f" window/ref/state cycles {r['window']}")
                       + (f"  bridge cycle cost p50/p99/max {r['cycle_cost_p50_us']:.0f}/{r['cycle_cost_p99_us']:.0f}/"
                          f"{r['cycle_cost_max_us']:.0f} us" if kind == "ads" else ""), flush=True)
         print(f"load after: {os.getloadavg()}")

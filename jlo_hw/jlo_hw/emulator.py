@@ -18,7 +18,9 @@ device run (``ros2 run jlo_hw plc_emulator``).
 
 from __future__ import annotations
 
+import collections
 import struct
+import sys
 import threading
 import time
 from typing import Any
@@ -118,6 +120,9 @@ class PlcEmulator:
         self.cycles = 0
         self.overruns = 0
         self.server = AdsTestServer(handler=self.handler, ip_address=ip_address, port=tcp_port, logging=False)
+        # The test server keeps every request it served (a list): 2000 a second at 1 kHz would grow
+        # without bound, so only the last few are kept.
+        self.server.request_history = collections.deque(maxlen=64)  # type: ignore[assignment]
         self._stop = threading.Event()
         self._task = threading.Thread(target=self._run, name="plc_task", daemon=True)
         self._publish_state()
@@ -179,6 +184,10 @@ class PlcEmulator:
 
     # ---- life cycle -----------------------------------------------------------------------
     def start(self) -> None:
+        # The ADS server's threads and the PLC task share one interpreter: a thread woken by a
+        # request waits for the running one to give the GIL up, by default after 5 ms. 0.2 ms keeps
+        # a request's wait well inside a 1 ms PLC cycle.
+        sys.setswitchinterval(0.0002)
         self.server.start()
         self._task.start()
 
