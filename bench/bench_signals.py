@@ -253,14 +253,14 @@ def main() -> int:
 def _before_python(t: Trial) -> bool:
     """Wrong, and in the interpreter's own start-up, before any line of the stack could run:
     killed by the signal without a word, or KeyboardInterrupt raised inside ``site`` before the
-    venv's first .pth file (the traceback's frames are all <frozen ...>)."""
+    venv's first .pth file ran (no frame of the stack's or an installed package's code)."""
     if t.ok_code:
         return False
     if (t.rc or 0) < 0 and not t.out.strip():
         return True
     frames = [ln for ln in t.out.splitlines() if ln.strip().startswith("File ")]
-    return "KeyboardInterrupt" in t.out and bool(frames) and all('"<frozen' in f or '"<string>"' in f
-                                                                  for f in frames)
+    return ("KeyboardInterrupt" in t.out and "<frozen site>" in t.out and bool(frames)
+            and not any(str(REPO) in f or "site-packages" in f for f in frames))
 
 
 def _row(ts: list[Trial]) -> dict[str, object]:

@@ -31,9 +31,9 @@ done
 # `ros2 run <pkg> <exe>` resolves <prefix>/lib/<pkg>/<exe> with the venv as a prefix.
 "$venv/bin/python" "$repo/scripts/register_ament.py" "$venv" "$repo"
 # A jlo executable holds SIGINT/SIGTERM back from its interpreter's start-up until its signal
-# layer is installed (jlo_msgs_py/early_signals.py, docs/signals.md). The name sorts after the
-# editable installs' .pth files (which put jlo_msgs_py on sys.path) and before the others.
+# layer is installed (jlo_msgs_py/early_signals.py, docs/signals.md); the name sorts first.
 site="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
-echo "import jlo_msgs_py.early_signals" > "$site/_jlo_early_signals.pth"
+rm -f "$site/_jlo_early_signals.pth"
+"$venv/bin/python" "$repo/jlo_msgs_py/jlo_msgs_py/early_signals.py" "$site/00-jlo-early-signals.pth"
 echo "$want" > "$stamp"
 echo "[setup] done"

@@ -137,3 +137,17 @@ def test_every_console_entry_point_installs_the_signal_layer_first() -> None:
             f"print(sorted(m for m in {heavy!r} if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]", out
+
+
+def test_the_venv_holds_the_signals_back_for_jlo_scripts_only(tmp_path) -> None:
+    """The venv's 00-jlo-early-signals.pth (scripts/setup.sh) blocks SIGINT/SIGTERM before the
+    first line of a jlo console script runs (the layer unblocks them), and of nothing else."""
+    show = "import sys\nprint(open('/proc/self/status').read().split('SigBlk:')[1].split()[0])\n"
+    blocked = (1 << (signal.SIGINT - 1)) | (1 << (signal.SIGTERM - 1))
+    for name, head, want in (("jlo_like", "from jlo_msgs_py import topics  # noqa\n", blocked),
+                             ("other", "import os  # noqa\n", 0)):
+        script = tmp_path / name
+        script.write_text(f"#!{sys.executable}\n{head}{show}")
+        script.chmod(0o755)
+        out = subprocess.run([str(script)], capture_output=True, text=True, check=True).stdout
+        assert int(out.strip(), 16) & blocked == want, (name, out)
