@@ -135,3 +135,22 @@ def test_a_reference_that_keeps_departing_is_planned_back_to_back() -> None:
     d = ctrl.params.plan_delay_cycles
     span = H - 1 - d  # a plan made at k drives k + D .. k + H - 1; the next is made at k + H - 1 - D
     assert ctrl.plans == len(range(0, n - d, span))
+
+
+def test_a_late_plan_falls_back_to_fl_ff_and_is_counted_instead_of_blocking_the_cycle() -> None:
+    # late_plan: fall_back (a plant on wall time). The unpaced offline loop runs its 30 cycles of
+    # plan_delay_cycles in well under a millisecond, while a plan costs several: every plan is late
+    # at the cycle it should drive from, is dropped without waiting for it, and its pulse runs as
+    # FL+FF, bit for bit (the wait default of the same loop applies every plan: the test above)
+    ref = _reference()
+    n = 2200  # pulses at 0.2, 1.175 and 2.15 s
+    ahead = horizon_values(ref, 0, n + H, PERIOD_NS)
+    ctrl = Preview(PreviewParams(late_plan="fall_back"))
+    pv = simulate(Plant(PlantParams()), ctrl, ref, n, horizon=lambda k: ahead[k:k + H])
+    fl = simulate(Plant(PlantParams()), FeedbackLinearizing(), ref, n)
+    assert ctrl.late_plans >= 1 and ctrl.counters()["late_plans"] == ctrl.late_plans
+    if ctrl.plans == 0:  # (a worker that won the race on a loaded machine applies its plan instead)
+        assert np.array_equal(pv.commands, fl.commands)
+    waited = Preview()
+    simulate(Plant(PlantParams()), waited, ref, n, horizon=lambda k: ahead[k:k + H])
+    assert waited.late_plans == 0 and waited.plans >= 3

@@ -56,6 +56,7 @@ from .ros_common import (
 
 SHELL_GROUPS = ("node", "handover")
 NO_CYCLE = -1
+DIAGNOSTICS_PERIOD_S = 1.0  # /diagnostics of a core with counters (Controller.counters), wall time
 NO_REFERENCE_WARNING_S = 2.0  # warn when states keep coming but no reference has for this long
 HORIZON_RECHECK_S = 0.5  # how often a missing horizon makes the node ask the graph for its publishers
 
@@ -130,6 +131,8 @@ class ControllerNode(LifecycleNode):
         self.skipped_cycles = 0  # states superseded before their reference arrived
         self._subs: list[Any] = []
         self._pub: Any = None
+        self._pub_diag: Any = None
+        self._diag_timer: Any = None
         self._window_from = self.shell.handover.drive_from_cycle
         self._window_until = self.shell.handover.drive_until_cycle
         self._reset_state()
@@ -243,6 +246,15 @@ class ControllerNode(LifecycleNode):
                                                        raw=True))
         self._cmd = CommandWriter(self.source)
         self._reset_state()
+        if self.core.counters():
+            # a core with event counters (preview's late plans) reports them, once a second and
+            # when it stops driving (so a recorder has the final count)
+            from diagnostic_msgs.msg import DiagnosticArray
+
+            self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                   qos_profile(topics.spec(topics.DIAGNOSTICS).qos))
+            self._diag_timer = self.create_timer(DIAGNOSTICS_PERIOD_S,
+                                                 shutdown_safe(ctx, self.publish_diagnostics))
         # Compile (or load from the cache) before the first cycle, so no cycle waits for numba.
         if self.core.compiled:
             self.core.update(0.0, self.dt_s, np.zeros(6), np.zeros(2))
@@ -264,6 +276,7 @@ class ControllerNode(LifecycleNode):
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = False
+        self.publish_diagnostics()
         # Back to an open window, so a later plain activation drives at once.
         self._window_from, self._window_until = 0, NO_CYCLE
         self.set_parameters_quietly()
@@ -283,6 +296,10 @@ class ControllerNode(LifecycleNode):
         for s in self._subs:
             self.destroy_subscription(s)
         self._subs = []
+        if self._diag_timer is not None:
+            self.destroy_timer(self._diag_timer)
+            self.destroy_publisher(self._pub_diag)
+            self._diag_timer = self._pub_diag = None
         if self._pub is not None:
             self.destroy_lifecycle_publisher(self._pub)
             self._pub = None
@@ -309,6 +326,27 @@ class ControllerNode(LifecycleNode):
         if target == "active":
             return self.trigger_activate() == TransitionCallbackReturn.SUCCESS
         return True
+
+    def diagnostics(self) -> Any:
+        """/diagnostics of the node: the core's counters (``jlo_controller/<kind>``, values = the
+        counters and the node's own: commands sent, skipped cycles)."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        counters = self.core.counters() if self.core is not None else {}
+        values = {**counters, "commands_sent": self.commands_sent, "skipped_cycles": self.skipped_cycles}
+        late = counters.get("late_plans", 0)
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if late else DiagnosticStatus.OK,
+            name=f"jlo_controller/{self.controller_class.name}", hardware_id=self.get_fully_qualified_name(),
+            message=("active" if self.active else "inactive") + (f", {late} late plan(s) run as FL+FF" if late else ""),
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        return arr
+
+    def publish_diagnostics(self) -> None:
+        if self._pub_diag is not None:
+            self._pub_diag.publish(self.diagnostics())
 
     # ---- per cycle --------------------------------------------------------------------------
     def _reset_state(self) -> None:

@@ -139,8 +139,10 @@ TOPICS: tuple[TopicSpec, ...] = (
               "data = [" + ", ".join(INTERNALS_FIELDS) + "] at the end of the cycle; "
               "layout.dim[0].label lists the names; limit_flags bits: "
               + ", ".join(f"{v}={k}" for k, v in LIMIT_BITS.items()), sim_only=True),
-    TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "1 Hz", CYCLE_QOS, "plant, manager",
-              "plant: limit hits, faults, missed/late/duplicate commands, real-time factor, jitter, overruns"),
+    TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "1 Hz", CYCLE_QOS, "plant, manager, preview",
+              "plant: limit hits, faults, missed/late/duplicate commands, real-time factor, jitter, overruns; "
+              "preview (jlo_controller/preview, also when it stops driving): plans, late_plans (run as FL+FF), "
+              "horizon_missing, commands_sent, skipped_cycles"),
     TopicSpec(SWITCH_EVENTS, "diagnostic_msgs/msg/DiagnosticStatus", "per switch", EVENT_QOS, "manager",
               "name = jlo/controller/switch; values: from, to, cycle (first cycle of the new controller), "
               "stamp_ns, requested_at_cycle"),

@@ -111,6 +111,11 @@ class Controller:
         """The reference's next cycles (issue 11), given before ``update`` of the cycle at
         ``stamp_ns`` to a core with ``uses_horizon``; None = no horizon for it. Default: ignored."""
 
+    def counters(self) -> dict[str, int]:
+        """Event counters of the core that a user should see (the node publishes them on
+        /diagnostics when there are any). Default: none."""
+        return {}
+
     @property
     def compiled(self) -> bool:
         """True when the law can run inside the compiled offline loop."""

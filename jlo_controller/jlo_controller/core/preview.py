@@ -13,9 +13,13 @@ shows the reference departing from its current value within the next ``plan_lead
 cycles and no plan covers the cycle, the motor trajectory of cycles k+1 .. k+H-1 is optimized
 (:func:`compute_plan`, from copies of cycle k's inputs, in a worker thread) and drives from cycle
 k + ``plan_delay_cycles`` on: a plan costs several milliseconds, more than a 1 kHz cycle, so it is
-spread over the lead cycles instead of stalling one. The cycle k + D takes the result, waiting only
-if the worker is not done; since the plan depends on its inputs alone, lock-step, realtime and
-offline runs apply the same plan at the same cycle (bit for bit). It is optimized as
+spread over the lead cycles instead of stalling one. What the cycle k + D does when the worker is
+not done yet is ``late_plan``: ``wait`` (the default; for lock-step and offline runs, where waiting
+costs only wall time) takes the result, waiting for it; since the plan depends on its inputs alone,
+lock-step and offline runs then apply the same plan at the same cycle (bit for bit). ``fall_back``
+(for a plant on wall time: the realtime simulator, hardware) never waits: a plan that is not done
+by cycle k + D is dropped, the cycles it would have covered run as FL+FF on the reference (no new
+plan is made for them, so the whole pulse is FL+FF), and ``late_plans`` counts it. It is optimized as
 the preview floor does (:mod:`.bounds`: Gauss-Newton over the limit-constrained banded QP, the
 limits scaled by ``limit_margin`` to leave the drive's own lag, Eq. 3.4, some room), with the
 controller's own model (Eq. 4.3 spring, Eq. 5.5 moment arm, Eq. 4.2/5.2 wearer) along a forecast of
@@ -133,6 +137,10 @@ class PreviewParams(FeedbackLinearizingParams):
     forecast_window_s: float = param(0.3, lo=0.01, doc="history the stride estimate matches [s]")
     forecast_blend_s: float = param(0.05, lo=1e-4,
                                     doc="time constant over which the forecast's offset to one stride ago fades [s]")
+    late_plan: str = param("wait", choices=("wait", "fall_back"),
+                           doc="a plan not done by the cycle it drives from: 'wait' for it (lock-step, offline: the "
+                               "same plan at the same cycle, bit for bit) or 'fall_back' to FL+FF for the cycles it "
+                               "covers, counted in late_plans (realtime: a cycle never waits for the planner)")
 
 
 _Plan = tuple[np.ndarray, np.ndarray, np.ndarray, int, int]  # tau, dtau, du, first cycle, stride lag
@@ -216,6 +224,7 @@ class Preview(FeedbackLinearizing):
         self.reset(np.zeros(6))
         self.horizon_missing = 0  # cycles run without a horizon (FL+FF)
         self.plans = 0
+        self.late_plans = 0  # plans dropped because they were not done in time (late_plan: fall_back)
 
     def reset(self, measurement: np.ndarray) -> None:
         self.state[:] = 0.0
@@ -226,6 +235,9 @@ class Preview(FeedbackLinearizing):
         self._plan_apply = -1  # first cycle the plan drives
         self._pending: Future[_Plan | None] | None = None  # a plan being made in the worker thread
         self._pending_apply = -1
+        self._pending_end = -1  # first cycle after those the pending plan would cover
+        self._dropped: Future[_Plan | None] | None = None  # a late plan still running (fall_back)
+        self._no_plan_until = -1  # fall_back: the cycles of a dropped plan get no new plan
         self._setup_forecast(_PLANT.control_period_ns * 1e-9)
 
     def _setup_forecast(self, dt: float) -> None:
@@ -288,16 +300,25 @@ class Preview(FeedbackLinearizing):
         if math.isfinite(measurement[1]):
             self._hist_n = G.push(self._hist, self._hist_n, float(measurement[1]))
         if self._pending is not None and cycle >= self._pending_apply:
-            # the plan made D cycles ago: its result (waits only if the worker is not done yet; the plan
-            # depends only on its inputs, so lock-step, realtime and offline runs apply the same plan)
-            self._install(self._pending.result(), self._pending_apply)
+            if self._pending.done() or self.params.late_plan == "wait":
+                # the plan made D cycles ago: its result (waits only if the worker is not done yet; the
+                # plan depends only on its inputs, so lock-step and offline runs apply the same plan)
+                self._install(self._pending.result(), self._pending_apply)
+            else:
+                # late, and this cycle must not wait (fall_back): FL+FF for the cycles it would cover
+                self.late_plans += 1
+                self._dropped = self._pending
+                self._no_plan_until = self._pending_end
             self._pending = None
+        if self._dropped is not None and self._dropped.done():
+            self._dropped = None
         i = cycle - self._plan_first
         covered = self._plan_first >= 0 and self._plan_apply <= cycle and i < self._plan_tau.shape[0]
         d = self.params.plan_delay_cycles
         # plan when no plan drives, or when the one that drives ends before a new one could take over
         ending = covered and d > 1 and self._plan_first + self._plan_tau.shape[0] - cycle <= d
         if ((not covered or ending) and self._pending is None and h is not None and h.shape[0] > 1
+                and self._dropped is None and cycle >= self._no_plan_until
                 and math.isfinite(measurement[5])
                 and departs(h, self.params.plan_lead_cycles, self.params.departure_threshold_nm)):
             job = self._job(cycle, dt_s, measurement, h)
@@ -308,6 +329,7 @@ class Preview(FeedbackLinearizing):
                     self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="preview-plan")
                 self._pending = self._pool.submit(job)
                 self._pending_apply = cycle + d
+                self._pending_end = cycle + h.shape[0]
         if covered:
             self._ref[0] = self._plan_tau[i]
             self._ref[1] = self._plan_dtau[i]
@@ -317,6 +339,9 @@ class Preview(FeedbackLinearizing):
                 u = max(-lim, min(lim, u + self._plan_du[i]))
             return u
         return self._fl(t_s, dt_s, measurement, reference, self.params_array, self.state)
+
+    def counters(self) -> dict[str, int]:
+        return {"plans": self.plans, "late_plans": self.late_plans, "horizon_missing": self.horizon_missing}
 
     @property
     def compiled(self) -> bool:
