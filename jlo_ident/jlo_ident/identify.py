@@ -21,7 +21,7 @@ from .core import excitation
 from .core.friction import identify_friction, steady_samples
 from .core.motor import identify_motor
 from .core.results import FitResult
-from .core.stiffness import identify_load_side, identify_motor_side
+from .core.stiffness import identify_load_side, identify_motor_side, load_force_plateau
 from .errors import DataError, IdentError
 from .rundata import RunData
 
@@ -216,12 +216,20 @@ def _fit(out: ExperimentResult, run: RunData, experiment: str, o: IdentifyOption
         ident = identify_motor_side(run.theta_m, run.theta_e, run.tau_s, fs, lam, geo, folds=o.folds, seed=o.seed)
     elif experiment == "load":
         exclude = None
+        ratio = base.load.transmission_ratio
         if run.limit_flags is not None:
             exclude = (run.limit_flags & topics.LIMIT_LOAD_MODEL_RANGE) != 0
             if exclude.any():
                 out.notes.append(f"{int(exclude.sum())} samples flagged by the plant as outside its load-model "
                                  "validity range (/jlo/plant/internals) are left out")
-        ratio = base.load.transmission_ratio
+        else:
+            # no simulator flags (a bag from hardware, or recorded without /jlo/plant/internals):
+            # the validity range from the measured signals, where the force stops growing
+            exclude, onset = load_force_plateau(run.theta_e, run.tau_s, fs, geo, ratio)
+            if onset is not None:
+                out.notes.append(f"{int(exclude.sum())} samples beyond x = {onset:.4g} m, where the measured "
+                                 "load-side force stops growing (a model held at its bound or a clipped loadcell; "
+                                 "no /jlo/plant/internals in the bag), are left out")
         load_ident = identify_load_side(run.theta_m, run.theta_e, run.tau_s, fs, geo, transmission_ratio=ratio,
                                         deflection_limit_m=o.load_deflection_limit_m, exclude=exclude,
                                         discard_s=o.load_discard_s, folds=o.folds, seed=o.seed)

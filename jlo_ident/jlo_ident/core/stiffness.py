@@ -345,6 +345,67 @@ def load_side_data(theta_m: np.ndarray, theta_e: np.ndarray, tau_s: np.ndarray, 
     return data
 
 
+PLATEAU_BINS = 50  # deflection bins of the plateau detection (over 0 .. the largest deflection)
+PLATEAU_BIN_MIN_SAMPLES = 20  # bins with fewer samples are not used
+PLATEAU_BAND = 0.02  # a bin whose median force is within this share of the largest is on the plateau
+PLATEAU_MIN_SPAN = 0.1  # ... and a plateau spans at least this share of the deflection range
+
+
+def load_force_plateau(theta_e: np.ndarray, tau_s: np.ndarray, sample_rate_hz: float,
+                       geometry: tuple[float, float, float, float], transmission_ratio: float
+                       ) -> tuple[np.ndarray, float | None]:
+    """The samples beyond the onset of a plateau of the measured load-side force, from measured
+    signals only (for a bag without the plant's load-model-range bit, e.g. from hardware).
+
+    ASSUMPTION (the thesis has no such rule): every model of Eqs. 4.2 / 4.4 with positive
+    coefficients grows with the deflection, so a force that stops growing is a model held at its
+    validity bound (the simulator) or a clipped loadcell, and the data beyond the deflection where
+    it stops are left out. The force -tau_s / r (Eq. 4.6 with F_s,m = 0; loadcell re-zeroed on the
+    samples without deflection) is low-passed as the fit's data (Eq. 4.1's filter), its median
+    taken in ``PLATEAU_BINS`` deflection bins of x = c r theta_e; the plateau is the run of bins,
+    up to the largest deflection, whose median is within ``PLATEAU_BAND`` (2 %) of the largest
+    median. A plateau spanning less than ``PLATEAU_MIN_SPAN`` (10 %) of the deflection range is a
+    spring's top, not a plateau (a power law with p >= 1 stays within 2 % of its top over its last
+    2 % of deflection), and nothing is left out. Returns (mask of the left-out samples, onset
+    deflection [m] or None).
+    """
+    theta_e = np.ascontiguousarray(theta_e, dtype=float)
+    tau_s = np.asarray(tau_s, dtype=float)
+    none = np.zeros(theta_e.size, dtype=bool)
+    c = _check_ratio(transmission_ratio)
+    r = moment_arm_array(theta_e, *geometry)
+    x = c * r * theta_e
+    pos = x > 0.0
+    if int(pos.sum()) < PLATEAU_BINS * PLATEAU_BIN_MIN_SAMPLES // 4 or theta_e.size <= 12:
+        return none, None
+    offset = _offset_on_zero_force(tau_s, ~pos)
+    force = zero_phase_lowpass(-(tau_s - offset), sample_rate_hz) / r
+    xmax = float(np.max(x))
+    edges = np.linspace(0.0, xmax, PLATEAU_BINS + 1)
+    idx = np.clip(np.searchsorted(edges, x[pos], side="right") - 1, 0, PLATEAU_BINS - 1)
+    fp = force[pos]
+    med = np.full(PLATEAU_BINS, np.nan)
+    for b in range(PLATEAU_BINS):
+        sel = idx == b
+        if int(sel.sum()) >= PLATEAU_BIN_MIN_SAMPLES:
+            med[b] = float(np.median(fp[sel]))
+    used = np.flatnonzero(np.isfinite(med))
+    if used.size < 3:
+        return none, None
+    top = float(np.max(med[used]))
+    if not top > 0.0:
+        return none, None
+    onset = int(used[-1])
+    for b in used[::-1]:  # from the largest deflection down, while on the plateau
+        if med[b] < (1.0 - PLATEAU_BAND) * top:
+            break
+        onset = int(b)
+    x_onset = float(edges[onset])
+    if xmax - x_onset < PLATEAU_MIN_SPAN * xmax:
+        return none, None
+    return x >= x_onset, x_onset
+
+
 def _refuse_saturated(data: SpringData) -> None:
     """A force that does not grow over the top 10 % of the deflection range is a clipped model or
     sensor: refuse it rather than fit a power law to a plateau."""
