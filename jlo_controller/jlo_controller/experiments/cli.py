@@ -56,6 +56,11 @@ def build_parser() -> argparse.ArgumentParser:
                          "--set duration_s=30 --set plant.gait.stride_period_s=1.1; repeatable")
     ap.add_argument("--namespace", default="/", metavar="NS",
                     help="run the node graph under this namespace (e.g. /left; default /)")
+    ap.add_argument("--plant", choices=("sim", "external"), default="sim",
+                    help="sim (default): each run starts our simulated plant in lock-step and is checked against "
+                         "the offline core bit for bit; external: start no plant, run against the one that "
+                         "publishes jlo/state (the hardware bridge, or a plant you started), enabling its drive "
+                         "for each run and disabling it after (docs/experiments.md)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines (and no progress bar)")
     ap.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
                     help="compute the offline batches (the robustness sweep's runs) on this existing Dask "
@@ -113,12 +118,22 @@ def main(argv: list[str] | None = None) -> int:
         from . import entrainment_runner  # The entrainment scenarios have their own runner
 
         special = [sc for sc in scenarios if entrainment_runner.is_entrainment(sc)]
+        if args.plant == "external":
+            from .errors import ScenarioError
+            from .ros_external import check_external
+
+            if args.offline_only:
+                raise ScenarioError("--plant external and --offline-only exclude each other")
+            for sc in special:
+                raise ScenarioError(f"{sc.name}: needs the simulated wearer (gait.mode entraining): simulator only")
+            for sc in scenarios:
+                check_external(sc)
         scenarios = [sc for sc in scenarios if not entrainment_runner.is_entrainment(sc)]
         t0 = time.monotonic()
         md = ""
         if scenarios:
             results = runner.run_all(scenarios, Path(args.output), ros=not args.offline_only, progress=progress,
-                                     timeout_s=args.timeout, batch=batch, namespace=args.namespace)
+                                     timeout_s=args.timeout, batch=batch, namespace=args.namespace, plant=args.plant)
             md = runner.write_outputs(results, Path(args.output), progress)
         for sc in special:
             md += "\n" + entrainment_runner.run(sc, Path(args.output), ros=not args.offline_only, progress=progress,

@@ -69,6 +69,7 @@ class ScenarioResult:
     plots: list[str] = field(default_factory=list)
     sensitivity: Any = None  # sensitivity.SensitivityResult
     floors: Any = None  # experiments.floors.Floors when the scenario asks for them
+    notes: list[str] = field(default_factory=list)  # said under the table (a run on an external plant)
 
 
 def _fmt(metric: str, v: Any) -> str:
@@ -122,6 +123,7 @@ def markdown(results: Sequence[ScenarioResult]) -> str:
             extra.append(sensitivity_markdown(r.sensitivity))
         for label, ag in r.agreement.items():
             extra.append(f"- {r.scenario.name} / {label}: {ag.summary()}")
+        extra.extend(f"- {note}" for note in r.notes)
         lim = limits_markdown(r)
         if lim:
             extra.append(lim)
@@ -168,7 +170,7 @@ def to_json(results: Sequence[ScenarioResult]) -> dict[str, Any]:
             "scored_from": r.path, "thesis": sc.thesis,
             "controllers": [s.as_dict() for s in r.scores],
             "comparison": comparison_rows(r),
-            "agreement": {k: v.as_dict() for k, v in r.agreement.items()},
+            "agreement": {k: v.as_dict() for k, v in r.agreement.items()}, "notes": list(r.notes),
             "sweep": [{"label": s.label, **s.summary(), "nominal_rmse_nm": r.nominal_sweep.get(s.label),
                        "k_scale": s.k_scale.tolist(), "p_scale": s.p_scale.tolist(), "r_scale": s.r_scale.tolist(),
                        "rmse_nm": [None if math.isnan(v) else float(v) for v in s.rmse_nm]} for s in r.sweep],

@@ -102,6 +102,8 @@ def plans(scenario: Scenario) -> list[RunPlan]:
 class RosRun:
     """One run of the node graph (see the module docstring)."""
 
+    recorded = RECORDED  # the topics the run's bag holds
+
     def __init__(self, scenario: Scenario, plan: RunPlan, run_dir: Path, progress: Progress,
                  timeout_s: float = 60.0, namespace: str = "/") -> None:
         # The whole graph of the run (its nodes, the recorder, the runner's clients) lives in
@@ -198,7 +200,7 @@ class RosRun:
         rec = None
         t_start = time.monotonic()
         try:
-            recorder = rec = Recorder(ctx, RecordOptions(output=self.bag_dir, topics=RECORDED,
+            recorder = rec = Recorder(ctx, RecordOptions(output=self.bag_dir, topics=self.recorded,
                                                          polling_interval_s=0.05, node_name="jlo_experiment_recorder",
                                                          namespace=self.namespace))
             node = rclpy.create_node("jlo_experiment", context=ctx, start_parameter_services=False,
@@ -207,6 +209,7 @@ class RosRun:
             ex.add_node(recorder.node)
             ex.add_node(node)
             self.executor, self.node, self.recorder = ex, node, recorder
+            self._before_start(files)
 
             ctrl_names = [node_name_for(s) for s in self.plan.controllers]
             # The reference node in the first controller's process (scenario.compose_reference) or
@@ -218,7 +221,7 @@ class RosRun:
                 # pulses.phase_source: estimate: the reference waits for the estimator's
                 # /jlo/gait/phase_estimate (default parameters, as the offline path uses)
                 self._start("phase_estimator", "jlo_controller", ["phase_estimator"], None, "phase_estimator")
-            self._start("plant", "jlo_sim", ["plant"], files["plant"], "plant")
+            self._start_plant(files)
             for i, (spec, name) in enumerate(zip(self.plan.controllers, ctrl_names, strict=True)):
                 extra = [f"--with-reference={files['reference']}"] if compose and i == 0 else []
                 self._start(name, "jlo_controller", ["controller", spec.kind, *extra], files[name], name)
@@ -227,16 +230,12 @@ class RosRun:
                 ctrl_names_shown = ctrl_names + ["manager"]
             else:
                 ctrl_names_shown = ctrl_names
-            self.progress(f"[ros] {self.scenario.name} / {self.plan.label}: started plant, reference"
+            self.progress(f"[ros] {self.scenario.name} / {self.plan.label}: started {self.plant_started}, reference"
                           + (f" (in {ctrl_names[0]}'s process)" if compose else "")
                           + f", {', '.join(ctrl_names_shown)}")
 
             # 1. the recorder holds cycle 0 of the plant and the reference (re-sent until answered)
-            def recorded_cycle_zero() -> bool:
-                c = recorder.topic_counts()
-                return all(c.get(t, 0) >= 2 for t in (T.STATE, T.REFERENCE)) and \
-                    all(c.get(t, 0) >= 1 for t in (T.GAIT_PHASE, T.PLANT_INTERNALS))
-            self._spin_until(recorded_cycle_zero, "the recorder to receive cycle 0 of the plant and the reference",
+            self._spin_until(self._recorded_start, "the recorder to receive cycle 0 of the plant and the reference",
                              allow_exit=())
             self.timings["cycle_zero_s"] = time.monotonic() - t_start
             # 2. the controllers are configured (their command publishers exist) and recorded
@@ -255,6 +254,7 @@ class RosRun:
                 self._activate(ctrl_names[0])
             else:
                 self._manager_switch(ctrl_names[0], retry_s=self.timeout_s)
+            self._after_go()
             t_go = time.monotonic()
             self._follow(t_go)
             self.wall_s = time.monotonic() - t_go
@@ -266,6 +266,7 @@ class RosRun:
                 raise IncompleteRecordingError(f"the recorder lost {stats.lost} messages ({stats.report()})")
         finally:
             t_stop = time.monotonic()
+            self._before_stop()
             for p in reversed(self.procs):
                 p.stop()
             self.timings["stop_s"] = time.monotonic() - t_stop
@@ -276,13 +277,10 @@ class RosRun:
                     pass
             if ctx.ok():
                 rclpy.shutdown(context=ctx)
-        plant_rc = next(p.popen.returncode for p in self.procs if p.name == "plant")
-        if plant_rc != 0:
-            raise RunError(f"the plant exited with status {plant_rc}")
+        self._check_plant_exit()
         labels = tuple(s.label for s in self.plan.controllers)
         t_read = time.monotonic()
-        trace, info = trace_from_bag(self.bag_dir, self.plan.label, self.plant_params.control_period_ns, self.n,
-                                     labels if len(labels) > 1 else (), namespace=self.namespace)
+        trace, info = self._read_trace(labels if len(labels) > 1 else ())
         self.timings["bag_read_s"] = time.monotonic() - t_read
         info["wall_s"] = self.wall_s
         info["timings"] = dict(self.timings)
@@ -290,6 +288,49 @@ class RosRun:
         info["real_time_factor"] = ((self.n + TAIL_CYCLES) * self.plant_params.control_period_ns * 1e-9) / self.wall_s \
             if self.wall_s > 0 else None
         return trace, info
+
+    # ---- what a run on another plant changes (:mod:`.ros_external`) ---------------------------
+    plant_started = "plant"  # what the start line names
+    drain_quiet_s = 0.3  # after the plant's last cycle: the bag is complete after this long without a message
+
+    def _before_start(self, files: dict[str, Path]) -> None:
+        """After the run's own node exists, before any process starts."""
+
+    def _start_plant(self, files: dict[str, Path]) -> None:
+        self._start("plant", "jlo_sim", ["plant"], files["plant"], "plant")
+
+    def _recorded_start(self) -> bool:
+        """The recorder holds cycle 0 of every per-cycle topic of the plant and the reference."""
+        c = self.recorder.topic_counts()
+        return all(c.get(t, 0) >= 2 for t in (T.STATE, T.REFERENCE)) and \
+            all(c.get(t, 0) >= 1 for t in (T.GAIT_PHASE, T.PLANT_INTERNALS))
+
+    def _after_go(self) -> None:
+        """The first controller was started."""
+
+    def _before_stop(self) -> None:
+        """The run is over (or failed): before its processes are stopped."""
+
+    def _check_plant_exit(self) -> None:
+        plant_rc = next(p.popen.returncode for p in self.procs if p.name == "plant")
+        if plant_rc != 0:
+            raise RunError(f"the plant exited with status {plant_rc}")
+
+    def _read_trace(self, labels: tuple[str, ...]) -> tuple[RunTrace, dict[str, Any]]:
+        return trace_from_bag(self.bag_dir, self.plan.label, self.plant_params.control_period_ns, self.n,
+                              labels, namespace=self.namespace)
+
+    def _plant_finished(self) -> bool:
+        """The follow loop ends: the plant exited after its last cycle."""
+        return not next(p for p in self.procs if p.name == "plant").alive()
+
+    def _plant_log(self) -> str:
+        return next(p for p in self.procs if p.name == "plant").tail()
+
+    def _drained(self) -> bool:
+        """Every per-cycle topic holds a message per scored cycle."""
+        c = self.recorder.topic_counts()
+        return all(c.get(t, 0) >= self.n for t in PER_CYCLE)
 
     # ---- spinning helpers -----------------------------------------------------------------
     def _spin_once(self, timeout_s: float = 0.05) -> None:
@@ -373,7 +414,6 @@ class RosRun:
 
         self._never = Future()
         rec = self.recorder
-        plant = next(p for p in self.procs if p.name == "plant")
         total_s = self.n * self.plant_params.control_period_ns * 1e-9
         last_count, last_change = -1, time.monotonic()
         next_report = time.monotonic() + PROGRESS_PERIOD_S
@@ -382,12 +422,12 @@ class RosRun:
         switch_pending = switch_cycle is not None
         # States recorded before the start are cycle 0 (re-sent while nobody answered); after it,
         # one state per cycle (re-sends are rare then), so this estimates the plant's cycle.
-        count_at_go = rec.topic_counts().get(T.STATE, 0)
+        count_at_go = self._count_at_go = rec.topic_counts().get(T.STATE, 0)
         while True:
             now = time.monotonic()
             if now >= next_check:
                 # A process poll is a system call per process: a few times a second is enough.
-                if not plant.alive():
+                if self._plant_finished():
                     break
                 self._check_alive(allow_exit=("plant",))
                 next_check = now + ALIVE_CHECK_PERIOD_S
@@ -406,7 +446,7 @@ class RosRun:
                 last_count, last_change = count, now
             elif now - last_change > self.timeout_s:
                 raise RunError(f"no progress for {self.timeout_s:g} s at cycle ~{count} of {self.n} "
-                               f"({self.scenario.name} / {self.plan.label}); plant log:\n{plant.tail()}")
+                               f"({self.scenario.name} / {self.plan.label}); plant log:\n{self._plant_log()}")
             if now >= next_report:
                 sim = min(max(count - count_at_go, 0), self.n) * self.plant_params.control_period_ns * 1e-9
                 self.progress(f"[ros] {self.scenario.name} / {self.plan.label}: {sim:6.1f} / {total_s:g} s simulated "
@@ -417,19 +457,26 @@ class RosRun:
         quiet_since, last_total = time.monotonic(), rec.received
         deadline = time.monotonic() + 10.0
 
-        def complete() -> bool:
-            c = rec.topic_counts()
-            return all(c.get(t, 0) >= self.n for t in PER_CYCLE)
-        while (time.monotonic() - quiet_since < 0.3 or not complete()) and time.monotonic() < deadline:
+        while (time.monotonic() - quiet_since < self.drain_quiet_s or not self._drained()) \
+                and time.monotonic() < deadline:
             self._spin_slice(0.05)
             if rec.received != last_total:
                 quiet_since, last_total = time.monotonic(), rec.received
 
 
 def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_s: float = 60.0,
-                 namespace: str = "/") -> tuple[list[RunTrace], dict[str, Path]]:
-    """All runs of a scenario through the node graph; returns the traces read from the bags."""
-    domain = ensure_isolated_domain()
+                 namespace: str = "/", plant: str = "sim", infos: dict[str, dict[str, Any]] | None = None
+                 ) -> tuple[list[RunTrace], dict[str, Path]]:
+    """All runs of a scenario through the node graph; returns the traces read from the bags.
+
+    ``plant``: ``sim`` starts our plant per run; ``external`` runs against the plant that is
+    already running (:mod:`.ros_external`). ``infos`` (if given) gets each run's facts by label."""
+    run_class: type[RosRun] = RosRun
+    if plant == "external":
+        from .ros_external import ExternalRun
+
+        run_class = ExternalRun
+    domain = ensure_isolated_domain() if plant == "sim" else None  # an external plant is on the user's domain
     try:
         traces: list[RunTrace] = []
         bags: dict[str, Path] = {}
@@ -437,14 +484,17 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
             # No repeat on an incomplete bag: the plant's per-cycle topics keep every
             # sample until the recorder acknowledged it, so a missing cycle is a bug, reported
             # (IncompleteRecordingError), never hidden by running again.
-            run = RosRun(scenario, plan, out_dir / (offline_slug(plan.label)), progress, timeout_s, namespace)
+            run = run_class(scenario, plan, out_dir / (offline_slug(plan.label)), progress, timeout_s, namespace)
             trace, info = run.execute()
+            if infos is not None:
+                infos[plan.label] = info
             progress(f"[ros] {scenario.name} / {plan.label}: {run.n} cycles in {info['wall_s']:.1f} s "
                      f"({info['real_time_factor']:.2f}x real time; start-up and shut-down {info['setup_s']:.1f} s: "
                      f"{_timings_text(info['timings'])}), "
                      f"bag {run.bag_dir}; "
                      f"{info['repeated_states']} re-sent states, commands per cycle "
-                     f"{info['commands_per_cycle_min']}..{info['commands_per_cycle_max']}")
+                     f"{info['commands_per_cycle_min']}..{info['commands_per_cycle_max']}"
+                     + _external_text(info))
             traces.append(trace)
             bags[plan.label] = run.bag_dir
         return traces, bags
@@ -452,6 +502,15 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
         if domain is not None:
             domain.__exit__(None, None, None)
             os.environ.pop("ROS_DOMAIN_ID", None)
+
+
+def _external_text(info: dict[str, Any]) -> str:
+    """What the progress line adds for a run on an external plant."""
+    if "first_cycle" not in info:
+        return ""
+    return (f"; external plant ({info['plant_mode']}), scored from cycle {info['first_cycle']}; cycles without a "
+            f"state {info['cycles_without_state']}, without a reference {info['cycles_without_reference']}, "
+            f"without a command {info['cycles_without_command']}")
 
 
 def _timings_text(t: dict[str, float]) -> str:

@@ -24,7 +24,7 @@ def check_scenario(scenario: Scenario) -> None:
 
 def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Progress,
                  timeout_s: float = 60.0, batch: offline.BatchOptions | None = None,
-                 namespace: str = "/") -> ScenarioResult:
+                 namespace: str = "/", plant: str = "sim") -> ScenarioResult:
     wall: dict[str, float] = {}
     t0 = time.monotonic()
     off = offline.run_offline(scenario, progress)
@@ -35,10 +35,18 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
         from . import ros_runner
 
         t1 = time.monotonic()
+        infos: dict[str, dict] = {}
         ros_traces, bags = ros_runner.run_scenario(scenario, out_dir / "bags" / scenario.name, progress,
-                                                   timeout_s=timeout_s, namespace=namespace)
+                                                   timeout_s=timeout_s, namespace=namespace, plant=plant,
+                                                   infos=infos)
         wall["ros_s"] = time.monotonic() - t1
         result.bags = {label: str(p) for label, p in bags.items()}
+        if plant == "external":
+            result.scores = [score(tr, scenario) for tr in ros_traces]
+            _external_notes(result, infos, off, progress)
+            result.path = "external"
+            result.traces = ros_traces
+            return _offline_parts(result, scenario, progress, batch, wall)
         if scenario.switch.enabled and ros_traces and ros_traces[0].switch_cycles:
             # A live switch lands where the manager puts it (newest cycle + its lead), which is a
             # few cycles after the requested time; the offline path then switches at that cycle.
@@ -59,6 +67,30 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
         result.path = "ros"
         result.traces = ros_traces
     result.scores = [score(tr, scenario) for tr in scored]
+    return _offline_parts(result, scenario, progress, batch, wall)
+
+
+def _external_notes(result: ScenarioResult, infos: dict[str, dict], off: list, progress: Progress) -> None:
+    """What the report says about runs on an external plant instead of the bit-for-bit check."""
+    name = result.scenario.name
+    for sc, o_tr in zip(result.scores, off, strict=True):
+        info = infos.get(sc.label, {})
+        late = sum(info.get("late_plans", {}).values())
+        sc.scalars["late_plans"] = float(late)
+        text = (f"{name} / {sc.label}: external plant ({info.get('plant_mode', '?')}), scored from its cycle "
+                f"{info.get('first_cycle', '?')}; not compared with the offline core bit for bit (another plant "
+                f"gives other numbers): RMSE {sc.scalars['rmse_nm']:.4f} Nm here, "
+                f"{score(o_tr, result.scenario).scalars['rmse_nm']:.4f} Nm offline on the model; cycles without a "
+                f"state {info.get('cycles_without_state', 0)}, "
+                f"without a command {info.get('cycles_without_command', 0)}"
+                + (f"; {late} late plan(s) ran as FL+FF" if info.get("late_plans") else ""))
+        result.notes.append(text)
+        progress(f"[check] {text}")
+
+
+def _offline_parts(result: ScenarioResult, scenario: Scenario, progress: Progress,
+                   batch: offline.BatchOptions | None, wall: dict[str, float]) -> ScenarioResult:
+    """The floors, sweeps and sensitivity a scenario asks for (offline, on the model)."""
     if scenario.floor:
         from .floors import add_ratios, scenario_floors
 
@@ -81,9 +113,9 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
 
 def run_all(scenarios: Sequence[Scenario], out_dir: Path, *, ros: bool, progress: Progress,
             timeout_s: float = 60.0, batch: offline.BatchOptions | None = None,
-            namespace: str = "/") -> list[ScenarioResult]:
+            namespace: str = "/", plant: str = "sim") -> list[ScenarioResult]:
     return [run_scenario(sc, out_dir, ros=ros, progress=progress, timeout_s=timeout_s, batch=batch,
-                         namespace=namespace)
+                         namespace=namespace, plant=plant)
             for sc in scenarios]
 
 

@@ -58,7 +58,8 @@ def score(trace: RunTrace, scenario: Scenario) -> Score:
     profile = M.phase_profile(phase, trace.tau_s, trace.tau_des, ms.phase_bins, stride=stride)
     scalars["rmse_phase_averaged_nm"] = profile.rmse_of_mean
     scalars["max_abs_error_nm"] = float(np.max(np.abs(trace.error))) if trace.n else math.nan
-    scalars["max_abs_command_rad_s"] = float(np.max(np.abs(trace.command))) if trace.n else math.nan
+    # (nanmax: on a plant's wall clock a cycle may have gone without a command)
+    scalars["max_abs_command_rad_s"] = float(np.nanmax(np.abs(trace.command))) if trace.n else math.nan
     step = None
     if ms.step_final_nm != ms.step_initial_nm:
         win = (t >= ms.step_time_s) & (t <= ms.step_time_s + ms.step_window_s)
@@ -80,6 +81,7 @@ def switch_transient(trace: RunTrace, cycle: int, window_s: float = 0.2) -> dict
         return {}
     w = max(1, int(round(window_s / (trace.control_period_ns * 1e-9))))
     du = np.abs(np.diff(trace.command))
+    du = du[np.isfinite(du)]
     before = trace.error[max(0, i - w):i]
     after = trace.error[i:i + w]
     return {

@@ -84,6 +84,12 @@ class RunTrace:
                         controllers=self.controllers,
                         switch_cycles=tuple(c for c in self.switch_cycles if c < n), source=self.source, **kw)
 
+    def rows(self, keep: np.ndarray) -> RunTrace:
+        """The rows where ``keep`` is true (a run on a wall clock whose bag misses some cycles)."""
+        kw = {c: getattr(self, c)[keep] for c in COMPARED}
+        return RunTrace(self.label, self.control_period_ns, self.stamp_ns[keep], active=self.active[keep],
+                        controllers=self.controllers, switch_cycles=self.switch_cycles, source=self.source, **kw)
+
     def save_npz(self, path: str) -> None:
         arrays: dict[str, Any] = {"stamp_ns": self.stamp_ns, "active": self.active, **self.columns()}
         np.savez_compressed(path, **arrays)

@@ -1,0 +1,87 @@
+"""``experiment ... --plant external``: the runner against a plant it did not start.
+
+The "external" plant is a real plant process, our simulator started here by hand (``ros2 run
+jlo_sim plant``), the way a lab starts the hardware bridge before the runner. Two runs (FL, then
+FL+FF) on that one plant: the runner starts the reference and the controllers, enables the drive,
+records a bag without any simulator-only topic, scores it, disables the drive for the next run.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+
+import pytest
+import yaml
+from jlo_controller.experiments.scenario import load_scenario, scenario_path
+from jlo_msgs_py.bag import BagReader
+from jlo_msgs_py.config import to_dict
+from rosutil import REPO, VENV_BIN, ros_env, start_process
+
+from jlo_msgs_py import topics as T
+
+SHORT_S = 1.0
+
+
+def _scenario(out, controllers: tuple[str, ...]) -> str:
+    doc = yaml.safe_load(scenario_path("pulses").read_text())
+    doc["controllers"] = [c for c in doc["controllers"] if c["label"] in controllers]
+    doc["thesis"] = {k: v for k, v in doc.get("thesis", {}).items() if k in controllers}
+    doc["short_duration_s"] = SHORT_S
+    path = out / "pulses.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return str(path)
+
+
+def _plant(out, scenario: str, mode: str) -> subprocess.Popen:
+    values = to_dict(load_scenario(scenario).plant_params())
+    values["node"] = {"mode": mode, "publish_clock": False}
+    params = out / "plant.yaml"
+    params.write_text(yaml.safe_dump({"plant": {"ros__parameters": values}}, sort_keys=False))
+    return start_process([str(VENV_BIN / "ros2"), "run", "jlo_sim", "plant", "--ros-args", "--params-file",
+                          str(params)])
+
+
+def _run_external(out, scenario: str, mode: str) -> tuple[subprocess.CompletedProcess, dict]:
+    plant = _plant(out, scenario, mode)
+    try:
+        cmd = [str(VENV_BIN / "ros2"), "run", "jlo_controller", "experiment", scenario, "--short", "--plant",
+               "external", "-o", str(out), "--timeout", "120"]
+        proc = subprocess.run(cmd, env=ros_env(), cwd=REPO, capture_output=True, text=True, timeout=400)
+    finally:
+        plant.send_signal(signal.SIGINT)
+        plant_out = plant.communicate(timeout=30)[0]
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:] + plant_out[-2000:]
+    data = json.loads((out / "results.json").read_text())
+    return proc, next(s for s in data["scenarios"] if s["name"] == "pulses")
+
+
+@pytest.fixture(scope="module")
+def lockstep(tmp_path_factory: pytest.TempPathFactory) -> tuple[subprocess.CompletedProcess, dict]:
+    out = tmp_path_factory.mktemp("external_lockstep")
+    return _run_external(out, _scenario(out, ("FL", "FL+FF")), "lockstep")
+
+
+@pytest.mark.e2e
+def test_runs_on_an_external_plant_are_scored_and_reported_not_compared(lockstep) -> None:
+    proc, sc = lockstep
+    assert sc["scored_from"] == "external" and sc["agreement"] == {}
+    assert len(sc["notes"]) == 2
+    for note in sc["notes"]:
+        assert "not compared with the offline core bit for bit" in note and "(lockstep)" in note
+        assert "cycles without a state 0, without a command 0" in note, note
+    assert "started no plant (external)" in proc.stdout
+    assert proc.stdout.count("enabling the drive") == 2  # disabled after the first run, enabled again
+    ff, no_ff = (next(c for c in sc["controllers"] if c["label"] == lb) for lb in ("FL+FF", "FL"))
+    # the feedforward's effect (Eq. 5.3) holds on the external plant as on ours
+    assert ff["rmse_between_pulses_nm"] < 0.5 * no_ff["rmse_between_pulses_nm"]
+    firsts = []
+    for label, bag in sc["bags"].items():
+        with BagReader(bag) as b:
+            assert not any(t in b.topics for t in T.SIM_ONLY), (label, sorted(b.topics))
+            assert b.topics[T.STATE].message_count >= SHORT_S * 1000
+        firsts.append(int(next(ln for ln in proc.stdout.splitlines()
+                               if f"/ {label}:" in ln and "scored from cycle" in ln)
+                          .split("scored from cycle ")[1].split(";")[0]))
+    assert firsts[1] > firsts[0] + SHORT_S * 1000  # the second run went on where the plant was
