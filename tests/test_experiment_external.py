@@ -24,9 +24,10 @@ from jlo_msgs_py import topics as T
 SHORT_S = 1.0
 
 
-def _scenario(out, controllers: tuple[str, ...]) -> str:
+def _scenario(out, controllers: tuple[str, ...], extra: dict | None = None) -> str:
     doc = yaml.safe_load(scenario_path("pulses").read_text())
     doc["controllers"] = [c for c in doc["controllers"] if c["label"] in controllers]
+    doc.update(extra or {})
     doc["thesis"] = {k: v for k, v in doc.get("thesis", {}).items() if k in controllers}
     doc["short_duration_s"] = SHORT_S
     path = out / "pulses.yaml"
@@ -36,7 +37,11 @@ def _scenario(out, controllers: tuple[str, ...]) -> str:
 
 def _plant(out, scenario: str, mode: str) -> subprocess.Popen:
     values = to_dict(load_scenario(scenario).plant_params())
-    values["node"] = {"mode": mode, "publish_clock": False}
+    # (realtime_priority 0: no SCHED_FIFO plant on the machine the tests share)
+    values["node"] = {"mode": mode, "publish_clock": False, "realtime_priority": 0}
+    # realtime on the loaded 2-core test machine: a controller process that stalls for 100 ms must
+    # not fault the drive mid-run (the runner would refuse that run)
+    values["drive"] = {"watchdog_cycles": 5000}
     params = out / "plant.yaml"
     params.write_text(yaml.safe_dump({"plant": {"ros__parameters": values}}, sort_keys=False))
     return start_process([str(VENV_BIN / "ros2"), "run", "jlo_sim", "plant", "--ros-args", "--params-file",
@@ -72,7 +77,10 @@ def test_runs_on_an_external_plant_are_scored_and_reported_not_compared(lockstep
         assert "not compared with the offline core bit for bit" in note and "(lockstep)" in note
         assert "cycles without a state 0, without a command 0" in note, note
     assert "started no plant (external)" in proc.stdout
-    assert proc.stdout.count("enabling the drive") == 2  # disabled after the first run, enabled again
+    # each run finds the drive disabled: at the plant's start, and after the first run (the runner
+    # disabled it before it stopped that run's controller, so its watchdog did not fault it)
+    starts = [ln for ln in proc.stdout.splitlines() if ": external plant on /jlo/state, mode lockstep" in ln]
+    assert len(starts) == 2 and all(ln.endswith("drive disabled") for ln in starts), starts
     ff, no_ff = (next(c for c in sc["controllers"] if c["label"] == lb) for lb in ("FL+FF", "FL"))
     # the feedforward's effect (Eq. 5.3) holds on the external plant as on ours
     assert ff["rmse_between_pulses_nm"] < 0.5 * no_ff["rmse_between_pulses_nm"]
@@ -85,3 +93,16 @@ def test_runs_on_an_external_plant_are_scored_and_reported_not_compared(lockstep
                                if f"/ {label}:" in ln and "scored from cycle" in ln)
                           .split("scored from cycle ")[1].split(";")[0]))
     assert firsts[1] > firsts[0] + SHORT_S * 1000  # the second run went on where the plant was
+
+
+@pytest.mark.e2e
+def test_a_run_on_a_realtime_plant_is_scored_from_where_the_plant_is(tmp_path) -> None:
+    # our plant on its wall clock: it runs from its start, the run is scored from the first commanded
+    # cycle after the enable, cycles it missed are counted, not fatal
+    proc, sc = _run_external(tmp_path, _scenario(tmp_path, ("FL+FF",)), "realtime")
+    (note,) = sc["notes"]
+    assert "external plant (realtime)" in note, note
+    first = int(note.split("scored from its cycle ")[1].split(";")[0])
+    assert first > 0  # the plant was already running
+    (ctrl,) = sc["controllers"]
+    assert ctrl["rmse_nm"] is not None and ctrl["late_plans"] == 0.0

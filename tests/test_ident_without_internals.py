@@ -21,7 +21,7 @@ from jlo_ident.identify import geometry_of
 from jlo_ident.offline import simulate
 from jlo_ident.params_io import plant_params_from
 from jlo_ident.rundata import load_run
-from jlo_sim.core.params import DEFAULT_PARAMS_FILE
+from jlo_sim.core.plant import DEFAULT_PARAMS_FILE
 from test_ident_roundtrip import NOISE, plant_file
 
 from jlo_ident import identify_main

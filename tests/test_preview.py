@@ -58,16 +58,19 @@ def test_preview_plans_ahead_and_beats_fl_ff_on_a_pulse() -> None:
     assert _sse(pv) < 0.5 * _sse(fl)
 
 
-def _lockstep(ctx, horizon_cycles: int):
+def _lockstep(ctx, horizon_cycles: int, params: dict | None = None, extra=(), until=None):
     plant = plant_node(ctx, {"node.max_cycles": N})
     ref = ReferenceNode(context=ctx, parameter_overrides=overrides(
         {"pulses.first_pulse_start_s": FIRST, "node.horizon_cycles": horizon_cycles}))
-    ctrl = ControllerNode("preview", context=ctx)
+    ctrl = ControllerNode("preview", context=ctx, parameter_overrides=overrides(params or {}))
     rec = CycleRecorder(ctx)
     assert ctrl.autostart()
-    with running(ctx, plant, ref, ctrl, rec.node) as run:
+    with running(ctx, plant, ref, ctrl, rec.node, *extra) as run:
         assert spin_until(run.ex, lambda: plant.finished, 120.0), f"plant stopped at cycle {plant.plant.cycle}"
         assert spin_until(run.ex, lambda: rec.has_cycles(N), 20.0), "the recorder missed the last cycles"
+        ctrl.trigger_deactivate()  # publishes the final counters
+        if until is not None:
+            assert spin_until(run.ex, until, 10.0), "the node's final /diagnostics did not come"
     sources, commands = rec.single_commands(N)
     return ctrl, rec, commands
 
@@ -154,3 +157,25 @@ def test_a_late_plan_falls_back_to_fl_ff_and_is_counted_instead_of_blocking_the_
     waited = Preview()
     simulate(Plant(PlantParams()), waited, ref, n, horizon=lambda k: ahead[k:k + H])
     assert waited.late_plans == 0 and waited.plans >= 3
+
+
+def test_the_node_counts_late_plans_on_diagnostics_and_does_not_wait_for_them(ros_context) -> None:
+    # plan_delay_cycles = 2: the plan is due 2 cycles after it is made (well under a millisecond of
+    # this in-process loop), a plan costs several: with late_plan fall_back the node drops it
+    # instead of waiting, the pulse runs as FL+FF, and /diagnostics says so
+    from diagnostic_msgs.msg import DiagnosticArray
+    from jlo_controller.ros_common import qos_profile
+    from rclpy.node import Node
+
+    seen: list[dict[str, str]] = []
+    watcher = Node("diag_watcher", context=ros_context)
+    watcher.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, lambda m: seen.extend(
+        {kv.key: kv.value for kv in st.values} for st in m.status if st.name == "jlo_controller/preview"),
+        qos_profile(topics.spec(topics.DIAGNOSTICS).qos))
+    ctrl, rec, commands = _lockstep(ros_context, H, {"late_plan": "fall_back", "plan_delay_cycles": 2},
+                                    extra=(watcher,), until=lambda: any(int(v["commands_sent"]) == N for v in seen))
+    assert seen and int(seen[-1]["late_plans"]) >= 1, seen
+    assert int(seen[-1]["commands_sent"]) == N
+    if int(seen[-1]["plans"]) == 0:  # (a worker that won the race applies its plan instead)
+        fl = simulate(Plant(PlantParams()), FeedbackLinearizing(), _reference(), N)
+        assert np.array_equal(commands, fl.commands)

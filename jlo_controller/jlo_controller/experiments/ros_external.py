@@ -49,6 +49,13 @@ EXTERNAL_TAIL_CYCLES = 50
 MODE_WAIT_S = 2.5  # how long to listen for the plant's /diagnostics (its mode) before assuming realtime
 
 
+def progress_text(info: dict[str, Any]) -> str:
+    """What a run's last progress line adds on an external plant."""
+    return (f"; external plant ({info['plant_mode']}), scored from cycle {info['first_cycle']}; cycles without a "
+            f"state {info['cycles_without_state']}, without a reference {info['cycles_without_reference']}, "
+            f"without a command {info['cycles_without_command']}")
+
+
 def check_external(scenario: Any) -> None:
     """Refuse (one line) a scenario that needs what only our simulator has."""
     if not scenario.ros:
@@ -160,6 +167,9 @@ class ExternalRun(RosRun):
 
     # ---- following, reading -----------------------------------------------------------------
     def _plant_finished(self) -> bool:
+        if self.drive.get("state") != "enabled":  # a fault, or disabled by someone else: not the scenario
+            raise RunError(f"the drive left 'enabled' during the run: {self.drive.get('state')} "
+                           f"({self.drive.get('fault_reason', '')}: {self.drive.get('fault_detail', '')})")
         count = self.recorder.topic_counts().get(T.STATE, 0)
         return count - self._count_at_enable >= self.n + EXTERNAL_TAIL_CYCLES
 

@@ -472,10 +472,11 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
     ``plant``: ``sim`` starts our plant per run; ``external`` runs against the plant that is
     already running (:mod:`.ros_external`). ``infos`` (if given) gets each run's facts by label."""
     run_class: type[RosRun] = RosRun
+    extra: Callable[[dict[str, Any]], str] = lambda _info: ""
     if plant == "external":
-        from .ros_external import ExternalRun
+        from .ros_external import ExternalRun, progress_text
 
-        run_class = ExternalRun
+        run_class, extra = ExternalRun, progress_text
     domain = ensure_isolated_domain() if plant == "sim" else None  # an external plant is on the user's domain
     try:
         traces: list[RunTrace] = []
@@ -494,7 +495,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
                      f"bag {run.bag_dir}; "
                      f"{info['repeated_states']} re-sent states, commands per cycle "
                      f"{info['commands_per_cycle_min']}..{info['commands_per_cycle_max']}"
-                     + _external_text(info))
+                     + extra(info))
             traces.append(trace)
             bags[plan.label] = run.bag_dir
         return traces, bags
@@ -502,15 +503,6 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
         if domain is not None:
             domain.__exit__(None, None, None)
             os.environ.pop("ROS_DOMAIN_ID", None)
-
-
-def _external_text(info: dict[str, Any]) -> str:
-    """What the progress line adds for a run on an external plant."""
-    if "first_cycle" not in info:
-        return ""
-    return (f"; external plant ({info['plant_mode']}), scored from cycle {info['first_cycle']}; cycles without a "
-            f"state {info['cycles_without_state']}, without a reference {info['cycles_without_reference']}, "
-            f"without a command {info['cycles_without_command']}")
 
 
 def _timings_text(t: dict[str, float]) -> str:
