@@ -106,3 +106,16 @@ def test_a_run_on_a_realtime_plant_is_scored_from_where_the_plant_is(tmp_path) -
     assert first > 0  # the plant was already running
     (ctrl,) = sc["controllers"]
     assert ctrl["rmse_nm"] is not None and ctrl["late_plans"] == 0.0
+
+
+def test_rows_a_wall_clock_plant_missed_are_gaps_not_errors() -> None:
+    import numpy as np
+    from jlo_controller.experiments import bagtrace
+
+    stamps = np.array([10, 11, 11, 13]) * 1_000_000  # cycle 12 missing; a window from cycle 10
+    vals = np.array([[0.0], [1.0], [1.0], [3.0]])
+    out, counts = bagtrace._by_cycle("/jlo/command", stamps, vals, 1_000_000, 4, k0=10, gaps_allowed=True)
+    assert counts.tolist() == [1, 2, 0, 1]
+    assert out[[0, 1, 3], 0].tolist() == [0.0, 1.0, 3.0] and np.isnan(out[2, 0])
+    with pytest.raises(bagtrace.IncompleteRecordingError, match="cycle 12"):
+        bagtrace._by_cycle("/jlo/command", stamps, vals, 1_000_000, 4, k0=10)
