@@ -22,7 +22,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'ros2 = jlo_msgs_py.cli.main:main'
+            'ros2 = jlo_msgs_py.cli.main:main',
+            'foxglove_bridge = jlo_msgs_py.foxglove.main:main',
         ],
     },
 )

@@ -3,6 +3,7 @@
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$repo/scripts/setup.sh"
+"$repo/scripts/foxglove_client.sh"  # the official Foxglove client of the bridge's tests (npm ci)
 cd "$repo"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 exec "$repo/.venv/bin/python" -m pytest tests "$@"

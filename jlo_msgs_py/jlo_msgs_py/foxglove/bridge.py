@@ -1,0 +1,354 @@
+"""The Foxglove bridge node: the ROS graph as channels of a foxglove-sdk WebSocket server.
+
+* **Topics.** Every ``discovery_period_s`` the node reads the graph. Each topic in its namespace
+  (and below; every topic when the namespace is ``/``) with one type whose ``.msg`` definition is
+  installed becomes a channel: message encoding ``cdr``, schema encoding ``ros2msg``, schema name
+  the ROS type (``sensor_msgs/msg/JointState``), schema data the full definition
+  (:mod:`.msgdefs`). A topic that disappears is unadvertised.
+* **Only what is watched costs.** The ROS subscription of a channel exists only while at least
+  one client is subscribed to it (the server's ``on_subscribe`` / ``on_unsubscribe``); with nobody
+  watching the bridge has no subscription on the stack's topics at all.
+* **Bytes as they come.** Subscriptions are ``raw=True``: the CDR bytes DDS delivered are what the
+  client gets, never deserialized or re-serialized. QoS: best effort, keep-last
+  ``subscription_depth``, so a slow bridge never makes a reliable keep-all publisher of the
+  lock-step loop wait; topics whose publishers are all transient-local (latched: drive status,
+  active controller, events) are subscribed reliable + transient-local so the last value arrives.
+* **Two bounded queues, oldest dropped.** A callback only appends ``(channel, bytes, time)`` to the
+  bridge's send queue (``send_queue_messages``; full -> the oldest is dropped and counted) and
+  returns; a sender thread hands the messages to the server, whose per-client outbox
+  (``client_queue_messages``, foxglove-sdk's ``message_backlog_size``) drops a slow client's oldest
+  messages without waiting. Neither the callbacks nor the loop ever wait for a browser.
+* **Log time**: the ROS clock of the bridge (with ``use_sim_time``: the last /clock; else wall).
+* **Counters** (``stats()``, and 1 Hz on ``diagnostics``): messages taken from ROS, handed to the
+  server, dropped from the send queue; clients; subscribed topics.
+
+Services, parameters, the connection graph and the time capability are :mod:`.capabilities`.
+"""
+
+from __future__ import annotations
+
+import collections
+import functools
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import foxglove
+from foxglove.websocket import Capability, ChannelView, Client
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ..callbacks import shutdown_safe
+from ..cli.common import CliError, get_type
+from ..config import load
+from ..ros_params import NODE_KWARGS, declare_schema, schema_names, take_overrides
+from ..topics import DIAGNOSTICS, is_hidden
+from . import msgdefs
+from .capabilities import Capabilities
+from .params import NODE_NAME, BridgeParams, is_loopback
+
+
+@dataclass
+class TopicChannel:
+    """A served topic: its channel, and its ROS subscription while a client watches it."""
+
+    topic: str
+    msgtype: str
+    channel: Any
+    clients: int = 0
+    subscription: Any = None
+    received: int = 0
+
+
+@dataclass
+class Stats:
+    received: int = 0  # messages the ROS callbacks took
+    forwarded: int = 0  # handed to the server
+    dropped: int = 0  # dropped from the bridge's full send queue (the oldest)
+    clients: int = 0
+    subscribed: list[str] = field(default_factory=list)
+
+
+class _SendQueue:
+    """Bounded FIFO between the ROS callbacks and the sender thread; full -> drop the oldest."""
+
+    def __init__(self, maxlen: int) -> None:
+        self._q: collections.deque[tuple[Any, bytes, int]] = collections.deque()
+        self._maxlen = maxlen
+        self._cv = threading.Condition()
+        self.dropped = 0
+        self.closed = False
+
+    def put(self, item: tuple[Any, bytes, int]) -> None:
+        with self._cv:
+            if len(self._q) >= self._maxlen:
+                self._q.popleft()
+                self.dropped += 1
+            self._q.append(item)
+            if len(self._q) == 1:
+                self._cv.notify()
+
+    def take_all(self, timeout_s: float) -> list[tuple[Any, bytes, int]]:
+        with self._cv:
+            if not self._q and not self.closed:
+                self._cv.wait(timeout_s)
+            items = list(self._q)
+            self._q.clear()
+            return items
+
+    def close(self) -> None:
+        with self._cv:
+            self.closed = True
+            self._cv.notify()
+
+
+class FoxgloveBridge(Node):
+    """See the module docstring. Raises ParameterError on a bad parameter and RuntimeError when
+    the server cannot listen (address in use ...)."""
+
+    def __init__(self, *, context: Any = None, cli_args: list[str] | None = None,
+                 parameter_overrides: list[Any] | None = None, namespace: str | None = None,
+                 use_global_arguments: bool = True) -> None:
+        super().__init__(NODE_NAME, context=context, cli_args=cli_args, namespace=namespace,
+                         parameter_overrides=parameter_overrides, use_global_arguments=use_global_arguments,
+                         **NODE_KWARGS)
+        self.server: Any = None
+        self._queue: _SendQueue | None = None
+        self._sender: threading.Thread | None = None
+        try:
+            over = take_overrides(self, schema_names(BridgeParams), argv=None if use_global_arguments else [],
+                                  cli_args=cli_args)
+            self.params: BridgeParams = load(BridgeParams, over)
+            declare_schema(self, self.params, read_only=True)
+            self._start()
+        except BaseException:
+            self.close()
+            raise
+
+    # ---- start / stop ---------------------------------------------------------------------
+    def _start(self) -> None:
+        p = self.params
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._ros_clock = self.get_clock()
+        self._ops: collections.deque[Any] = collections.deque()  # work for the executor thread
+        self._lock = threading.Lock()
+        self.topics: dict[str, TopicChannel] = {}
+        self._by_id: dict[int, TopicChannel] = {}
+        self._skipped: set[str] = set()
+        self._watchers: dict[int, set[int]] = {}  # client id -> the channels it is subscribed to
+        self.received = 0
+        self.forwarded = 0
+        self._queue = _SendQueue(p.send_queue_messages)
+        self.context_fx = foxglove.Context()
+        self.caps = Capabilities(self, p)
+        caps = [Capability.Services, Capability.Parameters, Capability.ConnectionGraph]
+        if self.sim_time:
+            caps.append(Capability.Time)
+        try:
+            self.server = foxglove.start_server(
+                name=f"jlo {self.get_fully_qualified_name()}", host=p.address, port=p.port, capabilities=caps,
+                server_listener=_Listener(self), supported_encodings=["cdr"], context=self.context_fx,
+                message_backlog_size=p.client_queue_messages)
+        except Exception as exc:  # noqa: BLE001 - the SDK's error for a port in use, a bad address
+            raise RuntimeError(f"cannot serve on {p.address}:{p.port}: {str(exc).splitlines()[0]}") from None
+        self.caps.attach(self.server)
+        self._sender = threading.Thread(target=self._send_loop, name="foxglove-sender", daemon=True)
+        self._sender.start()
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        ctx = self.context
+        self.create_timer(p.discovery_period_s, shutdown_safe(ctx, self.discover))
+        self.create_timer(0.02, shutdown_safe(ctx, self._run_ops))
+        self.create_timer(1.0, shutdown_safe(ctx, self._publish_diagnostics))
+        if self.sim_time:
+            self.caps.start_clock()
+        self.discover()
+        url = f"ws://{p.address}:{self.server.port}"
+        self.get_logger().info(f"serving {self.get_namespace()} on {url} (subprotocol foxglove.sdk.v1; "
+                               f"{len(self.topics)} topic(s) now{', sim time from /clock' if self.sim_time else ''})")
+        if not is_loopback(p.address):
+            self.get_logger().warning(f"address {p.address} is not a loopback address: every host that reaches "
+                                      f"port {self.server.port} can watch the stack, call its services and set "
+                                      "its parameters")
+
+    @property
+    def port(self) -> int:
+        return int(self.server.port)
+
+    def close(self) -> None:
+        """Stop the server and the sender thread, then destroy the node (idempotent)."""
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+        if self._queue is not None:
+            self._queue.close()
+        if self._sender is not None:
+            self._sender.join(timeout=5.0)
+            self._sender = None
+        self.destroy_node()
+
+    # ---- discovery (executor thread) ---------------------------------------------------------
+    def in_scope(self, name: str) -> bool:
+        ns = self.get_namespace()
+        if not self.params.include_hidden and is_hidden(name):
+            return False
+        return ns == "/" or name == ns or name.startswith(ns + "/")
+
+    def discover(self) -> None:
+        graph = dict(self.get_topic_names_and_types())
+        for topic, types in graph.items():
+            if not self.in_scope(topic) or topic in self._skipped:
+                continue
+            tc = self.topics.get(topic)
+            if tc is not None and [tc.msgtype] == types:
+                continue
+            if tc is not None:  # the type changed: advertise it anew
+                self._remove(tc)
+            if len(types) != 1:
+                self._skip(topic, f"publishers disagree on the type ({', '.join(types)})")
+                continue
+            self._add(topic, types[0])
+        for topic in [t for t in self.topics if t not in graph]:
+            self._remove(self.topics[topic])
+        self.caps.refresh()
+
+    def _skip(self, topic: str, why: str) -> None:
+        self._skipped.add(topic)
+        self.get_logger().warning(f"not serving {topic}: {why}")
+
+    def _add(self, topic: str, msgtype: str) -> None:
+        try:
+            definition = msgdefs.message_definition(msgtype)
+            get_type(msgtype)
+        except (msgdefs.DefinitionError, CliError) as exc:
+            self._skip(topic, str(exc))
+            return
+        schema = foxglove.Schema(name=msgtype, encoding="ros2msg", data=definition.encode())
+        ch = foxglove.Channel(topic, schema=schema, message_encoding="cdr", context=self.context_fx)
+        tc = TopicChannel(topic, msgtype, ch)
+        with self._lock:
+            self.topics[topic] = tc
+            self._by_id[ch.id()] = tc
+
+    def _remove(self, tc: TopicChannel) -> None:
+        with self._lock:
+            self.topics.pop(tc.topic, None)
+            self._by_id.pop(tc.channel.id(), None)
+        self._unsubscribe(tc)
+        tc.channel.close()
+
+    # ---- subscriptions on demand -------------------------------------------------------------
+    def _run_ops(self) -> None:
+        while self._ops:
+            self._ops.popleft()()
+
+    def call_soon(self, fn: Any) -> None:
+        """Run ``fn`` in the executor thread (the server's callbacks come from its own threads)."""
+        self._ops.append(fn)
+
+    def client_subscribed(self, channel_id: int) -> None:
+        with self._lock:
+            tc = self._by_id.get(channel_id)
+            if tc is None:
+                return
+            tc.clients += 1
+            first = tc.clients == 1
+        if first:
+            self.call_soon(functools.partial(self._subscribe, tc))
+
+    def client_unsubscribed(self, channel_id: int) -> None:
+        with self._lock:
+            tc = self._by_id.get(channel_id)
+            if tc is None or tc.clients == 0:
+                return
+            tc.clients -= 1
+            last = tc.clients == 0
+        if last:
+            self.call_soon(functools.partial(self._unsubscribe, tc))
+
+    def _subscribe(self, tc: TopicChannel) -> None:
+        if tc.subscription is not None or tc.clients == 0 or self.topics.get(tc.topic) is not tc:
+            return
+        pubs = self.get_publishers_info_by_topic(tc.topic)
+        latched = bool(pubs) and all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
+        reliable = latched and all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.params.subscription_depth,
+                         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        tc.subscription = self.create_subscription(get_type(tc.msgtype), tc.topic,
+                                                   functools.partial(self._on_message, tc), qos, raw=True)
+
+    def _unsubscribe(self, tc: TopicChannel) -> None:
+        if tc.subscription is not None and tc.clients == 0:
+            self.destroy_subscription(tc.subscription)
+            tc.subscription = None
+
+    # ---- the data path -----------------------------------------------------------------------
+    def _on_message(self, tc: TopicChannel, data: bytes) -> None:
+        tc.received += 1
+        self.received += 1
+        t = self._ros_clock.now().nanoseconds if self.sim_time else time.time_ns()
+        assert self._queue is not None
+        self._queue.put((tc.channel, data, t))
+
+    def _send_loop(self) -> None:
+        q = self._queue
+        assert q is not None
+        while not q.closed:
+            for ch, data, t in q.take_all(0.2):
+                ch.log(data, log_time=t)
+                self.forwarded += 1
+
+    def stats(self) -> Stats:
+        with self._lock:
+            subscribed = sorted(t for t, tc in self.topics.items() if tc.subscription is not None)
+        return Stats(self.received, self.forwarded, self._queue.dropped if self._queue else 0,
+                     len(self._watchers), subscribed)
+
+    def _publish_diagnostics(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        s = self.stats()
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.get_fully_qualified_name()}: websocket",
+                              hardware_id="foxglove",
+                              message=f"{s.clients} client(s), {len(s.subscribed)} topic(s) watched")
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in (
+            ("port", self.port), ("clients", s.clients), ("received", s.received), ("forwarded", s.forwarded),
+            ("dropped_send_queue", s.dropped), ("subscribed_topics", ",".join(s.subscribed)))]
+        msg = DiagnosticArray(status=[st])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(msg)
+
+
+class _Listener:
+    """The server's callbacks (its threads) -> the bridge."""
+
+    def __init__(self, bridge: FoxgloveBridge) -> None:
+        self.b = bridge
+
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
+        with self.b._lock:
+            self.b._watchers.setdefault(client.id, set()).add(channel.id)
+        self.b.client_subscribed(channel.id)
+
+    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:  # also on a disconnect
+        with self.b._lock:
+            chans = self.b._watchers.get(client.id, set())
+            chans.discard(channel.id)
+            if not chans:
+                self.b._watchers.pop(client.id, None)
+        self.b.client_unsubscribed(channel.id)
+
+    def on_get_parameters(self, client: Client, param_names: list[str], request_id: str | None = None) -> list[Any]:
+        return self.b.caps.get_parameters(param_names)
+
+    def on_set_parameters(self, client: Client, parameters: list[Any], request_id: str | None = None) -> list[Any]:
+        return self.b.caps.set_parameters(parameters)
+
+    def on_connection_graph_subscribe(self) -> None:
+        self.b.caps.graph_wanted = True
+
+    def on_connection_graph_unsubscribe(self) -> None:
+        self.b.caps.graph_wanted = False
