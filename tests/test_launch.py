@@ -47,7 +47,7 @@ def test_bilateral_plan_is_two_namespaced_stacks_with_one_clock() -> None:
     managers = [n for n in plan.nodes if n.exec == "manager"]
     assert all("initial_controller:=pd_star" in m.ros_args for m in managers)
     assert [a.name for a in plan.arguments] == ["left_controller", "right_controller", "plant_params",
-                                                "reference_shape"]
+                                                "reference_shape", "foxglove", "foxglove_port"]
 
 
 def test_stack_plan_without_namespace_and_with_arguments() -> None:
@@ -75,6 +75,18 @@ def test_stack_plan_with_the_preview_controller_publishes_the_horizon() -> None:
     plain = lp.parse(LAUNCH_DIR / "stack.launch.xml", find_share=find_share)
     assert "/preview" not in [n.full_name for n in plain.nodes]
     assert "node.horizon_cycles:=0" in plain.nodes[1].ros_args
+
+
+def test_foxglove_true_adds_one_bridge_per_launch() -> None:
+    stack = lp.parse(LAUNCH_DIR / "stack.launch.xml", {"namespace": "left", "foxglove": "true"},
+                     find_share=find_share)
+    bridges = [n for n in stack.nodes if n.exec == "foxglove_bridge"]
+    assert [(b.pkg, b.full_name) for b in bridges] == [("jlo_msgs_py", "/left/foxglove_bridge")]
+    assert "use_sim_time:=true" in bridges[0].ros_args and "port:=8765" in bridges[0].ros_args
+    both = lp.parse(LAUNCH_DIR / "bilateral.launch.xml", {"foxglove": "true"}, find_share=find_share)
+    assert [n.full_name for n in both.nodes if n.exec == "foxglove_bridge"] == ["/foxglove_bridge"]  # sees both
+    assert not [n for n in lp.parse(LAUNCH_DIR / "stack.launch.xml", find_share=find_share).nodes
+                if n.exec == "foxglove_bridge"]
 
 
 def test_if_unless_and_equals(tmp_path: Path) -> None:

@@ -28,6 +28,7 @@ ROSDEP_KEYS: dict[str, str | None] = {
     "lz4": None,  # only to read lz4-compressed bags of other recorders, imported on demand
     "dask": None,  # (experiments.batch, dask.distributed): no key in rosdistro (checked)
     "pyads": None,  # jlo_hw (the ADS client and the emulator's server): no key in rosdistro, pip (pinned)
+    "foxglove": None,  # foxglove-sdk (the live view's server, jlo_msgs_py.foxglove): no key in rosdistro
     "ros2cli": None,  # optional: the `ros2` front hands over to it when it is importable
 }
 ROS_PACKAGES = {"rclpy", "sensor_msgs", "std_msgs", "std_srvs", "diagnostic_msgs", "rosgraph_msgs",

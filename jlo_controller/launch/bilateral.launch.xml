@@ -4,6 +4,7 @@
   Nothing is shared but /clock, which only the left plant publishes.
 
     ros2 launch jlo_controller bilateral.launch.xml
+    ros2 launch jlo_controller bilateral.launch.xml foxglove:=true   (one live view of both sides)
     ros2 run jlo_controller switch feedback_linearizing (option namespace /left): changes the left one only
 -->
 <launch>
@@ -12,6 +13,9 @@
   <arg name="plant_params" default="$(find-pkg-share jlo_sim)/config/plant.yaml"
        description="params file of both plants (sections keyed /**/plant:, /left/plant: or /right/plant:)"/>
   <arg name="reference_shape" default="trapezoid_pulses" description="torque reference of both stacks"/>
+  <arg name="foxglove" default="false"
+       description="also start one Foxglove bridge for both sides (/left/... and /right/... on ws://127.0.0.1:foxglove_port)"/>
+  <arg name="foxglove_port" default="8765" description="port of the Foxglove bridge"/>
 
   <group>
     <include file="$(find-pkg-share jlo_controller)/launch/stack.launch.xml">
@@ -20,6 +24,7 @@
       <arg name="plant_params" value="$(var plant_params)"/>
       <arg name="reference_shape" value="$(var reference_shape)"/>
       <arg name="publish_clock" value="true"/>
+      <arg name="foxglove" value="false"/>
     </include>
   </group>
   <group>
@@ -29,6 +34,11 @@
       <arg name="plant_params" value="$(var plant_params)"/>
       <arg name="reference_shape" value="$(var reference_shape)"/>
       <arg name="publish_clock" value="false"/>
+      <arg name="foxglove" value="false"/>
     </include>
   </group>
+  <node pkg="jlo_msgs_py" exec="foxglove_bridge" name="foxglove_bridge" if="$(var foxglove)">
+    <param name="port" value="$(var foxglove_port)"/>
+    <param name="use_sim_time" value="true"/>
+  </node>
 </launch>

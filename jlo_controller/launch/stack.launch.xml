@@ -8,6 +8,7 @@
     ros2 launch jlo_controller stack.launch.xml
     ros2 launch jlo_controller stack.launch.xml namespace:=left controller:=feedback_linearizing
     ros2 launch jlo_controller stack.launch.xml controller:=preview
+    ros2 launch jlo_controller stack.launch.xml foxglove:=true   (+ the live view on ws://127.0.0.1:8765)
 
   Every topic and service is relative (jlo/state ...), so under namespace:=left the stack is
   /left/jlo/state, /left/pd_star, /left/jlo_manager ... ; switch with
@@ -24,6 +25,9 @@
   <arg name="publish_clock" default="true" description="the plant publishes /clock (only one plant of a graph may)"/>
   <arg name="horizon_cycles" default="250"
        description="with controller:=preview: cycles of jlo/reference/horizon the reference publishes"/>
+  <arg name="foxglove" default="false"
+       description="also start the Foxglove bridge (ws://127.0.0.1:foxglove_port, the stack's namespace; docs/foxglove.md)"/>
+  <arg name="foxglove_port" default="8765" description="port of the Foxglove bridge"/>
   <let name="preview" value="$(equals $(var controller) preview)"/>
   <let name="controllers" value="[pd_star, feedback_linearizing]"/>
   <let name="controllers" value="[pd_star, feedback_linearizing, preview]" if="$(var preview)"/>
@@ -53,6 +57,10 @@
     <node pkg="jlo_controller" exec="manager" name="jlo_manager">
       <param name="controllers" value="$(var controllers)"/>
       <param name="initial_controller" value="$(var controller)"/>
+    </node>
+    <node pkg="jlo_msgs_py" exec="foxglove_bridge" name="foxglove_bridge" if="$(var foxglove)">
+      <param name="port" value="$(var foxglove_port)"/>
+      <param name="use_sim_time" value="$(var publish_clock)"/>
     </node>
   </group>
 </launch>

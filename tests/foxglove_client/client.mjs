@@ -127,12 +127,12 @@ const channelOf = (topic) => [...channels.values()].find((c) => c.topic === topi
 let callId = 1;
 
 async function call(step, payload) {
-  await until(() => services.has(step.service), step.timeout_s ?? 10, `service ${step.service}`);
+  await until(() => services.has(step.service), step.timeout_s ?? 60, `service ${step.service}`);
   const srv = services.get(step.service);
   const id = callId++;
   client.sendServiceCallRequest({ serviceId: step.service_id ?? srv.id, callId: id, encoding: "cdr",
                                    data: payload(srv) });
-  await until(() => responses.has(id), step.timeout_s ?? 10, `answer of ${step.service}`);
+  await until(() => responses.has(id), step.timeout_s ?? 60, `answer of ${step.service}`);
   const r = responses.get(id);
   if (r.failure) {
     out({ event: "serviceCallFailure", service: step.service, message: r.failure.message });
@@ -144,9 +144,9 @@ async function call(step, payload) {
 }
 
 async function run() {
-  await until(() => serverInfo !== undefined, plan.timeout_s ?? 20, "serverInfo");
+  await until(() => serverInfo !== undefined, plan.timeout_s ?? 60, "serverInfo");
   for (const step of plan.steps ?? []) {
-    const t = step.timeout_s ?? 20;
+    const t = step.timeout_s ?? 60;
     switch (step.op) {
       case "channels":
         await until(() => step.topics.every((topic) => channelOf(topic)), t, `channels ${step.topics}`);

@@ -59,6 +59,23 @@ class Proc:
         return self.popen.returncode
 
 
+def start_foxglove_bridge(out_dir: Path, port: int, namespace: str = "/") -> Proc:
+    """``ros2 run jlo_msgs_py foxglove_bridge`` on ``port`` with sim time, in the experiment's
+    domain and namespace, guarded (it ends with this process); log ``out_dir/foxglove_bridge.log``."""
+    from jlo_msgs_py.child_guard import guarded
+
+    cmd = [ros2_executable(), "run", "jlo_msgs_py", "foxglove_bridge", "--ros-args", "-p", f"port:={port}",
+           "-p", "use_sim_time:=true"]
+    if namespace != "/":
+        cmd += ["-r", f"__ns:={namespace}"]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    log_path = out_dir / "foxglove_bridge.log"
+    log = log_path.open("w")
+    popen = subprocess.Popen(guarded(cmd), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                             env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    return Proc("foxglove_bridge", popen, log_path, log)
+
+
 def write_params(path: Path, node_name: str, values: dict[str, Any], namespace: str = "/") -> Path:
     """A params file for one node, keyed by its fully qualified name (a bare ``plant`` key would
     not apply to ``/left/plant``)."""

@@ -159,9 +159,9 @@ class FoxgloveBridge(Node):
 
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         ctx = self.context
-        self.create_timer(p.discovery_period_s, shutdown_safe(ctx, self.discover))
-        self.create_timer(0.02, shutdown_safe(ctx, self._run_ops))
-        self.create_timer(1.0, shutdown_safe(ctx, self._publish_diagnostics))
+        self.every(p.discovery_period_s, shutdown_safe(ctx, self.discover))
+        self.every(0.02, shutdown_safe(ctx, self._run_ops))
+        self.every(1.0, shutdown_safe(ctx, self._publish_diagnostics))
         if self.sim_time:
             self.caps.start_clock()
         self.discover()
@@ -172,6 +172,13 @@ class FoxgloveBridge(Node):
             self.get_logger().warning(f"address {p.address} is not a loopback address: every host that reaches "
                                       f"port {self.server.port} can watch the stack, call its services and set "
                                       "its parameters")
+
+    def every(self, period_s: float, callback: Any) -> Any:
+        """A timer on the steady clock: with use_sim_time the node's clock follows /clock, which
+        stands still between runs, jumps back when a plant starts over, or is not there at all."""
+        from rclpy.clock import Clock, ClockType
+
+        return self.create_timer(period_s, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     @property
     def port(self) -> int:

@@ -154,7 +154,7 @@ class Capabilities:
         from rcl_interfaces.srv import GetParameters
 
         res = self.call(f"{fqn}/get_parameters", GetParameters, GetParameters.Request(names=names))
-        return list(zip(names, res.values))
+        return list(zip(names, res.values, strict=True))
 
     def _list(self, fqn: str) -> list[str]:
         from rcl_interfaces.srv import ListParameters
@@ -206,7 +206,7 @@ class Capabilities:
                     msgs.append(ParameterMsg(name=pname, value=pv))
                 if msgs:
                     res = self.call(f"{fqn}/set_parameters", SetParameters, SetParameters.Request(parameters=msgs))
-                    for m, r in zip(msgs, res.results):
+                    for m, r in zip(msgs, res.results, strict=True):
                         if not r.successful:
                             refused.append(f"{m.name} = {from_ros(m.value)!r}: {r.reason or 'refused'}")
                 for why in refused:
@@ -269,7 +269,7 @@ class Capabilities:
 
     # ---- time (executor thread) -------------------------------------------------------------
     def start_clock(self) -> None:
-        self.b.create_timer(self.p.time_period_s, self._broadcast_time)
+        self.b.every(self.p.time_period_s, self._broadcast_time)
 
     def _broadcast_time(self) -> None:
         now = self.b.get_clock().now().nanoseconds

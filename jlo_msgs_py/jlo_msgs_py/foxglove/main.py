@@ -37,6 +37,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if extra:
         return _fail(f"unexpected argument(s) {' '.join(extra)} (parameters go after --ros-args: -p name:=value)")
+    import logging
+
+    # foxglove-sdk logs through Python's logging (client connects, full outboxes, bad requests)
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s [%(name)s] %(levelname)s: %(message)s")
+    logging.getLogger("foxglove").setLevel(logging.INFO)
     from ..termination import sigterm_like_sigint
 
     sigterm_like_sigint()  # before rclpy.init: SIGTERM then stops the bridge as Ctrl-C does
@@ -67,6 +72,9 @@ def main(argv: list[str] | None = None) -> int:
         pass
     except Exception:
         if rclpy.ok():
+            import traceback
+
+            traceback.print_exc()  # now: the shutdown below may take a while
             raise
     finally:
         node.close()

@@ -1,0 +1,250 @@
+"""The Foxglove bridge against the official client (@foxglove/ws-protocol, decoded with
+@foxglove/rosmsg + @foxglove/rosmsg2-serialization; tests/foxglove_client, installed by
+scripts/foxglove_client.sh) and a lock-step graph: plant, reference (with its horizon) and a
+controller in this process, plus a node that publishes the contract topics only other nodes
+(manager, phase estimator, excite) would.
+
+The client is a subprocess that runs a plan of steps and prints one JSON line per event; the
+graph spins in a background thread meanwhile (the bridge forwards service calls to it).
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import pytest
+from jlo_msgs_py.foxglove import msgdefs
+from rclpy.parameter import Parameter
+from rosutil import REPO, BackgroundSpin, RecordingController, ros_env, run_cli
+
+from jlo_msgs_py import topics
+
+CLIENT = REPO / "tests" / "foxglove_client"
+N_CYCLES = 25
+
+
+@pytest.fixture(scope="module")
+def node_client() -> Path:
+    subprocess.run([str(REPO / "scripts" / "foxglove_client.sh")], check=True, timeout=600)
+    return CLIENT / "client.mjs"
+
+
+def run_client(script: Path, port: int, plan: dict[str, Any], timeout_s: float = 120.0) -> list[dict[str, Any]]:
+    res = subprocess.run(["node", str(script), f"ws://127.0.0.1:{port}", json.dumps(plan)], capture_output=True,
+                         text=True, timeout=timeout_s, cwd=CLIENT)
+    events = [json.loads(line) for line in res.stdout.splitlines() if line.startswith("{")]
+    return [dict(e, returncode=res.returncode, stderr=res.stderr) if i == len(events) - 1 else e
+            for i, e in enumerate(events)] or [{"event": "none", "returncode": res.returncode, "stderr": res.stderr}]
+
+
+def one(events: list[dict[str, Any]], kind: str, **match: Any) -> dict[str, Any]:
+    found = [e for e in events if e["event"] == kind and all(e.get(k) == v for k, v in match.items())]
+    assert len(found) == 1, (kind, match, events[-3:])
+    return found[0]
+
+
+# ---- schemas (pure) ------------------------------------------------------------------------------
+def test_schema_is_the_msg_file_then_each_dependency_once() -> None:
+    text = msgdefs.message_definition("diagnostic_msgs/msg/DiagnosticArray")
+    blocks = text.split("\n" + msgdefs.SEPARATOR + "\n")
+    assert [b.splitlines()[0] for b in blocks[1:]] == [
+        "MSG: std_msgs/Header", "MSG: builtin_interfaces/Time", "MSG: diagnostic_msgs/DiagnosticStatus",
+        "MSG: diagnostic_msgs/KeyValue"]
+    share = msgdefs.share_dirs()[-1]
+    assert blocks[0] == (share / "diagnostic_msgs" / "msg" / "DiagnosticArray.msg").read_text().rstrip("\n")
+    req, res = msgdefs.service_definitions("std_srvs/srv/SetBool")
+    assert "bool data" in req and "MSG:" not in req and "bool success" in res and "string message" in res
+    with pytest.raises(msgdefs.DefinitionError, match="no nopkg/msg/Nope.msg"):
+        msgdefs.message_definition("nopkg/msg/Nope")
+
+
+# ---- the bridge against the official client --------------------------------------------------------
+class ContractStandIn:
+    """Publishes the contract topics this graph has no node for (manager, phase estimator, excite),
+    with the contract's types and QoS, and has one settable parameter with a range."""
+
+    def __init__(self, ctx: object) -> None:
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from geometry_msgs.msg import Vector3Stamped
+        from jlo_controller.ros_common import qos_profile
+        from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+        from rclpy.node import Node
+        from std_msgs.msg import String
+
+        self.node = Node("contract_stand_in", context=ctx)
+        self.node.declare_parameter("gain", 3, ParameterDescriptor(integer_range=[IntegerRange(
+            from_value=0, to_value=10, step=1)]))
+        self.pubs = []
+        for name, cls in ((topics.SWITCH_EVENTS, DiagnosticStatus), (topics.ACTIVE_CONTROLLER, String),
+                          (topics.IDENT_EXPERIMENT, String), (topics.GAIT_PHASE_ESTIMATE, Vector3Stamped)):
+            pub = self.node.create_publisher(cls, name, qos_profile(topics.spec(name).qos))
+            pub.publish(cls())
+            self.pubs.append(pub)
+
+
+class RawStates:
+    """What a ROS subscriber got on /jlo/state: the decoded message per cycle stamp."""
+
+    def __init__(self, ctx: object) -> None:
+        from jlo_controller.ros_common import qos_profile
+        from rclpy.node import Node
+        from sensor_msgs.msg import JointState
+
+        self.node = Node("ros_side_subscriber", context=ctx)
+        self.by_stamp: dict[int, Any] = {}
+        self.node.create_subscription(JointState, topics.STATE, self._on, qos_profile(topics.CYCLE_PUB_QOS))
+
+    def _on(self, msg: Any) -> None:
+        self.by_stamp.setdefault(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, msg)
+
+
+def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_context, node_client) -> None:
+    from jlo_controller.reference_node import ReferenceNode
+    from jlo_msgs_py.foxglove.bridge import FoxgloveBridge
+    from jlo_sim.node import PlantNode
+
+    # The bridge first, on sim time: the graph appears after it, and /clock only once the plant runs
+    # (its discovery must not wait for simulated time).
+    bridge = FoxgloveBridge(context=ros_context, parameter_overrides=[
+        Parameter("port", value=0), Parameter("discovery_period_s", value=0.1),
+        Parameter("use_sim_time", value=True), Parameter("service_timeout_s", value=30.0)])  # a loaded machine
+    plant = PlantNode(context=ros_context)
+    ref = ReferenceNode(context=ros_context, parameter_overrides=[Parameter("node.horizon_cycles", value=5)])
+    ctrl = RecordingController(ros_context, "ctrl", lambda stamp_ns, y: 0.0)
+    stand_in = ContractStandIn(ros_context)
+    ros_side = RawStates(ros_context)
+    nodes = [plant, ref, ctrl.node, stand_in.node, ros_side.node, bridge]
+    try:
+        assert bridge.stats().subscribed == []  # nobody watches: no subscription on the stack
+        contract = sorted(topics.resolve(t.name) for t in topics.TOPICS)
+        steps = [
+            {"op": "channels", "topics": contract},
+            {"op": "subscribe", "topic": "/jlo/state", "keep": N_CYCLES},
+            {"op": "messages", "topic": "/jlo/state"},
+            {"op": "call", "service": "/jlo/drive/reset_fault"},
+            {"op": "subscribe_unknown", "channel_id": 987654},
+            {"op": "call_raw", "service": "/jlo/drive/enable", "payload_hex": "0001"},
+            {"op": "call_raw", "service": "/jlo/drive/enable", "payload_hex": "0001000001", "service_id": 99999},
+            {"op": "wait_more", "n": 20},
+            {"op": "get_parameters", "names": ["/plant.node.mode", "/contract_stand_in.gain"]},
+            {"op": "set_parameters", "id": "ok", "parameters": [{"name": "/contract_stand_in.gain", "value": 7}]},
+            {"op": "set_parameters", "id": "refused", "parameters": [{"name": "/contract_stand_in.gain",
+                                                                      "value": 70}]},
+            {"op": "graph", "topic": "/jlo/state"},
+            {"op": "time"},
+        ]
+        with BackgroundSpin(ros_context, *nodes):
+            events = run_client(node_client, bridge.port, {"steps": steps})
+            old_name = run_client(node_client, bridge.port, {"subprotocols": ["foxglove.websocket.v1"]})
+        assert events[-1]["event"] == "done", events[-4:]
+        info = one(events, "serverInfo")
+        assert {"services", "parameters", "connectionGraph", "time"} <= set(info["capabilities"])
+        # every contract topic, with the contract's type as schema name, ros2msg over cdr
+        channels = {c["topic"]: c for c in one(events, "channels")["channels"]}
+        for t in topics.TOPICS:
+            c = channels[topics.resolve(t.name)]
+            assert (c["schemaName"], c["schemaEncoding"], c["encoding"]) == (t.type, "ros2msg", "cdr"), c
+        # N consecutive cycles of jlo/state, decoded by the client = what the ROS subscriber got
+        msgs = one(events, "messages", topic="/jlo/state")["messages"]
+        stamps = [int(m["header"]["stamp"]["sec"]) * 1_000_000_000 + int(m["header"]["stamp"]["nanosec"])
+                  for m in msgs]
+        assert len(msgs) == N_CYCLES and stamps == list(range(stamps[0], stamps[0] + N_CYCLES * 1_000_000,
+                                                               1_000_000))
+        for stamp, m in zip(stamps, msgs, strict=True):
+            ros = ros_side.by_stamp[stamp]
+            assert m["name"] == list(ros.name)
+            assert [m["position"], m["velocity"], m["effort"]] == [list(ros.position), list(ros.velocity),
+                                                                   list(ros.effort)]
+        # services: a real call, then bad requests get an error and everything keeps running
+        assert one(events, "serviceCallResponse", service="/jlo/drive/reset_fault")["response"]["success"] is True
+        status = [e for e in events if e["event"] == "status"]
+        assert any(s["level"] == 2 and "987654" in s["message"] for s in status), status
+        failures = [e["message"] for e in events if e["event"] == "serviceCallFailure"]
+        assert len(failures) == 2 and "std_srvs/srv/SetBool_Request" in failures[0], failures
+        assert "unknown service" in failures[1].lower(), failures
+        assert one(events, "alive")["counts"]["/jlo/state"] >= N_CYCLES + 20
+        # parameters: get, a set that holds, a refused one reported back with the value still in force
+        got = {p["name"]: p["value"] for p in one(events, "parameterValues", id="get")["parameters"]}
+        assert got == {"/plant.node.mode": "lockstep", "/contract_stand_in.gain": 3}
+        assert one(events, "parameterValues", id="ok")["parameters"] == [{"name": "/contract_stand_in.gain",
+                                                                           "value": 7}]
+        assert one(events, "parameterValues", id="refused")["parameters"] == [
+            {"name": "/contract_stand_in.gain", "value": 7}]
+        assert any(s["level"] == 2 and "gain = 70" in s["message"] for s in status), status
+        # connection graph and sim time
+        published = {p["name"]: p["publisherIds"] for p in one(events, "graph")["publishedTopics"]}
+        assert published["/jlo/state"] == ["/plant"] and "/ctrl" in published["/jlo/command"]
+        assert int(one(events, "time")["timestamp"]) > 0
+        # the old subprotocol name alone is refused by foxglove-sdk's handshake (docs/foxglove.md)
+        assert old_name[-1]["event"] == "refused" and old_name[-1]["status"] == 400, old_name
+        assert plant.drive.counters.accepted_commands > N_CYCLES + 20  # the loop kept running
+        stats = bridge.stats()
+        assert stats.received >= N_CYCLES + 20 and stats.subscribed == []  # client gone: unsubscribed
+    finally:
+        bridge.close()
+        for n in nodes[:-1]:
+            n.destroy_node()
+
+
+@pytest.mark.e2e
+def test_bad_parameter_and_port_in_use_are_one_line_and_exit_2() -> None:
+    res = run_cli(["ros2", "run", "jlo_msgs_py", "foxglove_bridge", "--ros-args", "-p", "port:=70000"])
+    assert res.returncode == 2 and res.stderr.strip().count("\n") == 0, res.stderr
+    assert "foxglove_bridge: error: parameter 'port' = 70000 is outside its valid range [0, 65535]" in res.stderr
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        res = subprocess.run(["ros2", "run", "jlo_msgs_py", "foxglove_bridge", "--ros-args", "-p", f"port:={port}"],
+                             env=ros_env(), capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert res.returncode == 2 and f"cannot serve on 127.0.0.1:{port}" in res.stderr, res.stderr
+    assert res.stderr.strip().count("\n") == 0, res.stderr
+
+
+# ---- the checked-in layout -------------------------------------------------------------------------
+def _panels(tree: Any) -> list[str]:
+    return [tree] if isinstance(tree, str) else _panels(tree["first"]) + _panels(tree["second"])
+
+
+def _field_exists(msgtype: str, path: list[str]) -> bool:
+    from jlo_msgs_py.cli.common import get_type
+
+    cls = get_type(msgtype)
+    for part in path:
+        name = part.split("[", 1)[0]
+        fields = cls.get_fields_and_field_types()
+        if name not in fields:
+            return False
+        tp = fields[name].split("<", 1)[-1].rstrip(">").split("[", 1)[0]
+        if "/" not in tp:
+            return part is path[-1]
+        cls = get_type(tp.replace("/", "/msg/", 1) if tp.count("/") == 1 else tp)
+    return True
+
+
+def test_layout_panels_read_contract_topics_and_fields_that_exist() -> None:
+    layout = json.loads((REPO / "docs" / "foxglove" / "jlo.json").read_text())
+    ids = _panels(layout["layout"])
+    assert sorted(ids) == sorted(layout["configById"])  # every panel placed, none without config
+    outputs = {}
+    for script in layout["userNodes"].values():
+        src = script["sourceCode"]
+        out = src.split('export const output = "', 1)[1].split('"', 1)[0]
+        inputs = json.loads(src.split("export const inputs = ", 1)[1].split(";", 1)[0])
+        assert all(topics.spec(i) for i in inputs)
+        outputs[out] = src
+    paths = [p["value"] for c in layout["configById"].values() for p in c.get("paths", [])]
+    paths += [c[k] for c in layout["configById"].values() for k in ("serviceName", "topicToRender") if k in c]
+    assert len(paths) >= 12
+    for value in paths:
+        topic, _, fields = value.partition(".")
+        if topic in outputs:
+            assert f"{fields.split('.')[0]}:" in outputs[topic], value
+        elif topic == "/" + topics.DIAGNOSTICS or topic in [topics.resolve(n) for n, *_ in topics.SERVICES]:
+            continue
+        else:
+            assert _field_exists(topics.spec(topic).type, fields.split(".")), value
