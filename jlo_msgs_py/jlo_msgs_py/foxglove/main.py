@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 
-from ..callbacks import try_shutdown_quietly
+from .. import termination
 
 PROG = "foxglove_bridge"
 USAGE = (f"usage: ros2 run jlo_msgs_py {PROG} [--ros-args -p address:=127.0.0.1 -p port:=8765 "
@@ -23,7 +23,10 @@ def _fail(message: str) -> int:
     return 2
 
 
+@termination.entry_point(termination.STOPPED)
 def main(argv: list[str] | None = None) -> int:
+    import logging
+
     import rclpy
     from rclpy.utilities import remove_ros_args
 
@@ -37,19 +40,13 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if extra:
         return _fail(f"unexpected argument(s) {' '.join(extra)} (parameters go after --ros-args: -p name:=value)")
-    import logging
-
     # foxglove-sdk logs through Python's logging (client connects, full outboxes, bad requests)
-    logging.basicConfig(level=logging.WARNING, format="%(asctime)s [%(name)s] %(levelname)s: %(message)s")
+    logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(levelname)s: %(message)s")
     logging.getLogger("foxglove").setLevel(logging.INFO)
-    from ..termination import sigterm_like_sigint
-
-    sigterm_like_sigint()  # before rclpy.init: SIGTERM then stops the bridge as Ctrl-C does
     try:
-        rclpy.init(args=args)
+        termination.init_rclpy(args)  # without rclpy's signal handlers: the entry point owns them
     except Exception as exc:  # noqa: BLE001
         return _fail(str(exc).strip().splitlines()[0])
-    from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
 
     from ..config import ParameterError
@@ -58,29 +55,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         node = FoxgloveBridge()
     except (ParameterError, RuntimeError) as exc:
-        try_shutdown_quietly()
+        rclpy.try_shutdown()
         return _fail(str(exc))
-    except KeyboardInterrupt:
-        try_shutdown_quietly()
-        return 0
     ex = EventsExecutor()
     ex.add_node(node)
-    try:
-        while rclpy.ok():
-            ex.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok():
-            import traceback
-
-            traceback.print_exc()  # now: the shutdown below may take a while
-            raise
-    finally:
-        node.close()
-        try_shutdown_quietly()
+    with termination.hold():
+        try:
+            while termination.ok():
+                ex.spin_once(timeout_sec=0.1)
+        finally:
+            node.close()
+            rclpy.try_shutdown()
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
