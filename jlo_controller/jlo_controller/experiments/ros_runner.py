@@ -37,7 +37,7 @@ from jlo_msgs_py import topics as T
 from . import offline
 from .bagtrace import PER_CYCLE, trace_from_bag
 from .errors import IncompleteRecordingError, RunError
-from .ros_processes import Proc, ensure_isolated_domain, ros2_executable, write_params
+from .ros_processes import Proc, ensure_isolated_domain, ros2_executable, start_foxglove_bridge, write_params
 from .scenario import ControllerSpec, Scenario
 from .trace import RunTrace
 
@@ -465,12 +465,14 @@ class RosRun:
 
 
 def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_s: float = 60.0,
-                 namespace: str = "/", plant: str = "sim", infos: dict[str, dict[str, Any]] | None = None
-                 ) -> tuple[list[RunTrace], dict[str, Path]]:
+                 namespace: str = "/", plant: str = "sim", infos: dict[str, dict[str, Any]] | None = None,
+                 foxglove_port: int | None = None) -> tuple[list[RunTrace], dict[str, Path]]:
     """All runs of a scenario through the node graph; returns the traces read from the bags.
 
     ``plant``: ``sim`` starts our plant per run; ``external`` runs against the plant that is
-    already running (:mod:`.ros_external`). ``infos`` (if given) gets each run's facts by label."""
+    already running (:mod:`.ros_external`). ``infos`` (if given) gets each run's facts by label.
+    ``foxglove_port``: also run the Foxglove bridge in the scenario's domain (the live view; it
+    subscribes only while a client watches, best effort, so the runs and their bags are the same)."""
     run_class: type[RosRun] = RosRun
     extra: Callable[[dict[str, Any]], str] = lambda _info: ""
     if plant == "external":
@@ -478,7 +480,12 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
 
         run_class, extra = ExternalRun, progress_text
     domain = ensure_isolated_domain() if plant == "sim" else None  # an external plant is on the user's domain
+    bridge = None
     try:
+        if foxglove_port is not None:
+            bridge = start_foxglove_bridge(out_dir, foxglove_port, namespace)
+            progress(f"[ros] {scenario.name}: live view on ws://127.0.0.1:{foxglove_port} (Foxglove / Lichtblick, "
+                     f"layout docs/foxglove/jlo.json; log {bridge.log_path})")
         traces: list[RunTrace] = []
         bags: dict[str, Path] = {}
         for plan in plans(scenario):
@@ -500,6 +507,8 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
             bags[plan.label] = run.bag_dir
         return traces, bags
     finally:
+        if bridge is not None:
+            bridge.stop()
         if domain is not None:
             domain.__exit__(None, None, None)
             os.environ.pop("ROS_DOMAIN_ID", None)

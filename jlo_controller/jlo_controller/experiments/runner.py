@@ -24,7 +24,7 @@ def check_scenario(scenario: Scenario) -> None:
 
 def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Progress,
                  timeout_s: float = 60.0, batch: offline.BatchOptions | None = None,
-                 namespace: str = "/", plant: str = "sim") -> ScenarioResult:
+                 namespace: str = "/", plant: str = "sim", foxglove_port: int | None = None) -> ScenarioResult:
     wall: dict[str, float] = {}
     t0 = time.monotonic()
     off = offline.run_offline(scenario, progress)
@@ -38,7 +38,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
         infos: dict[str, dict] = {}
         ros_traces, bags = ros_runner.run_scenario(scenario, out_dir / "bags" / scenario.name, progress,
                                                    timeout_s=timeout_s, namespace=namespace, plant=plant,
-                                                   infos=infos)
+                                                   infos=infos, foxglove_port=foxglove_port)
         wall["ros_s"] = time.monotonic() - t1
         result.bags = {label: str(p) for label, p in bags.items()}
         if plant == "external":
@@ -113,9 +113,9 @@ def _offline_parts(result: ScenarioResult, scenario: Scenario, progress: Progres
 
 def run_all(scenarios: Sequence[Scenario], out_dir: Path, *, ros: bool, progress: Progress,
             timeout_s: float = 60.0, batch: offline.BatchOptions | None = None,
-            namespace: str = "/", plant: str = "sim") -> list[ScenarioResult]:
+            namespace: str = "/", plant: str = "sim", foxglove_port: int | None = None) -> list[ScenarioResult]:
     return [run_scenario(sc, out_dir, ros=ros, progress=progress, timeout_s=timeout_s, batch=batch,
-                         namespace=namespace, plant=plant)
+                         namespace=namespace, plant=plant, foxglove_port=foxglove_port)
             for sc in scenarios]
 
 
