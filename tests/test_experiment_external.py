@@ -119,3 +119,13 @@ def test_rows_a_wall_clock_plant_missed_are_gaps_not_errors() -> None:
     assert out[[0, 1, 3], 0].tolist() == [0.0, 1.0, 3.0] and np.isnan(out[2, 0])
     with pytest.raises(bagtrace.IncompleteRecordingError, match="cycle 12"):
         bagtrace._by_cycle("/jlo/command", stamps, vals, 1_000_000, 4, k0=10)
+
+
+def test_scenarios_that_need_the_simulator_are_refused_in_one_line(tmp_path, capsys) -> None:
+    from jlo_controller.experiments.cli import main
+
+    for name, why in (("entrainment", "simulated wearer"), ("robustness", "offline only")):
+        assert main([name, "--plant", "external", "-o", str(tmp_path / name)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and why in err, err
+        assert not (tmp_path / name).exists()
