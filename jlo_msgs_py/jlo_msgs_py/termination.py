@@ -140,7 +140,7 @@ def _line(text: str) -> None:
 
 def _handler(signum: int, _frame: Any) -> None:
     st = _state
-    if st.final is not None:  # the job is done (its signals are blocked from then on)
+    if st.final is not None:  # the job is done (the signals are ignored from then on)
         _quiet_exit(st.final)
     if not st.requested:
         st.requested = True
@@ -267,10 +267,14 @@ def run_entry_point(fn: Callable[..., int], args: tuple[Any, ...], kwargs: dict[
             uninstall()
         elif rc is not None:
             _state.final = rc
-            # The job is done: the interpreter's teardown gives the signals back to their defaults
-            # at some point (a SIGTERM there killed the process, -15, instead of exiting with rc).
-            # Blocked, a signal from now on just lets the process end with rc.
-            signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+            # The job is done: the interpreter's teardown gives caught signals back to their
+            # default action at some point (a SIGTERM there killed the process, -15, instead of
+            # exiting with rc), and blocking them in this thread would not do: any other thread
+            # (DDS's) takes a process-directed signal. Ignored (a disposition the teardown keeps),
+            # a signal from now on lets the process end with rc.
+            if threading.current_thread() is threading.main_thread():
+                for s in SIGNALS:
+                    signal.signal(s, signal.SIG_IGN)
     return rc
 
 
