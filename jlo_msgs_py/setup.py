@@ -25,5 +25,20 @@ setup(
             'ros2 = jlo_msgs_py.cli.main:main',
             'foxglove_bridge = jlo_msgs_py.foxglove.main:main',
         ],
+        # Where the real ros2cli is installed: `ros2 bag` and `ros2 launch` from this package unless
+        # rosbag2 / ros2launch provide them (jlo_msgs_py.cli.extensions).
+        'ros2cli.command': [
+            'bag = jlo_msgs_py.cli.extensions:BagCommand',
+            'launch = jlo_msgs_py.cli.extensions:LaunchCommand',
+        ],
+        'ros2cli.extension_point': [
+            'jlo_msgs_py.bag.verb = jlo_msgs_py.cli.extensions:BagVerb',
+        ],
+        'jlo_msgs_py.bag.verb': [
+            'record = jlo_msgs_py.cli.extensions:RecordVerb',
+            'play = jlo_msgs_py.cli.extensions:PlayVerb',
+            'info = jlo_msgs_py.cli.extensions:InfoVerb',
+            'reindex = jlo_msgs_py.cli.extensions:ReindexVerb',
+        ],
     },
 )

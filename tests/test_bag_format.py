@@ -129,3 +129,23 @@ def test_record_with_compression_format_zstd(ros_context, tmp_path: Path) -> Non
         from jlo_msgs_py.bag.cli import _parser
 
         _parser().parse_args(["record", "-a", "--compression-format", "lz4"])
+
+
+def test_channels_carry_the_type_hash_as_rosbag2s_mcap_plugin_writes_it(tmp_path: Path) -> None:
+    # rosbag2 Jazzy's MCAP storage writes two channel metadata entries: offered_qos_profiles and
+    # topic_type_hash (the topic's type_description_hash, RIHS01_<sha256 hex>).
+    path = tmp_path / "hashed"
+    _write(path, "")
+    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    hashes = {t["topic_metadata"]["name"]: t["topic_metadata"]["type_description_hash"]
+              for t in meta["topics_with_message_count"]}
+    with open(path / "hashed.mcap", "rb") as f:
+        channels = make_reader(f).get_summary().channels.values()
+    assert {c.topic for c in channels} == {R(topics.COMMAND), R(topics.STATE)}
+    for c in channels:
+        assert set(c.metadata) == {"offered_qos_profiles", "topic_type_hash"}, c.metadata
+        assert c.metadata["topic_type_hash"] == hashes[c.topic]
+        assert c.metadata["topic_type_hash"].startswith("RIHS01_") and len(c.metadata["topic_type_hash"]) == 71
+    with BagReader(path) as bag:  # our reader still reads the channels (QoS from the same metadata)
+        assert bag.topics[R(topics.STATE)].offered_qos_profiles == \
+            yaml.safe_load(next(c for c in channels if c.topic == R(topics.STATE)).metadata["offered_qos_profiles"])

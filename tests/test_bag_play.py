@@ -37,9 +37,11 @@ def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         root = tmp_path_factory.mktemp("play")
         record_contract_bag(ctx, root / "cycles", 200, names=NAMES)
         record_contract_bag(ctx, root / "gaps", len(GAPS_MS), names=NAMES, gaps_ns=[g * MS for g in GAPS_MS])
+        record_contract_bag(ctx, root / "clocked", 40, names=(topics.STATE, topics.CLOCK),
+                            gaps_ns=[3 * MS] * 40)
     finally:
         rclpy.shutdown(context=ctx)
-    return {"cycles": root / "cycles", "gaps": root / "gaps"}
+    return {"cycles": root / "cycles", "gaps": root / "gaps", "clocked": root / "clocked"}
 
 
 def _raw_by_topic(path: Path) -> dict[str, list[bytes]]:
@@ -192,6 +194,22 @@ def test_topics_remap_start_offset_and_clock(ros_context, bags) -> None:
     # the play fell behind its schedule, which a loaded machine decides (a fixed bound such as 201 ms fails there).
     end = 101 * MS + stats.wall_s * 1e9
     assert clocks and all(101 * MS <= c <= end for c in clocks) and clocks == sorted(clocks), (clocks, end)
+
+
+def test_clock_replays_the_bags_own_clock_when_it_has_one(ros_context, bags) -> None:
+    # The bag's /clock ticks every 3 ms ((k + 1) * 3 ms): a clock made from the log times at
+    # 1000 Hz would tick every ~1 ms instead, at values no recorded /clock message has.
+    node = rclpy.create_node("clock_listener", context=ros_context)
+    clocks: list[int] = []
+    states: list[object] = []
+    node.create_subscription(Clock, "/clock", lambda m: clocks.append(convert.ns_from_time(m.clock)),
+                             QoSProfile(depth=1000))
+    node.create_subscription(JointState, topics.STATE, states.append, QoSProfile(depth=1000))
+    opts = PlayOptions(bags["clocked"], topics=(topics.STATE,), clock_hz=1000.0, wait_for_subscribers=True)
+    stats, error = _run_player_with(ros_context, node, opts, lambda: len(clocks) >= 40 and len(states) >= 40)
+    assert error is None, error
+    assert clocks == [(k + 1) * 3 * MS for k in range(40)]
+    assert stats.published == {topics.resolve(topics.STATE): 40, topics.CLOCK: 40}
 
 
 def test_loop_plays_again(ros_context, bags) -> None:

@@ -232,7 +232,7 @@ def test_controller_model_is_its_own_copy() -> None:
                                        ("pd_star_ilc", PDStarILC), ("fl_ilc", FLILC),
                                        ("preview", Preview)])
 def test_checked_in_yaml_equals_the_defaults(name: str, cls) -> None:
-    data = yaml.safe_load((CONFIG / f"{name}.yaml").read_text())[name]["ros__parameters"]
+    data = yaml.safe_load((CONFIG / f"{name}.yaml").read_text())[f"/**/{name}"]["ros__parameters"]
     data.pop("node")
     defaults = to_dict(cls.Params())
     defaults.pop("model", None)  # the model's defaults are the plant's (not repeated in the file)

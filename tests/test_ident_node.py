@@ -130,7 +130,7 @@ def test_identify_recovers_the_plants_motor(motor_bags, tmp_path):
     code = identify_main.main([str(root / "internal"), "--experiment", "motor", "-o", str(tmp_path), "-q",
                                "--no-report"])
     assert code == 0
-    m = yaml.safe_load((tmp_path / "identified.yaml").read_text())["plant"]["ros__parameters"]["motor"]
+    m = yaml.safe_load((tmp_path / "identified.yaml").read_text())["/**/plant"]["ros__parameters"]["motor"]
     assert math.sqrt(m["tf_a0_per_s2"]) == pytest.approx(math.sqrt(MOTOR["tf_a0_per_s2"]), rel=0.05)
     zeta = m["tf_a1_per_s"] / (2 * math.sqrt(m["tf_a0_per_s2"]))
     assert zeta == pytest.approx(MOTOR["tf_a1_per_s"] / (2 * math.sqrt(MOTOR["tf_a0_per_s2"])), rel=0.05)

@@ -15,6 +15,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+import yaml
 from jlo_msgs_py.launchfile import parser as lp
 from rosutil import REPO, make_executor, ros_env, run_cli, spin_until
 
@@ -42,12 +43,13 @@ def test_bilateral_plan_is_two_namespaced_stacks_with_one_clock() -> None:
     plants = {n.namespace: n for n in plan.nodes if n.exec == "plant"}
     assert plants["/left"].ros_args == ("-r", "__node:=plant", "-r", "__ns:=/left", "--params-file",
                                         str(REPO / "jlo_sim" / "jlo_sim" / "config" / "plant.yaml"),
-                                        "-p", "node.publish_clock:=true")
+                                        "-p", "use_sim_time:=true", "-p", "node.publish_clock:=true")
     assert plants["/right"].ros_args[-1] == "node.publish_clock:=false"
     managers = [n for n in plan.nodes if n.exec == "manager"]
     assert all("initial_controller:=pd_star" in m.ros_args for m in managers)
+    assert all("use_sim_time:=true" in n.ros_args for n in plan.nodes)  # one time base: the left plant's /clock
     assert [a.name for a in plan.arguments] == ["left_controller", "right_controller", "plant_params",
-                                                "reference_shape", "foxglove", "foxglove_port"]
+                                                "reference_shape", "use_sim_time", "foxglove", "foxglove_port"]
 
 
 def test_stack_plan_without_namespace_and_with_arguments() -> None:
@@ -205,12 +207,14 @@ class Watch:
 
     def __init__(self, node, ns: str) -> None:
         from diagnostic_msgs.msg import DiagnosticStatus
+        from geometry_msgs.msg import Vector3Stamped
         from jlo_controller.ros_common import qos_profile
         from sensor_msgs.msg import JointState
         from std_msgs.msg import String
 
         self.state_ns = self.command_ns = -1
         self.sources: set[str] = set()
+        self.stride_s: set[float] = set()  # the plant's stride periods (jlo/gait/phase vector.z)
         self.drive = ""
         self.active = ""
         cq = qos_profile(topics.CYCLE_QOS)
@@ -221,6 +225,8 @@ class Watch:
                                  qos_profile(topics.LATCHED_QOS))
         node.create_subscription(String, full(topics.ACTIVE_CONTROLLER), self._on_active,
                                  qos_profile(topics.LATCHED_QOS))
+        node.create_subscription(Vector3Stamped, full(topics.GAIT_PHASE), lambda m: self.stride_s.add(m.vector.z),
+                                 qos_profile(topics.CYCLE_QOS))
 
     @staticmethod
     def _ns(msg) -> int:
@@ -254,14 +260,20 @@ def _endpoint_namespaces(node, topic: str) -> set[str]:
 def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context, tmp_path: Path) -> None:
     from rclpy.node import Node
 
-    proc, log = _launch(tmp_path, "bilateral.launch.xml")
+    # the shipped plant.yaml with another stride: keyed /**/plant:, it applies in both namespaces
+    params = yaml.safe_load((REPO / "jlo_sim" / "jlo_sim" / "config" / "plant.yaml").read_text())
+    params["/**/plant"]["ros__parameters"]["gait"]["stride_period_s"] = 0.9
+    (tmp_path / "plant.yaml").write_text(yaml.safe_dump(params))
+    proc, log = _launch(tmp_path, "bilateral.launch.xml", f"plant_params:={tmp_path / 'plant.yaml'}")
     node = Node("jlo_test_bilateral", context=ros_context)
     left, right = Watch(node, "/left"), Watch(node, "/right")
     ex = make_executor(ros_context, node)
     try:
         up = spin_until(ex, lambda: left.closed_since(0) and right.closed_since(0) and
-                        left.active == right.active == "pd_star", timeout_s=180.0)
+                        left.active == right.active == "pd_star" and left.stride_s and right.stride_s,
+                        timeout_s=180.0)
         assert up, (vars(left), vars(right), log.read_text()[-3000:])
+        assert left.stride_s == right.stride_s == {0.9}
         # 1. both loops close on their own, each with its own controller
         lc, rc = left.command_ns, right.command_ns
         assert spin_until(ex, lambda: left.closed_since(lc) and right.closed_since(rc), timeout_s=60.0)
@@ -299,6 +311,12 @@ def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context,
     assert proc.returncode == 0, out[-3000:]
     assert out.count("stopped (exit code 0)") == 10, out[-3000:]
     assert "[left/plant] " in out and "[right/jlo_manager] " in out and "Traceback" not in out
+    # 5. a healthy start, run, switch and stop log nothing above INFO
+    assert not _above_info(out), _above_info(out)
+
+
+def _above_info(log: str) -> list[str]:
+    return [line for line in log.splitlines() if "[WARN]" in line or "[ERROR]" in line or "[FATAL]" in line]
 
 
 def _alive(pid: int) -> bool:
@@ -329,6 +347,7 @@ def test_stack_launch_file_without_namespace_runs_and_its_nodes_end_when_the_fro
         assert watch.sources == {"/feedback_linearizing"}
         children = _children(proc.pid)
         assert len(children) == 5, (children, log.read_text()[-3000:])
+        assert not _above_info(log.read_text()), log.read_text()  # a healthy start: nothing above INFO
         proc.kill()
         proc.wait()
         gone = spin_until(ex, lambda: not any(_alive(pid) for pid in children), timeout_s=60.0)

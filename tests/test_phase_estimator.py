@@ -198,7 +198,7 @@ def test_node_and_estimate_triggered_pulses_equal_offline(ros_context) -> None:
 
 
 def test_yaml_equals_defaults_and_bad_values_are_refused() -> None:
-    data = yaml.safe_load((CONFIG / "phase_estimator.yaml").read_text())["phase_estimator"]["ros__parameters"]
+    data = yaml.safe_load((CONFIG / "phase_estimator.yaml").read_text())["/**/phase_estimator"]["ros__parameters"]
     assert estimator_params(data) == PhaseEstimatorParams()
     with pytest.raises(ParameterError, match="event_phase"):
         estimator_params(event_phase=1.5)

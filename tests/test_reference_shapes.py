@@ -169,7 +169,7 @@ def test_scalar_and_array_paths_are_bit_identical() -> None:
 
 
 def test_checked_in_yaml_equals_the_defaults() -> None:
-    data = yaml.safe_load((CONFIG / "reference.yaml").read_text())["reference"]["ros__parameters"]
+    data = yaml.safe_load((CONFIG / "reference.yaml").read_text())["/**/reference"]["ros__parameters"]
     data.pop("node")
     assert data == to_dict(ReferenceParams())
     assert reference_params(CONFIG / "reference.yaml") == ReferenceParams()

@@ -133,7 +133,8 @@ def test_topics_nodes_parameters_and_services_of_a_running_plant(ros_context):
         assert doc["name"] == ["motor", "ankle"] and doc["header"]["stamp"] == {"sec": 0, "nanosec": 0}
         assert len(doc["position"]) == 2 and len(doc["effort"]) == 2
         assert yaml.safe_load(status.stdout.split("---")[0])["message"] == "disabled"  # latched: arrives at once
-        assert hz.returncode == 0 and "average rate:" in hz.stdout
+        assert 'level: "\\x01"' in status.stdout, status.stdout  # a byte field, printed as ros2cli prints it
+        assert hz.returncode == 0 and "average rate:" in hz.stdout and "no new messages" not in hz.stdout
 
         assert got.stdout.strip() == "Double value is: 24678.0"
         assert mode.stdout.strip() == "String value is: normative"

@@ -57,7 +57,9 @@ from .ros_common import (
 SHELL_GROUPS = ("node", "handover")
 NO_CYCLE = -1
 DIAGNOSTICS_PERIOD_S = 1.0  # /diagnostics of a core with counters (Controller.counters), wall time
-NO_REFERENCE_WARNING_S = 2.0  # warn when states keep coming but no reference has for this long
+# Warn when a state has waited this long for its reference (a start-up, where the plant's first
+# states precede the reference node, waits far less; a missing reference node waits for ever).
+NO_REFERENCE_WARNING_S = 10.0
 HORIZON_RECHECK_S = 0.5  # how often a missing horizon makes the node ask the graph for its publishers
 
 
@@ -353,7 +355,7 @@ class ControllerNode(LifecycleNode):
         self._meas = np.zeros(6)
         self._ref = np.zeros(2)
         self._refs: dict[int, tuple[float, float]] = {}
-        self._last_reference_wall = time.monotonic()  # for the "no reference" warning
+        self._waiting_since: float | None = None  # wall time a state began to wait for its reference
         self._pending_stamp = NO_CYCLE  # stamp of the newest state not processed yet (no reference)
         self._processed_stamp = NO_CYCLE  # stamp of the newest state the core has processed
         self._processed_meas = np.zeros(6)
@@ -412,7 +414,7 @@ class ControllerNode(LifecycleNode):
         try:
             stamp, p, v, _e = decode_joint_state(raw)
             self._refs[stamp] = (p[0], v[0])
-            self._last_reference_wall = time.monotonic()
+            self._waiting_since = None
         except (IndexError, ValueError, TypeError):
             self.get_logger().error(f"malformed {topics.REFERENCE} (needs one position and one velocity); "
                                     "ignored", throttle_duration_sec=5.0)
@@ -472,7 +474,10 @@ class ControllerNode(LifecycleNode):
                 del self._horizons[s]
         ref = self._refs.pop(stamp, None)
         if ref is None:  # wait for /jlo/reference of this cycle
-            if time.monotonic() - self._last_reference_wall > NO_REFERENCE_WARNING_S:
+            now = time.monotonic()
+            if self._waiting_since is None:
+                self._waiting_since = now
+            elif now - self._waiting_since > NO_REFERENCE_WARNING_S:
                 self.get_logger().warning(
                     f"state for cycle {stamp // self.period_ns} but no {topics.REFERENCE} for it: the controller "
                     "needs reference k with state k (start `ros2 run jlo_controller reference`)",

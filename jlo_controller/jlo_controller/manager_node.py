@@ -45,6 +45,7 @@ from lifecycle_msgs.msg import State, Transition, TransitionEvent
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rcl_interfaces.srv import SetParameters
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -113,10 +114,16 @@ class ManagerNode(Node):
             self.create_subscription(TransitionEvent, f"{_fqn(n, self.get_namespace())}/transition_event",
                                      lambda msg, name=n: self._on_transition(name, msg), 10)
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos_profile(topics.CYCLE_QOS))
+        # Wall-clock timers (steady): with use_sim_time the node's clock is the plant's /clock, which
+        # stands still until the loop this manager starts runs. Stamps use the node's clock.
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_timer = self.create_timer(DIAGNOSTICS_PERIOD_S,
-                                             shutdown_safe(self.context, self.publish_diagnostics))
+                                             shutdown_safe(self.context, self.publish_diagnostics), clock=self._steady)
         self._startup_target = requested or p.initial_controller
-        self._startup_timer = self.create_timer(0.05, shutdown_safe(self.context, self._try_startup))
+        self._startup_timeouts = 0  # start-up attempts in a row that a controller did not answer
+        self._startup_error = ""  # the last start-up refusal logged
+        self._startup_timer = self.create_timer(0.05, shutdown_safe(self.context, self._try_startup),
+                                                clock=self._steady)
         self.get_logger().info(f"managing {', '.join(self.names)}; initial '{self._startup_target or '(none)'}'")
 
     # ---- diagnostics ------------------------------------------------------------------------
@@ -234,7 +241,8 @@ class ManagerNode(Node):
                                     message=reason)
                 self._set_active(self.active)  # the parameter shows who really drives
 
-        self._proc = _Procedure(self, self._switch(old, target, requested_at), done, self.params.service_timeout_s)
+        self._proc = _Procedure(self, self._switch(old, target, requested_at), done, self.params.service_timeout_s,
+                                 clock=self._steady)
         self._proc.start()
 
     # ---- procedures -------------------------------------------------------------------------
@@ -294,15 +302,36 @@ class ManagerNode(Node):
         def done(exc: Exception | None) -> None:
             self._proc = None
             if exc is not None:
-                self.get_logger().error(f"start-up: {exc}; retrying")
+                self._startup_failed(exc)
                 return
             self._startup_timer.cancel()
             self.ready = True
             self._set_active(self._startup_target)
             self.get_logger().info(f"ready; active controller '{self._startup_target or '(none)'}'")
 
-        self._proc = _Procedure(self, self._startup(self._startup_target), done, self.params.service_timeout_s)
+        self._proc = _Procedure(self, self._startup(self._startup_target), done, self.params.service_timeout_s,
+                                 clock=self._steady)
         self._proc.start()
+
+    def _startup_failed(self, exc: Exception) -> None:
+        """Log a failed start-up attempt (it is retried). A controller that does not answer in time
+        is still starting (configuring, compiling) on a busy machine: INFO, and one WARN once that
+        has lasted ``max_attempts`` tries in a row. A refusal is the user's to fix: ERROR, once per
+        reason."""
+        if isinstance(exc, TimeoutError):
+            self._startup_timeouts += 1
+            text = (f"start-up: a controller did not answer within service_timeout_s = "
+                    f"{self.params.service_timeout_s:g} s (still starting?); retrying")
+            if self._startup_timeouts == self.params.max_attempts:
+                self.get_logger().warning(f"{text} (try {self._startup_timeouts}; check that "
+                                          f"{', '.join(self.names)} are running and not stuck)")
+            else:
+                self.get_logger().info(text)
+            return
+        self._startup_timeouts = 0
+        if str(exc) != self._startup_error:
+            self._startup_error = str(exc)
+            self.get_logger().error(f"start-up: {exc}; retrying")
 
     def _switch(self, old: str, target: str, requested_at: int) -> Generator[Future, Any, None]:
         p = self.params

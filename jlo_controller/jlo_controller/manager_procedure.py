@@ -9,6 +9,7 @@ from typing import Any
 
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.srv import SetParameters
+from rclpy.clock import Clock
 from rclpy.node import Node
 from rclpy.task import Future
 
@@ -25,12 +26,15 @@ class _Procedure:
     """Runs a generator that yields rclpy Futures, resuming it when each completes (or times out).
 
     Sequential service calls without coroutine support in the executor (the EventsExecutor of
-    rclpy 7.1.6 has none). Everything runs in the executor's thread.
+    rclpy 7.1.6 has none). Everything runs in the executor's thread. Timeouts run on ``clock``
+    (the manager's steady clock: on sim time a ROS-time timer would wait for the very loop the
+    procedure is starting).
     """
 
     def __init__(self, node: Node, gen: Generator[Future, Any, None], on_exit: Callable[[Exception | None], None],
-                 timeout_s: float) -> None:
+                 timeout_s: float, clock: Clock | None = None) -> None:
         self.node = node
+        self.clock = clock
         self.gen = gen
         self.on_exit = on_exit
         self.timeout_s = timeout_s
@@ -54,7 +58,7 @@ class _Procedure:
         fut, timeout = step if isinstance(step, tuple) else (step, self.timeout_s)
         self._waiting = fut
         if timeout > 0:
-            self._timer = self.node.create_timer(timeout, lambda f=fut: self._on_timeout(f))
+            self._timer = self.node.create_timer(timeout, lambda f=fut: self._on_timeout(f), clock=self.clock)
         fut.add_done_callback(self._on_done)
 
     def _on_done(self, fut: Future) -> None:

@@ -13,6 +13,7 @@
   <arg name="plant_params" default="$(find-pkg-share jlo_sim)/config/plant.yaml"
        description="params file of both plants (sections keyed /**/plant:, /left/plant: or /right/plant:)"/>
   <arg name="reference_shape" default="trapezoid_pulses" description="torque reference of both stacks"/>
+  <arg name="use_sim_time" default="true" description="every node of both stacks on the left plant's /clock"/>
   <arg name="foxglove" default="false"
        description="also start one Foxglove bridge for both sides (/left/... and /right/... on ws://127.0.0.1:foxglove_port)"/>
   <arg name="foxglove_port" default="8765" description="port of the Foxglove bridge"/>
@@ -23,6 +24,7 @@
       <arg name="controller" value="$(var left_controller)"/>
       <arg name="plant_params" value="$(var plant_params)"/>
       <arg name="reference_shape" value="$(var reference_shape)"/>
+      <arg name="use_sim_time" value="$(var use_sim_time)"/>
       <arg name="publish_clock" value="true"/>
       <arg name="foxglove" value="false"/>
     </include>
@@ -33,6 +35,7 @@
       <arg name="controller" value="$(var right_controller)"/>
       <arg name="plant_params" value="$(var plant_params)"/>
       <arg name="reference_shape" value="$(var reference_shape)"/>
+      <arg name="use_sim_time" value="$(var use_sim_time)"/>
       <arg name="publish_clock" value="false"/>
       <arg name="foxglove" value="false"/>
     </include>

@@ -19,10 +19,12 @@
   <arg name="controller" default="pd_star"
        description="controller that drives first: pd_star, feedback_linearizing or preview"/>
   <arg name="plant_params" default="$(find-pkg-share jlo_sim)/config/plant.yaml"
-       description="plant params file; under a namespace its section must be keyed /**/plant: (or /NS/plant:)"/>
+       description="plant params file (the shipped one is keyed /**/plant:, so it applies in any namespace)"/>
   <arg name="reference_shape" default="trapezoid_pulses"
        description="torque reference: constant, trapezoid_pulses, logistic_pulses, step, sine, chirp or csv"/>
   <arg name="publish_clock" default="true" description="the plant publishes /clock (only one plant of a graph may)"/>
+  <arg name="use_sim_time" default="true"
+       description="every node on the plant's /clock (simulated time), so /diagnostics shares the jlo/* stamps' time base"/>
   <arg name="horizon_cycles" default="250"
        description="with controller:=preview: cycles of jlo/reference/horizon the reference publishes"/>
   <arg name="foxglove" default="false"
@@ -37,25 +39,33 @@
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
     <node pkg="jlo_sim" exec="plant" name="plant">
+      <!-- the file first: rclpy lets the node-name section that appeared first lose, so the
+           values below override the file's /**/plant: section -->
       <param from="$(var plant_params)"/>
+      <param name="use_sim_time" value="$(var use_sim_time)"/>
       <param name="node.publish_clock" value="$(var publish_clock)"/>
     </node>
     <node pkg="jlo_controller" exec="reference" name="reference">
+      <param name="use_sim_time" value="$(var use_sim_time)"/>
       <param name="shape" value="$(var reference_shape)"/>
       <param name="node.horizon_cycles" value="$(var reference_horizon)"/>
     </node>
     <!-- both configured and inactive: the manager activates $(var controller) -->
     <node pkg="jlo_controller" exec="pd_star" name="pd_star">
+      <param name="use_sim_time" value="$(var use_sim_time)"/>
       <param name="node.autostart" value="inactive"/>
     </node>
     <node pkg="jlo_controller" exec="feedback_linearizing" name="feedback_linearizing">
+      <param name="use_sim_time" value="$(var use_sim_time)"/>
       <param name="node.autostart" value="inactive"/>
     </node>
     <node pkg="jlo_controller" exec="preview" name="preview" if="$(var preview)">
+      <param name="use_sim_time" value="$(var use_sim_time)"/>
       <param name="node.autostart" value="inactive"/>
     </node>
     <node pkg="jlo_controller" exec="manager" name="jlo_manager">
       <param name="controllers" value="$(var controllers)"/>
+      <param name="use_sim_time" value="$(var use_sim_time)"/>
       <param name="initial_controller" value="$(var controller)"/>
     </node>
     <node pkg="jlo_msgs_py" exec="foxglove_bridge" name="foxglove_bridge" if="$(var foxglove)">

@@ -237,8 +237,9 @@ def _flatten_into(out: dict[str, Any], key: str, v: Any) -> None:
 
 
 def dump_ros_params(obj: Any, node_name: str) -> str:
-    """A ROS 2 params file for ``obj`` (loadable by :func:`load` and ``--params-file``)."""
-    return yaml.safe_dump({node_name: {"ros__parameters": to_dict(obj)}}, sort_keys=False)
+    """A ROS 2 params file for ``obj`` (loadable by :func:`load` and ``--params-file``), keyed
+    ``/**/<node_name>`` so that rcl applies it to a node of that name in any namespace."""
+    return yaml.safe_dump({f"/**/{node_name}": {"ros__parameters": to_dict(obj)}}, sort_keys=False)
 
 
 def field_docs(cls: type) -> dict[str, str]:

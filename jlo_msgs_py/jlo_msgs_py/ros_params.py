@@ -9,6 +9,9 @@
   shared params file that the node does not know are a warning for that node, not a start-up
   failure; node-specific sections (``/plant``, ``/**/plant``) and ``-p`` stay strict (the
   dataclass loader names the unknown parameter).
+* A section keyed by the node's name without its namespace (``plant:`` for ``/left/plant``) is one
+  rcl does not apply: a warning names the file and the key to use (``/**/plant:``, as the shipped
+  files are keyed), unless the same file has a section that does apply to the node.
 * :func:`descriptor` builds a ``ParameterDescriptor`` with a real ``FloatingPointRange`` /
   ``IntegerRange`` from the schema's ``param(lo=, hi=)``, so rclpy itself refuses an out-of-range
   ``ros2 param set`` and ``ros2 param describe``/rqt show the range.
@@ -121,13 +124,15 @@ def take_overrides(node: Any, known: Iterable[str], argv: list[str] | None = Non
     node's own ROS arguments (for the params files and ``-p`` names; default ``sys.argv``).
     """
     known = set(known)
+    args = list(sys.argv if argv is None else argv) + list(cli_args or [])
+    for warning in unapplied_sections(node.get_fully_qualified_name(), args):
+        node.get_logger().warning(warning)
     found = {name: plain(p.value) for name, p in node.get_parameters_by_prefix("").items()
              if not name.startswith(ROS_MANAGED)}
     for name in found:
         node.undeclare_parameter(name)
     unknown = [n for n in found if n not in known]
     if unknown:
-        args = list(sys.argv if argv is None else argv) + list(cli_args or [])
         fqn = node.get_fully_qualified_name()
         wildcard_only = _wildcard_only(fqn, args)
         for name in unknown:
@@ -170,6 +175,40 @@ def _shared_section(key: str) -> bool:
     return "*" in key.rstrip("/").rsplit("/", 1)[-1]
 
 
+def _sections(path: str) -> list[tuple[str, Mapping[str, Any]]]:
+    """(key, ros__parameters) of every node section of a params file; none if it cannot be read
+    (rcl read it already and said so)."""
+    try:
+        with open(path) as fh:
+            data = yaml.safe_load(fh) or {}
+    except (OSError, yaml.YAMLError):
+        return []
+    if not isinstance(data, Mapping):
+        return []
+    return [(str(key), section["ros__parameters"]) for key, section in data.items()
+            if isinstance(section, Mapping) and isinstance(section.get("ros__parameters"), Mapping)]
+
+
+def unapplied_sections(fqn: str, args: list[str]) -> list[str]:
+    """One warning per params-file section that names node ``fqn`` by its name but not its
+    namespace (``plant:`` for ``/left/plant``), so rcl did not apply it, in a file holding no
+    section that does apply to it. Sections naming another namespace (``/right/plant``) are
+    another node's and pass silently."""
+    name = fqn.rsplit("/", 1)[-1]
+    if fqn == "/" + name:
+        return []
+    warnings = []
+    for path in ros_arguments(args)[0]:
+        sections = _sections(path)
+        if any(_section_matches(key, fqn) and not _shared_section(key) for key, _ in sections):
+            continue
+        for key, _ in sections:
+            if not _shared_section(key) and _section_matches(key, "/" + name) and not _section_matches(key, fqn):
+                warnings.append(f"params file {path}: section '{key}' is for /{name}, not this node {fqn}: "
+                                f"rcl did not apply it (key it '/**/{name}:' to apply it in any namespace)")
+    return warnings
+
+
 def _flat_names(d: Mapping[str, Any], prefix: str = "") -> set[str]:
     out: set[str] = set()
     for k, v in d.items():
@@ -186,20 +225,11 @@ def _wildcard_only(fqn: str, args: list[str]) -> dict[str, str]:
     wild: dict[str, str] = {}
     specific = set(p_names)
     for path in files:
-        try:
-            with open(path) as fh:
-                data = yaml.safe_load(fh) or {}
-        except (OSError, yaml.YAMLError):
-            continue  # rcl read it already; nothing to learn here
-        if not isinstance(data, Mapping):
-            continue
-        for key, section in data.items():
-            if not (isinstance(section, Mapping) and isinstance(section.get("ros__parameters"), Mapping)):
+        for key, section in _sections(path):
+            if not _section_matches(key, fqn):
                 continue
-            if not _section_matches(str(key), fqn):
-                continue
-            names = _flat_names(section["ros__parameters"])
-            if _shared_section(str(key)):
+            names = _flat_names(section)
+            if _shared_section(key):
                 for n in names:
                     wild.setdefault(n, f"'{key}' in {path}")
             else:

@@ -13,7 +13,7 @@
 #   model.load.transmission_ratio: 0.19     # share of r*theta_e that deflects the spring (plant assumption)
 #   model.load.deflection_limit_m: 0.0025   # validity bound of the load model (plant assumption)
 #   model.geometry.a_m: 0.1                 # Eq. 5.5 (plant assumption)
-feedback_linearizing:
+/**/feedback_linearizing:
   ros__parameters:
     kp_per_s: 62.83                 # k_p of Eq. 5.8: 2 pi 10 Hz (Sec. 5.1); rise time 2.2/k_p = 35 ms (Eq. 5.13)
     feedforward: true               # Eq. 5.3: add the modelled wearer torque (off: Fig. 5.8's comparison)

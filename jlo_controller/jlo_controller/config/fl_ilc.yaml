@@ -2,7 +2,7 @@
 # Loaded into jlo_controller.core.ilc_controllers.FLILCParams (validated; a test keeps this file equal
 # to the dataclass defaults). The FL part is feedback_linearizing.yaml's (Eqs. 5.3-5.11; model.* as
 # there, defaults = the plant's), the ilc.* group is the learning layer shared with pd_star_ilc.
-fl_ilc:
+/**/fl_ilc:
   ros__parameters:
     kp_per_s: 62.83                 # k_p of Eq. 5.8: 2 pi 10 Hz (Sec. 5.1); rise time 2.2/k_p = 35 ms (Eq. 5.13)
     feedforward: true               # Eq. 5.3: add the modelled wearer torque (off: Fig. 5.8's comparison)

@@ -1,7 +1,7 @@
 # Controller manager (`ros2 run jlo_controller manager --ros-args --params-file FILE`).
 # Loaded into jlo_controller.manager_node.ManagerParams (validated; a test keeps this file equal
 # to the dataclass defaults). Switch with `ros2 run jlo_controller switch <name>`.
-jlo_manager:
+/**/jlo_manager:
   ros__parameters:
     controllers: [pd_star, feedback_linearizing]  # node names of the managed controllers
     load: []                        # run these inside the manager: 'type' or 'node_name:type'

@@ -1,7 +1,7 @@
 # PD* controller (thesis Sec. 5.2, Eq. 5.12): `ros2 run jlo_controller pd_star --ros-args --params-file FILE`.
 # Loaded into jlo_controller.core.pd_star.PDStarParams (validated on load; a test keeps this file
 # equal to the dataclass defaults). node.* / handover.* are the lifecycle shell's (docs/controllers.md).
-pd_star:
+/**/pd_star:
   ros__parameters:
     kp_rad_s_per_nm: 100.0          # k_p,pd of Eq. 5.12 (Sec. 5.2, as in [11])
     kd: 0.8                         # k_d,pd of Eq. 5.12 (Sec. 5.2, as in [11])

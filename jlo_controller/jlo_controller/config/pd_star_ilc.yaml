@@ -3,7 +3,7 @@
 # Loaded into jlo_controller.core.ilc_controllers.PDStarILCParams (validated; a test keeps this file
 # equal to the dataclass defaults). The PD* part is pd_star.yaml's (Eq. 5.12), the ilc.* group is
 # the learning layer shared with fl_ilc.
-pd_star_ilc:
+/**/pd_star_ilc:
   ros__parameters:
     kp_rad_s_per_nm: 100.0          # k_p,pd of Eq. 5.12 (Sec. 5.2, as in [11])
     kd: 0.8                         # k_d,pd of Eq. 5.12 (Sec. 5.2, as in [11])

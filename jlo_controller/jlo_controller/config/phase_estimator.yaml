@@ -1,7 +1,7 @@
 # Gait-phase estimator (`ros2 run jlo_controller phase_estimator --ros-args --params-file FILE`).
 # Loaded into jlo_controller.core.phase_estimator.PhaseEstimatorParams (validated; a test keeps this
 # file equal to the dataclass defaults). The offline path (pulses.phase_source: estimate) uses them.
-phase_estimator:
+/**/phase_estimator:
   ros__parameters:
     event_phase: 0.621              # ASSUMPTION: gait phase of the push-off peak (min of Winter's Table A.4 profile)
     level_fraction: 0.3             # a minimum counts below min + 0.3 (max - min) of the previous stride

@@ -1,7 +1,7 @@
 # Torque reference (`ros2 run jlo_controller reference --ros-args --params-file FILE`).
 # Loaded into jlo_controller.core.references.ReferenceParams (validated; a test keeps this file
 # equal to the dataclass defaults). Only the group of the chosen shape is used.
-reference:
+/**/reference:
   ros__parameters:
     shape: trapezoid_pulses         # constant | trapezoid_pulses | logistic_pulses | step | sine | chirp | csv
     offset_nm: 0.0                  # added to every shape

@@ -16,8 +16,6 @@ from typing import NoReturn
 from .. import termination
 from .errors import BagError
 
-ROSBAG2_SPLIT_OPTIONS = ("-b", "--max-bag-size", "-d", "--max-bag-duration")
-
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:  # one line, exit 2 (argparse's own convention too)
@@ -47,12 +45,7 @@ def _size(text: str) -> int:
     return n
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="ros2 bag", description="Record, play and inspect rosbag2 MCAP bags (jlo implementation).")
-    sub = p.add_subparsers(dest="verb", metavar="{record,play,info,reindex}", parser_class=_Parser)
-    sub.required = True
-
-    r = sub.add_parser("record", help="record topics into a bag")
+def add_record_arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("topics", nargs="*", help="topics to record")
     r.add_argument("-a", "--all", action="store_true", help="record every topic (hidden ones too with "
                    "--include-hidden-topics)")
@@ -78,8 +71,14 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--node-name", default="jlo_bag_recorder")
     r.add_argument("--compression-format", choices=("zstd",), default="",
                    help="compress each MCAP chunk with zstd (readable by rosbags, the mcap reader and rosbag2)")
+    # rosbag2's splitting options: accepted so that the refusal below is one clear line
+    r.add_argument("-b", "--max-bag-size", dest="split", action="append_const", const="--max-bag-size",
+                   help=argparse.SUPPRESS)
+    r.add_argument("-d", "--max-bag-duration", dest="split", action="append_const", const="--max-bag-duration",
+                   help=argparse.SUPPRESS)
 
-    pl = sub.add_parser("play", help="publish the messages of a bag")
+
+def add_play_arguments(pl: argparse.ArgumentParser) -> None:
     pl.add_argument("bag_path", type=Path)
     pl.add_argument("-r", "--rate", type=_positive_float, default=1.0, help="speed factor (timed mode)")
     pl.add_argument("--start-offset", type=float, default=0.0, metavar="S", help="skip the first S seconds")
@@ -91,7 +90,8 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--topics", nargs="+", default=[], metavar="TOPIC", help="play only these topics")
     pl.add_argument("-m", "--remap", nargs="+", default=[], metavar="OLD:=NEW", help="publish OLD as NEW")
     pl.add_argument("--clock", nargs="?", type=_positive_float, const=40.0, default=None, metavar="HZ",
-                    help="publish /clock (timed: at HZ, default 40; fast/lockstep: per message)")
+                    help="publish /clock (the bag's own /clock messages when it has them, else one made "
+                         "from the log times: timed at HZ, default 40; fast/lockstep: per message)")
     mode = pl.add_mutually_exclusive_group()
     mode.add_argument("--fast", action="store_true", help="as fast as possible (no timing), loss-free into "
                       "the subscribers' queues")
@@ -110,12 +110,33 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--qos-profile-overrides-path", type=Path)
     pl.add_argument("--node-name", default="jlo_bag_player")
 
-    i = sub.add_parser("info", help="print a bag's summary (rosbag2's layout; problems as warnings on stderr)")
+
+def add_info_arguments(i: argparse.ArgumentParser) -> None:
     i.add_argument("bag_path", type=Path)
     i.add_argument("-t", "--topic-name", action="store_true", help="only display topic names")
     i.add_argument("-s", "--storage", default="mcap", help="storage plugin (only mcap)")
-    x = sub.add_parser("reindex", help="rebuild the summary and metadata.yaml of a bag that was not closed")
+
+
+def add_reindex_arguments(x: argparse.ArgumentParser) -> None:
     x.add_argument("bag_path", type=Path)
+
+
+# verb -> (one-line help, arguments); the ros2 front and the ros2cli verb extensions
+# (jlo_msgs_py.cli.extensions) build their parsers from this one table.
+VERBS = {
+    "record": ("record topics into a bag", add_record_arguments),
+    "play": ("publish the messages of a bag", add_play_arguments),
+    "info": ("print a bag's summary (rosbag2's layout; problems as warnings on stderr)", add_info_arguments),
+    "reindex": ("rebuild the summary and metadata.yaml of a bag that was not closed", add_reindex_arguments),
+}
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="ros2 bag", description="Record, play and inspect rosbag2 MCAP bags (jlo implementation).")
+    sub = p.add_subparsers(dest="verb", metavar="{" + ",".join(VERBS) + "}", parser_class=_Parser)
+    sub.required = True
+    for verb, (text, add_arguments) in VERBS.items():
+        add_arguments(sub.add_parser(verb, help=text))
     return p
 
 
@@ -172,27 +193,18 @@ def _play(a: argparse.Namespace, ros_args: list[str]) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point: ``argv`` are the words after ``ros2 bag``. Returns the exit status."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args: list[str] = []
-    if "--ros-args" in argv:
-        k = argv.index("--ros-args")
-        argv, ros_args = argv[:k], argv[k + 1:]
-    if argv and argv[0] == "record" and any(x.split("=")[0] in ROSBAG2_SPLIT_OPTIONS for x in argv[1:]):
-        print("ros2 bag record: error: splitting a bag into several files (--max-bag-size/--max-bag-duration) "
-              "is not supported; use --max-size/--max-duration to stop, and record the next bag", file=sys.stderr)
-        return 2
+def run(verb: str, a: argparse.Namespace, ros_args: list[str]) -> int:
+    """Run ``verb`` with its parsed arguments ``a`` (built by ``VERBS[verb]``); the exit status.
+    User errors are one line on stderr and status 2."""
     try:
-        a = _parser().parse_args(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    try:
-        if a.verb == "record":
+        if verb == "record":
+            if getattr(a, "split", None):
+                raise BagError(f"splitting a bag into several files ({a.split[0]}) is not supported; use "
+                               "--max-size/--max-duration to stop, and record the next bag")
             return _record(a, ros_args)
-        if a.verb == "play":
+        if verb == "play":
             return _play(a, ros_args)
-        if a.verb == "info":
+        if verb == "info":
             from .info import info
 
             text, problems = info(a.bag_path, a.topic_name)
@@ -200,15 +212,29 @@ def main(argv: list[str] | None = None) -> int:
             for line in problems:
                 print(f"ros2 bag info: warning: {line}", file=sys.stderr)
             return 0
-        if a.verb == "reindex":
+        if verb == "reindex":
             from .info import reindex
 
             print(reindex(a.bag_path))
             return 0
     except BagError as exc:
-        print(f"ros2 bag {a.verb}: error: {exc}", file=sys.stderr)
+        print(f"ros2 bag {verb}: error: {exc}", file=sys.stderr)
         return 2
     return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: ``argv`` are the words after ``ros2 bag``. Returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if "--ros-args" in argv:
+        k = argv.index("--ros-args")
+        argv, ros_args = argv[:k], argv[k + 1:]
+    try:
+        a = _parser().parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    return run(a.verb, a, ros_args)
 
 
 @termination.entry_point(termination.STOPPED)

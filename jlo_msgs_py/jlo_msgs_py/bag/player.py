@@ -21,10 +21,13 @@ Modes (``PlayOptions.mode``):
     joins late or lost a message catches up) and the player gives up with :class:`PlayError`
     after ``lockstep_timeout_s``. The replay runs as fast as the partner answers.
 
-``--clock HZ`` publishes /clock (rosgraph_msgs/Clock): in timed mode at HZ with the bag time
+``--clock HZ`` publishes /clock (rosgraph_msgs/Clock). A bag that recorded a /clock topic (a
+plant's simulated time, the time base of its messages' stamps) has it replayed as recorded, in
+log-time order with the other topics, whatever ``--topics`` selects. A bag without one gets a
+clock made from the log times: in timed mode at HZ with the bag time
 ``log_time_first + elapsed * rate``; in fast and lock-step modes before every message whose log
-time advances the clock, so a node on ``use_sim_time`` sees the bag's time exactly. The bag's own
-/clock topic is then not replayed (one clock source).
+time advances the clock, so a node on ``use_sim_time`` sees the bag's time exactly. One clock
+source either way.
 """
 
 from __future__ import annotations
@@ -114,8 +117,11 @@ class Player:
                 raise PlayError(f"remap {old}:={o.remaps[old]}: {old} is not in the bag "
                                 f"(it has {', '.join(bag_topics)})")
         selected = list(o.topics) if o.topics else list(bag_topics)
-        if o.clock_hz is not None and CLOCK_TOPIC in selected:
-            selected.remove(CLOCK_TOPIC)  # one clock source: ours
+        # --clock: the bag's own /clock where it has one (the time base its stamps were made in),
+        # else one made from the log times; one clock source either way.
+        self.bag_clock = o.clock_hz is not None and CLOCK_TOPIC in bag_topics
+        if self.bag_clock and CLOCK_TOPIC not in selected:
+            selected.append(CLOCK_TOPIC)
         if o.mode == "lockstep" and o.lockstep_trigger not in selected:
             raise MissingTopicError(f"lock-step trigger topic {o.lockstep_trigger} is not among the played topics "
                                     f"({', '.join(selected) or 'none'})")
@@ -144,7 +150,7 @@ class Player:
         if o.mode == "lockstep" and o.lockstep_trigger in self.skipped:
             raise PlayError(f"cannot play lock-step trigger {o.lockstep_trigger}: {self.skipped[o.lockstep_trigger]}")
         self.clock_pub = None
-        if o.clock_hz is not None:
+        if o.clock_hz is not None and not self.bag_clock:
             from rclpy.qos import QoSProfile
             from rosgraph_msgs.msg import Clock
 

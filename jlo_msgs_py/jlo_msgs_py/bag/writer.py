@@ -18,6 +18,7 @@ the result with two independent readers.
 
 from __future__ import annotations
 
+import io
 import os
 import shutil
 import struct
@@ -100,6 +101,25 @@ def _with_ros_distro(storage: Any) -> None:
     storage.close = close
 
 
+def _with_type_hash(storage: Any) -> None:
+    """Give every MCAP channel the ``topic_type_hash`` metadata (the RIHS01 type hash) beside
+    ``offered_qos_profiles``, as rosbag2 Jazzy's MCAP storage plugin writes its channels; rosbags
+    writes the QoS entry only. Same record layout (rosbags' own helpers), one more key."""
+    from rosbags.rosbag2 import storage_mcap as sm
+
+    def add_connection(connection: Any, offered_qos_profiles: str) -> None:
+        metadata = io.BytesIO()
+        for key, value in (("offered_qos_profiles", offered_qos_profiles), ("topic_type_hash", connection.digest)):
+            sm.write_string(metadata, key)
+            sm.write_string(metadata, value)
+        storage.channels.append(sm.Channel(connection.id, connection.msgtype, connection.topic,
+                                           connection.ext.serialization_format, metadata.getvalue()))
+        storage.channel_stats[connection.id] = 0
+        sm.write_channel(storage.chunk.bio, storage.channels[-1], storage.schemas)
+
+    storage.add_connection = add_connection
+
+
 class BagWriter:
     """Write one rosbag2 bag: ``add_topic`` then ``write`` raw CDR bytes, then ``close``."""
 
@@ -132,6 +152,7 @@ class BagWriter:
             raise RecordError(f"cannot create bag {self.path}: {why}") from None
         _with_chunk_crc(self._storage)
         _with_ros_distro(self._storage)
+        _with_type_hash(self._storage)
         self._connections: list[Any] = []
         self.counts: list[int] = []
         self.topics: list[tuple[str, str]] = []

@@ -162,23 +162,19 @@ def normalize_node_name(name: str) -> str:
 
 
 def to_plain(value: Any) -> Any:
-    """A message (or field value) as plain nested dicts/lists, field order kept (ros2cli's
-    ``message_to_ordereddict``)."""
+    """A message (or field value) as plain nested dicts/lists, field order kept, with the value
+    rules of ros2cli's ``message_to_ordereddict`` (rosidl_runtime_py): a ``byte`` field (bytes in
+    rclpy) is the string of its characters, so DiagnosticStatus.level 0 prints as ``"\\0"``."""
     if hasattr(value, "get_fields_and_field_types"):
-        out = {}
-        for f, ftype in value.get_fields_and_field_types().items():
-            v = getattr(value, f)
-            # a single byte/octet field is a bytes of length 1 in rclpy: show the number
-            out[f] = v[0] if ftype in ("octet", "byte") and isinstance(v, bytes) and len(v) == 1 else to_plain(v)
-        return out
+        return {f: to_plain(getattr(value, f)) for f in value.get_fields_and_field_types()}
+    if isinstance(value, bytes):
+        return "".join(chr(c) for c in value)
     if isinstance(value, (list, tuple)):
         return [to_plain(v) for v in value]
     if isinstance(value, array.array):
         return value.tolist()
-    if hasattr(value, "tolist"):  # numpy arrays of fixed-size fields
+    if hasattr(value, "tolist"):  # numpy arrays of fixed-size fields, numpy scalars
         return value.tolist()
-    if isinstance(value, bytes):
-        return list(value)
     return value
 
 

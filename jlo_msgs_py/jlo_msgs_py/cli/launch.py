@@ -9,6 +9,7 @@ line on stderr, exit 2, and nothing is started.
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 from .common import ArgumentParser, CliError
@@ -43,17 +44,20 @@ def show_args(plan) -> str:  # type: ignore[no-untyped-def]
     return "\n".join(lines).rstrip()
 
 
-def main(argv: list[str]) -> int:
-    from ..launchfile import parser as lp
-    from ..launchfile import runner
-
-    p = ArgumentParser(prog="ros2 launch", description="Run a launch file")
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """ros2launch's arguments (the front's parser and the ros2cli extension's alike)."""
     p.add_argument("-s", "--show-args", "--show-arguments", dest="show_args", action="store_true",
                    help="show the arguments the launch file takes")
     p.add_argument("package_name", help="a package, or the path of a launch file")
     p.add_argument("launch_file_name", nargs="?", help="the launch file of the package")
     p.add_argument("launch_arguments", nargs="*", metavar="name:=value", help="launch arguments")
-    args = p.parse_args(argv)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Look the file up, parse it, run it (or list its arguments); user errors raise CliError."""
+    from ..launchfile import parser as lp
+    from ..launchfile import runner
+
     rest = list(args.launch_arguments)
     if args.launch_file_name is not None and ":=" in args.launch_file_name:
         rest.insert(0, args.launch_file_name)
@@ -75,6 +79,12 @@ def main(argv: list[str]) -> int:
         return runner.run(plan)
     except lp.LaunchError as exc:
         raise CliError(str(exc)) from None
+
+
+def main(argv: list[str]) -> int:
+    p = ArgumentParser(prog="ros2 launch", description="Run a launch file")
+    add_arguments(p)
+    return run(p.parse_args(argv))
 
 
 def _required(path: Path) -> list[str]:

@@ -117,15 +117,16 @@ def _hz(args: Any) -> int:
         node.create_subscription(msg_type, args.topic_name, lambda _m: times.append(time.monotonic_ns()),
                                  subscription_qos(node, args.topic_name, args), raw=True)
         reports = 0
+        reported_last = 0  # arrival time of the newest message of the last report
         next_report = time.monotonic() + args.period
         while rclpy.ok() and not (args.times and reports >= args.times):
             rclpy.spin_once(node, timeout_sec=0.01)
             if time.monotonic() < next_report:
                 continue
             next_report += args.period
-            if len(times) < 2:
-                print("no new messages")
-                continue
+            if len(times) < 2 or times[-1] == reported_last:
+                continue  # as ros2cli: nothing to say until a new message came
+            reported_last = times[-1]
             stamps = list(times)
             deltas = [(b - a) * 1e-9 for a, b in zip(stamps[:-1], stamps[1:], strict=True)]
             mean = sum(deltas) / len(deltas)

@@ -15,7 +15,7 @@
 #   load.deflection_limit_m     validity bound of the Eq. 4.8 polynomial: the model is held at its
 #                               value there (10.2 Nm at 2.5 mm) and the hold is flagged.
 #   motor.third_order_pole_rad_s  p of Eq. 3.5, not reported (Eq. 3.5 read with unit DC gain).
-plant:
+/**/plant:
   ros__parameters:
     configuration: connected        # 'disconnected' = motor off the screw: no spring, friction, endstops (Ch. 3)
     physics_rate_hz: 4000.0         # Sec. 3.1 sampled at 4 kHz
