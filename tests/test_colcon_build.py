@@ -59,9 +59,9 @@ def test_colcon_build_then_run_the_plant_from_the_install_tree(ros_context, tmp_
     # The venv's registration (scripts/register_ament.py) has colcon's layout: every file colcon
     # installs under share/<pkg> and lib/<pkg> is reachable by os.walk there too, in real directories.
     venv_like = tmp_path / "registered"
-    runpy.run_path(str(REPO / "scripts" / "register_ament.py"), run_name="register_ament")["main"](
-        str(venv_like), str(REPO))
-    for pkg in ("jlo_msgs_py", "jlo_sim", "jlo_controller", "jlo_ident"):
+    register = runpy.run_path(str(REPO / "scripts" / "register_ament.py"), run_name="register_ament")
+    register["main"](str(venv_like), str(REPO))
+    for pkg in register["PACKAGES"]:
         for sub in (Path("share") / pkg, Path("lib") / pkg):
             theirs, their_dirs = layout(install / pkg / sub)
             ours, our_dirs = layout(venv_like / sub)

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 from rosutil import REPO
 
-PACKAGES = ("jlo_msgs_py", "jlo_sim", "jlo_controller", "jlo_ident")
 register = runpy.run_path(str(REPO / "scripts" / "register_ament.py"), run_name="register_ament")
+PACKAGES = register["PACKAGES"]
 
 
 def directory_symlinks(root: Path) -> list[Path]:
@@ -69,12 +69,15 @@ def test_every_data_file_of_setup_py_is_installed_where_setup_py_says(prefix):
 def test_executables_are_under_lib_pkg(prefix):
     from importlib import metadata
 
+    seen = 0
     for pkg in PACKAGES:
         libdir = prefix / "lib" / pkg
         assert libdir.is_dir() and not libdir.is_symlink()
         scripts = {ep.name for ep in metadata.distribution(pkg).entry_points if ep.group == "console_scripts"}
-        assert scripts and {p.name for p in libdir.iterdir()} == scripts
+        assert {p.name for p in libdir.iterdir()} == scripts, pkg
         assert all(os.access(libdir / name, os.X_OK) for name in scripts)
+        seen += len(scripts)
+    assert seen >= 14  # plant, the controllers, manager, switch, reference, excite, identify, ros2 ...
 
 
 def test_registering_again_keeps_the_layout_and_drops_stale_links(prefix):

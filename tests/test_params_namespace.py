@@ -11,12 +11,14 @@ import yaml
 from jlo_msgs_py.ros_params import unapplied_sections
 from rosutil import REPO
 
-CONFIGS = sorted((REPO / "jlo_sim" / "jlo_sim" / "config").glob("*.yaml")) + \
-    sorted((REPO / "jlo_controller" / "jlo_controller" / "config").glob("*.yaml"))
+# every params file a package ships (a YAML file of node sections with ros__parameters)
+CONFIGS = [p for p in sorted(REPO.glob("jlo_*/jlo_*/config/*.yaml"))
+           if any(isinstance(v, dict) and "ros__parameters" in v for v in (yaml.safe_load(p.read_text()) or {}).values())]
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
 def test_every_shipped_params_file_is_keyed_for_any_namespace(path: Path):
+    assert len(CONFIGS) >= 10
     keys = list(yaml.safe_load(path.read_text()))
     assert len(keys) == 1 and keys[0].startswith("/**/"), (path, keys)
 

@@ -152,7 +152,11 @@ class ControllerNode(LifecycleNode):
         self._core_names = declare_dataclass(self, core_params)
         self.core_params = core_params
         if uses_nominal_model(core_params):
-            self.get_logger().warning(
+            # On sim time (a lock-step stack on the simulator's /clock) the plant is the simulator,
+            # whose default model is this nominal one: nothing to act on, so INFO. Elsewhere (a
+            # device) the user should identify it: WARN.
+            sim = bool(self.get_parameter("use_sim_time").value)
+            (self.get_logger().info if sim else self.get_logger().warning)(
                 "no identified model given: running on the nominal model (the thesis's values, jlo_model); "
                 "identify the device and pass the result with --params-file identified.yaml "
                 "(docs/identification.md)")

@@ -34,6 +34,7 @@ The parameters are in :mod:`jlo_controller.manager_params`, the service procedur
 from __future__ import annotations
 
 import struct
+import time
 from collections.abc import Generator
 from typing import Any
 
@@ -58,6 +59,11 @@ from .errors import SwitchError
 from .manager_params import EVENT_NAME, NODE_NAME, ManagerParams
 from .manager_procedure import _Clients, _fqn, _Procedure
 from .ros_common import NODE_KWARGS, declare_dataclass, overrides_of, plain, qos_profile, schema_names
+
+# Start-up retries that time out are INFO until they have gone on this long (wall clock), then
+# one WARN. A controller answers once its process has started and configured.
+STARTUP_PATIENCE_S = 60.0
+
 
 __all__ = ["EVENT_NAME", "NODE_NAME", "DIAGNOSTICS_PERIOD_S", "ManagerParams", "ManagerNode", "main"]
 
@@ -120,7 +126,8 @@ class ManagerNode(Node):
         self._diag_timer = self.create_timer(DIAGNOSTICS_PERIOD_S,
                                              shutdown_safe(self.context, self.publish_diagnostics), clock=self._steady)
         self._startup_target = requested or p.initial_controller
-        self._startup_timeouts = 0  # start-up attempts in a row that a controller did not answer
+        self._startup_timeouts_since: float | None = None  # first of the start-up timeouts in a row
+        self._startup_warned = False
         self._startup_error = ""  # the last start-up refusal logged
         self._startup_timer = self.create_timer(0.05, shutdown_safe(self.context, self._try_startup),
                                                 clock=self._steady)
@@ -315,20 +322,24 @@ class ManagerNode(Node):
 
     def _startup_failed(self, exc: Exception) -> None:
         """Log a failed start-up attempt (it is retried). A controller that does not answer in time
-        is still starting (configuring, compiling) on a busy machine: INFO, and one WARN once that
-        has lasted ``max_attempts`` tries in a row. A refusal is the user's to fix: ERROR, once per
-        reason."""
+        is still starting (importing, configuring, compiling: 20-35 s each on a loaded 2-core
+        machine, measured): INFO, and one WARN once that has gone on for
+        STARTUP_PATIENCE_S. A refusal is the user's to fix: ERROR, once per reason."""
         if isinstance(exc, TimeoutError):
-            self._startup_timeouts += 1
+            now = time.monotonic()
+            if self._startup_timeouts_since is None:
+                self._startup_timeouts_since = now
+            waited = now - self._startup_timeouts_since
             text = (f"start-up: a controller did not answer within service_timeout_s = "
                     f"{self.params.service_timeout_s:g} s (still starting?); retrying")
-            if self._startup_timeouts == self.params.max_attempts:
-                self.get_logger().warning(f"{text} (try {self._startup_timeouts}; check that "
-                                          f"{', '.join(self.names)} are running and not stuck)")
+            if waited >= STARTUP_PATIENCE_S and not self._startup_warned:
+                self._startup_warned = True
+                self.get_logger().warning(f"{text} for {waited:.0f} s now: check that "
+                                          f"{', '.join(self.names)} are running and not stuck")
             else:
                 self.get_logger().info(text)
             return
-        self._startup_timeouts = 0
+        self._startup_timeouts_since = None
         if str(exc) != self._startup_error:
             self._startup_error = str(exc)
             self.get_logger().error(f"start-up: {exc}; retrying")

@@ -39,10 +39,11 @@ def write_parameter_files(out_dir: Path, results: list[ExperimentResult], identi
                           full: PlantParams, base: PlantParams) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     # deep copies: the two sections share lists, which YAML would write as anchors (&id001)
-    doc: dict[str, Any] = {"plant": {"ros__parameters": copy.deepcopy(identified)}}
+    # keyed /**/<node>: the file applies to the plant and the controller in any namespace
+    doc: dict[str, Any] = {"/**/plant": {"ros__parameters": copy.deepcopy(identified)}}
     model = copy.deepcopy(controller_model_parameters(identified, base))
     if model:
-        doc[CONTROLLER_NODE] = {"ros__parameters": {"model": model}}
+        doc[f"/**/{CONTROLLER_NODE}"] = {"ros__parameters": {"model": model}}
     p1 = out_dir / IDENTIFIED_FILE
     p1.write_text(_header(results) + yaml.safe_dump(doc, sort_keys=False))
     p2 = out_dir / FULL_FILE

@@ -6,7 +6,7 @@
 #   ros2 run jlo_controller preview --with-reference=FILE   (FILE sets node.horizon_cycles: 250)
 #   ros2 launch jlo_controller stack.launch.xml controller:=preview   (does that itself)
 # Without a horizon it tracks as FL+FF and warns. docs/experiments.md has the reasoning and numbers.
-preview:
+/**/preview:
   ros__parameters:
     kp_per_s: 62.83                 # k_p of Eq. 5.8 (as feedback_linearizing)
     feedforward: true               # Eq. 5.3

@@ -1,5 +1,5 @@
 # ads_bridge's parameters (defaults; equal to jlo_hw.bridge_params, tested). docs/hardware.md
-ads_bridge:
+/**/ads_bridge:
   ros__parameters:
     ads:
       ams_net_id: 127.0.0.1.1.1

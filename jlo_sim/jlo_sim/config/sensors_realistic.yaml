@@ -5,7 +5,7 @@
 # EtherCAT at 1 kHz (Sec. 4.1); it gives no resolution, noise or filter. Every number below is
 # therefore an ASSUMPTION, its reason beside it. The physics is untouched: only /jlo/state changes
 # (the kernel's *_TRUE outputs and /jlo/plant/internals keep the exact values).
-plant:
+/**/plant:
   ros__parameters:
     sensors:
       enabled: true
