@@ -13,7 +13,8 @@ from rosutil import REPO
 
 # every params file a package ships (a YAML file of node sections with ros__parameters)
 CONFIGS = [p for p in sorted(REPO.glob("jlo_*/jlo_*/config/*.yaml"))
-           if any(isinstance(v, dict) and "ros__parameters" in v for v in (yaml.safe_load(p.read_text()) or {}).values())]
+           if any(isinstance(v, dict) and "ros__parameters" in v
+                  for v in (yaml.safe_load(p.read_text()) or {}).values())]
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)

@@ -381,8 +381,8 @@ class PlantNode(DeviceNode):
             self.resend_state()
 
     def _watch_subscribers(self, now_ns: int) -> None:
-        """Every 0.5 s: name, once at WARN, a /jlo/state subscriber that went away while the loop
-        runs. A reader that stopped acknowledging because its process died (SIGKILL) holds the
+        """Every 0.5 s: name, once at WARN (INFO for a hidden tool node), a /jlo/state subscriber that
+        went away while the loop runs. A reader that stopped acknowledging because its process died (SIGKILL) holds the
         keep-all writers' history until its participant's lease runs out (``LEASE_S``, the stack's
         Fast DDS profile, :mod:`jlo_msgs_py.dds_profile`); then Fast DDS drops it and the loop goes on."""
         if now_ns - self._subscribers_seen_ns < 500_000_000:
@@ -393,7 +393,10 @@ class PlantNode(DeviceNode):
         for gid, node in self._subscribers.items():
             if gid not in current:
                 self.departed_subscribers.append(node)
-                self.get_logger().warning(
+                # a hidden node (`ros2 topic echo`'s _ros2cli_..., a tool) leaving is a user's own
+                # doing: INFO; any other reader leaving may be a crash: WARN
+                hidden = node.rsplit("/", 1)[-1].startswith("_")
+                (self.get_logger().info if hidden else self.get_logger().warning)(
                     f"{self._pub_state.topic_name}: subscriber {node} went away at cycle {self.plant.cycle} "
                     f"(stopped, or its process died and was dropped after its {LEASE_S:g} s lease); "
                     "the loop goes on without it")
