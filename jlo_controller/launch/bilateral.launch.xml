@@ -42,6 +42,6 @@
   </group>
   <node pkg="jlo_msgs_py" exec="foxglove_bridge" name="foxglove_bridge" if="$(var foxglove)">
     <param name="port" value="$(var foxglove_port)"/>
-    <param name="use_sim_time" value="true"/>
+    <param name="use_sim_time" value="$(var use_sim_time)"/>
   </node>
 </launch>

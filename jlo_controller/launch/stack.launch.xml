@@ -70,7 +70,7 @@
     </node>
     <node pkg="jlo_msgs_py" exec="foxglove_bridge" name="foxglove_bridge" if="$(var foxglove)">
       <param name="port" value="$(var foxglove_port)"/>
-      <param name="use_sim_time" value="$(var publish_clock)"/>
+      <param name="use_sim_time" value="$(var use_sim_time)"/>
     </node>
   </group>
 </launch>
