@@ -14,7 +14,7 @@ from jlo_controller.experiments.scenario import available_scenarios, load_scenar
 from jlo_controller.experiments.scoring import score
 from jlo_msgs_py.config import ParameterError
 
-EXPECTED = {"pulses", "ff_on_off", "step_disturbance", "step_1nm", "limits", "switch_walking", "robustness"}
+EXPECTED = {"headline", "pulses", "ff_on_off", "step_disturbance", "step_1nm", "limits", "switch_walking", "robustness"}
 
 
 def test_checked_in_scenarios_load_and_build() -> None:
