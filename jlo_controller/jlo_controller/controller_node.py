@@ -57,9 +57,11 @@ from .ros_common import (
 SHELL_GROUPS = ("node", "handover")
 NO_CYCLE = -1
 DIAGNOSTICS_PERIOD_S = 1.0  # /diagnostics of a core with counters (Controller.counters), wall time
-# Warn when a state has waited this long for its reference (a start-up, where the plant's first
-# states precede the reference node, waits far less; a missing reference node waits for ever).
-NO_REFERENCE_WARNING_S = 10.0
+# Warn when a state has waited this long for its reference. At a start-up the plant's first states
+# precede the reference node, whose process takes 20-35 s to come up on a loaded 2-core machine
+# (measured at load 17-18; a 10 s bound warned in healthy launches at load 20+); a missing
+# reference node waits for ever.
+NO_REFERENCE_WARNING_S = 60.0
 HORIZON_RECHECK_S = 0.5  # how often a missing horizon makes the node ask the graph for its publishers
 
 
