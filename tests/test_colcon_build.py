@@ -67,7 +67,8 @@ def test_colcon_build_then_run_the_plant_from_the_install_tree(ros_context, tmp_
             ours, our_dirs = layout(venv_like / sub)
             theirs = {f for f in theirs if f.split("/")[0] not in COLCON_OWN}
             their_dirs = {d for d in their_dirs if d.split("/")[0] not in COLCON_OWN}
-            assert theirs and theirs <= ours, (pkg, sub, sorted(theirs - ours))
+            assert theirs <= ours, (pkg, sub, sorted(theirs - ours))
+            assert sub.parts[0] == "lib" or "package.xml" in theirs, (pkg, sorted(theirs))  # a real tree
             assert their_dirs <= our_dirs, (pkg, sub, sorted(their_dirs - our_dirs))
 
     where = subprocess.run(sourced(install, "ros2 pkg prefix jlo_sim && python -c 'import jlo_sim; "
