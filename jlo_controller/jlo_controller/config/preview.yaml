@@ -24,6 +24,7 @@
     drive_a0_per_s2: 399300.0
     plan_iterations: 3
     plan_delay_cycles: 30           # a plan made at cycle k drives from k + 30 (worker thread)
+    late_plan: wait                 # wait (lock-step, offline: bit for bit) | fall_back (wall time: FL+FF for that pulse)
     wearer_forecast: periodic       # periodic (the ankle angle one stride ago, an assumption) | hold
     forecast_period_min_s: 0.5
     forecast_period_max_s: 1.6
