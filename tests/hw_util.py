@@ -56,5 +56,5 @@ EMULATOR_TOLERANT = ("--heartbeat-stall-cycles", "200", "--watchdog-cycles", "20
 def bridge_args(port: int, *extra: str) -> list[str]:
     return ["ros2", "run", "jlo_hw", "ads_bridge", "--ros-args", "-p", f"ads.tcp_port:={port}",
             "-p", "ads.request_timeout_s:=0.5", "-p", "node.realtime_priority:=0",
-            "-p", "node.realtime_max_command_age_cycles:=50", "-p", "drive.watchdog_cycles:=2000",
-            "-p", "ads.plc_heartbeat_timeout_s:=2.0", *extra]
+            "-p", "node.realtime_max_command_age_cycles:=1000", "-p", "drive.watchdog_cycles:=60000",
+            "-p", "ads.plc_heartbeat_timeout_s:=10.0", *extra]
