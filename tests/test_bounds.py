@@ -86,3 +86,50 @@ def test_step_under_both_limits_sits_on_the_bang_bang_closed_form() -> None:
         assert vr <= 1.0 + 1e-6 and ar <= 1.0 + 1e-6
     # causal: nothing moves before the step is seen
     assert np.all(causal.theta_m[:k0 + 1] == 0.0)
+
+
+def test_multi_start_finds_nothing_lower_than_the_floor() -> None:
+    """The floor is a stationary point of a non-convex problem (the slack branch and the curvature of
+    Eq. 4.3), the best trajectory found, not a certified bound. On a small case an independent
+    solver (scipy's SLSQP, exact gradients) started from 8 random trajectories, some of them in the
+    slack, finds no feasible trajectory with a lower cost, in both modes."""
+    from scipy.optimize import minimize
+
+    m = model()
+    n = 60
+    t = np.arange(n) * DT
+    tau_des = 6.0 * np.clip(np.minimum((t - 0.01) / 0.015, (0.045 - t) / 0.015), 0.0, 1.0)  # 6 Nm, 15 ms edges
+    lam, p = m.screw_ratio_m_rad, m.spring_p
+    for mode in B.MODES:
+        res = run(tau_des, m, mode)
+        floor_cost = float(np.sum((spring(res.theta_m, m) - tau_des) ** 2))
+        vdt, adt = m.velocity_limit_rad_s * DT, m.acceleration_limit_rad_s2 * DT ** 2
+        # the plant's state at cycle 0 is given (x_0 = 0); causal: the cycle whose reference departs
+        # is seen, the motor moves from the next one on
+        first = int(np.argmax(tau_des > 0.0)) + 1 if mode == "causal" else 1
+        nz = n - first
+        # the limits as A z >= b on the free positions z (x = 0 before them, at rest before the run)
+        d1 = np.eye(n) - np.eye(n, k=-1)
+        d2 = np.eye(n) - 2 * np.eye(n, k=-1) + np.eye(n, k=-2)
+        rows = np.vstack([-d1, d1, -d2, d2])[:, first:] / adt
+        lims = np.concatenate([np.full(n, vdt)] * 2 + [np.full(n, adt)] * 2) / adt
+
+        def cost(z: np.ndarray, first: int = first) -> tuple[float, np.ndarray]:
+            x = np.concatenate([np.zeros(first), z])
+            e = spring(x, m) - tau_des
+            slope = R * m.spring_k * p * lam * np.maximum(lam * x, 0.0) ** (p - 1.0)
+            return float(e @ e), (2.0 * e * slope)[first:]
+
+        cons = [{"type": "ineq", "fun": lambda z, rows=rows, lims=lims: lims + rows @ z,
+                 "jac": lambda z, rows=rows: rows}]
+        rng = np.random.default_rng(5)
+        best = math.inf
+        for _ in range(8):
+            acc = rng.uniform(-0.5, 0.5, nz) * adt
+            z0 = np.cumsum(np.clip(np.cumsum(acc), -0.5 * vdt, 0.5 * vdt)) + rng.uniform(-5.0, 20.0)
+            out = minimize(cost, z0, jac=True, method="SLSQP", constraints=cons,
+                           options={"maxiter": 500, "ftol": 1e-12})
+            if np.min(lims + rows @ out.x) >= -1e-6:  # feasible (to the solver's tolerance)
+                best = min(best, out.fun)
+        assert math.isfinite(best)
+        assert best >= floor_cost * (1.0 - 1e-6), (mode, best, floor_cost)

@@ -53,14 +53,15 @@ def test_gait_triggered_pulses_through_ros_equal_offline(ros_context) -> None:
     n = 1500
     plant = plant_node(ctx, {"node.max_cycles": n})
     spec = {"shape": "logistic_pulses", "pulses.trigger": "gait_phase", "pulses.trigger_phase": 0.3,
-            "pulses.first_pulse_start_s": 0.0}
+            "pulses.first_pulse_start_s": 0.0, "pulses.phase_source": "truth"}
     ref = ReferenceNode(context=ctx, parameter_overrides=overrides(spec))
     ctrl = ControllerNode("feedback_linearizing", context=ctx)
     rec = CycleRecorder(ctx)
     assert ctrl.autostart() and ref.gait_triggered and ref.lead == 0
     _run_until_finished(ctx, [plant, ref, ctrl, rec.node], plant, rec, n)
     _, commands = rec.single_commands(n)
-    reference = make_reference("logistic_pulses", trigger="gait_phase", trigger_phase=0.3, first_pulse_start_s=0.0)
+    reference = make_reference("logistic_pulses", trigger="gait_phase", trigger_phase=0.3, first_pulse_start_s=0.0,
+                               phase_source="truth")
     offline = simulate(Plant(PlantParams()), FeedbackLinearizing(), reference, n)
     assert np.array_equal(np.array([rec.references[k] for k in range(n)]), offline.references)
     assert np.array_equal(commands, offline.commands)
@@ -72,6 +73,47 @@ def test_gait_triggered_pulses_through_ros_equal_offline(ros_context) -> None:
     # Logistic edges: 10 % at the trigger, 90 % one rise time (20 ms) later.
     assert tau[300] == pytest.approx(1.0, abs=1e-3) and tau[320] == pytest.approx(9.0, abs=1e-3)
     assert tau[:250].max() < 1e-3
+
+
+@pytest.mark.parametrize("source", ["truth", "estimate"])
+def test_reference_warns_once_when_nobody_publishes_the_gait_phase(ros_context, source: str) -> None:
+    """Gait-triggered pulses wait for a phase; with nobody publishing the one they ask for (no plant
+    truth on hardware, no estimator started) the node says so once instead of staying silent."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rosutil import spin_until
+    from sensor_msgs.msg import JointState
+
+    ctx = ros_context
+    ref = ReferenceNode(context=ctx, parameter_overrides=overrides(
+        {"shape": "trapezoid_pulses", "pulses.trigger": "gait_phase", "pulses.phase_source": source}))
+    src = Node("fake_state", context=ctx)
+    pub = src.create_publisher(JointState, "jlo/state", 10)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(ref)
+    ex.add_node(src)
+    try:
+        assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
+        k = 0
+
+        def send() -> bool:
+            nonlocal k
+            msg = JointState()
+            msg.header.stamp.nanosec = (k % 1000) * 1_000_000
+            msg.header.stamp.sec = k // 1000
+            msg.position = [0.0, 0.0]
+            msg.velocity = [0.0, 0.0]
+            msg.effort = [0.0, 0.0]
+            pub.publish(msg)
+            k += 1
+            return ref._warned_no_gait
+
+        assert spin_until(ex, send)
+        assert ref.published == 0
+    finally:
+        ex.shutdown()
+        src.destroy_node()
+        ref.destroy_node()
 
 
 def test_lifecycle_transitions_gate_the_commands(ros_context) -> None:

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from jlo_controller.experiments import offline, report, runner
 from jlo_controller.experiments.cli import main as experiment_main
-from jlo_controller.experiments.scenario import available_scenarios, load_scenario
+from jlo_controller.experiments.offline import run_offline
+from jlo_controller.experiments.scenario import available_scenarios, load_scenario, sensing_variants
 from jlo_controller.experiments.scoring import score
 from jlo_msgs_py.config import ParameterError
 
@@ -172,12 +173,13 @@ def test_every_scenario_short_offline_writes_its_outputs(tmp_path) -> None:
     # 40 strides, the slowest part of this test) are tests/test_entrainment.py's, so here one initial
     # phase, 5 strides and one virtual subject (the entrainment.* keys are unused by the others).
     few = ["--set", "entrainment.short_strides=5", "--set", "entrainment.initial_phases=[0.5]",
-           "--set", "entrainment.population.short_subjects=1"]
+           "--set", "entrainment.population.short_subjects=1", "--set", "sensing=[ideal]"]
     assert experiment_main(["all", "--offline-only", "--short", "--quiet", "--workers", "0", *few,
                             "-o", str(out)]) == 0
     data = {s["name"]: s for s in json.loads((out / "results.json").read_text())["scenarios"]}
     # the entrainment scenarios write their own folders (tests/test_entrainment.py)
     entrainment = {n for n in available_scenarios() if load_scenario(n).entrainment.detunings_ms}
+    # (the realistic variants: test_realistic_sensing_differs_from_ideal_and_repeats)
     assert set(data) == set(available_scenarios()) - entrainment
     for name in entrainment:
         assert (out / name / "results.json").is_file(), name
@@ -194,3 +196,40 @@ def test_every_scenario_short_offline_writes_its_outputs(tmp_path) -> None:
     assert set(sweep) == {"FL", "FL+FF"} and all(s["runs"] >= 1 for s in sweep.values())
     md = (out / "results.md").read_text()
     assert "Robustness sweep" in md and "Limit hits in limits" in md
+
+
+def test_realistic_sensing_differs_from_ideal_and_repeats() -> None:
+    """The realistic variant (sensors_realistic.yaml + the scenario's realistic_plant) scores other
+    numbers than the ideal run, the same ones run to run (seeded), against the delivered torque."""
+    sc = load_scenario("pulses", {"duration_s": 2.0, "controllers": [
+        {"label": "FL+FF", "kind": "feedback_linearizing", "params": {"feedforward": True}}]})
+    ideal, real = sensing_variants(sc)
+    assert real.name == "pulses_realistic" and real.controllers[0].label == "FL+FF [realistic]"
+    assert real.plant_params().sensors.enabled and not ideal.plant_params().sensors.enabled
+    a = [score(t, ideal) for t in run_offline(ideal)][0].scalars
+    b = [score(t, real) for t in run_offline(real)][0].scalars
+    c = [score(t, real) for t in run_offline(real)][0].scalars
+    assert b == c
+    assert a["rmse_nm"] != b["rmse_nm"]
+    assert a["rmse_nm"] == a["rmse_loadcell_nm"]  # ideal: the loadcell is exact
+    assert b["rmse_nm"] != b["rmse_loadcell_nm"]  # realistic: scored on the delivered torque
+
+
+def test_sweep_draws_include_the_wearer_model_the_drive_and_the_limits() -> None:
+    sc = load_scenario("robustness", {"sweep.runs": 4})
+    d = offline.sweep_draws(sc)
+    assert tuple(d) == offline.DRAWS
+    sw = sc.sweep
+    assert np.all(np.abs(d["load_ratio_scale"] - 1.0) <= sw.load_ratio_rel)
+    assert np.all(np.abs(d["drive_omega_scale"] - 1.0) <= sw.drive_omega_rel)
+    assert np.all((d["acceleration_limit_scale"] >= sw.acceleration_limit_min_scale)
+                  & (d["acceleration_limit_scale"] <= 1.0))
+    scenario, i, scales = offline.sweep_tasks(sc)[-1]
+    assert scales is not None and len(scales) == len(offline.DRAWS)
+    pp = scenario.plant_params()
+    ctrl = offline.make_controller(scenario.controllers[i], offline.perturbed_model(pp, *scales[:5]))
+    assert ctrl.params.model.load.transmission_ratio == pytest.approx(0.19 * scales[3])
+    assert ctrl.params.model.load.deflection_limit_m == pytest.approx(0.0025 * scales[4])
+    motor = offline.perturbed_plant(pp, *scales[5:])["motor"]
+    assert math.sqrt(motor["tf_a0_per_s2"]) == pytest.approx(math.sqrt(pp.motor.tf_a0_per_s2) * scales[5])
+    assert motor["acceleration_limit_rad_s2"] == pytest.approx(pp.motor.acceleration_limit_rad_s2 * scales[7])

@@ -22,7 +22,7 @@ from jlo_controller.core.phase_estimator import (
 from jlo_controller.core.references import plant_estimated_phases, plant_gait_phases
 from jlo_controller.phase_estimator_node import PhaseEstimatorNode
 from jlo_controller.reference_node import ReferenceNode
-from jlo_model.gait import eval_profile_all, winter_profile
+from jlo_model.gait import GaitProfile, close_profile, eval_profile_all, winter_profile
 from jlo_model.params import PlantParams, load_plant_params
 from jlo_msgs_py.config import ParameterError
 from jlo_sim.core import kernel as K
@@ -41,14 +41,32 @@ def rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x))))
 
 
-def walking(cv: float, seed: int, strides: int = 80, dt: float = 1e-3, period_s: float = 1.1, kick: float = 0.0):
-    """Winter's ankle angle over strides whose periods vary by ``cv`` (seeded): t, theta, dtheta and
-    the true phase (analytic: the profile and its derivative at the phase within each stride).
+def other_gaits() -> dict[str, GaitProfile]:
+    """Gaits the estimator's template (Winter's profile) was not made from. No other subject's
+    measured profile ships with the project, so these are Winter's transformed, as a person's gait
+    differs from the normative one (synthetic, not a subject's data):
+
+    * ``scaled_shifted``: 1.2x the amplitude, 3 % of the cycle later, 2 deg more dorsiflexion;
+    * ``other_waveform``: 0.85x the amplitude plus a 3-deg second harmonic (another shape of
+      stance and push-off, its plantarflexion peak moved)."""
+    w = winter_profile()
+    ph = np.linspace(0.0, 100.0, 101)
+    x = ph / 100.0
+    shifted = 1.2 * w.angle_rad((x - 0.03) % 1.0) + np.radians(2.0)
+    waveform = 0.85 * w.angle_rad(x) + np.radians(3.0) * np.sin(4.0 * np.pi * x + 1.0)
+    return {"scaled_shifted": close_profile(ph, shifted), "other_waveform": close_profile(ph, waveform)}
+
+
+def walking(cv: float, seed: int, strides: int = 80, dt: float = 1e-3, period_s: float = 1.1, kick: float = 0.0,
+            profile: GaitProfile | None = None):
+    """An ankle angle (Winter's, or ``profile``) over strides whose periods vary by ``cv`` (seeded):
+    t, theta, dtheta and the true phase (analytic: the profile and its derivative at the phase
+    within each stride).
 
     ``kick``: in every stride the gait advances by this fraction of a cycle within 0.1 s from 45 %
     of the stride on (as a torque pulse advances an entraining wearer), the rest of the stride
     being correspondingly slower, so the phase is no longer linear in time within a stride."""
-    g = winter_profile()
+    g = winter_profile() if profile is None else profile
     periods = period_s * (1.0 + cv * np.random.default_rng(seed).standard_normal(strides))
     edges = np.r_[0.0, np.cumsum(periods)]
     t = np.arange(0.0, edges[-1], dt)
@@ -227,3 +245,24 @@ def test_adaptive_oscillator_option_meets_the_bound_and_trails_the_push_off_meth
     assert np.all(np.diff(ao[steady, 1])[wraps] == 1.0) and np.count_nonzero(np.diff(ao[steady, 1])) == wraps.size
     with pytest.raises(ParameterError, match="method"):
         estimator_params(method="kalman")
+
+
+@pytest.mark.parametrize("gait", ["scaled_shifted", "other_waveform"])
+def test_error_on_gaits_the_template_was_not_made_from(gait: str) -> None:
+    """On a gait other than its template (Winter's) timing alone stays within the event phase's
+    calibration error (the push-off minimum moved by 3 % of the cycle: a 3 % bias) plus the
+    stride variability; the template correction, which assumes the wearer walks the template,
+    does not (docs/controllers.md reports all three)."""
+    t, theta, dtheta, phase, _ = walking(0.02, seed=7, strides=40, profile=other_gaits()[gait])
+    steady = t >= 10.0
+    errors = {}
+    for name, params in (("none", estimator_params(correction="none")),
+                         ("template", estimator_params(correction="template")),
+                         ("adaptive_oscillator", estimator_params(method="adaptive_oscillator"))):
+        est = estimate_phases(t, theta, dtheta, params)
+        err = phase_error(est[steady, 0], phase[steady])
+        assert np.all(np.isfinite(err))
+        errors[name] = rms(err)
+    bound = {"scaled_shifted": 0.035, "other_waveform": 0.015}[gait]
+    assert errors["none"] <= bound, errors
+    assert errors["template"] > 3 * errors["none"], errors  # the template's assumption, measured

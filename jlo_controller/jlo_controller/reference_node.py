@@ -39,6 +39,7 @@ from .core.references import Reference, ReferenceParams
 from .ros_common import NODE_KWARGS, declare_dataclass, overrides_of, qos_profile, schema_names, split_groups
 
 NODE_NAME = "reference"
+NO_GAIT_WARN_STATES = 50  # states without a gait phase before the node checks that anybody publishes one
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,8 @@ class ReferenceNode(Node):
         self._last_state_stamp = -1
         self._next_stamp = -1  # first stamp not published yet (time-based shapes)
         self._last_gait: tuple[int, float, float] | None = None
+        self._states_without_gait = 0
+        self._warned_no_gait = False
         q = qos_profile(topics.CYCLE_QOS)
         # keep-all: a recorder beside a lock-step run misses no reference
         self._pub = self.create_publisher(JointState, topics.REFERENCE, qos_profile(topics.spec(topics.REFERENCE).qos))
@@ -115,6 +118,7 @@ class ReferenceNode(Node):
         if self.gait_triggered:
             # pulses.phase_source: the plant's true phase or the controller side's estimate
             gait_topic = topics.GAIT_PHASE_ESTIMATE if self.reference.needs_phase_estimate else topics.GAIT_PHASE
+            self._gait_topic = gait_topic
             self.create_subscription(Vector3Stamped, gait_topic, shutdown_safe(ctx, self._on_gait), q)
         self.reference.at(0.0, 0.0, 1.0)  # compile (or load the numba cache) before the first cycle
         self.get_logger().info(f"reference '{self.params.shape}'"
@@ -137,6 +141,16 @@ class ReferenceNode(Node):
         self._last_state_stamp = stamp
         if self.gait_triggered:
             g = self._last_gait
+            if g is None and not self._warned_no_gait:
+                self._states_without_gait += 1
+                if self._states_without_gait >= NO_GAIT_WARN_STATES and self.count_publishers(self._gait_topic) == 0:
+                    self._warned_no_gait = True
+                    hint = ("start `ros2 run jlo_controller phase_estimator`" if self.reference.needs_phase_estimate
+                            else "only the simulated plant publishes the true phase, which no exoskeleton has: use "
+                                 "pulses.phase_source:=estimate with `ros2 run jlo_controller phase_estimator`")
+                    self.get_logger().warning(f"pulses.phase_source: {self.params.pulses.phase_source}, but nobody "
+                                              f"publishes {self.resolve_topic_name(self._gait_topic)}: no "
+                                              f"reference is published until it comes; {hint}")
             if resent and g is not None and g[0] == stamp:
                 self.publish_reference(*g)
             return

@@ -13,6 +13,8 @@
     torque_floor_nm: 0.05           # floor of the operating-point torque (g > 0), slack threshold
     slack_velocity_limit_rad_s: 400.0  # slack is taken up (paid out) at most this fast
     command_limit_rad_s: 628.0      # drive velocity limit (6000 rpm, Sec. 5.2)
+    slack_margin_rad: 2.0           # known slack: motor this far below taut, ankle plantarflexed
+    loadcell_offset_time_constant_s: 0.2  # online loadcell offset estimate (0 = off)
     # Learning layer (jlo_controller/core/ilc.py; ASSUMPTIONS of this project, the thesis gives no
     # learning law; the gains were chosen on the pulse experiment, docs/controllers.md):
     #   c_{j+1}[n] = sat(Q{forgetting * c_j[n] + learning_gain * e_j[n + lead]}), added to the reference.

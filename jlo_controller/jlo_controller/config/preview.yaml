@@ -14,6 +14,8 @@
     torque_floor_nm: 0.05
     slack_velocity_limit_rad_s: 400.0
     command_limit_rad_s: 628.0
+    slack_margin_rad: 2.0           # known slack: motor this far below taut, ankle plantarflexed
+    loadcell_offset_time_constant_s: 0.2  # online loadcell offset estimate (0 = off)
     plan_lead_cycles: 110           # plan when the horizon shows a departure within this many cycles
     departure_threshold_nm: 1.0e-06
     velocity_limit_rad_s: 628.0     # the limits the plan respects (Sec. 5.2, Sec. 3.2) ...

@@ -15,7 +15,7 @@
       count: 0                      # 0 = unlimited
       trigger: time                 # time | gait_phase (one pulse per stride at trigger_phase)
       trigger_phase: 0.5            # gait phase of the pulse start, 0 = heel strike
-      phase_source: truth           # truth (/jlo/gait/phase) | estimate (/jlo/gait/phase_estimate)
+      phase_source: estimate        # estimate (/jlo/gait/phase_estimate) | truth (/jlo/gait/phase: simulator only)
     step:                           # Fig. 5.6
       amplitude_nm: 1.0
       time_s: 0.1

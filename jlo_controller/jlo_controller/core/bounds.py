@@ -1,4 +1,9 @@
-"""The floor: the lowest RMSE of tau_s any motor trajectory within the drive's limits can reach (issue 11).
+"""The floor: the best RMSE of tau_s found for a motor trajectory within the drive's limits (issue 11).
+
+What it is: a stationary point (local optimum) of a non-convex problem, i.e. an achievable RMSE
+(the trajectory is feasible), an upper bound of the true minimum, not a certified lower bound.
+tests/test_bounds.py checks on a small case that an independent solver (SLSQP) started from 8
+random trajectories finds nothing lower; no convex relaxation bounds it from below yet.
 
 Pure (numpy + numba; never rclpy). What is computed, exactly:
 
@@ -10,7 +15,8 @@ the motor position x_k = theta_m at the control cycles k (period dt) is free, su
 
 Every continuous trajectory with |dtheta_m/dt| <= v_max and |d2theta_m/dt2| <= a_max satisfies
 these at its samples (a difference is an integral of the bounded derivative), so the discrete
-problem is a relaxation: its optimum is a lower bound for the sampled continuous problem. The
+problem is a relaxation: its global optimum would be a lower bound for the sampled continuous
+problem (what the solver finds is a local one, above). The
 drive's own dynamics (Eq. 3.4), friction and the sensors are left out: they only make it worse.
 
 The spring torque on the loadcell (Eq. 4.6 / 5.2) with the motor-side power law (Eq. 4.3):

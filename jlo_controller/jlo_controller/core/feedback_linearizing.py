@@ -43,6 +43,19 @@ singular whenever the cable is slack or the desired torque is zero. We handle it
    ``slack_velocity_limit_rad_s`` so the motor does not race into the taut point.
 4. The command is clipped to the drive's velocity limit (628 rad/s, Sec. 5.2); a NaN/inf
    measurement or reference, or a vanishing moment arm (r < 1 mm), gives the command 0.
+5. The loadcell offset. Point 3 detects slack from the loadcell; a positive offset larger than the
+   floor (+0.1 Nm against 0.05) hides it: the loadcell then reads the offset on a slack cable, the
+   law asks for a torque 0.1 Nm lower, which a cable (tension only) cannot give, with g at the
+   floor (the smallest gain, so the largest command), and the motor unwinds at speed deep into
+   the slack (-27 rad against -6 without the offset, docs/experiments.md) and every pulse starts
+   late. So the cable is also *known* slack when the motor encoder is more than
+   ``slack_margin_rad`` below the taut point with the ankle plantarflexed (neither side then loads
+   the spring: the true torque is 0 whatever the model's parameters), point 3's branch runs there
+   whatever the loadcell reads, and the loadcell's reading there is the offset: a first-order
+   estimate (``loadcell_offset_time_constant_s``) learned on those cycles is removed from the
+   measured torque everywhere. With an exact loadcell the estimate stays exactly 0 (bit for bit).
+   The encoder's zero is the cable's taut point only as well as the zeroing (Sec. 4.1, Ch. 6);
+   the margin (2 rad = 1.6 mm of cable) covers that.
 
 No input gives a NaN or inf command (tests check randomized states).
 """
@@ -93,6 +106,8 @@ F_LOAD_K = _F.add("F_LOAD_K")
 F_LOAD_P = _F.add("F_LOAD_P")
 F_LOAD_XMAX = _F.add("F_LOAD_XMAX")
 F_LOAD_RATIO = _F.add("F_LOAD_RATIO")
+F_SLACK_MARGIN = _F.add("F_SLACK_MARGIN")  # motor below -this with the ankle plantarflexed: known slack [rad]
+F_OFFSET_RATE = _F.add("F_OFFSET_RATE")  # 1 / time constant of the loadcell offset estimate [1/s] (0 = off)
 N_F = _F.end()
 _F.check(globals())
 
@@ -100,8 +115,11 @@ _F.check(globals())
 _S = FlatLayout("S_", start=N_S_BASE)  # after the entries every built-in law keeps (base.S_*)
 S_SLACK = _S.add("S_SLACK")  # cycles in which the cable was taken as slack
 S_NO_LEVER = _S.add("S_NO_LEVER")  # cycles with a vanishing moment arm
+S_OFFSET = _S.add("S_OFFSET")  # the loadcell offset estimate [Nm] (learned while the cable is known slack)
+S_OFFSET_SAMPLES = _S.add("S_OFFSET_SAMPLES")  # cycles the estimate learned from
 N_S = _S.end()
 _S.check(globals())
+PLANTAR_MARGIN_RAD = 0.01  # theta_e below -this is plantarflexion whatever the ankle encoder's count
 
 POINTS = ("desired", "measured", "larger")
 
@@ -153,6 +171,15 @@ class FeedbackLinearizingParams:
                                               doc="velocity bound while the cable is slack [rad/s]")
     command_limit_rad_s: float = param(_PLANT.motor.velocity_limit_rad_s, lo=0.0, lo_open=True,
                                        doc="command clipped to +- this [rad/s] (drive limit, Sec. 5.2)")
+    slack_margin_rad: float = param(
+        2.0, lo=0.0, lo_open=True,
+        doc="the cable is known slack when the motor encoder is more than this below the taut point (0, "
+            "Sec. 4.1) with the ankle plantarflexed: the slack branch then runs whatever the loadcell "
+            "reads, and the loadcell offset is learned there (assumption: covers the zeroing error) [rad]")
+    loadcell_offset_time_constant_s: float = param(
+        0.2, lo=0.0,
+        doc="time constant of the online loadcell offset estimate, learned while the cable is known slack "
+            "(the true torque is 0 there) and removed from the measured torque; 0 = off [s]")
     model: ModelParams = field(default_factory=ModelParams)
 
 
@@ -192,6 +219,17 @@ def feedback_linearizing_step(t: float, dt: float, meas: np.ndarray, ref: np.nda
     theta_e = meas[1]
     dtheta_e = meas[3]
     tau_s = meas[5]
+    # Known slack (point 5 of the module docstring): the motor well below the taut point and the
+    # ankle plantarflexed, so neither side loads the spring and the true torque is 0.
+    known_slack = meas[0] < -params[F_SLACK_MARGIN] and theta_e < -PLANTAR_MARGIN_RAD
+    gain = params[F_OFFSET_RATE] * dt
+    if gain > 0.0 and math.isfinite(tau_s):
+        if gain > 1.0:
+            gain = 1.0
+        if known_slack:
+            state[S_OFFSET] += gain * (tau_s - state[S_OFFSET])
+            state[S_OFFSET_SAMPLES] += 1.0
+        tau_s = tau_s - state[S_OFFSET]
     tau_des = ref[0]
     dtau_des = ref[1]
     if not (math.isfinite(theta_e) and math.isfinite(dtheta_e) and math.isfinite(tau_s)
@@ -234,7 +272,7 @@ def feedback_linearizing_step(t: float, dt: float, meas: np.ndarray, ref: np.nda
     g = pm * r * force_op / x_op * lam  # Eq. 5.4: p r k (lambda theta)^(p-1) lambda
     f = dr * dtheta_e * force_op  # Eq. 5.4
     u = (v - f) / g  # Eq. 5.6
-    if tau_plus < floor:
+    if tau_plus < floor or known_slack:
         # Slack cable (point 3 of the module docstring): position loop to where the model gives
         # the desired torque, at a bounded velocity.
         state[S_SLACK] += 1.0
@@ -300,4 +338,7 @@ class FeedbackLinearizing(Controller):
         p[F_LOAD_P] = m.load.power_law_p
         p[F_LOAD_XMAX] = m.load.deflection_limit_m
         p[F_LOAD_RATIO] = m.load.transmission_ratio
+        p[F_SLACK_MARGIN] = params.slack_margin_rad
+        tc = params.loadcell_offset_time_constant_s
+        p[F_OFFSET_RATE] = 0.0 if tc <= 0.0 else 1.0 / tc
         return p

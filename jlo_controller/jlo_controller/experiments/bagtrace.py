@@ -113,13 +113,14 @@ def trace_from_bag(path: str | Path, label: str, control_period_ns: int, n_cycle
     else:
         ph = _estimated_phase(st.stamp_ns, st_all, control_period_ns, n, k0)
     if internals is not None:
-        names = ("cycle", "motor_acceleration_rad_s2", "spring_torque_load_side_nm", "limit_flags")
+        names = ("cycle", "motor_acceleration_rad_s2", "spring_torque_load_side_nm", "limit_flags",
+                 "spring_torque_motor_side_nm")
         cols = np.column_stack([np.asarray(internals[c], float) for c in names])
         # internals carry no header: their 'cycle' column is the cycle they belong to
         inner, _ = _by_cycle(T.PLANT_INTERNALS, (cols[:, 0].astype(np.int64) * control_period_ns), cols,
                              **by)  # type: ignore[arg-type]
     else:  # not measured: no limit bits, no acceleration or wearer torque
-        inner = np.column_stack([np.zeros(n), np.full(n, np.nan), np.full(n, np.nan), np.zeros(n)])
+        inner = np.column_stack([np.zeros(n), np.full(n, np.nan), np.full(n, np.nan), np.zeros(n), np.full(n, np.nan)])
     keep = (st_count > 0) & (ref_count > 0)
     info["cycles_without_state"] = int(np.sum(st_count == 0))
     info["cycles_without_reference"] = int(np.sum(ref_count == 0))
@@ -149,6 +150,7 @@ def trace_from_bag(path: str | Path, label: str, control_period_ns: int, n_cycle
         theta_m=meas[:, 0], theta_e=meas[:, 1], dtheta_m=meas[:, 2], dtheta_e=meas[:, 3], tau_m=meas[:, 4],
         tau_s=meas[:, 5], phase=ph[:, 0], stride=_strides(ph[:, 1]),
         flags=np.nan_to_num(inner[:, 3]).astype(np.int64), accel=inner[:, 1], tau_se=inner[:, 2],
+        tau_delivered=inner[:, 4] - inner[:, 2],
         active=active, controllers=controllers or (label,), switch_cycles=switch_cycles, source=str(path),
     )
     if not keep.all():

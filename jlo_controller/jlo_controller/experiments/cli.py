@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         scheduler = _check_before_work(args)
         from . import runner
         from .offline import BatchOptions
-        from .scenario import available_scenarios, load_scenario
+        from .scenario import available_scenarios, load_scenario, sensing_variants
 
         names = available_scenarios() if args.scenarios == ["all"] else args.scenarios
 
@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         scenarios = []
         for name in names:
             sc = load_scenario(name, overrides)
-            scenarios.append(sc.shortened() if args.short else sc)
+            scenarios += sensing_variants(sc.shortened() if args.short else sc)
         for sc in scenarios:
             runner.check_scenario(sc)
         batch = BatchOptions(scheduler=scheduler, workers=args.workers, progress=not args.quiet)

@@ -37,10 +37,13 @@ class Floors:
         return {"floor_causal_nm": self.causal.rmse_nm, "floor_preview_nm": self.preview.rmse_nm,
                 "floor_causal_between_pulses_nm": _nan(self.causal.rmse_over(self.tau_des, self.between_mask)),
                 "floor_preview_between_pulses_nm": _nan(self.preview.rmse_over(self.tau_des, self.between_mask)),
-                "floor_definition": "min RMSE of tau_s over motor trajectories with |dtheta_m/dt| <= v_max and "
-                                    "|d2theta_m/dt2| <= a_max (motor as a velocity source, Sec. 5.1), the plant's "
-                                    "spring (Eq. 4.3) and wearer; causal = no motion before a pulse is seen, "
-                                    "preview = free to move early (jlo_controller.core.bounds)"}
+                "floor_definition": "best trajectory found (a local optimum of a non-convex problem, not a "
+                                    "certified lower bound; a multi-start check on a small case found nothing "
+                                    "lower, tests/test_bounds.py): RMSE of tau_s over motor trajectories with "
+                                    "|dtheta_m/dt| <= v_max and |d2theta_m/dt2| <= a_max (motor as a velocity "
+                                    "source, Sec. 5.1), the plant's spring (Eq. 4.3) and wearer; causal = no motion "
+                                    "before a pulse is seen, preview = free to move early "
+                                    "(jlo_controller.core.bounds)"}
 
 
 def _nan(v: float) -> float | None:
@@ -71,8 +74,8 @@ def scenario_floors(scenario: Any, progress: Progress = lambda _: None) -> Floor
 
 
 def add_ratios(result: Any) -> None:
-    """Each controller's RMSE over the run divided by the preview floor (``ratio_to_floor``, the lowest
-    any controller can reach) and by the causal floor (``ratio_to_causal_floor``)."""
+    """Each controller's RMSE over the run divided by the preview floor (``ratio_to_floor``, the best
+    trajectory found with preview) and by the causal floor (``ratio_to_causal_floor``)."""
     f: Floors = result.floors
     for s in result.scores:
         rmse = s.scalars.get("rmse_nm", math.nan)
@@ -83,8 +86,9 @@ def add_ratios(result: Any) -> None:
 def floors_markdown(result: Any) -> str:
     f: Floors = result.floors
     sc = result.scenario
-    rows = [f"Floors of {sc.name} (lowest RMSE any motor trajectory within the limits reaches; "
-            f"scored from {result.path}):", "",
+    rows = [f"Floors of {sc.name} (the best motor trajectory within the limits found: a local optimum, 8 "
+            f"starts of an independent solver found nothing lower on a small case, not a certified lower "
+            f"bound; ratios are to these; scored from {result.path}):", "",
             "| controller | RMSE run [Nm] | RMSE between pulses [Nm] | / preview floor | / causal floor |",
             "|---|---|---|---|---|"]
     for s in result.scores:
@@ -95,8 +99,9 @@ def floors_markdown(result: Any) -> str:
         rows.append(f"| floor ({res.mode}) | {res.rmse_nm:.4f} | {res.rmse_over(f.tau_des, f.between_mask):.4f} "
                     f"| {res.rmse_nm / f.preview.rmse_nm:.2f} | {res.rmse_nm / f.causal.rmse_nm:.2f} |")
     if result.sweep:
-        rows += ["", "Under the robustness sweep's model error (controllers' models perturbed, the plant and so "
-                 "the floors unchanged):", "",
+        rows += ["", "Under the robustness sweep's model error (controllers' spring, geometry and wearer models "
+                 "perturbed; the plant's drive and acceleration limit perturbed too; ratios to the nominal plant's "
+                 "floors):", "",
                  "| controller | runs | median [Nm] | worst [Nm] | median / preview floor | worst / preview floor |",
                  "|---|---|---|---|---|---|"]
         for sw in result.sweep:

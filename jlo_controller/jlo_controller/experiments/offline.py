@@ -162,29 +162,50 @@ def has_model(spec: ControllerSpec) -> bool:
     return any(f.name == "model" for f in dataclasses.fields(get(spec.kind).Params))
 
 
-def perturbed_model(plant: PlantParams, k_scale: float, p_scale: float, r_scale: float) -> dict[str, Any]:
+DRAWS = ("k_scale", "p_scale", "r_scale", "load_ratio_scale", "load_bound_scale", "drive_omega_scale",
+         "drive_zeta_scale", "acceleration_limit_scale")
+
+
+def perturbed_model(plant: PlantParams, k_scale: float, p_scale: float, r_scale: float, load_ratio_scale: float = 1.0,
+                    load_bound_scale: float = 1.0) -> dict[str, Any]:
     """Overrides of a controller's ``model`` group: the plant's spring (Eq. 4.3) with k and p scaled,
-    and the geometry of Eq. 5.5 with a and b scaled together (l scales with them, so r scales
-    exactly by ``r_scale`` at every ankle angle)."""
+    the geometry of Eq. 5.5 with a and b scaled together (l scales with them, so r scales
+    exactly by ``r_scale`` at every ankle angle), and the controllers' nominal wearer model (their
+    default load side, whatever the plant's) with its transmission ratio and validity bound scaled."""
     g = plant.geometry
+    load = PlantParams().load
     return {"model": {
         "spring": {"power_law_k": plant.spring.power_law_k * k_scale,
                    "power_law_p": plant.spring.power_law_p * p_scale,
                    "screw_lead_m": plant.motor.screw_lead_m},
         "geometry": {"a_m": g.a_m * r_scale, "b_m": g.b_m * r_scale, "alpha_rad": g.alpha_rad,
                      "beta_rad": g.beta_rad},
+        "load": {"transmission_ratio": load.transmission_ratio * load_ratio_scale,
+                 "deflection_limit_m": load.deflection_limit_m * load_bound_scale},
     }}
 
 
-def sweep_draws(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(k, p, r) scales of every run, uniform and independent, from ``sweep.seed`` only."""
+def perturbed_plant(plant: PlantParams, omega_scale: float, zeta_scale: float, acc_scale: float) -> dict[str, Any]:
+    """Plant overrides of a sweep run: the velocity loop of Eq. 3.4 with omega_n and zeta scaled
+    (a0 = omega_n^2, a1 = 2 zeta omega_n) and the acceleration limit scaled."""
+    m = plant.motor
+    omega = math.sqrt(m.tf_a0_per_s2) * omega_scale
+    zeta = m.tf_a1_per_s / (2.0 * math.sqrt(m.tf_a0_per_s2)) * zeta_scale
+    return {"motor": {"tf_a0_per_s2": omega * omega, "tf_a1_per_s": 2.0 * zeta * omega,
+                      "acceleration_limit_rad_s2": m.acceleration_limit_rad_s2 * acc_scale}}
+
+
+def sweep_draws(scenario: Scenario) -> dict[str, np.ndarray]:
+    """The scales of every run (``DRAWS``), uniform and independent, from ``sweep.seed`` only (k, p and r
+    first: the same values as a sweep of those three alone)."""
     sw = scenario.sweep
     rng = np.random.default_rng(sw.seed)
     n = sw.runs
-    k = rng.uniform(1 - sw.spring_k_rel, 1 + sw.spring_k_rel, n)
-    p = rng.uniform(1 - sw.spring_p_rel, 1 + sw.spring_p_rel, n)
-    r = rng.uniform(1 - sw.moment_arm_rel, 1 + sw.moment_arm_rel, n)
-    return k, p, r
+    ranges = ((1 - sw.spring_k_rel, 1 + sw.spring_k_rel), (1 - sw.spring_p_rel, 1 + sw.spring_p_rel),
+              (1 - sw.moment_arm_rel, 1 + sw.moment_arm_rel), (1 - sw.load_ratio_rel, 1 + sw.load_ratio_rel),
+              (1 - sw.load_bound_rel, 1 + sw.load_bound_rel), (1 - sw.drive_omega_rel, 1 + sw.drive_omega_rel),
+              (1 - sw.drive_zeta_rel, 1 + sw.drive_zeta_rel), (sw.acceleration_limit_min_scale, 1.0))
+    return {name: rng.uniform(lo, hi, n) for name, (lo, hi) in zip(DRAWS, ranges, strict=True)}
 
 
 @dataclass(frozen=True)
@@ -198,34 +219,45 @@ class BatchOptions:
     progress: bool = True  # progress bar on stderr (only on a terminal)
 
 
-def sweep_task(task: tuple[Scenario, int, tuple[float, float, float] | None]) -> float:
-    """One run of the sweep: controller ``scenario.controllers[i]``, with its model perturbed by the
-    (k, p, r) scales (``None``: the exact model). RMSE over the run [Nm]; NaN when the controller
-    faulted. Self-contained (the references are recomputed from the scenario), so it runs
-    unchanged on any Dask worker."""
+def sweep_task(task: tuple[Scenario, int, tuple[float, ...] | None]) -> float:
+    """One run of the sweep: controller ``scenario.controllers[i]``, with its model and the plant
+    perturbed by the scales of ``DRAWS`` (``None``: the nominal run). RMSE over the run [Nm] (of the
+    delivered torque with realistic sensors); NaN when the controller faulted. Self-contained (the
+    references are recomputed from the scenario), so it runs unchanged on any Dask worker."""
+    import dataclasses
+
+    from jlo_msgs_py.config import merge
+
+    from .scoring import scored_torque
+
     scenario, i, scales = task
     spec = scenario.controllers[i]
     pp = scenario.plant_params()
+    extra: tuple[dict[str, Any], ...] = ()
+    if scales is not None:
+        extra = (perturbed_model(pp, *scales[:5]),)
+        scenario = dataclasses.replace(scenario, plant=merge(dict(scenario.plant), perturbed_plant(pp, *scales[5:])))
+        pp = scenario.plant_params()
     refs = None if scenario_phase_in_loop(scenario, pp) else scenario_references(scenario, pp)
-    extra = () if scales is None else (perturbed_model(pp, *scales),)
     try:
         tr = run_controller(scenario, spec, refs, *extra)
     except RunError:
         if scales is None:
             raise
         return math.nan
-    return float(M.rmse(tr.tau_s, tr.tau_des))
+    return float(M.rmse(scored_torque(tr, scenario), tr.tau_des))
 
 
-def sweep_tasks(scenario: Scenario) -> list[tuple[Scenario, int, tuple[float, float, float] | None]]:
+def sweep_tasks(scenario: Scenario) -> list[tuple[Scenario, int, tuple[float, ...] | None]]:
     """The sweep's runs: the nominal run of every controller, then the perturbed runs of every
     controller with a model (the same draws for each)."""
-    k, p, r = sweep_draws(scenario)
-    tasks: list[tuple[Scenario, int, tuple[float, float, float] | None]] = [
+    d = sweep_draws(scenario)
+    cols = np.column_stack([d[name] for name in DRAWS]) if scenario.sweep.runs else np.zeros((0, len(DRAWS)))
+    tasks: list[tuple[Scenario, int, tuple[float, ...] | None]] = [
         (scenario, i, None) for i in range(len(scenario.controllers))]
     for i, spec in enumerate(scenario.controllers):
         if has_model(spec):
-            tasks += [(scenario, i, (float(k[j]), float(p[j]), float(r[j]))) for j in range(k.size)]
+            tasks += [(scenario, i, tuple(float(v) for v in row)) for row in cols]
     return tasks
 
 
@@ -238,7 +270,8 @@ def run_sweep(scenario: Scenario, progress: Progress = _quiet, batch: BatchOptio
     from .batch import map_tasks
 
     opts = BatchOptions() if batch is None else batch
-    k, p, r = sweep_draws(scenario)
+    draws = sweep_draws(scenario)
+    n_runs = scenario.sweep.runs
     tasks = sweep_tasks(scenario)
     where = (opts.scheduler if opts.scheduler else "in-process" if opts.workers == 0
              else f"a local Dask cluster ({opts.workers or 'all cores'} workers)")
@@ -253,9 +286,11 @@ def run_sweep(scenario: Scenario, progress: Progress = _quiet, batch: BatchOptio
         if not has_model(spec):
             progress(f"[sweep] {spec.label}: no model to perturb, RMSE {nominal[spec.label]:.4f} Nm (baseline)")
             continue
-        rmse = np.array(values[at:at + k.size], dtype=float)
-        at += k.size
+        rmse = np.array(values[at:at + n_runs], dtype=float)
+        at += n_runs
         faults = int(np.count_nonzero(np.isnan(rmse)))
-        progress(f"[sweep] {spec.label}: {k.size} perturbed runs, {faults} faulted")
-        results.append(SweepResult(spec.label, k.copy(), p.copy(), r.copy(), rmse, faults))
+        progress(f"[sweep] {spec.label}: {n_runs} perturbed runs, {faults} faulted")
+        results.append(SweepResult(spec.label, draws["k_scale"].copy(), draws["p_scale"].copy(),
+                                   draws["r_scale"].copy(), rmse, faults,
+                                   draws={k: v.copy() for k, v in draws.items()}))
     return results, nominal

@@ -45,6 +45,7 @@ class SweepResult:
     r_scale: np.ndarray
     rmse_nm: np.ndarray
     faults: int = 0
+    draws: dict[str, np.ndarray] = field(default_factory=dict)  # every scale of every run (offline.DRAWS)
 
     def summary(self) -> dict[str, float]:
         x = self.rmse_nm[np.isfinite(self.rmse_nm)]
@@ -110,6 +111,9 @@ def markdown(results: Sequence[ScenarioResult]) -> str:
                        f"{_fmt(m, row['ours'])} | {_fmt(m, row['thesis'])} | {ratio} |")
     text = "\n".join(out)
     extra = []
+    side = sensing_markdown(results)
+    if side:
+        extra.append(side)
     for r in results:
         if r.floors is not None:
             from .floors import floors_markdown
@@ -128,6 +132,36 @@ def markdown(results: Sequence[ScenarioResult]) -> str:
         if lim:
             extra.append(lim)
     return text + ("\n\n" + "\n\n".join(extra) if extra else "") + "\n"
+
+
+def sensing_markdown(results: Sequence[ScenarioResult]) -> str:
+    """Ideal and realistic sensing side by side, one row per controller, for every scenario that ran
+    both (``sensing: [ideal, realistic]``; the realistic run is ``<name>_realistic``)."""
+    from .scenario import REALISTIC_SUFFIX
+
+    by_name = {r.scenario.name: r for r in results}
+    blocks = []
+    for r in results:
+        real = by_name.get(r.scenario.name + "_realistic")
+        if real is None or r.scenario.name.endswith("_realistic"):
+            continue
+        rows = [f"Ideal and realistic sensing ({r.scenario.name}, scored from {r.path} / {real.path}). "
+                "'delivered' = the torque the wearer receives (r F_s,m - r F_s,e from the plant's internals), "
+                "'loadcell' = what the loadcell reads (noise and offset included: what the controller saw); with "
+                "ideal sensing the two are equal. Realistic = jlo_sim/config/sensors_realistic.yaml:", "",
+                "| controller | ideal: RMSE run [Nm] | realistic: RMSE run, delivered [Nm] | realistic: RMSE run, "
+                "loadcell [Nm] | ideal: between pulses [Nm] | realistic: between pulses, delivered [Nm] |",
+                "|---|---|---|---|---|---|"]
+        real_scores = {s.label.removesuffix(REALISTIC_SUFFIX): s.scalars for s in real.scores}
+        for sc in r.scores:
+            d = sc.scalars
+            q = real_scores.get(sc.label, {})
+            rows.append(f"| {sc.label} | {_fmt('rmse_nm', d.get('rmse_nm'))} | {_fmt('rmse_nm', q.get('rmse_nm'))} | "
+                        f"{_fmt('rmse_nm', q.get('rmse_loadcell_nm'))} | "
+                        f"{_fmt('rmse_nm', d.get('rmse_between_pulses_nm'))} | "
+                        f"{_fmt('rmse_nm', q.get('rmse_between_pulses_nm'))} |")
+        blocks.append("\n".join(rows))
+    return "\n\n".join(blocks)
 
 
 def limits_markdown(result: ScenarioResult) -> str:
@@ -149,8 +183,14 @@ def sweep_markdown(result: ScenarioResult) -> str:
     rows = [f"Robustness sweep ({result.scenario.name}): controller model perturbed against the plant, "
             f"k_s,m x U[{1 - sw.spring_k_rel:.2f}, {1 + sw.spring_k_rel:.2f}], "
             f"p_m x U[{1 - sw.spring_p_rel:.2f}, {1 + sw.spring_p_rel:.2f}], "
-            f"r x U[{1 - sw.moment_arm_rel:.2f}, {1 + sw.moment_arm_rel:.2f}], seed {sw.seed}. RMSE run [Nm]:", "",
-            "| controller | runs | exact model | median | p5 | p95 | max | faults |",
+            f"r x U[{1 - sw.moment_arm_rel:.2f}, {1 + sw.moment_arm_rel:.2f}], wearer model: load transmission "
+            f"ratio x U[{1 - sw.load_ratio_rel:.2f}, {1 + sw.load_ratio_rel:.2f}] and validity bound x "
+            f"U[{1 - sw.load_bound_rel:.2f}, {1 + sw.load_bound_rel:.2f}]; the plant's drive: omega_n x "
+            f"U[{1 - sw.drive_omega_rel:.2f}, {1 + sw.drive_omega_rel:.2f}], zeta x "
+            f"U[{1 - sw.drive_zeta_rel:.2f}, {1 + sw.drive_zeta_rel:.2f}], acceleration limit x "
+            f"U[{sw.acceleration_limit_min_scale:.3f}, 1]; seed {sw.seed} (every draw: results.json "
+            "sweep[].draws). RMSE run [Nm]:", "",
+            "| controller | runs | nominal model | median | p5 | p95 | max | faults |",
             "|---|---|---|---|---|---|---|---|"]
     for s in result.sweep:
         d = s.summary()
@@ -173,6 +213,7 @@ def to_json(results: Sequence[ScenarioResult]) -> dict[str, Any]:
             "agreement": {k: v.as_dict() for k, v in r.agreement.items()}, "notes": list(r.notes),
             "sweep": [{"label": s.label, **s.summary(), "nominal_rmse_nm": r.nominal_sweep.get(s.label),
                        "k_scale": s.k_scale.tolist(), "p_scale": s.p_scale.tolist(), "r_scale": s.r_scale.tolist(),
+                       "draws": {k: v.tolist() for k, v in s.draws.items()},
                        "rmse_nm": [None if math.isnan(v) else float(v) for v in s.rmse_nm]} for s in r.sweep],
             "wall_s": r.wall_s, "bags": r.bags, "plots": r.plots,
             **(r.floors.as_dict() if r.floors is not None else {}),

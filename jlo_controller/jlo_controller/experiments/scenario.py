@@ -32,6 +32,9 @@ METRIC_NAMES = (
     "settling_time_s",
 )
 
+SENSING = ("ideal", "realistic")
+REALISTIC_SUFFIX = " [realistic]"
+
 PLOTS = ("phase_average", "limits", "step", "pulses", "switch", "sweep", "tornado", "pulse_floor")
 
 
@@ -87,11 +90,14 @@ class MetricsSpec:
 
 @dataclass(frozen=True)
 class SweepSpec:
-    """Robustness sweep: the controllers' model parameters perturbed relative to the plant's.
+    """Robustness sweep: the controllers' model parameters perturbed relative to the plant's, and the
+    plant's drive and acceleration limit relative to what the controllers assume.
 
     Each run draws, uniformly and independently, relative errors of the controller's spring
-    constant k_s,m and exponent p_m (Eq. 4.3) and of its moment arm r (Eq. 5.5; a and b are scaled
-    together, which scales r exactly). Deterministic from ``seed``.
+    constant k_s,m and exponent p_m (Eq. 4.3), of its moment arm r (Eq. 5.5; a and b are scaled
+    together, which scales r exactly), of its wearer model (load transmission ratio and validity
+    bound), and of the plant's velocity loop (omega_n, zeta of Eq. 3.4) and acceleration limit.
+    Deterministic from ``seed``; the first three draws are those of a sweep without the others.
     """
 
     runs: int = param(0, lo=0, hi=100000, doc="number of perturbed runs per controller (0 = no sweep)")
@@ -100,6 +106,17 @@ class SweepSpec:
     spring_k_rel: float = param(0.2, lo=0.0, hi=0.9, doc="k_s,m drawn in [1-x, 1+x] times the plant's")
     spring_p_rel: float = param(0.2, lo=0.0, hi=0.9, doc="p_m drawn in [1-x, 1+x] times the plant's")
     moment_arm_rel: float = param(0.1, lo=0.0, hi=0.9, doc="r scaled by [1-x, 1+x] (a and b scaled together)")
+    # The wearer model (the controllers' load side, around their nominal model): both are
+    # assumptions (docs/plant_model.md), the ratio not separable from the polynomial by identification.
+    load_ratio_rel: float = param(0.2, lo=0.0, hi=0.9, doc="the model's load.transmission_ratio x [1-x, 1+x]")
+    load_bound_rel: float = param(0.2, lo=0.0, hi=0.9, doc="the model's load.deflection_limit_m x [1-x, 1+x]")
+    # The plant's drive and limits against the identified values the controllers assume (Sec. 3.2):
+    drive_omega_rel: float = param(0.1, lo=0.0, hi=0.9, doc="the plant's omega_n of Eq. 3.4 x [1-x, 1+x]")
+    drive_zeta_rel: float = param(0.1, lo=0.0, hi=0.9, doc="the plant's zeta of Eq. 3.4 x [1-x, 1+x]")
+    acceleration_limit_min_scale: float = param(
+        21429.0 / 24678.0, lo=0.1, hi=1.0,
+        doc="the plant's acceleration limit x U[this, 1]: Sec. 3.3 expects 21429 rad/s^2 from the torque limit "
+            "against the 24678 measured")
 
 
 @dataclass(frozen=True)
@@ -211,14 +228,21 @@ class Scenario:
     thesis: dict[str, Any] = field(default_factory=dict)  # label -> {metric: value reported in Sec. 5.3}
     source: str = param("", doc="file the scenario was loaded from (set by load_scenario)")
     # The floor and the reference's horizon
-    floor: bool = param(False, doc="compute the floors (jlo_controller.core.bounds): the lowest RMSE any motor "
-                                   "trajectory within the limits reaches, causal and with preview")
+    floor: bool = param(False, doc="compute the floors (jlo_controller.core.bounds): the RMSE of the best motor "
+                                   "trajectory within the limits found (a local optimum), causal and with preview")
     horizon_cycles: int = param(0, lo=0, hi=100000,
                                 doc="the reference node publishes /jlo/reference/horizon of this many cycles "
                                     "(0 = off); the offline path gives controllers the same horizon")
     entrainment: EntrainmentSpec = field(default_factory=EntrainmentSpec)
+    sensing: tuple[str, ...] = param(("ideal",), choices=SENSING,
+                                     doc="sensor sets, one run of every controller each: 'ideal' (exact "
+                                         "measurements) and/or 'realistic' (jlo_sim/config/sensors_realistic.yaml: "
+                                         "loadcell noise, quantized encoders, velocities as reported; scored "
+                                         "against the torque the wearer receives, the loadcell's reading beside it)")
+    realistic_plant: dict[str, Any] = field(default_factory=dict)  # plant overrides of the realistic run only
+
     def validate(self) -> None:
-        for name in ("plant", "reference", "thesis"):
+        for name in ("plant", "reference", "thesis", "realistic_plant"):
             if not isinstance(getattr(self, name), Mapping):
                 raise ParameterError(f"parameter '{name}' = {getattr(self, name)!r} must be a mapping")
         if not self.controllers:
@@ -247,6 +271,9 @@ class Scenario:
                                          f"({', '.join(METRIC_NAMES)})")
                 if isinstance(value, bool) or not isinstance(value, (int, float)):
                     raise ParameterError(f"parameter 'thesis.{label}.{metric}' = {value!r} must be a number")
+        if not self.sensing or len(set(self.sensing)) != len(self.sensing):
+            raise ParameterError(f"parameter 'sensing' = {list(self.sensing)} must list 'ideal' and/or 'realistic' "
+                                 "once each")
         # The plant overrides are validated now, with the plant's own loader, so a typo in a scenario
         # fails on load and not minutes into a run.
         try:
@@ -278,6 +305,43 @@ class Scenario:
                                                                                   self.sweep.short_runs)),
                                    sensitivity=self.sensitivity.shortened(),
                                    entrainment=en)
+
+
+def realistic_sensor_overrides() -> dict[str, Any]:
+    """The realistic sensor set as plant overrides (``jlo_sim/config/sensors_realistic.yaml``)."""
+    from importlib.resources import files
+
+    from jlo_msgs_py.config import read_yaml, strip_ros_params
+
+    return strip_ros_params(read_yaml(Path(str(files("jlo_sim") / "config" / "sensors_realistic.yaml"))), "plant")
+
+
+def is_realistic(scenario: Scenario) -> bool:
+    """True for the realistic-sensing variant that :func:`sensing_variants` made."""
+    return scenario.plant_params().sensors.enabled
+
+
+def sensing_variants(scenario: Scenario) -> list[Scenario]:
+    """One scenario per entry of ``sensing``: 'ideal' is the scenario itself; 'realistic' is it on
+    the plant with the realistic sensors, named ``<name>_realistic``, its controllers labelled
+    ``<label> [realistic]`` (the thesis's numbers stay with the ideal rows), with the scenario's
+    ``realistic_plant`` overrides on top (e.g. a wearer the controllers' model does not match)."""
+    from jlo_msgs_py.config import merge
+
+    out = []
+    for kind in scenario.sensing:
+        if kind == "ideal":
+            out.append(dataclasses.replace(scenario, sensing=("ideal",)))
+            continue
+        ctrls = tuple(dataclasses.replace(c, label=c.label + REALISTIC_SUFFIX) for c in scenario.controllers)
+        sw = scenario.switch
+        if sw.enabled:
+            sw = dataclasses.replace(sw, to=sw.to + REALISTIC_SUFFIX)
+        out.append(dataclasses.replace(scenario, name=f"{scenario.name}_realistic", sensing=("realistic",),
+                                       plant=merge(merge(dict(scenario.plant), realistic_sensor_overrides()),
+                                                   dict(scenario.realistic_plant)),
+                                       controllers=ctrls, switch=sw, thesis={}))
+    return out
 
 
 def available_scenarios() -> list[str]:

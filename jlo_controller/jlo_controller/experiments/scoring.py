@@ -38,32 +38,46 @@ def _num(v: float) -> float | None:
     return None if math.isnan(v) else v
 
 
+def scored_torque(trace: RunTrace, scenario: Scenario) -> np.ndarray:
+    """The torque a run is scored on: the loadcell's with ideal sensors (where it is exact), the
+    torque the wearer receives (``tau_delivered``, from the plant's internals) with the sensor model
+    on, since the loadcell's noise and offset are not the wearer's."""
+    if scenario.plant_params().sensors.enabled:
+        if not np.all(np.isfinite(trace.tau_delivered)):
+            raise ValueError(f"{trace.label}: the run has no delivered torque (no plant internals) to score "
+                             "realistic sensing on")
+        return trace.tau_delivered
+    return trace.tau_s
+
+
 def score(trace: RunTrace, scenario: Scenario) -> Score:
     ms = scenario.metrics
     t = trace.t_s
     period_s = trace.control_period_ns * 1e-9
-    scalars: dict[str, float] = {"rmse_nm": M.rmse(trace.tau_s, trace.tau_des)}
+    tau = scored_torque(trace, scenario)
+    scalars: dict[str, float] = {"rmse_nm": M.rmse(tau, trace.tau_des),
+                                 "rmse_loadcell_nm": M.rmse(trace.tau_s, trace.tau_des)}
     tail = int(round(ms.pulse_tail_s / period_s))
     windows = M.active_windows(trace.tau_des)
     if str(scenario.reference.get("shape", "")).endswith("_pulses") and windows:
         in_pulse = M.pulse_mask(trace.tau_des, tail)
-        scalars["rmse_pulses_nm"] = M.rmse(trace.tau_s, trace.tau_des, in_pulse)
+        scalars["rmse_pulses_nm"] = M.rmse(tau, trace.tau_des, in_pulse)
         # Between pulses the wearer is the only source of error: what the Eq. 5.3 feedforward is for.
-        scalars["rmse_between_pulses_nm"] = M.rmse(trace.tau_s, trace.tau_des, ~in_pulse)
+        scalars["rmse_between_pulses_nm"] = M.rmse(tau, trace.tau_des, ~in_pulse)
         scalars["pulses"] = float(len(windows))
     else:
         scalars["rmse_pulses_nm"] = math.nan
         scalars["rmse_between_pulses_nm"] = math.nan
     phase, stride = M.stride_phase(t, trace.heel_strikes_s())
-    profile = M.phase_profile(phase, trace.tau_s, trace.tau_des, ms.phase_bins, stride=stride)
+    profile = M.phase_profile(phase, tau, trace.tau_des, ms.phase_bins, stride=stride)
     scalars["rmse_phase_averaged_nm"] = profile.rmse_of_mean
-    scalars["max_abs_error_nm"] = float(np.max(np.abs(trace.error))) if trace.n else math.nan
+    scalars["max_abs_error_nm"] = float(np.max(np.abs(trace.tau_des - tau))) if trace.n else math.nan
     # (nanmax: on a plant's wall clock a cycle may have gone without a command)
     scalars["max_abs_command_rad_s"] = float(np.nanmax(np.abs(trace.command))) if trace.n else math.nan
     step = None
     if ms.step_final_nm != ms.step_initial_nm:
         win = (t >= ms.step_time_s) & (t <= ms.step_time_s + ms.step_window_s)
-        step = M.step_metrics(t[win], trace.tau_s[win], ms.step_time_s, ms.step_final_nm, ms.step_initial_nm)
+        step = M.step_metrics(t[win], tau[win], ms.step_time_s, ms.step_final_nm, ms.step_initial_nm)
         scalars.update(rise_time_s=step.rise_time_s, overshoot_percent=step.overshoot_percent,
                        settling_time_s=step.settling_time_s)
     limits = M.limit_counts(trace.flags)

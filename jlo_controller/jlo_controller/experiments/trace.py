@@ -20,7 +20,7 @@ from jlo_sim.core import kernel as K
 
 # Columns compared between the ROS and the offline path (everything a run produces).
 COMPARED = ("tau_des", "dtau_des", "command", "theta_m", "theta_e", "dtheta_m", "dtheta_e", "tau_m", "tau_s",
-            "phase", "stride", "flags", "accel", "tau_se")
+            "phase", "stride", "flags", "accel", "tau_se", "tau_delivered")
 
 
 @dataclass
@@ -42,12 +42,17 @@ class RunTrace:
     flags: np.ndarray  # int64 limit bits (jlo_msgs_py.topics.LIMIT_*)
     accel: np.ndarray  # motor acceleration [rad/s^2]
     tau_se: np.ndarray  # load-side (wearer) torque [Nm]
+    # The spring torque the wearer receives, r F_s,m - r F_s,e from the plant's internals (not the
+    # loadcell's reading: with realistic sensors that has noise and offset) [Nm]
+    tau_delivered: np.ndarray = field(default_factory=lambda: np.zeros(0))
     active: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # controller index per row
     controllers: tuple[str, ...] = ()  # labels indexed by ``active``
     switch_cycles: tuple[int, ...] = ()  # first cycle of each newly active controller
     source: str = ""  # 'offline' or the bag path
 
     def __post_init__(self) -> None:
+        if self.tau_delivered.size == 0:
+            self.tau_delivered = np.full(self.stamp_ns.size, np.nan)
         if self.active.size == 0:
             self.active = np.zeros(self.stamp_ns.size, dtype=np.int64)
         if not self.controllers:
@@ -114,6 +119,7 @@ def from_outputs(label: str, control_period_ns: int, outputs: np.ndarray, comman
         dtheta_e=y[:, K.Y_DTHETA_E].copy(), tau_m=y[:, K.Y_TAU_M].copy(), tau_s=y[:, K.Y_TAU_S].copy(),
         phase=y[:, K.Y_PHASE].copy(), stride=y[:, K.Y_STRIDE].astype(np.int64),
         flags=y[:, K.Y_FLAGS].astype(np.int64), accel=y[:, K.Y_ACCEL].copy(), tau_se=y[:, K.Y_TAU_SE].copy(),
+        tau_delivered=y[:, K.Y_TAU_SM] - y[:, K.Y_TAU_SE],
         active=np.zeros(n, dtype=np.int64) if active is None else np.asarray(active, dtype=np.int64)[:n],
         controllers=controllers or (label,), switch_cycles=switch_cycles, source="offline",
     )

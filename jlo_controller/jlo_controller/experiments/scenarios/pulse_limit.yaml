@@ -1,6 +1,6 @@
 # The default pulse experiment (92 s of walking, 10 Nm trapezoids of 0.1 s every 0.975 s,
-# 20 ms edges, every default) next to the floors: the lowest RMSE any motor trajectory within the
-# drive's limits reaches, without preview (causal: nothing moves before a pulse is seen) and with
+# 20 ms edges, every default) next to the floors: the RMSE of the best motor trajectory found within the
+# drive's limits, without preview (causal: nothing moves before a pulse is seen) and with
 # it. The reference node also publishes the horizon (/jlo/reference/horizon) that `preview` plans
 # with; the other controllers ignore it. The controller list is open: add a registered kind here.
 # The sweep repeats the runs with the controllers' models perturbed as in the robustness scenario
@@ -15,6 +15,14 @@ description: >
 duration_s: 92.0
 short_duration_s: 3.0
 plant: {}
+# Every controller also runs on the realistic plant (results `<name>_realistic`, labels "... [realistic]"):
+# the sensors of jlo_sim/config/sensors_realistic.yaml (loadcell noise, quantized encoders, velocities as
+# reported) and a wearer the controllers' model does not match: the load-side transmission ratio, an
+# assumption that no identification separates from the polynomial (docs/plant_model.md), is 0.23 on the
+# plant against the model's 0.19. Scored against the torque the wearer receives, the loadcell beside it.
+sensing: [ideal, realistic]
+realistic_plant:
+  load: {transmission_ratio: 0.23}
 reference:
   shape: trapezoid_pulses
   pulses: {peak_nm: 10.0, duration_s: 0.1, period_s: 0.975, rise_time_s: 0.02, fall_time_s: 0.02,

@@ -10,7 +10,15 @@ description: >
   torque over the whole run (the thesis's number) and over the pulse windows.
 duration_s: 92.0
 short_duration_s: 3.0
-plant: {}            # the default plant (jlo_sim/config/plant.yaml)
+plant: {}
+# Every controller also runs on the realistic plant (results `<name>_realistic`, labels "... [realistic]"):
+# the sensors of jlo_sim/config/sensors_realistic.yaml (loadcell noise, quantized encoders, velocities as
+# reported) and a wearer the controllers' model does not match: the load-side transmission ratio, an
+# assumption that no identification separates from the polynomial (docs/plant_model.md), is 0.23 on the
+# plant against the model's 0.19. Scored against the torque the wearer receives, the loadcell beside it.
+sensing: [ideal, realistic]
+realistic_plant:
+  load: {transmission_ratio: 0.23}            # the default plant (jlo_sim/config/plant.yaml)
 reference:
   shape: trapezoid_pulses
   pulses:
