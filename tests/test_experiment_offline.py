@@ -201,14 +201,13 @@ def test_every_scenario_short_offline_writes_its_outputs(tmp_path) -> None:
 def test_realistic_sensing_differs_from_ideal_and_repeats() -> None:
     """The realistic variant (sensors_realistic.yaml + the scenario's realistic_plant) scores other
     numbers than the ideal run, the same ones run to run (seeded), against the delivered torque."""
-    sc = load_scenario("pulses", {"duration_s": 2.0, "controllers": [
-        {"label": "FL+FF", "kind": "feedback_linearizing", "params": {"feedforward": True}}]})
+    sc = load_scenario("pulses", {"duration_s": 2.0})
     ideal, real = sensing_variants(sc)
-    assert real.name == "pulses_realistic" and real.controllers[0].label == "FL+FF [realistic]"
+    assert real.name == "pulses_realistic" and real.controllers[2].label == "FL+FF [realistic]"
     assert real.plant_params().sensors.enabled and not ideal.plant_params().sensors.enabled
-    a = [score(t, ideal) for t in run_offline(ideal)][0].scalars
-    b = [score(t, real) for t in run_offline(real)][0].scalars
-    c = [score(t, real) for t in run_offline(real)][0].scalars
+    a = [score(t, ideal) for t in run_offline(ideal)][2].scalars
+    b = [score(t, real) for t in run_offline(real)][2].scalars
+    c = [score(t, real) for t in run_offline(real)][2].scalars
     assert b == c
     assert a["rmse_nm"] != b["rmse_nm"]
     assert a["rmse_nm"] == a["rmse_loadcell_nm"]  # ideal: the loadcell is exact
