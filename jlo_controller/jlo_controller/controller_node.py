@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 from jlo_model.params import PlantParams
+from jlo_msgs_py.backpressure import publish_acked
 from jlo_msgs_py.callbacks import shutdown_safe
 from jlo_msgs_py.config import ParameterError, load, param
 from rcl_interfaces.msg import SetParametersResult
@@ -538,7 +539,7 @@ class ControllerNode(LifecycleNode):
         self._publish(stamp, cycle, self._processed_u)
 
     def _publish(self, stamp: int, cycle: int, u: float) -> None:
-        self._pub.publish(self._cmd.serialize(stamp, u))
+        publish_acked(self, self._pub, self._cmd.serialize(stamp, u))
         self.commands_sent += 1
         self._processed_commanded = True
         if cycle > self._last_commanded:

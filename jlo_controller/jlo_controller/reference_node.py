@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from jlo_model.params import PlantParams
+from jlo_msgs_py.backpressure import publish_acked
 from jlo_msgs_py.callbacks import shutdown_safe
 from jlo_msgs_py.config import load, param
 from rclpy.node import Node
@@ -129,8 +130,9 @@ class ReferenceNode(Node):
     def publish_reference(self, stamp_ns: int, phase: float = math.nan, stride_period_s: float = math.nan) -> None:
         tau, dtau = self.reference.at(stamp_ns * 1e-9, phase, stride_period_s)
         if self._hpub is not None:  # first, so it is at the controller when reference k is
-            self._hpub.publish(self._hwriter.serialize(stamp_ns, self._horizon.values(stamp_ns // self.period_ns)))
-        self._pub.publish(self._writer.serialize(stamp_ns, tau, dtau))
+            publish_acked(self, self._hpub,
+                          self._hwriter.serialize(stamp_ns, self._horizon.values(stamp_ns // self.period_ns)))
+        publish_acked(self, self._pub, self._writer.serialize(stamp_ns, tau, dtau))
         self.published += 1
 
     def _on_state(self, raw: bytes) -> None:

@@ -54,18 +54,18 @@ from jlo_device.qos import qos_profile
 from jlo_device.realtime import GC_EVERY_CYCLES, STATS_WINDOW
 from jlo_device.shell import DeviceNode
 from jlo_model.params import PlantParams, load_plant_params
+from jlo_msgs_py.backpressure import publish_acked
 from jlo_msgs_py.callbacks import shutdown_safe
 from jlo_msgs_py.config import ParameterError, field_docs, flatten, load
 from jlo_msgs_py.dds_profile import LEASE_S
 from jlo_msgs_py.ros_params import NODE_KWARGS, declare_schema, schema_names, take_overrides
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 
-from jlo_msgs_py import convert, termination, topics
+from jlo_msgs_py import convert, topics
 from jlo_sim.core import kernel as K
 from jlo_sim.core.plant import Plant
 from jlo_sim.node_config import (
@@ -290,25 +290,9 @@ class PlantNode(DeviceNode):
         return self._pub_clock
 
     def _publish(self, pub: Any, msg: Any) -> None:
-        """Publish; on a full keep-all history (lock-step, a subscriber behind) wait for the
-        acknowledgements and publish again: back-pressure instead of a lost sample."""
-        try:
-            pub.publish(msg)
-            return
-        except _rclpy.RCLError:
-            if not self.context.ok():
-                raise
-        self.backpressure_waits += 1
-        self.get_logger().warning(f"{pub.topic_name}: a subscriber has not acknowledged the history; the plant "
-                                  "waits for it (lock-step back-pressure)", throttle_duration_sec=5.0)
-        while self.context.ok() and not termination.stopping():  # a signal ends the wait
-            pub.wait_for_all_acked(Duration(seconds=1.0))
-            try:
-                pub.publish(msg)
-                return
-            except _rclpy.RCLError:
-                if not self.context.ok():
-                    raise
+        """Publish with back-pressure (a subscriber behind: wait for it, lose nothing)."""
+        self.backpressure_waits += publish_acked(self, pub, msg)
+
     def resend_state(self) -> None:
         """Publish the pending /jlo/state again (it was not answered)."""
         self.resends += 1
