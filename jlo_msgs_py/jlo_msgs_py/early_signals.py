@@ -47,8 +47,8 @@ def pth_line() -> str:
     body = (f"try:\n h = open(sys.argv[0], 'rb').read({HEAD_BYTES}) if sys.argv and sys.argv[0][:1] not in ('', '-')"
             " else b''\nexcept OSError:\n h = b''\n"
             f"if h[:2] == b'#!' and {MARK!r} in h:\n"
-            " signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGINT, signal.SIGTERM))\n")
-    return f"import sys, signal; exec({body!r})\n"
+            " _signal.pthread_sigmask(_signal.SIG_BLOCK, (_signal.SIGINT, _signal.SIGTERM))\n")
+    return f"import sys, _signal; exec({body!r})\n"  # _signal: the C module (signal.py imports enum)
 
 
 if __name__ == "__main__":  # python early_signals.py PTH_FILE: write the venv's .pth
