@@ -1,4 +1,4 @@
-"""Borrowed array views for the compiled closed loops: no reference counting per cycle (issue 12).
+"""Borrowed array views for the compiled closed loops: no reference counting per cycle.
 
 Numba counts references to every array with atomic increments and decrements (``NRT_incref`` /
 ``NRT_decref``) wherever an array variable is copied: when it is passed into an inlined helper,

@@ -189,4 +189,4 @@ def profile_for(mode: str, csv_path: str = "") -> GaitProfile:
         return locked_profile()
     if mode == "csv":
         return load_csv_profile(csv_path)
-    return winter_profile()  # normative, and entraining (issue 12: the same profile at the oscillator's phase)
+    return winter_profile()  # normative, and entraining (the same profile at the oscillator's phase)

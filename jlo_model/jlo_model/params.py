@@ -49,12 +49,12 @@ class MotorParams:
                                 doc="ball screw lead; lambda = lead / 2 pi (Table 2.1)")
     cable_mass_kg: float = param(0.0, lo=0.0, doc="m_c of Eq. 2.4; negligible (Sec. B.1)")
     gravity_m_s2: float = param(9.81, lo=0.0, doc="g of Eq. 2.4 (Table 2.1)")
-    # Issue 9 (assumption beyond the thesis): how the software endstops stop the motor.
+    # Assumption beyond the thesis: how the software endstops stop the motor.
     position_limit_mode: str = param("decelerate", choices=("decelerate", "clamp"),
                                      doc="decelerate: brake at the acceleration limit so the motor comes to "
                                          "rest at the endstop; clamp: the thesis's hard stop within one "
                                          "physics sub-step")
-    # issue 11: which reading of the acceleration limit of Eq. 3.11 (docs/plant_model.md).
+    # Which reading of the acceleration limit of Eq. 3.11 (docs/plant_model.md).
     acceleration_limit_mode: str = param(
         "motion", choices=("motion", "command_derivative"),
         doc="'motion': the motor's acceleration is limited (the measured slew-rate plateau of Sec. 3.2, "
@@ -180,7 +180,7 @@ class GaitParams:
     mode: str = param("normative", choices=("normative", "csv", "locked", "entraining"),
                       doc="Winter Table A.4 profile, a user CSV profile, a locked ankle (theta_e = 0), or "
                           "Winter's profile at the phase of the entraining wearer's oscillator (group 'wearer', "
-                          "issue 12, docs/entrainment.md)")
+                          "docs/entrainment.md)")
     stride_period_s: float = param(1.0, lo=0.2, hi=5.0, doc="duration of one gait cycle [s]; with mode "
                                                             "'entraining' the wearer's preferred stride period T0")
     csv_path: str = param("", doc="CSV of 'phase_percent,angle_deg' rows (mode csv)")
@@ -214,7 +214,7 @@ class SensorParams:
 
 @dataclass(frozen=True)
 class WearerParams:
-    """The entraining wearer of ``gait.mode: entraining`` (issue 12; ``core/wearer.py``).
+    """The entraining wearer of ``gait.mode: entraining`` (``core/wearer.py``).
 
     dphi/dt = 1/T_i + c Z(phi) tau_s, Z = v(phi - phi_a) - rho v(phi - phi_d),
     v(x) = exp(kappa (cos 2 pi x - 1)); T_i = T0 exp(sigma g_i), T0 = ``gait.stride_period_s``.
@@ -261,7 +261,7 @@ class PlantParams:
     friction: FrictionParams = field(default_factory=FrictionParams)
     gait: GaitParams = field(default_factory=GaitParams)
     sensors: SensorParams = field(default_factory=SensorParams)
-    wearer: WearerParams = field(default_factory=WearerParams)  # issue 12: gait.mode entraining
+    wearer: WearerParams = field(default_factory=WearerParams)  # gait.mode entraining
 
     @property
     def substeps(self) -> int:

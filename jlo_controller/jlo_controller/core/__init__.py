@@ -37,7 +37,7 @@ from .references import (
 
 # The offline runs need the simulator; a hardware install (no jlo_sim) has the laws without them.
 if importlib.util.find_spec("jlo_sim") is not None:
-    from .loops import LOOPS  # noqa: F401  registers the on-disk-cached closed loops (issue 12)
+    from .loops import LOOPS  # noqa: F401  registers the on-disk-cached closed loops
     from .offline import OfflineRun, SwitchedRun, references_for, simulate, simulate_switched
 
 

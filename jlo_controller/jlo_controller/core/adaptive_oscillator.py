@@ -1,4 +1,4 @@
-"""Adaptive-oscillator gait-phase estimation (issue 12, item 3; pure, no rclpy): an option of the
+"""Adaptive-oscillator gait-phase estimation (pure, no rclpy): an option of the
 phase estimator (``method: adaptive_oscillator``), compared with its push-off event method.
 
 A pool of adaptive frequency oscillators (Righetti, Buchli & Ijspeert 2006, Physica D

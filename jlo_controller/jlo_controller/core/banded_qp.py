@@ -1,4 +1,4 @@
-"""A banded primal-dual interior-point QP for the floor's windows (issue 11). Pure numpy + numba.
+"""A banded primal-dual interior-point QP for the floor's windows. Pure numpy + numba.
 
 The free positions x_0..x_{n-1} sit in an extended sequence z = [h_2, h_1, x_0 .. x_{n-1}, t_0, t_1]
 (h = the two known positions before the window; t = optional pinned positions after it). Every

@@ -67,7 +67,7 @@ class Controller:
     n_state: ClassVar[int] = N_S_BASE
     #: checked-in YAML defaults (ROS params file of node ``name``); None = dataclass defaults only
     default_params_file: ClassVar[Path | None] = None
-    #: True if the core wants /jlo/reference/horizon (issue 11): ``set_horizon`` before each ``update``
+    #: True if the core wants /jlo/reference/horizon: ``set_horizon`` before each ``update``
     uses_horizon: ClassVar[bool] = False
 
     def __init__(self, params: Any = None) -> None:
@@ -108,7 +108,7 @@ class Controller:
         return self.law(t_s, dt_s, measurement, reference, self.params_array, self.state)
 
     def set_horizon(self, stamp_ns: int, values: np.ndarray | None) -> None:
-        """The reference's next cycles (issue 11), given before ``update`` of the cycle at
+        """The reference's next cycles, given before ``update`` of the cycle at
         ``stamp_ns`` to a core with ``uses_horizon``; None = no horizon for it. Default: ignored."""
 
     def counters(self) -> dict[str, int]:

@@ -1,4 +1,4 @@
-"""The floor: the best RMSE of tau_s found for a motor trajectory within the drive's limits (issue 11).
+"""The floor: the best RMSE of tau_s found for a motor trajectory within the drive's limits.
 
 What it is: a stationary point (local optimum) of a non-convex problem, i.e. an achievable RMSE
 (the trajectory is feasible), an upper bound of the true minimum, not a certified lower bound.

@@ -1,4 +1,4 @@
-"""A forecast of the wearer's ankle angle from its own measured past (issue 11). Pure (numpy + numba).
+"""A forecast of the wearer's ankle angle from its own measured past. Pure (numpy + numba).
 
 The ``preview`` planner needs the wearer's torque tau_s,e and the moment arm r over the next
 0.25 s (Eqs. 4.2/5.2, 5.5: both functions of the ankle angle theta_e alone in the controller's

@@ -1,4 +1,4 @@
-"""Iterative learning control: one learning layer shared by ``pd_star_ilc`` and ``fl_ilc`` (issue 11).
+"""Iterative learning control: one learning layer shared by ``pd_star_ilc`` and ``fl_ilc``.
 
 The JLO's real torque controller is PD* plus iterative learning (thesis Sec. 1.2: Mahdian et al.
 [11] with the ILC of Zhang et al. [13], who report 0.57 Nm RMSE). The thesis gives no learning
@@ -30,7 +30,7 @@ c[n] shows up in tau_s a few cycles later), gamma the ``forgetting`` factor, sat
 update runs l cycles into it): the trial is one period of a repeating pulse train, so the end of
 the learned correction -- the cycles just before the next pulse -- learns from the next pulse's
 first error, and the loop can learn to start moving *before* a pulse it has seen repeat. That
-is what lets a learning controller get below the causal floor of a 20 ms edge (issue 11); it
+is what lets a learning controller get below the causal floor of a 20 ms edge; it
 relies on the pulses repeating with a stable period (true for time-triggered pulses; with
 gait-triggered ones the period follows the stride).
 

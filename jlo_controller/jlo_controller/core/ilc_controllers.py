@@ -1,4 +1,4 @@
-"""PD* and FL+FF with iterative learning: ``pd_star_ilc`` and ``fl_ilc`` (issue 11).
+"""PD* and FL+FF with iterative learning: ``pd_star_ilc`` and ``fl_ilc``.
 
 Both wrap an existing feedback law -- PD* (Eq. 5.12, :mod:`.pd_star`) or feedback linearization
 with feedforward (Eqs. 5.3-5.11, :mod:`.feedback_linearizing`) -- in the one learning layer of

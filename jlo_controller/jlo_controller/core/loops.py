@@ -1,7 +1,7 @@
-"""On-disk-cached offline closed loops, one per compiled controller law (issue 12).
+"""On-disk-cached offline closed loops, one per compiled controller law.
 
 ``jlo_sim.core.closed_loop._run_one`` takes the law as an argument; numba cannot cache such a
-function on disk, so every process (every Dask worker, every test process) used to compile it
+function on disk, so every process (every Dask worker, every test process) would compile it
 once per law (several seconds each, 10-30 s under load). Here each law gets its own runners,
 which call the closed loop's inlined bodies (``closed_loop_body``, ``heel_strike_body``) with the
 law as a module global: a plain static call that numba caches (``cache=True``). After the first

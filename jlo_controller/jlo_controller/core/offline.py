@@ -49,7 +49,7 @@ class OfflineRun:
 
 def phase_in_loop(plant_params: Any, reference: Reference) -> bool:
     """True when the reference of a cycle depends on the closed loop itself: gait-triggered pulses
-    (truth or estimate) against the entraining wearer (``gait.mode: entraining``, issue 12), whose
+    (truth or estimate) against the entraining wearer (``gait.mode: entraining``), whose
     phase responds to the torque delivered, so the references cannot be sampled ahead from an
     open-loop copy of the plant. ``simulate`` then computes each cycle's reference inside the loop
     from that cycle's outputs, as the reference node does on /jlo/gait/phase (or
@@ -81,7 +81,7 @@ def simulate(plant: Plant, controller: Controller, reference: Reference | np.nda
     """Close the loop for ``n_cycles`` cycles from the plant's current state (the plant advances).
 
     ``reference`` is a :class:`Reference` or an (n, 2) array of ``[tau_des, dtau_des]`` rows.
-    ``horizon(k)``: what /jlo/reference/horizon carries with the reference of cycle k (issue 11),
+    ``horizon(k)``: what /jlo/reference/horizon carries with the reference of cycle k,
     given to a core with ``uses_horizon`` before each update; None = no horizon topic.
     ``estimator``: the phase estimator's parameters for ``pulses.phase_source: estimate``.
     When :func:`phase_in_loop`, the references are computed cycle by cycle from the loop's own

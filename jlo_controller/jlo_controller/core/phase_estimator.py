@@ -1,4 +1,4 @@
-"""Gait-phase estimation from the ankle alone (issue 12, item 2; pure, no rclpy).
+"""Gait-phase estimation from the ankle alone (pure, no rclpy).
 
 The real exoskeleton does not see the treadmill: it measures the ankle angle theta_e and its
 velocity (``/jlo/state`` position[1], velocity[1]) and nothing that marks the heel strike. This
@@ -68,7 +68,7 @@ E_CORRECTION = 8  # 0 none, 1 template
 E_GAIN = 9
 E_MAX_STEP = 10
 E_SLOPE_REG = 11
-# issue 12, item 3: method (0 push_off, 1 adaptive_oscillator) and the oscillator's block
+# Method (0 push_off, 1 adaptive_oscillator) and the oscillator's block
 E_METHOD = 12
 E_AO = 13  # adaptive_oscillator.N_A entries (A_*)
 N_E = E_AO + AO.N_A
@@ -90,7 +90,7 @@ S_HIST_I = 10  # next slot of the ring buffer
 S_STRIDE_BASE = 11  # stride index of the latest event's stride
 S_CORR = 12  # template correction accumulated since the latest event [cycles]
 S_HIST = 13  # MAX_AVERAGE interval slots
-S_AO = S_HIST + MAX_AVERAGE  # issue 12, item 3: the adaptive oscillator's state (adaptive_oscillator.B_*)
+S_AO = S_HIST + MAX_AVERAGE  # the adaptive oscillator's state (adaptive_oscillator.B_*)
 N_S = S_AO + AO.N_B
 
 HOLD = 1.0 - 1e-9  # the phase advance is held here when the next event is late
@@ -127,7 +127,7 @@ class PhaseEstimatorParams:
     correction_slope_reg: float = param(0.25, lo=0.0, lo_open=True,
                                         doc="regularization of the template slope [rad/cycle]: where the ankle "
                                             "angle hardly changes with the phase, the correction fades out")
-    # issue 12, item 3: an adaptive-oscillator estimator as an alternative (core/adaptive_oscillator.py)
+    # An adaptive-oscillator estimator as an alternative (core/adaptive_oscillator.py)
     method: str = param("push_off", choices=("push_off", "adaptive_oscillator"),
                         doc="'push_off': the push-off event plus timing and template correction (above); "
                             "'adaptive_oscillator': a pool of adaptive frequency oscillators on theta_e (Righetti "

@@ -1,4 +1,4 @@
-"""The ``preview`` controller (issue 11): plan each upcoming pulse within the drive's limits, track the
+"""The ``preview`` controller: plan each upcoming pulse within the drive's limits, track the
 plan with feedback linearization + feedforward (Eqs. 5.3-5.11). Pure, no rclpy.
 
 The horizon. The reference node publishes, with the reference of cycle k, the desired torque of

@@ -38,7 +38,7 @@ def plant_gait_phases(plant: Any, n_cycles: int) -> tuple[np.ndarray, np.ndarray
 
 
 def plant_estimated_phases(plant: Any, n_cycles: int, estimator: Any = None) -> tuple[np.ndarray, np.ndarray]:
-    """As :func:`plant_gait_phases`, but the controller side's estimate (issue 12): the phase
+    """As :func:`plant_gait_phases`, but the controller side's estimate: the phase
     estimator core (``core/phase_estimator.py``, fresh, as the node starts with the plant) run
     over the ankle angle and velocity of /jlo/state of those cycles, from a copy of the plant run
     open loop. Equals bit for bit what the ``phase_estimator`` node publishes on

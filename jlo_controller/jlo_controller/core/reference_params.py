@@ -37,7 +37,7 @@ class PulseParams:
                              "when the plant's gait phase passes trigger_phase")
     trigger_phase: float = param(0.5, lo=0.0, hi=1.0, hi_open=True,
                                  doc="gait phase of the pulse start (0 = heel strike) [0, 1)")
-    # issue 12 (item 2): the real exoskeleton does not see the treadmill
+    # The real exoskeleton does not see the treadmill
     phase_source: str = param("estimate", choices=("truth", "estimate"),
                               doc="trigger 'gait_phase': the controller side's estimate from the ankle angle "
                                   "(/jlo/gait/phase_estimate, core/phase_estimator.py; default: what hardware has) "

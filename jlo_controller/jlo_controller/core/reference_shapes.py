@@ -205,7 +205,7 @@ def sample_cycles(k0: int, period_ns: int, phases: np.ndarray, stride_periods: n
 
     The arrays are borrowed (``jlo_model.borrow``): passing them into ``reference_value`` each
     cycle otherwise costs atomic reference counts, ~60 ns per cycle, 18 ms of an entrainment run of
-    300 strides (issue 12). The caller holds the arrays for the call; no number changes."""
+    300 strides. The caller holds the arrays for the call; no number changes."""
     phases, stride_periods = borrowed(phases), borrowed(stride_periods)
     p, breaks, coefs, out = borrowed(p), borrowed(breaks), borrowed(coefs), borrowed(out)
     for i in range(out.shape[0]):

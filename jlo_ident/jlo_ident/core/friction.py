@@ -265,7 +265,7 @@ def identify_friction(command: np.ndarray, dtheta_m: np.ndarray, theta_e: np.nda
             warnings.append(f"{name} = {val:.4g} is at its bound [{lo:g}, {hi:g}] (Sec. B.1)")
     success = all("did not converge" not in m for m in msgs)
     # alpha0..alpha2 at the upper edge of Sec. B.1's box (100) is the box's answer, not the data's:
-    # no fit (issue 9). The lower bounds 0 are the physical sign constraints and v0 at a bound is
+    # no fit. The lower bounds 0 are the physical sign constraints and v0 at a bound is
     # the non-identifiable case warned about above, so neither fails the fit.
     at_upper = [n for n, val, hi in zip(("alpha0", "alpha1", "alpha2"), x[:3], UPPER[:3], strict=True)
                 if abs(val - hi) <= 1e-6 * hi]

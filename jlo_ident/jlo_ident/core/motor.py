@@ -14,7 +14,7 @@ From velocity steps (Sec. 3.1) with the plant disconnected:
    thesis's lsqnonlin) on the coherence- and 1/sqrt(f)-weighted log cost of Eq. 3.9, using only
    the steps below the acceleration limit;
 5. the 3rd pole is kept only when an F-test on Eq. 3.9's cost supports it (:func:`third_pole_test`;
-   issue 9: noise alone gave a pole at 25 krad/s at 4 kHz, above the Nyquist frequency).
+   noise alone gave a pole at 25 krad/s at 4 kHz, above the Nyquist frequency).
 
 Eq. 3.7 as printed reads zeta = sqrt(ln^2 M / (ln^2 M + pi)); the standard relation between the
 overshoot and the damping ratio of a 2nd-order system has pi^2 there, and that is what we
@@ -165,7 +165,7 @@ def fit_transfer_function(frf: FrequencyResponse, order: int, omega_n0: float, z
     names = ["omega_n", "zeta", "p"]
     if at_bound:
         msg += "; at its bound: " + ", ".join(names[i] for i in at_bound)
-    # omega_n or zeta at a bound of the search box is no fit (issue 9); p at its upper bound means
+    # omega_n or zeta at a bound of the search box is no fit; p at its upper bound means
     # "no 3rd pole", which the model selection (third_pole_test) decides
     bounded = [names[i] for i in at_bound if i < 2]
     success = bool(sol.success) and not bounded

@@ -36,7 +36,7 @@ def estimate_frf(records: Sequence[StepRecord], segments_per_record: int = SEGME
 
     The spectra are scipy.signal's Welch estimates (``csd``/``welch``: non-overlapping periodic Hann
     segments, no detrending, the mean over segments), scaled back from a one-sided density to
-    Eq. 3.2's (1/N)|F|^2 (issue 10: they agree with the former hand-written FFT loop to ~2e-15 of
+    Eq. 3.2's (1/N)|F|^2 (they agree with Eq. 3.2 written out as an FFT loop to ~2e-15 of
     their peak, tests/test_scipy_equivalence.py). Each record gives its first
     ``segments_per_record`` segments of the shortest record's segment length."""
     if not records:

@@ -27,7 +27,7 @@ def third_order_tf(omega_n: float, zeta: float, pole: float) -> tuple[np.ndarray
 def _zoh_state_space(num: np.ndarray, den: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Ad, Bd, C) of the exact ZOH discretization of the strictly proper num/den (controllable
     canonical form), by scipy.signal.cont2discrete (the matrix exponential of [[A, B], [0, 0]] dt;
-    bit for bit what the former hand-written expm gave, tests/test_scipy_equivalence.py)."""
+    bit for bit a hand-written expm of that matrix, tests/test_scipy_equivalence.py)."""
     den = np.asarray(den, dtype=float)
     num = np.asarray(num, dtype=float) / den[0]
     den = den / den[0]

@@ -1,4 +1,4 @@
-"""Is the 3rd pole of Eq. 3.5 in the data? Model selection between Eqs. 3.4 and 3.5 (issue 9).
+"""Is the 3rd pole of Eq. 3.5 in the data? Model selection between Eqs. 3.4 and 3.5.
 
 The thesis fits both models and compares their Eq. 3.9 costs V by eye (Sec. 3.2). A 3-parameter
 fit always reaches a cost at most that of the 2-parameter one, so a lower V alone proves nothing:

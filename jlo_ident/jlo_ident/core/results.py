@@ -4,7 +4,7 @@ A fit never returns a bare tuple: every fit returns a :class:`FitResult`, so the
 tool, the report and the tests read the same fields. Data a fit cannot use is refused *before*
 fitting with a :class:`jlo_ident.errors.DataError` naming the reason (too short, no excitation,
 saturated, NaN); an optimizer that does not converge, or ends at one of its bounds, gives
-``success=False`` and its message, and ``identify`` then writes no parameter file (issue 9).
+``success=False`` and its message, and ``identify`` then writes no parameter file.
 """
 
 from __future__ import annotations

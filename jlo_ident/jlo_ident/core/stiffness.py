@@ -204,7 +204,7 @@ def fit_spring(data: SpringData, power_law_bounds: tuple[tuple[float, float], tu
                f"{msgs[best]}")
         if "at its bound" in msgs[best]:
             # a power law at the edge of Sec. 4.2's search box is the box's answer, not the data's
-            # (a walking bag gave k = 1.93e9 at the 2e9 bound): no fit (issue 9)
+            # (a walking bag gave k = 1.93e9 at the 2e9 bound): no fit
             success = False
             (k_lo, k_hi), (p_lo, p_hi) = power_law_bounds
             msg = (f"ended at the optimizer bound (Sec. 4.2: k in [{k_lo:g}, {k_hi:g}], p in [{p_lo:g}, {p_hi:g}]), "

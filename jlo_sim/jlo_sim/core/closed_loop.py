@@ -267,7 +267,7 @@ def run_closed_loop(plant: Plant, law: Any, cparams: np.ndarray, cstate: np.ndar
 
 def run_closed_loop_heel_strikes(plant: Plant, law: Any, cparams: np.ndarray, cstate: np.ndarray,
                                  references: np.ndarray) -> tuple[np.ndarray, int | None]:
-    """:func:`run_closed_loop` recording only the heel strikes (entrainment populations, issue 12).
+    """:func:`run_closed_loop` recording only the heel strikes (entrainment populations).
 
     Returns (heel-strike times [s]: the entry state's ``Y_HEEL_STRIKE`` then that of every cycle
     whose stride index changed, exactly what a full record's ``Y_STRIDE`` / ``Y_HEEL_STRIKE``

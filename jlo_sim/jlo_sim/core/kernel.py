@@ -112,7 +112,7 @@ from .wearer import WearerCoefficients, oscillator_substep, phase_rate, stride_f
 
 @njit(cache=True, error_model="numpy", inline="always")
 def wearer_coefficients(p: np.ndarray) -> WearerCoefficients:
-    """Bundle the entraining wearer's parameters (issue 12, ``wearer.py``) from ``p``."""
+    """Bundle the entraining wearer's parameters (``wearer.py``) from ``p``."""
     return WearerCoefficients(p[P_W_ON] > 0.5, p[P_STRIDE], p[P_W_COUPLING], p[P_W_ADVANCE], p[P_W_DELAY],
                               p[P_W_RATIO], p[P_W_KAPPA], p[P_W_NOISE], p[P_W_SEED])
 
@@ -132,7 +132,7 @@ def _load_state_wearer(phase: float, omega: float, theta_m: float, lc: LoadCoeff
 
 @njit(cache=True, error_model="numpy")
 def init_wearer(x: np.ndarray, p: np.ndarray) -> None:
-    """The oscillator's state at t = 0 (issue 12): phase ``gait.phase_offset``, stride 0 with its
+    """The oscillator's state at t = 0: phase ``gait.phase_offset``, stride 0 with its
     seeded intrinsic frequency, a virtual heel strike at -offset T0, no torque yet."""
     wc = wearer_coefficients(p)
     x[X_PHASE] = p[P_PHASE_OFFSET]
@@ -298,8 +298,8 @@ def step_cycle_with(x: np.ndarray, u: float, k: int, p: np.ndarray, kc: KernelCo
     literal = p[P_ACC_MODE] > 0.5
     ur = x[X_UR]
     if literal:
-        x2 += mc.b_top * (ur - u)  # issue 11: to the coordinates of command_derivative_shift
-    # issue 12: the entraining wearer's oscillator, stepped with the delivered torque (wearer.py)
+        x2 += mc.b_top * (ur - u)  # to the coordinates of command_derivative_shift
+    # The entraining wearer's oscillator, stepped with the delivered torque (wearer.py)
     phase = x[X_PHASE]
     omega = x[X_OMEGA]
     rate = x[X_RATE]

@@ -52,7 +52,7 @@ MotorCoefficients = namedtuple("MotorCoefficients", (
     "bd0", "bd1", "bd2", "bd3",
     "dt", "a_max", "v_max", "connected", "pos_min", "pos_max",
     "a_top", "b_top", "a_mid", "b_mid", "third_order",
-    "pos_decel",  # issue 9: braking envelope before the software endstops
+    "pos_decel",  # braking envelope before the software endstops
 ))
 MotorCoefficients.__doc__ = "ZOH sub-step matrices and limits of the motor (see ``motor_substep``)."
 
@@ -60,9 +60,9 @@ MotorCoefficients.__doc__ = "ZOH sub-step matrices and limits of the motor (see 
 @njit(cache=True, error_model="numpy", inline="always")
 def motor_coefficients(p: np.ndarray, ad: np.ndarray, bd: np.ndarray) -> MotorCoefficients:
     """Bundle the motor's ZOH matrices (``plant.discretize``) and limits from ``p``."""
-    # issue 11: in 'command_derivative' mode the motion itself is not acceleration-limited.
+    # In 'command_derivative' mode the motion itself is not acceleration-limited.
     a_max = p[P_ACC_MAX] if p[P_ACC_MODE] < 0.5 else math.inf
-    # issue 11: without an acceleration limit on the motion there is no braking envelope (clamp)
+    # Without an acceleration limit on the motion there is no braking envelope (clamp)
     pos_decel = p[P_POS_LIMIT_DECEL] > 0.5 and p[P_ACC_MODE] < 0.5
     return MotorCoefficients(
         ad[0, 0], ad[0, 1], ad[0, 2], ad[0, 3], ad[1, 0], ad[1, 1], ad[1, 2], ad[1, 3],
@@ -79,7 +79,7 @@ def motor_coefficients(p: np.ndarray, ad: np.ndarray, bd: np.ndarray) -> MotorCo
 def _braking_velocity(x: float, v: float, stop: float, a_max: float, dt: float) -> float:
     """Largest velocity w at the end of a sub-step of constant acceleration from (x, v) such that
     the position then, x + (v + w) dt / 2, plus the braking distance w^2 / (2 a_max) is at most
-    ``stop`` (issue 9's braking envelope; moving towards +, mirror the arguments for -). Braking at
+    ``stop`` (the braking envelope; moving towards +, mirror the arguments for -). Braking at
     a_max keeps x + v^2 / (2 a_max) constant exactly, so once inside, the envelope is kept.
     Returns -inf when no w >= -inf satisfies it (already past the envelope)."""
     c = x + 0.5 * v * dt - stop
@@ -102,7 +102,7 @@ def motor_substep(x0: float, x1: float, x2: float, x3: float, u: float, mc: Moto
        position corrected for the clipped part (trapezoid), acceleration 0.
     4. Software endstops (connected only, -40/90 rad, Ch. 3). ``motor.position_limit_mode``
        ``clamp`` (the thesis's behaviour): position clamped, a velocity into the stop is zeroed
-       (a hard stop within one sub-step), acceleration 0. ``decelerate`` (default; issue 9, an
+       (a hard stop within one sub-step), acceleration 0. ``decelerate`` (default; an
        assumption beyond the thesis, as a drive's software position limit does): a braking
        envelope first -- the velocity towards a stop is capped so that the position after the
        sub-step plus the braking distance v^2 / (2 a_max) stays inside the stop
@@ -177,7 +177,7 @@ def motor_substep(x0: float, x1: float, x2: float, x3: float, u: float, mc: Moto
 def command_derivative_shift(x0: float, x1: float, x2: float, x3: float, ur: float, u: float,
                              mc: MotorCoefficients, p: np.ndarray
                              ) -> tuple[float, float, float, float, float, int]:
-    """Eq. 3.11 read literally (``acceleration_limit_mode: command_derivative``, issue 11).
+    """Eq. 3.11 read literally (``acceleration_limit_mode: command_derivative``).
 
     Eq. 3.11, theta''' = sat(d/dt theta'_des) + a0 theta'_des - a1 theta'' - a0 theta', saturates the
     derivative of the command in the numerator's s-term only. A zero-order-held command has an

@@ -62,10 +62,10 @@ def state_space(params: PlantParams) -> tuple[np.ndarray, np.ndarray]:
 
 def discretize(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretization, scipy.signal.cont2discrete's ``zoh`` (the matrix
-    exponential of [[A, B], [0, 0]] dt; bit for bit the former hand-written expm, so ROS == offline
-    and every stored result are unchanged: tests/test_scipy_equivalence.py).
+    exponential of [[A, B], [0, 0]] dt; bit for bit a hand-written expm of that matrix, the reference in
+    tests/test_scipy_equivalence.py).
 
-    Memoised on the exact bytes of (A, B, dt) (issue 12: a population builds thousands of plants
+    Memoised on the exact bytes of (A, B, dt) (a population builds thousands of plants
     with the same motor; the matrix exponential was ~30 % of a plant's construction). Returns
     fresh copies, so callers may keep or modify them."""
     a = np.ascontiguousarray(a, dtype=np.float64)
@@ -125,7 +125,7 @@ def torque_margin_nm(params: PlantParams, profile: GaitProfile) -> float:
     m, s, ld, g, fr = params.motor, params.spring, params.load, params.geometry, params.friction
     v_max, a_max = m.velocity_limit_rad_s, m.acceleration_limit_rad_s2
     if m.acceleration_limit_mode != "motion" and m.cable_mass_kg > 0.0:
-        return math.inf  # issue 11: the motion's acceleration is not bounded; evaluate Eq. 2.4 always
+        return math.inf  # the motion's acceleration is not bounded; evaluate Eq. 2.4 always
     margin = m.damping_nm_s_rad * v_max
     if params.configuration == "connected":
         lam = m.screw_ratio_m_rad
@@ -140,7 +140,7 @@ def torque_margin_nm(params: PlantParams, profile: GaitProfile) -> float:
         c = profile.coefficients
         period = params.gait.stride_period_s
         if params.gait.mode == "entraining":
-            # issue 12: the oscillator's phase rate is bounded by the fastest stride the noise can
+            # The oscillator's phase rate is bounded by the fastest stride the noise can
             # draw (|g| <= 8.7 for the counter-based Box-Muller) plus the coupling's share at the
             # largest spring torque; the profile's acceleration scales with the rate squared.
             w = params.wearer
@@ -201,7 +201,7 @@ def kernel_data(params: PlantParams, profile: GaitProfile | None = None) -> Kern
     p[K.P_LOAD_P] = ld.power_law_p
     p[K.P_LOAD_XMAX] = ld.deflection_limit_m
     p[K.P_LOAD_RATIO] = ld.transmission_ratio
-    p[K.P_POS_LIMIT_DECEL] = 1.0 if m.position_limit_mode == "decelerate" else 0.0  # issue 9
+    p[K.P_POS_LIMIT_DECEL] = 1.0 if m.position_limit_mode == "decelerate" else 0.0
     p[K.P_GEO_A] = g.a_m
     p[K.P_GEO_B] = g.b_m
     p[K.P_GEO_ALPHA] = g.alpha_rad
@@ -225,7 +225,7 @@ def kernel_data(params: PlantParams, profile: GaitProfile | None = None) -> Kern
     p[K.P_VFILT_ANKLE] = 1.0 - math.exp(-2.0 * math.pi * se.ankle_velocity_filter_hz * period) \
         if se.ankle_velocity_filter_hz > 0.0 else 1.0
     p[K.P_TORQUE_MARGIN] = torque_margin_nm(params, profile)
-    w = params.wearer  # issue 12: the entraining wearer
+    w = params.wearer  # the entraining wearer
     p[K.P_W_ON] = 1.0 if gt.mode == "entraining" else 0.0
     p[K.P_W_COUPLING] = w.coupling_per_nm_s
     p[K.P_W_ADVANCE] = w.prc_advance_phase
@@ -236,7 +236,7 @@ def kernel_data(params: PlantParams, profile: GaitProfile | None = None) -> Kern
     p[K.P_W_SEED] = float(w.seed % (2**53))
     a, b = state_space(params)
     ad, bd = discretize(a, b, dt)
-    # issue 11: acceleration_limit_mode; the state shift of a unit constant input on x2' (kernel's
+    # acceleration_limit_mode: the state shift of a unit constant input on x2' (kernel's
     # command_derivative_shift): Ad^-1 Gamma e2 with Gamma e2 the ZOH response to that input.
     p[K.P_ACC_MODE] = 0.0 if m.acceleration_limit_mode == "motion" else 1.0
     e2 = np.zeros(4)

@@ -1,4 +1,4 @@
-"""The entraining wearer (issue 12): a limit-cycle phase oscillator driven by the delivered torque.
+"""The entraining wearer: a limit-cycle phase oscillator driven by the delivered torque.
 
 With ``gait.mode: entraining`` the ankle angle is not played back against time: it is the gait
 profile (Winter, Table A.4, as for ``normative``) evaluated at the phase phi of a phase oscillator
