@@ -40,6 +40,11 @@ class _Probe:
         self.enable = self.node.create_client(SetBool, topics.SRV_DRIVE_ENABLE)
         self.reset = self.node.create_client(Trigger, topics.SRV_DRIVE_RESET_FAULT)
         self.cmd = self.node.create_publisher(JointState, topics.COMMAND, qos_profile(topics.CYCLE_QOS))
+        self.commands = 0
+        self.node.create_subscription(JointState, topics.COMMAND, self._on_command, qos_profile(topics.CYCLE_QOS))
+
+    def _on_command(self, msg) -> None:
+        self.commands += 1
 
     def _on_state(self, msg) -> None:
         st = self._convert.state_from_msg(msg)
@@ -98,6 +103,9 @@ def test_pd_star_tracks_a_step_over_the_bridge(ros_context, emulator, tmp_path):
         k0 = probe.last_cycle
         assert spin_until(ex, lambda: probe.last_cycle > k0 + 200, timeout_s=30.0)
         assert all(abs(probe.states[k][2]) < 1e-9 for k in range(k0, k0 + 200) if k in probe.states)
+        # The controller commands (its start-up, a numba compile on a cold cache, can outlast the
+        # bridge's): only then is there a loop to close.
+        assert spin_until(ex, lambda: probe.commands > 100, timeout_s=180.0)
         assert _enable(probe, ex, True).success
         k1 = probe.last_cycle
         assert spin_until(ex, lambda: probe.last_cycle > k1 + 2000, timeout_s=120.0)  # 2 s of closed loop

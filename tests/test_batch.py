@@ -89,11 +89,17 @@ def test_sweep_on_dask_equals_in_process_bit_for_bit(scheduler: str, small_sweep
     for a, b in zip(there, here, strict=True):
         assert np.array_equal(a.rmse_nm, b.rmse_nm) and np.array_equal(a.k_scale, b.k_scale)
         assert a.faults == b.faults
-    # in-process equals the loop the sweep ran before the engine: one run per draw
-    k, p, r = offline.sweep_draws(sc)
-    fl = sc.controllers[0]
-    refs = offline.scenario_references(sc, sc.plant_params())
-    t0 = offline.run_controller(sc, fl, refs, offline.perturbed_model(sc.plant_params(), k[0], p[0], r[0]))
+    # in-process equals one run of the first draw, the model and the plant perturbed by hand
+    import dataclasses
+
+    from jlo_msgs_py.config import merge
+
+    d = offline.sweep_draws(sc)
+    first = tuple(float(d[name][0]) for name in offline.DRAWS)
+    pp = sc.plant_params()
+    perturbed = dataclasses.replace(sc, plant=merge(dict(sc.plant), offline.perturbed_plant(pp, *first[5:])))
+    refs = offline.scenario_references(perturbed, perturbed.plant_params())
+    t0 = offline.run_controller(perturbed, sc.controllers[0], refs, offline.perturbed_model(pp, *first[:5]))
     assert here[0].rmse_nm[0] == offline.M.rmse(t0.tau_s, t0.tau_des)
 
 

@@ -107,10 +107,13 @@ def test_switch_is_bumpless_offline() -> None:
 
 def test_sweep_is_seeded_and_perturbs_only_model_controllers() -> None:
     sc = load_scenario("robustness").shortened()
-    k1, p1, r1 = offline.sweep_draws(sc)
-    k2, _, _ = offline.sweep_draws(sc)
-    assert np.array_equal(k1, k2) and k1.size == sc.sweep.runs
-    assert np.all(np.abs(k1 - 1) <= sc.sweep.spring_k_rel) and np.all(np.abs(r1 - 1) <= sc.sweep.moment_arm_rel)
+    d1, d2 = offline.sweep_draws(sc), offline.sweep_draws(sc)
+    assert tuple(d1) == offline.DRAWS  # the wearer model and the drive are drawn too
+    assert all(np.array_equal(d1[n], d2[n]) and d1[n].size == sc.sweep.runs for n in offline.DRAWS)
+    sw = sc.sweep
+    assert np.all(np.abs(d1["k_scale"] - 1) <= sw.spring_k_rel) and np.all(np.abs(d1["r_scale"] - 1) <= sw.moment_arm_rel)
+    assert np.all(np.abs(d1["load_ratio_scale"] - 1) <= sw.load_ratio_rel)
+    assert np.all(np.abs(d1["drive_omega_scale"] - 1) <= sw.drive_omega_rel)
     results, nominal = offline.run_sweep(sc)
     assert {r.label for r in results} == {"FL", "FL+FF"}  # PD* has no model: baseline only
     assert set(nominal) == {"PD*", "FL", "FL+FF"}
