@@ -17,11 +17,10 @@ import sys
 import time
 
 import pytest
+from jlo_msgs_py.backpressure import publish_acked
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import UInt64
-
-from jlo_msgs_py.backpressure import publish_acked
 
 TOPIC = "/jlo_test/backpressure"
 KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=10, reliability=ReliabilityPolicy.RELIABLE)

@@ -111,7 +111,8 @@ def test_sweep_is_seeded_and_perturbs_only_model_controllers() -> None:
     assert tuple(d1) == offline.DRAWS  # the wearer model and the drive are drawn too
     assert all(np.array_equal(d1[n], d2[n]) and d1[n].size == sc.sweep.runs for n in offline.DRAWS)
     sw = sc.sweep
-    assert np.all(np.abs(d1["k_scale"] - 1) <= sw.spring_k_rel) and np.all(np.abs(d1["r_scale"] - 1) <= sw.moment_arm_rel)
+    assert np.all(np.abs(d1["k_scale"] - 1) <= sw.spring_k_rel)
+    assert np.all(np.abs(d1["r_scale"] - 1) <= sw.moment_arm_rel)
     assert np.all(np.abs(d1["load_ratio_scale"] - 1) <= sw.load_ratio_rel)
     assert np.all(np.abs(d1["drive_omega_scale"] - 1) <= sw.drive_omega_rel)
     results, nominal = offline.run_sweep(sc)
