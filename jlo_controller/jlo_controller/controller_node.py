@@ -158,11 +158,14 @@ class ControllerNode(LifecycleNode):
             # On sim time (a lock-step stack on the simulator's /clock) the plant is the simulator,
             # whose default model is this nominal one: nothing to act on, so INFO. Elsewhere (a
             # device) the user should identify it: WARN.
-            sim = bool(self.get_parameter("use_sim_time").value)
-            (self.get_logger().info if sim else self.get_logger().warning)(
-                "no identified model given: running on the nominal model (the thesis's values, jlo_model); "
-                "identify the device and pass the result with --params-file identified.yaml "
-                "(docs/identification.md)")
+            # (two call sites: rclpy refuses one call site logging at two severities)
+            text = ("no identified model given: running on the nominal model (the thesis's values, jlo_model); "
+                    "identify the device and pass the result with --params-file identified.yaml "
+                    "(docs/identification.md)")
+            if self.get_parameter("use_sim_time").value:
+                self.get_logger().info(text)
+            else:
+                self.get_logger().warning(text)
 
     def _read_parameters(self) -> None:
         """Validate the current parameter values (``ros2 param set`` while unconfigured counts)."""

@@ -379,11 +379,14 @@ class PlantNode(DeviceNode):
                 self.departed_subscribers.append(node)
                 # a hidden node (`ros2 topic echo`'s _ros2cli_..., a tool) leaving is a user's own
                 # doing: INFO; any other reader leaving may be a crash: WARN
-                hidden = node.rsplit("/", 1)[-1].startswith("_")
-                (self.get_logger().info if hidden else self.get_logger().warning)(
-                    f"{self._pub_state.topic_name}: subscriber {node} went away at cycle {self.plant.cycle} "
-                    f"(stopped, or its process died and was dropped after its {LEASE_S:g} s lease); "
-                    "the loop goes on without it")
+                # (two call sites: rclpy refuses one call site logging at two severities)
+                text = (f"{self._pub_state.topic_name}: subscriber {node} went away at cycle {self.plant.cycle} "
+                        f"(stopped, or its process died and was dropped after its {LEASE_S:g} s lease); "
+                        "the loop goes on without it")
+                if node.rsplit("/", 1)[-1].startswith("_"):
+                    self.get_logger().info(text)
+                else:
+                    self.get_logger().warning(text)
         self._subscribers = current
 
     def _start_free_run(self) -> None:

@@ -10,6 +10,7 @@ ROS and the offline path exits 1.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -114,7 +115,10 @@ def main(argv: list[str] | None = None) -> int:
         scenarios = []
         for name in names:
             sc = load_scenario(name, overrides)
-            scenarios += sensing_variants(sc.shortened() if args.short else sc)
+            sc = sc.shortened() if args.short else sc
+            # The sensing variants model the simulator's sensors; another plant's are its own, so
+            # against it the scenario runs once, scored on what its loadcell measures.
+            scenarios += sensing_variants(sc) if args.plant == "sim" else [dataclasses.replace(sc, sensing=("ideal",))]
         for sc in scenarios:
             runner.check_scenario(sc)
         batch = BatchOptions(scheduler=scheduler, workers=args.workers, progress=not args.quiet)
