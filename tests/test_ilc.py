@@ -88,9 +88,12 @@ def test_correction_stays_bounded_with_a_noisy_loadcell() -> None:
 
 
 def test_pulse_starts_come_from_the_reference_on_any_baseline() -> None:
-    """Logistic pulses on a 3 Nm baseline, gait-triggered: every start is found, nothing else."""
+    """Logistic pulses on a 3 Nm baseline, gait-triggered: every start is found, nothing else.
+    (Triggered on the plant's true phase: the estimate needs a stride to lock on, which would drop
+    the first pulse; what is checked here is the learning layer's pulse detection.)"""
     ref = make_reference({"shape": "logistic_pulses", "offset_nm": 3.0,
-                          "pulses": {"trigger": "gait_phase", "trigger_phase": 0.4, "first_pulse_start_s": 0.0}})
+                          "pulses": {"trigger": "gait_phase", "trigger_phase": 0.4, "first_pulse_start_s": 0.0,
+                                     "phase_source": "truth"}})
     ctrl = FLILC()
     simulate(Plant(PlantParams()), ctrl, ref, 6200)  # strides of 1 s: pulses at 0.4, 1.4, ..., 5.4 s
     assert ctrl.pulses_detected == 6 and ctrl.updates == 5
