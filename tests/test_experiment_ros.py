@@ -68,15 +68,17 @@ def _controller(scenario: dict, label: str) -> dict:
 @pytest.mark.e2e
 def test_ros_and_offline_paths_agree_exactly(ros_results: dict) -> None:
     data = ros_results["data"]
-    assert set(data) == set(SCENARIOS)
+    # pulses also runs with realistic sensing (seeded sensor noise and quantization, a wearer the
+    # model does not match): the ROS graph gives the offline numbers there too
+    assert set(data) == set(SCENARIOS) | {"pulses_realistic"}
     runs = 0
     for sc in data.values():
         assert sc["scored_from"] == "ros"
         for label, ag in sc["agreement"].items():
             assert ag["agree"], (sc["name"], label, ag)
-            assert ag["worst"] == 0.0 and ag["cycles"] == int(SHORT_S[sc["name"]] * 1000)
+            assert ag["worst"] == 0.0 and ag["cycles"] == int(SHORT_S[sc["name"].removesuffix("_realistic")] * 1000)
             runs += 1
-    assert runs == 2 + 1 + 1
+    assert runs == 2 + 2 + 1 + 1
     assert ros_results["stdout"].count("ROS and offline paths agree: max |diff| = 0 ") >= runs
     started = [ln for ln in ros_results["stdout"].splitlines() if ": started plant, reference" in ln]
     assert len(started) == runs, started
