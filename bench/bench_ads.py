@@ -1,22 +1,36 @@
 """The ADS bridge against the PLC emulator, next to the realtime simulated plant, in one run.
 
 1. ADS round trips per second against ``plc_emulator`` (a separate process, loopback TCP, pyads's
-   client): single requests (one sum-read) and the bridge's pair per cycle (sum-write + sum-read);
+   client library through :class:`jlo_hw.ads_link.AdsLink`): single requests (one sum-read) and
+   the bridge's pair per cycle (sum-write + sum-read);
 2. for each controller (PD*, FL+FF) on the 10 Nm pulses (Sec. 5.2), two loops of ``--seconds``
-   at 1 kHz, one after the other:
+   at 1 kHz, one after the other (``--rounds`` times, interleaved):
 
-   * ``sim``: ``ros2 run jlo_sim plant`` in realtime mode + the controller (``--with-reference``);
-   * ``ads``: ``plc_emulator`` + ``ros2 run jlo_hw ads_bridge`` + the same controller, the drive
-     enabled by the service;
+   * ``ads``: ``plc_emulator`` + ``ros2 run jlo_hw ads_bridge`` + the controller
+     (``--with-reference``), the drive enabled by the service;
+   * ``sim``: ``ros2 run jlo_sim plant`` in realtime mode + the same controller, the plant's gait
+     started at the phase the emulator's gait had at the bridge's cycle 0 (``gait.phase_offset``):
+     the pulses are time-triggered (every 0.975 s) on a 1 s stride, so the RMSE over a window
+     depends on where the two start against each other (a beat of 39 s), and without this the two
+     rows would track the same reference against different gait phases;
 
-   and for each: missed cycles per 10 000 (the drive's ``commands.missed_cycles`` over the window,
-   from ``diagnostics``), the cycle jitter p99, the bridge's per-cycle cost p50/p99/max (its two
-   ADS transactions and the publish, from its diagnostics), and the RMSE of tau_s against the
-   reference over the window (from jlo/state and jlo/reference as this process receives them).
+   and for each: missed cycles per 10 000 (the drive's ``commands.missed_cycles`` over the
+   window, from ``diagnostics``), the cycle jitter p99, the bridge's per-cycle cost p50/p99/max
+   (its two ADS transactions and the publish, from its diagnostics), the emulator's PLC-cycle
+   overruns, and the RMSE of tau_s against the reference over the window (the reference is a
+   function of the stamp, evaluated here; jlo/state as this process receives it).
+
+Scheduling, the same in both rows: the plant and the bridge take SCHED_FIFO themselves
+(``node.realtime_priority``, 50); the controller runs under ``chrt -f`` at ``--controller-priority``
+(50; 0 = the normal scheduler), as bench_ros.py's controller does; this process records under the
+normal scheduler and only stores the messages' bytes during the window (decoded afterwards). The
+emulator runs at ``--emulator-priority`` (0 = normal; it shares the 2 cores with the bridge, where
+a real PLC is another machine).
 
 The machine is shared: the load average is printed before and after; numbers are this run's.
 
     .venv/bin/python bench/bench_ads.py [--seconds 60] [--round-trips 2000] [--controllers pd_star,feedback_linearizing]
+        [--rounds 1] [--controller-priority 50] [--emulator-priority 0]
 """
 
 from __future__ import annotations
@@ -25,6 +39,7 @@ import argparse
 import os
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import time
@@ -35,6 +50,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
 WARMUP_S = 3.0  # cycles before the window (drive enabled, the loop settled)
+STAMP = struct.Struct("<iI")
 
 
 def free_port() -> int:
@@ -89,7 +105,8 @@ def round_trips(port: int, n: int) -> tuple[float, float]:
 
 
 class Recorder:
-    """jlo/state, jlo/reference and diagnostics as this process receives them."""
+    """jlo/state and diagnostics as this process receives them, kept as bytes (decoded after the
+    window: decoding a JointState costs tens of microseconds of this process's time each)."""
 
     def __init__(self, ctx) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
@@ -98,35 +115,50 @@ class Recorder:
         from sensor_msgs.msg import JointState
         from std_srvs.srv import SetBool
 
-        from jlo_msgs_py import convert, topics
+        from jlo_msgs_py import topics
 
-        self._c = convert
         self.node = Node("bench_ads", context=ctx)
-        self.tau: dict[int, float] = {}
-        self.ref: dict[int, float] = {}
-        self.diag: list[dict[str, str]] = []
+        self.states: list[bytes] = []
+        self.diag_raw: list[bytes] = []
+        self.last_stamp_ns = -1
         q = qos_profile(topics.CYCLE_QOS)
-        self.node.create_subscription(JointState, topics.STATE, self._on_state, q)
-        self.node.create_subscription(JointState, topics.REFERENCE, self._on_ref, q)
-        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag, q)
+        self.node.create_subscription(JointState, topics.STATE, self._on_state, q, raw=True)
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diag_raw.append, q, raw=True)
         self.enable = self.node.create_client(SetBool, topics.SRV_DRIVE_ENABLE)
 
-    def _on_state(self, msg) -> None:
-        st = self._c.state_from_msg(msg)
-        self.tau[st.stamp_ns // 1_000_000] = st.tau_s_nm
-
-    def _on_ref(self, msg) -> None:
-        stamp, r = self._c.reference_from_msg(msg)
-        self.ref[stamp // 1_000_000] = float(r[0])
-
-    def _on_diag(self, msg) -> None:
-        for s in msg.status:
-            if not s.name.endswith("/drive"):
-                self.diag.append({kv.key: kv.value for kv in s.values})
+    def _on_state(self, raw: bytes) -> None:
+        self.states.append(raw)
+        # CDR: 4 bytes of encapsulation, then header.stamp (int32 sec, uint32 nanosec)
+        sec, nsec = STAMP.unpack_from(raw, 4)
+        self.last_stamp_ns = sec * 1_000_000_000 + nsec
 
     @property
     def cycle(self) -> int:
-        return max(self.tau) if self.tau else -1
+        return self.last_stamp_ns // 1_000_000
+
+    def diagnostics(self, start: int = 0) -> list[dict[str, str]]:
+        """The device's status values (not the drive's) of each diagnostics message from ``start`` on."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.serialization import deserialize_message
+
+        out = []
+        for raw in self.diag_raw[start:]:
+            for st in deserialize_message(raw, DiagnosticArray).status:
+                if not st.name.endswith("/drive"):
+                    out.append({kv.key: kv.value for kv in st.values})
+        return out
+
+    def tau_s(self) -> dict[int, float]:
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import JointState
+
+        from jlo_msgs_py import convert
+
+        out = {}
+        for raw in self.states:
+            st = convert.state_from_msg(deserialize_message(raw, JointState))
+            out[st.stamp_ns // 1_000_000] = st.tau_s_nm
+        return out
 
 
 def spin_until(ex, cond, timeout_s: float) -> bool:
@@ -138,7 +170,13 @@ def spin_until(ex, cond, timeout_s: float) -> bool:
     return True
 
 
-def loop(kind: str, controller: str, seconds: float, tmp: Path) -> dict[str, float]:
+def chrt(priority: int) -> list[str]:
+    return ["chrt", "-f", str(priority)] if priority > 0 else []
+
+
+def loop(kind: str, controller: str, seconds: float, tmp: Path, opts: argparse.Namespace,
+         phase_offset: float = 0.0) -> dict[str, float]:
+    """One loop (module docstring); ``phase_offset``: the sim plant's gait phase at cycle 0."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from std_srvs.srv import SetBool
@@ -149,62 +187,86 @@ def loop(kind: str, controller: str, seconds: float, tmp: Path) -> dict[str, flo
     rec = Recorder(ctx)
     ex = EventsExecutor(context=ctx)
     ex.add_node(rec.node)
+    tag = f"{kind}_{controller}"
     try:
         if kind == "ads":
             port = free_port()
-            elog = tmp / f"emulator_{controller}.log"
-            procs.append(start(["ros2", "run", "jlo_hw", "plc_emulator", "--port", str(port)], elog))
+            elog = tmp / f"emulator_{tag}.log"
+            procs.append(start([*chrt(opts.emulator_priority), "ros2", "run", "jlo_hw", "plc_emulator", "--port",
+                                str(port)], elog))
             wait_emulator(elog)
-            procs.append(start(["ros2", "run", "jlo_hw", "ads_bridge", "--ros-args", "-p", f"ads.tcp_port:={port}",
-                                "-p", "ads.request_timeout_s:=0.5"], tmp / f"bridge_{controller}.log"))
+            procs.append(start(["ros2", "run", "jlo_hw", "ads_bridge", "--ros-args", "-p", f"ads.tcp_port:={port}"],
+                               tmp / f"bridge_{tag}.log"))
         else:
-            procs.append(start(["ros2", "run", "jlo_sim", "plant", "--ros-args", "-p", "node.mode:=realtime"],
-                               tmp / f"plant_{controller}.log"))
-        procs.append(start(["ros2", "run", "jlo_controller", controller, "--with-reference"],
-                           tmp / f"{kind}_{controller}.log"))
-        if not spin_until(ex, lambda: rec.cycle > 0 and len(rec.ref) > 0, 300.0):
+            procs.append(start(["ros2", "run", "jlo_sim", "plant", "--ros-args", "-p", "node.mode:=realtime",
+                                "-p", f"gait.phase_offset:={phase_offset!r}"], tmp / f"plant_{tag}.log"))
+        procs.append(start([*chrt(opts.controller_priority), "ros2", "run", "jlo_controller", controller,
+                            "--with-reference"], tmp / f"{tag}.log"))
+        if not spin_until(ex, lambda: rec.cycle > 0 and rec.enable.service_is_ready(), 300.0):
             logs = "".join(f"--- {f.name}\n{f.read_text()}" for f in sorted(tmp.glob("*.log")))
-            raise RuntimeError(f"{kind}/{controller}: no loop (states {len(rec.tau)}, references "
-                               f"{len(rec.ref)})\n{logs}")
+            raise RuntimeError(f"{tag}: no loop (states {len(rec.states)})\n{logs}")
         if kind == "ads":
-            if not spin_until(ex, rec.enable.service_is_ready, 60.0):
-                raise RuntimeError("no enable service")
+            # Enabled once the controller commands (the drive would quick-stop without commands).
             fut = rec.enable.call_async(SetBool.Request(data=True))
-            spin_until(ex, fut.done, 60.0)
+            if not spin_until(ex, fut.done, 60.0) or not fut.result().success:
+                raise RuntimeError(f"{tag}: enabling the drive failed: {fut.result() if fut.done() else 'no answer'}")
         k_start = rec.cycle + int(WARMUP_S * 1000)
         spin_until(ex, lambda: rec.cycle >= k_start, 120.0)
-        d0 = len(rec.diag)
-        spin_until(ex, lambda: len(rec.diag) > d0, 10.0)
-        first = rec.diag[-1]
+        d0 = len(rec.diag_raw)
+        spin_until(ex, lambda: len(rec.diag_raw) > d0, 10.0)
+        first = rec.diagnostics(d0)[-1]
+        rec.states.clear()
         k_end = k_start + int(seconds * 1000)
         spin_until(ex, lambda: rec.cycle >= k_end, seconds * 20 + 60)
-        d1 = len(rec.diag)
-        spin_until(ex, lambda: len(rec.diag) > d1, 10.0)
-        last = rec.diag[-1]
+        d1 = len(rec.diag_raw)
+        spin_until(ex, lambda: len(rec.diag_raw) > d1, 10.0)
+        last = rec.diagnostics(d1)[-1]
     finally:
         for p in reversed(procs):
             stop(p)
         ex.shutdown()
         rec.node.destroy_node()
         rclpy.shutdown(context=ctx)
+    tau = rec.tau_s()
     cycles = int(last["cycle"]) - int(first["cycle"])
     missed = int(last["commands.missed_cycles"]) - int(first["commands.missed_cycles"])
     # The reference the controller tracks is a function of the stamp (time-triggered 10 Nm pulses,
     # the controller's --with-reference default): evaluated here for every state of the window.
     from jlo_controller.core import make_reference
 
-    ks = [k for k in range(k_start, k_end) if k in rec.tau]
+    ks = [k for k in range(k_start, k_end) if k in tau]
     want = make_reference("trapezoid_pulses").sample_times(np.array(ks, dtype=float) * 1e-3)[:, 0]
-    err = np.array([rec.tau[k] for k in ks]) - want
+    err = np.array([tau[k] for k in ks]) - want
     out = {"cycles": cycles, "missed_per_10k": 1e4 * missed / max(cycles, 1),
            "jitter_p99_us": float(last.get("jitter_p99_us", "nan")),
            "rmse_nm": float(np.sqrt(np.mean(err ** 2))) if len(err) else float("nan"), "samples": len(ks),
-           "window": (k_start, k_end, min(rec.ref, default=-1), max(rec.ref, default=-1), min(rec.tau, default=-1),
-                      max(rec.tau, default=-1)),
-           "overruns": int(last.get("overruns", 0))}
-    for key in ("cycle_cost_p50_us", "cycle_cost_p99_us", "cycle_cost_max_us"):
+           "overruns": int(last.get("overruns", 0)) - int(first.get("overruns", 0))}
+    for key in ("cycle_cost_p50_us", "cycle_cost_p99_us", "cycle_cost_max_us", "ads_read_p50_us", "ads_read_p99_us",
+                "ads_write_p50_us", "ads_write_p99_us", "publish_latency_p50_us", "publish_latency_p99_us",
+                "command_delay_p50_us", "command_delay_p99_us"):
         out[key] = float(last.get(key, "nan"))
+    if kind == "ads":
+        # The emulator's PLC cycle at the bridge's cycle: their offset gives the emulated gait's
+        # phase at the bridge's cycle 0 (the sim row starts its gait there).
+        off0 = int(first["plc_cycle"]) - int(first["cycle"])
+        off1 = int(last["plc_cycle"]) - int(last["cycle"])
+        out["plc_offset_cycles"] = (off0, off1)
+        out["emulator"] = (tmp / f"emulator_{tag}.log").read_text().strip().splitlines()[-1]
     return out
+
+
+def print_row(ctrl: str, kind: str, r: dict) -> None:
+    print(f"{ctrl:22s} {kind:4s} cycles {r['cycles']:6d}  missed/10k {r['missed_per_10k']:7.1f}  "
+          f"overruns {r['overruns']:5d}  jitter p99 {r['jitter_p99_us']:8.1f} us  RMSE "
+          f"{r['rmse_nm']:.4f} Nm ({r['samples']} samples); state published - deadline p50/p99 "
+          f"{r['publish_latency_p50_us']:.0f}/{r['publish_latency_p99_us']:.0f} us, command delay p50/p99 "
+          f"{r['command_delay_p50_us']:.0f}/{r['command_delay_p99_us']:.0f} us"
+          + (f"\n    bridge cycle cost p50/p99/max {r['cycle_cost_p50_us']:.0f}/{r['cycle_cost_p99_us']:.0f}/"
+             f"{r['cycle_cost_max_us']:.0f} us (sum-read p50/p99 {r['ads_read_p50_us']:.0f}/"
+             f"{r['ads_read_p99_us']:.0f} us, sum-write {r['ads_write_p50_us']:.0f}/{r['ads_write_p99_us']:.0f} us);"
+             f" PLC - bridge cycle {r['plc_offset_cycles'][0]} at the window's "
+             f"start, {r['plc_offset_cycles'][1]} at its end; {r['emulator']}" if kind == "ads" else ""),
+          flush=True)
 
 
 def main() -> int:
@@ -212,19 +274,29 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=60.0, help="window of each loop [s] at 1 kHz")
     ap.add_argument("--round-trips", type=int, default=2000)
     ap.add_argument("--controllers", default="pd_star,feedback_linearizing")
+    ap.add_argument("--rounds", type=int, default=1, help="ads/sim pairs per controller, interleaved")
+    ap.add_argument("--controller-priority", type=int, default=50,
+                    help="SCHED_FIFO priority of the controller process (chrt -f; 0 = normal scheduler)")
+    ap.add_argument("--emulator-priority", type=int, default=0,
+                    help="SCHED_FIFO priority of the emulator process (chrt -f; 0 = normal scheduler)")
     args = ap.parse_args()
     import tempfile
 
     import domain_coordinator
+    from jlo_model.params import PlantParams
 
+    stride_s = PlantParams().gait.stride_period_s
     with domain_coordinator.domain_id() as domain, tempfile.TemporaryDirectory() as td:
         os.environ["ROS_DOMAIN_ID"] = str(domain)
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         tmp = Path(td)
-        print(f"load before: {os.getloadavg()}", flush=True)
+        print(f"load before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; controller priority "
+              f"{args.controller_priority or 'normal'}, emulator priority {args.emulator_priority or 'normal'}",
+              flush=True)
         port = free_port()
         elog = tmp / "emulator_rt.log"
-        emu = start(["ros2", "run", "jlo_hw", "plc_emulator", "--port", str(port)], elog)
+        emu = start([*chrt(args.emulator_priority), "ros2", "run", "jlo_hw", "plc_emulator", "--port", str(port)],
+                    elog)
         try:
             wait_emulator(elog)
             single, pairs = round_trips(port, args.round_trips)
@@ -234,19 +306,15 @@ def main() -> int:
               f"(the bridge's cycle; 1 kHz needs 1000)", flush=True)
         rows = []
         for ctrl in args.controllers.split(","):
-            for kind in ("sim", "ads"):
-                r = loop(kind, ctrl, args.seconds, tmp)
-                rows.append((ctrl, kind, r))
-                print(f"{ctrl:22s} {kind:4s} cycles {r['cycles']:6d}  missed/10k {r['missed_per_10k']:7.1f}  "
-                      f"overruns {r['overruns']:5d}  jitter p99 {r['jitter_p99_us']:8.1f} us  RMSE "
-                      f"{r['rmse_nm']:.3f} Nm ({r['samples']} samples)"
-                      + ("" if r["samples"] else f" window/ref/state cycles {r['window']}")
-                      + (f"  bridge cycle cost p50/p99/max {r['cycle_cost_p50_us']:.0f}/{r['cycle_cost_p99_us']:.0f}/"
-                         f"{r['cycle_cost_max_us']:.0f} us" if kind == "ads" else ""), flush=True)
-        print(f"load after: {os.getloadavg()}")
-        for ctrl in args.controllers.split(","):
-            sim = next(r for c, k, r in rows if c == ctrl and k == "sim")
-            ads = next(r for c, k, r in rows if c == ctrl and k == "ads")
+            for _round in range(args.rounds):
+                ads = loop("ads", ctrl, args.seconds, tmp, args)
+                print_row(ctrl, "ads", ads)
+                offset = (ads["plc_offset_cycles"][0] * 1e-3 / stride_s) % 1.0
+                sim = loop("sim", ctrl, args.seconds, tmp, args, phase_offset=offset)
+                print_row(ctrl, "sim", sim)
+                rows.append((ctrl, ads, sim))
+        print(f"load after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        for ctrl, ads, sim in rows:
             print(f"{ctrl}: RMSE ads/sim = {ads['rmse_nm'] / sim['rmse_nm']:.3f} (target within 5 %: 0.95-1.05); "
                   f"missed/10k ads {ads['missed_per_10k']:.1f} vs sim {sim['missed_per_10k']:.1f} (target: no worse)")
     return 0

@@ -9,9 +9,13 @@ does not publish what only a simulator knows (``jlo/plant/internals``, the true 
 
 Every cycle (:meth:`AdsBridgeNode.step`), at the cycle's deadline: the drive closes its window
 and gives the command to apply (0 unless enabled; a stale command quick-stops at the
-acceleration limit), the bridge clamps it to the contract's velocity limit and writes it with the
-next heartbeat count, the enable bit and the reset pulse in **one ADS sum-write**; then it reads
-the PLC's state in **one ADS sum-read** and publishes it as ``jlo/state`` of the new cycle.
+acceleration limit); the bridge reads the PLC's state in **one ADS sum-read** and publishes it
+as ``jlo/state`` of the new cycle, then clamps the command to the contract's velocity limit and
+writes it with the next heartbeat count, the enable bit and the reset pulse in **one ADS
+sum-write**. The read comes first because it is what the controller waits for: the write then
+overlaps the controller's computation of the next command, and a cycle's critical path is one
+ADS round trip, not two. (The PLC steps on its own clock: a command written in the cycle is
+applied at the PLC's next task cycle whichever of the two requests goes first.)
 
 Safety: the drive starts disabled and the bridge writes zero; only a ``jlo/drive/enable`` call
 enables it (``drive.auto_enable`` is refused). A non-finite command faults the drive. A fault the
@@ -102,6 +106,8 @@ class AdsBridgeNode(DeviceNode):
         self._next_attempt_ns = 0
         self._executor: Any = None
         self.cycle_cost = _Window()  # step(): the two ADS transactions and the publish [ns]
+        self.read_cost = _Window()  # the sum-read alone [ns]
+        self.write_cost = _Window()  # the sum-write alone [ns]
         # Start: disabled, zero written, the state of cycle 0 published.
         self.link.write_command(0.0, self.heartbeat, False, False)
         self._read_and_publish()
@@ -134,22 +140,25 @@ class AdsBridgeNode(DeviceNode):
         return self.cycle * self.period_ns
 
     def step(self) -> None:
-        """One cycle: apply the drive's command (one sum-write), read the PLC (one sum-read), publish."""
+        """One cycle: read the PLC (one sum-read) and publish the new cycle's state, then write the
+        drive's command (one sum-write)."""
         t0 = time.perf_counter_ns()
         u = self.drive.advance()
         self.cycle += 1
-        limit = self.params.limits.velocity_rad_s
-        if abs(u) > limit:
-            u = math.copysign(limit, u)
-            self.clamped_commands += 1
-        if not self.drive.enabled:
-            u = 0.0
         self.heartbeat = (self.heartbeat + 1) & 0xFFFFFFFF
         if self.link_up:
             try:
-                self.link.write_command(u, self.heartbeat, self.drive.enabled, self._reset_pulse)  # type: ignore
-                self._reset_pulse = False
                 self._read_and_publish()
+                limit = self.params.limits.velocity_rad_s
+                if abs(u) > limit:
+                    u = math.copysign(limit, u)
+                    self.clamped_commands += 1
+                enabled = self.drive.enabled  # after the read: a fault the PLC reports writes zero at once
+                t1 = time.perf_counter_ns()
+                self.link.write_command(u if enabled else 0.0, self.heartbeat, enabled,  # type: ignore
+                                        self._reset_pulse)
+                self.write_cost.record(time.perf_counter_ns() - t1)
+                self._reset_pulse = False
                 self.link_failures = 0
             except LinkError as exc:
                 self._link_failed(str(exc))
@@ -175,7 +184,9 @@ class AdsBridgeNode(DeviceNode):
             self._executor = None
 
     def _read_and_publish(self) -> None:
+        t0 = time.perf_counter_ns()
         s = self.link.read_state()  # type: ignore[union-attr]
+        self.read_cost.record(time.perf_counter_ns() - t0)
         self.last_state = s
         m = self._meas
         m[0], m[1], m[2], m[3], m[4], m[5] = (s.motor_position, s.ankle_position, s.motor_velocity,
@@ -229,6 +240,8 @@ class AdsBridgeNode(DeviceNode):
 
     def _device_values(self) -> dict[str, Any]:
         p50, p99, cmax = self.cycle_cost.summary_us()
+        r50, r99, rmax = self.read_cost.summary_us()
+        w50, w99, wmax = self.write_cost.summary_us()
         s = self.last_state
         return {"device_time_s": f"{self.device_stamp_ns * 1e-9:.6f}",
                 "plc": self.link.where if self.link is not None else "",
@@ -241,7 +254,10 @@ class AdsBridgeNode(DeviceNode):
                 "plc_enabled": s.enabled if s is not None else False,
                 "plc_quick_stop": s.quick_stop if s is not None else False,
                 "cycle_cost_p50_us": f"{p50:.1f}", "cycle_cost_p99_us": f"{p99:.1f}",
-                "cycle_cost_max_us": f"{cmax:.1f}"}
+                "cycle_cost_max_us": f"{cmax:.1f}",
+                "ads_read_p50_us": f"{r50:.1f}", "ads_read_p99_us": f"{r99:.1f}", "ads_read_max_us": f"{rmax:.1f}",
+                "ads_write_p50_us": f"{w50:.1f}", "ads_write_p99_us": f"{w99:.1f}",
+                "ads_write_max_us": f"{wmax:.1f}"}
 
     def _device_summary(self) -> tuple[int, str]:
         return (0 if self.link_up else 1), ("link up" if self.link_up else "link DOWN")

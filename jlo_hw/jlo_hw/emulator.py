@@ -1,16 +1,21 @@
 """A TwinCAT 3 PLC stand-in that speaks real ADS over TCP: what tests, CI and a user without the
 device run (``ros2 run jlo_hw plc_emulator``).
 
-* **ADS.** pyads's own test server (``pyads.testserver.AdsTestServer``) with its
-  ``AdvancedHandler`` (symbols by name, handles, index group/offset, ADS sum read and sum write),
+* **ADS.** pyads's own test server's ``AdvancedHandler`` (symbols by name, handles, index
+  group/offset, ADS sum read and sum write), served from the PLC task's thread
+  (:class:`jlo_hw.ads_server.AdsServer`: no second thread contending for the interpreter), and
   extended where a PLC behaves differently: a request for another AMS Net ID is refused with ADS
   error 7 (target machine not found) and one for another AMS port with error 6 (target port not
   found); an unknown symbol is ADS error 1808 (symbol not found) instead of the test server's
-  dying client thread; the ADS state is RUN while the PLC task cycles and STOP otherwise; every
-  request and every PLC cycle hold one lock, so a sum-read sees one PLC cycle.
+  dying client thread; the ADS state is RUN while the PLC task cycles and STOP otherwise; requests
+  are answered between PLC cycles, so a sum-read sees one PLC cycle. The bridge's two requests per
+  cycle (a sum read and a sum write of known symbols) take a short path: their index
+  group/offset lists are parsed with one precompiled ``struct`` each and the variables looked up
+  in a dict, instead of the handler's general path (which also formats a log line per request).
 * **Symbols.** Those of the template's GVL (``plc/GVL_JLO.st``), named and typed as the
   symbol map says (default: ``config/symbol_map.yaml``), values in the map's PLC units.
-* **The PLC task.** A thread cycling on wall time at ``cycle_time_s``: read the command symbols,
+* **The PLC task.** A thread cycling on wall time at ``cycle_time_s`` (serving ADS until each
+  cycle is due): read the command symbols,
   run ``FB_JloDrive``'s semantics (:class:`jlo_hw.plc_logic.PlcDrive`: heartbeat watchdog, quick
   stop, enable, clamps, faults), step the simulated JLO (``jlo_sim``'s plant kernel, one control
   cycle) with the setpoint, write the state symbols.
@@ -18,9 +23,7 @@ device run (``ros2 run jlo_hw plc_emulator``).
 
 from __future__ import annotations
 
-import collections
 import struct
-import sys
 import threading
 import time
 from typing import Any
@@ -29,11 +32,12 @@ from jlo_model.params import PlantParams
 from jlo_sim.core import kernel as K
 from jlo_sim.core.plant import Plant
 from pyads import constants
-from pyads.testserver import AdsTestServer, AdvancedHandler, PLCVariable
+from pyads.testserver import AdvancedHandler, PLCVariable
 from pyads.testserver.handler import AmsPacket, AmsResponseData
 
+from .ads_server import AdsServer
 from .plc_logic import PlcDrive, PlcParams
-from .symbol_map import SymbolEntry, SymbolMap
+from .symbol_map import STRUCT_FORMATS, SymbolEntry, SymbolMap
 
 DEFAULT_NET_ID = "127.0.0.1.1.1"
 DEFAULT_AMS_PORT = 851  # a TwinCAT 3 PLC runtime's
@@ -42,13 +46,22 @@ ADSERR_TARGET_MACHINE_NOT_FOUND = 7
 ADSERR_SYMBOL_NOT_FOUND = 1808
 
 # PLC type -> (ADS data type, struct format)
-_TYPES = {
-    "LREAL": (constants.ADST_REAL64, "<d"), "REAL": (constants.ADST_REAL32, "<f"),
-    "DINT": (constants.ADST_INT32, "<i"), "UDINT": (constants.ADST_UINT32, "<I"),
-    "INT": (constants.ADST_INT16, "<h"), "UINT": (constants.ADST_UINT16, "<H"),
-    "SINT": (constants.ADST_INT8, "<b"), "USINT": (constants.ADST_UINT8, "<B"),
-    "BOOL": (constants.ADST_BIT, "<?"),
-}
+_ADS_TYPES = {"LREAL": constants.ADST_REAL64, "REAL": constants.ADST_REAL32, "DINT": constants.ADST_INT32,
+              "UDINT": constants.ADST_UINT32, "INT": constants.ADST_INT16, "UINT": constants.ADST_UINT16,
+              "SINT": constants.ADST_INT8, "USINT": constants.ADST_UINT8, "BOOL": constants.ADST_BIT}
+_TYPES = {t: (a, "<" + STRUCT_FORMATS[t]) for t, a in _ADS_TYPES.items()}
+
+
+_RW = struct.Struct("<IIII")  # a read/write request: index group, index offset, read length, write length
+_SUB_STRUCTS: dict[int, struct.Struct] = {}
+
+
+def _sub_struct(n: int) -> struct.Struct:
+    """The (index group, index offset, size) list of a sum request of ``n`` symbols."""
+    st = _SUB_STRUCTS.get(n)
+    if st is None:
+        st = _SUB_STRUCTS[n] = struct.Struct("<" + "III" * n)
+    return st
 
 
 def net_id_bytes(net_id: str) -> bytes:
@@ -68,6 +81,33 @@ class PlcHandler(AdvancedHandler):
         self.ams_port = struct.pack("<H", ams_port)
         self.running = False
         self.requests = 0
+        self._no_error = struct.pack("<I", 0)
+
+    def _sum(self, h: Any, state: bytes) -> AmsResponseData | None:
+        """The short path of a sum read or sum write; None for any other request (or a symbol
+        it does not know: the general path answers that)."""
+        data = h.data
+        if len(data) < 16:
+            return None
+        group, n, _read_len, write_len = _RW.unpack_from(data)
+        if group not in (constants.ADSIGRP_SUMUP_READ, constants.ADSIGRP_SUMUP_WRITE) or write_len < 12 * n:
+            return None
+        sub = _sub_struct(n).unpack_from(data, 16)
+        variables = self._data
+        try:
+            found = [variables[(sub[3 * i], sub[3 * i + 1])] for i in range(n)]
+        except KeyError:
+            return None
+        if group == constants.ADSIGRP_SUMUP_READ:
+            body = b"".join([bytes(4 * n)] + [v.value for v in found])
+        else:
+            offset = 16 + 12 * n
+            for i, var in enumerate(found):
+                size = sub[3 * i + 2]
+                var.value = bytes(data[offset:offset + size])  # no notifications on these symbols
+                offset += size
+            body = bytes(4 * n)
+        return AmsResponseData(state, h.error_code, self._no_error + struct.pack("<I", len(body)) + body)
 
     def handle_request(self, request: AmsPacket) -> AmsResponseData:
         h = request.ams_header
@@ -82,6 +122,10 @@ class PlcHandler(AdvancedHandler):
             return AmsResponseData(state, h.error_code, struct.pack("<IHH", 0, ads_state, 0))
         with self.lock:
             self.requests += 1
+            if command == constants.ADSCOMMAND_READWRITE:
+                fast = self._sum(h, state)
+                if fast is not None:
+                    return fast
             try:
                 return super().handle_request(request)
             except KeyError:
@@ -108,10 +152,10 @@ class PlcEmulator:
         self.plc_params = plc or PlcParams()
         self.plant_params = plant or PlantParams()
         self.handler = PlcHandler(net_id, ams_port)
-        self._state: list[tuple[str, SymbolEntry, PLCVariable, str]] = []
+        self._state: list[tuple[str, SymbolEntry, PLCVariable, struct.Struct]] = []
         for key, entry in self.symbols.entries("state"):
-            self._state.append((key, entry, self.handler.add(entry), _TYPES[entry.type][1]))
-        self._command = {key: (entry, self.handler.add(entry), _TYPES[entry.type][1])
+            self._state.append((key, entry, self.handler.add(entry), struct.Struct(_TYPES[entry.type][1])))
+        self._command = {key: (entry, self.handler.add(entry), struct.Struct(_TYPES[entry.type][1]))
                          for key, entry in self.symbols.entries("command")}
         self.drive = PlcDrive(self.plc_params)
         self.plant = Plant(self.plant_params)
@@ -119,10 +163,7 @@ class PlcEmulator:
         self.plant.reset()
         self.cycles = 0
         self.overruns = 0
-        self.server = AdsTestServer(handler=self.handler, ip_address=ip_address, port=tcp_port, logging=False)
-        # The test server keeps every request it served (a list): 2000 a second at 1 kHz would grow
-        # without bound, so only the last few are kept.
-        self.server.request_history = collections.deque(maxlen=64)  # type: ignore[assignment]
+        self.server = AdsServer(self.handler, ip_address, tcp_port)
         self._stop = threading.Event()
         self._task = threading.Thread(target=self._run, name="plc_task", daemon=True)
         self._publish_state()
@@ -130,8 +171,8 @@ class PlcEmulator:
     # ---- the PLC task ---------------------------------------------------------------------
     def _read_command(self) -> dict[str, Any]:
         out = {}
-        for key, (entry, var, fmt) in self._command.items():
-            raw = struct.unpack(fmt, var.value[:struct.calcsize(fmt)])[0]
+        for key, (entry, var, st) in self._command.items():
+            raw = st.unpack_from(var.value)[0]
             out[key] = bool(raw) if entry.type == "BOOL" else (
                 raw * entry.factor if key == "motor_velocity" else int(raw))
         return out
@@ -143,7 +184,7 @@ class PlcEmulator:
               "ankle_position": y[K.Y_THETA_E], "ankle_velocity": y[K.Y_DTHETA_E], "motor_torque": y[K.Y_TAU_M],
               "spring_torque": y[K.Y_TAU_S], "enabled": d.enabled, "fault": d.faulted,
               "fault_code": d.fault_code, "quick_stop": d.quick_stop}
-        for key, entry, var, fmt in self._state:
+        for key, entry, var, st in self._state:
             v = si[key]
             if entry.type == "BOOL":
                 raw: Any = bool(v)
@@ -151,7 +192,7 @@ class PlcEmulator:
                 raw = float(v) / entry.factor
             else:
                 raw = int(round(v / entry.factor)) if key not in ("cycle", "fault_code") else int(v) & 0xFFFFFFFF
-            var.value = struct.pack(fmt, raw)
+            var.value = st.pack(raw)
 
     def step(self) -> None:
         """One PLC cycle (the task calls it; a test may too, with the task not started)."""
@@ -169,9 +210,7 @@ class PlcEmulator:
         self.handler.running = True
         try:
             while not self._stop.is_set():
-                rem = deadline - time.monotonic_ns()
-                if rem > 0:
-                    time.sleep(rem * 1e-9)
+                self.server.serve_until(deadline)  # ADS requests until the cycle is due
                 self.step()
                 deadline += period
                 late = time.monotonic_ns() - deadline
@@ -184,11 +223,6 @@ class PlcEmulator:
 
     # ---- life cycle -----------------------------------------------------------------------
     def start(self) -> None:
-        # The ADS server's threads and the PLC task share one interpreter: a thread woken by a
-        # request waits for the running one to give the GIL up, by default after 5 ms. 0.2 ms keeps
-        # a request's wait well inside a 1 ms PLC cycle.
-        sys.setswitchinterval(0.0002)
-        self.server.start()
         self._task.start()
 
     def stop(self) -> None:

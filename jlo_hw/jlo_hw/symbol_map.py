@@ -26,6 +26,9 @@ INTEGER_TYPES = ("DINT", "UDINT", "INT", "UINT", "SINT", "USINT")
 
 
 NUMBER_TYPES = FLOAT_TYPES + INTEGER_TYPES
+#: the little-endian ``struct`` format of each PLC type (as ADS transfers it).
+STRUCT_FORMATS = {"LREAL": "d", "REAL": "f", "DINT": "i", "UDINT": "I", "INT": "h", "UINT": "H", "SINT": "b",
+                  "USINT": "B", "BOOL": "?"}
 
 
 def _entry(symbol: str, plc_type: str, unit: str) -> Any:
