@@ -150,11 +150,20 @@ def ping_pong(node, ex, n: int, suffix: str = "") -> float:
 
 
 # ---- the plant in a subprocess, a controller here ---------------------------------------------
+TRACE_MAX = 400_000  # states traced (400 s at 1 kHz)
+
+
 class PdController:
     """PD* law of Eq. 5.12 (k_p = 100 rad/s/Nm on the torque error; the D term is left out as in
-    the stack's tests), reference: 2 Nm. Answers every /jlo/state, re-answers re-sent ones."""
+    the stack's tests), reference: 2 Nm. Answers every /jlo/state, re-answers re-sent ones.
 
-    def __init__(self, node) -> None:
+    ``raw`` False: rclpy message objects both ways (the lock-step rounds, comparable with earlier
+    figures); True: as the stack's controller nodes do it (``jlo_controller.cdr``: the few numbers
+    read from the serialized state, a pre-serialized command patched in place; ~20 us less each
+    way)."""
+
+    def __init__(self, node, raw: bool = False) -> None:
+        import numpy as np
         from sensor_msgs.msg import JointState
 
         from jlo_msgs_py import topics
@@ -171,38 +180,75 @@ class PdController:
         self.mark_at = 0
         self.closed = False
         self.node = node
+        self.tracing = False
         # arrival of each new state in this process (monotonic ns): the controller side's stalls
         self.last_arrival = 0
         self.max_gap_ns = 0
         self.gaps_over_2ms = 0
-        self.sub = node.create_subscription(JointState, topics.STATE, self.on_state, q)
+        self.gaps: list[tuple[float, int]] = []  # (monotonic s, gap ns) of the gaps over 2 ms
+        # per new state while tracing: its stamp, when it arrived here and when the answer was
+        # handed to DDS (monotonic ns, the plant's clock too): the round trip's legs (print_legs)
+        self.trace = np.zeros((TRACE_MAX, 3), dtype=np.int64)
+        self.n_trace = 0
+        if raw:
+            from jlo_controller.cdr import CommandWriter, decode_joint_state
+
+            self._decode = decode_joint_state
+            self._writer = CommandWriter("bench_pd")
+            self.sub = node.create_subscription(JointState, topics.STATE, self.on_state_raw, q, raw=True)
+        else:
+            self.sub = node.create_subscription(JointState, topics.STATE, self.on_state, q)
 
     def close(self) -> None:
         self.closed = True
         self.node.destroy_subscription(self.sub)
         self.node.destroy_publisher(self.pub)
 
+    def _new_state(self, ns: int) -> bool:
+        """Count a new state (not a re-sent one) and its arrival; True if it is new."""
+        if ns == self.last_ns:
+            return False
+        self.last_ns = ns
+        self.cycles += 1
+        now = time.monotonic_ns()
+        if self.last_arrival:
+            gap = now - self.last_arrival
+            if gap > self.max_gap_ns:
+                self.max_gap_ns = gap
+            if gap > 2_000_000:
+                self.gaps_over_2ms += 1
+                self.gaps.append((now * 1e-9, gap))
+        self.last_arrival = now
+        if self.cycles == self.mark_at:
+            self.t_mark = time.perf_counter()
+        return True
+
+    def _traced(self, ns: int) -> None:
+        if self.tracing and self.n_trace < TRACE_MAX:
+            row = self.trace[self.n_trace]
+            row[0], row[1], row[2] = ns, self.last_arrival, time.monotonic_ns()
+            self.n_trace += 1
+
     def on_state(self, msg) -> None:
         if self.closed:  # the EventsExecutor may still deliver a state queued before close()
             return
         stamp = msg.header.stamp
         ns = stamp.sec * 1_000_000_000 + stamp.nanosec
-        if ns != self.last_ns:
-            self.last_ns = ns
-            self.cycles += 1
-            now = time.monotonic_ns()
-            if self.last_arrival:
-                gap = now - self.last_arrival
-                if gap > self.max_gap_ns:
-                    self.max_gap_ns = gap
-                if gap > 2_000_000:
-                    self.gaps_over_2ms += 1
-            self.last_arrival = now
-            if self.cycles == self.mark_at:
-                self.t_mark = time.perf_counter()
+        new = self._new_state(ns)
         self.cmd.header.stamp = stamp
         self.cmd.velocity = [100.0 * (2.0 - msg.effort[1])]
         self.pub.publish(self.cmd)
+        if new:
+            self._traced(ns)
+
+    def on_state_raw(self, raw: bytes) -> None:
+        if self.closed:
+            return
+        ns, _p, _v, effort = self._decode(raw)
+        new = self._new_state(ns)
+        self.pub.publish(self._writer.serialize(ns, 100.0 * (2.0 - effort[1])))
+        if new:
+            self._traced(ns)
 
 
 def start_plant(*params: str) -> subprocess.Popen:
@@ -263,59 +309,155 @@ def cyclictest_result(proc: subprocess.Popen | None) -> tuple[float, float]:
             float(sum(int(x) for x in over)) if over else math.nan)
 
 
-def realtime(node, ex, seconds: float, priority: int
-             ) -> tuple[dict[str, str], tuple[float, float], PdController, list[str]]:
-    """Run the plant in realtime mode with the controller, cyclictest beside them; the plant's last
-    /diagnostics values, cyclictest's worst wake-up [us], the controller, its scheduling notes."""
+def realtime(node, ex, seconds: float, priority: int, raw: bool) -> tuple[list[tuple[float, dict[str, str]]], float,
+                                                              tuple[float, float], PdController, list[str]]:
+    """Run the plant in realtime mode with the controller, cyclictest beside them. Returns the
+    plant's /diagnostics device values with their arrival times (monotonic s), the moment the
+    measured window began, cyclictest's worst wake-up and late wake-ups, the controller and its
+    scheduling notes."""
     from diagnostic_msgs.msg import DiagnosticArray
     from jlo_msgs_py.realtime import make_realtime
 
     from jlo_msgs_py import topics
 
-    proc = start_plant("node.mode:=realtime", "node.diagnostics_period_s:=0.5")
-    ctrl = PdController(node)
+    # The controller process as a real-time process too (all its threads, as the plant's), set up
+    # before the plant starts: locking the memory takes up to a second, and done after the first
+    # answer it stalled the controller long enough for the drive's watchdog (100 cycles) to trip.
+    # SCHED_RESET_ON_FORK: the plant and cyclictest start under the normal scheduler.
+    notes, restore = make_realtime(priority, lock_memory=priority > 0)
+    proc = start_plant("node.mode:=realtime", f"node.diagnostics_period_s:={DIAG_PERIOD_S}")
+    ctrl = PdController(node, raw=raw)
     from rclpy.serialization import deserialize_message
 
     # The plant's /diagnostics kept as bytes and read after the run: turning a DiagnosticArray of
     # ~50 values into Python objects costs ~1 ms, a stall of this (the controller's) process
     # every diagnostics period if it were done in the loop.
-    raw: list[bytes] = []
-    sub = node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, raw.append, _qos(), raw=True)
+    raw: list[tuple[float, bytes]] = []
+    sub = node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
+                                   lambda data: raw.append((time.monotonic(), data)), _qos(), raw=True)
 
-    def last_values() -> dict[str, str]:
-        for data in reversed(raw):
+    def series() -> list[tuple[float, dict[str, str]]]:
+        out = []
+        for t, data in raw:
             for st in deserialize_message(data, DiagnosticArray).status:
                 if any(kv.key == "jitter_max_us" for kv in st.values):  # the plant's device status
-                    return {kv.key: kv.value for kv in st.values}
-        return {}
+                    out.append((t, {kv.key: kv.value for kv in st.values}))
+        return out
     try:
         deadline = time.monotonic() + 60.0
         while ctrl.cycles == 0 and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.1)
-        start_cycle = ctrl.cycles
-        # The controller process as a real-time process too (all its threads, as the plant's),
-        # and no garbage collection pass in the middle of a cycle: what the plant does.
-        notes, restore = make_realtime(priority, lock_memory=priority > 0)
+        # No garbage collection pass in the middle of a cycle: what the plant does.
         gc.collect()
         gc.freeze()
         gc.disable()
-        ctrl.max_gap_ns, ctrl.gaps_over_2ms, ctrl.last_arrival = 0, 0, 0
+        # The measured window starts here: the controller has answered and is set up (its
+        # start-up, the plant's first cycles before any command and the set-up's own stall are
+        # reported apart, as "start-up").
+        t_window = time.monotonic()
+        ctrl.max_gap_ns, ctrl.gaps_over_2ms, ctrl.last_arrival, ctrl.gaps = 0, 0, 0, []
+        ctrl.tracing = True
         cyc = cyclictest(seconds)
-        t_end = time.monotonic() + seconds
+        t_end = t_window + seconds
         try:
             while time.monotonic() < t_end:
                 ex.spin_once(timeout_sec=0.1)
         finally:
+            ctrl.tracing = False
             gc.enable()
             gc.unfreeze()
-            restore()
-        snapshot = last_values()
-        snapshot["controller_cycles"] = str(ctrl.cycles - start_cycle)
-        return snapshot, cyclictest_result(cyc), ctrl, notes
+        return series(), t_window, cyclictest_result(cyc), ctrl, notes
     finally:
+        restore()
         stop(proc)
         node.destroy_subscription(sub)
         ctrl.close()
+
+
+DIAG_PERIOD_S = 0.5
+COUNTERS = ("commands.missed_cycles", "commands.late_commands", "overruns", "commands.faults")
+
+
+def _f(values: dict[str, str], key: str) -> float:
+    try:
+        return float(values[key])
+    except (KeyError, ValueError):
+        return math.nan
+
+
+def window_figures(diags: list[tuple[float, dict[str, str]]], t_window: float) -> dict[str, float]:
+    """Counters over the measured window: from the first /diagnostics after ``t_window`` (the
+    base) to the last one; worst start delay = the largest per-period maximum after the base;
+    ``startup_*`` = the counters of the base (everything since the plant started)."""
+    inside = [(t, v) for t, v in diags if t >= t_window]
+    if len(inside) < 2:
+        return {}
+    (_, base), (_, last) = inside[0], inside[-1]
+    out = {"cycles": _f(last, "cycle") - _f(base, "cycle"),
+           "startup_cycles": _f(base, "cycle"),
+           "worst_start_us": max(_f(v, "jitter_period_max_us") for _, v in inside[1:]),
+           "worst_command_delay_us": max(_f(v, "command_delay_period_max_us") for _, v in inside[1:])}
+    if math.isnan(out["worst_start_us"]):  # a plant without per-period maxima (an older checkout)
+        out["worst_start_us"] = _f(last, "jitter_max_us")  # since its start
+        out["worst_command_delay_us"] = _f(last, "command_delay_max_us")
+    for key in COUNTERS:
+        out[key] = _f(last, key) - _f(base, key)
+        out["startup_" + key] = _f(base, key)
+    return out
+
+
+def print_legs(ctrl: PdController) -> None:
+    """The round trip's legs as the controller sees them, per state in the window (one clock,
+    CLOCK_MONOTONIC, for both processes): *arrival* = the state taken in by the controller's
+    callback minus (its stamp + the smallest such offset seen: the fastest arrival counts 0), and
+    *answer* = the command handed to DDS minus that arrival. Percentiles and max [us]; then the
+    states whose answer went out more than ``LATE_US`` after the fastest arrival, by which leg
+    took longer."""
+    import numpy as np
+
+    tr = ctrl.trace[:ctrl.n_trace]
+    if len(tr) < 100:
+        return
+    off = tr[:, 1] - tr[:, 0]
+    arrival = (off - off.min()) * 1e-3
+    answer = (tr[:, 2] - tr[:, 1]) * 1e-3
+
+    def pct(x: np.ndarray) -> str:
+        p50, p99, p999 = np.percentile(x, (50, 99, 99.9))
+        return f"p50 {p50:.0f}, p99 {p99:.0f}, p99.9 {p999:.0f}, max {x.max():.0f} us"
+
+    late = arrival + answer > LATE_US
+    by_arrival = int(np.sum(late & (arrival >= answer)))
+    print(f"  controller's view of {len(tr)} states: arrival (after the fastest) {pct(arrival)}; answer (callback "
+          f"to command sent) {pct(answer)}; answered more than {LATE_US} us after the fastest arrival: "
+          f"{int(late.sum())} ({by_arrival} mostly a late arrival, {int(late.sum()) - by_arrival} mostly a slow "
+          "answer)")
+
+
+LATE_US = 500
+
+
+def print_timeline(diags: list[tuple[float, dict[str, str]]], t_window: float, ctrl: PdController,
+                   max_rows: int = 40) -> None:
+    """Where the misses fall: every diagnostics period (DIAG_PERIOD_S) in which a cycle was
+    missed, a command came late, a cycle overran or a step started more than 1 ms late, with its
+    time from the window's start (negative: start-up), and the controller's gaps over 2 ms."""
+    rows = []
+    for (_, prev), (t, cur) in zip(diags, diags[1:], strict=False):
+        d = [_f(cur, k) - _f(prev, k) for k in COUNTERS]
+        jmax = _f(cur, "jitter_period_max_us")
+        if any(x > 0 for x in d) or jmax > 1000:
+            rows.append(f"    {t - t_window:+7.2f} s  cycle {cur.get('cycle', '?'):>6}: missed {d[0]:.0f}, late "
+                        f"{d[1]:.0f}, overruns {d[2]:.0f}; worst start {jmax:.0f} us, worst command delay "
+                        f"{_f(cur, 'command_delay_period_max_us'):.0f} us")
+    print(f"  periods of {DIAG_PERIOD_S:g} s with a miss, a late command, an overrun or a start > 1 ms late "
+          f"({len(rows)} of {max(0, len(diags) - 1)}; time from the window's start):")
+    for r in rows[:max_rows]:
+        print(r)
+    if len(rows) > max_rows:
+        print(f"    ... {len(rows) - max_rows} more")
+    gaps = ", ".join(f"{t - t_window:+.2f} s: {g * 1e-3:.0f} us" for t, g in ctrl.gaps[:20])
+    print(f"  controller gaps over 2 ms (time from the window's start: length): {gaps or 'none'}")
 
 
 def main() -> int:
@@ -329,6 +471,9 @@ def main() -> int:
     ap.add_argument("--hogs", type=int, default=0, help="busy-loop processes beside the realtime run")
     ap.add_argument("--controller-priority", type=int, default=50,
                     help="SCHED_FIFO priority of this (the controller's) process in the realtime run; 0 = none")
+    ap.add_argument("--controller-messages", choices=("raw", "typed"), default="raw",
+                    help="the realtime run's controller: raw = serialized bytes as the stack's controller nodes "
+                         "(jlo_controller.cdr), typed = rclpy message objects")
     ap.add_argument("--role", default="main", help=argparse.SUPPRESS)
     args = ap.parse_args()
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -370,35 +515,53 @@ def main() -> int:
         hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
         load0 = os.getloadavg()
         try:
-            rt, (cyc_max, cyc_over), ctrl, ctrl_notes = realtime(node, ex, args.realtime_s, args.controller_priority)
+            diags, t_window, (cyc_max, cyc_over), ctrl, ctrl_notes = realtime(
+                node, ex, args.realtime_s, args.controller_priority, args.controller_messages == "raw")
         finally:
             for h in hogs:
                 h.kill()
                 h.wait()
         load1 = os.getloadavg()
+        rt = diags[-1][1] if diags else {}
+        w = window_figures(diags, t_window)
         g = rt.get
-        print(f"realtime 1 kHz, {g('cycle', '?')} cycles ({args.realtime_s:g} s with the controller; "
-              f"percentiles over the last 8192 cycles, max since start):")
+        print(f"realtime 1 kHz, {w.get('cycles', math.nan):.0f} cycles in the measured window ({args.realtime_s:g} s, "
+              "from the moment the controller had answered once and was set up; percentiles over the last 8192 "
+              "cycles, max over the window):")
         print(f"  jitter (step start - deadline): p50 {g('jitter_p50_us', '?')} us, p99 {g('jitter_p99_us', '?')} us, "
-              f"max {g('jitter_max_us', '?')} us; overruns {g('overruns', '?')}")
+              f"max {w.get('worst_start_us', math.nan):.0f} us; overruns {w.get('overruns', math.nan):.0f}")
         print(f"  publish latency (/jlo/state sent - deadline): p50 {g('publish_latency_p50_us', '?')} us, "
-              f"p99 {g('publish_latency_p99_us', '?')} us, max {g('publish_latency_max_us', '?')} us")
+              f"p99 {g('publish_latency_p99_us', '?')} us")
         print(f"  command delay (command in - state out): p50 {g('command_delay_p50_us', '?')} us, "
-              f"p99 {g('command_delay_p99_us', '?')} us, max {g('command_delay_max_us', '?')} us")
-        print(f"  commands late {g('commands.late_commands', '?')}, cycles missed {g('commands.missed_cycles', '?')}, "
-              f"drive {g('drive_state', '?')}; busy wait {g('busy_wait_percent', '?')} % of wall time, plant CPU "
-              f"{g('cpu_percent', '?')} % of a core (last diagnostics period), rtf {g('real_time_factor', '?')}")
+              f"p99 {g('command_delay_p99_us', '?')} us, max {w.get('worst_command_delay_us', math.nan):.0f} us")
+        print(f"  commands late {w.get('commands.late_commands', math.nan):.0f}, cycles missed "
+              f"{w.get('commands.missed_cycles', math.nan):.0f}, drive {g('drive_state', '?')}; busy wait "
+              f"{g('busy_wait_percent', '?')} % of wall time, plant CPU {g('cpu_percent', '?')} % of a core (last "
+              f"diagnostics period), rtf {g('real_time_factor', '?')}")
+        if w.get("commands.faults", 0) or w.get("startup_commands.faults", 0):
+            print(f"  DRIVE FAULT ({g('fault_reason', '?')}: {g('fault_detail', '')}; "
+                  f"{w.get('startup_commands.faults'):.0f} in the start-up, {w.get('commands.faults'):.0f} in the "
+                  "window): a faulted drive counts no missed cycles, the figures are not valid")
+        print(f"  start-up (plant start to the window's start, {w.get('startup_cycles', math.nan):.0f} cycles, "
+              f"not in the figures above): missed {w.get('startup_commands.missed_cycles', math.nan):.0f}, late "
+              f"{w.get('startup_commands.late_commands', math.nan):.0f}, overruns "
+              f"{w.get('startup_overruns', math.nan):.0f}; command delay max since start "
+              f"{g('command_delay_max_us', '?')} us, start delay max since start {g('jitter_max_us', '?')} us")
         p99 = float(rt.get("jitter_p99_us", "nan"))
-        cycles = float(rt.get("cycle", "nan"))
-        missed = float(rt.get("commands.missed_cycles", "nan"))
-        worst = float(rt.get("jitter_max_us", "nan"))
+        cycles = w.get("cycles", math.nan)
+        missed = w.get("commands.missed_cycles", math.nan)
+        worst = w.get("worst_start_us", math.nan)
         print(f"  missed cycles per 10000: {1e4 * missed / cycles:.1f} (target <= 1)")
         print(f"  worst start delay: plant {worst:.0f} us, cyclictest -m -p 80 -i 1000 in the same seconds "
               f"{cyc_max:.0f} us (ratio {worst / cyc_max:.2f}, target <= 2); {args.hogs} CPU hog(s); load average "
               f"{load0[0]:.2f} before, {load1[0]:.2f} after")
-        print(f"  wake-ups more than 1 ms late: plant {g('overruns', '?')} (overruns), cyclictest {cyc_over:.0f}")
+        print(f"  wake-ups more than 1 ms late: plant {w.get('overruns', math.nan):.0f} (overruns), cyclictest "
+              f"{cyc_over:.0f}")
         print(f"  controller process: longest gap between two states {ctrl.max_gap_ns * 1e-3:.0f} us, gaps over "
-              f"2 ms {ctrl.gaps_over_2ms}; scheduling: {'; '.join(ctrl_notes) or 'normal'}")
+              f"2 ms {ctrl.gaps_over_2ms}; {args.controller_messages} messages; scheduling: "
+              f"{'; '.join(ctrl_notes) or 'normal'}")
+        print_legs(ctrl)
+        print_timeline(diags, t_window, ctrl)
         if rtfs:
             print(f"targets: lock-step >= 2x real time: {min(rtfs):.2f}x {'ok' if min(rtfs) >= 2 else 'MISSED'}; "
                   f">= 60 % of ping-pong: {min(ratios):.0%} {'ok' if min(ratios) >= 0.6 else 'MISSED'}; "

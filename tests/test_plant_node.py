@@ -329,6 +329,34 @@ def test_diagnostics_and_drive_status_are_published(ros_context):
     plant.destroy_node()
 
 
+def test_realtime_takes_commands_in_during_the_busy_part_and_publishes_diagnostics_in_slices(ros_context):
+    """The busy part before each deadline still takes the cycle's command in (a non-blocking turn
+    of the executor): with the whole period busy (busy wait >= period) commands are accepted all
+    the same (none would be otherwise). The loop publishes /diagnostics a slice per cycle, with
+    the per-period maxima."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from jlo_sim.node import qos_profile
+
+    plant = PlantNode(context=ros_context, parameter_overrides=overrides(
+        node__mode="realtime", node__realtime_busy_wait_s=0.002, node__diagnostics_period_s=0.05,
+        node__realtime_priority=0))
+    ctrl = RecordingController(ros_context, "rt", lambda s, m: 1.0)
+    got: list = []
+    ctrl.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, got.append, qos_profile(topics.CYCLE_QOS))
+    ex = make_executor(ros_context, plant, ctrl.node, events=True)
+    plant.spin_realtime(ex, until=lambda: (plant.drive.counters.accepted_commands >= 20 and len(got) >= 2)
+                        or plant.plant.cycle > 120_000)  # the bound only ends a hung test
+    assert plant.drive.counters.accepted_commands >= 20
+    values = {kv.key: kv.value for kv in got[-1].status[0].values}
+    assert values["mode"] == "realtime" and int(values["cycle"]) > 0
+    assert float(values["jitter_period_max_us"]) <= float(values["jitter_max_us"])
+    steps = list(plant.diagnostics_steps())
+    assert len(steps) >= 5  # the slices the loop spreads over as many cycles
+    ex.shutdown()
+    ctrl.destroy()
+    plant.destroy_node()
+
+
 def test_realtime_mode_holds_the_last_command_and_measures_jitter(ros_context):
     plant = PlantNode(context=ros_context, parameter_overrides=overrides(
         node__mode="realtime", drive__watchdog_cycles=30))

@@ -8,7 +8,7 @@ from __future__ import annotations
 import gc
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -16,6 +16,10 @@ from jlo_msgs_py.realtime import make_realtime
 
 STATS_WINDOW = 8192  # cycles the realtime percentiles are taken over
 GC_EVERY_CYCLES = 1000  # realtime: a gen-0 collection this often, right after a step
+#: realtime: the busy part stops taking messages in this long before the deadline [ns] (a
+#: command's callback, ~15-30 us, then ends before the step is due)
+POLL_GUARD_NS = 30_000
+_DONE = object()
 
 
 class _Window:
@@ -25,12 +29,20 @@ class _Window:
         self.values = np.zeros(STATS_WINDOW)
         self.n = 0
         self.max_ns = -math.inf
+        self.interval_max_ns = -math.inf  # since the last take_interval_max_us()
 
     def record(self, ns: float) -> None:
         self.values[self.n % STATS_WINDOW] = ns
         self.n += 1
         if ns > self.max_ns:
             self.max_ns = ns
+        if ns > self.interval_max_ns:
+            self.interval_max_ns = ns
+
+    def take_interval_max_us(self) -> float:
+        """The maximum [us] since the previous call (one diagnostics period); nan if none."""
+        value, self.interval_max_ns = self.interval_max_ns, -math.inf
+        return value * 1e-3 if value > -math.inf else math.nan
 
     def summary_us(self) -> tuple[float, float, float]:
         """(p50, p99, max) [us]; nan if nothing was recorded. The percentiles as numpy's default
@@ -57,7 +69,11 @@ class RealtimeMixin:
 
     node_params: Any
     _diag_timer: Any
+    drive: Any
+    device_cycle: int
+    _delay_cycle: int
     start_lateness: _Window
+    diagnostics_steps: Callable[[], Iterator[None]]
     publish_lateness: _Window
     finished: bool
     _gated: bool
@@ -73,13 +89,16 @@ class RealtimeMixin:
 
         Cycle k+1 is due at ``deadline = t0 + (k+1) * period`` (CLOCK_MONOTONIC). Until
         ``realtime_busy_wait_s`` before it, the executor handles commands, services and timers
-        (``spin_once`` with the remaining time as timeout: its wake-up is 50-100 us late here,
+        (``spin_once`` with the remaining time as timeout: its wake-up is 20-100 us late here,
         which the busy part absorbs). For the last ``realtime_busy_wait_s`` the thread *busy-waits*
-        on the clock -- a full core for that fraction of every cycle (20 % of a core at the default
-        200 us / 1 ms; ``busy_wait_percent`` and ``cpu_percent`` in /diagnostics) -- and no message
-        is handled: a command must reach the plant that long before the deadline, else it counts
-        late (applied one cycle later, if at most ``realtime_max_command_age_cycles`` old). Then
-        the drive window closes, the plant steps and /jlo/state of the new cycle is published.
+        -- a full core for that fraction of every cycle (20 % of a core at the default 200 us /
+        1 ms; ``busy_wait_percent`` and ``cpu_percent`` in /diagnostics): while the cycle's command
+        has not come it turns the executor without blocking (``spin_once(0)``), so a command
+        arriving in the busy part is taken in too, until ``POLL_GUARD_NS`` before the deadline;
+        from then on (or once the command is in) it polls the clock alone. A command that misses
+        that point counts late (applied one cycle later, if at most
+        ``realtime_max_command_age_cycles`` old). Then the drive window closes, the plant steps and
+        /jlo/state of the new cycle is published.
 
         Measured per cycle (last 8192 cycles; max since start), published on /diagnostics:
 
@@ -111,13 +130,17 @@ class RealtimeMixin:
         gc.freeze()
         was_enabled = gc.isenabled()
         gc.disable()
+        # The command delay is measured from the states the loop publishes: the answer to a state
+        # published before it (cycle 0, sent before this set-up, which takes up to a second to
+        # lock the process's memory) would count the set-up as the controller's delay.
+        self._delay_cycle = max(self._delay_cycle, self.device_cycle)
         since_gc = 0
         period = self.period_ns
         clock = time.monotonic_ns
         deadline = clock() + period
-        # /diagnostics right after a step, where the cycle has the most slack, instead of from its
-        # timer inside the executor's wait (which can fire just before a deadline: building the
-        # message costs ~0.5 ms, several under load, and the cycle then starts late)
+        # /diagnostics right after a step, where the cycle has the most slack, one slice per cycle
+        # (StatusMixin.diagnostics_steps), instead of from its timer inside the executor's wait
+        # (which can fire just before a deadline: the whole costs 0.35-0.8 ms, several under load)
         self._diag_timer.cancel()
         try:
             self._realtime_loop(executor, until, ctx, period, clock, deadline, since_gc)
@@ -145,6 +168,7 @@ class RealtimeMixin:
                        clock: Callable[[], int], deadline: int, since_gc: int) -> None:
         diag_period = int(self._diag_timer.timer_period_ns)
         next_diag = clock() + diag_period
+        diag: Iterator[None] | None = None  # the diagnostics being published, slice by slice
         while ctx.ok() and not self.finished and not (until is not None and until()):
             busy_ns = self.node_params.realtime_busy_wait_s * 1e9
             rem = deadline - clock()
@@ -152,6 +176,12 @@ class RealtimeMixin:
                 executor.spin_once(timeout_sec=(rem - busy_ns) * 1e-9)
                 continue
             t_busy = clock()
+            # The busy part: the cycle's own command is still taken in (a non-blocking turn of the
+            # executor, ~5 us when nothing is ready) until it has come or POLL_GUARD_NS remain;
+            # then the clock alone is polled, so the step starts on the deadline.
+            drive = self.drive
+            while not drive.answered and deadline - clock() > POLL_GUARD_NS:
+                executor.spin_once(timeout_sec=0.0)
             while clock() < deadline:
                 pass
             start = clock()
@@ -166,9 +196,12 @@ class RealtimeMixin:
                     deadline = start
             self.step()
             self.publish_lateness.record(self._last_send_ns - deadline)
-            if start >= next_diag:
+            if diag is not None:  # one slice of the diagnostics per cycle, in its slack
+                if next(diag, _DONE) is _DONE:
+                    diag = None
+            elif start >= next_diag:
                 next_diag = start + diag_period
-                self.publish_diagnostics()
+                diag = self.diagnostics_steps()
             deadline += period
             since_gc += 1
             if since_gc >= GC_EVERY_CYCLES:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import fields
 from typing import Any
 
@@ -62,6 +63,29 @@ class StatusMixin:
 
     def diagnostics(self) -> DiagnosticArray:
         """The diagnostics message: device status (RTF, jitter, commands, the backend's values) and drive status."""
+        return self._diagnostics_message(self.jitter_us(), self.publish_lateness.summary_us(),
+                                         self.command_delay.summary_us())
+
+    def diagnostics_steps(self) -> Iterator[None]:
+        """Publish the diagnostics (and the drive status) in slices of at most ~0.1 ms, one per
+        ``next()``: the realtime loop runs one slice per cycle, in the cycle's slack right after its
+        step (in one piece the whole took 0.35-0.8 ms, and a command arriving meanwhile waited
+        for it, late: 1-2 missed cycles per diagnostics period). A plain loop over it publishes
+        at once (the timer's way)."""
+        jitter = self.jitter_us()
+        yield
+        latency = self.publish_lateness.summary_us()
+        yield
+        delay = self.command_delay.summary_us()
+        yield
+        msg = self._diagnostics_message(jitter, latency, delay)
+        yield
+        self._pub_diag.publish(msg)
+        yield
+        self._publish_drive_status()
+
+    def _diagnostics_message(self, jitter: tuple[float, float, float], latency: tuple[float, float, float],
+                             delay: tuple[float, float, float]) -> DiagnosticArray:
         now = time.monotonic_ns()
         wall_s = (now - self._diag_wall_ns) * 1e-9
         cycle = self.device_cycle
@@ -72,9 +96,9 @@ class StatusMixin:
         cpu_pct = 100.0 * (cpu - self._diag_cpu_ns) * 1e-9 / wall_s if wall_s > 0 else math.nan
         busy_pct = 100.0 * (self._busy_ns - self._diag_busy_ns) * 1e-9 / wall_s if wall_s > 0 else math.nan
         self._diag_cpu_ns, self._diag_busy_ns = cpu, self._busy_ns
-        p50, p99, jmax = self.jitter_us()
-        l50, l99, lmax = self.publish_lateness.summary_us()
-        d50, d99, dmax = self.command_delay.summary_us()
+        p50, p99, jmax = jitter
+        l50, l99, lmax = latency
+        d50, d99, dmax = delay
         c = self.drive.counters
         values = {
             "mode": self.node_params.mode,
@@ -89,12 +113,14 @@ class StatusMixin:
             "jitter_p50_us": f"{p50:.1f}",
             "jitter_p99_us": f"{p99:.1f}",
             "jitter_max_us": f"{jmax:.1f}",
+            "jitter_period_max_us": f"{self.start_lateness.take_interval_max_us():.1f}",
             "publish_latency_p50_us": f"{l50:.1f}",
             "publish_latency_p99_us": f"{l99:.1f}",
             "publish_latency_max_us": f"{lmax:.1f}",
             "command_delay_p50_us": f"{d50:.1f}",
             "command_delay_p99_us": f"{d99:.1f}",
             "command_delay_max_us": f"{dmax:.1f}",
+            "command_delay_period_max_us": f"{self.command_delay.take_interval_max_us():.1f}",
             "busy_wait_percent": f"{busy_pct:.1f}",
             "overruns": self.overruns,
             "schedule_resets": self.schedule_resets,
@@ -113,5 +139,5 @@ class StatusMixin:
         return arr
 
     def publish_diagnostics(self) -> None:
-        self._pub_diag.publish(self.diagnostics())
-        self._publish_drive_status()
+        for _ in self.diagnostics_steps():
+            pass

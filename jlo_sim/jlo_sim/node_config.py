@@ -42,9 +42,9 @@ class NodeParams:
                                                  doc="realtime: a command up to this many cycles old is still "
                                                      "applied (counted late)")
     realtime_busy_wait_s: float = param(0.0002, lo=0.0, hi=0.01,
-                                        doc="realtime: busy-wait on the clock for the last part of each cycle "
-                                            "for a precise cycle start (costs that fraction of a core; a "
-                                            "command must arrive before this part starts) [s]")
+                                        doc="realtime: busy-wait for the last part of each cycle for a precise "
+                                            "cycle start (costs that fraction of a core; the cycle's command is "
+                                            "still taken in until 30 us before the deadline) [s]")
     diagnostics_period_s: float = param(1.0, lo=0.05, hi=60.0, doc="period of /diagnostics (wall clock) [s]")
     max_cycles: int = param(0, lo=0, doc="stop after this many control cycles (0 = run until shut down)")
     # Lossless observation of a lock-step run, and real-time scheduling.
