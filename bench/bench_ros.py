@@ -5,8 +5,16 @@
 2. lock-step closed loop: ``ros2 run jlo_sim plant`` (lockstep, all topics on) against a PD*
    controller (Eq. 5.12) in this process: control cycles per wall second, i.e. simulated seconds
    per wall second at 1 kHz, and its ratio to the ping-pong rate;
-3. realtime mode at 1 kHz with the same controller, as the plant itself measures and publishes
-   it on /diagnostics (``jlo_sim.node.PlantNode.spin_realtime``), over the last 8192 cycles:
+3. realtime mode at 1 kHz with the same law (its messages read and written serialized, as the
+   stack's controller nodes do; ``--controller-messages typed`` for rclpy message objects), as the
+   plant itself measures and publishes it on /diagnostics (``jlo_sim.node.PlantNode.spin_realtime``).
+   The measured window starts once the controller has answered a state (its own real-time set-up
+   done before the plant starts) and lasts ``--realtime-s``; counters and maxima are over that
+   window (differences of the plant's /diagnostics every 0.5 s), percentiles over its last 8192
+   cycles; what happened before it (discovery, the first commands) is printed apart as start-up.
+   Where the misses fall is printed too: every 0.5 s period with a miss, a late command, an
+   overrun or a late start, the controller's gaps over 2 ms, and the round trip's legs as the
+   controller sees them (state arrival, answer).
 
    * jitter: the moment a cycle's step begins minus its deadline. The plant sleeps in the
      executor until ``node.realtime_busy_wait_s`` (200 us) before the deadline, then BUSY-WAITS
@@ -18,7 +26,7 @@
    * publish latency: /jlo/state of the new cycle handed to DDS minus the deadline (the step's
      physics and message building included): when the controller can start on the cycle;
    * command delay: the controller's answer taken in minus its state sent (round trip as the
-     plant sees it). A command not in by ``period - busy wait`` is handled after the step:
+     plant sees it). A command not in by 30 us before the deadline is handled after the step:
      "late" counts every command for an already stepped cycle (applied in the next cycle if at
      most 2 cycles old, else dropped), "missed" every cycle stepped without its own command
      (the previous one held). One late answer: one late, one missed; a stall of n cycles (the
