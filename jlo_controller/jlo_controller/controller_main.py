@@ -103,7 +103,13 @@ def run(controller: str | None, argv: list[str] | None = None) -> int:
         return abort(str(exc))
     except Exception as exc:  # e.g. rclpy refusing a parameter value's type
         return abort(f"{type(exc).__name__}: {exc}")
-    spin_events(nodes)
+    from .scheduling import follow_plant
+
+    scheduling = follow_plant(node, node.shell.node.realtime_priority)
+    try:
+        spin_events(nodes)
+    finally:
+        scheduling.restore()
     return 0
 
 

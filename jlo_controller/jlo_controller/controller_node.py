@@ -54,6 +54,7 @@ from .ros_common import (
     schema_names,
     split_groups,
 )
+from .scheduling import priority_param
 
 SHELL_GROUPS = ("node", "handover")
 NO_CYCLE = -1
@@ -80,6 +81,7 @@ class ShellNodeParams:
                                    doc="control rate of the plant [Hz]: dt of the law and stamp -> cycle")
     source: str = param("", doc="header.frame_id of the commands; '' = the node's fully qualified name")
     reference_buffer: int = param(64, lo=2, hi=100000, doc="references kept for states still to come")
+    realtime_priority: int = priority_param()
 
     @property
     def period_ns(self) -> int:

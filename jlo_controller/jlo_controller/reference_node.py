@@ -38,6 +38,7 @@ from jlo_msgs_py import topics
 from .cdr import ReferenceWriter, decode_joint_state, is_plain_cdr_le, stamp_ns
 from .core.references import Reference, ReferenceParams
 from .ros_common import NODE_KWARGS, declare_dataclass, overrides_of, qos_profile, schema_names, split_groups
+from .scheduling import priority_param
 
 NODE_NAME = "reference"
 NO_GAIT_WARN_STATES = 50  # states without a gait phase before the node checks that anybody publishes one
@@ -55,6 +56,7 @@ class ReferenceNodeParams:
     horizon_cycles: int = param(0, lo=0, hi=100000,
                                 doc="publish /jlo/reference/horizon, tau_des of the next H cycles, with "
                                     "each reference (0 = off; time-based shapes only)")
+    realtime_priority: int = priority_param()
 
     @property
     def period_ns(self) -> int:
@@ -223,7 +225,13 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:
         rclpy.try_shutdown()
         return fail("reference", f"{type(exc).__name__}: {exc}")
-    spin_events(node)
+    from .scheduling import follow_plant
+
+    scheduling = follow_plant(node, node.shell.realtime_priority)
+    try:
+        spin_events(node)
+    finally:
+        scheduling.restore()
     return 0
 
 

@@ -81,7 +81,7 @@ def make_realtime(priority: int, cpu: int = -1, lock_memory: bool = True) -> tup
             notes.append(f"SCHED_FIFO not permitted ({refused}; needs CAP_SYS_NICE or an rtprio limit, e.g. "
                          "`ulimit -r 99`): running under the normal scheduler, so other processes can delay cycles")
         else:
-            notes.append(f"SCHED_FIFO priority {priority} for all {done} threads (until the loop ends)")
+            notes.append(f"SCHED_FIFO priority {priority} for all {done} threads")
     if lock_memory:
         libc = _libc()
         if libc is not None and libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:

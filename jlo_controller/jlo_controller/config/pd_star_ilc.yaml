@@ -35,3 +35,4 @@
       control_rate_hz: 1000.0       # the plant's control rate (dt of the law)
       source: ''                    # header.frame_id of the commands; '' = node name
       reference_buffer: 64
+      realtime_priority: -1          # SCHED_FIFO of the process: -1 = as the plant (realtime: its priority; lock-step: none), 0 = none

@@ -39,3 +39,4 @@
       control_rate_hz: 1000.0
       source: ''
       reference_buffer: 64
+      realtime_priority: -1          # SCHED_FIFO of the process: -1 = as the plant (realtime: its priority; lock-step: none), 0 = none

@@ -40,3 +40,4 @@
       lead_cycles: 1                # publish this many cycles ahead (time-based shapes)
       control_rate_hz: 1000.0
       horizon_cycles: 0             # > 0 publishes /jlo/reference/horizon (tau_des of the next H cycles)
+      realtime_priority: -1         # SCHED_FIFO of the process: -1 = as the plant (realtime: its priority; lock-step: none), 0 = none
