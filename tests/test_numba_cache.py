@@ -44,3 +44,32 @@ def test_user_cache_dir_is_respected(monkeypatch: pytest.MonkeyPatch, tmp_path: 
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(numba.config, "CACHE_DIR", numba.config.CACHE_DIR)
     assert cache.configure() == str(tmp_path)
+
+
+def _load(path: Path, name: str):  # noqa: ANN202
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_second_clone_of_the_same_core_uses_the_first_ones_cache(tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two clones (two folders, the same core file): the second loads what the first compiled, and
+    an edited file compiles afresh (numba checks the file's contents)."""
+    source = "from numba import njit\n\n@njit(cache=True)\ndef plus_one(x):\n    return x + 1\n"
+    folders = [tmp_path / clone / "jlo_sim" / "core" for clone in ("clone_a", "clone_b", "clone_c")]
+    for folder in folders:
+        folder.mkdir(parents=True)
+        (folder / "step.py").write_text(source)
+    (folders[2] / "step.py").write_text(source.replace("x + 1", "x + 2"))
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(cache.SharedLocator, "places", {os.path.realpath(f): "jlo_sim_core" for f in folders})
+    a, b, c = (_load(f / "step.py", f"jlo_cache_test_{i}") for i, f in enumerate(folders))
+    assert a.plus_one(1) == 2 and b.plus_one(1) == 2 and c.plus_one(1) == 3
+    assert a.plus_one.stats.cache_misses and not a.plus_one.stats.cache_hits  # compiled, then saved
+    assert b.plus_one.stats.cache_hits and not b.plus_one.stats.cache_misses  # the other clone's work
+    assert c.plus_one.stats.cache_misses and not c.plus_one.stats.cache_hits  # other contents: compiled
+    assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == ["jlo_sim_core"]

@@ -8,6 +8,13 @@ cache lives in a directory named after a digest of all the compiled cores' sourc
 ``jlo_model`` package, and jlo_sim, jlo_controller and jlo_ident ``core/``): any change to any of
 them starts a fresh cache.
 
+Every clone and worktree shares that cache: numba files a function's cache under a folder named
+after a hash of its source file's absolute path, so a second clone of the same sources compiled
+everything again (minutes on two cores, in every process of a run); :class:`SharedLocator` files
+the cores' functions under their package's name instead (``jlo_sim_core``). A cached function is
+still only used when its source file's contents are those it was compiled from (numba's own
+check, a sha256 of the file), and the digest above covers what it inlines from other files.
+
 Imported first by ``jlo_model`` (every compiled core imports ``jlo_model``, ``jlo_sim.core``
 does so first), before any ``@njit(cache=True)`` function is defined: numba picks a function's
 cache directory when the decorator runs.
@@ -21,6 +28,7 @@ import os
 from pathlib import Path
 
 import numba
+from numba.core import caching
 
 # (package, folder of its compiled cores inside it): the whole of jlo_model is core.
 _PACKAGES = (("jlo_model", "."), ("jlo_sim", "core"), ("jlo_controller", "core"), ("jlo_ident", "core"))
@@ -57,4 +65,39 @@ def configure() -> str:
     return str(path)
 
 
+def _core_places() -> dict[str, str]:
+    """The real path of every core folder -> its folder in the cache (the same in every clone)."""
+    places: dict[str, str] = {}
+    for name, folder in _PACKAGES:
+        spec = importlib.util.find_spec(name)
+        if spec is None or not spec.submodule_search_locations:
+            continue
+        for location in spec.submodule_search_locations:
+            path = os.path.realpath(Path(location) / folder)
+            places[path] = name if folder == "." else f"{name}_{folder}"
+    return places
+
+
+class SharedLocator(caching.UserProvidedCacheLocator):
+    """numba's locator for ``numba.config.CACHE_DIR``, with a core file's functions filed under its
+    package (:func:`_core_places`) instead of a hash of the file's absolute path. Any other file
+    (a test's own compiled helpers) is left to numba's locators."""
+
+    places: dict[str, str] = {}
+
+    def __init__(self, py_func, py_file) -> None:  # type: ignore[no-untyped-def]  # numba's signature
+        super().__init__(py_func, py_file)
+        self._cache_path = os.path.join(numba.config.CACHE_DIR,  # type: ignore[attr-defined]
+                                        self.places[os.path.dirname(os.path.realpath(py_file))])
+
+    @classmethod
+    def from_function(cls, py_func, py_file):  # type: ignore[no-untyped-def]
+        if os.path.dirname(os.path.realpath(py_file)) not in cls.places:
+            return None
+        return super().from_function(py_func, py_file)
+
+
 CACHE_DIR = configure()
+SharedLocator.places = _core_places()
+if SharedLocator not in caching.CacheImpl._locator_classes:
+    caching.CacheImpl._locator_classes.insert(0, SharedLocator)

@@ -31,6 +31,7 @@ from typing import Any
 from jlo_msgs_py.child_guard import guarded
 from jlo_msgs_py.config import to_dict
 
+from jlo_controller.core import get
 from jlo_msgs_py import termination
 from jlo_msgs_py import topics as T
 
@@ -137,9 +138,13 @@ class RosRun:
         files["plant"] = write_params(self.param_dir / "plant.yaml", "plant", plant_values, self.namespace)
         ref = offline.make_scenario_reference(self.scenario)
         ref_values = to_dict(ref.params)
+        # The horizon only where a controller of the run plans with it (preview): for the others
+        # it is a 250-sample message per cycle nobody reads (the offline path gives it only to
+        # a core with ``uses_horizon`` too, so the numbers are the same either way).
+        horizon = self.scenario.horizon_cycles if any(get(s.kind).uses_horizon for s in self.plan.controllers) else 0
         ref_values["node"] = {"lead_cycles": REFERENCE_LEAD_CYCLES,
                               "control_rate_hz": self.plant_params.control_rate_hz,
-                              "horizon_cycles": self.scenario.horizon_cycles}
+                              "horizon_cycles": horizon}
         files["reference"] = write_params(self.param_dir / "reference.yaml", "reference", ref_values, self.namespace)
         for spec in self.plan.controllers:
             ctrl = offline.make_controller(spec)
