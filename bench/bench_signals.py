@@ -117,7 +117,7 @@ def _tagged(tag: str) -> list[int]:
     return found
 
 
-def run_trial(t: Trial, env: dict[str, str], deadline_s: float) -> Trial:
+def run_trial(t: Trial, env: dict[str, str], deadline_s: float, after_first_line: bool = False) -> Trial:
     tmp = Path(tempfile.mkdtemp(prefix="bench_signals_"))
     tag = uuid.uuid4().hex
     cmd = [ROS2, *(a.replace("{tmp}", str(tmp)) for a in t.target.args)]
@@ -132,6 +132,10 @@ def run_trial(t: Trial, env: dict[str, str], deadline_s: float) -> Trial:
 
     reader = threading.Thread(target=pump, daemon=True)
     reader.start()
+    if after_first_line:  # the delay counts from the first line the process printed
+        first_deadline = time.monotonic() + 120.0
+        while not lines and proc.poll() is None and time.monotonic() < first_deadline:
+            time.sleep(0.01)
     try:
         proc.wait(timeout=t.delay_s)
         t.ended_before = True
@@ -205,6 +209,9 @@ def main() -> int:
     ap.add_argument("--deadline", type=float, default=30.0, help="s after the signal before a process counts as hung")
     ap.add_argument("--only", default=None, help="comma-separated target names (default: all)")
     ap.add_argument("--show", action="store_true", help="print the output of every trial that went wrong")
+    ap.add_argument("--after-first-line", action="store_true",
+                    help="draw the signal's moment from the process's first output line on (not its start): the "
+                         "'exit after signal' figures are then those of a running process (its teardown)")
     a = ap.parse_args()
     # Children must get SIGINT's default disposition even if this bench was started with it
     # ignored (a non-interactive shell's `cmd &`): dispositions set to "ignore" survive exec.
@@ -228,7 +235,7 @@ def main() -> int:
             target = targets[len(trials) % len(targets)] if len(trials) < len(targets) else rng.choice(targets)
             tr = Trial(target, rng.choice((signal.SIGINT, signal.SIGTERM)), rng.random() < 0.5,
                        rng.uniform(0.0, target.window_s))
-            run_trial(tr, env, a.deadline)
+            run_trial(tr, env, a.deadline, a.after_first_line)
             trials.append(tr)
             sent += 0 if tr.ended_before else 1
             wrong = (not tr.ok_code) or tr.bad or tr.left or tr.hung
@@ -286,7 +293,9 @@ def report(trials: list[Trial], a: argparse.Namespace, load_before: str, load_af
     print()
     print(f"bench_signals: {len(sig)} signals ({sum(t.sig == signal.SIGINT for t in sig)} SIGINT, "
           f"{sum(t.sig == signal.SIGTERM for t in sig)} SIGTERM; {sum(t.group for t in sig)} to the process "
-          f"group), seed {a.seed}, {a.hogs} CPU hog(s), {wall / 60:.1f} min; load average before {load_before}, "
+          f"group), seed {a.seed}, {a.hogs} CPU hog(s), "
+          f"{'drawn from the first output line, ' if a.after_first_line else ''}{wall / 60:.1f} min; "
+          f"load average before {load_before}, "
           f"after {load_after}")
     print()
     print("| executable | " + " | ".join(title for _, title in COLUMNS) + " |")

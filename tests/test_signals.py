@@ -98,19 +98,48 @@ def test_a_signal_during_start_up_ends_every_executable_quietly_with_its_code(tm
 
 @pytest.mark.e2e
 def test_a_signal_once_running_stops_the_node_cleanly() -> None:
-    """After its first log line: the plant stops within its spin loop, exit 0, no traceback."""
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        proc = _start([str(LIB / "jlo_sim" / "plant")])
+    """Once running: the plant (SIGTERM) and a controller (SIGINT), started side by side, stop
+    within their spin loops, exit 0, no traceback."""
+    procs = [(signal.SIGTERM, "plant ready", _start([str(LIB / "jlo_sim" / "plant")])),
+             (signal.SIGINT, "active: commanding", _start([str(LIB / "jlo_controller" / "pd_star")]))]
+    for sig, ready, proc in procs:
         assert proc.stdout is not None
         seen = ""
         for line in proc.stdout:  # synchronize on the output: the node is up and spinning
             seen += line
-            if "plant ready" in line:
+            if ready in line:
                 break
         proc.send_signal(sig)
         out = seen + _finish(proc)
         assert proc.returncode == 0, (sig, out)
         assert not any(b in out for b in BAD), out
+
+
+def test_a_console_script_ends_once_its_job_returned_without_the_interpreters_teardown(tmp_path) -> None:
+    """termination.end_process: after the entry point returned, the threads that are not daemons
+    are waited for, the atexit functions run and the output is flushed, and the process exits with
+    the returned code -- without the interpreter's teardown (an object's __del__ at module
+    teardown never runs: that is the part that took seconds per node)."""
+    script = tmp_path / "job"
+    script.write_text(
+        f"#!{sys.executable}\n"
+        "import atexit, sys, threading, time\n"
+        "from jlo_msgs_py import termination\n"
+        "class Held:\n"
+        "    def __del__(self):\n"
+        "        print('torn down', flush=True)\n"
+        "held = Held()\n"
+        "atexit.register(lambda: print('atexit ran', flush=True))\n"
+        "@termination.entry_point()\n"
+        "def main():\n"
+        "    threading.Thread(target=lambda: (time.sleep(0.2), print('thread done'))).start()\n"
+        "    sys.stdout.write('unflushed')\n"
+        "    return 3\n"
+        "sys.exit(main())\n")
+    script.chmod(0o755)
+    out = subprocess.run([str(script)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 3, out
+    assert out.stdout.split() == ["unflushedthread", "done", "atexit", "ran"], out
 
 
 def test_every_console_entry_point_installs_the_signal_layer_first() -> None:

@@ -64,7 +64,7 @@ class _State:
         self.requested = False
         self.signum = 0
         self.depth = 0
-        self.final: int | None = None  # the entry point returned this code (interpreter teardown)
+        self.final: int | None = None  # the entry point returned this code (the process is ending)
         self.event = threading.Event()
         self.pipe_w = -1
         self.previous: dict[int, Any] = {}
@@ -232,10 +232,10 @@ def entry_point(code: int = STOPPED, prog: str = "") -> Callable[[Callable[..., 
     """Decorate a console entry point ``main(argv=None) -> int``: the signal layer is installed
     before its first line runs (keep the module's own imports light: the heavy ones belong inside
     the function), :class:`Interrupted` becomes ``code``, and a stop requested while the function
-    returned 0 is ``code`` too. Called without arguments (a console script), the handlers stay to
-    the very end of the process, and a signal during the interpreter's teardown ends it with the
-    code the function returned; called with arguments (a library call, a test), they are given
-    back on return."""
+    returned 0 is ``code`` too. Called without arguments (a console script), the process ends
+    as soon as the function has returned (:func:`end_process`, with the code it returned; a signal
+    meanwhile ends it with that code too); called with arguments (a library call, a test), the
+    handlers are given back on return."""
 
     def decorate(fn: Callable[..., int]) -> Callable[..., int]:
         @functools.wraps(fn)
@@ -267,15 +267,35 @@ def run_entry_point(fn: Callable[..., int], args: tuple[Any, ...], kwargs: dict[
             uninstall()
         elif rc is not None:
             _state.final = rc
-            # The job is done: the interpreter's teardown gives caught signals back to their
-            # default action at some point (a SIGTERM there killed the process, -15, instead of
-            # exiting with rc), and blocking them in this thread would not do: any other thread
-            # (DDS's) takes a process-directed signal. Ignored (a disposition the teardown keeps),
-            # a signal from now on lets the process end with rc.
+            # The job is done: a signal from now on ends the process with rc (_handler).
             if threading.current_thread() is threading.main_thread():
-                for s in SIGNALS:
-                    signal.signal(s, signal.SIG_IGN)
+                end_process(rc)
     return rc
+
+
+def end_process(rc: int) -> None:
+    """End a console script whose job returned ``rc``, promptly: what the interpreter's own
+    exit does first -- wait for the threads that are not daemons, run the ``atexit`` functions
+    (the ``logging`` module's flush and close among them), flush the standard streams -- and then
+    ``os._exit(rc)``, without the rest of the interpreter's teardown: collecting every object and
+    module, which destroys rclpy's and the middleware's objects one by one and took 1-5 s per node
+    on a loaded machine (the launch front's and ros2launch's SIGTERM came at 5 s). Everything the
+    job wrote is closed by then (bags, outputs, children: the job's own ``finally`` clauses ran).
+    A signal meanwhile ends the process with ``rc`` at once (the handlers stay in place)."""
+    import atexit
+
+    main = threading.main_thread()
+    for t in threading.enumerate():
+        if t is not main and not t.daemon:
+            t.join()
+    rclpy = sys.modules.get("rclpy")
+    if rclpy is not None:  # rcl's logging finished (its log file flushed), as rclpy.shutdown does
+        try:
+            rclpy.try_shutdown()
+        except Exception:  # noqa: BLE001 - never initialised
+            pass
+    atexit._run_exitfuncs()
+    _quiet_exit(rc)
 
 
 def init_rclpy(args: list[str] | None = None, context: Any = None) -> Any:
