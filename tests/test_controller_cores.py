@@ -123,7 +123,8 @@ def _fl_reference_formula(meas: np.ndarray, ref: np.ndarray, prm: FeedbackLinear
 
 def test_fl_law_equals_eqs_5_3_to_5_8() -> None:
     rng = np.random.default_rng(1)
-    prm = FeedbackLinearizingParams(command_limit_rad_s=1e9)
+    # the law as printed: the model's wearer (the online fit of its ratio would learn from these random states)
+    prm = FeedbackLinearizingParams(command_limit_rad_s=1e9, wearer_fit_time_constant_s=0.0)
     ctrl = FeedbackLinearizing(prm)
     for _ in range(200):
         th_e = rng.uniform(-0.3, 0.3)

@@ -56,7 +56,7 @@ def test_periodic_wearer_forecast_beats_holding_the_wearer() -> None:
     ahead = horizon_values(ref, 0, n + h, pp.control_period_ns)
     sse = {}
     for mode in ("periodic", "hold"):
-        ctrl = Preview(PreviewParams(wearer_forecast=mode))
+        ctrl = Preview(PreviewParams(wearer_forecast=mode, wearer_plan_threshold_nm=0.0))  # the pulses' plans only
         run = simulate(Plant(pp), ctrl, ref, n, horizon=lambda k: ahead[k:k + h])
         e = run.tau_s[:-1] - run.references[:, 0]
         sse[mode] = float(e @ e)

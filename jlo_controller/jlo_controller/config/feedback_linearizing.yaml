@@ -26,6 +26,8 @@
     command_limit_rad_s: 628.0      # drive velocity limit (6000 rpm, Sec. 5.2)
     slack_margin_rad: 2.0           # known slack: motor this far below taut, ankle plantarflexed
     loadcell_offset_time_constant_s: 0.2  # online loadcell offset estimate (0 = off)
+    wearer_fit_time_constant_s: 2.0  # online fit of the wearer model's transmission ratio (0 = trust the model)
+    wearer_fit_range: 1.3           # the fitted ratio within [1/1.3, 1.3] x the model's (assumption)
     node:
       autostart: active             # active | inactive | unconfigured
       shadow: true

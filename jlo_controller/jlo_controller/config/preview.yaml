@@ -16,6 +16,8 @@
     command_limit_rad_s: 628.0
     slack_margin_rad: 2.0           # known slack: motor this far below taut, ankle plantarflexed
     loadcell_offset_time_constant_s: 0.2  # online loadcell offset estimate (0 = off)
+    wearer_fit_time_constant_s: 2.0  # online fit of the wearer model's transmission ratio (0 = trust the model)
+    wearer_fit_range: 1.3           # the fitted ratio within [1/1.3, 1.3] x the model's (assumption)
     plan_lead_cycles: 110           # plan when the horizon shows a departure within this many cycles
     departure_threshold_nm: 1.0e-06
     velocity_limit_rad_s: 628.0     # the limits the plan respects (Sec. 5.2, Sec. 3.2) ...
@@ -26,6 +28,7 @@
     drive_a0_per_s2: 399300.0
     plan_iterations: 3
     plan_delay_cycles: 30           # a plan made at cycle k drives from k + 30 (worker thread)
+    wearer_plan_threshold_nm: 0.5   # also plan the wearer's own changes between the pulses (0 = pulses only)
     late_plan: wait                 # wait (lock-step, offline: bit for bit) | fall_back (wall time: FL+FF for that pulse)
     wearer_forecast: periodic       # periodic (the ankle angle one stride ago, an assumption) | hold
     forecast_period_min_s: 0.5

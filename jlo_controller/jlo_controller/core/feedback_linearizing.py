@@ -56,6 +56,26 @@ singular whenever the cable is slack or the desired torque is zero. We handle it
    measured torque everywhere. With an exact loadcell the estimate stays exactly 0 (bit for bit).
    The encoder's zero is the cable's taut point only as well as the zeroing (Sec. 4.1, Ch. 6);
    the margin (2 rad = 1.6 mm of cable) covers that.
+6. The wearer's share. The feedforward's tau_s,e is the controller's model of the wearer (Eqs. 4.2/5.2
+   with ``model.load``), and its transmission ratio is an ASSUMPTION no identification separates from
+   the Eq. 4.8 polynomial (docs/plant_model.md), so a real wearer differs from it. The law does not
+   trust it blindly: the loadcell and the motor encoder observe the wearer's torque through the
+   controller's own spring model (Eqs. 4.3/4.6: tau_s = r F_s,m(lambda theta_m) - tau_s,e), on every
+   cycle with the cable loaded on the motor side (theta_m > 0) and the wearer model inside its
+   range (0 < x < bound, where the torque depends on the ratio):
+
+       y = r k (lambda theta_m)^p - tau_s                      (the observed wearer torque)
+       J = d tau_s,e / d rho = r F_s,e'(x) r theta_e,  x = rho r theta_e
+
+   and the ratio rho is fitted online by Gauss-Newton with exponential forgetting (an ASSUMPTION:
+   the wearer's shape is the model's, only the ratio is unknown; ``wearer_fit_time_constant_s``):
+   C <- C + gamma (J^2 - C), rho <- rho + gamma J (y - tau_s,e(rho)) / (C + C0), gamma = dt / time
+   constant, C0 = 1 Nm^2 (keeps the first steps small while C is still building up), rho kept
+   within [1/R, R] x the model's (``wearer_fit_range`` R). The fitted ratio replaces the model's
+   everywhere in the law (and in the ``preview`` planner). With an exact model and exact sensors
+   y - tau_s,e is rounding only, so the fit stays at the model's value to ~1e-15. The fit trusts the
+   spring model instead (k, p, lambda of Eq. 4.3): a spring-model error shows up in y and drives the
+   fit towards its bound, which R limits (the robustness sweep measures what that costs).
 
 No input gives a NaN or inf command (tests check randomized states).
 """
@@ -108,6 +128,8 @@ F_LOAD_XMAX = _F.add("F_LOAD_XMAX")
 F_LOAD_RATIO = _F.add("F_LOAD_RATIO")
 F_SLACK_MARGIN = _F.add("F_SLACK_MARGIN")  # motor below -this with the ankle plantarflexed: known slack [rad]
 F_OFFSET_RATE = _F.add("F_OFFSET_RATE")  # 1 / time constant of the loadcell offset estimate [1/s] (0 = off)
+F_FIT_RATE = _F.add("F_FIT_RATE")  # 1 / time constant of the wearer-ratio fit [1/s] (0 = trust the model)
+F_FIT_RANGE = _F.add("F_FIT_RANGE")  # the fitted ratio stays within [1/this, this] x the model's
 N_F = _F.end()
 _F.check(globals())
 
@@ -117,11 +139,15 @@ S_SLACK = _S.add("S_SLACK")  # cycles in which the cable was taken as slack
 S_NO_LEVER = _S.add("S_NO_LEVER")  # cycles with a vanishing moment arm
 S_OFFSET = _S.add("S_OFFSET")  # the loadcell offset estimate [Nm] (learned while the cable is known slack)
 S_OFFSET_SAMPLES = _S.add("S_OFFSET_SAMPLES")  # cycles the estimate learned from
+S_RATIO = _S.add("S_RATIO")  # fitted wearer transmission ratio minus the model's (0 after a reset: the model's)
+S_FIT_CURVATURE = _S.add("S_FIT_CURVATURE")  # C of point 6: the forgotten mean of J^2 [Nm^2]
+S_FIT_SAMPLES = _S.add("S_FIT_SAMPLES")  # cycles the fit learned from
 N_S = _S.end()
 _S.check(globals())
 PLANTAR_MARGIN_RAD = 0.01  # theta_e below -this is plantarflexion whatever the ankle encoder's count
 
 POINTS = ("desired", "measured", "larger")
+FIT_CURVATURE_PRIOR = 1.0  # C0 of point 6 [Nm^2]: J^2 is ~25-3000 Nm^2 on a gait, so it matters only at the start
 
 
 @dataclass(frozen=True)
@@ -180,35 +206,82 @@ class FeedbackLinearizingParams:
         0.2, lo=0.0,
         doc="time constant of the online loadcell offset estimate, learned while the cable is known slack "
             "(the true torque is 0 there) and removed from the measured torque; 0 = off [s]")
+    wearer_fit_time_constant_s: float = param(
+        2.0, lo=0.0,
+        doc="time constant of the online fit of the wearer model's transmission ratio from the loadcell and the "
+            "motor encoder (docs/controllers.md); 0 = trust model.load as given [s]")
+    wearer_fit_range: float = param(
+        1.3, lo=1.0,
+        doc="the fitted ratio stays within [1/this, this] x model.load.transmission_ratio (assumption: the "
+            "wearer model is right within 30 %, wider than the robustness sweep's 20 %; a spring-model error "
+            "otherwise drives the fit to the bound, docs/controllers.md)")
     model: ModelParams = field(default_factory=ModelParams)
 
 
-@njit(cache=True)
-def load_torque_and_rate(theta_e: float, dtheta_e: float, r: float, dr: float, p: np.ndarray
-                         ) -> tuple[float, float]:
-    """Modelled wearer torque tau_s,e = r F_s,e(r theta_e) (Eqs. 4.2/4.4, Eq. 5.2) and its rate [Nm/s]."""
-    model = p[F_LOAD_MODEL]
-    if model > 1.5:
-        return 0.0, 0.0
-    xmax = p[F_LOAD_XMAX]
-    ratio = p[F_LOAD_RATIO]
-    x = load_deflection_m(theta_e, r, ratio, xmax)
-    if x <= 0.0:
-        return 0.0, 0.0
-    if model < 0.5:
+@njit(cache=True, inline="always")
+def load_force_slope(x: float, p: np.ndarray) -> float:
+    """dF_s,e/dx of the wearer model at deflection x > 0 [N/m] (Eq. 4.8 polynomial or Eq. 4.4 power law)."""
+    if p[F_LOAD_MODEL] < 0.5:
         k1 = p[F_LOAD_POLY]
         k2 = p[F_LOAD_POLY + 1]
         k3 = p[F_LOAD_POLY + 2]
         k4 = p[F_LOAD_POLY + 3]
         k5 = p[F_LOAD_POLY + 4]
-        force = polynomial_force_n(x, k1, k2, k3, k4, k5)
-        dforce_dx = k1 + x * (2.0 * k2 + x * (3.0 * k3 + x * (4.0 * k4 + x * 5.0 * k5)))
+        return k1 + x * (2.0 * k2 + x * (3.0 * k3 + x * (4.0 * k4 + x * 5.0 * k5)))
+    return p[F_LOAD_P] * p[F_LOAD_K] * x ** (p[F_LOAD_P] - 1.0)
+
+
+@njit(cache=True)
+def load_torque_and_rate(theta_e: float, dtheta_e: float, r: float, dr: float, p: np.ndarray, ratio: float
+                         ) -> tuple[float, float]:
+    """Modelled wearer torque tau_s,e = r F_s,e(ratio r theta_e) (Eqs. 4.2/4.4, Eq. 5.2) and its rate [Nm/s]
+    (``ratio``: the model's transmission ratio, or the fitted one)."""
+    model = p[F_LOAD_MODEL]
+    if model > 1.5:
+        return 0.0, 0.0
+    xmax = p[F_LOAD_XMAX]
+    x = load_deflection_m(theta_e, r, ratio, xmax)
+    if x <= 0.0:
+        return 0.0, 0.0
+    if model < 0.5:
+        force = polynomial_force_n(x, p[F_LOAD_POLY], p[F_LOAD_POLY + 1], p[F_LOAD_POLY + 2], p[F_LOAD_POLY + 3],
+                                   p[F_LOAD_POLY + 4])
     else:
         force = power_law_force_n(x, p[F_LOAD_K], p[F_LOAD_P])
-        dforce_dx = p[F_LOAD_P] * p[F_LOAD_K] * x ** (p[F_LOAD_P] - 1.0)
+    dforce_dx = load_force_slope(x, p)
     # Held at the validity bound, the deflection no longer moves with theta_e.
     dx_dt = ratio * (dr * theta_e + r) * dtheta_e if ratio * r * theta_e < xmax else 0.0
     return r * force, dr * dtheta_e * force + r * dforce_dx * dx_dt
+
+
+@njit(cache=True, inline="always")
+def wearer_fit(theta_m: float, theta_e: float, tau_s: float, r: float, tau_se: float, ratio: float, dt: float,
+               p: np.ndarray, state: np.ndarray) -> None:
+    """One step of the online fit of the wearer's transmission ratio (point 6 of the module docstring)."""
+    if p[F_LOAD_MODEL] > 1.5 or not (theta_m > 0.0 and theta_e > 0.0):
+        return
+    x = ratio * r * theta_e
+    if not (x < p[F_LOAD_XMAX]):
+        return  # held at the bound: the torque does not depend on the ratio there
+    jac = r * load_force_slope(x, p) * r * theta_e  # d tau_s,e / d ratio [Nm]
+    if not (jac > 0.0):
+        return
+    observed = r * power_law_force_n(p[F_LAMBDA] * theta_m, p[F_SPRING_K], p[F_SPRING_P]) - tau_s
+    gain = p[F_FIT_RATE] * dt
+    if gain > 1.0:
+        gain = 1.0
+    state[S_FIT_CURVATURE] += gain * (jac * jac - state[S_FIT_CURVATURE])
+    delta = state[S_RATIO] + gain * jac * (observed - tau_se) / (state[S_FIT_CURVATURE] + FIT_CURVATURE_PRIOR)
+    model_ratio = p[F_LOAD_RATIO]
+    lo = model_ratio * (1.0 / p[F_FIT_RANGE] - 1.0)
+    hi = model_ratio * (p[F_FIT_RANGE] - 1.0)
+    if delta < lo:
+        delta = lo
+    elif delta > hi:
+        delta = hi
+    if math.isfinite(delta):
+        state[S_RATIO] = delta
+        state[S_FIT_SAMPLES] += 1.0
 
 
 @njit(cache=True, inline="always")
@@ -250,7 +323,10 @@ def feedback_linearizing_step(t: float, dt: float, meas: np.ndarray, ref: np.nda
     tau_se = 0.0
     dtau_se = 0.0
     if params[F_FEEDFORWARD] > 0.5:
-        tau_se, dtau_se = load_torque_and_rate(theta_e, dtheta_e, r, dr, params)
+        ratio = params[F_LOAD_RATIO] + state[S_RATIO]  # the model's, or the fitted one (point 6)
+        tau_se, dtau_se = load_torque_and_rate(theta_e, dtheta_e, r, dr, params, ratio)
+        if params[F_FIT_RATE] > 0.0:
+            wearer_fit(meas[0], theta_e, tau_s, r, tau_se, ratio, dt, params, state)
     tau_des_plus = tau_des + tau_se  # Eq. 5.3
     tau_plus = tau_s + tau_se  # Eq. 5.3 with the loadcell torque
     v = dtau_des + dtau_se + params[F_KP] * (tau_des - tau_s)  # Eq. 5.8 on tau+
@@ -341,4 +417,12 @@ class FeedbackLinearizing(Controller):
         p[F_SLACK_MARGIN] = params.slack_margin_rad
         tc = params.loadcell_offset_time_constant_s
         p[F_OFFSET_RATE] = 0.0 if tc <= 0.0 else 1.0 / tc
+        fc = params.wearer_fit_time_constant_s
+        p[F_FIT_RATE] = 0.0 if fc <= 0.0 else 1.0 / fc
+        p[F_FIT_RANGE] = params.wearer_fit_range
         return p
+
+    @property
+    def wearer_ratio(self) -> float:
+        """The wearer transmission ratio the law uses: the model's plus the online fit's correction."""
+        return float(self.params_array[F_LOAD_RATIO] + self.state[S_RATIO])

@@ -37,6 +37,11 @@ def _at(hist: np.ndarray, count: int, back: int) -> float:
     return hist[(count - 1 - back) % hist.shape[0]]
 
 
+def value_back(hist: np.ndarray, count: int, back: int) -> float:
+    """The value written ``back`` cycles before the newest (0: the newest)."""
+    return float(_at(hist, count, back))
+
+
 @njit(cache=True, nogil=True)
 def stride_lag(hist: np.ndarray, count: int, p_min: int, p_max: int, window: int) -> int:
     """The lag P in [p_min, p_max] minimizing mean (theta(k - i) - theta(k - i - P))^2 over i < window;

@@ -34,6 +34,18 @@ an ASSUMPTION: the controller knows the identified loop). So before the pulse th
 (the error it costs is what the floor trades against the lag it saves), and with an empty or
 flat horizon the controller is FL+FF exactly (bit for bit: the same compiled law on the same
 inputs).
+
+The wearer between the pulses (an ASSUMPTION, like the planner). The wearer's own torque moves
+fast too: with the wearer model held at its validity bound the unloading before push-off asks the
+motor to unwind ~28 rad within ~0.1 s, at the drive's limits, which a causal law starts only once
+the unloading has begun. So with ``wearer_plan_threshold_nm`` > 0 a plan is also made while the
+whole horizon is flat (no pulse in it) and the wearer-torque forecast (the controller's model,
+along the ankle angle of one stride ago, :mod:`.gait_forecast`) changes by more than the threshold
+within the next ``plan_lead_cycles`` cycles; its target is the flat reference, so it only plans
+how to follow the wearer within the limits. A pulse departing within the lead replaces a wearer
+plan (the pulse's plan is made as without wearer plans). The stride lag for that test is
+re-estimated every ``WEARER_LAG_EVERY`` cycles. Every plan uses the wearer ratio the FL+FF law
+has fitted (:mod:`.feedback_linearizing`, point 6) instead of the model's.
 """
 
 from __future__ import annotations
@@ -58,6 +70,8 @@ from .feedback_linearizing import (
     F_GEO_ALPHA,
     F_GEO_B,
     F_GEO_BETA,
+    F_LOAD_RATIO,
+    S_RATIO,
     FeedbackLinearizing,
     FeedbackLinearizingParams,
     feedback_linearizing_law,
@@ -66,18 +80,20 @@ from .feedback_linearizing import (
 from .references import Reference
 
 _PLANT = PlantParams()
+WEARER_LAG_EVERY = 100  # cycles between the stride-lag estimates of the wearer-plan test
 
 
 @njit(cache=True, nogil=True)
 def wearer_along(theta_e: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(r, tau_s,e) of the controller's model (Eqs. 5.5, 4.2/5.2) along an ankle-angle trajectory."""
+    """(r, tau_s,e) of the controller's model (Eqs. 5.5, 4.2/5.2, with the ratio ``p[F_LOAD_RATIO]``) along an
+    ankle-angle trajectory."""
     n = theta_e.shape[0]
     r = np.empty(n)
     tse = np.empty(n)
     for i in range(n):
         r[i] = moment_arm_m(theta_e[i], p[F_GEO_A], p[F_GEO_B], p[F_GEO_ALPHA], p[F_GEO_BETA])
         dr = moment_arm_derivative_m_rad(theta_e[i], p[F_GEO_A], p[F_GEO_B], p[F_GEO_ALPHA], p[F_GEO_BETA])
-        tse[i], _ = load_torque_and_rate(theta_e[i], 0.0, r[i], dr, p)
+        tse[i], _ = load_torque_and_rate(theta_e[i], 0.0, r[i], dr, p, p[F_LOAD_RATIO])
     return r, tse
 
 
@@ -137,6 +153,11 @@ class PreviewParams(FeedbackLinearizingParams):
     forecast_window_s: float = param(0.3, lo=0.01, doc="history the stride estimate matches [s]")
     forecast_blend_s: float = param(0.05, lo=1e-4,
                                     doc="time constant over which the forecast's offset to one stride ago fades [s]")
+    wearer_plan_threshold_nm: float = param(
+        0.5, lo=0.0,
+        doc="with no pulse in the horizon, also plan when the wearer-torque forecast changes by more than this "
+            "within plan_lead_cycles (the wearer's own fast changes at the drive's limits); 0 = plan for the "
+            "pulses only [Nm]")
     late_plan: str = param("wait", choices=("wait", "fall_back"),
                            doc="a plan not done by the cycle it drives from: 'wait' for it (lock-step, offline: the "
                                "same plan at the same cycle, bit for bit) or 'fall_back' to FL+FF for the cycles it "
@@ -160,7 +181,7 @@ def _wearer_now(pr: PreviewParams, p: np.ndarray, meas: np.ndarray) -> tuple[flo
     dr = moment_arm_derivative_m_rad(meas[1], p[F_GEO_A], p[F_GEO_B], p[F_GEO_ALPHA], p[F_GEO_BETA])
     tse = 0.0
     if pr.feedforward:
-        tse, _ = load_torque_and_rate(meas[1], meas[3], r, dr, p)
+        tse, _ = load_torque_and_rate(meas[1], meas[3], r, dr, p, p[F_LOAD_RATIO])
     return float(r), float(tse)
 
 
@@ -224,6 +245,7 @@ class Preview(FeedbackLinearizing):
         self.reset(np.zeros(6))
         self.horizon_missing = 0  # cycles run without a horizon (FL+FF)
         self.plans = 0
+        self.wearer_plans = 0  # plans made for the wearer between the pulses (wearer_plan_threshold_nm)
         self.late_plans = 0  # plans dropped because they were not done in time (late_plan: fall_back)
 
     def reset(self, measurement: np.ndarray) -> None:
@@ -238,6 +260,9 @@ class Preview(FeedbackLinearizing):
         self._pending_end = -1  # first cycle after those the pending plan would cover
         self._dropped: Future[_Plan | None] | None = None  # a late plan still running (fall_back)
         self._no_plan_until = -1  # fall_back: the cycles of a dropped plan get no new plan
+        self._plan_wearer = False  # the plan that drives was made for the wearer (a pulse may replace it)
+        self._pending_wearer = False
+        self._wearer_lag = 0  # stride lag of the wearer-plan test [cycles] (0: none yet)
         self._setup_forecast(_PLANT.control_period_ns * 1e-9)
 
     def _setup_forecast(self, dt: float) -> None:
@@ -261,7 +286,9 @@ class Preview(FeedbackLinearizing):
         self._plan(0, 1e-3, np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), h)
         departs(h, 3, 1e-6)
         G.push(np.zeros(2), 0, 0.0)
+        G.stride_lag(np.zeros(4), 0, 1, 1, 1)
         self.plans = 0
+        self.wearer_plans = 0
         self.reset(np.zeros(6))
         self._fl(0.0, 1e-3, np.zeros(6), np.zeros(2), self.params_array, self.state)
         self.state[:] = 0.0
@@ -275,7 +302,9 @@ class Preview(FeedbackLinearizing):
     def _job(self, cycle: int, dt: float, meas: np.ndarray, h: np.ndarray) -> Callable[[], _Plan | None]:
         """The plan of cycle ``cycle`` as a job that reads only copies (it may run in the worker thread)."""
         hist = self._hist.copy()
-        return functools.partial(compute_plan, self.params, self.params_array.copy(), cycle, dt, meas.copy(),
+        p = self.params_array.copy()
+        p[F_LOAD_RATIO] += self.state[S_RATIO]  # the wearer ratio the law has fitted
+        return functools.partial(compute_plan, self.params, p, cycle, dt, meas.copy(),
                                  h.copy(), hist, self._hist_n, (self._f_pmin, self._f_pmax, self._f_win, self._f_blend))
 
     def _install(self, plan: _Plan | None, apply_from: int) -> None:
@@ -284,6 +313,19 @@ class Preview(FeedbackLinearizing):
         self._plan_tau, self._plan_dtau, self._plan_du, self._plan_first, self.stride_lag = plan
         self._plan_apply = max(apply_from, self._plan_first)
         self.plans += 1
+
+    def _wearer_changes(self, cycle: int, meas: np.ndarray) -> bool:
+        """Does the wearer-torque forecast change by more than ``wearer_plan_threshold_nm`` within the lead?"""
+        pr = self.params
+        lead = pr.plan_lead_cycles
+        lag = self._wearer_lag
+        if lag <= lead + 1 or self._hist_n < lag + 1:
+            return False
+        p = self.params_array.copy()
+        p[F_LOAD_RATIO] += self.state[S_RATIO]
+        ahead = np.array([float(meas[1]), G.value_back(self._hist, self._hist_n, lag - lead - 1)])
+        _, tse = wearer_along(ahead, p)
+        return bool(abs(tse[1] - tse[0]) > pr.wearer_plan_threshold_nm)
 
     def _plan(self, cycle: int, dt: float, meas: np.ndarray, h: np.ndarray) -> None:
         """Plan at ``cycle`` in this thread and apply it from the next cycle (what warm_up compiles)."""
@@ -299,11 +341,14 @@ class Preview(FeedbackLinearizing):
             self._setup_forecast(dt_s)
         if math.isfinite(measurement[1]):
             self._hist_n = G.push(self._hist, self._hist_n, float(measurement[1]))
+        if self.params.wearer_plan_threshold_nm > 0.0 and cycle % WEARER_LAG_EVERY == 0:
+            self._wearer_lag = G.stride_lag(self._hist, self._hist_n, self._f_pmin, self._f_pmax, self._f_win)
         if self._pending is not None and cycle >= self._pending_apply:
             if self._pending.done() or self.params.late_plan == "wait":
                 # the plan made D cycles ago: its result (waits only if the worker is not done yet; the
                 # plan depends only on its inputs, so lock-step and offline runs apply the same plan)
                 self._install(self._pending.result(), self._pending_apply)
+                self._plan_wearer = self._pending_wearer
             else:
                 # late, and this cycle must not wait (fall_back): FL+FF for the cycles it would cover
                 self.late_plans += 1
@@ -316,14 +361,27 @@ class Preview(FeedbackLinearizing):
         covered = self._plan_first >= 0 and self._plan_apply <= cycle and i < self._plan_tau.shape[0]
         d = self.params.plan_delay_cycles
         # plan when no plan drives, or when the one that drives ends before a new one could take over
+        # (or is a wearer plan and a pulse is coming)
         ending = covered and d > 1 and self._plan_first + self._plan_tau.shape[0] - cycle <= d
-        if ((not covered or ending) and self._pending is None and h is not None and h.shape[0] > 1
-                and self._dropped is None and cycle >= self._no_plan_until
-                and math.isfinite(measurement[5])
-                and departs(h, self.params.plan_lead_cycles, self.params.departure_threshold_nm)):
+        wearer = False
+        go = False
+        if (self._pending is None and h is not None and h.shape[0] > 1 and self._dropped is None
+                and cycle >= self._no_plan_until and math.isfinite(measurement[5])):
+            pr = self.params
+            free = not covered or ending
+            if departs(h, pr.plan_lead_cycles, pr.departure_threshold_nm):
+                go = free or self._plan_wearer
+            elif (free and pr.wearer_plan_threshold_nm > 0.0 and math.isfinite(measurement[1])
+                  and not departs(h, h.shape[0] - 1, pr.departure_threshold_nm)):
+                go = wearer = self._wearer_changes(cycle, measurement)
+        if go and h is not None:
+            self._pending_wearer = wearer
+            if wearer:
+                self.wearer_plans += 1
             job = self._job(cycle, dt_s, measurement, h)
             if d <= 1:
                 self._install(job(), cycle + 1)
+                self._plan_wearer = wearer
             else:
                 if self._pool is None:
                     self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="preview-plan")
@@ -341,7 +399,8 @@ class Preview(FeedbackLinearizing):
         return self._fl(t_s, dt_s, measurement, reference, self.params_array, self.state)
 
     def counters(self) -> dict[str, int]:
-        return {"plans": self.plans, "late_plans": self.late_plans, "horizon_missing": self.horizon_missing}
+        return {"plans": self.plans, "wearer_plans": self.wearer_plans, "late_plans": self.late_plans,
+                "horizon_missing": self.horizon_missing}
 
     @property
     def compiled(self) -> bool:
