@@ -150,3 +150,22 @@ def test_lockstep_ros_run_equals_offline_bit_for_bit(ros_context, name: str, cls
     assert np.array_equal(commands, offline.commands)
     assert np.array_equal(rec.state_array(n + 1), offline.outputs[:, :K.N_MEAS])
     assert offline_ctrl.updates == node_updates == 3
+
+
+@pytest.mark.parametrize("period_s", [0.6, 1.25])
+def test_learning_window_adapts_to_the_measured_pulse_period(period_s: float) -> None:
+    """window 'period' (the default): the correction is learned over the first 30 % and the last 10 %
+    of the pulse period the controller measured in its reference, whatever that period is; with
+    'seconds' the same controller keeps the fixed 0.3 s + 0.1 s (a share of the period that changes
+    with it)."""
+    ref = make_reference({"shape": "trapezoid_pulses", "pulses": {"period_s": period_s}})
+    m = int(round(period_s * 1000))
+    for window, after, before in (("period", round(0.3 * m), round(0.1 * m)), ("seconds", 300, 100)):
+        ctrl = FLILC(FLILC.load_params({"ilc": {"window": window}}))
+        simulate(Plant(load_plant_params(LOCKED)), ctrl, ref, FIRST + 3 * m + 50)
+        c = ctrl.correction()
+        assert ctrl.updates == 3 and c.size == m  # a trial is one measured period
+        support = np.flatnonzero(np.abs(c) > 1e-9)
+        # learned inside the window; the Q-filter spreads it a little, the window's inside is not 0
+        assert np.all(np.abs(c[after + 80:m - before - 80]) < 0.05 * np.abs(c).max()), (window, support)
+        assert np.abs(c[:after]).max() > 0.1 and np.abs(c[m - before:]).max() > 0.01, window

@@ -114,7 +114,7 @@ def test_template_correction_follows_a_gait_advanced_inside_the_stride() -> None
     t, theta, dtheta, phase, _ = walking(0.01, seed=3, strides=40, period_s=1.0, kick=0.05)
     steady = t >= 5.0
     timing = estimate_phases(t, theta, dtheta, estimator_params(correction="none"))
-    template = estimate_phases(t, theta, dtheta)  # the default: correction 'template'
+    template = estimate_phases(t, theta, dtheta, estimator_params(correction="template"))
     e_timing = rms(phase_error(timing[steady, 0], phase[steady]))
     e_template = rms(phase_error(template[steady, 0], phase[steady]))
     assert e_template <= TARGET_RMS and e_template < 0.5 * e_timing, (e_template, e_timing)
@@ -236,7 +236,10 @@ def test_adaptive_oscillator_option_meets_the_bound_and_trails_the_push_off_meth
     assert np.all(np.isnan(ao[t < 5.0, 0])) and np.all(np.isfinite(ao[t >= 5.0]))  # 5-stride warm-up
     steady = t >= 10.0
     e_ao = rms(phase_error(ao[steady, 0], phase[steady]))
-    e_push = rms(phase_error(estimate_phases(t, theta, dtheta)[steady, 0], phase[steady]))
+    # the push-off method with the template correction (on the template's own gait; the default,
+    # timing alone, is the one that also holds on other gaits: test_error_on_gaits_...)
+    e_push = rms(phase_error(estimate_phases(t, theta, dtheta, estimator_params(correction="template"))[steady, 0],
+                             phase[steady]))
     assert e_ao <= TARGET_RMS and e_push < e_ao
     assert e_ao > 1e-3  # it is a different method: not the push-off estimate by another name
     assert abs(np.median(ao[steady, 2]) - np.median(np.diff(t[np.flatnonzero(np.diff(phase) < -0.5)]))) < 0.01
@@ -266,3 +269,5 @@ def test_error_on_gaits_the_template_was_not_made_from(gait: str) -> None:
     bound = {"scaled_shifted": 0.035, "other_waveform": 0.015}[gait]
     assert errors["none"] <= bound, errors
     assert errors["template"] > 3 * errors["none"], errors  # the template's assumption, measured
+    # the default is the option that holds here (timing alone), not the template's
+    assert PhaseEstimatorParams().correction == "none" and PhaseEstimatorParams().method == "push_off"

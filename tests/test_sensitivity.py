@@ -62,5 +62,24 @@ def test_a_small_study_runs_and_its_nominal_row_is_the_base_scenario() -> None:
     assert rows[(0.01, "motion")] != rows[(0.01, "command_derivative")]
     assert rows[(0.01, "motion")][3:] == rows[(0.02, "motion")][3:]
     assert np.all(np.isfinite([v for _, v, _ in res.grid]))
+    # Model error: the wearer model's ratio moves FL's numbers only (PD* has no model); a lower
+    # acceleration limit on the plant moves the pulse numbers of every controller.
+    names = [t.name for t in res.targets]
+    nominal = dict(zip(names, res.nominal_values, strict=True))
+    ratio = dict(res.tornado["model_load_ratio_scale"])
+    acc = dict(res.tornado["acceleration_limit_scale"])
+    wrong_wearer = dict(zip(names, ratio[0.8], strict=True))
+    assert wrong_wearer["PD* pulses"] == nominal["PD* pulses"] and wrong_wearer["FL+FF step"] != nominal["FL+FF step"]
+    slower = dict(zip(names, acc[min(acc)], strict=True))
+    assert slower["PD* pulses"] != nominal["PD* pulses"] and slower["FL pulses"] != nominal["FL pulses"]
+    # The closest set rerun under the seeded draws, each draw named (its scales) and scored
+    (row,) = res.model_error
+    assert row["levels"] == res.ranked()[0][0] and len(row["draws"]) == 2
+    lo, hi = res.model_error_ranges["model_load_ratio_scale"]
+    for d in row["draws"]:
+        assert set(d["scales"]) == {"model_load_ratio_scale", "model_load_bound_scale", "drive_omega_scale",
+                                    "drive_zeta_scale", "acceleration_limit_scale"}
+        assert lo <= d["scales"]["model_load_ratio_scale"] <= hi and d["values"] != row["values"]
     text = markdown(res)
     assert "matches all five numbers" in text and "None of these sets becomes a default" in text
+    assert "under model error" in text and "Every draw" in text

@@ -13,21 +13,25 @@
     derivative_sign: as_printed
     command_limit_rad_s: 628.0      # drive velocity limit (6000 rpm, Sec. 5.2)
     # Learning layer (jlo_controller/core/ilc.py; ASSUMPTIONS of this project, the thesis gives no
-    # learning law; the gains were chosen on the pulse experiment, docs/controllers.md):
+    # learning law; the gains and the window were chosen on the training scenario 'tuning', not on the
+    # scored pulse run: experiments/tuning.py, docs/ilc.md):
     #   c_{j+1}[n] = sat(Q{forgetting * c_j[n] + learning_gain * e_j[n + lead]}), added to the reference.
     ilc:
       enabled: true                 # false: the plain feedback controller
       learning_gain: 0.3            # L [Nm/Nm]
       lead_s: 0.02                  # learning-phase lead l [s]
-      q_cutoff_hz: 10.0             # zero-phase Q-filter (2nd-order Butterworth, forward + backward)
+      q_cutoff_hz: 15.0             # zero-phase Q-filter (2nd-order Butterworth, forward + backward)
       q_pad_s: 0.2                  # circular extension of the trial for the Q-filter
       forgetting: 0.99              # gamma (1 = no forgetting)
       correction_limit_nm: 10.0     # bound of |c|
       detection_threshold_nm: 0.5   # pulse start: reference this far above its recent minimum
       detection_window_s: 0.01      # ... over this window (<= 64 cycles)
       max_trial_s: 1.5              # longest pulse period learned
-      window_after_start_s: 0.3     # c is learned from the start to this long after it
-      window_before_start_s: 0.1    # and over this long before the next start (anticipation)
+      window: period                # period: the window in shares of the measured pulse period; seconds: fixed
+      window_after_start_fraction: 0.4   # c is learned from the start over this share of the period
+      window_before_start_fraction: 0.05 # and over this share before the next start (anticipation)
+      window_after_start_s: 0.3     # window seconds: from the start to this long after it
+      window_before_start_s: 0.1    # window seconds: and over this long before the next start
     node:
       autostart: active             # active | inactive | unconfigured
       shadow: true                  # run in the background while inactive

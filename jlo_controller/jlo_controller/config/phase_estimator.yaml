@@ -11,7 +11,7 @@
     max_stride_period_s: 2.5        # no push-off for this long: gait lost, NaN until the next
     average_strides: 3              # stride period = mean of the last 3 intervals
     refractory_fraction: 0.5        # no second push-off within half a stride
-    correction: template            # none | template: follow the measured angle along the gait template (Winter; ASSUMPTION)
+    correction: none                # none (timing) | template: follow the measured angle along the gait template (Winter; ASSUMPTION; only for a wearer who walks it)
     correction_gain: 0.05           # fraction of the template's phase error corrected per sample
     correction_max_step: 0.002      # largest correction per sample [cycles]
     correction_slope_reg: 0.25      # [rad/cycle]: the correction fades out where the angle hardly changes

@@ -34,11 +34,17 @@ is what lets a learning controller get below the causal floor of a 20 ms edge; i
 relies on the pulses repeating with a stable period (true for time-triggered pulses; with
 gait-triggered ones the period follows the stride).
 
-Learning window: c is learned only from the pulse start to ``window_after_start_s`` after it and
-over the ``window_before_start_s`` before the next start, and is 0 elsewhere: between the
-pulses the error follows the gait, whose phase drifts from pulse to pulse (period 0.975 s vs a
-1 s stride), so it does not repeat in pulse time and learning it would only add last trial's
-disturbance to this one.
+Learning window: c is learned only from the pulse start to some time after it and over some time
+before the next start, and is 0 elsewhere: between the pulses the error follows the gait, whose
+phase drifts from pulse to pulse (e.g. period 0.975 s vs a 1 s stride), so it does not repeat in
+pulse time and learning it would only add last trial's disturbance to this one. With ``window:
+period`` (the default) both parts adapt to the pulse period the controller measures: the trial that
+ended is M cycles long (start to start, in the reference), and the window is the first
+``window_after_start_fraction`` x M cycles and the last ``window_before_start_fraction`` x M
+cycles of it, so one set of gains serves any pulse period (or gait-triggered pulses, whose period
+follows the stride). ``window: seconds`` keeps the fixed ``window_after_start_s`` and
+``window_before_start_s`` instead. The correction's anticipating end is applied at the cycles
+before the *predicted* next start, the last measured period after this start.
 
 Q-filter: a 2nd-order Butterworth low-pass at ``q_cutoff_hz`` applied forward and backward
 (zero phase, magnitude squared; as ``scipy.signal.filtfilt`` with ``padtype=None``) over the
@@ -80,6 +86,9 @@ Q_NBUF = _Q.add("Q_NBUF")
 Q_ENABLED = _Q.add("Q_ENABLED")
 Q_AFTER = _Q.add("Q_AFTER")
 Q_BEFORE = _Q.add("Q_BEFORE")
+Q_WINDOW_PERIOD = _Q.add("Q_WINDOW_PERIOD")  # 1: the window's two parts are fractions of the measured period
+Q_AFTER_FRACTION = _Q.add("Q_AFTER_FRACTION")
+Q_BEFORE_FRACTION = _Q.add("Q_BEFORE_FRACTION")
 N_Q = _Q.end()
 _Q.check(globals())
 
@@ -115,12 +124,15 @@ def state_size(max_trial_s: float) -> int:
 
 @dataclass(frozen=True)
 class ILCParams:
-    """The learning layer's parameters (ROS parameters ``ilc.*``); see the module docstring."""
+    """The learning layer's parameters (ROS parameters ``ilc.*``); see the module docstring. The gains
+    and the window (``learning_gain``, ``lead_s``, ``q_cutoff_hz``, ``forgetting``, ``window_*_fraction``)
+    are ``fl_ilc``'s, chosen on the training scenario ``tuning`` and not on the scored pulse run
+    (experiments/tuning.py); ``pd_star_ilc`` has its own choice (ilc_controllers.py)."""
 
     enabled: bool = param(True, doc="learn and apply the correction (false: the plain feedback controller)")
-    learning_gain: float = param(0.3, lo=0.0, hi=2.0, doc="L of the learning law [Nm/Nm] (assumption)")
+    learning_gain: float = param(0.2, lo=0.0, hi=2.0, doc="L of the learning law [Nm/Nm] (assumption)")
     lead_s: float = param(0.015, lo=0.0, hi=0.2, doc="learning-phase lead l: e[n + l] updates c[n] [s] (assumption)")
-    q_cutoff_hz: float = param(10.0, lo=0.0, lo_open=True,
+    q_cutoff_hz: float = param(15.0, lo=0.0, lo_open=True,
                                doc="cutoff of the zero-phase Q-filter (2nd-order Butterworth, forward and "
                                    "backward) [Hz]; at or above the Nyquist frequency: no filter")
     q_pad_s: float = param(0.2, lo=0.0, hi=2.0, doc="circular extension of the trial for the Q-filter [s]")
@@ -133,13 +145,23 @@ class ILCParams:
                                       doc="window of the pulse-start detector [s] (at most 64 cycles)")
     max_trial_s: float = param(1.5, lo=0.01, hi=10.0,
                                doc="longest trial (pulse period) learned; a longer one is discarded [s]")
+    window: str = param("period", choices=("period", "seconds"),
+                        doc="the learning window: 'period' = fractions of the measured pulse period "
+                            "(window_*_fraction), 'seconds' = fixed times (window_*_s)")
+    window_after_start_fraction: float = param(0.3, lo=0.0, hi=1.0,
+                                               doc="window 'period': the correction is learned from the pulse "
+                                                   "start over this share of the measured pulse period")
+    window_before_start_fraction: float = param(0.05, lo=0.0, hi=1.0,
+                                                doc="window 'period': ... and over this share of it before the "
+                                                    "next pulse start (learned anticipation); elsewhere it is 0 "
+                                                    "(between the pulses the error follows the gait, not the "
+                                                    "pulse)")
     window_after_start_s: float = param(0.3, lo=0.0, hi=10.0,
-                                        doc="the correction is learned from the pulse start up to this time "
-                                            "after it [s]")
+                                        doc="window 'seconds': the correction is learned from the pulse start up "
+                                            "to this time after it [s]")
     window_before_start_s: float = param(0.1, lo=0.0, hi=10.0,
-                                         doc="... and over this time before the next pulse start (learned "
-                                             "anticipation) [s]; elsewhere it is 0 (between the pulses the "
-                                             "error follows the gait, not the pulse)")
+                                         doc="window 'seconds': ... and over this time before the next pulse "
+                                             "start [s]")
 
 
 def pack_ilc(p: ILCParams) -> np.ndarray:
@@ -156,6 +178,9 @@ def pack_ilc(p: ILCParams) -> np.ndarray:
     v[Q_ENABLED] = 1.0 if p.enabled else 0.0
     v[Q_AFTER] = p.window_after_start_s
     v[Q_BEFORE] = p.window_before_start_s
+    v[Q_WINDOW_PERIOD] = 1.0 if p.window == "period" else 0.0
+    v[Q_AFTER_FRACTION] = p.window_after_start_fraction
+    v[Q_BEFORE_FRACTION] = p.window_before_start_fraction
     return v
 
 
@@ -214,8 +239,12 @@ def _learn(dt: float, ip: np.ndarray, po: int, s: np.ndarray, so: int) -> None:
     pad = int(round(ip[po + Q_PAD] / dt))
     if pad > m:
         pad = m
-    after = int(round(ip[po + Q_AFTER] / dt))
-    before = m - int(round(ip[po + Q_BEFORE] / dt))
+    if ip[po + Q_WINDOW_PERIOD] > 0.5:  # fractions of this trial's measured length (the pulse period)
+        after = int(round(ip[po + Q_AFTER_FRACTION] * m))
+        before = m - int(round(ip[po + Q_BEFORE_FRACTION] * m))
+    else:
+        after = int(round(ip[po + Q_AFTER] / dt))
+        before = m - int(round(ip[po + Q_BEFORE] / dt))
     # x[n] = gamma c[n] + L e[n + lead] inside the learning window (0 outside), written into the
     # work array after a circular head of pad.
     for i in range(m):

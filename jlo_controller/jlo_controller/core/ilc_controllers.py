@@ -47,7 +47,9 @@ S_ILC = max(PDStar.n_state, FL_N_S)
 class PDStarILCParams(PDStarParams):
     """PD*'s parameters (Eq. 5.12) plus the learning layer's (``ilc.*``)."""
 
-    ilc: ILCParams = field(default_factory=lambda: ILCParams(lead_s=0.02))
+    # chosen on the training scenario 'tuning' (experiments/tuning.py), not on the scored pulse run
+    ilc: ILCParams = field(default_factory=lambda: ILCParams(learning_gain=0.3, lead_s=0.02,
+                                                             window_after_start_fraction=0.4))
 
 
 @dataclass(frozen=True)

@@ -21,8 +21,11 @@ Robot. Auton. Syst. 64:120-136; the cited literature is in docs/controllers.md):
    first); an interval outside, or one of about m >= 2 stride periods (m - 1 missed events: the
    stride index then advances by m), is not used.
 3. **Phase.** ``event_phase + (t - t_event) / T + c``, held just below the next event's phase when
-   the next event is late (no pulse is triggered twice). ``c`` (reset to 0 at each event) is the
-   template correction (``correction: template``, the default): each sample moves it by a
+   the next event is late (no pulse is triggered twice). ``c`` is 0 with ``correction: none``
+   (the default, chosen by measurement: on gaits other than the template the correction below errs
+   by 25-28 % of the cycle where timing alone errs by at most 3.1 %, bench/bench_phase_estimators.py).
+   With ``correction: template``, ``c`` (reset to 0 at each event) is the template correction: each
+   sample moves it by a
    Gauss-Newton step towards the phase where the gait template has the measured angle,
    ``gain * s (theta - theta_T(phi)) / (s^2 + reg^2)`` with the template slope s = d theta_T / d phi,
    at most ``correction_max_step``; where the ankle hardly moves (s small) it fades out. A pulse
@@ -117,10 +120,12 @@ class PhaseEstimatorParams:
     average_strides: int = param(3, lo=1, hi=MAX_AVERAGE, doc="stride period = mean of this many last intervals")
     refractory_fraction: float = param(0.5, lo=0.0, hi=0.95,
                                        doc="no second event within this fraction of a stride period")
-    correction: str = param("template", choices=("none", "template"),
-                            doc="'template': between push-offs, pull the phase towards where the gait template "
-                                "(the wearer's unperturbed ankle angle over the cycle; here Winter's profile, an "
-                                "ASSUMPTION) has the measured angle; 'none': timing only")
+    correction: str = param("none", choices=("none", "template"),
+                            doc="'none' (the default): timing only; 'template': between push-offs, pull the phase "
+                                "towards where the gait template (the wearer's unperturbed ankle angle over the "
+                                "cycle; here Winter's profile, an ASSUMPTION) has the measured angle: better on the "
+                                "template's own gait, 27-28 % of the cycle off on others "
+                                "(bench/bench_phase_estimators.py)")
     correction_gain: float = param(0.05, lo=0.0, hi=1.0, doc="fraction of the template's phase error corrected "
                                                                "per sample")
     correction_max_step: float = param(0.002, lo=0.0, hi=0.1, doc="largest correction per sample [cycles]")

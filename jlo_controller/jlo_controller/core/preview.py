@@ -129,18 +129,18 @@ class PreviewParams(FeedbackLinearizingParams):
                                         doc="motor velocity limit the plan respects [rad/s] (Sec. 5.2)")
     acceleration_limit_rad_s2: float = param(_PLANT.motor.acceleration_limit_rad_s2, lo=0.0, lo_open=True,
                                              doc="motor acceleration limit the plan respects [rad/s^2] (Sec. 3.2)")
-    limit_margin: float = param(0.85, lo=0.1, hi=1.0,
+    limit_margin: float = param(0.8, lo=0.1, hi=1.0,
                                 doc="the plan uses this share of both limits (room for the drive's lag, Eq. 3.4, "
-                                    "and the feedback); 0.85: the best of 0.8-0.9 on the 92 s pulse "
-                                    "experiment (docs/experiments.md)")
+                                    "and the feedback); 0.8: chosen on the training scenario 'tuning', not on the "
+                                    "scored run (experiments/tuning.py, docs/experiments.md)")
     drive_lag_compensation: bool = param(True, doc="add the planned acceleration and jerk through the drive's "
                                                    "velocity loop (Eq. 3.4) inverted to the command")
     drive_a1_per_s: float = param(_PLANT.motor.tf_a1_per_s, lo=0.0, lo_open=True,
                                   doc="2 zeta omega_n of the velocity loop the compensation inverts (Eq. 3.4) [1/s]")
     drive_a0_per_s2: float = param(_PLANT.motor.tf_a0_per_s2, lo=0.0, lo_open=True,
                                    doc="omega_n^2 of the velocity loop the compensation inverts (Eq. 3.4) [1/s^2]")
-    plan_iterations: int = param(3, lo=1, hi=1000, doc="Gauss-Newton iterations of a plan at most (3: as good "
-                                                       "as 10 on the pulse experiment, a third of the cost)")
+    plan_iterations: int = param(2, lo=1, hi=1000, doc="Gauss-Newton iterations of a plan at most (2: chosen on "
+                                                       "the training scenario 'tuning', experiments/tuning.py)")
     plan_delay_cycles: int = param(30, lo=1, hi=1000,
                                    doc="a plan made at cycle k drives from cycle k + D on, computed meanwhile in a "
                                        "worker thread (1: made and applied in the cycle's own thread)")

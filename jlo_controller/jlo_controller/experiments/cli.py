@@ -110,6 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         from .scenario import available_scenarios, load_scenario, sensing_variants
 
         names = available_scenarios() if args.scenarios == ["all"] else args.scenarios
+        from . import entrainment_runner  # The entrainment scenarios have their own runner
 
         overrides = parse_sets(args.set)
         scenarios = []
@@ -118,11 +119,14 @@ def main(argv: list[str] | None = None) -> int:
             sc = sc.shortened() if args.short else sc
             # The sensing variants model the simulator's sensors; another plant's are its own, so
             # against it the scenario runs once, scored on what its loadcell measures.
-            scenarios += sensing_variants(sc) if args.plant == "sim" else [dataclasses.replace(sc, sensing=("ideal",))]
+            # An entrainment scenario runs its sensing variants itself (side by side in one table).
+            if entrainment_runner.is_entrainment(sc) or args.plant != "sim":
+                scenarios.append(sc if args.plant == "sim" else dataclasses.replace(sc, sensing=("ideal",)))
+            else:
+                scenarios += sensing_variants(sc)
         for sc in scenarios:
             runner.check_scenario(sc)
         batch = BatchOptions(scheduler=scheduler, workers=args.workers, progress=not args.quiet)
-        from . import entrainment_runner  # The entrainment scenarios have their own runner
 
         special = [sc for sc in scenarios if entrainment_runner.is_entrainment(sc)]
         if args.plant == "external":

@@ -14,6 +14,12 @@ pulses every T0 - d seconds (time-triggered: the pulses do not follow the gait).
   that window's first pulse (stride index and seconds);
 * the locked phase: the circular mean of the pulse phases from entrainment on.
 
+With the sensor model on (the scenario's ``realistic`` sensing variant) a run is scored as hardware
+would score it: the heel strikes are those of the gait-phase estimator (``core.phase_estimator``,
+its defaults, the node's numbers) run on the measured ankle angle and velocity the controller saw
+(quantized, filtered), not the oscillator's; the true-phase verdict is kept beside it
+(``extra``: ``entrained_truth``, ``locked_phase_truth``).
+
 Pure numpy; runs go through ``jlo_controller.core.simulate``-equivalent compiled closed loop
 (``run_closed_loop`` with the controller's law), the same kernel as the ROS plant node.
 """
@@ -28,7 +34,7 @@ from typing import Any
 import numpy as np
 from jlo_model.params import PlantParams, load_plant_params
 from jlo_sim.core import kernel as K
-from jlo_sim.core.closed_loop import run_closed_loop_heel_strikes
+from jlo_sim.core.closed_loop import run_closed_loop, run_closed_loop_heel_strikes
 from jlo_sim.core.plant import Plant
 
 from jlo_controller.core import Controller, Reference, make_reference, references_for
@@ -39,6 +45,8 @@ from .scenario import ControllerSpec, EntrainmentSpec, Scenario
 
 # Recorded columns of an entrainment run: enough to find heel strikes (small for populations).
 COLUMNS = (K.Y_STRIDE, K.Y_HEEL_STRIKE)
+# ... and with the sensor model on, what the phase estimator needs (the measured ankle).
+ESTIMATOR_COLUMNS = (K.Y_STRIDE, K.Y_HEEL_STRIKE, K.Y_THETA_E, K.Y_DTHETA_E)
 
 
 @dataclass
@@ -87,6 +95,19 @@ def heel_strikes(stride: np.ndarray, heel_strike_s: np.ndarray) -> np.ndarray:
     change; the first entry is the stride the run starts in, virtual when it started mid-stride)."""
     change = np.nonzero(np.diff(stride))[0] + 1
     return np.r_[heel_strike_s[0], heel_strike_s[change]]
+
+
+def estimated_heel_strikes(t_s: np.ndarray, theta_e: np.ndarray, dtheta_e: np.ndarray) -> np.ndarray:
+    """Heel strikes as the gait-phase estimator sees them (``core.phase_estimator``, its defaults) on
+    the measured ankle angle and velocity: where its stride index advances, the time minus the phase
+    it has grown since (t - phase x period)."""
+    from jlo_controller.core.phase_estimator import estimate_phases
+
+    est = estimate_phases(t_s, theta_e, dtheta_e)
+    stride = est[:, 1]
+    ok = np.isfinite(stride[1:]) & np.isfinite(stride[:-1]) & (stride[1:] > stride[:-1])
+    k = np.flatnonzero(ok) + 1
+    return t_s[k] - est[k, 0] * est[k, 2]
 
 
 def pulse_onsets(reference: Reference, t_end_s: float) -> np.ndarray:
@@ -223,22 +244,38 @@ def run_prepared(scenario: Scenario, spec: ControllerSpec, prep: Prepared, keep_
     ctrl.reset(plant.y[:K.N_MEAS].copy())
     if not ctrl.compiled:
         raise RunError(f"controller '{spec.label}' has no compiled law; entrainment runs need one")
-    # Only the heel strikes are recorded (what heel_strikes() takes from a full Y_STRIDE /
-    # Y_HEEL_STRIKE record; the same numbers, tests/test_closed_loop_runners.py).
-    strikes, fault = run_closed_loop_heel_strikes(plant, ctrl.law, ctrl.params_array, ctrl.state, prep.references)
-    if fault is not None:
-        raise RunError(f"controller '{spec.label}' gave a NaN/inf command at cycle {fault}")
     n = prep.references.shape[0]
-    onsets, phases, idx = pulse_phases(pulse_onsets(prep.reference, n * pp.control_period_ns * 1e-9), strikes)
+    all_onsets = pulse_onsets(prep.reference, n * pp.control_period_ns * 1e-9)
     tp = prep.reference.params.pulses.period_s
+    extra: dict[str, Any] = {}
+    if pp.sensors.enabled:
+        res = run_closed_loop(plant, ctrl.law, ctrl.params_array, ctrl.state, prep.references,
+                              columns=ESTIMATOR_COLUMNS)
+        if res.fault_cycle is not None:
+            raise RunError(f"controller '{spec.label}' gave a NaN/inf command at cycle {res.fault_cycle}")
+        truth_strikes = heel_strikes(res.column(K.Y_STRIDE), res.column(K.Y_HEEL_STRIKE))
+        truth = score(EntrainmentRun(spec.label, prep.detuning_ms, prep.initial_phase, pp.gait.stride_period_s, tp,
+                                     truth_strikes, *pulse_phases(all_onsets, truth_strikes)), scenario.entrainment)
+        strikes = estimated_heel_strikes(res.t_s, res.column(K.Y_THETA_E), res.column(K.Y_DTHETA_E))
+        extra = {"phase_source": "estimate", "entrained_truth": bool(truth.entrained),
+                 "entrained_at_stride_truth": int(truth.entrained_at_stride),
+                 "locked_phase_truth": _num(truth.locked_phase)}
+    else:
+        # Only the heel strikes are recorded (what heel_strikes() takes from a full Y_STRIDE /
+        # Y_HEEL_STRIKE record; the same numbers, tests/test_closed_loop_runners.py).
+        strikes, fault = run_closed_loop_heel_strikes(plant, ctrl.law, ctrl.params_array, ctrl.state,
+                                                      prep.references)
+        if fault is not None:
+            raise RunError(f"controller '{spec.label}' gave a NaN/inf command at cycle {fault}")
+    onsets, phases, idx = pulse_phases(all_onsets, strikes)
     run = EntrainmentRun(spec.label, prep.detuning_ms, prep.initial_phase, pp.gait.stride_period_s, tp, strikes,
-                         onsets, phases, idx)
+                         onsets, phases, idx, extra=extra)
     score(run, scenario.entrainment)
     if not keep_series:
         periods = np.diff(strikes)
         run = dataclasses.replace(run, heel_strikes_s=strikes[:0], pulse_onsets_s=onsets[:0],
                                   pulse_phases=phases[:0], pulse_strides=idx[:0],
-                                  extra={"strides_run": int(periods.size),
+                                  extra={**run.extra, "strides_run": int(periods.size),
                                          "mean_period_last_50_s": _num(float(np.mean(periods[-50:])))})
     return run
 

@@ -74,6 +74,37 @@ def runs_markdown(scenario: Scenario, runs: Sequence[EntrainmentRun]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def sensing_markdown(scenario: Scenario, ideal: Sequence[EntrainmentRun], realistic: Sequence[EntrainmentRun]) -> str:
+    """Ideal and realistic rows side by side per (controller, detuning): entrained runs, strides to
+    entrain, locked phase. Realistic = the sensor model on (jlo_sim/config/sensors_realistic.yaml),
+    scored on the heel strikes of the phase estimator run on the measured ankle, as hardware would."""
+    from .scenario import REALISTIC_SUFFIX
+
+    def cells(sel: Sequence[EntrainmentRun]) -> str:
+        ent = [r for r in sel if r.entrained]
+        st = [r.entrained_at_stride for r in ent]
+        ph = [r.locked_phase for r in ent]
+        return (f"{len(ent)}/{len(sel)} | {f'{min(st)}-{max(st)}' if st else '-'} | "
+                f"{f'{min(ph):.3f}-{max(ph):.3f}' if ph else '-'}")
+
+    lines = [f"### {scenario.title}: ideal and realistic ({scenario.name}, {scenario.name}_realistic)", "",
+             "Ideal = exact sensors, scored on the wearer's true heel strikes; realistic = the sensors of "
+             "jlo_sim/config/sensors_realistic.yaml (loadcell noise, quantized encoders, velocities as reported), "
+             "scored on the heel strikes of the phase estimator (its defaults) run on the measured ankle, as "
+             "hardware would score it. Per cell: runs entrained / runs, strides to entrain (min-max), locked "
+             "phase (min-max).", "",
+             "| controller | d [ms] | ideal: entrained | ideal: strides | ideal: locked phase | realistic: entrained "
+             "| realistic: strides | realistic: locked phase | realistic, true phase: entrained |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for c in scenario.controllers:
+        for d in scenario.entrainment.detunings_ms:
+            a = [r for r in ideal if r.label == c.label and r.detuning_ms == d]
+            b = [r for r in realistic if r.label == c.label + REALISTIC_SUFFIX and r.detuning_ms == d]
+            truth = sum(1 for r in b if r.extra.get("entrained_truth"))
+            lines.append(f"| {c.label} | {d:g} | {cells(a)} | {cells(b)} | {truth}/{len(b)} |")
+    return "\n".join(lines) + "\n"
+
+
 def write_runs(scenario: Scenario, runs: Sequence[EntrainmentRun], out_dir: Path,
                ros_check: dict[str, Any] | None = None) -> tuple[Path, str]:
     """All files of an ``entrainment`` scenario; returns (folder, Markdown table)."""

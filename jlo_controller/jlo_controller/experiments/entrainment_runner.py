@@ -16,7 +16,7 @@ from typing import Any
 from . import entrainment, entrainment_report, population
 from .errors import AgreementError
 from .offline import BatchOptions
-from .scenario import Scenario
+from .scenario import Scenario, is_realistic, sensing_variants
 
 Progress = Callable[[str], None]
 
@@ -28,20 +28,38 @@ def is_entrainment(scenario: Scenario) -> bool:
 def run(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Progress, timeout_s: float = 60.0,
         batch: BatchOptions | None = None) -> str:
     """Run one entrainment scenario, write its files; returns its Markdown table. Raises
-    ``AgreementError`` when the ROS check disagrees with the offline core."""
+    ``AgreementError`` when the ROS check disagrees with the offline core. With ``sensing: [ideal,
+    realistic]`` each variant writes its own folder (``<name>``, ``<name>_realistic``: the sensor
+    model on, scored on the estimated phase) and the table puts the two side by side; the ROS check
+    runs the ideal one."""
     if scenario.entrainment.population.subjects > 0:
-        t0 = time.monotonic()
-        rows = population.run_population(scenario, progress, batch)
-        wall = time.monotonic() - t0
-        basin = population.aggregate(rows, scenario)
-        po = scenario.entrainment.population
-        b = batch if batch is not None else BatchOptions()
-        where = b.scheduler or ("in-process" if b.workers == 0 else f"LocalCluster, {b.workers or 'all'} workers")
-        info = {"wall_s": wall, "runs": len(rows), "subjects_per_s": po.subjects / wall if wall > 0 else None,
-                "computed_on": where, "strides": scenario.entrainment.strides}
-        folder, md = entrainment_report.write_population(scenario, rows, basin, out_dir, info)
-        progress(f"[population] {scenario.name}: {len(rows)} runs in {wall:.1f} s; results in {folder}")
-        return md
+        return _population(scenario, out_dir, progress, batch)
+    variants = sensing_variants(scenario)
+    done = [_runs(v, out_dir, ros=ros and not is_realistic(v), progress=progress, timeout_s=timeout_s)
+            for v in variants]
+    md = "\n".join(m for _, m in done)
+    if len(done) == 2:
+        md = entrainment_report.sensing_markdown(scenario, done[0][0], done[1][0]) + "\n" + md
+    return md
+
+
+def _population(scenario: Scenario, out_dir: Path, progress: Progress, batch: BatchOptions | None) -> str:
+    t0 = time.monotonic()
+    rows = population.run_population(scenario, progress, batch)
+    wall = time.monotonic() - t0
+    basin = population.aggregate(rows, scenario)
+    po = scenario.entrainment.population
+    b = batch if batch is not None else BatchOptions()
+    where = b.scheduler or ("in-process" if b.workers == 0 else f"LocalCluster, {b.workers or 'all'} workers")
+    info = {"wall_s": wall, "runs": len(rows), "subjects_per_s": po.subjects / wall if wall > 0 else None,
+            "computed_on": where, "strides": scenario.entrainment.strides}
+    folder, md = entrainment_report.write_population(scenario, rows, basin, out_dir, info)
+    progress(f"[population] {scenario.name}: {len(rows)} runs in {wall:.1f} s; results in {folder}")
+    return md
+
+
+def _runs(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Progress,
+          timeout_s: float) -> tuple[list[entrainment.EntrainmentRun], str]:
     runs = entrainment.run_entrainment(scenario, progress)
     check: dict[str, Any] | None = None
     if ros and scenario.ros:
@@ -60,4 +78,4 @@ def run(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Progress, tim
                                                                                                  ["no ROS run"]))
     folder, md = entrainment_report.write_runs(scenario, runs, out_dir, check)
     progress(f"[entrainment] {scenario.name}: {len(runs)} runs; results in {folder}")
-    return md
+    return runs, md

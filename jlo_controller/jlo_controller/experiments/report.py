@@ -69,6 +69,7 @@ class ScenarioResult:
     bags: dict[str, str] = field(default_factory=dict)
     plots: list[str] = field(default_factory=list)
     sensitivity: Any = None  # sensitivity.SensitivityResult
+    tuning: Any = None  # tuning.TuningResult
     floors: Any = None  # experiments.floors.Floors when the scenario asks for them
     notes: list[str] = field(default_factory=list)  # said under the table (a run on an external plant)
 
@@ -125,6 +126,10 @@ def markdown(results: Sequence[ScenarioResult]) -> str:
             from .sensitivity import markdown as sensitivity_markdown
 
             extra.append(sensitivity_markdown(r.sensitivity))
+        if r.tuning is not None:
+            from .tuning import markdown as tuning_markdown
+
+            extra.append(tuning_markdown(r.tuning))
         for label, ag in r.agreement.items():
             extra.append(f"- {r.scenario.name} / {label}: {ag.summary()}")
         extra.extend(f"- {note}" for note in r.notes)
@@ -222,6 +227,10 @@ def to_json(results: Sequence[ScenarioResult]) -> dict[str, Any]:
             from .sensitivity import as_json
 
             out["scenarios"][-1]["sensitivity"] = as_json(r.sensitivity)
+        if r.tuning is not None:
+            from .tuning import as_json as tuning_json
+
+            out["scenarios"][-1]["tuning"] = tuning_json(r.tuning)
     return out
 
 

@@ -108,6 +108,12 @@ def _offline_parts(result: ScenarioResult, scenario: Scenario, progress: Progres
         t3 = time.monotonic()
         result.sensitivity = run_sensitivity(scenario, progress, batch)
         wall["sensitivity_s"] = time.monotonic() - t3
+    if scenario.tuning.enabled:
+        from .tuning import run_tuning
+
+        t4 = time.monotonic()
+        result.tuning = run_tuning(scenario, progress, batch)
+        wall["tuning_s"] = time.monotonic() - t4
     return result
 
 
@@ -129,6 +135,11 @@ def write_outputs(results: Sequence[ScenarioResult], out_dir: Path, progress: Pr
                 break
         for p in write_plots(r, out_dir, pp, kp):
             progress(f"[plot] {p}")
+    for r in results:
+        if r.tuning is not None:
+            from .tuning import write_choice
+
+            progress(f"[tuning] the choices: {write_choice(r.tuning, out_dir)}")
     md, js = write_tables(results, out_dir)
     progress(f"[table] {md}, {js}")
     return markdown(results)

@@ -141,12 +141,69 @@ class SensitivitySpec:
                                                  choices=("desired", "measured", "larger"),
                                                  doc="FL's linearization_point levels ('desired' = Eq. 5.6)")
     match_tolerance_rel: float = param(0.1, lo=0.0, lo_open=True, doc="'matches' = within this share of the thesis")
+    # Model error: the plant and the controllers' model no longer equal (tornado: one factor at a time;
+    # the full grid keeps the models equal to the plant)
+    model_load_ratio_scale: tuple[float, ...] = param((0.8, 1.0, 1.2), lo=0.1, hi=3.0,
+                                                      doc="the controllers' wearer model: load transmission ratio "
+                                                          "x this against the plant's")
+    drive_omega_scale: tuple[float, ...] = param((0.9, 1.0, 1.1), lo=0.1, hi=3.0,
+                                                 doc="the plant's omega_n of Eq. 3.4 x this against the identified "
+                                                     "value")
+    drive_zeta_scale: tuple[float, ...] = param((0.9, 1.0, 1.1), lo=0.1, hi=3.0,
+                                                doc="the plant's zeta of Eq. 3.4 x this")
+    acceleration_limit_scale: tuple[float, ...] = param((21429.0 / 24678.0, 1.0), lo=0.1, hi=1.0,
+                                                        doc="the plant's acceleration limit x this (Sec. 3.3: 21429 "
+                                                            "expected, 24678 measured)")
+    model_error_sets: int = param(3, lo=0, hi=100, doc="the closest sets of the grid rerun under model error")
+    model_error_draws: int = param(8, lo=0, hi=10000,
+                                   doc="seeded draws of model error per set (the robustness sweep's wearer-model, "
+                                       "drive and acceleration-limit ranges of 'sweep')")
+    model_error_seed: int = param(20240, lo=0, doc="seed of those draws")
 
     def shortened(self) -> SensitivitySpec:
         """``--short``: a smoke run of two sets (the first two edges, the first level of the rest)."""
         first = {f: tuple(getattr(self, f))[:1] for f in ("baseline_nm", "moment_arm_m", "transmission_ratio",
                                                            "acceleration_limit_mode", "linearization_point")}
-        return dataclasses.replace(self, edge_s=tuple(self.edge_s)[:2], **first)
+        model = {f: (1.0, max(getattr(self, f), key=lambda v: abs(v - 1.0)))
+                 for f in ("model_load_ratio_scale", "acceleration_limit_scale")}
+        return dataclasses.replace(self, edge_s=tuple(self.edge_s)[:2], drive_omega_scale=(1.0,),
+                                   drive_zeta_scale=(1.0,), model_error_sets=min(self.model_error_sets, 1),
+                                   model_error_draws=min(self.model_error_draws, 2), **first, **model)
+
+
+@dataclass(frozen=True)
+class TuningGroup:
+    """One tuned controller of ``tuning``: a controller of the (training) scenario and its grid."""
+
+    label: str = param("", doc="label of a controller of the training scenario")
+    score_label: str = param("", doc="its label in the score scenario ('' = the same)")
+    grid: dict[str, Any] = field(default_factory=dict)  # dotted parameter name -> list of values
+
+    def validate(self) -> None:
+        if not self.label:
+            raise ParameterError("parameter 'tuning.groups[].label' = '' must name a controller")
+        if not isinstance(self.grid, Mapping) or not self.grid:
+            raise ParameterError(f"parameter 'tuning.groups[{self.label}].grid' = {self.grid!r} must map parameter "
+                                 "names to lists of values")
+        for name, values in self.grid.items():
+            if not isinstance(values, (list, tuple)) or not values:
+                raise ParameterError(f"parameter 'tuning.groups[{self.label}].grid.{name}' = {values!r} must be a "
+                                     "non-empty list")
+
+
+@dataclass(frozen=True)
+class TuningSpec:
+    """Out-of-sample tuning (experiments/tuning.py): the scenario itself is the training scenario;
+    every group's candidates are chosen on it and scored on ``score_scenario``."""
+
+    enabled: bool = param(False, doc="run the tuning search (offline only)")
+    score_scenario: str = param("pulse_limit", doc="the scenario the choices are scored on (the default one)")
+    score_duration_s: float = param(0.0, lo=0.0, doc="its duration [s] (0 = the score scenario's own)")
+    samples: int = param(0, lo=0, hi=100000, doc="candidates drawn from each grid (0 = the whole grid)")
+    seed: int = param(0, lo=0, hi=2**53 - 1, doc="seed of the draws (group i draws with seed + i)")
+    sensing: tuple[str, ...] = param(("ideal", "realistic"), choices=SENSING,
+                                     doc="sensing variants of the training scenario the objective averages over")
+    groups: tuple[TuningGroup, ...] = param(())
 
 
 @dataclass(frozen=True)
@@ -220,6 +277,7 @@ class Scenario:
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
     sweep: SweepSpec = field(default_factory=SweepSpec)
     sensitivity: SensitivitySpec = field(default_factory=SensitivitySpec)
+    tuning: TuningSpec = field(default_factory=TuningSpec)
     ros: bool = param(True, doc="also run through the ROS node graph (false: offline core only, e.g. sweeps)")
     compose_reference: bool = param(True, doc="ROS runs: the reference node runs in the first controller's process "
                                               "(`controller <kind> --with-reference`), one lock-step process fewer "
@@ -274,6 +332,10 @@ class Scenario:
         if not self.sensing or len(set(self.sensing)) != len(self.sensing):
             raise ParameterError(f"parameter 'sensing' = {list(self.sensing)} must list 'ideal' and/or 'realistic' "
                                  "once each")
+        for g in self.tuning.groups if self.tuning.enabled else ():
+            if g.label not in labels:
+                raise ParameterError(f"parameter 'tuning.groups[].label' = {g.label!r} is not one of the controllers "
+                                     f"{labels}")
         # The plant overrides are validated now, with the plant's own loader, so a typo in a scenario
         # fails on load and not minutes into a run.
         try:
@@ -300,7 +362,10 @@ class Scenario:
         en = self.entrainment
         en = dataclasses.replace(en, strides=min(en.strides, en.short_strides), population=dataclasses.replace(
             en.population, subjects=min(en.population.subjects, en.population.short_subjects)))
-        return dataclasses.replace(self, duration_s=d, switch=sw,
+        tu = self.tuning
+        if tu.enabled:  # a smoke run: the first two candidates of each group, the score scenario as short
+            tu = dataclasses.replace(tu, samples=1, score_duration_s=d)
+        return dataclasses.replace(self, duration_s=d, switch=sw, tuning=tu,
                                    sweep=dataclasses.replace(self.sweep, runs=min(self.sweep.runs,
                                                                                   self.sweep.short_runs)),
                                    sensitivity=self.sensitivity.shortened(),
@@ -340,7 +405,8 @@ def sensing_variants(scenario: Scenario) -> list[Scenario]:
         out.append(dataclasses.replace(scenario, name=f"{scenario.name}_realistic", sensing=("realistic",),
                                        plant=merge(merge(dict(scenario.plant), realistic_sensor_overrides()),
                                                    dict(scenario.realistic_plant)),
-                                       controllers=ctrls, switch=sw, thesis={}))
+                                       controllers=ctrls, switch=sw, thesis={},
+                                       tuning=dataclasses.replace(scenario.tuning, enabled=False)))
     return out
 
 

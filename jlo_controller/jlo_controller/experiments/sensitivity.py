@@ -12,11 +12,17 @@ base scenarios (``pulses``, ``step_disturbance``) offline for each set:
 * the reading of the acceleration limit (``motor.acceleration_limit_mode``, Eq. 3.11),
 * FL's linearization point, including the thesis-exact ``desired`` (Eq. 5.6 as printed).
 
-The controllers' models follow the plant (no model error): in the thesis the simulated plant and
-the controller share every one of these numbers. Two products: a tornado (one factor at a time
-from our defaults, the range each number moves) and the sets of a full grid that come closest to
-all five numbers at once (distance: RMS over the five of ln(ours / thesis)). Nothing here changes a
-default: a set that matches is a hypothesis about the thesis's set-up, not a measurement.
+In the grid the controllers' models follow the plant (no model error): in the thesis the simulated
+plant and the controller share every one of these numbers. Model error -- which hardware always has
+-- enters twice: as factors of the tornado (the controllers' wearer model, the load transmission
+ratio, x 0.8 / 1.2 against the plant's; the plant's drive, omega_n and zeta of Eq. 3.4, x 0.9 / 1.1
+against the identified values; the plant's acceleration limit at Sec. 3.3's 21429 instead of the
+measured 24678 rad/s^2), and as seeded draws from the robustness sweep's ranges (the wearer model's
+ratio and validity bound, the drive, the acceleration limit) under which the grid's closest sets are
+rerun, every draw named in the results. Products: a tornado (one factor at a time from our defaults,
+the range each number moves), the sets of a full grid that come closest to all five numbers at once
+(distance: RMS over the five of ln(ours / thesis)), and those sets under model error. Nothing here
+changes a default: a set that matches is a hypothesis about the thesis's set-up, not a measurement.
 """
 
 from __future__ import annotations
@@ -41,8 +47,14 @@ from .scenario import Scenario, load_scenario
 
 Progress = Callable[[str], None]
 
-FACTORS = ("edge_s", "baseline_nm", "moment_arm_m", "transmission_ratio", "acceleration_limit_mode",
-           "linearization_point")
+UNKNOWNS = ("edge_s", "baseline_nm", "moment_arm_m", "transmission_ratio", "acceleration_limit_mode",
+            "linearization_point")  # the grid's factors
+MODEL_ERRORS = ("model_load_ratio_scale", "drive_omega_scale", "drive_zeta_scale", "acceleration_limit_scale")
+FACTORS = UNKNOWNS + MODEL_ERRORS  # the tornado's
+# A draw of model error (run_sensitivity's closest sets): the tornado's model errors and the wearer
+# model's validity bound.
+DRAWN = ("model_load_ratio_scale", "model_load_bound_scale", "drive_omega_scale", "drive_zeta_scale",
+         "acceleration_limit_scale")
 FACTOR_TITLES = {
     "edge_s": "pulse edge [ms]",
     "baseline_nm": "baseline torque [Nm]",
@@ -50,6 +62,11 @@ FACTOR_TITLES = {
     "transmission_ratio": "load transmission ratio",
     "acceleration_limit_mode": "acceleration-limit reading",
     "linearization_point": "FL linearization point",
+    "model_load_ratio_scale": "model error: wearer model's load ratio / plant's",
+    "model_load_bound_scale": "model error: wearer model's validity bound / plant's",
+    "drive_omega_scale": "model error: plant's omega_n / identified",
+    "drive_zeta_scale": "model error: plant's zeta / identified",
+    "acceleration_limit_scale": "model error: plant's acceleration limit / measured",
 }
 
 
@@ -110,6 +127,7 @@ def nominal_levels(scenario: Scenario) -> dict[str, Any]:
         "transmission_ratio": pp.load.transmission_ratio,
         "acceleration_limit_mode": pp.motor.acceleration_limit_mode,
         "linearization_point": FeedbackLinearizingParams().linearization_point,
+        **{f: 1.0 for f in MODEL_ERRORS},
     }
 
 
@@ -127,7 +145,18 @@ def overrides(levels: Mapping[str, Any], base_plant: PlantParams) -> tuple[dict[
     ref_pulses = {"offset_nm": float(levels["baseline_nm"]), "pulses": {"rise_time_s": edge, "fall_time_s": edge}}
     ref_step = {"offset_nm": float(levels["baseline_nm"])}
     pp = load_plant_params(_merge(to_dict(base_plant), plant))
-    fl = {"linearization_point": str(levels["linearization_point"]), "model": to_dict(ModelParams.from_plant(pp))}
+    model = to_dict(ModelParams.from_plant(pp))  # the model of the set's plant, before any model error
+    ratio, bound = float(levels.get("model_load_ratio_scale", 1.0)), float(levels.get("model_load_bound_scale", 1.0))
+    if ratio != 1.0 or bound != 1.0:
+        model["load"] = {**model["load"], "transmission_ratio": pp.load.transmission_ratio * ratio,
+                         "deflection_limit_m": pp.load.deflection_limit_m * bound}
+    drive = tuple(float(levels.get(f, 1.0)) for f in ("drive_omega_scale", "drive_zeta_scale",
+                                                      "acceleration_limit_scale"))
+    if drive != (1.0, 1.0, 1.0):  # the plant's drive and limit against what the controllers were given
+        from .offline import perturbed_plant
+
+        plant = _merge(plant, perturbed_plant(pp, *drive))
+    fl = {"linearization_point": str(levels["linearization_point"]), "model": model}
     return plant, ref_pulses, ref_step, fl
 
 
@@ -153,15 +182,19 @@ def run_task(task: tuple[str, float, str, str, dict[str, Any], dict[str, Any], d
     return float(score(tr, sc).scalars[metric])
 
 
+MODEL_ONLY = ("linearization_point", "model_load_ratio_scale", "model_load_bound_scale")  # FL's own
+
+
 def relevant(t: Target) -> list[str]:
-    """The factors a run depends on: no edge for the step, no linearization point without FL."""
-    return [f for f in FACTORS if not (f == "edge_s" and t.metric != "rmse_nm")
-            and not (f == "linearization_point" and t.kind != "feedback_linearizing")]
+    """The factors a run depends on: no edge for the step, no linearization point or wearer model
+    without FL."""
+    return [f for f in FACTORS + ("model_load_bound_scale",) if not (f == "edge_s" and t.metric != "rmse_nm")
+            and not (f in MODEL_ONLY and t.kind != "feedback_linearizing")]
 
 
 def _key(levels: Mapping[str, Any], t: Target) -> tuple[Any, ...]:
     names = relevant(t)
-    return (t.scenario, t.label, t.metric) + tuple((n, levels[n]) for n in names)
+    return (t.scenario, t.label, t.metric) + tuple((n, levels.get(n, 1.0)) for n in names)
 
 
 @dataclass
@@ -173,6 +206,11 @@ class SensitivityResult:
     grid: list[tuple[dict[str, Any], list[float], float]] = field(default_factory=list)  # levels, values, distance
     tolerance_rel: float = 0.1
     runs: int = 0
+    # the closest sets under model error: {"levels", "values", "distance", "draws": [{"scales", "values",
+    # "distance"}]} per set
+    model_error: list[dict[str, Any]] = field(default_factory=list)
+    model_error_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    model_error_seed: int = 0
 
     def distance(self, values: Sequence[float]) -> float:
         return distance(values, [t.value for t in self.targets])
@@ -206,37 +244,77 @@ def run_sensitivity(scenario: Scenario, progress: Progress = _quiet, batch: Any 
     nominal = nominal_levels(scenario)
     base_plant = load_scenario(spec.pulse_scenario).plant_params()
     levels = {f: tuple(getattr(spec, f)) for f in FACTORS}
-    # The parameter sets: one factor at a time (tornado), then the full grid (closest matches).
+    # The parameter sets: one factor at a time (tornado), then the full grid (closest matches) of the
+    # unknowns with the models equal to the plant.
     sets: list[dict[str, Any]] = [dict(nominal)]
     for f in FACTORS:
         for v in levels[f]:
             sets.append({**nominal, f: v})
-    grid_sets = [dict(zip(FACTORS, combo, strict=True)) for combo in itertools.product(*(levels[f] for f in FACTORS))]
-    tasks: dict[tuple[Any, ...], tuple[Any, ...]] = {}
-    for s in sets + grid_sets:
-        plant, ref_p, ref_s, fl = overrides(s, base_plant)
-        for t in tg:
-            key = _key(s, t)
-            if key not in tasks:
-                ctrl = fl if t.kind == "feedback_linearizing" else {}
-                ref = ref_p if t.metric == "rmse_nm" else ref_s
-                tasks[key] = (t.scenario, scenario.duration_s, t.label, t.metric, plant, ref, ctrl)
-    keys = list(tasks)
-    progress(f"[sensitivity] {scenario.name}: {len(grid_sets)} sets in the grid, {len(keys)} distinct runs")
-    values = map_tasks(run_task, [tasks[k] for k in keys], scheduler=opts.scheduler, workers=opts.workers,
-                       progress=opts.progress, label=f"sensitivity {scenario.name}")
-    by_key = dict(zip(keys, values, strict=True))
+    grid_sets = [{**nominal, **dict(zip(UNKNOWNS, combo, strict=True))}
+                 for combo in itertools.product(*(levels[f] for f in UNKNOWNS))]
+    by_key: dict[tuple[Any, ...], float] = {}
+
+    def compute(all_sets: Sequence[Mapping[str, Any]], what: str) -> None:
+        tasks: dict[tuple[Any, ...], tuple[Any, ...]] = {}
+        for s in all_sets:
+            plant, ref_p, ref_s, fl = overrides(s, base_plant)
+            for t in tg:
+                key = _key(s, t)
+                if key not in tasks and key not in by_key:
+                    ctrl = fl if t.kind == "feedback_linearizing" else {}
+                    ref = ref_p if t.metric == "rmse_nm" else ref_s
+                    tasks[key] = (t.scenario, scenario.duration_s, t.label, t.metric, plant, ref, ctrl)
+        keys = list(tasks)
+        progress(f"[sensitivity] {scenario.name}: {what}, {len(keys)} distinct runs")
+        values = map_tasks(run_task, [tasks[k] for k in keys], scheduler=opts.scheduler, workers=opts.workers,
+                           progress=opts.progress, label=f"sensitivity {scenario.name}")
+        by_key.update(zip(keys, values, strict=True))
 
     def vals(s: Mapping[str, Any]) -> list[float]:
         return [float(by_key[_key(s, t)]) for t in tg]
 
+    compute(sets + grid_sets, f"{len(grid_sets)} sets in the grid, {len(sets)} in the tornado")
     tornado = {f: [(v, vals({**nominal, f: v})) for v in levels[f]] for f in FACTORS}
-    res = SensitivityResult(tg, nominal, vals(nominal), tornado, tolerance_rel=spec.match_tolerance_rel,
-                            runs=len(keys))
+    res = SensitivityResult(tg, nominal, vals(nominal), tornado, tolerance_rel=spec.match_tolerance_rel)
     for s in grid_sets:
         v = vals(s)
         res.grid.append((s, v, res.distance(v)))
+    # The closest sets again, under seeded draws of model error (every draw named in the result).
+    draws = model_error_draws(scenario)
+    res.model_error_ranges = model_error_ranges(scenario)
+    res.model_error_seed = spec.model_error_seed
+    closest = [row for row in res.ranked()[:spec.model_error_sets]]
+    drawn_sets = [{**s, **d} for s, _, _ in closest for d in draws]
+    if drawn_sets:
+        compute(drawn_sets, f"the {len(closest)} closest sets under {len(draws)} draws of model error")
+    for s, v, dist in closest:
+        rows = []
+        for d in draws:
+            dv = vals({**s, **d})
+            rows.append({"scales": dict(d), "values": dv, "distance": res.distance(dv)})
+        res.model_error.append({"levels": dict(s), "values": v, "distance": dist, "draws": rows})
+    res.runs = len(by_key)
     return res
+
+
+def model_error_ranges(scenario: Scenario) -> dict[str, tuple[float, float]]:
+    """The ranges of :data:`DRAWN`: the robustness sweep's (``scenario.sweep``: wearer model, drive,
+    acceleration limit)."""
+    sw = scenario.sweep
+    return {"model_load_ratio_scale": (1 - sw.load_ratio_rel, 1 + sw.load_ratio_rel),
+            "model_load_bound_scale": (1 - sw.load_bound_rel, 1 + sw.load_bound_rel),
+            "drive_omega_scale": (1 - sw.drive_omega_rel, 1 + sw.drive_omega_rel),
+            "drive_zeta_scale": (1 - sw.drive_zeta_rel, 1 + sw.drive_zeta_rel),
+            "acceleration_limit_scale": (sw.acceleration_limit_min_scale, 1.0)}
+
+
+def model_error_draws(scenario: Scenario) -> list[dict[str, float]]:
+    """``model_error_draws`` draws of :data:`DRAWN`, uniform and independent, from ``model_error_seed``."""
+    spec = scenario.sensitivity
+    rng = np.random.default_rng(spec.model_error_seed)
+    ranges = model_error_ranges(scenario)
+    cols = {f: rng.uniform(*ranges[f], spec.model_error_draws) for f in DRAWN}
+    return [{f: round(float(cols[f][i]), 6) for f in DRAWN} for i in range(spec.model_error_draws)]
 
 
 # ---- report ---------------------------------------------------------------------------------------
@@ -251,8 +329,8 @@ def _lvl(f: str, v: Any) -> str:
 def markdown(res: SensitivityResult, top: int = 10) -> str:
     names = [t.name for t in res.targets]
     head = "| " + " | ".join(names) + " |"
-    out = ["Sensitivity to the unknowns (offline; the controllers' models follow the plant). "
-           "One factor at a time from our defaults "
+    out = ["Sensitivity to the unknowns (offline; the controllers' models follow the plant except in the rows "
+           "'model error'). One factor at a time from our defaults "
            f"({', '.join(f'{FACTOR_TITLES[f]} {_lvl(f, res.nominal[f])}' for f in FACTORS)}):", "",
            "| factor | level " + head + " distance |", "|---|---|" + "---|" * (len(names) + 1),
            "| thesis | - | " + " | ".join(f"{t.value:.4f}" for t in res.targets) + " | 0 |"]
@@ -261,13 +339,15 @@ def markdown(res: SensitivityResult, top: int = 10) -> str:
             cells = " | ".join(f"{x:.4f}" for x in values)
             out.append(f"| {FACTOR_TITLES[f]} | {_lvl(f, v)} | {cells} | {res.distance(values):.3f} |")
     ranked = res.ranked()
-    out += ["", f"Closest of the {len(res.grid)} sets of the full grid ({res.runs} distinct runs) to all five "
-            "numbers (distance = RMS of ln(ours / thesis)):", "",
-            "| " + " | ".join(FACTOR_TITLES[f] for f in FACTORS) + " " + head + " distance |",
-            "|" + "---|" * (len(FACTORS) + len(names) + 1)]
+    out += ["", f"Closest of the {len(res.grid)} sets of the full grid ({res.runs} distinct runs in the study; "
+            "no model error) to all five numbers (distance = RMS of ln(ours / thesis)):", "",
+            "| " + " | ".join(FACTOR_TITLES[f] for f in UNKNOWNS) + " " + head + " distance |",
+            "|" + "---|" * (len(UNKNOWNS) + len(names) + 1)]
     for s, values, d in ranked[:top]:
-        out.append("| " + " | ".join(_lvl(f, s[f]) for f in FACTORS) + " | "
+        out.append("| " + " | ".join(_lvl(f, s[f]) for f in UNKNOWNS) + " | "
                    + " | ".join(f"{x:.4f}" for x in values) + f" | {d:.3f} |")
+    if res.model_error:
+        out += ["", model_error_markdown(res)]
     n_match = res.matching_all
     best = ranked[0] if ranked else None
     out += [""]
@@ -280,8 +360,34 @@ def markdown(res: SensitivityResult, top: int = 10) -> str:
         s, values, _ = min(res.grid, key=lambda row, i=i: abs(math.log(row[1][i] / res.targets[i].value))
                            if row[1][i] > 0 else math.inf)
         out.append(f"- {t.name} (thesis {t.value:.4f}): best {values[i]:.4f} at "
-                   + ", ".join(f"{FACTOR_TITLES[f]} {_lvl(f, s[f])}" for f in relevant(t)))
+                   + ", ".join(f"{FACTOR_TITLES[f]} {_lvl(f, s[f])}" for f in relevant(t) if f in UNKNOWNS))
     out.append("\nNone of these sets becomes a default: matching numbers is not evidence of the set-up.")
+    return "\n".join(out)
+
+
+def model_error_markdown(res: SensitivityResult) -> str:
+    rng = ", ".join(f"{FACTOR_TITLES[f].removeprefix('model error: ')} x U[{lo:.3f}, {hi:.3f}]"
+                    for f, (lo, hi) in res.model_error_ranges.items())
+    n = len(res.model_error[0]["draws"])
+    out = [f"The closest sets under model error: {n} seeded draws (seed {res.model_error_seed}; {rng}), the same "
+           "draws for every set:", "",
+           "| set (" + ", ".join(FACTOR_TITLES[f] for f in UNKNOWNS) + ") | distance, no model error | median "
+           "distance under the draws | worst | " + " | ".join(f"{t.name}: median (min-max)" for t in res.targets)
+           + " |", "|" + "---|" * (4 + len(res.targets))]
+    for row in res.model_error:
+        d = np.array([r["distance"] for r in row["draws"]], dtype=float)
+        v = np.array([r["values"] for r in row["draws"]], dtype=float)
+        cells = [f"{np.median(v[:, i]):.4f} ({v[:, i].min():.4f}-{v[:, i].max():.4f})" for i in range(v.shape[1])]
+        out.append("| " + ", ".join(_lvl(f, row["levels"][f]) for f in UNKNOWNS) + f" | {row['distance']:.3f} | "
+                   f"{np.nanmedian(d):.3f} | {np.nanmax(d):.3f} | " + " | ".join(cells) + " |")
+    best = res.model_error[0]
+    out += ["", "Every draw, on the closest set (" + ", ".join(_lvl(f, best["levels"][f]) for f in UNKNOWNS) + "):",
+            "", "| draw | " + " | ".join(FACTOR_TITLES[f].removeprefix("model error: ") for f in DRAWN) + " | "
+            + " | ".join(t.name for t in res.targets) + " | distance |",
+            "|" + "---|" * (2 + len(DRAWN) + len(res.targets))]
+    for i, r in enumerate(best["draws"]):
+        out.append(f"| {i} | " + " | ".join(f"{r['scales'][f]:.4f}" for f in DRAWN) + " | "
+                   + " | ".join(f"{x:.4f}" for x in r["values"]) + f" | {r['distance']:.3f} |")
     return "\n".join(out)
 
 
@@ -298,6 +404,12 @@ def as_json(res: SensitivityResult) -> dict[str, Any]:
         "grid": [{"levels": s, "values": [num(x) for x in v], "distance": num(d)} for s, v, d in res.ranked()],
         "matching_all_within": {"tolerance_rel": res.tolerance_rel, "sets": res.matching_all},
         "runs": res.runs,
+        "model_error": {"seed": res.model_error_seed, "ranges": {k: list(v) for k, v in res.model_error_ranges.items()},
+                        "sets": [{"levels": row["levels"], "values": [num(x) for x in row["values"]],
+                                  "distance": num(row["distance"]),
+                                  "draws": [{"scales": r["scales"], "values": [num(x) for x in r["values"]],
+                                             "distance": num(r["distance"])} for r in row["draws"]]}
+                                 for row in res.model_error]},
     }
 
 

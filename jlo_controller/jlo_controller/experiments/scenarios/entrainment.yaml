@@ -12,6 +12,10 @@ description: >
 duration_s: 300.0          # informative: the run length is entrainment.strides x T0
 short_duration_s: 30.0
 plant: {}                  # the default plant; gait.mode entraining is set by the runner
+# Every run also on the realistic plant (`entrainment_realistic`, labels "... [realistic]"): the sensors of
+# jlo_sim/config/sensors_realistic.yaml, and scored as hardware would be: the heel strikes from the
+# phase estimator on the measured ankle angle, not the wearer's own (the true-phase verdict beside it).
+sensing: [ideal, realistic]
 reference:
   shape: trapezoid_pulses
   pulses:

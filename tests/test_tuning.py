@@ -1,0 +1,54 @@
+"""Out-of-sample tuning (experiments/tuning.py): the choice is made on the training scenario, scored on
+another, reproducibly, and written as parameters the controllers load."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import yaml
+from jlo_controller.core import create
+from jlo_controller.experiments import offline
+from jlo_controller.experiments.scenario import TuningGroup, load_scenario
+from jlo_controller.experiments.tuning import candidates, choice_yaml, markdown, run_task, run_tuning
+
+
+def test_candidates_are_the_defaults_then_a_seeded_draw_of_the_grid() -> None:
+    g = TuningGroup("FL+FF+ILC", grid={"ilc.lead_s": [0.01, 0.02, 0.03], "ilc.learning_gain": [0.2, 0.3]})
+    full = candidates(g, 0, 1)
+    assert full[0] == {} and len(full) == 7 and {"ilc.lead_s": 0.03, "ilc.learning_gain": 0.3} in full
+    a, b, c = candidates(g, 3, 5), candidates(g, 3, 5), candidates(g, 3, 6)
+    assert a == b and len(a) == 4 and a[0] == {} and all(x in full for x in a)
+    assert a != c or candidates(g, 3, 7) != a  # the seed draws
+
+
+def test_a_small_search_chooses_on_training_and_reports_the_in_sample_best() -> None:
+    sc = load_scenario("tuning", {"duration_s": 2.5})
+    train_pulses = sc.reference["pulses"]
+    score = load_scenario(sc.tuning.score_scenario)
+    # The training scenario is another walk than the scored one.
+    assert train_pulses["period_s"] != score.reference["pulses"]["period_s"]
+    assert sc.plant_params().gait.stride_period_s != score.plant_params().gait.stride_period_s
+    assert sc.realistic_plant["sensors"]["seed"] != 1
+    grid = {"ilc.learning_gain": [0.0, 0.5]}
+    sc = dataclasses.replace(sc, tuning=dataclasses.replace(sc.tuning, score_duration_s=2.5, samples=0,
+                                                            groups=(TuningGroup("FL+FF+ILC", grid=grid),)))
+    res = run_tuning(sc, batch=offline.BatchOptions(workers=0, progress=False))
+    (g,) = res.groups
+    assert g.train_variants == ["tuning", "tuning_realistic"]
+    assert g.score_variants == ["pulse_limit", "pulse_limit_realistic"] and res.runs == 3 * 4
+    train = [c.train_objective for c in g.candidates]
+    assert g.chosen is g.candidates[int(np.argmin(train))]
+    assert g.in_sample is g.candidates[int(np.argmin([c.score_objective for c in g.candidates]))]
+    assert g.out_of_sample_ratio >= 1.0
+    assert len(set(train)) == 3  # the overrides act (no learning, the default gain, 0.5)
+    # Reproducible: one run again gives the same number.
+    c = g.candidates[2]
+    assert run_task((dataclasses.replace(sc, sensing=("ideal",)), "FL+FF+ILC", c.overrides)) == c.train[0]
+    # The choice names every searched parameter and loads into the controller.
+    choice = yaml.safe_load(choice_yaml(res))
+    gain = choice["fl_ilc"]["ilc"]["learning_gain"]
+    assert gain == g.chosen.overrides.get("ilc.learning_gain", g.base_params["ilc"]["learning_gain"])
+    assert create("fl_ilc", choice["fl_ilc"]).params.ilc.learning_gain == gain
+    text = markdown(res)
+    assert "scored / in-sample" in text and "FL+FF+ILC" in text
