@@ -124,6 +124,15 @@ def test_cli_short_offline_writes_tables_and_plots(tmp_path) -> None:
     assert len(res["runs"]) == 3 * 2 and {r["detuning_ms"] for r in res["runs"]} == {25.0, 200.0}
     for name in ("runs.csv", "strides.csv", "pulses.csv", "stride_period.png", "pulse_phase.png"):
         assert (out / "entrainment" / name).stat().st_size > 100, name
+    # the realistic rows: the sensor model on, scored on the phase estimator's heel strikes
+    real = json.loads((out / "entrainment_realistic" / "results.json").read_text())
+    assert [r["controller"] for r in real["runs"]] == [r["controller"] + " [realistic]" for r in res["runs"]]
+    assert all(r["phase_source"] == "estimate" and "entrained_truth" in r for r in real["runs"])
+    # periods from the estimated heel strikes of a noisy, quantized ankle: close to, not equal to, the truth
+    ideal_t = [r["mean_period_last_50_s"] for r in res["runs"]]
+    real_t = [r["mean_period_last_50_s"] for r in real["runs"]]
+    assert real_t != ideal_t and np.allclose(real_t, ideal_t, rtol=0.02), (real_t, ideal_t)
+    assert "realistic: entrained" in (out / "entrainment" / "sensing.md").read_text()
     pop = json.loads((out / "entrainment_population" / "results.json").read_text())
     assert len(pop["basin"]) == 3 * 2 and pop["run"]["runs"] == 2 * 2 * 3
     rows = (out / "entrainment_population" / "population.csv").read_text().splitlines()

@@ -39,7 +39,9 @@ def run(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Progress, tim
             for v in variants]
     md = "\n".join(m for _, m in done)
     if len(done) == 2:
-        md = entrainment_report.sensing_markdown(scenario, done[0][0], done[1][0]) + "\n" + md
+        side = entrainment_report.sensing_markdown(scenario, done[0][0], done[1][0])
+        (out_dir / scenario.name / "sensing.md").write_text(side)
+        md = side + "\n" + md
     return md
 
 
