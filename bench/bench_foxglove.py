@@ -1,6 +1,6 @@
 """What the Foxglove bridge costs the lock-step loop, and what it forwards, side by side in one run.
 
-    .venv/bin/python bench/bench_foxglove.py [--rounds 2] [--warmup-s 8] [--seconds 20]
+    .venv/bin/python bench/bench_foxglove.py [--rounds 2] [--warmup-s 8] [--seconds 20] [--nice 10 [0 ...]]
 
 Each round starts, through ``ros2 run`` in an isolated DDS domain, the lock-step plant and PD* with
 the reference in its process (publishing the 250-cycle horizon, as for preview), and measures the
@@ -10,7 +10,8 @@ then with the bridge and one official client (tests/foxglove_client, @foxglove/w
 subscribed to every per-cycle topic of the contract. Printed per round: the loop's rate, the
 client's messages per second per topic, the bridge's counters from its diagnostics (taken from
 ROS, handed to the server, dropped from its send queue) and the machine's load (``uptime``).
-Target: the loop with the bridge watched >= 90 % of the loop without it.
+Target: the loop with the bridge watched >= 90 % of the loop without it. ``--nice 0 10`` adds a
+round with the bridge at each of those niceness values (its ``nice`` parameter), side by side.
 
 The machine may be shared: compare the numbers of one run with each other, not with another run's.
 """
@@ -39,7 +40,7 @@ def _start(args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
     return subprocess.Popen(args, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
 
 
-def one_round(with_bridge: bool, warmup_s: float, seconds: float, port: int, workdir: Path) -> dict:
+def one_round(with_bridge: bool, warmup_s: float, seconds: float, port: int, workdir: Path, nice: int = 10) -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -54,7 +55,7 @@ def one_round(with_bridge: bool, warmup_s: float, seconds: float, port: int, wor
     client = None
     if with_bridge:
         procs.append(_start(["ros2", "run", "jlo_msgs_py", "foxglove_bridge", "--ros-args", "-p", f"port:={port}",
-                             "-p", "use_sim_time:=true"], env, workdir / "bridge.log"))
+                             "-p", "use_sim_time:=true", "-p", f"nice:={nice}"], env, workdir / "bridge.log"))
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("bench_foxglove", context=ctx)
@@ -106,7 +107,8 @@ def one_round(with_bridge: bool, warmup_s: float, seconds: float, port: int, wor
                 if e.get("event") == "count":
                     counts = {k: v / e["seconds"] for k, v in e["messages"].items()}
             spin_for(1.5)  # one more diagnostics message
-        return {"bridge": with_bridge, "rate": rate, "client_per_s": counts, "diag": dict(diag), "load": load0}
+        return {"bridge": with_bridge, "nice": nice, "rate": rate, "client_per_s": counts, "diag": dict(diag),
+                "load": load0}
     finally:
         for p in reversed(procs):
             p.send_signal(2)
@@ -126,6 +128,8 @@ def main() -> int:
     ap.add_argument("--warmup-s", type=float, default=8.0)
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--port", type=int, default=18765)
+    ap.add_argument("--nice", type=int, nargs="+", default=[10],
+                    help="the bridge's nice parameter; several values: one round with the bridge per value")
     args = ap.parse_args()
     subprocess.run([str(REPO / "scripts" / "foxglove_client.sh")], check=True)
     import tempfile
@@ -137,11 +141,12 @@ def main() -> int:
         print(f"domain {domain}", flush=True)
         rows = []
         for i in range(args.rounds):
-            for with_bridge in (False, True):
-                r = one_round(with_bridge, args.warmup_s, args.seconds, args.port, Path(tmp))
+            for with_bridge, nice in [(False, 0)] + [(True, n) for n in args.nice]:
+                r = one_round(with_bridge, args.warmup_s, args.seconds, args.port, Path(tmp), nice)
                 rows.append(r)
                 total = sum(r["client_per_s"].values())
-                print(f"round {i + 1} {'with bridge + client' if with_bridge else 'no bridge          '}: "
+                what = f"bridge (nice {nice}) + client" if with_bridge else "no bridge"
+                print(f"round {i + 1} {what:26s}: "
                       f"loop {r['rate']:7.0f} cycles/s ({r['rate'] / 1000:.2f}x real time), load {r['load']}"
                       + (f"; client got {total:.0f} msgs/s ("
                          + ", ".join(f"{k} {v:.0f}" for k, v in sorted(r['client_per_s'].items())) + "); bridge "
@@ -149,10 +154,11 @@ def main() -> int:
                                                                                 "dropped_send_queue"))
                          if with_bridge else ""), flush=True)
         without = sorted(r["rate"] for r in rows if not r["bridge"])
-        with_ = sorted(r["rate"] for r in rows if r["bridge"])
         med = lambda v: v[len(v) // 2]  # noqa: E731
-        print(f"median loop with the bridge watched / without: {med(with_):.0f} / {med(without):.0f} cycles/s = "
-              f"{med(with_) / med(without) * 100:.0f} % (target >= 90 %); load now {_load()}")
+        for nice in args.nice:
+            with_ = sorted(r["rate"] for r in rows if r["bridge"] and r["nice"] == nice)
+            print(f"median loop with the bridge (nice {nice}) watched / without: {med(with_):.0f} / {med(without):.0f} "
+                  f"cycles/s = {med(with_) / med(without) * 100:.0f} % (target >= 90 %); load now {_load()}")
     return 0
 
 

@@ -79,6 +79,15 @@ def test_pulse_sample_through_the_reader_api() -> None:
         ref = bag.topic_arrays(topics.REFERENCE)
         internals = bag.topic_arrays(topics.PLANT_INTERNALS)
         drive = bag.topic_arrays(topics.DRIVE_STATUS)
+        # several topics in one pass over the file: the same columns as one topic at a time
+        together = bag.arrays(topics.STATE, topics.COMMAND, topics.PLANT_INTERNALS, topics.DRIVE_STATUS)
+    for name, alone in ((topics.STATE, state), (topics.COMMAND, cmd), (topics.PLANT_INTERNALS, internals),
+                        (topics.DRIVE_STATUS, drive)):
+        both = together[name]
+        assert both.names == alone.names and len(both) == len(alone) > 0
+        np.testing.assert_array_equal(both.log_time_ns, alone.log_time_ns)
+        for field in alone.names:
+            np.testing.assert_array_equal(both[field], alone[field])
     stamps, tau_s = _unique_by_stamp(state, "tau_s_nm")
     # 3 s scored plus the runner's unscored tail: every cycle the plant ran (params/plant.yaml)
     plant_yaml = yaml.safe_load((PULSES.parent / "params" / "plant.yaml").read_text())

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,7 @@ SEPARATE_REFERENCE = ("step_1nm",)
 # The checked-in scenarios, with only the controllers each assertion needs (the suite must stay
 # fast: every ROS run starts three or four Python processes).
 KEEP = {"pulses": ("FL", "FL+FF"), "step_1nm": ("FL",), "switch_walking": ("PD*", "FL+FF")}
+REALISTIC = "FL+FF"  # the one controller of pulses run with realistic sensing too
 
 
 @pytest.fixture(scope="module")
@@ -50,15 +52,79 @@ def ros_results(tmp_path_factory: pytest.TempPathFactory) -> dict:
         # the reference node in the first controller's process (the default), and for step_1nm in
         # its own process: both graphs must give the offline numbers
         doc["compose_reference"] = name not in SEPARATE_REFERENCE
-        path = out / f"{name}.yaml"
-        path.write_text(yaml.safe_dump(doc, sort_keys=False))
-        files.append(str(path))
+        variants = [("", doc)]
+        if "realistic" in doc.get("sensing", ()):
+            # realistic sensing through the graph too, on the controller with the most on its path
+            # (FL+FF: the encoder-based slack detection and the loadcell offset it learns)
+            realistic = dict(doc, sensing=["realistic"], controllers=[c for c in doc["controllers"]
+                                                                      if c["label"] == REALISTIC])
+            realistic["thesis"] = {k: v for k, v in doc["thesis"].items() if k == REALISTIC}
+            variants = [("", dict(doc, sensing=["ideal"])), ("_realistic", realistic)]
+        for suffix, d in variants:
+            path = out / f"{name}{suffix}.yaml"
+            path.write_text(yaml.safe_dump(d, sort_keys=False))
+            files.append(str(path))
+    # watched live meanwhile: the experiment's Foxglove bridge and the official client (the runs,
+    # their bags and their numbers must be the same with somebody watching)
+    port = _free_port()
     cmd = [str(VENV_BIN / "ros2"), "run", "jlo_controller", "experiment", *files, "--short",
-           "-o", str(out), "--timeout", "120"]
-    proc = subprocess.run(cmd, env=ros_env(), cwd=REPO, capture_output=True, text=True, timeout=280)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+           "-o", str(out), "--timeout", "120", "--foxglove", str(port)]
+    proc = subprocess.Popen(cmd, env=ros_env(), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    lines: list[str] = []
+    watcher: list[subprocess.Popen] = []
+    thread = threading.Thread(target=lambda: watcher.append(_watch(port, proc)), daemon=True)
+    try:
+        for line in proc.stdout:  # type: ignore[union-attr]
+            lines.append(line)
+            if not thread.is_alive() and not watcher and f"live view on ws://127.0.0.1:{port}" in line:
+                thread.start()
+        proc.wait(timeout=280)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    stdout = "".join(lines)
+    assert proc.returncode == 0, stdout[-6000:]
+    thread.join(timeout=60)
+    assert watcher, stdout[-3000:]
+    live = watcher[0].communicate(timeout=60)[0]
     data = json.loads((out / "results.json").read_text())
-    return {"out": out, "stdout": proc.stdout, "data": {s["name"]: s for s in data["scenarios"]}}
+    return {"out": out, "stdout": stdout, "live": [json.loads(ln) for ln in live.splitlines() if ln.startswith("{")],
+            "data": {s["name"]: s for s in data["scenarios"]}}
+
+
+LIVE_MESSAGES = 300  # /jlo/state messages the live client keeps (a pulses run has 1250 cycles)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _watch(port: int, experiment: subprocess.Popen) -> subprocess.Popen:
+    """The official Foxglove client (tests/foxglove_client) on the experiment's live view, once the
+    bridge listens: waits for /jlo/state to be advertised, subscribes, keeps LIVE_MESSAGES decoded
+    messages."""
+    import socket
+    import time
+
+    subprocess.run([str(REPO / "scripts" / "foxglove_client.sh")], check=True, timeout=600)
+    deadline = time.monotonic() + 120
+    while experiment.poll() is None and time.monotonic() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                break
+        time.sleep(0.05)  # polling the condition (the bridge's port accepts), not a synchronization by time
+    client = REPO / "tests" / "foxglove_client"
+    plan = {"timeout_s": 120, "steps": [{"op": "channels", "topics": ["/jlo/state"], "timeout_s": 120},
+                                        {"op": "subscribe", "topic": "/jlo/state", "keep": LIVE_MESSAGES},
+                                        {"op": "messages", "topic": "/jlo/state", "timeout_s": 120}]}
+    return subprocess.Popen(["node", str(client / "client.mjs"), f"ws://127.0.0.1:{port}", json.dumps(plan)],
+                            stdout=subprocess.PIPE, text=True, cwd=client)
 
 
 def _controller(scenario: dict, label: str) -> dict:
@@ -78,7 +144,7 @@ def test_ros_and_offline_paths_agree_exactly(ros_results: dict) -> None:
             assert ag["agree"], (sc["name"], label, ag)
             assert ag["worst"] == 0.0 and ag["cycles"] == int(SHORT_S[sc["name"].removesuffix("_realistic")] * 1000)
             runs += 1
-    assert runs == 2 + 2 + 1 + 1
+    assert runs == 2 + 1 + 1 + 1
     assert ros_results["stdout"].count("ROS and offline paths agree: max |diff| = 0 ") >= runs
     started = [ln for ln in ros_results["stdout"].splitlines() if ": started plant, reference" in ln]
     assert len(started) == runs, started
@@ -193,3 +259,29 @@ def test_sigterm_stops_the_runner_and_the_processes_it_started(tmp_path: Path) -
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
+
+
+@pytest.mark.e2e
+def test_a_run_watched_live_shows_what_its_bag_recorded(ros_results: dict) -> None:
+    """``experiment --foxglove``: the official client, connected while the experiment ran, decoded
+    /jlo/state of a run as it happened, message for message what that run's bag holds."""
+    events = ros_results["live"]
+    assert events and events[-1]["event"] == "done", events[-3:]
+    (got,) = [e["messages"] for e in events if e["event"] == "messages"]
+    assert len(got) == LIVE_MESSAGES
+    stamps = [int(m["header"]["stamp"]["sec"]) * 1_000_000_000 + int(m["header"]["stamp"]["nanosec"]) for m in got]
+    assert stamps == sorted(stamps) and len(set(stamps)) >= LIVE_MESSAGES // 3, stamps[:5]  # the loop ran
+    matches = []
+    for sc in ros_results["data"].values():
+        for label, bag in sc["bags"].items():
+            with BagReader(bag) as b:
+                a = b.topic_arrays(T.STATE)
+            by_stamp = {int(t): i for i, t in enumerate(a.stamp_ns)}
+            if not all(s in by_stamp for s in stamps):
+                continue
+            rows = [by_stamp[s] for s in stamps]
+            if all([m["position"], m["velocity"], m["effort"]] == [a["position"][i].tolist(), a["velocity"][i].tolist(),
+                                                                   a["effort"][i].tolist()]
+                   for m, i in zip(got, rows, strict=True)):
+                matches.append((sc["name"], label))
+    assert matches, "the live messages match no run's bag"

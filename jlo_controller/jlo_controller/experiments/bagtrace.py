@@ -87,13 +87,11 @@ def trace_from_bag(path: str | Path, label: str, control_period_ns: int, n_cycle
         missing = [bag.resolve(t) for t in PER_CYCLE if t not in have and t not in T.SIM_ONLY]
         if missing:
             raise RunError(f"bag {path} lacks the topic(s) {', '.join(missing)} (it has: {', '.join(sorted(have))})")
-        st = bag.topic_arrays(T.STATE)
-        ref = bag.topic_arrays(T.REFERENCE)
-        cmd = bag.topic_arrays(T.COMMAND)
-        gait = bag.topic_arrays(T.GAIT_PHASE) if T.GAIT_PHASE in have else None
-        internals = bag.topic_arrays(T.PLANT_INTERNALS) if T.PLANT_INTERNALS in have else None
-        switches = bag.topic_arrays(T.SWITCH_EVENTS) if T.SWITCH_EVENTS in have else None
-        diag = bag.topic_arrays(T.DIAGNOSTICS) if T.DIAGNOSTICS in have else None
+        optional = [t for t in (T.GAIT_PHASE, T.PLANT_INTERNALS, T.SWITCH_EVENTS, T.DIAGNOSTICS) if t in have]
+        read = bag.arrays(T.STATE, T.REFERENCE, T.COMMAND, *optional)  # one pass over the file
+        st, ref, cmd = read[T.STATE], read[T.REFERENCE], read[T.COMMAND]
+        gait, internals, switches, diag = (read[t] if t in have else None
+                                           for t in (T.GAIT_PHASE, T.PLANT_INTERNALS, T.SWITCH_EVENTS, T.DIAGNOSTICS))
         info["messages"] = {t: bag.topics[t].message_count for t in sorted(have)}
         info["custom_data"] = dict(bag.custom_data)
     info["sim_only_missing"] = [t for t in PER_CYCLE if t in T.SIM_ONLY and t not in have]

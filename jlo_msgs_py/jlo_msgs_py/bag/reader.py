@@ -445,9 +445,22 @@ class BagReader:
                                   fast=fast)
 
     def arrays(self, *topics_: str) -> dict[str, TopicArrays]:
-        """``{topic: topic_arrays(topic)}`` for several topics (all topics when none is given)."""
-        return Names({self.resolve(t): self.topic_arrays(t) for t in (topics_ or tuple(self._topics))},
-                     self.namespace)
+        """``{topic: topic_arrays(topic)}`` for several topics (all topics when none is given), read
+        in one pass over the file (a pass per topic parses every chunk once per topic)."""
+        from .arrays import build_topic_arrays
+
+        names = list(dict.fromkeys(self.resolve(t) for t in (topics_ or tuple(self._topics))))
+        for name in names:
+            self._require(name)
+            self._types.require(self._topics[name].msgtype, name)
+        cols: dict[str, tuple[list[int], list[bytes]]] = {name: ([], []) for name in names}
+        for m in self.messages(names):
+            log_times, datas = cols[m.topic]
+            log_times.append(m.log_time_ns)
+            datas.append(m.data)
+        return Names({name: build_topic_arrays(name, self._topics[name].msgtype,
+                                               np.asarray(cols[name][0], dtype=np.int64), cols[name][1],
+                                               self._types.store) for name in names}, self.namespace)
 
     def msgdef(self, topic: str) -> tuple[str, str]:
         """(schema encoding, definition text) stored in the bag for ``topic``'s type."""

@@ -5,8 +5,8 @@ How nothing gets lost:
 * Subscriptions are ``raw=True``: the callback gets the wire bytes and only stamps and queues
   them (no deserialisation). Their history depth (``queue_depth``, default 10 000) is far
   larger than any publisher's, so DDS never overwrites a sample the executor has not taken yet.
-* A writer thread takes the queue and writes with rosbags' Writer (:class:`~.writer.BagWriter`);
-  the callbacks never wait for the disk.
+* A writer thread takes the queue and writes with rosbags' Writer (:class:`~.writer.BagWriter`),
+  in batches (``WRITE_BATCH_S``); the callbacks never wait for the disk.
 * ``received`` counts what the callbacks got, ``written`` what reached the bag; on close the
   queue is drained completely, and both counts go into the bag's ``custom_data``.
 
@@ -41,6 +41,11 @@ from .qos import dict_to_profile, profile_to_dict, subscription_profile
 from .writer import DEFAULT_FLUSH_INTERVAL_S, DEFAULT_MAX_CACHE_BYTES, BagWriter
 
 _STOP = object()
+# The writer thread takes what is queued, writes it, then waits this long before it looks again:
+# at 1 kHz with ~6 messages per cycle it wakes ~200 times a second instead of once per message (a
+# wake-up per message, with the GIL handed over each time, was a CPU cost the lock-step loop
+# beside it paid on two cores). Nothing waits for the disk meanwhile: the queue is unbounded.
+WRITE_BATCH_S = 0.005
 
 
 @dataclass(frozen=True)
@@ -302,6 +307,7 @@ class Recorder:
         get = self._queue.get
         max_size = self.options.max_size_bytes
         flush_s = max(self.options.flush_interval_s, 0.01)
+        take = self._queue.get_nowait
         try:
             while True:
                 try:
@@ -309,17 +315,23 @@ class Recorder:
                 except queue.Empty:
                     bag.flush_chunk()
                     continue
-                if item is _STOP:
-                    return
-                if item[0] == "add":
-                    _, topic, msgtype, offered, type_hash = item
-                    bag.add_topic(topic, msgtype, offered_qos_profiles=offered, type_hash=type_hash or None)
-                    continue
-                index, t, data = item
-                bag.write(index, t, data)
-                self._stats[index].written += 1
-                if max_size is not None and bag.storage_size() >= max_size:
-                    self._request_stop(f"--max-size {max_size} bytes reached")
+                while True:  # everything queued by now, then a pause (WRITE_BATCH_S)
+                    if item is _STOP:
+                        return
+                    if item[0] == "add":
+                        _, topic, msgtype, offered, type_hash = item
+                        bag.add_topic(topic, msgtype, offered_qos_profiles=offered, type_hash=type_hash or None)
+                    else:
+                        index, t, data = item
+                        bag.write(index, t, data)
+                        self._stats[index].written += 1
+                        if max_size is not None and bag.storage_size() >= max_size:
+                            self._request_stop(f"--max-size {max_size} bytes reached")
+                    try:
+                        item = take()
+                    except queue.Empty:
+                        break
+                time.sleep(WRITE_BATCH_S)
         except BaseException as exc:  # noqa: BLE001 - reported by close(), the bag is aborted there
             self._write_error = exc
             self._request_stop(f"writing failed: {exc}")

@@ -18,6 +18,20 @@ USAGE = (f"usage: ros2 run jlo_msgs_py {PROG} [--ros-args -p address:=127.0.0.1 
          "  serves the ROS graph of its namespace to Foxglove / Lichtblick over WebSocket (docs/foxglove.md)")
 
 
+def lower_priority(nice: int) -> None:
+    """Raise the niceness of every thread of this process by ``nice`` (DDS's, the server's, the
+    sender's: Linux keeps it per thread, and each inherits it from the thread that started it)."""
+    import os
+
+    if nice <= 0:
+        return
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.setpriority(os.PRIO_PROCESS, int(tid), min(19, os.getpriority(os.PRIO_PROCESS, int(tid)) + nice))
+        except OSError:  # a thread that ended meanwhile
+            pass
+
+
 def _fail(message: str) -> int:
     print(f"{PROG}: error: {message}", file=sys.stderr)
     return 2
@@ -57,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ParameterError, RuntimeError) as exc:
         rclpy.try_shutdown()
         return _fail(str(exc))
+    lower_priority(node.params.nice)
     ex = EventsExecutor()
     ex.add_node(node)
     with termination.hold():

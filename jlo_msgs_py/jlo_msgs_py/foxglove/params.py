@@ -28,7 +28,7 @@ class BridgeParams:
     subscription_depth: int = param(100, lo=1, hi=100_000,
                                     doc="DDS history depth of the bridge's subscriptions (best effort, keep-last: "
                                         "a slow bridge never holds a publisher back; samples overwritten before "
-                                        "the bridge took them are counted as lost)")
+                                        "the bridge took them never reach a client)")
     discovery_period_s: float = param(0.5, lo=0.01, hi=60.0, doc="how often the ROS graph is read for new or "
                                                                   "gone topics, services and nodes [s]")
     time_period_s: float = param(0.02, lo=0.001, hi=10.0,
@@ -37,6 +37,10 @@ class BridgeParams:
     service_timeout_s: float = param(2.0, lo=0.01, hi=60.0,
                                      doc="a service call or parameter request the bridge forwards fails after this "
                                          "long without an answer [s]")
+    nice: int = param(10, lo=0, hi=19,
+                      doc="niceness the executable gives all its threads (Linux nice; 0 = unchanged): the live "
+                          "view takes the CPU the lock-step loop leaves, so that watching every 1 kHz topic "
+                          "does not slow the loop; what the bridge cannot take in time is dropped and counted")
     include_hidden: bool = param(False, doc="also serve hidden topics and services (a path part starting with '_')")
 
     def __post_init__(self) -> None:
