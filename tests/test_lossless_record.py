@@ -19,7 +19,7 @@ from rosutil import make_executor, spin_until, start_process, stop_process
 
 from jlo_msgs_py import topics
 
-N_CYCLES = 2000
+N_CYCLES = 1000  # every cycle from 0 without a gap: the start gate and keep-all under load, not a long run
 PERIOD_NS = 1_000_000
 
 
