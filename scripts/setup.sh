@@ -13,6 +13,7 @@ fi
 stamp="$venv/.jlo-setup-stamp"
 # The stamp is a hash of everything that decides what gets installed; any change re-runs pip.
 want="$(cat "$repo/scripts/requirements.txt" "$repo/scripts/setup.sh" "$repo/scripts/register_ament.py" \
+  "$repo/jlo_msgs_py/jlo_msgs_py/signal_launcher.c" "$repo/jlo_msgs_py/jlo_msgs_py/early_signals.py" \
   "$repo"/jlo_*/setup.py "$repo"/jlo_*/setup.cfg "$repo"/jlo_*/package.xml | sha256sum | cut -d' ' -f1)"
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
   echo "[setup] $venv is up to date"
@@ -35,5 +36,16 @@ done
 site="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
 rm -f "$site/_jlo_early_signals.pth"
 "$venv/bin/python" "$repo/jlo_msgs_py/jlo_msgs_py/early_signals.py" "$site/00-jlo-early-signals.pth"
+# ... and, where a C compiler is at hand, from the interpreter's very first instruction: the jlo
+# console scripts start through a launcher that blocks the two signals and execs the venv's python
+# (jlo_msgs_py/signal_launcher.c); without one they start as pip wrote them (the .pth above only).
+launcher="$venv/bin/jlo-python"
+if command -v cc > /dev/null && cc -O2 -o "$launcher.tmp" "$repo/jlo_msgs_py/jlo_msgs_py/signal_launcher.c"; then
+  mv -f "$launcher.tmp" "$launcher"
+  "$venv/bin/python" "$repo/jlo_msgs_py/jlo_msgs_py/early_signals.py" --scripts "$venv/bin" "$launcher"
+else
+  rm -f "$launcher" "$launcher.tmp"
+  "$venv/bin/python" "$repo/jlo_msgs_py/jlo_msgs_py/early_signals.py" --scripts "$venv/bin" "$venv/bin/python"
+fi
 echo "$want" > "$stamp"
 echo "[setup] done"

@@ -10,6 +10,7 @@ heavy is imported, so the process is in the middle of its start-up."""
 
 from __future__ import annotations
 
+import shutil
 import signal
 import subprocess
 import sys
@@ -180,3 +181,20 @@ def test_the_venv_holds_the_signals_back_for_jlo_scripts_only(tmp_path) -> None:
         script.chmod(0o755)
         out = subprocess.run([str(script)], capture_output=True, text=True, check=True).stdout
         assert int(out.strip(), 16) & blocked == want, (name, out)
+
+
+def test_a_jlo_console_script_has_the_signals_blocked_before_the_interpreter_runs() -> None:
+    """Where a C compiler is at hand, scripts/setup.sh builds the launcher (signal_launcher.c) and
+    the jlo console scripts name it as their interpreter: SIGINT and SIGTERM are blocked before
+    python runs at all (shown with -S: no site, so no .pth could have blocked them); without a
+    compiler the scripts name the venv's python (the .pth alone)."""
+    launcher = BIN / "jlo-python"
+    first = {name: (BIN / name).read_text().splitlines()[0] for name in ("plant", "ros2", "experiment")}
+    if shutil.which("cc") is None:
+        assert set(first.values()) == {f"#!{BIN / 'python'}"} and not launcher.exists(), first
+        return
+    assert set(first.values()) == {f"#!{launcher}"}, first
+    show = "print(open('/proc/self/status').read().split('SigBlk:')[1].split()[0])"
+    out = subprocess.run([str(launcher), "-S", "-c", show], capture_output=True, text=True, check=True).stdout
+    blocked = (1 << (signal.SIGINT - 1)) | (1 << (signal.SIGTERM - 1))
+    assert int(out.strip(), 16) & blocked == blocked, out

@@ -51,6 +51,35 @@ def pth_line() -> str:
     return f"import sys, _signal; exec({body!r})\n"  # _signal: the C module (signal.py imports enum)
 
 
-if __name__ == "__main__":  # python early_signals.py PTH_FILE: write the venv's .pth
-    with open(sys.argv[1], "w") as f:
-        f.write(pth_line())
+LAUNCHER = "jlo-python"  # signal_launcher.c, compiled into the venv's bin by scripts/setup.sh
+
+
+def set_interpreter(bindir: str, interpreter: str) -> int:
+    """Point the ``#!`` line of every jlo console script in ``bindir`` that names the venv's
+    python (or the launcher) at ``interpreter``; returns how many were changed. The launcher
+    (signal_launcher.c) blocks the two signals before the interpreter starts at all, which closes
+    the window before site reads the .pth; the .pth stays for a venv without it."""
+    import os
+
+    names = {f"#!{os.path.join(bindir, 'python')}", f"#!{os.path.join(bindir, LAUNCHER)}"}
+    changed = 0
+    for name in sorted(os.listdir(bindir)):
+        path = os.path.join(bindir, name)
+        if os.path.islink(path) or not os.path.isfile(path) or not is_jlo_script(path):
+            continue
+        with open(path, "rb") as f:
+            text = f.read()
+        first, _, rest = text.partition(b"\n")
+        if first.decode(errors="replace") in names and first != f"#!{interpreter}".encode():
+            with open(path, "wb") as f:
+                f.write(f"#!{interpreter}\n".encode() + rest)
+            changed += 1
+    return changed
+
+
+if __name__ == "__main__":
+    if sys.argv[1] == "--scripts":  # python early_signals.py --scripts BINDIR INTERPRETER
+        print(f"[setup] {set_interpreter(sys.argv[2], sys.argv[3])} jlo console script(s) started by {sys.argv[3]}")
+    else:  # python early_signals.py PTH_FILE: write the venv's .pth
+        with open(sys.argv[1], "w") as f:
+            f.write(pth_line())
