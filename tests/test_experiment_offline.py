@@ -218,6 +218,16 @@ def test_realistic_sensing_differs_from_ideal_and_repeats() -> None:
     assert b["rmse_nm"] != b["rmse_loadcell_nm"]  # realistic: scored on the delivered torque
 
 
+def test_the_headline_runs_its_best_controller_on_the_realistic_plant_too() -> None:
+    """``realistic_controllers``: the headline's realistic variant has preview alone (one ROS run more), on
+    the realistic sensors and the heavier wearer; a label that is no controller is refused on load."""
+    ideal, real = sensing_variants(load_scenario("headline"))
+    assert [c.label for c in real.controllers] == ["Preview [realistic]"] and len(ideal.controllers) == 4
+    assert real.plant_params().sensors.enabled and real.plant_params().load.transmission_ratio == 0.23
+    with pytest.raises(ParameterError, match="realistic_controllers"):
+        load_scenario("headline", {"realistic_controllers": ["nobody"]})
+
+
 def test_sweep_draws_include_the_wearer_model_the_drive_and_the_limits() -> None:
     sc = load_scenario("robustness", {"sweep.runs": 4})
     d = offline.sweep_draws(sc)

@@ -298,6 +298,8 @@ class Scenario:
                                          "loadcell noise, quantized encoders, velocities as reported; scored "
                                          "against the torque the wearer receives, the loadcell's reading beside it)")
     realistic_plant: dict[str, Any] = field(default_factory=dict)  # plant overrides of the realistic run only
+    realistic_controllers: tuple[str, ...] = param((), doc="labels of the controllers the realistic run has "
+                                                           "(empty = all of them)")
 
     def validate(self) -> None:
         for name in ("plant", "reference", "thesis", "realistic_plant"):
@@ -329,6 +331,10 @@ class Scenario:
                                          f"({', '.join(METRIC_NAMES)})")
                 if isinstance(value, bool) or not isinstance(value, (int, float)):
                     raise ParameterError(f"parameter 'thesis.{label}.{metric}' = {value!r} must be a number")
+        unknown = [x for x in self.realistic_controllers if x not in labels]
+        if unknown:
+            raise ParameterError(f"parameter 'realistic_controllers' names no controller of this scenario: {unknown} "
+                                 f"(controllers: {labels})")
         if not self.sensing or len(set(self.sensing)) != len(self.sensing):
             raise ParameterError(f"parameter 'sensing' = {list(self.sensing)} must list 'ideal' and/or 'realistic' "
                                  "once each")
@@ -390,7 +396,8 @@ def sensing_variants(scenario: Scenario) -> list[Scenario]:
     """One scenario per entry of ``sensing``: 'ideal' is the scenario itself; 'realistic' is it on
     the plant with the realistic sensors, named ``<name>_realistic``, its controllers labelled
     ``<label> [realistic]`` (the thesis's numbers stay with the ideal rows), with the scenario's
-    ``realistic_plant`` overrides on top (e.g. a wearer the controllers' model does not match)."""
+    ``realistic_plant`` overrides on top (e.g. a wearer the controllers' model does not match), and only the
+    controllers ``realistic_controllers`` names (all when it is empty)."""
     from jlo_msgs_py.config import merge
 
     out = []
@@ -398,14 +405,16 @@ def sensing_variants(scenario: Scenario) -> list[Scenario]:
         if kind == "ideal":
             out.append(dataclasses.replace(scenario, sensing=("ideal",)))
             continue
-        ctrls = tuple(dataclasses.replace(c, label=c.label + REALISTIC_SUFFIX) for c in scenario.controllers)
+        keep = scenario.realistic_controllers or tuple(c.label for c in scenario.controllers)
+        ctrls = tuple(dataclasses.replace(c, label=c.label + REALISTIC_SUFFIX) for c in scenario.controllers
+                      if c.label in keep)
         sw = scenario.switch
         if sw.enabled:
             sw = dataclasses.replace(sw, to=sw.to + REALISTIC_SUFFIX)
         out.append(dataclasses.replace(scenario, name=f"{scenario.name}_realistic", sensing=("realistic",),
                                        plant=merge(merge(dict(scenario.plant), realistic_sensor_overrides()),
                                                    dict(scenario.realistic_plant)),
-                                       controllers=ctrls, switch=sw, thesis={},
+                                       controllers=ctrls, switch=sw, thesis={}, realistic_controllers=(),
                                        tuning=dataclasses.replace(scenario.tuning, enabled=False)))
     return out
 
