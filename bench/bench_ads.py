@@ -27,16 +27,24 @@ normal scheduler and only stores the messages' bytes during the window (decoded 
 emulator runs at ``--emulator-priority`` (0 = normal; it shares the 2 cores with the bridge, where
 a real PLC is another machine).
 
+3. identification over the bridge (``--ident``, first): ``plc_emulator`` with the motor
+   disconnected, ``ads_bridge``, ``ros2 run jlo_ident excite --experiment motor --record`` (under
+   ``chrt -f`` at ``--controller-priority``: it answers every state like a controller), then
+   ``ros2 run jlo_ident identify``: the 2nd-order omega_n and zeta next to the emulator's
+   (``jlo_model`` defaults), with their errors (target: within 2 %) and the transport delay the fit
+   found.
+
 The machine is shared: the load average is printed before and after; numbers are this run's.
 
     .venv/bin/python bench/bench_ads.py [--seconds 60] [--round-trips 2000] [--controllers pd_star,feedback_linearizing]
-        [--rounds 1] [--controller-priority 50] [--emulator-priority 0]
+        [--rounds 1] [--controller-priority 50] [--emulator-priority 0] [--ident] [--ident-only]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import socket
 import struct
@@ -255,6 +263,69 @@ def loop(kind: str, controller: str, seconds: float, tmp: Path, opts: argparse.N
     return out
 
 
+DISCONNECTED = "plant:\n  ros__parameters:\n    configuration: disconnected\n    gait: {mode: locked}\n" \
+               "    load: {model: none}\n"
+
+
+def identification(tmp: Path, opts: argparse.Namespace) -> dict:
+    """excite --record + identify over the bridge (module docstring, 3)."""
+    import yaml
+    from jlo_model.params import PlantParams
+
+    plant = tmp / "disconnected.yaml"
+    plant.write_text(DISCONNECTED)
+    port = free_port()
+    elog = tmp / "emulator_ident.log"
+    procs = [start([*chrt(opts.emulator_priority), "ros2", "run", "jlo_hw", "plc_emulator", "--port", str(port),
+                    "--plant-params", str(plant)], elog)]
+    bag, out = tmp / "motor_bag", tmp / "identified"
+    try:
+        wait_emulator(elog)
+        procs.append(start(["ros2", "run", "jlo_hw", "ads_bridge", "--ros-args", "-p", f"ads.tcp_port:={port}",
+                            "-p", f"node.realtime_max_command_age_cycles:={opts.ident_command_age}"],
+                           tmp / "bridge_ident.log"))
+        excite = subprocess.run([*chrt(opts.controller_priority), str(VENV_BIN / "ros2"), "run", "jlo_ident", "excite",
+                                 "--experiment", "motor", "--record", str(bag), "--timeout-s", "120"],
+                                capture_output=True, text=True, cwd=REPO, timeout=600)
+    finally:
+        for p in reversed(procs):
+            stop(p)
+    if excite.returncode != 0:
+        raise RuntimeError(f"excite over the bridge failed: {excite.stderr}")
+    done = next((ln for ln in excite.stderr.splitlines() if "done:" in ln), "")
+    ident = subprocess.run([str(VENV_BIN / "ros2"), "run", "jlo_ident", "identify", str(bag), "--experiment", "motor",
+                            "-o", str(out), "--base-params", str(plant)], capture_output=True, text=True, cwd=REPO,
+                           timeout=600)
+    if ident.returncode != 0:
+        raise RuntimeError(f"identify failed: {ident.stderr}")
+    summary = yaml.safe_load((out / "identification.yaml").read_text())["identification"]
+    fit = _find(summary, "motor.second_order")
+    m = PlantParams().motor
+    wn0 = m.tf_a0_per_s2 ** 0.5
+    z0 = m.tf_a1_per_s / (2.0 * wn0)
+    wn, z = float(fit["params"]["natural_frequency_rad_s"]), float(fit["params"]["damping_ratio"])
+    found = re.search(r"transport delay of (\d+) sample", fit.get("message", ""))
+    return {"omega_n": wn, "zeta": z, "omega_n_true": wn0, "zeta_true": z0, "excite": done,
+            "message": fit.get("message", ""), "delay": int(found.group(1)) if found else 0}
+
+
+def _find(doc, name: str) -> dict:
+    """The fit called ``name`` anywhere in identification.yaml."""
+    if isinstance(doc, dict):
+        if doc.get("name") == name:
+            return doc
+        items = list(doc.values())
+    elif isinstance(doc, list):
+        items = doc
+    else:
+        return {}
+    for v in items:
+        hit = _find(v, name)
+        if hit:
+            return hit
+    return {}
+
+
 def print_row(ctrl: str, kind: str, r: dict) -> None:
     print(f"{ctrl:22s} {kind:4s} cycles {r['cycles']:6d}  missed/10k {r['missed_per_10k']:7.1f}  "
           f"overruns {r['overruns']:5d}  jitter p99 {r['jitter_p99_us']:8.1f} us  RMSE "
@@ -277,6 +348,11 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=1, help="ads/sim pairs per controller, interleaved")
     ap.add_argument("--controller-priority", type=int, default=50,
                     help="SCHED_FIFO priority of the controller process (chrt -f; 0 = normal scheduler)")
+    ap.add_argument("--ident", action="store_true", help="also identify the motor over the bridge (first)")
+    ap.add_argument("--ident-only", action="store_true", help="only the identification over the bridge")
+    ap.add_argument("--ident-command-age", type=int, default=2,
+                    help="the bridge's node.realtime_max_command_age_cycles in the identification (default 2, the "
+                         "bridge's own): a late excitation command is applied late instead of quick-stopping")
     ap.add_argument("--emulator-priority", type=int, default=0,
                     help="SCHED_FIFO priority of the emulator process (chrt -f; 0 = normal scheduler)")
     args = ap.parse_args()
@@ -293,6 +369,17 @@ def main() -> int:
         print(f"load before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; controller priority "
               f"{args.controller_priority or 'normal'}, emulator priority {args.emulator_priority or 'normal'}",
               flush=True)
+        if args.ident or args.ident_only:
+            r = identification(tmp, args)
+            e_wn = r["omega_n"] / r["omega_n_true"] - 1.0
+            e_z = r["zeta"] / r["zeta_true"] - 1.0
+            print(f"identification over the bridge ({r['excite'].strip()}): omega_n {r['omega_n']:.2f} rad/s "
+                  f"(emulator {r['omega_n_true']:.2f}, {100 * e_wn:+.2f} %), zeta {r['zeta']:.4f} (emulator "
+                  f"{r['zeta_true']:.4f}, {100 * e_z:+.2f} %), transport delay {r['delay']} sample(s); target "
+                  f"within 2 %: {'met' if max(abs(e_wn), abs(e_z)) <= 0.02 else 'NOT met'}", flush=True)
+            if args.ident_only:
+                print(f"load after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+                return 0
         port = free_port()
         elog = tmp / "emulator_rt.log"
         emu = start([*chrt(args.emulator_priority), "ros2", "run", "jlo_hw", "plc_emulator", "--port", str(port)],

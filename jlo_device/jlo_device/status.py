@@ -40,7 +40,8 @@ class StatusMixin:
             values=[KeyValue(key="state", value=d.state.value),
                     KeyValue(key="fault_reason", value=d.fault_reason.value),
                     KeyValue(key="fault_detail", value=d.fault_detail),
-                    KeyValue(key="cycle", value=str(self.device_cycle))])
+                    KeyValue(key="cycle", value=str(self.device_cycle)),
+                    KeyValue(key="auto_enable", value=str(d.params.auto_enable).lower())])
 
     def _sync_drive(self) -> None:
         """The drive changed: log a new fault (once, at ERROR) or quick stop, publish the status."""

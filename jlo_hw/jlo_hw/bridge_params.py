@@ -17,9 +17,20 @@ NODE_NAME = "ads_bridge"  # the node that is the plant on the graph (same topics
 _MOTOR = MotorParams()
 
 
+def net_id_bytes(net_id: str) -> bytes:
+    """An AMS Net ID's six bytes; ValueError (one line) if it is not six numbers 0-255 separated by dots."""
+    parts = net_id.split(".")
+    if len(parts) != 6 or not all(p.isdigit() and 0 <= int(p) <= 255 for p in parts):
+        raise ValueError(f"AMS Net ID {net_id!r} is not six numbers 0-255 separated by dots")
+    return bytes(int(p) for p in parts)
+
+
 def _check_net_id(value: str) -> bool:
-    parts = value.split(".")
-    return len(parts) == 6 and all(p.isdigit() and 0 <= int(p) <= 255 for p in parts)
+    try:
+        net_id_bytes(value)
+    except ValueError:
+        return False
+    return True
 
 
 @dataclass(frozen=True)

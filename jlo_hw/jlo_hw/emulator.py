@@ -36,6 +36,7 @@ from pyads.testserver import AdvancedHandler, PLCVariable
 from pyads.testserver.handler import AmsPacket, AmsResponseData
 
 from .ads_server import AdsServer
+from .bridge_params import net_id_bytes
 from .plc_logic import PlcDrive, PlcParams
 from .symbol_map import STRUCT_FORMATS, SymbolEntry, SymbolMap
 
@@ -62,13 +63,6 @@ def _sub_struct(n: int) -> struct.Struct:
     if st is None:
         st = _SUB_STRUCTS[n] = struct.Struct("<" + "III" * n)
     return st
-
-
-def net_id_bytes(net_id: str) -> bytes:
-    parts = net_id.split(".")
-    if len(parts) != 6 or not all(p.isdigit() and 0 <= int(p) <= 255 for p in parts):
-        raise ValueError(f"AMS Net ID {net_id!r} is not six numbers 0-255 separated by dots")
-    return bytes(int(p) for p in parts)
 
 
 class PlcHandler(AdvancedHandler):

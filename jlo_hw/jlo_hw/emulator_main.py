@@ -66,10 +66,18 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(_without_ros_args(sys.argv[1:] if argv is None else argv))
     except _Exit as exc:
         return _fail(str(exc))
+    from .bridge_params import net_id_bytes
+
+    try:  # before the simulator is imported (its compiled kernel takes seconds to load)
+        net_id_bytes(args.ams_net_id)
+        if not 0 < args.port < 65536 or not 0 < args.ams_port < 65536:
+            raise ValueError(f"port {args.port} / AMS port {args.ams_port} must be 1-65535")
+    except ValueError as exc:
+        return _fail(str(exc))
     from jlo_model.params import load_plant_params
     from jlo_msgs_py.config import ParameterError, load
 
-    from .emulator import PlcEmulator, net_id_bytes
+    from .emulator import PlcEmulator
     from .plc_logic import PlcParams
     from .symbol_map import load_symbol_map
 
@@ -77,15 +85,15 @@ def main(argv: list[str] | None = None) -> int:
                                   ("heartbeat_stall_cycles", args.heartbeat_stall_cycles),
                                   ("watchdog_cycles", args.watchdog_cycles)) if v is not None}
     try:
-        net_id_bytes(args.ams_net_id)
-        if not 0 < args.port < 65536 or not 0 < args.ams_port < 65536:
-            raise ValueError(f"port {args.port} / AMS port {args.ams_port} must be 1-65535")
         symbols = load_symbol_map(args.symbol_map or None)
         plant = load_plant_params(args.plant_params or None)
+        # A disconnected motor (the motor experiments, Ch. 3) turns freely: no endstops, as in the plant
+        # (the largest finite float: the function block's clamp never acts).
+        free = plant.configuration == "disconnected"
         plc = load(PlcParams, {**plc_over, "velocity_limit_rad_s": plant.motor.velocity_limit_rad_s,
                                "acceleration_limit_rad_s2": plant.motor.acceleration_limit_rad_s2,
-                               "position_min_rad": plant.motor.position_min_rad,
-                               "position_max_rad": plant.motor.position_max_rad})
+                               "position_min_rad": -sys.float_info.max if free else plant.motor.position_min_rad,
+                               "position_max_rad": sys.float_info.max if free else plant.motor.position_max_rad})
         if abs(plc.cycle_time_s * plant.control_rate_hz - 1.0) > 1e-9:
             raise ValueError(f"the PLC cycle {plc.cycle_time_s} s must be the plant's control period "
                              f"{1.0 / plant.control_rate_hz} s (control_rate_hz)")

@@ -16,6 +16,15 @@ their number has not changed for ``--settle-s``.
 ``--offline -o DIR`` runs the offline plant core instead (no ROS), from the plant file
 ``--plant-params`` with the experiment's set-up, and writes the same bag.
 
+A drive that reports ``disabled`` and does not enable itself on the first command (a hardware
+bridge: it starts disabled, ``drive.auto_enable`` false) is enabled by ``excite`` over
+``jlo/drive/enable`` once it answers the device's states (with 0: the drive's watchdog sees
+commands from the moment it is enabled); the experiment starts with the next state, and the drive
+is disabled again when the experiment (and its tail) is over or fails, so that the motor stops and
+the watchdog does not fault the drive. A device that is no node ``plant`` (a hardware bridge) runs
+on its own clock: a state lost on a loaded machine is counted, not an error (``identify`` aligns
+states and commands by stamp).
+
 When an experiment ends nobody answers the plant any more: its drive watchdog trips and it
 free-runs with the motor stopped. The next ``excite`` against the same plant refuses to start on
 a faulted drive unless ``--reset-fault`` (which calls /jlo/drive/reset_fault) is given.
@@ -165,11 +174,12 @@ def wait_for_subscribers(node: Any, executor: Any, settle_s: float, timeout_s: f
     return int(count)
 
 
-def check_drive(node: Any, executor: Any, reset: bool, timeout_s: float = 2.0) -> str | None:
+def check_drive(node: Any, executor: Any, reset: bool, timeout_s: float = 2.0,
+                status: dict[str, str] | None = None) -> str | None:
     """Read the plant's latched /jlo/drive/status; a faulted drive (e.g. its watchdog tripped at the
     end of the previous experiment) free-runs with the motor stopped and cannot run an experiment.
     With ``reset`` the fault is cleared over /jlo/drive/reset_fault; else an error text. A plant
-    without the topic (hardware bridge) is not checked."""
+    without the topic is not checked. ``status`` (if given) receives the status's values."""
     from diagnostic_msgs.msg import DiagnosticStatus
     from std_srvs.srv import Trigger
 
@@ -185,6 +195,8 @@ def check_drive(node: Any, executor: Any, reset: bool, timeout_s: float = 2.0) -
             print(f"{PROG}: warning: no {topics.DRIVE_STATUS} (hardware?): drive state not checked", file=sys.stderr)
             return None
         values = {kv.key: kv.value for kv in got[-1].values}
+        if status is not None:
+            status.update(values)
         state = values.get("state", "")
         if state != "fault":
             return None
@@ -207,6 +219,31 @@ def check_drive(node: Any, executor: Any, reset: bool, timeout_s: float = 2.0) -
         return None
     finally:
         node.destroy_subscription(sub)
+
+
+def enable_drive(node: Any, executor: Any, on: bool, timeout_s: float) -> str | None:
+    """Call /jlo/drive/enable with ``on``; an error text or None."""
+    from std_srvs.srv import SetBool
+
+    from jlo_msgs_py import topics
+
+    client = node.create_client(SetBool, topics.SRV_DRIVE_ENABLE)
+    try:
+        if not _spin_until(executor, client.service_is_ready, timeout_s):
+            return f"{topics.SRV_DRIVE_ENABLE} is not available"
+        fut = client.call_async(SetBool.Request(data=on))
+        if not _spin_until(executor, fut.done, timeout_s) or fut.result() is None:
+            return f"{topics.SRV_DRIVE_ENABLE} did not answer"
+        if on and not fut.result().success:
+            return f"the drive refused to enable: {fut.result().message}"
+        return None
+    finally:
+        node.destroy_client(client)
+
+
+def _needs_enable(status: dict[str, str]) -> bool:
+    """A drive that is disabled and does not enable itself on the first command."""
+    return status.get("state") == "disabled" and status.get("auto_enable", "").lower() not in ("true", "1")
 
 
 def _state_publisher_names(node: Any) -> set[str] | None:
@@ -290,6 +327,7 @@ def run_ros(excitation: ex.Excitation, ns: argparse.Namespace, args: list[str]) 
     node = None
     executor = EventsExecutor()
     status = 0
+    enabled_by_us = False
     try:
         node = ExciteNode(excitation, tail_cycles=int(round(ns.tail_s * excitation.control_rate_hz)), start=False,
                           namespace=None if ns.namespace is None else topics.normalize_namespace(ns.namespace))
@@ -298,7 +336,8 @@ def run_ros(excitation: ex.Excitation, ns: argparse.Namespace, args: list[str]) 
         # our plant node latches its drive status: wait for it as long as for anything else; a
         # hardware bridge may have none
         drive_wait_s = ns.timeout_s if "plant" in (_state_publisher_names(node) or ()) else 2.0
-        err = err or check_drive(node, executor, ns.reset_fault, drive_wait_s)
+        drive: dict[str, str] = {}
+        err = err or check_drive(node, executor, ns.reset_fault, drive_wait_s, drive)
         if err:
             print(f"{PROG}: error: {err}", file=sys.stderr)
             return 2
@@ -325,7 +364,22 @@ def run_ros(excitation: ex.Excitation, ns: argparse.Namespace, args: list[str]) 
             print(f"{PROG}: error: {subs} subscriber(s) of {topics.COMMAND} within {ns.timeout_s} s, --subscribers "
                   f"asks for {ns.subscribers} (is the plant running? the recorder?)", file=sys.stderr)
             return 2
-        node.start()
+        node.tolerate_gaps = "plant" not in (_state_publisher_names(node) or ())
+        if _needs_enable(drive):
+            node.start(hold=True)  # commands flow (0) before the drive is enabled
+            if not _spin_until(executor, lambda: node.held > 0, ns.timeout_s):
+                print(f"{PROG}: error: no /jlo/state for {ns.timeout_s} s", file=sys.stderr)
+                return 2
+            enabled_by_us = True
+            err = enable_drive(node, executor, True, ns.timeout_s)
+            if err:
+                print(f"{PROG}: error: {err}", file=sys.stderr)
+                return 2
+            print(f"{PROG}: enabled the drive ({topics.SRV_DRIVE_ENABLE}); it is disabled again at the end",
+                  file=sys.stderr)
+            node.release()
+        else:
+            node.start()
         print(f"{PROG}: {excitation.experiment} experiment, {excitation.n_cycles} cycles "
               f"({excitation.duration_s:.1f} s of plant time)", file=sys.stderr)
         last_progress = time.monotonic()
@@ -342,8 +396,14 @@ def run_ros(excitation: ex.Excitation, ns: argparse.Namespace, args: list[str]) 
             print(f"{PROG}: error: {node.error}", file=sys.stderr)
             status = 2
         elif node.finished:
-            print(f"{PROG}: done: answered {node.answered} cycles from cycle {node.first_cycle}", file=sys.stderr)
+            lost = f"; {node.gaps} states never came (the device's clock went on)" if node.gaps else ""
+            print(f"{PROG}: done: answered {node.answered} cycles from cycle {node.first_cycle}{lost}", file=sys.stderr)
     finally:
+        if enabled_by_us and node is not None:
+            node.hold()  # zeros until the drive is disabled: its watchdog sees commands to the end
+            err = enable_drive(node, executor, False, 5.0)  # the motor stops; the watchdog does not trip
+            if err:
+                print(f"{PROG}: warning: could not disable the drive: {err}", file=sys.stderr)
         if recorder is not None:
             # let the last messages arrive, then close the bag cleanly
             t_end = time.monotonic() + 0.3

@@ -40,7 +40,14 @@ class ExciteNode(Node):
     """Answer /jlo/state with the excitation; ``finished`` once ``tail_cycles`` after its end.
 
     ``error`` is set (and the node stops answering) when the plant's stamps do not fit the
-    excitation's control period.
+    excitation's control period, or (``tolerate_gaps`` False: a plant in lock-step) when a cycle's
+    state never came. A device on its own clock (a hardware bridge) can lose a state under load:
+    with ``tolerate_gaps`` the missing cycles are counted (``gaps``) and the experiment goes on on
+    the device's clock (``identify`` aligns by stamp).
+
+    ``start(hold=True)`` answers every state with 0 without starting the experiment (a drive that
+    must be enabled by a service gets commands before and while it is enabled); :meth:`release`
+    starts it with the next state.
     """
 
     def __init__(self, excitation: Excitation, *, tail_cycles: int = 100, context: Any = None,
@@ -56,6 +63,10 @@ class ExciteNode(Node):
         self.finished = False
         self.error: str | None = None
         self.started = start
+        self.holding = False
+        self.held = 0  # states answered with 0 while holding
+        self.tolerate_gaps = False
+        self.gaps = 0  # cycles whose state never came (tolerate_gaps)
         cq = qos_profile(topics.CYCLE_QOS)
         self._pub_cmd = self.create_publisher(JointState, topics.COMMAND, cq)
         self._pub_marker = self.create_publisher(String, topics.IDENT_EXPERIMENT, qos_profile(topics.LATCHED_QOS))
@@ -70,12 +81,22 @@ class ExciteNode(Node):
     def end_cycle(self) -> int:
         return self.excitation.n_cycles + self.tail_cycles
 
-    def start(self) -> None:
-        """Begin answering (used when waiting for a recorder before the first command)."""
+    def start(self, hold: bool = False) -> None:
+        """Begin answering (used when waiting for a recorder before the first command); with
+        ``hold``, answer 0 until :meth:`release`."""
+        self.holding = hold
         self.started = True
 
+    def hold(self) -> None:
+        """Answer every state with 0 from now on (while the drive is being disabled at the end)."""
+        self.holding = True
+
+    def release(self) -> None:
+        """Start the experiment with the next state (after ``start(hold=True)``)."""
+        self.holding = False
+
     def _on_state(self, msg: JointState) -> None:
-        if not self.started or self.finished or self.error:
+        if not self.started or self.error or (self.finished and not self.holding):
             return
         stamp = convert.ns_from_time(msg.header.stamp)
         cycle, rest = divmod(stamp, self.period_ns)
@@ -83,10 +104,16 @@ class ExciteNode(Node):
             self.error = (f"/jlo/state stamp {stamp} ns is not a multiple of the excitation's control period "
                           f"{self.period_ns} ns: the plant runs at another rate (--control-rate-hz)")
             return
+        if self.holding:
+            self._pub_cmd.publish(convert.command_to_msg(stamp, 0.0, SOURCE))
+            self.held += 1
+            return
         if self.first_cycle is None:
             self.first_cycle = cycle
             self._marker_msg = String(data=json.dumps(experiment_marker(self.excitation, cycle, self.period_ns)))
             self._pub_marker.publish(self._marker_msg)
+        elif self.last_cycle is not None and cycle > self.last_cycle + 1 and self.tolerate_gaps:
+            self.gaps += cycle - self.last_cycle - 1
         elif self.last_cycle is not None and cycle > self.last_cycle + 1:
             self.error = (f"/jlo/state jumped from cycle {self.last_cycle} to {cycle}: the plant is not in lock-step "
                           "(or runs at another rate than --control-rate-hz)")

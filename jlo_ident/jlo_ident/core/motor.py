@@ -27,7 +27,9 @@ from such data is that of the ZOH-sampled system, so by default the fit compares
 model's ZOH discretization at the data's sample rate (exact for the plant, and for the hardware
 drive whose EtherCAT setpoint is held over the cycle). ``domain="continuous"`` compares with
 H(j 2 pi f) as the thesis did at 4 kHz, where the two hardly differ; at 1 kHz the continuous
-comparison biases zeta by the sampling's half-cycle delay.
+comparison biases zeta by the sampling's half-cycle delay. A transport delay beyond that (a PLC
+behind ADS applies a command a cycle or more later) is taken out of each step record before the
+fits (:func:`.motor_steps.realign`; none in the plant's data).
 
 The module is split by idea: step records and the acceleration limit (:mod:`.motor_steps`), the
 FRF (:mod:`.motor_frf`), the transfer-function models (:mod:`.motor_models`); the fit of Eq. 3.9
@@ -273,6 +275,9 @@ def motor_results(ident: MotorIdentification) -> list[FitResult]:
                      # steps that never reach the limit do not show it: not identified, not a failure
                      rejected=None if acc.value_rad_s2 is not None else "not identified: " + acc.message)]
     used = ", ".join(f"{v:.4g}" for v in ident.linear_levels_rad_s)
+    dead = sorted({r.dead_time for r in ident.records})
+    delay = (f", a transport delay of {'/'.join(str(d) for d in dead)} sample(s) taken out of the steps"
+             if any(dead) else "")
     for fit in (ident.second, ident.third):
         params: dict[str, Any] = {"tf_a1_per_s": 2.0 * fit.zeta * fit.omega_n, "tf_a0_per_s2": fit.omega_n**2,
                                   "natural_frequency_rad_s": fit.omega_n, "damping_ratio": fit.zeta}
@@ -280,7 +285,7 @@ def motor_results(ident: MotorIdentification) -> list[FitResult]:
             params["third_order_pole_rad_s"] = fit.pole
         name = "motor.second_order" if fit.order == 2 else "motor.third_order"
         msg = (f"Eq. {'3.4' if fit.order == 2 else '3.5'} fitted on the FRF of the steps at {used} rad/s "
-               f"({ident.domain} model): {fit.message}")
+               f"({ident.domain} model{delay}): {fit.message}")
         rejected = None
         details: dict[str, Any] = {"initial": fit.initial, "nfev": fit.nfev}
         if fit.order == 3 and ident.pole_test is not None:

@@ -15,6 +15,10 @@ from ..errors import DataError
 from .signals import require_finite
 
 SEGMENTS_PER_RECORD = 3  # Sec. 3.1
+MAX_DEAD_TIME = 8  # transport delay a step record is realigned by at most [samples]
+DEAD_BAND = 1e-3  # the response has begun once it leaves the rest by this fraction of the level ...
+DEAD_NOISE = 5.0  # ... and by this many standard deviations of the rest before the step
+RELIABLE_ONSET = 20.0  # a step's onset is measured on its own when its level is this many bands
 PLATEAU_TOLERANCE = 0.01  # slopes of acceleration-limited steps agree within 1 %
 MIN_PLATEAU_STEPS = 2
 
@@ -34,6 +38,7 @@ class StepRecord:
     velocity: np.ndarray
     sample_rate_hz: float
     start_index: int = 0  # index of the record's first sample in the whole time series
+    dead_time: int = 0  # samples the velocity was moved earlier by (the larger of rise and fall; realign)
 
     @property
     def t_s(self) -> np.ndarray:
@@ -76,7 +81,77 @@ def extract_step_records(command: np.ndarray, velocity: np.ndarray, sample_rate_
         extra = f" ({truncated} steps lack rest before/after them: truncated bag?)" if truncated else ""
         raise DataError("no velocity steps found in the motor command: need runs of a constant nonzero "
                         f"command from rest back to rest (Sec. 3.1){extra}")
-    return records
+    return realign(records)
+
+
+def _rest(rec: StepRecord) -> tuple[float, float]:
+    """The velocity at rest just before the step and the rest's standard deviation."""
+    rest = rec.velocity[:rec.edge]
+    return (float(rest[-1]) if rest.size else 0.0), (float(np.std(rest)) if rest.size > 1 else 0.0)
+
+
+def _onset(rec: StepRecord, at: int) -> tuple[int, bool]:
+    """Samples between the ZOH's first response sample to the command change at index ``at`` (the
+    state after the first changed command) and the first sample that leaves the value before it,
+    and whether the step is large enough to tell."""
+    y = rec.velocity
+    _base, std = _rest(rec)
+    before = float(y[at])
+    band = max(DEAD_BAND * abs(rec.level_rad_s), DEAD_NOISE * std)
+    after = np.abs(y[at + 1:at + 2 + MAX_DEAD_TIME] - before) > band
+    d = int(np.argmax(after)) if after.any() else 0
+    return d, abs(rec.level_rad_s) >= RELIABLE_ONSET * band and bool(after.any())
+
+
+def first_sample_response(records: Sequence[StepRecord]) -> tuple[float, float]:
+    """The first response sample per unit of step, over all steps (least squares, weighted by the
+    level: y[edge + 1] - rest = r1 * level), and its standard error from the rests' noise. The
+    ZOH-sampled drive moves in that sample (r1 > 0); a transport delay leaves it at rest."""
+    num = den = var = 0.0
+    for r in records:
+        base, std = _rest(r)
+        level = r.level_rad_s
+        num += level * (float(r.velocity[r.edge + 1]) - base)
+        den += level * level
+        var += level * level * std * std
+    return num / den, (var ** 0.5) / den
+
+
+def realign(records: list[StepRecord]) -> list[StepRecord]:
+    """Take a transport delay out of the records (assumption beyond the thesis, whose drive ran in
+    the PLC: none there). The plant's data follow the ZOH reading -- the state after a step's first
+    command already moves -- but a PLC behind ADS applies a command one or more cycles later (the
+    hardware bridge). When that first sample does not move (:func:`first_sample_response` within
+    3 standard errors of 0), a step whose response stays at rest d samples longer is moved d
+    samples earlier, its rise and its fall each by their own d (a loaded link's delay changes
+    between them), spliced in the settled plateau, its end padded with its last value: the fits
+    see the drive's own dynamics. d is the edge's own where the step is large against the rest's
+    noise, else the median of those. Data whose first sample moves (the plant's) are returned
+    unchanged."""
+    r1, se = first_sample_response(records)
+    if r1 > max(3.0 * se, 1e-9):
+        return records
+    rises = [_onset(r, r.edge) for r in records]
+    falls = [_onset(r, r.edge + r.hold) for r in records]
+    reliable = [d for d, ok in rises + falls if ok]
+    if not any(reliable):
+        return records
+    median = int(np.median(reliable))
+    out = []
+    for r, (d_rise, ok_rise), (d_fall, ok_fall) in zip(records, rises, falls, strict=True):
+        a = d_rise if ok_rise else median
+        b = d_fall if ok_fall else median
+        if a == 0 and b == 0:
+            out.append(r)
+            continue
+        # the rise moved a samples earlier, the fall b (spliced in the plateau between them, where
+        # the velocity is settled), the end padded with the last value
+        split = r.edge + r.hold // 2
+        v = np.concatenate((r.velocity[a:split + a], r.velocity[split + b:]))
+        v = np.concatenate((v, np.full(r.velocity.size - v.size, r.velocity[-1])))[:r.velocity.size]
+        out.append(StepRecord(r.level_rad_s, r.hold, r.edge, r.command, v, r.sample_rate_hz, r.start_index,
+                              max(a, b)))
+    return out
 
 
 # ---- step response metrics (Eqs. 3.6-3.8, Sec. 3.2) --------------------------------------------
