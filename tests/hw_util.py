@@ -38,23 +38,41 @@ def wait_for_line(proc: subprocess.Popen, text: str, timeout_s: float = 120.0) -
     raise AssertionError(f"no line with {text!r}; got: {''.join(lines)}")
 
 
-def start_emulator(port: int, tmp_path: Path, *extra: str) -> subprocess.Popen:
-    plant = tmp_path / "emulated_plant.yaml"
-    plant.write_text(NO_WEARER)
-    proc = start_process(["ros2", "run", "jlo_hw", "plc_emulator", "--port", str(port),
-                          "--plant-params", str(plant), *(extra or EMULATOR_TOLERANT)])
+# The emulated JLO of the identification: the motor disconnected (Ch. 3), no endstops then.
+DISCONNECTED = ("plant:\n  ros__parameters:\n    configuration: disconnected\n    gait: {mode: locked}\n"
+                "    load: {model: none}\n")
+
+
+def realtime_prefix(priority: int = 50) -> list[str]:
+    """``chrt -f <priority>`` where this machine permits SCHED_FIFO, else nothing: the processes
+    that answer the bridge's 1 kHz cycle (a controller, ``excite``) run as a lab runs them, on the
+    real-time scheduler as the bridge itself does (``node.realtime_priority``), so that the
+    default watchdogs hold on a loaded machine."""
+    try:
+        ok = subprocess.run(["chrt", "-f", str(priority), "true"], capture_output=True, timeout=10).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        ok = False
+    return ["chrt", "-f", str(priority)] if ok else []
+
+
+def start_emulator(port: int, tmp_path: Path, *extra: str, plant: str = NO_WEARER,
+                   realtime: bool = False) -> subprocess.Popen:
+    """The emulator with its default (realistic) watchdogs: 3 PLC cycles without a heartbeat advance
+    quick-stop, 100 fault; with ``realtime`` on the real-time scheduler where permitted (a PLC's
+    task is real time)."""
+    path = tmp_path / "emulated_plant.yaml"
+    path.write_text(plant)
+    proc = start_process([*(realtime_prefix() if realtime else []), "ros2", "run", "jlo_hw", "plc_emulator",
+                          "--port", str(port),
+                          "--plant-params", str(path), *extra])
     wait_for_line(proc, "state RUN")
     return proc
 
 
-# The test machine is shared and loaded (2 cores, load averages of 10-30): the PLC task and the
-# bridge's cycle run late by tens of milliseconds at times. The tests check what happens, not how
-# fast, so the emulator and the bridge get watchdogs that tolerate that, and the normal scheduler.
-EMULATOR_TOLERANT = ("--heartbeat-stall-cycles", "200", "--watchdog-cycles", "2000")
-
-
-def bridge_args(port: int, *extra: str) -> list[str]:
-    return ["ros2", "run", "jlo_hw", "ads_bridge", "--ros-args", "-p", f"ads.tcp_port:={port}",
-            "-p", "ads.request_timeout_s:=0.5", "-p", "node.realtime_priority:=0",
-            "-p", "node.realtime_max_command_age_cycles:=1000", "-p", "drive.watchdog_cycles:=60000",
-            "-p", "ads.plc_heartbeat_timeout_s:=10.0", *extra]
+def bridge_args(port: int, *extra: str, realtime: bool = False) -> list[str]:
+    """The bridge with its default watchdogs (the 100-cycle drive watchdog, commands at most 2 cycles
+    old) on the emulator's port; under the normal scheduler unless ``realtime`` (then its default,
+    SCHED_FIFO where permitted): the tests that check what happens, not how precisely, leave the
+    shared machine's cores to the test itself."""
+    sched = [] if realtime else ["-p", "node.realtime_priority:=0"]
+    return ["ros2", "run", "jlo_hw", "ads_bridge", "--ros-args", "-p", f"ads.tcp_port:={port}", *sched, *extra]

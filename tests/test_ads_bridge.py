@@ -1,8 +1,13 @@
 """The ADS bridge against the PLC emulator, as two processes talking real ADS over loopback TCP
-(pyads's client in the bridge, pyads's test server extended in the emulator): a PD* closed loop
-tracking a step, enable/disable/reset, the emulator's quick stop on a stalled heartbeat, a killed
-emulator faulting the bridge with one ERROR line, and the one-line exit 2 of a bad symbol map, an
-unreachable address and a wrong AMS Net ID."""
+(pyads's client library in the bridge, pyads's test server's handler extended in the emulator): a
+PD* closed loop tracking a step, enable/disable/reset, the emulator's quick stop on a stalled
+heartbeat, a killed emulator faulting the bridge with one ERROR line, the one-line exit 2 of a bad
+symbol map, an unreachable address and a wrong AMS Net ID, and the motor identification over the
+bridge. Bridge and emulator run with their default watchdogs (100 cycles without a command fault
+the drive; 3 PLC cycles without a heartbeat quick-stop): the drive is enabled only once commands
+flow (a controller's, or this test's probe answering every state). The identification runs its
+processes on the real-time scheduler where the machine permits it (``chrt -f 50``), the others
+under the normal one."""
 
 from __future__ import annotations
 
@@ -10,7 +15,7 @@ import signal
 
 import numpy as np
 import pytest
-from hw_util import bridge_args, free_port, start_emulator
+from hw_util import bridge_args, free_port, realtime_prefix, start_emulator
 from rosutil import make_executor, run_cli, spin_until, start_process, stop_process
 
 from jlo_msgs_py import topics
@@ -42,6 +47,7 @@ class _Probe:
         self.cmd = self.node.create_publisher(JointState, topics.COMMAND, qos_profile(topics.CYCLE_QOS))
         self.commands = 0
         self.node.create_subscription(JointState, topics.COMMAND, self._on_command, qos_profile(topics.CYCLE_QOS))
+        self.answer = False  # answer every state with 0 rad/s (a command source for the drive's watchdog)
 
     def _on_command(self, msg) -> None:
         self.commands += 1
@@ -49,6 +55,8 @@ class _Probe:
     def _on_state(self, msg) -> None:
         st = self._convert.state_from_msg(msg)
         self.states[st.stamp_ns // 1_000_000] = st.as_array()
+        if self.answer:
+            self.cmd.publish(self._convert.command_to_msg(st.stamp_ns, 0.0, source="probe"))
 
     def _on_drive(self, msg) -> None:
         values = {kv.key: kv.value for kv in msg.values}
@@ -85,11 +93,15 @@ def emulator(tmp_path):
     stop_process(proc)
 
 
-def test_pd_star_tracks_a_step_over_the_bridge(ros_context, emulator, tmp_path):
-    port, _emu = emulator
+def test_pd_star_tracks_a_step_over_the_bridge(ros_context, tmp_path):
+    # A closed loop at 1 kHz with the default watchdogs (the PLC's 100 cycles, the bridge's PLC
+    # counter timeout of 0.1 s): the emulator and the bridge on the real-time scheduler where
+    # permitted, as a PLC task and the bridge run (the controller takes the bridge's scheduling).
+    port = free_port()
+    emu = start_emulator(port, tmp_path, realtime=True)
     ref = tmp_path / "step.yaml"
     ref.write_text("reference:\n  ros__parameters:\n    shape: step\n    step: {amplitude_nm: 2.0, time_s: 0.2}\n")
-    bridge = start_process(bridge_args(port))
+    bridge = start_process(bridge_args(port, realtime=True))
     # PD* with the damping sign (Eq. 5.12 with s = -1): the loaded test machine delays cycles by tens
     # of ms at times, which the as-printed sign (positive velocity feedback) turns into overshoot
     # cycles; the damping sign converges on the step through delays of 40 cycles (offline check).
@@ -118,6 +130,7 @@ def test_pd_star_tracks_a_step_over_the_bridge(ros_context, emulator, tmp_path):
         probe.node.destroy_node()
         out_c = stop_process(ctrl)
         out_b = stop_process(bridge)
+        stop_process(emu)
     assert len(tau) > 400, out_b
     assert abs(float(np.mean(tau)) - 2.0) < 0.2, (float(np.mean(tau)), out_b, out_c)  # the step is tracked
     assert bridge.returncode == 0, out_b
@@ -135,15 +148,19 @@ def test_enable_disable_reset_over_the_bridge(ros_context, emulator):
         assert spin_until(ex, lambda: ("disabled", "") in probe.drive and probe.last_cycle > 0, timeout_s=120.0)
         assert "no fault to reset" in _reset(probe, ex).message  # nothing to reset: the drive stays disabled
         assert probe.drive[-1][0] == "disabled"
+        probe.answer = True  # commands flow before the drive is enabled
+        assert spin_until(ex, lambda: probe.commands > 10, timeout_s=60.0)
         assert _enable(probe, ex, True).success
         assert spin_until(ex, lambda: probe.drive[-1][0] == "enabled", timeout_s=10.0)
         # A non-finite command faults the drive, and the fault holds until reset_fault.
         k = probe.last_cycle
+        probe.answer = False  # the next command is the non-finite one
         probe.cmd.publish(convert.command_to_msg(k * 1_000_000, float("nan"), source="probe"))
         assert spin_until(ex, lambda: probe.drive[-1] == ("fault", "non_finite_command"), timeout_s=10.0)
         assert not _enable(probe, ex, True).success  # refused in fault
         assert _reset(probe, ex).success
         assert spin_until(ex, lambda: probe.drive[-1] == ("disabled", ""), timeout_s=10.0)
+        probe.answer = True
         assert _enable(probe, ex, True).success
         assert spin_until(ex, lambda: probe.drive[-1][0] == "enabled", timeout_s=10.0)
         assert _enable(probe, ex, False).success
@@ -156,16 +173,20 @@ def test_enable_disable_reset_over_the_bridge(ros_context, emulator):
     assert out.count("[ERROR]") == 1 and "non_finite_command" in out, out  # the fault, logged once
 
 
-def test_a_stalled_heartbeat_makes_the_emulator_quick_stop(emulator):
+def test_a_stalled_heartbeat_makes_the_emulator_quick_stop(tmp_path):
     """pyads's client straight to the emulator: enabled at 300 rad/s with an advancing heartbeat,
-    then the heartbeat stops: the PLC ramps the motor down at the acceleration limit, then faults."""
+    then the heartbeat stops: the PLC ramps the motor down at the acceleration limit, then faults.
+    The client here is this test's Python loop, not a writer synchronous with the PLC cycle (on a
+    loaded machine it pauses for milliseconds): the emulator quick-stops after 200 cycles without
+    an advance and faults after 2000, and the test checks the ramp and the fault, not the counts."""
     from jlo_hw.ads_link import AdsLink
     from jlo_hw.symbol_map import load_symbol_map
 
-    port, _emu = emulator
+    port = free_port()
+    emu = start_emulator(port, tmp_path, "--heartbeat-stall-cycles", "200", "--watchdog-cycles", "2000")
     link = AdsLink("127.0.0.1.1.1", "127.0.0.1", port, 851, load_symbol_map(), timeout_s=1.0)
-    link.open()
     try:
+        link.open()
         hb = 0
         s = link.read_state()
         while s.motor_velocity < 290.0:
@@ -190,6 +211,7 @@ def test_a_stalled_heartbeat_makes_the_emulator_quick_stop(emulator):
         assert min(v for _c, v in stopping) < 1.0
     finally:
         link.close()
+        stop_process(emu)
 
 
 def test_killing_the_emulator_faults_the_bridge_with_one_error_line(ros_context, tmp_path):
@@ -249,7 +271,7 @@ def test_a_bad_symbol_map_is_one_line_exit_2(emulator, tmp_path):
 
 def test_an_unreachable_plc_or_a_wrong_net_id_is_one_line_exit_2(emulator):
     port, _emu = emulator
-    line = _one_line_exit_2(bridge_args(free_port()))
+    line = _one_line_exit_2(bridge_args(free_port(), "-p", "ads.connect_timeout_s:=0.5"))
     assert "no PLC answers" in line
     line = _one_line_exit_2(bridge_args(port, "-p", "ads.ams_net_id:=5.1.2.3.1.1"))
     assert "5.1.2.3.1.1" in line and "not found" in line
@@ -260,3 +282,42 @@ def test_the_emulator_refuses_bad_arguments_in_one_line():
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
     assert "AMS Net ID" in res.stderr
 
+
+
+def test_identification_over_the_bridge_recovers_the_emulators_motor_model(tmp_path):
+    """``excite --experiment motor --record`` against the bridge (it enables the drive once it
+    answers, and disables it at the end), then ``identify``: the emulated drive's omega_n and zeta
+    (jlo_model's defaults) within 5 % (as the identification's own round trip on the plant), the
+    bridge's transport delay taken out of the steps. (The 2 % target is bench_ads.py's figure: a
+    read of the PLC a cycle late then early on a loaded machine distorts a step by a few %.)"""
+    import yaml
+    from hw_util import DISCONNECTED
+    from jlo_model.params import PlantParams
+
+    port = free_port()
+    # The identification needs the 1 kHz cycle itself (a late PLC cycle or command distorts a step):
+    # emulator, bridge and excite on the real-time scheduler where permitted, as a lab runs them.
+    emu = start_emulator(port, tmp_path, plant=DISCONNECTED, realtime=True)
+    bridge = start_process(bridge_args(port, realtime=True))
+    bag, out = tmp_path / "motor", tmp_path / "identified"
+    try:
+        res = run_cli([*realtime_prefix(), "ros2", "run", "jlo_ident", "excite", "--experiment", "motor",
+                       "--levels-rpm", "10", "50", "100", "250", "500", "2000", "3000", "--record", str(bag),
+                       "--timeout-s", "120"], timeout_s=300.0)
+        assert res.returncode == 0, res.stderr
+        assert "enabled the drive" in res.stderr and "done:" in res.stderr
+    finally:
+        out_b = stop_process(bridge)
+        stop_process(emu)
+    assert "Traceback" not in out_b and "[ERROR]" not in out_b, out_b  # no watchdog fault: disabled at the end
+    plant = tmp_path / "emulated_plant.yaml"
+    res = run_cli(["ros2", "run", "jlo_ident", "identify", str(bag), "--experiment", "motor", "-o", str(out),
+                   "--base-params", str(plant)], timeout_s=300.0)
+    assert res.returncode == 0, res.stderr
+    fits = yaml.safe_load((out / "identification.yaml").read_text())["identification"][0]["fits"]
+    second = next(f for f in fits if f["name"] == "motor.second_order")
+    m = PlantParams().motor
+    wn0 = m.tf_a0_per_s2 ** 0.5
+    assert second["params"]["natural_frequency_rad_s"] == pytest.approx(wn0, rel=0.05), second
+    assert second["params"]["damping_ratio"] == pytest.approx(m.tf_a1_per_s / (2.0 * wn0), rel=0.05), second
+    assert "transport delay" in second["message"], second

@@ -110,3 +110,10 @@ def test_the_hardware_launch_file_starts_the_bridge_and_with_emulator_true_the_e
     emu = lp.parse(launch, {"emulator": "true", "tcp_port": "48990"}, find_share=find_share)
     assert [n.exec for n in emu.nodes][:2] == ["plc_emulator", "ads_bridge"]
     assert "48990" in emu.nodes[0].args and "ads.connect_timeout_s:=120.0" in emu.nodes[1].ros_args
+    # preview on hardware: started, and a late plan falls back to FL+FF (a cycle never waits)
+    pre = lp.parse(launch, {"controller": "preview"}, find_share=find_share)
+    assert [n.exec for n in pre.nodes] == ["ads_bridge", "reference", "pd_star", "feedback_linearizing", "preview",
+                                           "manager"]
+    assert "late_plan:=fall_back" in pre.nodes[4].ros_args
+    assert "node.horizon_cycles:=250" in pre.nodes[1].ros_args
+    assert "controllers:=[pd_star, feedback_linearizing, preview]" in pre.nodes[5].ros_args

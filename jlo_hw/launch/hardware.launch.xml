@@ -2,11 +2,14 @@
 <!--
   The JLO stack on hardware: the ADS bridge (the plant on the graph, a TwinCAT 3 PLC behind it), the
   torque reference, PD* and feedback linearization (FL+FF) and the manager that makes one of them drive
-  jlo/command. With emulator:=true the PLC emulator (real ADS over TCP, the simulated JLO behind it)
-  stands in for the PLC, on the given address.
+  jlo/command; controller:=preview adds the preview controller, with late_plan fall_back (the device
+  runs on its own clock: a pulse whose plan is not done in time is driven by FL+FF and counted, a
+  cycle never waits for the planner). With emulator:=true the PLC emulator (real ADS over TCP, the
+  simulated JLO behind it) stands in for the PLC, on the given address.
 
     ros2 launch jlo_hw hardware.launch.xml ams_net_id:=5.12.34.56.1.1 ip_address:=192.168.1.10
     ros2 launch jlo_hw hardware.launch.xml emulator:=true
+    ros2 launch jlo_hw hardware.launch.xml emulator:=true controller:=preview
     ros2 service call /jlo/drive/enable std_srvs/srv/SetBool "{data: true}"   # never automatic
 
   The drive starts disabled: nothing moves until jlo/drive/enable is called. docs/hardware.md.
@@ -24,9 +27,19 @@
   <let name="connect_timeout_s" value="120.0" if="$(var emulator)"/>
   <arg name="bridge_params" default="$(find-pkg-share jlo_hw)/config/ads_bridge.yaml"
        description="the bridge's params file"/>
-  <arg name="controller" default="pd_star" description="controller that drives first: pd_star or feedback_linearizing"/>
+  <arg name="controller" default="pd_star"
+       description="controller that drives first: pd_star, feedback_linearizing or preview"/>
   <arg name="reference_shape" default="trapezoid_pulses"
        description="torque reference: constant, trapezoid_pulses, logistic_pulses, step, sine, chirp or csv"/>
+  <arg name="horizon_cycles" default="250"
+       description="with controller:=preview: cycles of jlo/reference/horizon the reference publishes"/>
+  <arg name="late_plan" default="fall_back"
+       description="with controller:=preview: fall_back (a late plan's pulse is FL+FF, counted) or wait (blocks the cycle)"/>
+  <let name="preview" value="$(equals $(var controller) preview)"/>
+  <let name="controllers" value="[pd_star, feedback_linearizing]"/>
+  <let name="controllers" value="[pd_star, feedback_linearizing, preview]" if="$(var preview)"/>
+  <let name="reference_horizon" value="0"/>
+  <let name="reference_horizon" value="$(var horizon_cycles)" if="$(var preview)"/>
 
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
@@ -43,6 +56,7 @@
     </node>
     <node pkg="jlo_controller" exec="reference" name="reference">
       <param name="shape" value="$(var reference_shape)"/>
+      <param name="node.horizon_cycles" value="$(var reference_horizon)"/>
     </node>
     <node pkg="jlo_controller" exec="pd_star" name="pd_star">
       <param name="node.autostart" value="inactive"/>
@@ -50,8 +64,12 @@
     <node pkg="jlo_controller" exec="feedback_linearizing" name="feedback_linearizing">
       <param name="node.autostart" value="inactive"/>
     </node>
+    <node pkg="jlo_controller" exec="preview" name="preview" if="$(var preview)">
+      <param name="node.autostart" value="inactive"/>
+      <param name="late_plan" value="$(var late_plan)"/>
+    </node>
     <node pkg="jlo_controller" exec="manager" name="jlo_manager">
-      <param name="controllers" value="[pd_star, feedback_linearizing]"/>
+      <param name="controllers" value="$(var controllers)"/>
       <param name="initial_controller" value="$(var controller)"/>
     </node>
   </group>
