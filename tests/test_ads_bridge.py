@@ -94,14 +94,17 @@ def emulator(tmp_path):
 
 
 def test_pd_star_tracks_a_step_over_the_bridge(ros_context, tmp_path):
-    # A closed loop at 1 kHz with the default watchdogs (the PLC's 100 cycles, the bridge's PLC
-    # counter timeout of 0.1 s): the emulator and the bridge on the real-time scheduler where
-    # permitted, as a PLC task and the bridge run (the controller takes the bridge's scheduling).
+    # The drive's own watchdogs at their defaults (100 cycles without a command fault it, commands
+    # at most 2 cycles old), the drive enabled once the controller commands. The PLC side (the
+    # emulator's heartbeat stall and watchdog, the bridge's PLC-counter timeout) tolerates the
+    # multi-second stalls of processes under the normal scheduler on the shared machine: what is
+    # tested here is the loop over ADS, not the PLC's watchdog (test_a_stalled_heartbeat...).
     port = free_port()
-    emu = start_emulator(port, tmp_path, realtime=True)
+    emu = start_emulator(port, tmp_path, "--heartbeat-stall-cycles", "200", "--watchdog-cycles", "2000")
     ref = tmp_path / "step.yaml"
     ref.write_text("reference:\n  ros__parameters:\n    shape: step\n    step: {amplitude_nm: 2.0, time_s: 0.2}\n")
-    bridge = start_process(bridge_args(port, realtime=True))
+    bridge = start_process(bridge_args(port, "-p", "ads.plc_heartbeat_timeout_s:=10.0", "-p",
+                                       "ads.request_timeout_s:=0.5"))
     # PD* with the damping sign (Eq. 5.12 with s = -1): the loaded test machine delays cycles by tens
     # of ms at times, which the as-printed sign (positive velocity feedback) turns into overshoot
     # cycles; the damping sign converges on the step through delays of 40 cycles (offline check).
