@@ -369,8 +369,8 @@ class Scenario:
         en = dataclasses.replace(en, strides=min(en.strides, en.short_strides), population=dataclasses.replace(
             en.population, subjects=min(en.population.subjects, en.population.short_subjects)))
         tu = self.tuning
-        if tu.enabled:  # a smoke run: the first two candidates of each group, the score scenario as short
-            tu = dataclasses.replace(tu, samples=1, score_duration_s=d)
+        if tu.enabled:  # a smoke run: two candidates per group, trained on the ideal run, scored as short
+            tu = dataclasses.replace(tu, samples=1, score_duration_s=d, sensing=tu.sensing[:1])
         return dataclasses.replace(self, duration_s=d, switch=sw, tuning=tu,
                                    sweep=dataclasses.replace(self.sweep, runs=min(self.sweep.runs,
                                                                                   self.sweep.short_runs)),
