@@ -46,6 +46,7 @@ _STOP = object()
 # wake-up per message, with the GIL handed over each time, was a CPU cost the lock-step loop
 # beside it paid on two cores). Nothing waits for the disk meanwhile: the queue is unbounded.
 WRITE_BATCH_S = 0.005
+SPIN_SLICE_S = 0.05  # `ros2 bag record` looks for a stop request (a signal, a limit) this often
 
 
 @dataclass(frozen=True)
@@ -399,12 +400,18 @@ def record(options: RecordOptions, *, stop: threading.Event | None = None, args:
         rec = Recorder(ctx, options)
         if started is not None:
             started()
+        from rclpy.task import Future
+
         ex = EventsExecutor(context=ctx)
         ex.add_node(rec.node)
         gc.freeze()  # full collections would scan every object of the set-up: keep them out
+        never = Future()  # never completes: the executor's C++ loop runs the callbacks for a slice
         try:
             while not stop.is_set() and not rec.done:
-                ex.spin_once(timeout_sec=0.05)
+                # 50 ms slices in the executor's own loop, not a spin_once per message: with ~6
+                # messages per cycle of a lock-step loop, a Python turn per message made the
+                # recorder the slowest reader, and the loop waited for its acknowledgements
+                ex.spin_until_future_complete(never, timeout_sec=SPIN_SLICE_S)
             if not rec.done:
                 _drain(ex, rec)
         finally:
