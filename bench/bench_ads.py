@@ -304,9 +304,9 @@ def identification(tmp: Path, opts: argparse.Namespace) -> dict:
     wn0 = m.tf_a0_per_s2 ** 0.5
     z0 = m.tf_a1_per_s / (2.0 * wn0)
     wn, z = float(fit["params"]["natural_frequency_rad_s"]), float(fit["params"]["damping_ratio"])
-    found = re.search(r"transport delay of (\d+) sample", fit.get("message", ""))
+    found = re.search(r"transport delay of ([\d/]+) sample", fit.get("message", ""))
     return {"omega_n": wn, "zeta": z, "omega_n_true": wn0, "zeta_true": z0, "excite": done,
-            "message": fit.get("message", ""), "delay": int(found.group(1)) if found else 0}
+            "message": fit.get("message", ""), "delay": found.group(1) if found else "0"}
 
 
 def _find(doc, name: str) -> dict:
@@ -375,7 +375,8 @@ def main() -> int:
             e_z = r["zeta"] / r["zeta_true"] - 1.0
             print(f"identification over the bridge ({r['excite'].strip()}): omega_n {r['omega_n']:.2f} rad/s "
                   f"(emulator {r['omega_n_true']:.2f}, {100 * e_wn:+.2f} %), zeta {r['zeta']:.4f} (emulator "
-                  f"{r['zeta_true']:.4f}, {100 * e_z:+.2f} %), transport delay {r['delay']} sample(s); target "
+                  f"{r['zeta_true']:.4f}, {100 * e_z:+.2f} %), transport delay taken out "
+                  f"{r['delay']} sample(s); target "
                   f"within 2 %: {'met' if max(abs(e_wn), abs(e_z)) <= 0.02 else 'NOT met'}", flush=True)
             if args.ident_only:
                 print(f"load after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
