@@ -45,7 +45,9 @@ within the next ``plan_lead_cycles`` cycles; its target is the flat reference, s
 how to follow the wearer within the limits. A pulse departing within the lead replaces a wearer
 plan (the pulse's plan is made as without wearer plans). The stride lag for that test is
 re-estimated every ``WEARER_LAG_EVERY`` cycles. Every plan uses the wearer ratio the FL+FF law
-has fitted (:mod:`.feedback_linearizing`, point 6) instead of the model's.
+has fitted (:mod:`.feedback_linearizing`, point 6) instead of the model's. With ``fall_back`` a
+late wearer plan is dropped and counted like a pulse's, but it does not keep a pulse's plan from
+being made within the cycles it would have covered.
 """
 
 from __future__ import annotations
@@ -350,10 +352,12 @@ class Preview(FeedbackLinearizing):
                 self._install(self._pending.result(), self._pending_apply)
                 self._plan_wearer = self._pending_wearer
             else:
-                # late, and this cycle must not wait (fall_back): FL+FF for the cycles it would cover
+                # late, and this cycle must not wait (fall_back): FL+FF for the cycles it would cover (a
+                # late wearer plan blocks nothing: a pulse coming within its cycles is planned as usual)
                 self.late_plans += 1
                 self._dropped = self._pending
-                self._no_plan_until = self._pending_end
+                if not self._pending_wearer:
+                    self._no_plan_until = self._pending_end
             self._pending = None
         if self._dropped is not None and self._dropped.done():
             self._dropped = None
