@@ -73,7 +73,8 @@ def ros_results(tmp_path_factory: pytest.TempPathFactory) -> dict:
                             text=True)
     lines: list[str] = []
     watcher: list[subprocess.Popen] = []
-    thread = threading.Thread(target=lambda: watcher.append(_watch(port, proc)), daemon=True)
+    live = out / "live_client.jsonl"  # a file, not a pipe: nothing blocks the client while the runs go on
+    thread = threading.Thread(target=lambda: watcher.append(_watch(port, proc, live)), daemon=True)
     try:
         for line in proc.stdout:  # type: ignore[union-attr]
             lines.append(line)
@@ -88,9 +89,10 @@ def ros_results(tmp_path_factory: pytest.TempPathFactory) -> dict:
     assert proc.returncode == 0, stdout[-6000:]
     thread.join(timeout=60)
     assert watcher, stdout[-3000:]
-    live = watcher[0].communicate(timeout=60)[0]
+    watcher[0].wait(timeout=60)
     data = json.loads((out / "results.json").read_text())
-    return {"out": out, "stdout": stdout, "live": [json.loads(ln) for ln in live.splitlines() if ln.startswith("{")],
+    return {"out": out, "stdout": stdout,
+            "live": [json.loads(ln) for ln in live.read_text().splitlines() if ln.startswith("{")],
             "data": {s["name"]: s for s in data["scenarios"]}}
 
 
@@ -105,10 +107,10 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _watch(port: int, experiment: subprocess.Popen) -> subprocess.Popen:
+def _watch(port: int, experiment: subprocess.Popen, events: Path) -> subprocess.Popen:
     """The official Foxglove client (tests/foxglove_client) on the experiment's live view, once the
     bridge listens: waits for /jlo/state to be advertised, subscribes, keeps LIVE_MESSAGES decoded
-    messages."""
+    messages; its events (JSON lines) go to ``events``."""
     import socket
     import time
 
@@ -123,8 +125,9 @@ def _watch(port: int, experiment: subprocess.Popen) -> subprocess.Popen:
     plan = {"timeout_s": 120, "steps": [{"op": "channels", "topics": ["/jlo/state"], "timeout_s": 120},
                                         {"op": "subscribe", "topic": "/jlo/state", "keep": LIVE_MESSAGES},
                                         {"op": "messages", "topic": "/jlo/state", "timeout_s": 120}]}
-    return subprocess.Popen(["node", str(client / "client.mjs"), f"ws://127.0.0.1:{port}", json.dumps(plan)],
-                            stdout=subprocess.PIPE, text=True, cwd=client)
+    with events.open("w") as sink:
+        return subprocess.Popen(["node", str(client / "client.mjs"), f"ws://127.0.0.1:{port}", json.dumps(plan)],
+                                stdout=sink, text=True, cwd=client)
 
 
 def _controller(scenario: dict, label: str) -> dict:
