@@ -38,8 +38,9 @@ def _at(hist: np.ndarray, count: int, back: int) -> float:
 
 
 def value_back(hist: np.ndarray, count: int, back: int) -> float:
-    """The value written ``back`` cycles before the newest (0: the newest)."""
-    return float(_at(hist, count, back))
+    """The value written ``back`` cycles before the newest (0: the newest). Plain Python: the control
+    cycle calls it, and a compiled function first called there would compile in that cycle."""
+    return float(hist[(count - 1 - back) % hist.shape[0]])
 
 
 @njit(cache=True, nogil=True)
