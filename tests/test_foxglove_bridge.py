@@ -152,8 +152,13 @@ def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_contex
         msgs = one(events, "messages", topic="/jlo/state")["messages"]
         stamps = [int(m["header"]["stamp"]["sec"]) * 1_000_000_000 + int(m["header"]["stamp"]["nanosec"])
                   for m in msgs]
-        assert len(msgs) == N_CYCLES and stamps == list(range(stamps[0], stamps[0] + N_CYCLES * 1_000_000,
-                                                               1_000_000))
+        # A lock-step plant re-sends a state nobody answered within lockstep_resend_timeout_s (a
+        # loaded machine): the same cycle again, with the same stamp and contents. The client sees
+        # it as the ROS subscriber does; the cycles themselves must follow one another without a gap.
+        assert len(msgs) == N_CYCLES
+        cycles = sorted(set(stamps))
+        assert cycles == list(range(stamps[0], stamps[0] + len(cycles) * 1_000_000, 1_000_000)), stamps
+        assert all(b >= a for a, b in zip(stamps, stamps[1:])), stamps
         for stamp, m in zip(stamps, msgs, strict=True):
             ros = ros_side.by_stamp[stamp]
             assert m["name"] == list(ros.name)
