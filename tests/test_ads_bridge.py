@@ -103,8 +103,13 @@ def test_pd_star_tracks_a_step_over_the_bridge(ros_context, tmp_path):
     emu = start_emulator(port, tmp_path, "--heartbeat-stall-cycles", "200", "--watchdog-cycles", "2000")
     ref = tmp_path / "step.yaml"
     ref.write_text("reference:\n  ros__parameters:\n    shape: step\n    step: {amplitude_nm: 2.0, time_s: 0.2}\n")
+    # The drive's watchdog too: 100 cycles (its default) is 0.1 s, and three processes under the
+    # normal scheduler on two shared cores (emulator, bridge, controller, with the test's own) miss
+    # that at times: a fresh clone's first test, compiling on a cold cache, faulted it within the 2 s
+    # loop. The default watchdog is tested with a controller that cannot stall that way
+    # (test_enable_disable_reset_over_the_bridge: the probe answers in the test's executor).
     bridge = start_process(bridge_args(port, "-p", "ads.plc_heartbeat_timeout_s:=10.0", "-p",
-                                       "ads.request_timeout_s:=0.5"))
+                                       "ads.request_timeout_s:=0.5", "-p", "drive.watchdog_cycles:=2000"))
     # PD* with the damping sign (Eq. 5.12 with s = -1): the loaded test machine delays cycles by tens
     # of ms at times, which the as-printed sign (positive velocity feedback) turns into overshoot
     # cycles; the damping sign converges on the step through delays of 40 cycles (offline check).
@@ -126,6 +131,7 @@ def test_pd_star_tracks_a_step_over_the_bridge(ros_context, tmp_path):
         assert spin_until(ex, lambda: probe.last_cycle > k1 + 2000, timeout_s=120.0)  # 2 s of closed loop
         tau = np.array([probe.states[k][5] for k in range(k1 + 1500, k1 + 2000) if k in probe.states])
         n = len(probe.drive)
+        assert all(state != "fault" for state, _ in probe.drive), probe.drive[-5:]  # the loop held
         assert _enable(probe, ex, False).success
         assert spin_until(ex, lambda: ("disabled", "") in probe.drive[n:], timeout_s=30.0), probe.drive[n:]
     finally:

@@ -46,7 +46,7 @@ EXTERNAL_RECORDED = tuple(t for t in RECORDED if t not in T.SIM_ONLY)
 # After the scored window the run goes on for this many cycles (the recorder and the reference's
 # lead catch up), then the drive is disabled.
 EXTERNAL_TAIL_CYCLES = 50
-MODE_WAIT_S = 2.5  # how long to listen for the plant's /diagnostics (its mode) before assuming realtime
+MODE_WAIT_S = 10.0  # how long to ask for the plant's mode (parameter service, /diagnostics) before assuming realtime
 
 
 def progress_text(info: dict[str, Any]) -> str:
@@ -105,10 +105,26 @@ class ExternalRun(RosRun):
         self._spin_until(lambda: self.node.count_publishers(state) > 0,
                          f"a plant publishing {state} (--plant external: start the plant or the hardware bridge "
                          "first, on this ROS_DOMAIN_ID)")
+        # The drive's status (its state: a fault must be reset first) and the mode, from whichever
+        # answers first: the device's get_parameters service (node.mode; the
+        # plant and the ADS bridge have one) or a /diagnostics message with its "mode" value (a
+        # device without a parameter service). The diagnostics come once per diagnostics period, so
+        # on a loaded machine the wait alone could miss them; the service answers when asked.
+        client = self._mode_client(state)
+        future = None
         end = time.monotonic() + MODE_WAIT_S
-        while not self.plant_mode and time.monotonic() < end:
+        while not (self.plant_mode and self.drive) and time.monotonic() < end:  # both, or the deadline
+            if future is None and client is not None and client.service_is_ready():
+                from rcl_interfaces.srv import GetParameters
+                future = client.call_async(GetParameters.Request(names=["node.mode"]))
+            if future is not None and future.done() and not self.plant_mode:
+                values = getattr(future.result(), "values", None) or []
+                if values and values[0].string_value:
+                    self.plant_mode = values[0].string_value
             self._spin_once()
         self.node.destroy_subscription(diag)
+        if client is not None:
+            self.node.destroy_client(client)
         if self.drive.get("state") == "fault":
             raise RunError(f"the drive is in fault ({self.drive.get('fault_reason', '?')}: "
                            f"{self.drive.get('fault_detail', '')}); reset it first: ros2 service call "
@@ -125,6 +141,16 @@ class ExternalRun(RosRun):
                     doc = yaml.safe_load(path.read_text())
                     next(iter(doc.values()))["ros__parameters"]["late_plan"] = "fall_back"
                     path.write_text(yaml.safe_dump(doc, sort_keys=False))
+
+    def _mode_client(self, state: str) -> Any:
+        """A get_parameters client of the node publishing ``state`` (None when it has no name)."""
+        from rcl_interfaces.srv import GetParameters
+
+        infos = self.node.get_publishers_info_by_topic(state)
+        if not infos:
+            return None
+        ns = infos[0].node_namespace.rstrip("/")
+        return self.node.create_client(GetParameters, f"{ns}/{infos[0].node_name}/get_parameters")
 
     def _start_plant(self, files: dict[str, Path]) -> None:
         pass
