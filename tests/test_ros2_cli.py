@@ -232,3 +232,17 @@ def test_list_flags_count_types_and_hidden_names(command: str, capsys) -> None:
     for flags, out in expected.items():
         assert print_listing(listing, parser.parse_args(["list", *flags])) == 0
         assert capsys.readouterr().out == out, flags
+
+
+def test_a_reader_that_went_away_ends_the_command_quietly():
+    # `ros2 bag info x | head -1`: the reader of stdout closes before the command writes. A C tool
+    # dies of SIGPIPE; the front ends the same way (the shell's 141) without a traceback.
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # no reader at all: the command's first write fails with EPIPE
+    try:
+        proc = subprocess.run([ROS2, "bag", "info", str(REPO / "bags/pulses_pd_star/bag")], env=ros_env(),
+                              stdout=write_end, stderr=subprocess.PIPE, text=True, cwd=REPO, timeout=120)
+    finally:
+        os.close(write_end)
+    assert proc.returncode == 141, proc.stderr
+    assert proc.stderr.strip() == "", proc.stderr

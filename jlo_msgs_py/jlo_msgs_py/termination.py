@@ -48,6 +48,9 @@ INTERRUPTED = 130
 #: Exit code of a process whose job is to run until it is stopped (nodes, launch, bag record/play,
 #: the ros2 front's verbs): being stopped is its normal end.
 STOPPED = 0
+#: Exit code of a command whose stdout's reader went away (`... | head`): 128 + SIGPIPE, the
+#: shell's code for a process that SIGPIPE ended, without a traceback.
+BROKEN_PIPE = 141
 
 
 class Interrupted(BaseException):
@@ -119,6 +122,26 @@ def hold(interrupt: bool = True) -> Iterator[None]:
         _state.depth -= 1
     if ok and interrupt and _state.depth == 0 and _state.requested:
         raise Interrupted()
+
+
+def _stdout_reader_gone() -> bool:
+    import select
+
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(ev & (select.POLLERR | select.POLLHUP) for _fd, ev in poller.poll(0))
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _drop_stdout() -> None:
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # no stdout, or not a file
+        pass
 
 
 def _quiet_exit(code: int) -> None:
@@ -260,6 +283,15 @@ def run_entry_point(fn: Callable[..., int], args: tuple[Any, ...], kwargs: dict[
         rc = code
         if code != STOPPED and prog:
             _line(f"{prog}: interrupted")
+    except BrokenPipeError:
+        # The reader of our stdout went away (`ros2 bag info x | head`): what SIGPIPE's default
+        # action does for a C tool, without its traceback: stdout goes to /dev/null (so the final
+        # flush cannot raise again) and the code is the shell's for a process ended by SIGPIPE.
+        # Any other broken pipe (a child's, a socket's) is an error and goes on up.
+        if not _stdout_reader_gone():
+            raise
+        _drop_stdout()
+        rc = BROKEN_PIPE
     finally:
         if rc is not None and stopping() and rc == 0:
             rc = code
