@@ -7,7 +7,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from jlo_controller.controller_node import uses_nominal_model
+from jlo_controller.controller_params import uses_nominal_model
 from jlo_controller.core import FeedbackLinearizingParams, PDStarParams
 
 NO_SIM = """
