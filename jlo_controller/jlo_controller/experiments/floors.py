@@ -114,7 +114,7 @@ def floors_markdown(result: Any) -> str:
 
 def plot_pulse_floor(result: Any, path: Path, before_s: float = 0.1, after_s: float = 0.2) -> Path:
     """One pulse (the middle one) for every controller, with both floors' torque trajectories."""
-    from .report import _color, _plt
+    from .report_plots import _color, _plt
 
     f: Floors = result.floors
     plt = _plt()

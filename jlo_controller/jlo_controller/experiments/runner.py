@@ -9,7 +9,8 @@ from pathlib import Path
 
 from . import offline
 from .errors import AgreementError
-from .report import ScenarioResult, markdown, write_plots, write_tables
+from .report import ScenarioResult, markdown, write_tables
+from .report_plots import write_plots
 from .scenario import Scenario
 from .scoring import score
 from .trace import compare
