@@ -143,6 +143,29 @@ def test_a_console_script_ends_once_its_job_returned_without_the_interpreters_te
     assert out.stdout.split() == ["unflushedthread", "done", "atexit", "ran"], out
 
 
+def test_a_console_script_with_an_idle_thread_pool_ends_once_its_job_returned(tmp_path) -> None:
+    """A ThreadPoolExecutor's idle worker (preview's planner) waits on its queue until
+    concurrent.futures' threading-exit callback wakes it: end_process runs that callback before it
+    waits for the threads, as the interpreter's exit does (else the process never ends)."""
+    script = tmp_path / "pool_job"
+    script.write_text(
+        f"#!{sys.executable}\n"
+        "import sys\n"
+        "from concurrent.futures import ThreadPoolExecutor\n"
+        "from jlo_msgs_py import termination\n"
+        "@termination.entry_point()\n"
+        "def main():\n"
+        "    pool = ThreadPoolExecutor(max_workers=1)\n"
+        "    print(pool.submit(lambda: 'planned').result(), flush=True)\n"
+        "    main.pool = pool  # kept open, its worker idle\n"
+        "    return 4\n"
+        "sys.exit(main())\n")
+    script.chmod(0o755)
+    out = subprocess.run([str(script)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 4, out
+    assert out.stdout.split() == ["planned"], out
+
+
 def test_every_console_entry_point_installs_the_signal_layer_first() -> None:
     """Each console script of the stack's packages is a function wrapped by
     termination.entry_point (or marked as installing it itself), in a module that imports

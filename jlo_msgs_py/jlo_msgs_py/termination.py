@@ -317,6 +317,12 @@ def end_process(rc: int) -> None:
     import atexit
 
     main = threading.main_thread()
+    # As threading's own shutdown does, first the callbacks registered with
+    # threading._register_atexit: concurrent.futures' wakes its pools' idle workers, which would
+    # otherwise wait on their queue forever (a node with a ThreadPoolExecutor, preview's planner,
+    # hung here until its parent's SIGKILL 10 s later).
+    for call in reversed(list(getattr(threading, "_threading_atexits", ()))):
+        call()
     for t in threading.enumerate():
         if t is not main and not t.daemon:
             t.join()
