@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+
 import numpy as np
 from controller_util import CycleRecorder, overrides, plant_node, running
 from jlo_controller.controller_node import ControllerNode
@@ -28,6 +33,22 @@ def _reference():
 def _horizon(ref, n: int = N, h: int = H):
     ahead = horizon_values(ref, 0, n + h, PERIOD_NS)
     return lambda k: ahead[k:k + h]
+
+
+@contextmanager
+def busy_planner(ctrl: Preview):
+    """The planner's one worker thread busy until the block ends: every plan the controller submits
+    meanwhile queues behind it and is late when its cycle comes, whatever the machine's load (the
+    controller's own lazily made pool, a real single-thread executor, taken by a task first)."""
+    gate = threading.Event()
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="preview-plan")
+    pool.submit(gate.wait)
+    ctrl._pool = pool
+    try:
+        yield
+    finally:
+        gate.set()
+        pool.shutdown(wait=True)
 
 
 def _sse(run) -> float:
@@ -58,14 +79,15 @@ def test_preview_plans_ahead_and_beats_fl_ff_on_a_pulse() -> None:
     assert _sse(pv) < 0.5 * _sse(fl)
 
 
-def _lockstep(ctx, horizon_cycles: int, params: dict | None = None, extra=(), until=None):
+def _lockstep(ctx, horizon_cycles: int, params: dict | None = None, extra=(), until=None, busy=False):
     plant = plant_node(ctx, {"node.max_cycles": N})
     ref = ReferenceNode(context=ctx, parameter_overrides=overrides(
         {"pulses.first_pulse_start_s": FIRST, "node.horizon_cycles": horizon_cycles}))
     ctrl = ControllerNode("preview", context=ctx, parameter_overrides=overrides(params or {}))
     rec = CycleRecorder(ctx)
     assert ctrl.autostart()
-    with running(ctx, plant, ref, ctrl, rec.node, *extra) as run:
+    with running(ctx, plant, ref, ctrl, rec.node, *extra) as run, \
+            (busy_planner(ctrl.core) if busy else contextlib.nullcontext()):
         assert spin_until(run.ex, lambda: plant.finished, 120.0), f"plant stopped at cycle {plant.plant.cycle}"
         assert spin_until(run.ex, lambda: rec.has_cycles(N), 20.0), "the recorder missed the last cycles"
         ctrl.trigger_deactivate()  # publishes the final counters
@@ -141,28 +163,29 @@ def test_a_reference_that_keeps_departing_is_planned_back_to_back() -> None:
 
 
 def test_a_late_plan_falls_back_to_fl_ff_and_is_counted_instead_of_blocking_the_cycle() -> None:
-    # late_plan: fall_back (a plant on wall time). The unpaced offline loop runs its 30 cycles of
-    # plan_delay_cycles in well under a millisecond, while a plan costs several: every plan is late
-    # at the cycle it should drive from, is dropped without waiting for it, and its pulse runs as
-    # FL+FF, bit for bit (the wait default of the same loop applies every plan: the test above)
+    # late_plan: fall_back (a plant on wall time). The planner's thread is busy for the whole run,
+    # so the first pulse's plan is late at the cycle it should drive from and is dropped without
+    # waiting for it; while the dropped plan still runs no other is started: every pulse runs as
+    # FL+FF, bit for bit (the wait default of the same loop applies every plan: the test below)
     ref = _reference()
     n = 2200  # pulses at 0.2, 1.175 and 2.15 s
     ahead = horizon_values(ref, 0, n + H, PERIOD_NS)
     ctrl = Preview(PreviewParams(late_plan="fall_back"))
-    pv = simulate(Plant(PlantParams()), ctrl, ref, n, horizon=lambda k: ahead[k:k + H])
+    with busy_planner(ctrl):
+        pv = simulate(Plant(PlantParams()), ctrl, ref, n, horizon=lambda k: ahead[k:k + H])
     fl = simulate(Plant(PlantParams()), FeedbackLinearizing(), ref, n)
-    assert ctrl.late_plans >= 1 and ctrl.counters()["late_plans"] == ctrl.late_plans
-    if ctrl.plans == 0:  # (a worker that won the race on a loaded machine applies its plan instead)
-        assert np.array_equal(pv.commands, fl.commands)
+    assert ctrl.late_plans == 1 and ctrl.plans == 0  # the first pulse's, never applied
+    assert ctrl.counters()["late_plans"] == ctrl.late_plans
+    assert np.array_equal(pv.commands, fl.commands)
     waited = Preview()
     simulate(Plant(PlantParams()), waited, ref, n, horizon=lambda k: ahead[k:k + H])
     assert waited.late_plans == 0 and waited.plans >= 3
 
 
 def test_the_node_counts_late_plans_on_diagnostics_and_does_not_wait_for_them(ros_context) -> None:
-    # plan_delay_cycles = 2: the plan is due 2 cycles after it is made (well under a millisecond of
-    # this in-process loop), a plan costs several: with late_plan fall_back the node drops it
-    # instead of waiting, the pulse runs as FL+FF, and /diagnostics says so
+    # plan_delay_cycles = 2 and the planner's thread busy for the whole run: every plan is late at
+    # its cycle; with late_plan fall_back the node drops it instead of waiting, the pulse runs as
+    # FL+FF bit for bit, and /diagnostics says so
     from diagnostic_msgs.msg import DiagnosticArray
     from jlo_controller.ros_common import qos_profile
     from rclpy.node import Node
@@ -173,9 +196,9 @@ def test_the_node_counts_late_plans_on_diagnostics_and_does_not_wait_for_them(ro
         {kv.key: kv.value for kv in st.values} for st in m.status if st.name == "jlo_controller/preview"),
         qos_profile(topics.spec(topics.DIAGNOSTICS).qos))
     ctrl, rec, commands = _lockstep(ros_context, H, {"late_plan": "fall_back", "plan_delay_cycles": 2},
-                                    extra=(watcher,), until=lambda: any(int(v["commands_sent"]) == N for v in seen))
-    assert seen and int(seen[-1]["late_plans"]) >= 1, seen
+                                    extra=(watcher,), until=lambda: any(int(v["commands_sent"]) == N for v in seen),
+                                    busy=True)
+    assert seen and int(seen[-1]["late_plans"]) == 1 and int(seen[-1]["plans"]) == 0, seen
     assert int(seen[-1]["commands_sent"]) == N
-    if int(seen[-1]["plans"]) == 0:  # (a worker that won the race applies its plan instead)
-        fl = simulate(Plant(PlantParams()), FeedbackLinearizing(), _reference(), N)
-        assert np.array_equal(commands, fl.commands)
+    fl = simulate(Plant(PlantParams()), FeedbackLinearizing(), _reference(), N)
+    assert np.array_equal(commands, fl.commands)
