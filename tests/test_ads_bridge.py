@@ -296,9 +296,9 @@ def test_the_emulator_refuses_bad_arguments_in_one_line():
 def test_identification_over_the_bridge_recovers_the_emulators_motor_model(tmp_path):
     """``excite --experiment motor --record`` against the bridge (it enables the drive once it
     answers, and disables it at the end), then ``identify``: the emulated drive's omega_n and zeta
-    (jlo_model's defaults) within 5 % (as the identification's own round trip on the plant), the
-    bridge's transport delay taken out of the steps. (The 2 % target is bench_ads.py's figure: a
-    read of the PLC a cycle late then early on a loaded machine distorts a step by a few %.)"""
+    (jlo_model's defaults) within 2 %, fitted on the PLC's clock (jlo/device/cycle: one sample per
+    PLC cycle with the setpoint the PLC's drive held; the bridge's own samples, a PLC cycle read
+    twice or never, were 5-14 % off at load 14, the PLC's +0.13 / -0.25 %: docs/hardware.md)."""
     import yaml
     from hw_util import DISCONNECTED
     from jlo_model.params import PlantParams
@@ -323,10 +323,10 @@ def test_identification_over_the_bridge_recovers_the_emulators_motor_model(tmp_p
     res = run_cli(["ros2", "run", "jlo_ident", "identify", str(bag), "--experiment", "motor", "-o", str(out),
                    "--base-params", str(plant)], timeout_s=300.0)
     assert res.returncode == 0, res.stderr
-    fits = yaml.safe_load((out / "identification.yaml").read_text())["identification"][0]["fits"]
-    second = next(f for f in fits if f["name"] == "motor.second_order")
+    motor = yaml.safe_load((out / "identification.yaml").read_text())["identification"][0]
+    assert any("on the device's clock" in n for n in motor["notes"]), motor["notes"]
+    second = next(f for f in motor["fits"] if f["name"] == "motor.second_order")
     m = PlantParams().motor
     wn0 = m.tf_a0_per_s2 ** 0.5
-    assert second["params"]["natural_frequency_rad_s"] == pytest.approx(wn0, rel=0.05), second
-    assert second["params"]["damping_ratio"] == pytest.approx(m.tf_a1_per_s / (2.0 * wn0), rel=0.05), second
-    assert "transport delay" in second["message"], second
+    assert second["params"]["natural_frequency_rad_s"] == pytest.approx(wn0, rel=0.02), second
+    assert second["params"]["damping_ratio"] == pytest.approx(m.tf_a1_per_s / (2.0 * wn0), rel=0.02), second

@@ -70,6 +70,8 @@ class PlcState:
     fault: bool
     fault_code: int
     quick_stop: bool
+    setpoint: float  # the velocity setpoint the drive held while this state was reached (the cycle before)
+    setpoint_cycle: int  # the first PLC cycle of that setpoint
 
 
 def _buffer(size: int) -> tuple[bytearray, Any]:
@@ -95,6 +97,7 @@ class AdsLink:
         self._plc: Any = None
         self.requests = 0
         self._call: Any = None
+        self.cycle_modulus = 1 << (8 * struct.calcsize(STRUCT_FORMATS[symbols.state.cycle.type]))
         quiet_adslib()
 
     @property

@@ -10,12 +10,15 @@ does not publish what only a simulator knows (``jlo/plant/internals``, the true 
 Every cycle (:meth:`AdsBridgeNode.step`), at the cycle's deadline: the drive closes its window
 and gives the command to apply (0 unless enabled; a stale command quick-stops at the
 acceleration limit); the bridge reads the PLC's state in **one ADS sum-read** and publishes it
-as ``jlo/state`` of the new cycle, then clamps the command to the contract's velocity limit and
-writes it with the next heartbeat count, the enable bit and the reset pulse in **one ADS
-sum-write**. The read comes first because it is what the controller waits for: the write then
-overlaps the controller's computation of the next command, and a cycle's critical path is one
-ADS round trip, not two. (The PLC steps on its own clock: a command written in the cycle is
-applied at the PLC's next task cycle whichever of the two requests goes first.)
+as ``jlo/state`` of the new cycle (and, as ``jlo/device/cycle``, which PLC cycle that state is
+and the setpoint the PLC's drive held while it was reached: the bridge's clock is not the PLC's,
+so a PLC cycle may be read twice or not at all, counted in the diagnostics), then clamps the
+command to the contract's velocity limit and writes it with the next heartbeat count, the enable
+bit and the reset pulse in **one ADS sum-write**. The read comes first because it is what the
+controller waits for: the write then overlaps the controller's computation of the next command,
+and a cycle's critical path is one ADS round trip, not two. (The PLC steps on its own clock: a
+command written in the cycle is applied at the PLC's next task cycle whichever of the two
+requests goes first.)
 
 Safety: the drive starts disabled and the bridge writes zero; only a ``jlo/drive/enable`` call
 enables it (``drive.auto_enable`` is refused). A non-finite command faults the drive. A fault the
@@ -40,6 +43,7 @@ from jlo_device.shell import DeviceNode
 from jlo_msgs_py.config import field_docs
 from jlo_msgs_py.ros_params import NODE_KWARGS, declare_schema, schema_names, take_overrides
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from jlo_msgs_py import convert, topics
 
@@ -89,6 +93,20 @@ class AdsBridgeNode(DeviceNode):
         self._pub_state = self.create_publisher(JointState, topics.STATE, qos_profile(topics.PLANT_CYCLE_QOS))
         self._state_msg = JointState()
         self._state_msg.name = list(topics.STATE_JOINT_NAMES)
+        self._pub_device = self.create_publisher(Float64MultiArray, topics.DEVICE_CYCLE,
+                                                 qos_profile(topics.PLANT_CYCLE_QOS))
+        self._device_msg = Float64MultiArray()
+        n_fields = len(topics.DEVICE_CYCLE_FIELDS)
+        self._device_msg.layout.dim = [MultiArrayDimension(label=",".join(topics.DEVICE_CYCLE_FIELDS),
+                                                           size=n_fields, stride=n_fields)]
+        # the PLC's cycle counter, unwrapped (a UDINT wraps after 49 days at 1 kHz), and how the
+        # bridge's reads fell on the PLC's cycles: one PLC cycle read twice, PLC cycles never read
+        self.plc_count = -1
+        self._plc_raw = -1
+        self.plc_read_twice = 0
+        self.plc_skipped = 0
+        self.plc_gaps = 0
+        self.plc_counter_resets = 0
         self._meas = np.zeros(6)
         self.cycle = 0
         self.heartbeat = 0
@@ -193,6 +211,10 @@ class AdsBridgeNode(DeviceNode):
                                               s.ankle_velocity, s.motor_torque, s.spring_torque)
         self._pub_state.publish(convert.state_to_msg(self.cycle * self.period_ns, m, self._state_msg))
         self._note_sent(self.cycle)
+        self._count_plc_cycle(s.cycle)
+        since = self.plc_count - (int(s.cycle) - int(s.setpoint_cycle)) % self.link.cycle_modulus  # type: ignore
+        self._device_msg.data = [float(self.cycle), float(self.plc_count), s.setpoint, float(since)]
+        self._pub_device.publish(self._device_msg)
         now = time.monotonic_ns()
         if s.cycle != self._plc_cycle:
             self._plc_cycle, self._plc_cycle_since_ns = s.cycle, now
@@ -203,6 +225,26 @@ class AdsBridgeNode(DeviceNode):
         if s.fault and not self.drive.faulted and self.drive.state is not DriveState.DISABLED:
             self.drive.trip(FaultReason.DEVICE, f"the PLC reports fault {s.fault_code} "
                                                 f"({FAULT_NAMES.get(s.fault_code, 'unknown')})")
+
+    def _count_plc_cycle(self, raw: int) -> None:
+        """Unwrap the PLC's cycle counter and count how this read fell on the PLC's cycles."""
+        modulus = self.link.cycle_modulus  # type: ignore[union-attr]
+        raw = int(raw) % modulus
+        if self.plc_count < 0:
+            self.plc_count = raw
+        else:
+            d = (raw - self._plc_raw) % modulus
+            if d == 0:
+                self.plc_read_twice += 1
+            elif d > modulus // 2:  # the counter went back: the PLC restarted
+                self.plc_counter_resets += 1
+                d = 0
+                self.plc_count = raw
+            elif d > 1:
+                self.plc_gaps += 1
+                self.plc_skipped += d - 1
+            self.plc_count += d
+        self._plc_raw = raw
 
     # ---- link supervision -----------------------------------------------------------------
     def _link_failed(self, detail: str) -> None:
@@ -251,6 +293,10 @@ class AdsBridgeNode(DeviceNode):
                 "ads_requests": self.link.requests if self.link is not None else 0,
                 "clamped_commands": self.clamped_commands,
                 "plc_cycle": s.cycle if s is not None else -1,
+                "plc_cycles_read_twice": self.plc_read_twice,
+                "plc_cycles_skipped": self.plc_skipped,
+                "plc_cycle_gaps": self.plc_gaps,
+                "plc_counter_resets": self.plc_counter_resets,
                 "plc_enabled": s.enabled if s is not None else False,
                 "plc_quick_stop": s.quick_stop if s is not None else False,
                 "cycle_cost_p50_us": f"{p50:.1f}", "cycle_cost_p99_us": f"{p99:.1f}",

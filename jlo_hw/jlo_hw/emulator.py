@@ -18,7 +18,9 @@ device run (``ros2 run jlo_hw plc_emulator``).
   cycle is due): read the command symbols,
   run ``FB_JloDrive``'s semantics (:class:`jlo_hw.plc_logic.PlcDrive`: heartbeat watchdog, quick
   stop, enable, clamps, faults), step the simulated JLO (``jlo_sim``'s plant kernel, one control
-  cycle) with the setpoint, write the state symbols.
+  cycle) with the setpoint, write the state symbols: the cycle counter (``nCycle``, the cycles
+  run), the plant's outputs after the step, the setpoint it was stepped with (``fSetpoint``) and
+  the first cycle of that setpoint (``nSetpointCycle``).
 """
 
 from __future__ import annotations
@@ -156,6 +158,8 @@ class PlcEmulator:
         self.plant.step(0.0)  # compile (or load) the kernel before the task starts
         self.plant.reset()
         self.cycles = 0
+        self.setpoint_since = 0  # the first cycle the drive's current setpoint was applied in
+        self._last_setpoint = 0.0
         self.overruns = 0
         self.server = AdsServer(self.handler, ip_address, tcp_port)
         self._stop = threading.Event()
@@ -177,7 +181,8 @@ class PlcEmulator:
         si = {"cycle": self.cycles, "motor_position": y[K.Y_THETA_M], "motor_velocity": y[K.Y_DTHETA_M],
               "ankle_position": y[K.Y_THETA_E], "ankle_velocity": y[K.Y_DTHETA_E], "motor_torque": y[K.Y_TAU_M],
               "spring_torque": y[K.Y_TAU_S], "enabled": d.enabled, "fault": d.faulted,
-              "fault_code": d.fault_code, "quick_stop": d.quick_stop}
+              "fault_code": d.fault_code, "quick_stop": d.quick_stop, "setpoint": d.setpoint_rad_s,
+              "setpoint_cycle": self.setpoint_since}
         for key, entry, var, st in self._state:
             v = si[key]
             if entry.type == "BOOL":
@@ -185,7 +190,8 @@ class PlcEmulator:
             elif entry.type in ("LREAL", "REAL"):
                 raw = float(v) / entry.factor
             else:
-                raw = int(round(v / entry.factor)) if key not in ("cycle", "fault_code") else int(v) & 0xFFFFFFFF
+                raw = int(round(v / entry.factor)) if key not in ("cycle", "fault_code", "setpoint_cycle") \
+                    else int(v) & 0xFFFFFFFF
             var.value = st.pack(raw)
 
     def step(self) -> None:
@@ -194,6 +200,8 @@ class PlcEmulator:
             c = self._read_command()
             u = self.drive.cycle(c["motor_velocity"], c["heartbeat"], c["enable"], c["reset_fault"],
                                  float(self.plant.y[K.Y_THETA_M]))
+            if u != self._last_setpoint:
+                self.setpoint_since, self._last_setpoint = self.cycles, u
             self.plant.step(u)
             self.cycles += 1
             self._publish_state()

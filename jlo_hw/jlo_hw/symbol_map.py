@@ -65,6 +65,8 @@ class StateSymbols:
     fault: SymbolEntry = _entry("GVL_JLO.stState.bFault", "BOOL", "")
     fault_code: SymbolEntry = _entry("GVL_JLO.stState.nFaultCode", "UDINT", "")
     quick_stop: SymbolEntry = _entry("GVL_JLO.stState.bQuickStop", "BOOL", "")
+    setpoint: SymbolEntry = _entry("GVL_JLO.stState.fSetpoint", "LREAL", "rad/s")
+    setpoint_cycle: SymbolEntry = _entry("GVL_JLO.stState.nSetpointCycle", "UDINT", "1")
 
 
 @dataclass(frozen=True)
@@ -80,8 +82,8 @@ class CommandSymbols:
 #: the PLC types each entry may have (flags BOOL, counters integers, values any number type).
 KINDS: dict[str, tuple[str, ...]] = {
     **{f"state.{k}": NUMBER_TYPES for k in ("motor_position", "motor_velocity", "ankle_position", "ankle_velocity",
-                                            "motor_torque", "spring_torque")},
-    "state.cycle": INTEGER_TYPES, "state.fault_code": INTEGER_TYPES,
+                                            "motor_torque", "spring_torque", "setpoint")},
+    "state.cycle": INTEGER_TYPES, "state.fault_code": INTEGER_TYPES, "state.setpoint_cycle": INTEGER_TYPES,
     **{f"state.{k}": ("BOOL",) for k in ("enabled", "fault", "quick_stop")},
     "command.motor_velocity": NUMBER_TYPES, "command.heartbeat": INTEGER_TYPES,
     "command.enable": ("BOOL",), "command.reset_fault": ("BOOL",),

@@ -6,12 +6,12 @@ plant (or the hardware bridge) over /jlo/command in lock-step, while a bag recor
     ros2 run jlo_sim plant --ros-args -p configuration:=disconnected      # terminal 1
     ros2 run jlo_ident excite --experiment motor --record bags/motor      # terminal 2
 
-``--record DIR`` records /jlo/state, /jlo/command, /jlo/plant/internals and
-/jlo/ident/experiment in this process with the bag library's recorder and starts the experiment
-only once the recorder listens (nothing is lost); without it, run ``ros2 bag record`` yourself
-and start it first, with ``--subscribers 2``: ``excite`` waits until /jlo/command has that many
-subscribers (the plant and the recorder, which subscribes only once it sees our publisher) and
-their number has not changed for ``--settle-s``.
+``--record DIR`` records /jlo/state, /jlo/command, /jlo/plant/internals (the simulator's),
+/jlo/device/cycle (the hardware bridge's) and /jlo/ident/experiment in this process with the bag
+library's recorder and starts the experiment only once the recorder listens (nothing is lost);
+without it, run ``ros2 bag record`` yourself and start it first, with ``--subscribers 2``:
+``excite`` waits until /jlo/command has that many subscribers (the plant and the recorder, which
+subscribes only once it sees our publisher) and their number has not changed for ``--settle-s``.
 
 ``--offline -o DIR`` runs the offline plant core instead (no ROS), from the plant file
 ``--plant-params`` with the experiment's set-up, and writes the same bag.
@@ -345,7 +345,8 @@ def run_ros(excitation: ex.Excitation, ns: argparse.Namespace, args: list[str]) 
             from jlo_msgs_py.bag.errors import BagError
             from jlo_msgs_py.bag.recorder import Recorder, RecordOptions
 
-            wanted = (topics.STATE, topics.COMMAND, topics.IDENT_EXPERIMENT, topics.PLANT_INTERNALS)
+            wanted = (topics.STATE, topics.COMMAND, topics.IDENT_EXPERIMENT, topics.PLANT_INTERNALS,
+                      topics.DEVICE_CYCLE)
             try:
                 recorder = Recorder(rclpy.get_default_context(), RecordOptions(Path(ns.record), topics=wanted,
                                                                                namespace=node.get_namespace()))

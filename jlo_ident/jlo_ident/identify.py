@@ -22,6 +22,7 @@ from .core.friction import identify_friction, steady_samples
 from .core.motor import identify_motor
 from .core.results import FitResult
 from .core.stiffness import identify_load_side, identify_motor_side, load_force_plateau
+from .device_clock import has_device_clock, on_device_clock
 from .errors import DataError, IdentError
 from .rundata import RunData
 
@@ -43,6 +44,9 @@ class IdentifyOptions:
     seed: int = 0
     validate: bool = True
     max_nrmse: float = 0.25  # ASSUMPTION: above the thesis's worst fit, friction's 0.137 (App. B.2)
+    # "device": a run that carries the device's own cycles (the hardware bridge's jlo/device/cycle)
+    # is fitted on the device's clock (jlo_ident.device_clock); "bridge": on the bridge's samples
+    clock: str = "device"
 
 
 @dataclass
@@ -196,6 +200,9 @@ def identify_run(run: RunData, experiment: str, options: IdentifyOptions) -> Exp
             refuse_setup(run, [experiment])
         part, notes = experiment_samples(run, experiment)
         out.notes.extend(notes)
+        if options.clock == "device" and has_device_clock(part):
+            part = on_device_clock(part)
+            out.notes.append(part.notes[-1])
         out.run = part
         _fit(out, part, experiment, options)
     except IdentError as exc:

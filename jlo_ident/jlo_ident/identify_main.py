@@ -56,6 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="plant params file the bags were recorded with (geometry, screw lead; default: defaults)")
     p.add_argument("--motor-domain", choices=("zoh", "continuous"), default="zoh",
                    help="compare the FRF with the ZOH-sampled model (default) or H(j omega) as the thesis")
+    p.add_argument("--clock", choices=("device", "bridge"), default="device",
+                   help="a bag from the hardware bridge (with jlo/device/cycle): fit one sample per PLC cycle on the "
+                        "PLC's clock (default) or the bridge's samples as they are")
     p.add_argument("--plateau-min-rpm", type=float, metavar="RPM",
                    help="steps at or above this level form the acceleration plateau (thesis: 2000); default: auto")
     p.add_argument("--load-deflection-limit", type=float, metavar="M",
@@ -79,7 +82,7 @@ def run(bags: Sequence[str], experiment: str, output: Path, *, base_params: str 
         motor_domain: str = "zoh", plateau_min_rpm: float | None = None,
         load_deflection_limit_m: float | None = None, load_discard_s: float = 10.0, folds: int = 5,
         seed: int = 0, validate: bool = True, report: bool = True, progress: object = None,
-        log: object = None, max_nrmse: float = 0.25, namespace: str | None = None) -> Outcome:
+        log: object = None, max_nrmse: float = 0.25, namespace: str | None = None, clock: str = "device") -> Outcome:
     """Identify from ``bags`` and write the files into ``output``. Raises IdentError for user errors
     that stop everything (unreadable bag, bad base parameters)."""
     from jlo_msgs_py.atomic import staged_files
@@ -107,7 +110,7 @@ def run(bags: Sequence[str], experiment: str, output: Path, *, base_params: str 
         experiment=experiment, base=base, motor_domain=motor_domain,
         plateau_min_level_rad_s=None if plateau_min_rpm is None else plateau_min_rpm * RPM_TO_RAD_S,
         load_deflection_limit_m=load_deflection_limit_m, load_discard_s=load_discard_s, folds=folds, seed=seed,
-        validate=validate, max_nrmse=max_nrmse)
+        validate=validate, max_nrmse=max_nrmse, clock=clock)
     outcome = Outcome()
     for bag in bags:
         runs = load_runs(bag, progress=progress, namespace=namespace)  # type: ignore[arg-type]
@@ -209,7 +212,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                       folds=ns.folds, seed=ns.seed, validate=not ns.no_validate, report=not ns.no_report,
                       max_nrmse=ns.max_nrmse,
                       progress=bar, log=None if ns.quiet else (lambda m: print(m, file=sys.stderr)),
-                      namespace=ns.namespace)
+                      namespace=ns.namespace, clock=ns.clock)
     except IdentError as exc:
         if bar is not None:
             bar.finish()

@@ -6,7 +6,10 @@ Everything the fits need is one sample per control cycle k, stamp ``k * period``
 * the motor velocity command that answered it (/jlo/command stamped k), i.e. the setpoint the
   drive held from cycle k to k+1 (ZOH);
 * optionally the plant's limit bits of the step k-1 -> k (/jlo/plant/internals, plant only);
-* optionally the experiment description the excite node published (/jlo/ident/experiment).
+* optionally the experiment description the excite node published (/jlo/ident/experiment);
+* optionally, from a device on its own clock (the hardware bridge, /jlo/device/cycle), which of
+  the device's cycles each state is and the setpoint its drive held while it was reached: the fits
+  then take the samples on the device's clock (:mod:`jlo_ident.device_clock`).
 
 :func:`load_runs` is the only place that touches a bag: it goes through the bag library's reader
 (``jlo_msgs_py.bag.BagReader``, docs/bags.md) and turns its errors into
@@ -48,6 +51,9 @@ class RunData:
     limit_flags: np.ndarray | None = None
     marker: dict[str, Any] | None = None
     notes: list[str] = field(default_factory=list)
+    device_cycle: np.ndarray | None = None  # the device's own cycle counter of each state (nan: unknown)
+    device_setpoint: np.ndarray | None = None  # the setpoint the device's drive held while it was reached
+    device_setpoint_cycle: np.ndarray | None = None  # the first device cycle of that setpoint
 
     @property
     def n(self) -> int:
@@ -69,18 +75,23 @@ class RunData:
         sl = slice(start, stop)
         return RunData(self.source, self.stamp_ns[sl], self.theta_m[sl], self.theta_e[sl], self.dtheta_m[sl],
                        self.dtheta_e[sl], self.tau_m[sl], self.tau_s[sl], self.command[sl],
-                       None if self.limit_flags is None else self.limit_flags[sl], self.marker, list(self.notes))
+                       None if self.limit_flags is None else self.limit_flags[sl], self.marker, list(self.notes),
+                       None if self.device_cycle is None else self.device_cycle[sl],
+                       None if self.device_setpoint is None else self.device_setpoint[sl],
+                       None if self.device_setpoint_cycle is None else self.device_setpoint_cycle[sl])
 
 
 def run_from_arrays(source: str, state_stamp_ns: np.ndarray, measurement: np.ndarray,
                     command_stamp_ns: np.ndarray, command: np.ndarray, *,
                     internals_cycle: np.ndarray | None = None, internals_flags: np.ndarray | None = None,
-                    marker: dict[str, Any] | None = None) -> RunData:
+                    marker: dict[str, Any] | None = None, device: dict[str, np.ndarray] | None = None) -> RunData:
     """Align states and commands by stamp (the command stamped k answers the state stamped k).
 
     The run ends with the last state that was answered. A state without an answer inside the run
     (a lost message) gets the previous command, as a velocity drive holds its setpoint; more than
     1 % of them is refused. Duplicate commands for one cycle keep the first (the drive's rule).
+    ``device``: the /jlo/device/cycle columns (``cycle``, ``device_cycle``, ``device_setpoint_rad_s``,
+    ``device_setpoint_cycle``), joined to the states by cycle (a state without one: nan).
     """
     s_ns = np.asarray(state_stamp_ns, dtype=np.int64)
     meas = np.asarray(measurement, dtype=float)
@@ -103,7 +114,12 @@ def run_from_arrays(source: str, state_stamp_ns: np.ndarray, measurement: np.nda
         raise DataError(f"{source}: /jlo/state stamps do not advance")
     gaps = np.flatnonzero(d != period)
     notes: list[str] = []
-    if gaps.size:
+    on_device = device is not None and len(device["cycle"]) > 0
+    if gaps.size and on_device:
+        # the samples are taken on the device's clock (jlo_ident.device_clock): a lost state is a
+        # device cycle never read there, as any other
+        notes.append(f"/jlo/state has {gaps.size} gaps in its stamps (lost messages): device cycles never read")
+    elif gaps.size:
         # a gap in the states (lost messages) breaks the cycle-by-cycle model: use the longest
         # stretch without one
         edges = np.concatenate(([0], gaps + 1, [s_ns.size]))
@@ -141,8 +157,17 @@ def run_from_arrays(source: str, state_stamp_ns: np.ndarray, measurement: np.nda
         p = np.clip(np.searchsorted(cu, cycles), 0, cu.size - 1)
         hit = cu[p] == cycles
         flags = np.where(hit, np.nan_to_num(fl[ci][p]), 0.0).astype(np.int64)
+    dev_cycle = dev_setpoint = dev_since = None
+    if device is not None and len(device["cycle"]):
+        cu, ci = np.unique(np.asarray(device["cycle"], dtype=np.int64), return_index=True)
+        p = np.clip(np.searchsorted(cu, s_ns // period), 0, cu.size - 1)
+        hit = cu[p] == s_ns // period
+        dev_cycle = np.where(hit, np.asarray(device["device_cycle"], dtype=float)[ci][p], np.nan)
+        dev_setpoint = np.where(hit, np.asarray(device["device_setpoint_rad_s"], dtype=float)[ci][p], np.nan)
+        dev_since = np.where(hit, np.asarray(device["device_setpoint_cycle"], dtype=float)[ci][p], np.nan)
     return RunData(source, s_ns, meas[:, 0].copy(), meas[:, 1].copy(), meas[:, 2].copy(), meas[:, 3].copy(),
-                   meas[:, 4].copy(), meas[:, 5].copy(), u, flags, marker, notes)
+                   meas[:, 4].copy(), meas[:, 5].copy(), u, flags, marker, notes, dev_cycle, dev_setpoint,
+                   dev_since)
 
 
 def run_from_offline(source: str, outputs: np.ndarray, commands: np.ndarray, period_ns: int, first_cycle: int = 0,
@@ -257,7 +282,9 @@ def load_runs(path: str | Path, progress: ProgressFn | None = None, internals: b
             # them only for a bag that holds that experiment (they are a third of a plant bag)
             with_internals = topics.PLANT_INTERNALS in have and (
                 internals is True or (internals == "auto" and bool(kinds & {"load", None})))
-            wanted = [topics.STATE, topics.COMMAND] + ([topics.PLANT_INTERNALS] if with_internals else [])
+            with_device = topics.DEVICE_CYCLE in have
+            wanted = [topics.STATE, topics.COMMAND] + ([topics.PLANT_INTERNALS] if with_internals else []) + (
+                [topics.DEVICE_CYCLE] if with_device else [])
             total = sum(have[t].message_count for t in wanted)
             windows = None
             done = [0]
@@ -271,6 +298,12 @@ def load_runs(path: str | Path, progress: ProgressFn | None = None, internals: b
             state = _read_topic(bag, topics.STATE, ("measurement",), windows, report)
             cmd = _read_topic(bag, topics.COMMAND, ("motor_velocity_command_rad_s",), windows, report)
             ints = None
+            dev = None
+            if with_device:
+                try:
+                    dev = _read_topic(bag, topics.DEVICE_CYCLE, topics.DEVICE_CYCLE_FIELDS, windows, report)
+                except DataError:
+                    dev = None  # another layout: the samples stay on the bridge's clock
             if with_internals and not markers:
                 c = cmd["motor_velocity_command_rad_s"]
                 if c.size and float(np.nanmax(np.abs(c))) > 0.0:
@@ -291,7 +324,7 @@ def load_runs(path: str | Path, progress: ProgressFn | None = None, internals: b
     if not len(state["stamp_ns"]):
         raise DataError(f"{src}: {topics.STATE} holds no messages")
     if not markers:
-        return [_run(src, state, cmd, ints, None, None)]
+        return [_run(src, state, cmd, ints, None, None, dev)]
     runs: list[RunData] = []
     skipped: list[str] = []
     first_error: DataError | None = None
@@ -300,7 +333,7 @@ def load_runs(path: str | Path, progress: ProgressFn | None = None, internals: b
         period = int(m.get("control_period_ns") or 0) or None
         hi = None if period is None else lo + int(m["n_cycles"]) * period
         try:
-            runs.append(_run(src, state, cmd, ints, m, (lo, hi, period)))
+            runs.append(_run(src, state, cmd, ints, m, (lo, hi, period), dev))
         except DataError as exc:
             first_error = first_error or exc
             skipped.append(f"the {m.get('experiment')} experiment from stamp {lo} ns is left out: "
@@ -316,7 +349,8 @@ def load_runs(path: str | Path, progress: ProgressFn | None = None, internals: b
 
 
 def _run(src: str, state: dict[str, np.ndarray], cmd: dict[str, np.ndarray], ints: dict[str, np.ndarray] | None,
-         marker: dict[str, Any] | None, window: tuple[int, int | None, int | None] | None) -> RunData:
+         marker: dict[str, Any] | None, window: tuple[int, int | None, int | None] | None,
+         device: dict[str, np.ndarray] | None = None) -> RunData:
     """run_from_arrays on the messages inside ``window`` = (first stamp, end stamp, period) [ns]."""
     s_ns, c_ns = state["stamp_ns"], cmd["stamp_ns"]
     s_sel: slice | np.ndarray = slice(None)
@@ -335,4 +369,4 @@ def _run(src: str, state: dict[str, np.ndarray], cmd: dict[str, np.ndarray], int
                            cmd["motor_velocity_command_rad_s"][c_sel],
                            internals_cycle=None if ints is None else ints["cycle"][i_sel],
                            internals_flags=None if ints is None else ints["limit_flags"][i_sel],
-                           marker=marker)
+                           marker=marker, device=device)

@@ -183,6 +183,22 @@ TOPICS = TOPICS + (
               "jlo/reference of cycle k"),
 )
 
+# What only a device with its own clock publishes (the hardware bridge: a PLC cycles on its own
+# task clock, not the bridge's): which of the device's cycles each jlo/state holds and the
+# setpoint the device's drive held while it was reached, so that a tool that needs the samples
+# one per device cycle (identify) takes them on the device's clock.
+DEVICE_CYCLE = "jlo/device/cycle"
+DEVICE_CYCLE_FIELDS = ("cycle", "device_cycle", "device_setpoint_rad_s", "device_setpoint_cycle")
+TOPICS = TOPICS + (
+    TopicSpec(DEVICE_CYCLE, "std_msgs/msg/Float64MultiArray", "every control cycle", PLANT_CYCLE_QOS,
+              "ads_bridge (hardware only)",
+              "data = [cycle (of the jlo/state it belongs to: stamp / period), device_cycle (the PLC task's own "
+              "cycle counter, unwrapped; the same twice = a PLC cycle read twice, a jump > 1 = PLC cycles never "
+              "read), device_setpoint_rad_s (the velocity setpoint the PLC's drive held while that state was "
+              "reached), device_setpoint_cycle (the first PLC cycle of that setpoint)]; layout.dim[0].label lists "
+              "the names"),
+)
+
 SERVICES = (
     (SRV_DRIVE_ENABLE, "std_srvs/srv/SetBool", "plant", "enable (true) / disable (false) the drive"),
     (SRV_DRIVE_RESET_FAULT, "std_srvs/srv/Trigger", "plant", "clear a drive fault (drive comes back disabled "

@@ -14,6 +14,8 @@ state:
   fault:          {symbol: GVL_JLO.stState.bFault,         type: BOOL,  scale: 1.0, sign: 1, unit: ""}
   fault_code:     {symbol: GVL_JLO.stState.nFaultCode,     type: UDINT, scale: 1.0, sign: 1, unit: ""}
   quick_stop:     {symbol: GVL_JLO.stState.bQuickStop,     type: BOOL,  scale: 1.0, sign: 1, unit: ""}
+  setpoint:       {symbol: GVL_JLO.stState.fSetpoint,      type: LREAL, scale: 1.0, sign: 1, unit: rad/s}
+  setpoint_cycle: {symbol: GVL_JLO.stState.nSetpointCycle, type: UDINT, scale: 1.0, sign: 1, unit: "1"}
 command:
   motor_velocity: {symbol: GVL_JLO.stCommand.fMotorVelocity, type: LREAL, scale: 1.0, sign: 1, unit: rad/s}
   heartbeat:      {symbol: GVL_JLO.stCommand.nHeartbeat,     type: UDINT, scale: 1.0, sign: 1, unit: "1"}

@@ -1,9 +1,20 @@
 (* The drive supervision on the PLC side of the ADS contract (docs/hardware.md). Call once per PLC
    task cycle (1 ms), after the inputs are read and before the outputs are written:
 
+       GVL_JLO.stState.nCycle := _TaskInfo[GETCURTASKINDEXEX()].CycleCount;
+       GVL_JLO.stState.fSetpoint := fbDrive.fSetpoint;    (* the last cycle's: what the drive held *)
+       GVL_JLO.stState.nSetpointCycle := nSetpointSince;  (* and since which cycle *)
        fbDrive(stCommand := GVL_JLO.stCommand, fMotorPosition := GVL_JLO.stState.fMotorPosition);
-       fVelocitySetpoint := fbDrive.fSetpoint;         (* to the drive (velocity mode) *)
-       GVL_JLO.stState.bEnabled := fbDrive.bEnabled;  (* and bFault, nFaultCode, bQuickStop *)
+       IF fbDrive.fSetpoint <> GVL_JLO.stState.fSetpoint THEN
+           nSetpointSince := GVL_JLO.stState.nCycle;      (* a UDINT of MAIN *)
+       END_IF
+       fVelocitySetpoint := fbDrive.fSetpoint;            (* to the drive (velocity mode) *)
+       GVL_JLO.stState.bEnabled := fbDrive.bEnabled;     (* and bFault, nFaultCode, bQuickStop *)
+
+   nCycle, fSetpoint and nSetpointCycle are the samples' time base: the bridge reads the PLC on its
+   own clock (a cycle may be read twice or not at all); with them every cycle's setpoint is known,
+   read or not, and the identification takes the samples one per PLC cycle with the setpoint the
+   drive held (docs/hardware.md).
 
    Semantics (the same as jlo_hw.plc_logic.PlcDrive, which the emulator runs, and as the simulated
    plant's drive in realtime mode):
