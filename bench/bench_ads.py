@@ -30,9 +30,10 @@ a real PLC is another machine).
 3. identification over the bridge (``--ident``, first): ``plc_emulator`` with the motor
    disconnected, ``ads_bridge``, ``ros2 run jlo_ident excite --experiment motor --record`` (under
    ``chrt -f`` at ``--controller-priority``: it answers every state like a controller), then
-   ``ros2 run jlo_ident identify``: the 2nd-order omega_n and zeta next to the emulator's
-   (``jlo_model`` defaults), with their errors (target: within 2 %) and the transport delay the fit
-   found.
+   ``ros2 run jlo_ident identify`` on the PLC's clock (the default: ``jlo/device/cycle``) and, on the
+   same bag, ``--clock bridge`` (the bridge's own samples) side by side: the 2nd-order omega_n and
+   zeta next to the emulator's (``jlo_model`` defaults), with their errors (target: within 2 %),
+   how many PLC cycles the bridge read twice or never, and the transport delay the fit found.
 
 The machine is shared: the load average is printed before and after; numbers are this run's.
 
@@ -293,20 +294,24 @@ def identification(tmp: Path, opts: argparse.Namespace) -> dict:
     if excite.returncode != 0:
         raise RuntimeError(f"excite over the bridge failed: {excite.stderr}")
     done = next((ln for ln in excite.stderr.splitlines() if "done:" in ln), "")
-    ident = subprocess.run([str(VENV_BIN / "ros2"), "run", "jlo_ident", "identify", str(bag), "--experiment", "motor",
-                            "-o", str(out), "--base-params", str(plant)], capture_output=True, text=True, cwd=REPO,
-                           timeout=600)
-    if ident.returncode != 0:
-        raise RuntimeError(f"identify failed: {ident.stderr}")
-    summary = yaml.safe_load((out / "identification.yaml").read_text())["identification"]
-    fit = _find(summary, "motor.second_order")
     m = PlantParams().motor
     wn0 = m.tf_a0_per_s2 ** 0.5
-    z0 = m.tf_a1_per_s / (2.0 * wn0)
-    wn, z = float(fit["params"]["natural_frequency_rad_s"]), float(fit["params"]["damping_ratio"])
-    found = re.search(r"transport delay of ([\d/]+) sample", fit.get("message", ""))
-    return {"omega_n": wn, "zeta": z, "omega_n_true": wn0, "zeta_true": z0, "excite": done,
-            "message": fit.get("message", ""), "delay": found.group(1) if found else "0"}
+    out_rows = {"omega_n_true": wn0, "zeta_true": m.tf_a1_per_s / (2.0 * wn0), "excite": done}
+    for clock in ("device", "bridge"):
+        where = out / clock
+        ident = subprocess.run([str(VENV_BIN / "ros2"), "run", "jlo_ident", "identify", str(bag), "--experiment",
+                                "motor", "-o", str(where), "--base-params", str(plant), "--clock", clock, "-q"],
+                               capture_output=True, text=True, cwd=REPO, timeout=600)
+        if ident.returncode != 0:
+            raise RuntimeError(f"identify --clock {clock} failed: {ident.stderr}")
+        summary = yaml.safe_load((where / "identification.yaml").read_text())["identification"]
+        fit = _find(summary, "motor.second_order")
+        found = re.search(r"transport delay of ([\d/]+) sample", fit.get("message", ""))
+        notes = [n for e in summary for n in e.get("notes", []) if "device's clock" in n]
+        out_rows[clock] = {"omega_n": float(fit["params"]["natural_frequency_rad_s"]),
+                           "zeta": float(fit["params"]["damping_ratio"]),
+                           "delay": found.group(1) if found else "0", "note": notes[0] if notes else ""}
+    return out_rows
 
 
 def _find(doc, name: str) -> dict:
@@ -371,13 +376,17 @@ def main() -> int:
               flush=True)
         if args.ident or args.ident_only:
             r = identification(tmp, args)
-            e_wn = r["omega_n"] / r["omega_n_true"] - 1.0
-            e_z = r["zeta"] / r["zeta_true"] - 1.0
-            print(f"identification over the bridge ({r['excite'].strip()}): omega_n {r['omega_n']:.2f} rad/s "
-                  f"(emulator {r['omega_n_true']:.2f}, {100 * e_wn:+.2f} %), zeta {r['zeta']:.4f} (emulator "
-                  f"{r['zeta_true']:.4f}, {100 * e_z:+.2f} %), transport delay taken out "
-                  f"{r['delay']} sample(s); target "
-                  f"within 2 %: {'met' if max(abs(e_wn), abs(e_z)) <= 0.02 else 'NOT met'}", flush=True)
+            print(f"identification over the bridge ({r['excite'].strip()}), emulator omega_n "
+                  f"{r['omega_n_true']:.2f} rad/s, zeta {r['zeta_true']:.4f}:", flush=True)
+            for clock, what in (("device", "on the PLC's clock (jlo/device/cycle)"),
+                                ("bridge", "on the bridge's samples (--clock bridge)")):
+                f = r[clock]
+                e_wn = f["omega_n"] / r["omega_n_true"] - 1.0
+                e_z = f["zeta"] / r["zeta_true"] - 1.0
+                print(f"  {what:42s} omega_n {f['omega_n']:.2f} rad/s ({100 * e_wn:+.2f} %), zeta {f['zeta']:.4f} "
+                      f"({100 * e_z:+.2f} %), transport delay taken out {f['delay']} sample(s); within 2 %: "
+                      f"{'met' if max(abs(e_wn), abs(e_z)) <= 0.02 else 'NOT met'}", flush=True)
+            print(f"  {r['device']['note']}", flush=True)
             if args.ident_only:
                 print(f"load after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
                 return 0
