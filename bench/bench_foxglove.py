@@ -36,6 +36,26 @@ def _load() -> str:
     return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip().split("load average:")[-1]
 
 
+def _tree_cpu(root: int) -> float:
+    """CPU seconds (user + system) of ``root`` and all its descendants (``ros2 run`` starts the
+    node as its child), from /proc."""
+    tck = os.sysconf("SC_CLK_TCK")
+    stats: dict[int, tuple[int, float]] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                f = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            stats[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / tck)
+    total, todo = 0.0, [root]
+    while todo:
+        pid = todo.pop()
+        total += stats.get(pid, (0, 0.0))[1]
+        todo += [c for c, (pp, _) in stats.items() if pp == pid]
+    return total
+
+
 def _start(args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
     return subprocess.Popen(args, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
 
@@ -94,10 +114,15 @@ def one_round(with_bridge: bool, warmup_s: float, seconds: float, port: int, wor
             client = subprocess.Popen(["node", str(CLIENT / "client.mjs"), f"ws://127.0.0.1:{port}", json.dumps(plan)],
                                       stdout=subprocess.PIPE, text=True, cwd=CLIENT)
         spin_for(warmup_s)
+        who = dict(zip(["plant", "controller", "bridge"], procs, strict=False))
+        if client is not None:
+            who["client"] = client
+        cpu0 = {k: _tree_cpu(p.pid) for k, p in who.items()}
         c0, t0 = clock["last"], time.monotonic()
         load0 = _load()
         spin_for(seconds)
         c1, t1 = clock["last"], time.monotonic()
+        cpu = {k: (_tree_cpu(p.pid) - cpu0[k]) / (t1 - t0) for k, p in who.items()}
         rate = (c1 - c0) / 1e6 / (t1 - t0)
         counts = {}
         if client is not None:
@@ -108,7 +133,7 @@ def one_round(with_bridge: bool, warmup_s: float, seconds: float, port: int, wor
                     counts = {k: v / e["seconds"] for k, v in e["messages"].items()}
             spin_for(1.5)  # one more diagnostics message
         return {"bridge": with_bridge, "nice": nice, "rate": rate, "client_per_s": counts, "diag": dict(diag),
-                "load": load0}
+                "load": load0, "cpu": cpu}
     finally:
         for p in reversed(procs):
             p.send_signal(2)
@@ -153,6 +178,10 @@ def main() -> int:
                          + ", ".join(f"{k} {r['diag'].get(k, '?')}" for k in ("received", "forwarded",
                                                                                 "dropped_send_queue"))
                          if with_bridge else ""), flush=True)
+                print("    CPU (cores): " + ", ".join(f"{k} {v:.2f}" for k, v in r["cpu"].items())
+                      + f"; loop {(r['cpu']['plant'] + r['cpu']['controller']) / r['rate'] * 1e6:.0f} us/cycle"
+                      + (f"; bridge {r['cpu']['bridge'] / max(1.0, total) * 1e6:.0f} us/msg, client "
+                         f"{r['cpu']['client'] / max(1.0, total) * 1e6:.0f} us/msg" if with_bridge else ""), flush=True)
         without = sorted(r["rate"] for r in rows if not r["bridge"])
         med = lambda v: v[len(v) // 2]  # noqa: E731
         for nice in args.nice:

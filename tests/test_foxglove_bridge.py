@@ -149,7 +149,8 @@ def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_contex
             c = channels[topics.resolve(t.name)]
             assert (c["schemaName"], c["schemaEncoding"], c["encoding"]) == (t.type, "ros2msg", "cdr"), c
         # N consecutive cycles of jlo/state, decoded by the client = what the ROS subscriber got
-        msgs = one(events, "messages", topic="/jlo/state")["messages"]
+        got = one(events, "messages", topic="/jlo/state")
+        msgs = got["messages"]
         stamps = [int(m["header"]["stamp"]["sec"]) * 1_000_000_000 + int(m["header"]["stamp"]["nanosec"])
                   for m in msgs]
         # A lock-step plant re-sends a state nobody answered within lockstep_resend_timeout_s (a
@@ -158,7 +159,12 @@ def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_contex
         assert len(msgs) == N_CYCLES
         cycles = sorted(set(stamps))
         assert cycles == list(range(stamps[0], stamps[0] + len(cycles) * 1_000_000, 1_000_000)), stamps
-        assert all(b >= a for a, b in zip(stamps, stamps[1:])), stamps
+        assert all(b >= a for a, b in zip(stamps, stamps[1:], strict=False)), stamps
+        # log times on sim time: the last /clock the bridge got before each state, so in order and
+        # within the lock-step loop's few cycles of the state's own stamp (wall time would be ~1e18)
+        log_times = [int(t) for t in got["logTimes"]]
+        assert all(b >= a for a, b in zip(log_times, log_times[1:], strict=False)), log_times
+        assert all(abs(lt - s) <= 100_000_000 for lt, s in zip(log_times, stamps, strict=True)), (log_times, stamps)
         for stamp, m in zip(stamps, msgs, strict=True):
             ros = ros_side.by_stamp[stamp]
             assert m["name"] == list(ros.name)

@@ -94,12 +94,15 @@ client.on("unadvertiseServices", (ids) => {
   for (const [name, s] of services) if (ids.includes(s.id)) services.delete(name);
   wake();
 });
-client.on("message", ({ subscriptionId, data }) => {
+client.on("message", ({ subscriptionId, timestamp, data }) => {
   const ch = bySub.get(subscriptionId);
   if (!ch) return;
   counts.set(ch.topic, (counts.get(ch.topic) ?? 0) + 1);
   const keep = received.get(ch.topic);
-  if (keep && keep.limit > keep.list.length) keep.list.push(readers.get(ch.id).readMessage(data));
+  if (keep && keep.limit > keep.list.length) {
+    keep.list.push(readers.get(ch.id).readMessage(data));
+    keep.logTimes.push(timestamp); // the server's log time of the message [ns]
+  }
   wake();
 });
 client.on("time", (t) => {
@@ -157,14 +160,14 @@ async function run() {
         const ch = channelOf(step.topic);
         if (!ch) { out({ event: "error", message: `no channel ${step.topic}` }); process.exit(3); }
         readers.set(ch.id, new MessageReader(parse(ch.schema, { ros2: true })));
-        received.set(ch.topic, { limit: step.keep ?? 0, list: [] });
+        received.set(ch.topic, { limit: step.keep ?? 0, list: [], logTimes: [] });
         bySub.set(client.subscribe(ch.id), ch);
         break;
       }
       case "messages": {
         const keep = received.get(step.topic);
         await until(() => keep.list.length >= keep.limit, t, `messages ${step.topic}`);
-        out({ event: "messages", topic: step.topic, messages: keep.list });
+        out({ event: "messages", topic: step.topic, messages: keep.list, logTimes: keep.logTimes });
         break;
       }
       case "count": { // messages per topic over `seconds` of wall time

@@ -8,17 +8,23 @@
 * **Only what is watched costs.** The ROS subscription of a channel exists only while at least
   one client is subscribed to it (the server's ``on_subscribe`` / ``on_unsubscribe``); with nobody
   watching the bridge has no subscription on the stack's topics at all.
-* **Bytes as they come.** Subscriptions are ``raw=True``: the CDR bytes DDS delivered are what the
-  client gets, never deserialized or re-serialized. QoS: best effort, keep-last
-  ``subscription_depth``, so a slow bridge never makes a reliable keep-all publisher of the
-  lock-step loop wait; topics whose publishers are all transient-local (latched: drive status,
-  active controller, events) are subscribed reliable + transient-local so the last value arrives.
-* **Two bounded queues, oldest dropped.** A callback only appends ``(channel, bytes, time)`` to the
-  bridge's send queue (``send_queue_messages``; full -> the oldest is dropped and counted) and
-  returns; a sender thread hands the messages to the server, whose per-client outbox
-  (``client_queue_messages``, foxglove-sdk's ``message_backlog_size``) drops a slow client's oldest
-  messages without waiting. Neither the callbacks nor the loop ever wait for a browser.
-* **Log time**: the ROS clock of the bridge (with ``use_sim_time``: the last /clock; else wall).
+* **Bytes as they come, in batches.** The subscriptions are raw (CDR bytes as DDS delivered them,
+  never deserialized or re-serialized) and are not on the executor: a pump thread wakes every
+  ``batch_period_s`` and takes every message each subscription holds, so the bridge wakes ~100
+  times a second instead of once per message (7 topics at 1 kHz: 7000 executor callbacks a second
+  cost more CPU than the two cores' loop could spare). QoS: best effort, keep-last
+  ``subscription_depth`` (it must hold one period's messages), so a slow bridge never makes a
+  reliable keep-all publisher of the lock-step loop wait; topics whose publishers are all
+  transient-local (latched: drive status, active controller, events) are subscribed reliable +
+  transient-local so the last value arrives.
+* **Two bounded queues, oldest dropped.** The pump appends each batch to the bridge's send queue
+  (``send_queue_messages``; full -> the oldest are dropped and counted); a sender thread hands the
+  messages to the server, whose per-client outbox (``client_queue_messages``, foxglove-sdk's
+  ``message_backlog_size``) drops a slow client's oldest messages without waiting. Neither the
+  pump nor the loop ever waits for a browser.
+* **Log time**: the time the message arrived. Wall time: DDS's reception time stamp. With
+  ``use_sim_time``: the last /clock that arrived before the message (the pump takes /clock too
+  while anything is watched), as the bridge's ROS clock would read at that moment.
 * **Counters** (``stats()``, and 1 Hz on ``diagnostics``): messages taken from ROS, handed to the
   server, dropped from the send queue; clients; subscribed topics.
 
@@ -29,13 +35,14 @@ from __future__ import annotations
 
 import collections
 import functools
+import struct
 import threading
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import foxglove
 from foxglove.websocket import Capability, ChannelView, Client
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -57,8 +64,9 @@ class TopicChannel:
     msgtype: str
     channel: Any
     clients: int = 0
-    subscription: Any = None
+    subscription: Any = None  # the rcl subscription the pump takes from, while a client watches
     received: int = 0
+    cls: Any = None
 
 
 @dataclass
@@ -80,13 +88,17 @@ class _SendQueue:
         self.dropped = 0
         self.closed = False
 
-    def put(self, item: tuple[Any, bytes, int]) -> None:
+    def put_many(self, items: list[tuple[Any, bytes, int]]) -> None:
+        if not items:
+            return
         with self._cv:
-            if len(self._q) >= self._maxlen:
+            was_empty = not self._q
+            self._q.extend(items)
+            over = len(self._q) - self._maxlen
+            for _ in range(max(0, over)):
                 self._q.popleft()
-                self.dropped += 1
-            self._q.append(item)
-            if len(self._q) == 1:
+            self.dropped += max(0, over)
+            if was_empty:
                 self._cv.notify()
 
     def take_all(self, timeout_s: float) -> list[tuple[Any, bytes, int]]:
@@ -116,6 +128,7 @@ class FoxgloveBridge(Node):
         self.server: Any = None
         self._queue: _SendQueue | None = None
         self._sender: threading.Thread | None = None
+        self._pump: threading.Thread | None = None
         try:
             over = take_overrides(self, schema_names(BridgeParams), argv=None if use_global_arguments else [],
                                   cli_args=cli_args)
@@ -139,6 +152,8 @@ class FoxgloveBridge(Node):
         self._watchers: dict[int, set[int]] = {}  # client id -> the channels it is subscribed to
         self.received = 0
         self.forwarded = 0
+        self._clock_sub: Any = None  # with use_sim_time: /clock for the log times, while anything is watched
+        self._sim_now = 0
         self._queue = _SendQueue(p.send_queue_messages)
         self.context_fx = foxglove.Context()
         self.caps = Capabilities(self, p)
@@ -155,6 +170,9 @@ class FoxgloveBridge(Node):
         self.caps.attach(self.server)
         self._sender = threading.Thread(target=self._send_loop, name="foxglove-sender", daemon=True)
         self._sender.start()
+        self._pump_wake = threading.Event()
+        self._pump = threading.Thread(target=self._pump_loop, name="foxglove-pump", daemon=True)
+        self._pump.start()
         from diagnostic_msgs.msg import DiagnosticArray
 
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
@@ -191,9 +209,22 @@ class FoxgloveBridge(Node):
             self.server = None
         if self._queue is not None:
             self._queue.close()
+        if self._pump is not None:
+            self._pump_wake.set()
+            self._pump.join(timeout=5.0)
+            self._pump = None
         if self._sender is not None:
             self._sender.join(timeout=5.0)
             self._sender = None
+        if self._queue is not None:
+            with self._lock:
+                handles = [tc.subscription for tc in self.topics.values() if tc.subscription is not None]
+                handles += [self._clock_sub] if self._clock_sub is not None else []
+                for tc in self.topics.values():
+                    tc.subscription = None
+                self._clock_sub = None
+            for h in handles:
+                h.destroy_when_not_in_use()
         self.destroy_node()
 
     # ---- discovery (executor thread) ---------------------------------------------------------
@@ -275,6 +306,14 @@ class FoxgloveBridge(Node):
         if last:
             self.call_soon(functools.partial(self._unsubscribe, tc))
 
+    def _raw_subscription(self, cls: Any, topic: str, qos: QoSProfile) -> Any:
+        """An rcl subscription of this node that no executor takes from: the pump does."""
+        from rclpy.type_support import check_is_valid_msg_type
+
+        check_is_valid_msg_type(cls)
+        with self.handle:
+            return _rclpy.Subscription(self.handle, cls, topic, qos.get_c_qos_profile())
+
     def _subscribe(self, tc: TopicChannel) -> None:
         if tc.subscription is not None or tc.clients == 0 or self.topics.get(tc.topic) is not tc:
             return
@@ -284,21 +323,89 @@ class FoxgloveBridge(Node):
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.params.subscription_depth,
                          reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-        tc.subscription = self.create_subscription(get_type(tc.msgtype), tc.topic,
-                                                   functools.partial(self._on_message, tc), qos, raw=True)
+        tc.cls = get_type(tc.msgtype)
+        handle = self._raw_subscription(tc.cls, tc.topic, qos)
+        with self._lock:
+            tc.subscription = handle
+            self._pump_wake.set()
+            if self.sim_time and self._clock_sub is None:
+                from rosgraph_msgs.msg import Clock
+
+                self._clock_sub = self._raw_subscription(Clock, "/clock", QoSProfile(
+                    history=HistoryPolicy.KEEP_LAST, depth=self.params.subscription_depth,
+                    reliability=ReliabilityPolicy.BEST_EFFORT))
 
     def _unsubscribe(self, tc: TopicChannel) -> None:
-        if tc.subscription is not None and tc.clients == 0:
-            self.destroy_subscription(tc.subscription)
+        if tc.subscription is None or tc.clients != 0:
+            return
+        with self._lock:
+            gone = [tc.subscription]
             tc.subscription = None
+            if self._clock_sub is not None and not any(t.subscription is not None for t in self.topics.values()):
+                gone.append(self._clock_sub)
+                self._clock_sub = None
+        for h in gone:
+            h.destroy_when_not_in_use()
 
     # ---- the data path -----------------------------------------------------------------------
-    def _on_message(self, tc: TopicChannel, data: bytes) -> None:
-        tc.received += 1
-        self.received += 1
-        t = self._ros_clock.now().nanoseconds if self.sim_time else time.time_ns()
-        assert self._queue is not None
-        self._queue.put((tc.channel, data, t))
+    @staticmethod
+    def _take_all(handle: Any, cls: Any, out: list[tuple[int, bytes]]) -> None:
+        try:
+            with handle:
+                while (got := handle.take_message(cls, True)) is not None:
+                    out.append((got[1]["received_timestamp"], got[0]))
+        except Exception:  # noqa: BLE001 - destroyed meanwhile (unsubscribed, shutting down)
+            pass
+
+    def _pump_loop(self) -> None:
+        q = self._queue
+        assert q is not None
+        from rosgraph_msgs.msg import Clock
+
+        period = self.params.batch_period_s
+        watched: list[TopicChannel] = []
+        while not q.closed:
+            self._pump_wake.wait(period if watched else None)  # nothing watched: asleep until a subscribe
+            self._pump_wake.clear()
+            with self._lock:
+                watched = [tc for tc in self.topics.values() if tc.subscription is not None]
+                clock_sub = self._clock_sub
+            batch: list[tuple[int, Any, bytes]] = []
+            for tc in watched:
+                got: list[tuple[int, bytes]] = []
+                self._take_all(tc.subscription, tc.cls, got)
+                tc.received += len(got)
+                batch += [(t, tc.channel, data) for t, data in got]
+            self.received += len(batch)
+            if not batch:
+                continue
+            if self.sim_time:
+                clocks: list[tuple[int, bytes]] = []
+                if clock_sub is not None:
+                    self._take_all(clock_sub, Clock, clocks)
+                q.put_many(self._sim_stamped(batch, clocks))
+            else:
+                q.put_many([(ch, data, t) for t, ch, data in batch])
+
+    def _sim_stamped(self, batch: list[tuple[int, Any, bytes]],
+                     clocks: list[tuple[int, bytes]]) -> list[tuple[Any, bytes, int]]:
+        """Each message with the last /clock that arrived before it (sim time, CDR decoded in place)."""
+        if not clocks and self._sim_now == 0:
+            self._sim_now = self._ros_clock.now().nanoseconds
+        batch.sort(key=lambda m: m[0])
+        out, i = [], 0
+        for t, ch, data in batch:
+            while i < len(clocks) and clocks[i][0] <= t:
+                raw = clocks[i][1]
+                sec, nsec = struct.unpack_from("<iI" if raw[1] == 1 else ">iI", raw, 4)
+                self._sim_now = sec * 1_000_000_000 + nsec
+                i += 1
+            out.append((ch, data, self._sim_now))
+        if clocks[i:]:
+            raw = clocks[-1][1]
+            sec, nsec = struct.unpack_from("<iI" if raw[1] == 1 else ">iI", raw, 4)
+            self._sim_now = sec * 1_000_000_000 + nsec
+        return out
 
     def _send_loop(self) -> None:
         q = self._queue

@@ -29,6 +29,10 @@ class BridgeParams:
                                     doc="DDS history depth of the bridge's subscriptions (best effort, keep-last: "
                                         "a slow bridge never holds a publisher back; samples overwritten before "
                                         "the bridge took them never reach a client)")
+    batch_period_s: float = param(0.01, lo=0.0005, hi=1.0,
+                                  doc="the bridge takes what its subscriptions hold this often, in batches: "
+                                      "a client sees a message at most this much later [s]; "
+                                      "subscription_depth must hold one period's messages of a topic")
     discovery_period_s: float = param(0.5, lo=0.01, hi=60.0, doc="how often the ROS graph is read for new or "
                                                                   "gone topics, services and nodes [s]")
     time_period_s: float = param(0.02, lo=0.001, hi=10.0,
