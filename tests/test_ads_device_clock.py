@@ -89,3 +89,29 @@ def test_too_few_device_cycles_is_a_data_error() -> None:
                                   "device_setpoint_rad_s": np.zeros(5), "device_setpoint_cycle": np.zeros(5)})
     with pytest.raises(DataError, match="device"):
         on_device_clock(run)
+
+
+def test_a_step_with_a_long_run_of_cycles_never_read_is_left_out() -> None:
+    """A recorder that stalled for 20 cycles inside a step: the fill there is no step response, the
+    step is left out (and said so): the fit is the PLC's own record's without that step (with the
+    fill it was 6 % / 8 % off)."""
+    from jlo_ident.identify import IdentifyOptions, identify_run
+
+    u, y = _plc_log(2900)
+    reads = _bridge_reads(u.size, np.random.default_rng(3))
+    reads = reads[(reads < 805) | (reads > 825)]  # inside the second step (rise at cycle 800)
+    k = np.arange(reads.size)
+    device = {"cycle": k.astype(float), "device_cycle": reads.astype(float),
+              "device_setpoint_rad_s": u[reads - 1], "device_setpoint_cycle": _since(u)[reads - 1].astype(float)}
+    run = run_from_arrays("t", k * PERIOD, y[reads], k * PERIOD, u[reads], device=device)
+    res = identify_run(run, "motor", IdentifyOptions(validate=False))
+    assert res.ok, res.error
+    assert any("1 step(s) left out" in n for n in res.notes), res.notes
+    second = next(r for r in res.results if r.name == "motor.second_order")
+    c0, c1 = int(reads[0]), int(reads[-1])
+    keep = np.ones(u.size, bool)
+    keep[700:1300] = False  # that step's record: 0.1 s before its rise to 0.5 s after
+    keep[:c0] = keep[c1:] = False
+    own = identify_motor(u[keep], y[keep, 2], 1000.0).second
+    assert second.params["natural_frequency_rad_s"] == pytest.approx(own.omega_n, rel=0.01)
+    assert second.params["damping_ratio"] == pytest.approx(own.zeta, rel=0.01)

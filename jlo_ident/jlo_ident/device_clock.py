@@ -23,7 +23,10 @@ what it applied, after its clamps and quick stop) and the first PLC cycle of tha
   the quadratic in time through the velocities on both sides whose integral over the gap is the
   position's change (the velocity is the position's derivative: Simpson's rule for one missing
   cycle; a linear fill missed the motor's step transients by up to 6 rad/s where this misses by
-  0.3, tests/test_ads_device_clock.py). The gaps are counted in the run's notes.
+  0.3, tests/test_ads_device_clock.py). The gaps are counted in the run's notes, and the filled
+  cycles marked (``RunData.filled``): the motor fit leaves out a step with more than
+  :data:`MAX_FILL_IN_STEP` of them in a row (a stalled recorder's dozens of cycles are no step
+  response; :func:`drop_steps_with_long_fills`).
 
 Stamps become ``n * period`` (the PLC's cycle time is the control period: the contract). Pure:
 no rclpy.
@@ -38,6 +41,35 @@ from .rundata import RunData
 
 MEASUREMENTS = ("theta_m", "theta_e", "dtheta_m", "dtheta_e", "tau_m", "tau_s")
 VELOCITY_OF = {"dtheta_m": "theta_m", "dtheta_e": "theta_e"}
+MAX_FILL_IN_STEP = 3  # ASSUMPTION: cycles in a row a step record may have filled (1-3 on a loaded machine)
+
+
+def longest_runs(mask: np.ndarray) -> np.ndarray:
+    """Per sample: the length of the run of True it belongs to (0 where False)."""
+    m = np.concatenate(([False], mask, [False]))
+    d = np.diff(m.astype(np.int8))
+    starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    out = np.zeros(mask.size, np.int64)
+    for a, b in zip(starts, stops, strict=True):
+        out[a:b] = b - a
+    return out
+
+
+def drop_steps_with_long_fills(command: np.ndarray, velocity: np.ndarray, filled: np.ndarray,
+                               records: list) -> tuple[np.ndarray, np.ndarray, int]:
+    """``command``/``velocity`` without the windows of the step ``records`` (``StepRecord`` s) that
+    hold more than MAX_FILL_IN_STEP filled cycles in a row; and how many were left out. The motor
+    experiment's records tile its schedule (rest, step, rest), so a window cut out leaves rest
+    against rest."""
+    long = longest_runs(filled) > MAX_FILL_IN_STEP
+    keep = np.ones(command.size, bool)
+    dropped = 0
+    for r in records:
+        a, b = r.start_index, r.start_index + r.command.size
+        if long[a:b].any():
+            keep[a:b] = False
+            dropped += 1
+    return command[keep], velocity[keep], dropped
 
 
 def _fill_velocity(v: np.ndarray, theta: np.ndarray, cycles: np.ndarray, c0: int, dt: float) -> None:
@@ -123,5 +155,7 @@ def on_device_clock(run: RunData) -> RunData:
                  f"the setpoints its drive held; {twice} read twice (the first kept), {missing} never read in "
                  f"{gaps} gaps (longest {longest}: measurements interpolated; {held} setpoints taken as unchanged "
                  "across a gap)")
+    filled = np.ones(n.size, bool)
+    filled[cycles[cycles < c1] - c0] = False
     return RunData(run.source, n * period, cols["theta_m"], cols["theta_e"], cols["dtheta_m"], cols["dtheta_e"],
-                   cols["tau_m"], cols["tau_s"], u, None, run.marker, notes)
+                   cols["tau_m"], cols["tau_s"], u, None, run.marker, notes, filled=filled)

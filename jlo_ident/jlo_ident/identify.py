@@ -19,10 +19,10 @@ from jlo_msgs_py import topics
 
 from .core import excitation
 from .core.friction import identify_friction, steady_samples
-from .core.motor import identify_motor
+from .core.motor import extract_step_records, identify_motor
 from .core.results import FitResult
 from .core.stiffness import identify_load_side, identify_motor_side, load_force_plateau
-from .device_clock import has_device_clock, on_device_clock
+from .device_clock import MAX_FILL_IN_STEP, drop_steps_with_long_fills, has_device_clock, on_device_clock
 from .errors import DataError, IdentError
 from .rundata import RunData
 
@@ -217,7 +217,13 @@ def _fit(out: ExperimentResult, run: RunData, experiment: str, o: IdentifyOption
     geo = geometry_of(base)
     ident: Any
     if experiment == "motor":
-        ident = identify_motor(run.command, run.dtheta_m, fs, domain=o.motor_domain,
+        u, v = run.command, run.dtheta_m
+        if run.filled is not None and run.filled.any():
+            u, v, dropped = drop_steps_with_long_fills(u, v, run.filled, extract_step_records(u, v, fs))
+            if dropped:
+                out.notes.append(f"{dropped} step(s) left out: more than {MAX_FILL_IN_STEP} device cycles in a row "
+                                 "never read inside them")
+        ident = identify_motor(u, v, fs, domain=o.motor_domain,
                                plateau_min_level_rad_s=o.plateau_min_level_rad_s)
     elif experiment == "stiffness":
         ident = identify_motor_side(run.theta_m, run.theta_e, run.tau_s, fs, lam, geo, folds=o.folds, seed=o.seed)

@@ -54,6 +54,8 @@ class RunData:
     device_cycle: np.ndarray | None = None  # the device's own cycle counter of each state (nan: unknown)
     device_setpoint: np.ndarray | None = None  # the setpoint the device's drive held while it was reached
     device_setpoint_cycle: np.ndarray | None = None  # the first device cycle of that setpoint
+    # on the device's clock (jlo_ident.device_clock): the cycles never read, filled [bool]
+    filled: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -78,7 +80,8 @@ class RunData:
                        None if self.limit_flags is None else self.limit_flags[sl], self.marker, list(self.notes),
                        None if self.device_cycle is None else self.device_cycle[sl],
                        None if self.device_setpoint is None else self.device_setpoint[sl],
-                       None if self.device_setpoint_cycle is None else self.device_setpoint_cycle[sl])
+                       None if self.device_setpoint_cycle is None else self.device_setpoint_cycle[sl],
+                       None if self.filled is None else self.filled[sl])
 
 
 def run_from_arrays(source: str, state_stamp_ns: np.ndarray, measurement: np.ndarray,
