@@ -40,3 +40,47 @@ def test_the_controller_takes_the_realtime_plants_priority_and_none_from_a_locks
         ex.shutdown()
         ctrl.destroy_node()
         plant.destroy_node()
+
+
+def test_a_thread_started_after_the_realtime_set_up_gets_its_policy_from_adopt_new_threads():
+    # SCHED_RESET_ON_FORK resets threads too: the EventsExecutor's timer thread, started after the
+    # set-up, ran under the normal scheduler and shared the executor's queue lock with the rest
+    import threading
+
+    from jlo_msgs_py.realtime import adopt_new_threads, make_realtime
+
+    notes, restore = make_realtime(3, lock_memory=False)
+    try:
+        if _main_policy()[0] != os.SCHED_FIFO:  # not granted here (no CAP_SYS_NICE): nothing to adopt
+            assert any("not permitted" in n for n in notes) and adopt_new_threads() == 0
+            return
+        go = threading.Event()
+        late = threading.Thread(target=go.wait, daemon=True)
+        late.start()
+        try:
+            assert os.sched_getscheduler(late.native_id) & ~RESET == os.SCHED_OTHER
+            assert adopt_new_threads() >= 1
+            assert os.sched_getscheduler(late.native_id) & ~RESET == os.SCHED_FIFO
+            assert os.sched_getparam(late.native_id).sched_priority == 3
+            assert adopt_new_threads() == 0  # once
+        finally:
+            go.set()
+            late.join()
+    finally:
+        restore()
+    assert adopt_new_threads() == 0  # restored: no policy to give
+
+
+def test_the_phase_estimator_has_the_controllers_realtime_option(ros_context):
+    import pytest
+    from jlo_controller.phase_estimator_node import PhaseEstimatorNode
+    from jlo_msgs_py.config import ParameterError
+
+    node = PhaseEstimatorNode(context=ros_context, parameter_overrides=[Parameter("node.realtime_priority", value=0)])
+    assert node.shell.realtime_priority == 0 and node.get_parameter("node.realtime_priority").value == 0
+    node.destroy_node()
+    default = PhaseEstimatorNode(context=ros_context)
+    assert default.shell.realtime_priority == AS_PLANT
+    default.destroy_node()
+    with pytest.raises(ParameterError, match="realtime_priority"):
+        PhaseEstimatorNode(context=ros_context, parameter_overrides=[Parameter("node.realtime_priority", value=100)])

@@ -345,10 +345,19 @@ def test_realtime_takes_commands_in_during_the_busy_part_and_publishes_diagnosti
     ctrl.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, got.append, qos_profile(topics.CYCLE_QOS))
     ex = make_executor(ros_context, plant, ctrl.node, events=True)
     c = plant.drive.counters
-    plant.spin_realtime(ex, until=lambda: (c.accepted_commands >= 5 and len(got) >= 2)
-                        or plant.plant.cycle > 120_000)  # the bound only ends a hung test
+    running_before = [t for t in plant.timers if not t.is_canceled()]
+    live_in_loop: list[int] = []
+
+    def until() -> bool:
+        live_in_loop.append(sum(not t.is_canceled() for t in plant.timers))
+        return (c.accepted_commands >= 5 and len(got) >= 2) or plant.plant.cycle > 120_000  # the bound: a hung test
+
+    plant.spin_realtime(ex, until=until)
     # Taken in at all (on time, or late on a loaded machine): never without the busy part's turns.
     assert c.accepted_commands + c.late_commands >= 1 and len(got) >= 2
+    # No timer runs inside the loop (the supervisor's, the diagnostics' own); all run again after it.
+    assert running_before and max(live_in_loop[1:]) == 0
+    assert all(not t.is_canceled() for t in running_before)
     values = {kv.key: kv.value for kv in got[-1].status[0].values}
     assert values["mode"] == "realtime" and int(values["cycle"]) > 0
     assert float(values["jitter_period_max_us"]) <= float(values["jitter_max_us"])

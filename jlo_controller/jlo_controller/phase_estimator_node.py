@@ -10,10 +10,15 @@ the same numbers bit for bit.
 A state that arrives again (the plant re-sends an unanswered state) is answered with the same
 estimate, without stepping the estimator twice; a stamp that goes back (the plant started over)
 resets it.
+
+``node.realtime_priority`` (-1 = as the plant, 0 = none, 1-99) as the controllers
+(:mod:`jlo_controller.scheduling`): on a realtime plant the estimate is part of a controller's
+cycle.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any
 
 from geometry_msgs.msg import Vector3Stamped
@@ -26,9 +31,22 @@ from jlo_msgs_py import convert, topics
 
 from .cdr import decode_joint_state
 from .core.phase_estimator import PhaseEstimator, PhaseEstimatorParams
-from .ros_common import NODE_KWARGS, declare_dataclass, overrides_of, qos_profile, schema_names
+from .ros_common import NODE_KWARGS, declare_dataclass, overrides_of, qos_profile, schema_names, split_groups
+from .scheduling import priority_param
 
 NODE_NAME = "phase_estimator"
+
+
+@dataclass(frozen=True)
+class ShellNodeParams:
+    """The node's own parameters (``node.*``)."""
+
+    realtime_priority: int = priority_param()
+
+
+@dataclass(frozen=True)
+class ShellParams:
+    node: ShellNodeParams = field(default_factory=ShellNodeParams)
 
 
 class PhaseEstimatorNode(Node):
@@ -41,8 +59,12 @@ class PhaseEstimatorNode(Node):
                          parameter_overrides=parameter_overrides, use_global_arguments=use_global_arguments,
                          **NODE_KWARGS)
         try:
-            over = overrides_of(self, schema_names(PhaseEstimatorParams), cli_args, use_global_arguments)
-            self.params: PhaseEstimatorParams = load(PhaseEstimatorParams, over)
+            over = overrides_of(self, schema_names(ShellParams) | schema_names(PhaseEstimatorParams), cli_args,
+                                use_global_arguments)
+            shell_part, core_part = split_groups(over, ("node",))
+            self.shell = load(ShellParams, shell_part).node
+            self.params: PhaseEstimatorParams = load(PhaseEstimatorParams, core_part)
+            declare_dataclass(self, self.shell, "node.", read_only=True)
             declare_dataclass(self, self.params, read_only=True)
         except BaseException:
             self.destroy_node()
@@ -81,7 +103,8 @@ def main(argv: list[str] | None = None) -> int:
 
     usage = ("usage: ros2 run jlo_controller phase_estimator [--ros-args --params-file FILE -p NAME:=VALUE ...]\n"
              "  parameters: event_phase, level_fraction, initial_level_rad, initial_stride_period_s, "
-             "min_stride_period_s, max_stride_period_s, average_strides, refractory_fraction (docs/controllers.md)")
+             "min_stride_period_s, max_stride_period_s, average_strides, refractory_fraction, "
+             "node.realtime_priority (docs/controllers.md)")
     code, _args, _pos = init_ros("phase_estimator", argv, usage)
     if code is not None:
         return code
@@ -96,7 +119,13 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:
         rclpy.try_shutdown()
         return fail("phase_estimator", f"{type(exc).__name__}: {exc}")
-    spin_events(node)
+    from .scheduling import follow_plant
+
+    scheduling = follow_plant(node, node.shell.realtime_priority)
+    try:
+        spin_events(node)
+    finally:
+        scheduling.restore()
     return 0
 
 

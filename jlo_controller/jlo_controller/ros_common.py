@@ -9,6 +9,7 @@ overrides) and reads them back.
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -25,6 +26,8 @@ from jlo_msgs_py.ros_params import (
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from jlo_msgs_py import termination, topics
+
+ADOPT_PERIOD_S = 1.0  # how often spin_events gives new threads the process's real-time policy
 
 __all__ = ["NODE_KWARGS", "ROS_MANAGED", "plain", "ros_value", "schema_names"]
 
@@ -124,16 +127,24 @@ def spin_events(node_or_nodes: Any, done: Callable[[], bool] | None = None) -> N
     until ``done()``, a signal (:mod:`jlo_msgs_py.termination`) or the context's shutdown; then
     destroy them and shut the context down."""
     import rclpy
+    from jlo_msgs_py.realtime import adopt_new_threads
     from rclpy.experimental import EventsExecutor
 
     nodes = node_or_nodes if isinstance(node_or_nodes, (list, tuple)) else [node_or_nodes]
     executor = EventsExecutor()
     for n in nodes:
         executor.add_node(n)
+    next_adopt = 0.0
     with termination.hold():
         try:
             while termination.ok() and not (done is not None and done()):
                 executor.spin_once(timeout_sec=0.1)
+                now = time.monotonic()
+                if now >= next_adopt:
+                    # the executor's timer threads, started after a real-time set-up, get its policy
+                    # (jlo_msgs_py.realtime.adopt_new_threads: nothing without one)
+                    next_adopt = now + ADOPT_PERIOD_S
+                    adopt_new_threads()
         finally:
             for n in nodes:
                 n.destroy_node()

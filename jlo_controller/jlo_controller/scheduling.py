@@ -3,9 +3,15 @@
 A controller on a realtime plant is half of every cycle's round trip: under the normal scheduler
 its answer waits behind every other process on a loaded machine, and the plant counts the cycle
 missed. So a controller executable asks for what the realtime plant has: SCHED_FIFO for every
-thread of its process (the DDS threads that deliver the states too) and its memory locked
+thread of its process (the DDS threads that deliver the states too; threads started later get it
+from :func:`jlo_controller.ros_common.spin_events`) and its memory locked
 (:func:`jlo_msgs_py.realtime.make_realtime`), and freezes the objects alive then out of the
 garbage collector (a full collection then has only the objects made since to look at).
+
+The set-up happens while the controller may already be answering the plant's cycles, so nothing
+in it may stall the process: the memory (~700 MB with numba and the middleware) is locked in a
+thread of its own, which took 0.3-1 s in the executor's thread and tripped the drive's 100-cycle
+watchdog; the objects are frozen without a full collection first (0.15 s).
 
 ``node.realtime_priority``:
 
@@ -53,6 +59,7 @@ class PlantScheduling:
     def __init__(self, node: Any, priority: int) -> None:
         self.node = node
         self.applied = 0
+        self.notes: list[str] = []  # what the set-up did (make_realtime's notes)
         self.decided = priority >= 0
         self._restore: Callable[[], None] | None = None
         self._timer: Any = None
@@ -64,10 +71,10 @@ class PlantScheduling:
             self._timer = node.create_timer(LOOK_PERIOD_S, self._look)
 
     def apply(self, priority: int, why: str) -> None:
-        notes, self._restore = make_realtime(priority, lock_memory=True)
-        gc.collect()
+        notes, self._restore = make_realtime(priority, lock_memory="background")
         gc.freeze()
         self.applied = priority
+        self.notes = notes
         text = f"realtime scheduling ({why}): " + "; ".join(notes)
         if any("not permitted" in n or "not locked" in n for n in notes):
             self.node.get_logger().warning(text)

@@ -12,7 +12,7 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
-from jlo_msgs_py.realtime import make_realtime
+from jlo_msgs_py.realtime import adopt_new_threads, make_realtime
 
 STATS_WINDOW = 8192  # cycles the realtime percentiles are taken over
 GC_EVERY_CYCLES = 1000  # realtime: a gen-0 collection this often, right after a step
@@ -138,18 +138,32 @@ class RealtimeMixin:
         period = self.period_ns
         clock = time.monotonic_ns
         deadline = clock() + period
-        # /diagnostics right after a step, where the cycle has the most slack, one slice per cycle
-        # (StatusMixin.diagnostics_steps), instead of from its timer inside the executor's wait
-        # (which can fire just before a deadline: the whole costs 0.35-0.8 ms, several under load)
-        self._diag_timer.cancel()
+        # No timer runs inside the loop's executor: /diagnostics goes out right after a step, where
+        # the cycle has the most slack, one slice per cycle (StatusMixin.diagnostics_steps), not
+        # from its timer inside the executor's wait (which can fire just before a deadline: the
+        # whole costs 0.35-0.8 ms, several under load); the lock-step supervisor has nothing to
+        # do in realtime mode. A live timer also wakes the EventsExecutor's timer thread, which
+        # takes the executor's queue lock (see jlo_msgs_py.realtime: priority inversion).
+        paused = self._pause_timers()
         try:
             self._realtime_loop(executor, until, ctx, period, clock, deadline, since_gc)
         finally:
-            self._diag_timer.reset()
+            for timer in paused:
+                timer.reset()
             if was_enabled:
                 gc.enable()
             gc.unfreeze()
             restore()
+
+    def _pause_timers(self) -> list[Any]:
+        """Cancel the node's running timers (the diagnostics timer among them); returns them."""
+        paused = [t for t in getattr(self, "timers", ()) if not t.is_canceled()]
+        for timer in paused:
+            timer.cancel()
+        if self._diag_timer not in paused and not self._diag_timer.is_canceled():
+            self._diag_timer.cancel()
+            paused.append(self._diag_timer)
+        return paused
 
     def _realtime_setup(self) -> Callable[[], None]:
         """SCHED_FIFO for every thread of the process (the DDS threads that deliver the commands
@@ -202,6 +216,7 @@ class RealtimeMixin:
             elif start >= next_diag:
                 next_diag = start + diag_period
                 diag = self.diagnostics_steps()
+                adopt_new_threads()  # a thread started meanwhile (the middleware's) gets the loop's policy
             deadline += period
             since_gc += 1
             if since_gc >= GC_EVERY_CYCLES:

@@ -10,6 +10,17 @@ the process's memory (``mlockall``: no page fault in the cycle; as ``cyclictest 
 pins it to a CPU if asked; SCHED_RESET_ON_FORK keeps a child process (a test's subprocess) from
 inheriting the priority. Each step that is refused is named in the returned notes; the process
 then runs under the normal scheduler. Never imports rclpy.
+
+SCHED_RESET_ON_FORK resets threads as well as processes: a thread started after the set-up (the
+EventsExecutor starts one per clock its timers use when a timer first appears; numpy's BLAS
+starts its servers lazily) runs under the normal scheduler. Such a thread shares locks with the
+real-time ones (the executor's event queue), so one preempted while it holds the lock stalls
+them (priority inversion). :func:`adopt_new_threads` gives the policy to the threads started
+since; a real-time loop calls it in its slack.
+
+Locking the memory of a process with numba and the middleware loaded (~700 MB) takes 0.3-1 s:
+``lock_memory="background"`` does it in a thread of its own (the foreign call releases the
+GIL), so a process that is already answering a plant's cycles is not stalled for that long.
 """
 
 from __future__ import annotations
@@ -18,10 +29,14 @@ import ctypes
 import ctypes.util
 import functools
 import os
+import threading
 from collections.abc import Callable
 
 MCL_CURRENT = 1
 MCL_FUTURE = 2
+
+_policy: tuple[int, int] | None = None  # (policy, priority) given to this process's threads, if any
+_adopted: set[int] = set()  # the thread ids that have it
 
 
 def _threads() -> list[int]:
@@ -39,19 +54,44 @@ def _libc() -> ctypes.CDLL | None:
         return None
 
 
-def make_realtime(priority: int, cpu: int = -1, lock_memory: bool = True) -> tuple[list[str], Callable[[], None]]:
+def adopt_new_threads() -> int:
+    """Give the threads started since :func:`make_realtime` (see the module docstring) the
+    policy it gave the others; returns how many. ~20-60 us (a read of ``/proc/self/task``);
+    nothing without a real-time policy in force."""
+    global _adopted
+    if _policy is None:
+        return 0
+    policy, priority = _policy
+    tids = set(_threads())
+    n = 0
+    for tid in tids - _adopted:
+        try:
+            os.sched_setscheduler(tid, policy, os.sched_param(priority))
+            n += 1
+        except OSError:
+            pass  # ended meanwhile
+    _adopted = tids
+    return n
+
+
+def make_realtime(priority: int, cpu: int = -1,
+                  lock_memory: bool | str = True) -> tuple[list[str], Callable[[], None]]:
     """SCHED_FIFO ``priority`` for every thread of this process (0: leave the scheduler alone),
-    CPU ``cpu`` (-1: no pinning), ``mlockall`` (``lock_memory``). Returns (notes for one log line,
-    a function that puts the previous policies, affinity and memory locking back)."""
+    CPU ``cpu`` (-1: no pinning), ``mlockall`` (``lock_memory``: True, False or "background",
+    see the module docstring). Returns (notes for one log line, a function that puts the
+    previous policies, affinity and memory locking back)."""
+    global _policy, _adopted
     notes: list[str] = []
     undo: list[Callable[[], None]] = []
 
     def restore() -> None:
+        global _policy
         for fn in reversed(undo):
             try:
                 fn()
             except OSError:
                 pass
+        _policy = None
 
     if cpu >= 0:
         try:
@@ -82,7 +122,27 @@ def make_realtime(priority: int, cpu: int = -1, lock_memory: bool = True) -> tup
                          "`ulimit -r 99`): running under the normal scheduler, so other processes can delay cycles")
         else:
             notes.append(f"SCHED_FIFO priority {priority} for all {done} threads")
-    if lock_memory:
+            _policy, _adopted = (policy, priority), set(_threads())
+    if lock_memory == "background":
+        # MCL_FUTURE alone is quick and refused as the whole would be; the pages mapped already
+        # are then faulted in and locked by a thread of its own.
+        libc = _libc()
+        if libc is not None and libc.mlockall(MCL_FUTURE) == 0:
+            lib = libc
+            locker = threading.Thread(target=lib.mlockall, args=(MCL_CURRENT | MCL_FUTURE,), name="jlo-mlockall",
+                                      daemon=True)
+            locker.start()
+
+            def unlock() -> None:
+                locker.join()
+                lib.munlockall()
+
+            undo.append(unlock)
+            notes.append("memory locked (the pages mapped already in the background)")
+        else:
+            err = ctypes.get_errno() if libc is not None else 0
+            notes.append(f"memory not locked ({os.strerror(err) if err else 'no libc'})")
+    elif lock_memory:
         libc = _libc()
         if libc is not None and libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
             undo.append(lambda: libc.munlockall())
