@@ -6,25 +6,38 @@
    controller (Eq. 5.12) in this process: control cycles per wall second, i.e. simulated seconds
    per wall second at 1 kHz, and its ratio to the ping-pong rate;
 3. realtime mode at 1 kHz with the same law, cyclictest beside it: missed cycles, start delays,
-   where the misses fall (``bench/realtime_round.py`` says what each figure is).
+   where the misses fall, and the machine's own floor for the missed cycles in the same seconds
+   (``bench/realtime_round.py`` says what each figure is). ``--controller stack`` runs the stack's
+   own ``pd_star`` executable instead of the bench's controller; ``--baseline DIR`` interleaves
+   the windows with another checkout's (A B B A), for a before/after in one run.
 
 Targets: lock-step >= 2x real time and >= 60 % of the ping-pong rate; p99 <= 200 us
 (the jitter's p99; the publish latency's p99 is printed next to it).
 Rounds 1 and 2 alternate (``--rounds``) so that both see the same machine load.
 
     .venv/bin/python bench/bench_ros.py [--cycles 5000] [--rounds 2] [--realtime-s 6]
+    .venv/bin/python bench/bench_ros.py --realtime-only --realtime-s 60
+    .venv/bin/python bench/bench_ros.py --realtime-only --realtime-s 20 --realtime-windows 2 \\
+        --controller stack --baseline /path/to/older/worktree [--hogs 1]
+
+Its children (plant, controllers, echo, cyclictest, hogs) end with it, also on SIGINT/SIGTERM
+(``bench/children.py``); its DDS domain is its own (domain_coordinator).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import subprocess
+import signal
 import sys
+import tempfile
 import time
+from pathlib import Path
 
-from pd_loop import REPO, VENV_BIN, PdController, qos, start_plant, stop
-from realtime_round import realtime, report
+import realtime_round
+from children import domain, hogs, start, stop
+from pd_loop import REPO, VENV_BIN, PdController, qos, start_plant
+from realtime_round import print_side_by_side, realtime, report
 
 
 # ---- ping-pong ----------------------------------------------------------------------------------
@@ -141,11 +154,22 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cycles", type=int, default=5000, help="cycles per lock-step / ping-pong round")
     ap.add_argument("--rounds", type=int, default=2)
-    ap.add_argument("--realtime-s", type=float, default=6.0, help="wall seconds of the realtime run")
+    ap.add_argument("--realtime-s", type=float, default=6.0, help="wall seconds of each realtime window")
+    ap.add_argument("--realtime-windows", type=int, default=1,
+                    help="realtime windows per checkout (with --baseline they alternate A B B A ...)")
     ap.add_argument("--realtime-only", action="store_true",
-                    help="skip the ping-pong and lock-step rounds (e.g. a 60 s realtime run, or against an older "
-                         "plant: run this script with that checkout's venv python)")
+                    help="skip the ping-pong and lock-step rounds (e.g. a 60 s realtime run)")
+    ap.add_argument("--baseline", type=Path, default=None,
+                    help="another checkout with its own .venv (e.g. a git worktree of an older commit): its plant "
+                         "(and with --controller stack its controller) in realtime windows interleaved with this "
+                         "checkout's, side by side in one run")
+    ap.add_argument("--controller", choices=("bench", "stack"), default="bench",
+                    help="the realtime run's controller: bench = a PD* law in this process (its set-up by the "
+                         "stack's jlo_controller.scheduling; the round trip's legs traced), stack = `ros2 run "
+                         "jlo_controller pd_star --with-reference` of the checkout (its own scheduling, as the plant)")
     ap.add_argument("--hogs", type=int, default=0, help="busy-loop processes beside the realtime run")
+    ap.add_argument("--diagnostics-period", type=float, default=realtime_round.DIAG_PERIOD_S,
+                    help="the plant's node.diagnostics_period_s in the realtime run (the timeline's resolution)")
     ap.add_argument("--controller-priority", type=int, default=50,
                     help="SCHED_FIFO priority of this (the controller's) process in the realtime run; 0 = none")
     ap.add_argument("--controller-messages", choices=("raw", "typed"), default="raw",
@@ -153,14 +177,16 @@ def main() -> int:
                          "(jlo_controller.cdr), typed = rclpy message objects")
     ap.add_argument("--role", default="main", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    realtime_round.DIAG_PERIOD_S = args.diagnostics_period
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     if args.role in ("echo", "echo-gid"):
         return echo_main(gid=args.role == "echo-gid")
+    if args.baseline is not None and not (args.baseline / ".venv" / "bin" / "ros2").exists():
+        print(f"bench_ros: error: --baseline {args.baseline}: no .venv/bin/ros2 there (run scripts/setup.sh in it)",
+              file=sys.stderr)
+        return 2
 
-    import domain_coordinator
-
-    with domain_coordinator.domain_id() as domain:
-        os.environ["ROS_DOMAIN_ID"] = str(domain)
+    with domain() as dom, tempfile.TemporaryDirectory(prefix="bench_ros_") as work:
         os.environ["PATH"] = f"{VENV_BIN}{os.pathsep}{os.environ.get('PATH', '')}"
         import rclpy
         from rclpy.experimental import EventsExecutor
@@ -169,39 +195,50 @@ def main() -> int:
         node = rclpy.create_node("bench_ros")
         ex = EventsExecutor()
         ex.add_node(node)
-        echo = subprocess.Popen([sys.executable, __file__, "--role", "echo"], cwd=REPO)
-        echo_gid = subprocess.Popen([sys.executable, __file__, "--role", "echo-gid"], cwd=REPO)
-        print(f"bench_ros: domain {domain}, {os.cpu_count()} CPUs, load average "
+        print(f"bench_ros: domain {dom}, {os.cpu_count()} CPUs, load average "
               f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
-        print(f"{'round':>5} {'ping-pong rt/s':>15} {'with GID sub':>13} {'lock-step cyc/s':>16} {'RTF':>6} "
-              f"{'lockstep/pingpong':>18} {'keep-last cyc/s':>16}", flush=True)
         ratios, rtfs = [], []
-        try:
-            for r in range(0 if args.realtime_only else args.rounds):
-                pp = ping_pong(node, ex, args.cycles)
-                ppg = ping_pong(node, ex, args.cycles, "_gid")
-                ls = lockstep(node, ex, args.cycles)
-                ls_kl = lockstep(node, ex, args.cycles, "node.lockstep_keep_all:=false")
-                rtfs.append(ls / 1000.0)
-                ratios.append(ls / pp)
-                print(f"{r + 1:>5} {pp:>15.0f} {ppg:>13.0f} {ls:>16.0f} {ls / 1000.0:>6.2f} {ls / pp:>17.0%} "
-                      f"{ls_kl:>16.0f}", flush=True)
-        finally:
-            stop(echo)
-            stop(echo_gid)
-        hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
-        load0 = os.getloadavg()
-        try:
-            diags, t_window, (cyc_max, cyc_over), ctrl, ctrl_notes = realtime(
-                node, ex, args.realtime_s, args.controller_priority, args.controller_messages == "raw")
-        finally:
-            for h in hogs:
-                h.kill()
-                h.wait()
-        load1 = os.getloadavg()
-        p99 = report(diags, t_window, (cyc_max, cyc_over), ctrl, ctrl_notes, seconds=args.realtime_s,
-                     hogs=args.hogs, loads=(load0[0], load1[0]), messages=args.controller_messages)
+        if not args.realtime_only:
+            echo = start([sys.executable, __file__, "--role", "echo"], cwd=REPO)
+            echo_gid = start([sys.executable, __file__, "--role", "echo-gid"], cwd=REPO)
+            print(f"{'round':>5} {'ping-pong rt/s':>15} {'with GID sub':>13} {'lock-step cyc/s':>16} {'RTF':>6} "
+                  f"{'lockstep/pingpong':>18} {'keep-last cyc/s':>16}", flush=True)
+            try:
+                for r in range(args.rounds):
+                    pp = ping_pong(node, ex, args.cycles)
+                    ppg = ping_pong(node, ex, args.cycles, "_gid")
+                    ls = lockstep(node, ex, args.cycles)
+                    ls_kl = lockstep(node, ex, args.cycles, "node.lockstep_keep_all:=false")
+                    rtfs.append(ls / 1000.0)
+                    ratios.append(ls / pp)
+                    print(f"{r + 1:>5} {pp:>15.0f} {ppg:>13.0f} {ls:>16.0f} {ls / 1000.0:>6.2f} {ls / pp:>17.0%} "
+                          f"{ls_kl:>16.0f}", flush=True)
+            finally:
+                stop(echo)
+                stop(echo_gid)
+        sides = [("this checkout", REPO)] + ([("baseline", args.baseline.resolve())] if args.baseline else [])
+        rows: list[tuple[str, dict[str, float]]] = []
+        for i in range(args.realtime_windows):
+            order = sides if i % 2 == 0 else sides[::-1]  # A B B A: both see the same drift of the load
+            for name, root in order:
+                busy = hogs(args.hogs)
+                load0 = os.getloadavg()
+                try:
+                    run = realtime(node, ex, args.realtime_s, args.controller_priority,
+                                   args.controller_messages == "raw", root=root, controller=args.controller,
+                                   work=Path(work))
+                finally:
+                    for h in busy:
+                        stop(h, timeout=1.0, sig=signal.SIGKILL)
+                run.loads = (load0[0], os.getloadavg()[0])
+                run.label = f"{name} #{i + 1}" + (f" ({root})" if root != REPO else "")
+                rows.append((f"{name} #{i + 1}", report(run, seconds=args.realtime_s, hogs=args.hogs,
+                                                         messages=args.controller_messages)))
+                sys.stdout.flush()
+        print(f"side by side ({args.controller} controller, {args.hogs} CPU hog(s), {args.realtime_s:g} s windows):")
+        print_side_by_side(rows)
         if rtfs:
+            p99 = max(r["p99"] for _, r in rows)
             print(f"targets: lock-step >= 2x real time: {min(rtfs):.2f}x {'ok' if min(rtfs) >= 2 else 'MISSED'}; "
                   f">= 60 % of ping-pong: {min(ratios):.0%} {'ok' if min(ratios) >= 0.6 else 'MISSED'}; "
                   f"realtime p99 <= 200 us: {p99:.0f} us {'ok' if p99 <= 200 else 'MISSED'}")

@@ -5,11 +5,12 @@ of each state and the moment its answer went out traced (the controller side of 
 
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from children import start
 
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
@@ -124,19 +125,11 @@ class PdController:
             self._traced(ns)
 
 
-def start_plant(*params: str) -> subprocess.Popen:
-    args = [str(VENV_BIN / "ros2"), "run", "jlo_sim", "plant", "--ros-args"]
+def start_plant(*params: str, root: Path = REPO) -> subprocess.Popen:
+    """``ros2 run jlo_sim plant --ros-args -p ...`` of the checkout ``root`` (its ``.venv``; default:
+    this one), a child of the bench (:mod:`children`)."""
+    args = [str(root / ".venv" / "bin" / "ros2") if root != REPO else str(VENV_BIN / "ros2"), "run", "jlo_sim",
+            "plant", "--ros-args"]
     for p in params:
         args += ["-p", p]
-    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=REPO)
-
-
-def stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
+    return start(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=root)

@@ -39,8 +39,15 @@ import re
 import shutil
 import subprocess
 import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
-from pd_loop import PdController, qos, start_plant, stop
+from children import start, stop
+from pd_loop import REPO, VENV_BIN, PdController, qos, start_plant
+
+HIST_US = 3000  # cyclictest's histogram: 1 us buckets up to this, later wake-ups counted as overflows
+POLL_GUARD_US = 30  # the plant's busy part stops taking commands in this long before the deadline
 
 
 def cyclictest(seconds: float) -> subprocess.Popen | None:
@@ -49,60 +56,127 @@ def cyclictest(seconds: float) -> subprocess.Popen | None:
     exe = shutil.which("cyclictest")
     if exe is None:
         return None
-    return subprocess.Popen([exe, "-m", "-p", "80", "-i", "1000", "-l", str(int(seconds * 1000)), "-q", "-h", "1000"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return start([exe, "-m", "-p", "80", "-i", "1000", "-l", str(int(seconds * 1000)), "-q", "-h", str(HIST_US)],
+                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
-def cyclictest_result(proc: subprocess.Popen | None) -> tuple[float, float]:
-    """cyclictest's worst wake-up latency [us] (``Max``) and its wake-ups later than 1 ms (the
-    histogram's overflows, ``-h 1000``); nan if it did not run."""
+@dataclass
+class Cyclic:
+    """cyclictest's result: worst wake-up latency [us], wake-ups later than 1 ms, and the
+    histogram (count per 1 us bucket, ``hist[i]`` = latency i us; ``overflows`` beyond HIST_US)."""
+
+    worst_us: float = math.nan
+    over_1ms: float = math.nan
+    hist: list[int] = field(default_factory=list)
+    overflows: int = 0
+
+    @property
+    def wakeups(self) -> int:
+        return sum(self.hist) + self.overflows
+
+    def later_than(self, us: float) -> int:
+        """Wake-ups later than ``us``."""
+        return sum(c for i, c in enumerate(self.hist) if i > us) + self.overflows
+
+
+def cyclictest_result(proc: subprocess.Popen | None) -> Cyclic:
+    """Parse cyclictest's output (nan / empty if it did not run)."""
     if proc is None:
-        return math.nan, math.nan
+        return Cyclic()
     out, _ = proc.communicate(timeout=120)
+    stop(proc)
     worst = re.findall(r"Max(?: Latencies)?:\s*(\d+)", out)
     over = re.findall(r"Histogram Overflows:\s*(\d+)", out)
-    return (float(max(int(x) for x in worst)) if worst else math.nan,
-            float(sum(int(x) for x in over)) if over else math.nan)
+    hist = [0] * HIST_US
+    for line in out.splitlines():
+        m = re.match(r"^(\d{6})\s+(\d+)", line)
+        if m and int(m.group(1)) < HIST_US:
+            hist[int(m.group(1))] += int(m.group(2))
+    n_over = sum(int(x) for x in over) if over else 0
+    return Cyclic(float(max(int(x) for x in worst)) if worst else math.nan,
+                  float(sum(hist[1000:]) + n_over) if over else math.nan, hist, n_over)
 
 
-def realtime(node, ex, seconds: float, priority: int, raw: bool) -> tuple[list[tuple[float, dict[str, str]]], float,
-                                                              tuple[float, float], PdController, list[str]]:
-    """Run the plant in realtime mode with the controller, cyclictest beside them. Returns the
-    plant's /diagnostics device values with their arrival times (monotonic s), the moment the
-    measured window began, cyclictest's worst wake-up and late wake-ups, the controller and its
-    scheduling notes."""
+@dataclass
+class Run:
+    """One realtime window: the plant's /diagnostics device values with their arrival times
+    (monotonic s), the window's start, cyclictest beside it, the bench's controller (None: the
+    stack's controller executable ran) and the controller's scheduling notes."""
+
+    diags: list[tuple[float, dict[str, str]]]
+    t_window: float
+    cyc: Cyclic
+    ctrl: PdController | None
+    notes: list[str]
+    label: str = ""
+    loads: tuple[float, float] = (math.nan, math.nan)
+
+
+def _ros2(root: Path) -> str:
+    return str(root / ".venv" / "bin" / "ros2") if root != REPO else str(VENV_BIN / "ros2")
+
+
+def start_stack_controller(root: Path, log: Path) -> subprocess.Popen:
+    """``ros2 run jlo_controller pd_star --with-reference`` of the checkout ``root``: the stack's own
+    controller executable, its scheduling as shipped (node.realtime_priority -1: as the plant)."""
+    return start([_ros2(root), "run", "jlo_controller", "pd_star", "--with-reference"], cwd=root,
+                 stdout=subprocess.DEVNULL, stderr=log.open("w"))
+
+
+def realtime(node, ex, seconds: float, priority: int, raw: bool, *, root: Path = REPO, controller: str = "bench",
+             work: Path | None = None) -> Run:
+    """Run the plant of the checkout ``root`` in realtime mode with a controller, cyclictest beside
+    them, for one window of ``seconds``. ``controller`` "bench": :class:`pd_loop.PdController` in
+    this process, real-time by the stack's own set-up (:func:`jlo_controller.scheduling.follow_plant`
+    with ``priority``; 0 = none); "stack": the stack's pd_star executable of ``root``."""
     from diagnostic_msgs.msg import DiagnosticArray
-    from jlo_msgs_py.realtime import make_realtime
+    from jlo_controller.scheduling import follow_plant
+    from jlo_msgs_py.realtime import adopt_new_threads
+    from rclpy.serialization import deserialize_message
 
     from jlo_msgs_py import topics
 
-    # The controller process as a real-time process too (all its threads, as the plant's), set up
-    # before the plant starts: locking the memory takes up to a second, and done after the first
-    # answer it stalled the controller long enough for the drive's watchdog (100 cycles) to trip.
-    # SCHED_RESET_ON_FORK: the plant and cyclictest start under the normal scheduler.
-    notes, restore = make_realtime(priority, lock_memory=priority > 0)
-    proc = start_plant("node.mode:=realtime", f"node.diagnostics_period_s:={DIAG_PERIOD_S}")
-    ctrl = PdController(node, raw=raw)
-    from rclpy.serialization import deserialize_message
+    # The bench's controller is set up before the plant starts, by the code the stack's controllers
+    # run (memory locked in the background); SCHED_RESET_ON_FORK: the plant and cyclictest start
+    # under the normal scheduler.
+    sched = follow_plant(node, priority) if controller == "bench" else None
+    proc = start_plant("node.mode:=realtime", f"node.diagnostics_period_s:={DIAG_PERIOD_S}", root=root)
+    ctrl = PdController(node, raw=raw) if controller == "bench" else None
+    log = (work or Path("/tmp")) / f"bench_ros_controller_{time.monotonic_ns()}.log"
+    stack = start_stack_controller(root, log) if controller == "stack" else None
 
     # The plant's /diagnostics kept as bytes and read after the run: turning a DiagnosticArray of
     # ~50 values into Python objects costs ~1 ms, a stall of this (the controller's) process
     # every diagnostics period if it were done in the loop.
-    raw: list[tuple[float, bytes]] = []
+    raw_diags: list[tuple[float, bytes]] = []
     sub = node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
-                                   lambda data: raw.append((time.monotonic(), data)), qos(), raw=True)
+                                   lambda data: raw_diags.append((time.monotonic(), data)), qos(), raw=True)
 
-    def series() -> list[tuple[float, dict[str, str]]]:
+    def series(items: list[tuple[float, bytes]]) -> list[tuple[float, dict[str, str]]]:
         out = []
-        for t, data in raw:
+        for t, data in items:
             for st in deserialize_message(data, DiagnosticArray).status:
                 if any(kv.key == "jitter_max_us" for kv in st.values):  # the plant's device status
                     out.append((t, {kv.key: kv.value for kv in st.values}))
         return out
-    try:
-        deadline = time.monotonic() + 60.0
-        while ctrl.cycles == 0 and time.monotonic() < deadline:
+
+    def spin(until: float) -> None:
+        next_adopt = 0.0
+        while time.monotonic() < until:
             ex.spin_once(timeout_sec=0.1)
+            now = time.monotonic()
+            if now >= next_adopt:  # as spin_events does in the stack's controllers
+                next_adopt = now + 1.0
+                adopt_new_threads()
+    try:
+        deadline = time.monotonic() + 90.0
+        if ctrl is not None:
+            while ctrl.cycles == 0 and time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.1)
+            notes = list(sched.notes) if sched is not None else []
+        else:
+            notes = _stack_ready(node, ex, stack, log, deadline, raw_diags, series)
+        spin(time.monotonic() + 1.0)  # the memory lock (in the background) done, the loop settled
         # No garbage collection pass in the middle of a cycle: what the plant does.
         gc.collect()
         gc.freeze()
@@ -111,23 +185,66 @@ def realtime(node, ex, seconds: float, priority: int, raw: bool) -> tuple[list[t
         # start-up, the plant's first cycles before any command and the set-up's own stall are
         # reported apart, as "start-up").
         t_window = time.monotonic()
-        ctrl.max_gap_ns, ctrl.gaps_over_2ms, ctrl.last_arrival, ctrl.gaps = 0, 0, 0, []
-        ctrl.tracing = True
+        if ctrl is not None:
+            ctrl.max_gap_ns, ctrl.gaps_over_2ms, ctrl.last_arrival, ctrl.gaps = 0, 0, 0, []
+            ctrl.tracing = True
         cyc = cyclictest(seconds)
-        t_end = t_window + seconds
         try:
-            while time.monotonic() < t_end:
-                ex.spin_once(timeout_sec=0.1)
+            spin(t_window + seconds)
         finally:
-            ctrl.tracing = False
+            if ctrl is not None:
+                ctrl.tracing = False
             gc.enable()
             gc.unfreeze()
-        return series(), t_window, cyclictest_result(cyc), ctrl, notes
+        return Run(series(raw_diags), t_window, cyclictest_result(cyc), ctrl, notes or ["normal"])
     finally:
-        restore()
+        if stack is not None:
+            stop(stack)
+        if sched is not None:
+            sched.restore()
         stop(proc)
         node.destroy_subscription(sub)
-        ctrl.close()
+        if ctrl is not None:
+            ctrl.close()
+
+
+def _stack_ready(node, ex, stack: subprocess.Popen, log: Path, deadline: float, raw_diags: list[Any],
+                 series: Any) -> list[str]:
+    """Wait until the stack's controller has set up its scheduling (its log line) and the plant
+    takes its commands; a drive that faulted meanwhile (a controller's set-up stalling it past the
+    drive's watchdog) is reset first, and the fault named in the notes."""
+    from std_srvs.srv import Trigger
+
+    from jlo_msgs_py import topics
+
+    line = ""
+    while time.monotonic() < deadline and stack.poll() is None:
+        ex.spin_once(timeout_sec=0.1)
+        text = log.read_text(errors="replace") if log.exists() else ""
+        found = [ln for ln in text.splitlines() if "realtime scheduling" in ln]
+        if found:
+            line = found[0].split("]: ", 1)[-1]
+            break
+    notes = [line or "no realtime scheduling line from the controller"]
+    t_settle = time.monotonic() + 1.5
+    while time.monotonic() < t_settle:
+        ex.spin_once(timeout_sec=0.1)
+    last = series(raw_diags[-1:])
+    state = last[-1][1].get("drive_state", "?") if last else "?"
+    if state == "fault":
+        notes.append(f"the drive faulted during the controller's start-up ({last[-1][1].get('fault_reason', '?')}), "
+                     "reset before the window")
+        cli = node.create_client(Trigger, topics.SRV_DRIVE_RESET_FAULT)
+        if cli.wait_for_service(timeout_sec=10.0):
+            fut = cli.call_async(Trigger.Request())
+            t_end = time.monotonic() + 10.0
+            while not fut.done() and time.monotonic() < t_end:
+                ex.spin_once(timeout_sec=0.1)
+        node.destroy_client(cli)
+        t_settle = time.monotonic() + 2.0
+        while time.monotonic() < t_settle:
+            ex.spin_once(timeout_sec=0.1)
+    return notes
 
 
 DIAG_PERIOD_S = 0.5
@@ -193,7 +310,7 @@ def print_legs(ctrl: PdController) -> None:
 LATE_US = 500
 
 
-def print_timeline(diags: list[tuple[float, dict[str, str]]], t_window: float, ctrl: PdController,
+def print_timeline(diags: list[tuple[float, dict[str, str]]], t_window: float, ctrl: PdController | None,
                    max_rows: int = 40) -> None:
     """Where the misses fall: every diagnostics period (DIAG_PERIOD_S) in which a cycle was
     missed, a command came late, a cycle overran or a step started more than 1 ms late, with its
@@ -212,20 +329,39 @@ def print_timeline(diags: list[tuple[float, dict[str, str]]], t_window: float, c
         print(r)
     if len(rows) > max_rows:
         print(f"    ... {len(rows) - max_rows} more")
-    gaps = ", ".join(f"{t - t_window:+.2f} s: {g * 1e-3:.0f} us" for t, g in ctrl.gaps[:20])
-    print(f"  controller gaps over 2 ms (time from the window's start: length): {gaps or 'none'}")
+    if ctrl is not None:
+        gaps = ", ".join(f"{t - t_window:+.2f} s: {g * 1e-3:.0f} us" for t, g in ctrl.gaps[:20])
+        print(f"  controller gaps over 2 ms (time from the window's start: length): {gaps or 'none'}")
 
 
-def report(diags: list[tuple[float, dict[str, str]]], t_window: float, cyc: tuple[float, float], ctrl: PdController,
-           notes: list[str], *, seconds: float, hogs: int, loads: tuple[float, float], messages: str) -> float:
-    """Print the realtime round's figures; returns the jitter's p99 [us] (bench_ros's target line)."""
-    cyc_max, cyc_over = cyc
+def floor(run: Run, w: dict[str, float]) -> tuple[float, float, float]:
+    """The machine's own floor for the missed-cycle target, in the window's seconds: a cycle is
+    missed when the controller's answer comes later than the loop's slack, i.e. the period minus
+    the plant's publish latency (p50), the round trip's usual command delay (p50) and the busy
+    part's guard. Returns (that slack [us], cyclictest's wake-ups later than it per 10 000 (a
+    process woken like cyclictest, once per cycle), the same for the round trip's three wake-ups
+    per cycle (the controller's DDS thread and executor, the plant's DDS thread), as if
+    independent); nan without cyclictest."""
+    rt = run.diags[-1][1] if run.diags else {}
+    slack = 1000.0 - POLL_GUARD_US - _f(rt, "publish_latency_p50_us") - _f(rt, "command_delay_p50_us")
+    n = run.cyc.wakeups
+    if not n or math.isnan(slack):
+        return slack, math.nan, math.nan
+    p = run.cyc.later_than(slack) / n
+    return slack, 1e4 * p, 1e4 * (1.0 - (1.0 - p) ** 3)
+
+
+def report(run: Run, *, seconds: float, hogs: int, messages: str) -> dict[str, float]:
+    """Print the realtime window's figures; returns its summary (missed per 10 000, worst start,
+    cyclictest, floor, load, the jitter's p99)."""
+    diags, t_window, ctrl = run.diags, run.t_window, run.ctrl
     rt = diags[-1][1] if diags else {}
     w = window_figures(diags, t_window)
     g = rt.get
-    print(f"realtime 1 kHz, {w.get('cycles', math.nan):.0f} cycles in the measured window ({seconds:g} s, "
-          "from the moment the controller had answered once and was set up; percentiles over the last 8192 "
-          "cycles, max over the window):")
+    title = f"realtime 1 kHz{' ' + run.label if run.label else ''}"
+    print(f"{title}, {w.get('cycles', math.nan):.0f} cycles in the measured "
+          f"window ({seconds:g} s, from the moment the controller had answered once and was set up; percentiles over "
+          "the last 8192 cycles, max over the window):")
     print(f"  jitter (step start - deadline): p50 {g('jitter_p50_us', '?')} us, p99 {g('jitter_p99_us', '?')} us, "
           f"max {w.get('worst_start_us', math.nan):.0f} us; overruns {w.get('overruns', math.nan):.0f}")
     print(f"  publish latency (/jlo/state sent - deadline): p50 {g('publish_latency_p50_us', '?')} us, "
@@ -236,28 +372,59 @@ def report(diags: list[tuple[float, dict[str, str]]], t_window: float, cyc: tupl
           f"{w.get('commands.missed_cycles', math.nan):.0f}, drive {g('drive_state', '?')}; busy wait "
           f"{g('busy_wait_percent', '?')} % of wall time, plant CPU {g('cpu_percent', '?')} % of a core (last "
           f"diagnostics period), rtf {g('real_time_factor', '?')}")
-    if w.get("commands.faults", 0) or w.get("startup_commands.faults", 0):
-        print(f"  DRIVE FAULT ({g('fault_reason', '?')}: {g('fault_detail', '')}; "
-              f"{w.get('startup_commands.faults'):.0f} in the start-up, {w.get('commands.faults'):.0f} in the "
-              "window): a faulted drive counts no missed cycles, the figures are not valid")
+    if w.get("commands.faults", 0):
+        print(f"  DRIVE FAULT in the window ({g('fault_reason', '?')}: {g('fault_detail', '')}): a faulted drive "
+              "counts no missed cycles, the figures are not valid")
     print(f"  start-up (plant start to the window's start, {w.get('startup_cycles', math.nan):.0f} cycles, "
           f"not in the figures above): missed {w.get('startup_commands.missed_cycles', math.nan):.0f}, late "
           f"{w.get('startup_commands.late_commands', math.nan):.0f}, overruns "
-          f"{w.get('startup_overruns', math.nan):.0f}; command delay max since start "
-          f"{g('command_delay_max_us', '?')} us, start delay max since start {g('jitter_max_us', '?')} us")
-    p99 = float(rt.get("jitter_p99_us", "nan"))
+          f"{w.get('startup_overruns', math.nan):.0f}, drive faults {w.get('startup_commands.faults', math.nan):.0f}; "
+          f"command delay max since start {g('command_delay_max_us', '?')} us, start delay max since start "
+          f"{g('jitter_max_us', '?')} us")
     cycles = w.get("cycles", math.nan)
     missed = w.get("commands.missed_cycles", math.nan)
     worst = w.get("worst_start_us", math.nan)
-    print(f"  missed cycles per 10000: {1e4 * missed / cycles:.1f} (target <= 1)")
+    cyc = run.cyc
+    slack, floor1, floor3 = floor(run, w)
+    per10k = 1e4 * missed / cycles if cycles else math.nan
+    print(f"  missed cycles per 10000: {per10k:.1f} (target <= 1)")
+    print(f"  the machine's floor in the same seconds: cyclictest woke later than the loop's slack ({slack:.0f} us = "
+          f"1000 - {POLL_GUARD_US} guard - publish latency p50 - command delay p50) {cyc.later_than(slack)} times in "
+          f"{cyc.wakeups}: {floor1:.1f} per 10000 for one such wake-up per cycle, {floor3:.1f} for the round trip's "
+          "three (controller's DDS thread and executor, plant's DDS thread)")
     print(f"  worst start delay: plant {worst:.0f} us, cyclictest -m -p 80 -i 1000 in the same seconds "
-          f"{cyc_max:.0f} us (ratio {worst / cyc_max:.2f}, target <= 2); {hogs} CPU hog(s); load average "
-          f"{loads[0]:.2f} before, {loads[1]:.2f} after")
+          f"{cyc.worst_us:.0f} us (ratio {worst / cyc.worst_us:.2f}, target <= 2); {hogs} CPU hog(s); load average "
+          f"{run.loads[0]:.2f} before, {run.loads[1]:.2f} after")
     print(f"  wake-ups more than 1 ms late: plant {w.get('overruns', math.nan):.0f} (overruns), cyclictest "
-          f"{cyc_over:.0f}")
-    print(f"  controller process: longest gap between two states {ctrl.max_gap_ns * 1e-3:.0f} us, gaps over "
-          f"2 ms {ctrl.gaps_over_2ms}; {messages} messages; scheduling: "
-          f"{'; '.join(notes) or 'normal'}")
-    print_legs(ctrl)
+          f"{cyc.over_1ms:.0f}")
+    if ctrl is not None:
+        print(f"  controller (this process, {messages} messages): longest gap between two states "
+              f"{ctrl.max_gap_ns * 1e-3:.0f} us, gaps over 2 ms {ctrl.gaps_over_2ms}; scheduling: "
+              f"{'; '.join(run.notes)}")
+        print_legs(ctrl)
+    else:
+        print(f"  controller (ros2 run jlo_controller pd_star --with-reference): {'; '.join(run.notes)}")
     print_timeline(diags, t_window, ctrl)
-    return p99
+    return {"cycles": cycles, "missed": missed, "per10k": per10k, "worst_us": worst, "cyc_worst_us": cyc.worst_us,
+            "floor1": floor1, "floor3": floor3, "slack_us": slack, "load0": run.loads[0], "load1": run.loads[1],
+            "p99": float(rt.get("jitter_p99_us", "nan")), "faults": w.get("commands.faults", math.nan)}
+
+
+def print_side_by_side(rows: list[tuple[str, dict[str, float]]]) -> None:
+    """One line per window, in the order they ran, then the totals per label."""
+    print(f"{'window':<28} {'cycles':>7} {'missed':>6} {'/10000':>7} {'floor 1':>8} {'floor 3':>8} "
+          f"{'worst start':>11} {'cyclictest':>10} {'ratio':>6} {'load':>11}")
+    for label, r in rows:
+        print(f"{label:<28} {r['cycles']:>7.0f} {r['missed']:>6.0f} {r['per10k']:>7.1f} {r['floor1']:>8.1f} "
+              f"{r['floor3']:>8.1f} {r['worst_us']:>9.0f}us {r['cyc_worst_us']:>8.0f}us "
+              f"{r['worst_us'] / r['cyc_worst_us']:>6.2f} {r['load0']:>5.2f}-{r['load1']:<5.2f}")
+    labels = list(dict.fromkeys(label.split(" #")[0] for label, _ in rows))
+    if len(labels) > 1:
+        for lab in labels:
+            rs = [r for label, r in rows if label.split(" #")[0] == lab]
+            cyc = sum(r["cycles"] for r in rs)
+            mis = sum(r["missed"] for r in rs)
+            print(f"  {lab}: {mis:.0f} missed of {cyc:.0f} = {1e4 * mis / cyc:.1f} per 10000 (floor for one wake-up "
+                  f"per cycle {sum(r['floor1'] * r['cycles'] for r in rs) / cyc:.1f}, for three "
+                  f"{sum(r['floor3'] * r['cycles'] for r in rs) / cyc:.1f}); worst start "
+                  f"{max(r['worst_us'] for r in rs):.0f} us vs cyclictest {max(r['cyc_worst_us'] for r in rs):.0f} us")
