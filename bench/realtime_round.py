@@ -139,11 +139,20 @@ def realtime(node, ex, seconds: float, priority: int, raw: bool, *, root: Path =
     # The bench's controller is set up before the plant starts, by the code the stack's controllers
     # run (memory locked in the background); SCHED_RESET_ON_FORK: the plant and cyclictest start
     # under the normal scheduler.
+    # The stack's controller is started first too, and the plant once it is up (configured and
+    # active): its real-time set-up then happens as in a launch, while it already answers the
+    # plant's cycles (it asks the plant for its mode first), so a stall of that set-up shows as
+    # late commands or a drive watchdog fault in the start-up.
     sched = follow_plant(node, priority) if controller == "bench" else None
-    proc = start_plant("node.mode:=realtime", f"node.diagnostics_period_s:={DIAG_PERIOD_S}", root=root)
-    ctrl = PdController(node, raw=raw) if controller == "bench" else None
     log = (work or Path("/tmp")) / f"bench_ros_controller_{time.monotonic_ns()}.log"
     stack = start_stack_controller(root, log) if controller == "stack" else None
+    if stack is not None:
+        t_end = time.monotonic() + 90.0
+        while time.monotonic() < t_end and stack.poll() is None and "active: commanding" not in (
+                log.read_text(errors="replace") if log.exists() else ""):
+            time.sleep(0.2)
+    proc = start_plant("node.mode:=realtime", f"node.diagnostics_period_s:={DIAG_PERIOD_S}", root=root)
+    ctrl = PdController(node, raw=raw) if controller == "bench" else None
 
     # The plant's /diagnostics kept as bytes and read after the run: turning a DiagnosticArray of
     # ~50 values into Python objects costs ~1 ms, a stall of this (the controller's) process
