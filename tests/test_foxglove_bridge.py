@@ -64,7 +64,8 @@ def test_schema_is_the_msg_file_then_each_dependency_once() -> None:
 
 # ---- the bridge against the official client --------------------------------------------------------
 class ContractStandIn:
-    """Publishes the contract topics this graph has no node for (manager, phase estimator, excite),
+    """Publishes the contract topics this graph has no node for (manager, phase estimator, excite,
+    the ADS bridge's PLC cycle),
     with the contract's types and QoS, and has one settable parameter with a range."""
 
     def __init__(self, ctx: object) -> None:
@@ -73,14 +74,15 @@ class ContractStandIn:
         from jlo_controller.ros_common import qos_profile
         from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
         from rclpy.node import Node
-        from std_msgs.msg import String
+        from std_msgs.msg import Float64MultiArray, String
 
         self.node = Node("contract_stand_in", context=ctx)
         self.node.declare_parameter("gain", 3, ParameterDescriptor(integer_range=[IntegerRange(
             from_value=0, to_value=10, step=1)]))
         self.pubs = []
         for name, cls in ((topics.SWITCH_EVENTS, DiagnosticStatus), (topics.ACTIVE_CONTROLLER, String),
-                          (topics.IDENT_EXPERIMENT, String), (topics.GAIT_PHASE_ESTIMATE, Vector3Stamped)):
+                          (topics.IDENT_EXPERIMENT, String), (topics.GAIT_PHASE_ESTIMATE, Vector3Stamped),
+                          (topics.DEVICE_CYCLE, Float64MultiArray)):
             pub = self.node.create_publisher(cls, name, qos_profile(topics.spec(name).qos))
             pub.publish(cls())
             self.pubs.append(pub)
