@@ -153,11 +153,39 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], *, scheduler: str | None
     # dashboard_address=None still binds the default :8787 (and warns when a second cluster or
     # another user holds it): the scheduler always runs an HTTP server, so give it a free loopback
     # port and no dashboard routes.
-    options = dict(n_workers=min(n_workers, len(items)), threads_per_worker=1, processes=True, host="127.0.0.1",
+    # The workers are started in the background (scale(), not n_workers: the constructor blocks
+    # until all of them are up, 5-20 s on a loaded machine, and a signal meanwhile waited for it),
+    # so the batch's poll sees a signal during their start-up too.
+    options = dict(n_workers=0, threads_per_worker=1, processes=True, host="127.0.0.1",
                    silence_logs=logging.CRITICAL, scheduler_port=0, dashboard_address="127.0.0.1:0",
                    scheduler_kwargs={"dashboard": False})
     with termination.hold(), _stopped_is_interrupted(), LocalCluster(**options) as cluster:
-        return _run_on(cluster.scheduler_address, fn, items, progress=progress, label=label)
+        cluster.scale(min(n_workers, len(items)))
+        try:
+            return _run_on(cluster.scheduler_address, fn, items, progress=progress, label=label)
+        except BaseException:
+            _close_workers_now(cluster)
+            raise
+
+
+WORKER_KILL_S = 0.5  # an aborted batch gives a busy worker this long to close before its process is killed
+
+
+def _close_workers_now(cluster: Any) -> None:
+    """End the embedded cluster's workers at once (a signal or a task's error aborted the batch):
+    a graceful close waits for the task a worker is running (up to the nanny's 5 s, then kills it;
+    measured 4.8 s idle, 14.5 s at load 13 for two busy workers), this one gives them
+    WORKER_KILL_S (0.6 s at load 13). Workers still starting are closed too."""
+    import asyncio
+
+    async def close_all() -> None:
+        workers = {id(w): w for w in [*cluster.workers.values(), *getattr(cluster, "_created", ())]}
+        await asyncio.gather(*(w.close(timeout=WORKER_KILL_S) for w in workers.values()), return_exceptions=True)
+
+    try:
+        cluster.sync(close_all)
+    except Exception:  # noqa: BLE001 - the cluster's own close (leaving the with block) still runs
+        pass
 
 
 @contextlib.contextmanager
