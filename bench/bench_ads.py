@@ -55,6 +55,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from children import start as start_child
 
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
@@ -70,7 +71,7 @@ def free_port() -> int:
 
 def start(args: list[str], log: Path) -> subprocess.Popen:
     env = dict(os.environ, PATH=f"{VENV_BIN}{os.pathsep}{os.environ.get('PATH', '')}", PYTHONUNBUFFERED="1")
-    return subprocess.Popen(args, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT, cwd=REPO)
+    return start_child(args, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT, cwd=REPO)
 
 
 def stop(proc: subprocess.Popen) -> None:

@@ -35,6 +35,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from children import start
 
 REPO = Path(__file__).resolve().parents[1]
 CYCLE_TOPICS = ("/jlo/state", "/jlo/command", "/jlo/reference", "/clock", "/jlo/gait/phase", "/jlo/plant/internals")
@@ -146,7 +147,7 @@ def _env() -> dict[str, str]:
 
 
 def _start_recorder(bag: Path, *topics_: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "jlo_msgs_py.bag", "record", *topics_, "-o", str(bag),
+    return start([sys.executable, "-m", "jlo_msgs_py.bag", "record", *topics_, "-o", str(bag),
                              "--polling-interval", "20"], env=_env(), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, cwd=REPO)
 

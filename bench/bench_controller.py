@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from children import start
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -149,7 +150,7 @@ def _env() -> dict[str, str]:
 
 
 def _start(args: list[str]) -> subprocess.Popen:
-    return subprocess.Popen(args, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
+    return start(args, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
 
 
 def _stop(procs: list[subprocess.Popen]) -> None:
@@ -224,8 +225,8 @@ def ping_pong(node, executor, n: int = 3000) -> float:
 
     from jlo_msgs_py import topics
 
-    proc = subprocess.Popen([sys.executable, "-c", ECHO], env=_env(), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc = start([sys.executable, "-c", ECHO], env=_env(), stdout=subprocess.DEVNULL,
+                 stderr=subprocess.DEVNULL)
     q = qos_profile(topics.CYCLE_QOS)
     pub = node.create_publisher(JointState, "/bench/ping", q)
     got = [0]

@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 
 from bench_lossless import _start, _stop  # the same process handling as the lossless bench
+from children import domain, hogs, start
 
 VENV_BIN = Path(sys.executable).parent
 
@@ -53,7 +54,7 @@ def raw(after_s: float, rate_hz: float) -> int:
             "n.create_subscription(Header, sys.argv[1], lambda m: None, QoSProfile(history=HistoryPolicy.KEEP_ALL, "
             "depth=10, reliability=ReliabilityPolicy.RELIABLE))\n"
             "rclpy.spin(n)\n")
-    reader = subprocess.Popen([sys.executable, "-c", code, topic])
+    reader = start([sys.executable, "-c", code, topic])
     try:
         deadline = time.monotonic() + 60
         while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
@@ -99,6 +100,11 @@ def raw(after_s: float, rate_hz: float) -> int:
 
 
 def main() -> int:
+    with domain():  # a DDS domain of its own, never a test's (bench/children.py)
+        return _main()
+
+
+def _main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--before", type=int, default=3000, help="cycles run before the recorder is killed")
     ap.add_argument("--after", type=float, default=15.0, help="seconds watched after the kill")
@@ -121,7 +127,7 @@ def main() -> int:
 
     ros2 = str(VENV_BIN / "ros2")
     work = Path(tempfile.mkdtemp(prefix="jlo_dead_observer_"))
-    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
+    busy = hogs(args.hogs)
     procs: list[subprocess.Popen] = []
     arrivals: list[tuple[float, int]] = []  # (monotonic s, cycle)
     rclpy.init()
@@ -163,7 +169,7 @@ def main() -> int:
     finally:
         for p in reversed(procs):  # the plant first: the others leaving would be departures too
             _stop(p, timeout=30.0)
-        for h in hogs:
+        for h in busy:
             h.kill()
             h.wait()
         ex.shutdown()

@@ -26,6 +26,8 @@ import sys
 import time
 from pathlib import Path
 
+from children import domain, start, stop
+
 REPO = Path(__file__).resolve().parents[1]
 CLIENT = REPO / "tests" / "foxglove_client"
 PER_CYCLE = ["/jlo/state", "/jlo/command", "/jlo/reference", "/jlo/reference/horizon", "/jlo/gait/phase",
@@ -57,7 +59,8 @@ def _tree_cpu(root: int) -> float:
 
 
 def _start(args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
-    return subprocess.Popen(args, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    """A child that ends with this bench, also on SIGINT/SIGTERM/SIGKILL (bench/children.py)."""
+    return start(args, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
 
 
 def one_round(with_bridge: bool, warmup_s: float, seconds: float, port: int, workdir: Path, nice: int = 10) -> dict:
@@ -111,8 +114,8 @@ def one_round(with_bridge: bool, warmup_s: float, seconds: float, port: int, wor
             plan = {"steps": [{"op": "channels", "topics": PER_CYCLE}]
                     + [{"op": "subscribe", "topic": t} for t in PER_CYCLE]
                     + [{"op": "sleep", "seconds": warmup_s}, {"op": "count", "seconds": seconds}]}
-            client = subprocess.Popen(["node", str(CLIENT / "client.mjs"), f"ws://127.0.0.1:{port}", json.dumps(plan)],
-                                      stdout=subprocess.PIPE, text=True, cwd=CLIENT)
+            client = start(["node", str(CLIENT / "client.mjs"), f"ws://127.0.0.1:{port}", json.dumps(plan)],
+                           stdout=subprocess.PIPE, text=True, cwd=CLIENT)
         spin_for(warmup_s)
         who = dict(zip(["plant", "controller", "bridge"], procs, strict=False))
         if client is not None:
@@ -136,12 +139,9 @@ def one_round(with_bridge: bool, warmup_s: float, seconds: float, port: int, wor
                 "load": load0, "cpu": cpu}
     finally:
         for p in reversed(procs):
-            p.send_signal(2)
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+            stop(p, timeout=20)
+        if client is not None:
+            stop(client, timeout=5)
         ex.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
@@ -159,11 +159,8 @@ def main() -> int:
     subprocess.run([str(REPO / "scripts" / "foxglove_client.sh")], check=True)
     import tempfile
 
-    import domain_coordinator
-
-    with domain_coordinator.domain_id() as domain, tempfile.TemporaryDirectory(prefix="bench_foxglove_") as tmp:
-        os.environ["ROS_DOMAIN_ID"] = str(domain)
-        print(f"domain {domain}", flush=True)
+    with domain() as dom, tempfile.TemporaryDirectory(prefix="bench_foxglove_") as tmp:
+        print(f"domain {dom}", flush=True)
         rows = []
         for i in range(args.rounds):
             for with_bridge, nice in [(False, 0)] + [(True, n) for n in args.nice]:

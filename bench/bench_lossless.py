@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from children import hogs, start
 
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
@@ -33,8 +34,8 @@ PERIOD_NS = 1_000_000
 
 
 def _start(args: list[str], log: Path) -> subprocess.Popen:
-    return subprocess.Popen(args, stdout=log.open("w"), stderr=subprocess.STDOUT, cwd=REPO,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    return start(args, stdout=log.open("w"), stderr=subprocess.STDOUT, cwd=REPO,
+                 env=dict(os.environ, PYTHONUNBUFFERED="1"))
 
 
 def _stop(p: subprocess.Popen, timeout: float = 60.0) -> None:
@@ -54,7 +55,7 @@ def run(cycles: int, workdir: Path, label: str, plant_extra: list[str]) -> None:
 
     ros2 = str(VENV_BIN / "ros2")
     bag = workdir / f"bag_{label}"
-    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    busy = hogs(2)
     procs = []
     try:
         rec = _start([ros2, "bag", "record", "-a", "-o", str(bag), "--polling-interval", "20"],
