@@ -219,11 +219,14 @@ def test_realistic_sensing_differs_from_ideal_and_repeats() -> None:
 
 
 def test_the_headline_runs_its_best_controller_on_the_realistic_plant_too() -> None:
-    """``realistic_controllers``: the headline's realistic variant has preview alone (one ROS run more), on
+    """``realistic_controllers``: the headline's realistic variant has preview alone, on
     the realistic sensors and the heavier wearer; a label that is no controller is refused on load."""
     ideal, real = sensing_variants(load_scenario("headline"))
     assert [c.label for c in real.controllers] == ["Preview [realistic]"] and len(ideal.controllers) == 4
     assert real.plant_params().sensors.enabled and real.plant_params().load.transmission_ratio == 0.23
+    # offline in the main job (realistic_ros: false); --set realistic_ros=true puts it through ROS too
+    assert ideal.ros and not real.ros
+    assert sensing_variants(load_scenario("headline", {"realistic_ros": True}))[1].ros
     with pytest.raises(ParameterError, match="realistic_controllers"):
         load_scenario("headline", {"realistic_controllers": ["nobody"]})
 

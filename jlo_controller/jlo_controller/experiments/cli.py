@@ -65,6 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--foxglove", nargs="?", type=int, const=8765, default=None, metavar="PORT",
                     help="watch the ROS runs live: also run the Foxglove bridge on ws://127.0.0.1:PORT (default "
                          "8765; docs/foxglove.md)")
+    ap.add_argument("--serial", action="store_true",
+                    help="do the offline runs, the floors and the bag reading here, between the ROS runs, instead "
+                         "of in a background worker at idle priority beside them (same numbers; for timing)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines (and no progress bar)")
     ap.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
                     help="compute the offline batches (the robustness sweep's runs) on this existing Dask "
@@ -145,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
         if scenarios:
             results = runner.run_all(scenarios, Path(args.output), ros=not args.offline_only, progress=progress,
                                      timeout_s=args.timeout, batch=batch, namespace=args.namespace, plant=args.plant,
-                                     foxglove_port=args.foxglove)
+                                     foxglove_port=args.foxglove, serial=args.serial)
             md = runner.write_outputs(results, Path(args.output), progress)
         for sc in special:
             md += "\n" + entrainment_runner.run(sc, Path(args.output), ros=not args.offline_only, progress=progress,

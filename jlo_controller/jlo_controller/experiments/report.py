@@ -30,6 +30,13 @@ METRIC_TITLES = {
     "settling_time_s": "settling 2 % [ms]",
 }
 MS_METRICS = ("rise_time_s", "settling_time_s")
+# What the summary table's columns mean (printed under it and in results.md).
+LEGEND = ("RMSE: the spring torque against the reference over the whole run. Realistic: the sensors of "
+          "jlo_sim/config/sensors_realistic.yaml and the scenario's realistic_plant (headline: a heavier wearer "
+          "than the controllers' model), scored on the torque the wearer receives. / preview floor: that RMSE "
+          "divided by the lowest one found for any motor trajectory within the drive's limits that knows the "
+          "reference ahead (floor (causal): one that does not). ROS == offline: the run through the ROS node "
+          "graph (bag) gave the offline core's numbers bit for bit.")
 
 
 @dataclass
@@ -236,6 +243,9 @@ def write_tables(results: Sequence[ScenarioResult], out_dir: Path) -> tuple[Path
     md = out_dir / "results.md"
     js = out_dir / "results.json"
     text = json.dumps(to_json(results), indent=1, allow_nan=False)  # fails before anything is written
-    atomic_write_text(md, markdown(results))  # temporary name, renamed when complete
+    from .report_summary import summary_markdown
+
+    text_md = summary_markdown(results) + "\n\n" + LEGEND + "\n\n## Details\n\n" + markdown(results)
+    atomic_write_text(md, text_md)  # temporary name, renamed when complete
     atomic_write_text(js, text)
     return md, js

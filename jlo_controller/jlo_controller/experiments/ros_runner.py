@@ -25,6 +25,7 @@ import shutil
 import subprocess
 import time
 from collections.abc import Callable
+from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
 
@@ -187,14 +188,21 @@ class RosRun(GraphCalls):
                                f"{self.scenario.name} / {self.plan.label}; its last output:\n{p.tail()}")
 
     # ---- the run --------------------------------------------------------------------------
-    def execute(self) -> tuple[RunTrace, dict[str, Any]]:
+    def execute(self, read: bool = True) -> tuple[RunTrace | None, dict[str, Any]]:
         """The run. A signal meanwhile (jlo_msgs_py.termination) ends its waits at the next turn;
         its processes are stopped in reverse start order and the bag is closed before
-        ``Interrupted`` leaves this call."""
+        ``Interrupted`` leaves this call. ``read`` False: the bag is not read back here (the trace
+        is None; :meth:`read_job` reads it, e.g. in the background worker)."""
         with termination.hold():
-            return self._execute()
+            return self._execute(read)
 
-    def _execute(self) -> tuple[RunTrace, dict[str, Any]]:
+    def read_job(self) -> tuple[Callable[..., tuple[RunTrace, dict[str, Any]]], tuple[Any, ...]]:
+        """(function, arguments) that read this run's closed bag back, in any process."""
+        labels = tuple(s.label for s in self.plan.controllers)
+        return trace_from_bag, (self.bag_dir, self.plan.label, self.plant_params.control_period_ns, self.n,
+                                labels if len(labels) > 1 else (), self.namespace)
+
+    def _execute(self, read: bool = True) -> tuple[RunTrace | None, dict[str, Any]]:
         import rclpy
         from jlo_msgs_py.bag.recorder import Recorder, RecordOptions
         from rclpy.experimental import EventsExecutor
@@ -284,9 +292,12 @@ class RosRun(GraphCalls):
                 rclpy.shutdown(context=ctx)
         self._check_plant_exit()
         labels = tuple(s.label for s in self.plan.controllers)
-        t_read = time.monotonic()
-        trace, info = self._read_trace(labels if len(labels) > 1 else ())
-        self.timings["bag_read_s"] = time.monotonic() - t_read
+        trace: RunTrace | None = None
+        info: dict[str, Any] = {}
+        if read:
+            t_read = time.monotonic()
+            trace, info = self._read_trace(labels if len(labels) > 1 else ())
+            self.timings["bag_read_s"] = time.monotonic() - t_read
         info["wall_s"] = self.wall_s
         info["timings"] = dict(self.timings)
         info["setup_s"] = time.monotonic() - t_start - self.wall_s
@@ -393,21 +404,44 @@ class RosRun(GraphCalls):
                 quiet_since, last_total = time.monotonic(), rec.received
 
 
+@dataclasses.dataclass
+class DoneRun:
+    """A finished ROS run whose bag may still be being read (in the background worker)."""
+
+    label: str
+    bag_dir: Path
+    info: dict[str, Any]  # the run's own facts (wall time, timings); the bag's are added by get()
+    reading: Future
+    text: str = ""  # what the progress line says about the run, before the bag's facts
+
+    def get(self, progress: Progress | None = None) -> tuple[RunTrace, dict[str, Any]]:
+        """The trace read from the bag and every fact of the run (the bag's and the run's)."""
+        from .background import result
+
+        trace, bag_info = result(self.reading, f"reading the bag {self.bag_dir}")
+        info = {**bag_info, **self.info}
+        if progress is not None:
+            progress(f"[ros] {self.text}: bag read, {_bag_text(info)}")
+        return trace, info
+
+
 def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_s: float = 60.0,
-                 namespace: str = "/", plant: str = "sim", infos: dict[str, dict[str, Any]] | None = None,
-                 foxglove_port: int | None = None) -> tuple[list[RunTrace], dict[str, Path]]:
-    """All runs of a scenario through the node graph; returns the traces read from the bags.
+                 namespace: str = "/", plant: str = "sim", foxglove_port: int | None = None,
+                 background: Any = None) -> list[DoneRun]:
+    """All runs of a scenario through the node graph, one after the other.
 
     ``plant``: ``sim`` starts our plant per run; ``external`` runs against the plant that is
-    already running (:mod:`.ros_external`). ``infos`` (if given) gets each run's facts by label.
-    ``foxglove_port``: also run the Foxglove bridge in the scenario's domain (the live view; it
-    subscribes only while a client watches, best effort, so the runs and their bags are the same)."""
+    already running (:mod:`.ros_external`). ``foxglove_port``: also run the Foxglove bridge in the
+    scenario's domain (the live view; it subscribes only while a client watches, best effort, so
+    the runs and their bags are the same). ``background`` (a :class:`.background.Background`):
+    a simulated run's bag is read back there while the next run goes on (else here, at once)."""
     run_class: type[RosRun] = RosRun
     extra: Callable[[dict[str, Any]], str] = lambda _info: ""
     if plant == "external":
         from .ros_external import ExternalRun, progress_text
 
         run_class, extra = ExternalRun, progress_text
+    defer = background is not None and background.enabled and run_class is RosRun
     domain = ensure_isolated_domain() if plant == "sim" else None  # an external plant is on the user's domain
     bridge = None
     try:
@@ -415,32 +449,39 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
             bridge = start_foxglove_bridge(out_dir, foxglove_port, namespace)
             progress(f"[ros] {scenario.name}: live view on ws://127.0.0.1:{foxglove_port} (Foxglove / Lichtblick, "
                      f"layout docs/foxglove/jlo.json; log {bridge.log_path})")
-        traces: list[RunTrace] = []
-        bags: dict[str, Path] = {}
+        done: list[DoneRun] = []
         for plan in plans(scenario):
             # No repeat on an incomplete bag: the plant's per-cycle topics keep every
             # sample until the recorder acknowledged it, so a missing cycle is a bug, reported
             # (IncompleteRecordingError), never hidden by running again.
             run = run_class(scenario, plan, out_dir / (offline_slug(plan.label)), progress, timeout_s, namespace)
-            trace, info = run.execute()
-            if infos is not None:
-                infos[plan.label] = info
-            progress(f"[ros] {scenario.name} / {plan.label}: {run.n} cycles in {info['wall_s']:.1f} s "
-                     f"({info['real_time_factor']:.2f}x real time; start-up and shut-down {info['setup_s']:.1f} s: "
-                     f"{_timings_text(info['timings'])}), "
-                     f"bag {run.bag_dir}; "
-                     f"{info['repeated_states']} re-sent states, commands per cycle "
-                     f"{info['commands_per_cycle_min']}..{info['commands_per_cycle_max']}"
-                     + extra(info))
-            traces.append(trace)
-            bags[plan.label] = run.bag_dir
-        return traces, bags
+            trace, info = run.execute(read=not defer)
+            run_info = {k: info[k] for k in ("wall_s", "timings", "setup_s", "real_time_factor")}
+            text = f"{scenario.name} / {plan.label}"
+            line = (f"[ros] {text}: {run.n} cycles in {info['wall_s']:.1f} s "
+                    f"({info['real_time_factor']:.2f}x real time; start-up and shut-down {info['setup_s']:.1f} s: "
+                    f"{_timings_text(info['timings'])}), bag {run.bag_dir}")
+            if defer:
+                fn, args = run.read_job()
+                reading = background.submit(fn, *args)
+                progress(line + " (read back in the background)")
+            else:
+                reading = Future()
+                reading.set_result((trace, {k: v for k, v in info.items() if k not in run_info}))
+                progress(line + f"; {_bag_text(info)}" + extra(info))
+            done.append(DoneRun(plan.label, run.bag_dir, run_info, reading, text))
+        return done
     finally:
         if bridge is not None:
             bridge.stop()
         if domain is not None:
             domain.__exit__(None, None, None)
             os.environ.pop("ROS_DOMAIN_ID", None)
+
+
+def _bag_text(info: dict[str, Any]) -> str:
+    return (f"{info['repeated_states']} re-sent states, commands per cycle "
+            f"{info['commands_per_cycle_min']}..{info['commands_per_cycle_max']}")
 
 
 def _timings_text(t: dict[str, float]) -> str:
@@ -455,4 +496,4 @@ def offline_slug(label: str) -> str:
     return slug(label)
 
 
-__all__ = ["PER_CYCLE", "RECORDED", "RosRun", "RunPlan", "plans", "run_scenario"]
+__all__ = ["PER_CYCLE", "RECORDED", "DoneRun", "RosRun", "RunPlan", "plans", "run_scenario"]

@@ -5,12 +5,15 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future
 from pathlib import Path
 
-from . import offline
+from . import background, offline
+from .background import Background
 from .errors import AgreementError
-from .report import ScenarioResult, markdown, write_tables
+from .report import LEGEND, ScenarioResult, write_tables
 from .report_plots import write_plots
+from .report_summary import summary_markdown
 from .scenario import Scenario
 from .scoring import score
 from .trace import compare
@@ -23,31 +26,64 @@ def check_scenario(scenario: Scenario) -> None:
     offline.check_components(scenario)
 
 
+@dataclasses.dataclass
+class OfflineJobs:
+    """A scenario's offline half, handed to the background worker (or done already): the offline
+    runs the ROS runs are checked against, and the floors."""
+
+    runs: Future
+    floors: Future | None
+
+
+def submit_offline(scenario: Scenario, bg: Background, progress: Progress) -> OfflineJobs:
+    where = " (in the background)" if bg.enabled else ""
+    for spec in scenario.controllers if not scenario.switch.enabled else scenario.controllers[:1]:
+        progress(f"[offline] {scenario.name}: {spec.label} ({scenario.duration_s:g} s){where}")
+    runs = bg.submit(offline.run_offline, scenario)
+    floors = None
+    if scenario.floor:
+        from .floors import scenario_floors
+
+        floors = bg.submit(scenario_floors, scenario)
+    return OfflineJobs(runs, floors)
+
+
 def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Progress,
                  timeout_s: float = 60.0, batch: offline.BatchOptions | None = None,
-                 namespace: str = "/", plant: str = "sim", foxglove_port: int | None = None) -> ScenarioResult:
+                 namespace: str = "/", plant: str = "sim", foxglove_port: int | None = None,
+                 bg: Background | None = None, jobs: OfflineJobs | None = None) -> ScenarioResult:
+    """One scenario through both paths. ``bg``/``jobs``: its offline half was handed to the
+    background worker (:func:`run_all`); without them it is done here, first."""
     wall: dict[str, float] = {}
     t0 = time.monotonic()
-    off = offline.run_offline(scenario, progress)
-    wall["offline_s"] = time.monotonic() - t0
-    result = ScenarioResult(scenario, [], off, wall_s=wall)
-    scored = off
+    if bg is None:
+        bg = Background(enabled=False)
+    if jobs is None:
+        jobs = submit_offline(scenario, bg, progress)
+    result = ScenarioResult(scenario, [], [], wall_s=wall)
+    done: list = []
     if ros and scenario.ros:
         from . import ros_runner
 
         t1 = time.monotonic()
-        infos: dict[str, dict] = {}
-        ros_traces, bags = ros_runner.run_scenario(scenario, out_dir / "bags" / scenario.name, progress,
-                                                   timeout_s=timeout_s, namespace=namespace, plant=plant,
-                                                   infos=infos, foxglove_port=foxglove_port)
+        done = ros_runner.run_scenario(scenario, out_dir / "bags" / scenario.name, progress, timeout_s=timeout_s,
+                                       namespace=namespace, plant=plant, foxglove_port=foxglove_port, background=bg)
         wall["ros_s"] = time.monotonic() - t1
-        result.bags = {label: str(p) for label, p in bags.items()}
+        result.bags = {d.label: str(d.bag_dir) for d in done}
+    t2 = time.monotonic()
+    off = result.traces = background.result(jobs.runs, f"running {scenario.name} offline")
+    wall["offline_wait_s"] = time.monotonic() - t2  # what was left of the offline runs once the ROS runs ended
+    scored = off
+    if done:
+        read = [d.get(progress if bg.enabled else None) for d in done]
+        ros_traces = [tr for tr, _info in read]
+        infos = {d.label: info for d, (_tr, info) in zip(done, read, strict=True)}
         if plant == "external":
             result.scores = [score(tr, scenario) for tr in ros_traces]
             _external_notes(result, infos, off, progress)
             result.path = "external"
             result.traces = ros_traces
-            return _offline_parts(result, scenario, progress, batch, wall)
+            return _offline_parts(result, scenario, progress, batch, wall, jobs)
         if scenario.switch.enabled and ros_traces and ros_traces[0].switch_cycles:
             # A live switch lands where the manager puts it (newest cycle + its lead), which is a
             # few cycles after the requested time; the offline path then switches at that cycle.
@@ -68,7 +104,9 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
         result.path = "ros"
         result.traces = ros_traces
     result.scores = [score(tr, scenario) for tr in scored]
-    return _offline_parts(result, scenario, progress, batch, wall)
+    out = _offline_parts(result, scenario, progress, batch, wall, jobs)
+    wall["total_s"] = time.monotonic() - t0
+    return out
 
 
 def _external_notes(result: ScenarioResult, infos: dict[str, dict], off: list, progress: Progress) -> None:
@@ -90,14 +128,15 @@ def _external_notes(result: ScenarioResult, infos: dict[str, dict], off: list, p
 
 
 def _offline_parts(result: ScenarioResult, scenario: Scenario, progress: Progress,
-                   batch: offline.BatchOptions | None, wall: dict[str, float]) -> ScenarioResult:
+                   batch: offline.BatchOptions | None, wall: dict[str, float], jobs: OfflineJobs) -> ScenarioResult:
     """The floors, sweeps and sensitivity a scenario asks for (offline, on the model)."""
-    if scenario.floor:
-        from .floors import add_ratios, scenario_floors
+    if jobs.floors is not None:
+        from .floors import add_ratios
 
         t3 = time.monotonic()
-        result.floors = scenario_floors(scenario, progress)
-        wall["floor_s"] = time.monotonic() - t3
+        result.floors = f = background.result(jobs.floors, f"computing the floors of {scenario.name}")
+        wall["floor_wait_s"] = time.monotonic() - t3
+        progress(f"[floor] {scenario.name}: causal {f.causal.rmse_nm:.4f} Nm, preview {f.preview.rmse_nm:.4f} Nm")
         add_ratios(result)
     if scenario.sweep.runs > 0:
         t2 = time.monotonic()
@@ -120,10 +159,18 @@ def _offline_parts(result: ScenarioResult, scenario: Scenario, progress: Progres
 
 def run_all(scenarios: Sequence[Scenario], out_dir: Path, *, ros: bool, progress: Progress,
             timeout_s: float = 60.0, batch: offline.BatchOptions | None = None,
-            namespace: str = "/", plant: str = "sim", foxglove_port: int | None = None) -> list[ScenarioResult]:
-    return [run_scenario(sc, out_dir, ros=ros, progress=progress, timeout_s=timeout_s, batch=batch,
-                         namespace=namespace, plant=plant, foxglove_port=foxglove_port)
-            for sc in scenarios]
+            namespace: str = "/", plant: str = "sim", foxglove_port: int | None = None,
+            serial: bool = False) -> list[ScenarioResult]:
+    """Every scenario. With ROS runs on the simulated plant (and not ``serial``), the offline half
+    of every scenario and the reading of every finished bag go to one background worker at the
+    idle scheduling class (:mod:`.background`), which fills the lock-step runs' waits; the ROS
+    runs themselves go one after the other, as before. The numbers are the same either way."""
+    parallel = not serial and ros and plant == "sim" and any(sc.ros for sc in scenarios)
+    with Background(enabled=parallel) as bg:
+        jobs = [submit_offline(sc, bg, progress) for sc in scenarios] if parallel else [None] * len(scenarios)
+        return [run_scenario(sc, out_dir, ros=ros, progress=progress, timeout_s=timeout_s, batch=batch,
+                             namespace=namespace, plant=plant, foxglove_port=foxglove_port, bg=bg, jobs=job)
+                for sc, job in zip(scenarios, jobs, strict=True)]
 
 
 def write_outputs(results: Sequence[ScenarioResult], out_dir: Path, progress: Progress) -> str:
@@ -143,7 +190,8 @@ def write_outputs(results: Sequence[ScenarioResult], out_dir: Path, progress: Pr
             progress(f"[tuning] the choices: {write_choice(r.tuning, out_dir)}")
     md, js = write_tables(results, out_dir)
     progress(f"[table] {md}, {js}")
-    return markdown(results)
+    return (summary_markdown(results) + "\n\n" + LEGEND + f"\nEvery number per metric, between the pulses, both "
+            f"floors, the limits: {md}\n")
 
 
 def raise_on_disagreement(results: Sequence[ScenarioResult]) -> None:

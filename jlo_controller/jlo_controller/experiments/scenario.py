@@ -300,6 +300,9 @@ class Scenario:
     realistic_plant: dict[str, Any] = field(default_factory=dict)  # plant overrides of the realistic run only
     realistic_controllers: tuple[str, ...] = param((), doc="labels of the controllers the realistic run has "
                                                            "(empty = all of them)")
+    realistic_ros: bool = param(True, doc="the realistic run through the ROS node graph too (false: offline "
+                                          "only, when ros is on; its ROS path is the ideal runs' with other "
+                                          "parameters, checked bit for bit by the tests)")
 
     def validate(self) -> None:
         for name in ("plant", "reference", "thesis", "realistic_plant"):
@@ -415,6 +418,7 @@ def sensing_variants(scenario: Scenario) -> list[Scenario]:
                                        plant=merge(merge(dict(scenario.plant), realistic_sensor_overrides()),
                                                    dict(scenario.realistic_plant)),
                                        controllers=ctrls, switch=sw, thesis={}, realistic_controllers=(),
+                                       ros=scenario.ros and scenario.realistic_ros,
                                        tuning=dataclasses.replace(scenario.tuning, enabled=False)))
     return out
 

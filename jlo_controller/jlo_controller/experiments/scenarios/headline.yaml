@@ -14,16 +14,19 @@ description: >
 duration_s: 92.0
 short_duration_s: 3.0
 plant: {}
-# The best controller (preview) also runs on the realistic plant, through the ROS graph like the rest
-# (result `headline_realistic`, label "Preview [realistic]"): the sensors of
-# jlo_sim/config/sensors_realistic.yaml and a wearer the controllers' model does not match (load
-# transmission ratio 0.23 on the plant against the model's 0.19), scored against the torque the wearer
-# receives, the loadcell beside it, next to the floors of that plant. pulse_limit has every controller's
-# realistic row; here one ROS run more is what the main job can afford.
+# The best controller (preview) also runs on the realistic plant (result `headline_realistic`, label
+# "Preview [realistic]"): the sensors of jlo_sim/config/sensors_realistic.yaml and a wearer the
+# controllers' model does not match (load transmission ratio 0.23 on the plant against the model's
+# 0.19), scored against the torque the wearer receives, the loadcell beside it, next to the floors of
+# that plant. In the main job that run is offline (realistic_ros: false): its ROS path is the ideal
+# runs' with other parameters, which the tests check bit for bit; `experiment headline --set
+# realistic_ros=true` runs it through the ROS graph too (92 s more). pulse_limit has every
+# controller's realistic row.
 sensing: [ideal, realistic]
 realistic_plant:
   load: {transmission_ratio: 0.23}
 realistic_controllers: [Preview]
+realistic_ros: false
 reference:
   shape: trapezoid_pulses
   pulses: {peak_nm: 10.0, duration_s: 0.1, period_s: 0.975, rise_time_s: 0.02, fall_time_s: 0.02,

@@ -1,0 +1,90 @@
+"""Offline work beside the ROS runs: one worker process at the idle scheduling class.
+
+A lock-step ROS run keeps about 1.5 of the two cores busy and waits on messages for the rest. The
+offline half of an experiment (the offline runs that the bags are checked against, the floors,
+reading each finished bag) needs no ROS and gives the same bits in any process, so the runner
+hands it to one worker process that runs under ``SCHED_IDLE``: it gets a core only while no
+normal process wants it, so it fills the lock-step loop's waits instead of taking cycles from
+it, and it runs at full speed once the last ROS run is over. ``Background(enabled=False)`` runs
+each job at once in this process (``--offline-only``, an external plant, ``--serial``): the
+same calls, the same numbers.
+
+The worker is started with ``spawn`` (this process may already hold ROS and DDS threads, which a
+fork would copy half-way), ignores SIGINT (a Ctrl-C in the terminal is this process's to handle:
+it stops the worker) and gets SIGKILL if this process dies (``prctl(PR_SET_PDEATHSIG)``).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from typing import Any
+
+from .errors import RunError
+
+
+def _become_idle() -> None:
+    """The worker's initializer: idle scheduling class (else nice 19), no SIGINT, dies with the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        from jlo_msgs_py.child_guard import _set_parent_death_signal
+
+        _set_parent_death_signal(signal.SIGKILL)
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        os.nice(19)
+
+
+class Background:
+    """``submit(fn, *args) -> Future``; a context manager that stops the worker on the way out."""
+
+    def __init__(self, enabled: bool = True) -> None:
+        self.enabled = enabled
+        self._pool: ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> Background:
+        if self.enabled:
+            import multiprocessing
+
+            self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_become_idle)
+        return self
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
+        if self._pool is not None:
+            return self._pool.submit(fn, *args)
+        fut: Future = Future()
+        try:
+            fut.set_result(fn(*args))
+        except BaseException as exc:  # noqa: BLE001 - handed to whoever asks for the result, as the pool does
+            fut.set_exception(exc)
+        return fut
+
+    def __exit__(self, exc_type: Any, *_: Any) -> None:
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        if exc_type is None:
+            pool.shutdown(wait=True)
+            return
+        # Failed or interrupted: nothing left that anyone waits for; end the worker now.
+        procs = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            if p.is_alive():
+                p.kill()
+            p.join(timeout=5.0)
+
+
+def result(fut: Future, what: str) -> Any:
+    """The job's result; a worker that died (killed, out of memory) is one clear error."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    try:
+        return fut.result()
+    except BrokenProcessPool:
+        raise RunError(f"the background worker died while {what}") from None
