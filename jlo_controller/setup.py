@@ -1,13 +1,15 @@
 import glob
 
-from setuptools import find_packages, setup
+from setuptools import find_namespace_packages, setup
 
 package_name = 'jlo_controller'
 
 setup(
     name=package_name,
     version='0.1.0',
-    packages=find_packages(exclude=['test', 'tests']),
+    # the data folders (config/ ...) are packages of their own (they hold no .py), so they are
+    # listed and their files installed with them
+    packages=find_namespace_packages(include=[package_name, package_name + '.*'], exclude=['*.__pycache__']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/jlo_controller']),
         ('share/jlo_controller', ['package.xml']),
@@ -17,7 +19,8 @@ setup(
     install_requires=['setuptools'],
     zip_safe=False,
     include_package_data=True,
-    package_data={package_name: ['py.typed', 'config/*.yaml']},
+    package_data={package_name: ['py.typed'], 'jlo_controller.config': ['*.yaml'],
+                  'jlo_controller.experiments.scenarios': ['*.yaml']},
     maintainer='JLO stack developers',
     maintainer_email='jlo@example.org',
     description='Torque references, PD*, feedback linearization and live controller switching for the JLO.',

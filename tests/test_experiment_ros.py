@@ -223,6 +223,13 @@ def _children(pid: int) -> list[int]:
     return [int(p) for p in text.split()]
 
 
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
+    except OSError:
+        return ""
+
+
 @pytest.mark.e2e
 def test_sigterm_stops_the_runner_and_the_processes_it_started(tmp_path: Path) -> None:
     """SIGTERM to ``ros2 run jlo_controller experiment`` while its plant and controller (with the
@@ -240,13 +247,15 @@ def test_sigterm_stops_the_runner_and_the_processes_it_started(tmp_path: Path) -
     kids: list[int] = []
     try:
         deadline = time.monotonic() + 240.0
-        while len(kids) < 2 and proc.poll() is None and time.monotonic() < deadline:
-            kids = _children(proc.pid)
+        nodes: list[int] = []
+        while len(nodes) < 2 and proc.poll() is None and time.monotonic() < deadline:
+            nodes = [k for k in _children(proc.pid) if "ros2" in _cmdline(k)]  # not the background worker
             try:
                 proc.wait(timeout=0.2)  # returns at once if the runner exits
             except subprocess.TimeoutExpired:
                 pass
-        assert len(kids) >= 2, f"the runner did not start plant and controller: {kids}"
+        assert len(nodes) >= 2, f"the runner did not start plant and controller: {nodes}"
+        kids = _children(proc.pid)  # the nodes and the background worker (the offline half)
         proc.send_signal(signal.SIGTERM)
         out = proc.communicate(timeout=120)[0]
         assert proc.returncode == 130, out[-3000:]

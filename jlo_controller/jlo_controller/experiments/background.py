@@ -9,9 +9,11 @@ it, and it runs at full speed once the last ROS run is over. ``Background(enable
 each job at once in this process (``--offline-only``, an external plant, ``--serial``): the
 same calls, the same numbers.
 
-The worker is started with ``spawn`` (this process may already hold ROS and DDS threads, which a
-fork would copy half-way), ignores SIGINT (a Ctrl-C in the terminal is this process's to handle:
-it stops the worker) and gets SIGKILL if this process dies (``prctl(PR_SET_PDEATHSIG)``).
+The worker is forked when the first job is handed over (:func:`.runner.run_all` does that before
+any ROS context or DDS thread exists, so nothing is copied half-way; a fork shares the numba code
+already loaded and needs no resource-tracker process, unlike ``spawn``). It ignores SIGINT (a
+Ctrl-C in the terminal is this process's to handle: it stops the worker), takes SIGTERM's default
+action, and gets SIGKILL if this process dies (``prctl(PR_SET_PDEATHSIG)``).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from .errors import RunError
 def _become_idle() -> None:
     """The worker's initializer: idle scheduling class (else nice 19), no SIGINT, dies with the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's signal layer (copied by the fork)
     if sys.platform.startswith("linux"):
         from jlo_msgs_py.child_guard import _set_parent_death_signal
 
@@ -50,7 +53,7 @@ class Background:
         if self.enabled:
             import multiprocessing
 
-            self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+            self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("fork"),
                                              initializer=_become_idle)
         return self
 
