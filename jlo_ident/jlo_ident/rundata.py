@@ -94,7 +94,9 @@ def run_from_arrays(source: str, state_stamp_ns: np.ndarray, measurement: np.nda
     (a lost message) gets the previous command, as a velocity drive holds its setpoint; more than
     1 % of them is refused. Duplicate commands for one cycle keep the first (the drive's rule).
     ``device``: the /jlo/device/cycle columns (``cycle``, ``device_cycle``, ``device_setpoint_rad_s``,
-    ``device_setpoint_cycle``), joined to the states by cycle (a state without one: nan).
+    ``device_setpoint_cycle``), joined to the states by cycle (a state without one: nan); with them
+    neither a gap in the states nor states without a command are refused (the fits take the
+    device's cycles and setpoints, :mod:`jlo_ident.device_clock`).
     """
     s_ns = np.asarray(state_stamp_ns, dtype=np.int64)
     meas = np.asarray(measurement, dtype=float)
@@ -145,7 +147,7 @@ def run_from_arrays(source: str, state_stamp_ns: np.ndarray, measurement: np.nda
     u = np.where(answered, cmd_u[pos_c], np.nan)
     missing = int((~answered).sum())
     if missing:
-        if missing > 0.01 * answered.size:
+        if missing > 0.01 * answered.size and not on_device:  # on the device's clock its setpoints count
             raise DataError(f"{source}: {missing} of {answered.size} states have no /jlo/command (more than 1 %)")
         idx = np.where(answered, np.arange(u.size), 0)
         np.maximum.accumulate(idx, out=idx)
