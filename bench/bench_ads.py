@@ -356,9 +356,10 @@ def main() -> int:
                     help="SCHED_FIFO priority of the controller process (chrt -f; 0 = normal scheduler)")
     ap.add_argument("--ident", action="store_true", help="also identify the motor over the bridge (first)")
     ap.add_argument("--ident-only", action="store_true", help="only the identification over the bridge")
-    ap.add_argument("--ident-command-age", type=int, default=2,
-                    help="the bridge's node.realtime_max_command_age_cycles in the identification (default 2, the "
-                         "bridge's own): a late excitation command is applied late instead of quick-stopping")
+    ap.add_argument("--ident-command-age", type=int, default=20,
+                    help="the bridge's node.realtime_max_command_age_cycles in the identification (default 20, as "
+                         "docs/hardware.md says for identification; the bridge's own is 2): a late excitation command "
+                         "holds the plateau instead of quick-stopping the step")
     ap.add_argument("--emulator-priority", type=int, default=0,
                     help="SCHED_FIFO priority of the emulator process (chrt -f; 0 = normal scheduler)")
     args = ap.parse_args()

@@ -307,7 +307,10 @@ def test_identification_over_the_bridge_recovers_the_emulators_motor_model(tmp_p
     # The identification needs the 1 kHz cycle itself (a late PLC cycle or command distorts a step):
     # emulator, bridge and excite on the real-time scheduler where permitted, as a lab runs them.
     emu = start_emulator(port, tmp_path, plant=DISCONNECTED, realtime=True)
-    bridge = start_process(bridge_args(port, realtime=True))
+    # The identification set-up of docs/hardware.md: the bridge holds an excitation command up to 20
+    # cycles (its default 2 quick-stops a step whenever excite's answer is 3 cycles late: other
+    # SCHED_FIFO processes on the 2 cores made 5 % of them late, and every step was interrupted)
+    bridge = start_process(bridge_args(port, "-p", "node.realtime_max_command_age_cycles:=20", realtime=True))
     bag, out = tmp_path / "motor", tmp_path / "identified"
     try:
         res = run_cli([*realtime_prefix(), "ros2", "run", "jlo_ident", "excite", "--experiment", "motor",

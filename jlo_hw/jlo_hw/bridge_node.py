@@ -129,6 +129,7 @@ class AdsBridgeNode(DeviceNode):
         # Start: disabled, zero written, the state of cycle 0 published.
         self.link.write_command(0.0, self.heartbeat, False, False)
         self._read_and_publish()
+        self._publish_device_cycle()
         self._publish_drive_status()
         self.get_logger().info(
             f"ads_bridge ready: PLC {self.link.where}, {p.node.control_rate_hz:g} Hz, symbol map "
@@ -176,6 +177,7 @@ class AdsBridgeNode(DeviceNode):
                 self.link.write_command(u if enabled else 0.0, self.heartbeat, enabled,  # type: ignore
                                         self._reset_pulse)
                 self.write_cost.record(time.perf_counter_ns() - t1)
+                self._publish_device_cycle()  # after the write: off the command's way to the PLC
                 self._reset_pulse = False
                 self.link_failures = 0
             except LinkError as exc:
@@ -212,9 +214,6 @@ class AdsBridgeNode(DeviceNode):
         self._pub_state.publish(convert.state_to_msg(self.cycle * self.period_ns, m, self._state_msg))
         self._note_sent(self.cycle)
         self._count_plc_cycle(s.cycle)
-        since = self.plc_count - (int(s.cycle) - int(s.setpoint_cycle)) % self.link.cycle_modulus  # type: ignore
-        self._device_msg.data = [float(self.cycle), float(self.plc_count), s.setpoint, float(since)]
-        self._pub_device.publish(self._device_msg)
         now = time.monotonic_ns()
         if s.cycle != self._plc_cycle:
             self._plc_cycle, self._plc_cycle_since_ns = s.cycle, now
@@ -225,6 +224,14 @@ class AdsBridgeNode(DeviceNode):
         if s.fault and not self.drive.faulted and self.drive.state is not DriveState.DISABLED:
             self.drive.trip(FaultReason.DEVICE, f"the PLC reports fault {s.fault_code} "
                                                 f"({FAULT_NAMES.get(s.fault_code, 'unknown')})")
+
+    def _publish_device_cycle(self) -> None:
+        """``jlo/device/cycle`` of the state just read: the PLC's cycle, its setpoint and since when."""
+        s = self.last_state
+        assert s is not None and self.link is not None
+        since = self.plc_count - (int(s.cycle) - int(s.setpoint_cycle)) % self.link.cycle_modulus
+        self._device_msg.data = [float(self.cycle), float(self.plc_count), s.setpoint, float(since)]
+        self._pub_device.publish(self._device_msg)
 
     def _count_plc_cycle(self, raw: int) -> None:
         """Unwrap the PLC's cycle counter and count how this read fell on the PLC's cycles."""
