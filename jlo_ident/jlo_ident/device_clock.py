@@ -44,7 +44,7 @@ VELOCITY_OF = {"dtheta_m": "theta_m", "dtheta_e": "theta_e"}
 MAX_FILL_IN_STEP = 3  # ASSUMPTION: cycles in a row a step record may have filled (1-3 on a loaded machine)
 
 
-def longest_runs(mask: np.ndarray) -> np.ndarray:
+def run_lengths(mask: np.ndarray) -> np.ndarray:
     """Per sample: the length of the run of True it belongs to (0 where False)."""
     m = np.concatenate(([False], mask, [False]))
     d = np.diff(m.astype(np.int8))
@@ -61,7 +61,7 @@ def drop_steps_with_long_fills(command: np.ndarray, velocity: np.ndarray, filled
     hold more than MAX_FILL_IN_STEP filled cycles in a row; and how many were left out. The motor
     experiment's records tile its schedule (rest, step, rest), so a window cut out leaves rest
     against rest."""
-    long = longest_runs(filled) > MAX_FILL_IN_STEP
+    long = run_lengths(filled) > MAX_FILL_IN_STEP
     keep = np.ones(command.size, bool)
     dropped = 0
     for r in records:
