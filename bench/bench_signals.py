@@ -39,6 +39,8 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from children import adopt, hogs, release
+
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
 ROS2 = str(VENV_BIN / "ros2")
@@ -122,8 +124,10 @@ def run_trial(t: Trial, env: dict[str, str], deadline_s: float, after_first_line
     tag = uuid.uuid4().hex
     cmd = [ROS2, *(a.replace("{tmp}", str(tmp)) for a in t.target.args)]
     lines: list[tuple[float, str]] = []
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                            env=dict(env, JLO_BENCH_TAG=tag), cwd=tmp, start_new_session=True)
+    # started as a user starts it (no guard in front: a signal may come in its first milliseconds),
+    # tracked so that the bench stopped by a signal ends it too (bench/children.py)
+    proc = adopt(subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                  env=dict(env, JLO_BENCH_TAG=tag), cwd=tmp, start_new_session=True))
 
     def pump() -> None:
         assert proc.stdout is not None
@@ -158,6 +162,7 @@ def run_trial(t: Trial, env: dict[str, str], deadline_s: float, after_first_line
                 os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     t_end = time.monotonic()
+    release(proc)
     reader.join(timeout=5.0)
     t.rc = proc.returncode
     t.exit_after_s = t_end - t_sig if not t.ended_before else float("nan")
@@ -198,7 +203,7 @@ def _uptime() -> str:
 
 
 def start_hogs(n: int) -> list[subprocess.Popen]:
-    return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    return hogs(n)
 
 
 def main() -> int:

@@ -6,7 +6,8 @@
   front's children) and in a process group of its own (:func:`stop` ends the child and whatever
   it started).
 * :func:`install` makes SIGINT and SIGTERM to the bench stop every child still running (SIGINT to
-  its group, SIGKILL after a grace period) before the bench exits with 130 / 143; the children are
+  its group, SIGKILL after a grace period) first, then raise ``KeyboardInterrupt`` (SIGINT) or
+  ``SystemExit(143)`` (SIGTERM) in the bench, whose own clean-up then runs; the children are
   stopped the same way when the bench ends normally (``atexit``).
 * :func:`domain` gives the bench a ROS_DOMAIN_ID of its own from ``domain_coordinator`` (the
   tests' allocator: a bench run by hand beside the tests never shares their domain) and LOCALHOST
@@ -41,6 +42,21 @@ def start(cmd: Sequence[str], **popen_kwargs: Any) -> subprocess.Popen:
     proc = subprocess.Popen(guarded(list(cmd)), start_new_session=True, **popen_kwargs)
     _running.append(proc)
     return proc
+
+
+def adopt(proc: subprocess.Popen) -> subprocess.Popen:
+    """Track a child the bench started itself in a process group of its own (a process under test
+    that must start exactly as a user starts it, without the guard in front): :func:`stop_all`
+    and a signal to the bench end it too; :func:`release` once it has ended."""
+    _install_once()
+    _running.append(proc)
+    return proc
+
+
+def release(proc: subprocess.Popen) -> None:
+    """Stop tracking a child that has ended (its process group id may be reused later)."""
+    if proc in _running:
+        _running.remove(proc)
 
 
 def hogs(n: int) -> list[subprocess.Popen]:
@@ -85,13 +101,15 @@ def _on_signal(signum: int, _frame: Any) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C does not cut the clean-up short
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     stop_all(timeout=5.0)
-    sys.stdout.flush()
-    os._exit(128 + signum)
+    # then the bench's own clean-up (its finally clauses; partial figures where it prints them)
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
+    raise SystemExit(128 + signum)
 
 
 def install() -> None:
-    """SIGINT/SIGTERM stop the children, then the bench (exit 128 + signal); see the module
-    docstring. Called by :func:`start` too, from the main thread."""
+    """SIGINT/SIGTERM stop the children, then the bench; see the module docstring. Called by
+    :func:`start` too, from the main thread."""
     global _installed
     import threading
 
