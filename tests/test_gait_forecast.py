@@ -63,3 +63,18 @@ def test_periodic_wearer_forecast_beats_holding_the_wearer() -> None:
         assert ctrl.plans == 2  # pulses at 2.55 and 3.525 s: at push-off, where the wearer unloads fastest
         assert (ctrl.stride_lag == 1000) == (mode == "periodic")  # the plant's 1 s stride, found
     assert sse["periodic"] < 0.8 * sse["hold"], sse
+
+
+def test_smoothing_removes_the_encoder_counts_and_keeps_the_gait() -> None:
+    # the gait quantized at 4096 counts per revolution (1.5 mrad steps), as the realistic ankle encoder reads it
+    k = np.arange(250, dtype=float)
+    gait = _angle(k)
+    q = 2 * np.pi / 4096
+    counts = np.round(gait / q) * q
+    s = G.smooth(counts, 41)
+    inner = slice(20, 230)  # the ends are held, so compare where the window is inside the data
+    assert np.max(np.abs(s[inner] - gait[inner])) < q  # within one count of the gait itself (0.97 mrad here)
+    assert np.max(np.abs(np.diff(s, 2))) < 0.1 * np.max(np.abs(np.diff(counts, 2)))  # no steps left to chase
+    assert s.shape == counts.shape
+    assert G.smooth(counts, 1) is counts  # width 1: the forecast as it is
+    assert np.all(G.smooth(np.full(30, 0.3), 41) == 0.3)  # a held angle stays held

@@ -35,6 +35,7 @@
     forecast_period_max_s: 1.6
     forecast_window_s: 0.3
     forecast_blend_s: 0.05
+    forecast_smoothing_s: 0.041     # the forecast ankle angle averaged over 41 ms (the encoder's counts out; chosen on 'tuning'; 0 = off)
     node:
       autostart: active             # active | inactive | unconfigured
       shadow: true

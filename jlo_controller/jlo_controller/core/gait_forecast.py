@@ -16,6 +16,13 @@ minimizes the mean squared difference between the last ``window`` cycles and the
 lag earlier (the best self-match; no heel-strike detector, no topic). While the history is
 shorter than p_max + window the forecast holds theta_e at its current value (as the planner did
 before: the wearer held constant).
+
+The forecast repeats the *measured* angle, so it carries what the measurement carries besides the
+gait: the ankle encoder's counts (1.5 mrad steps at 4096 counts per revolution) and the stride's own
+small irregularities, which the planner would otherwise chase at the drive's limits. :func:`smooth`
+takes them out with a centred moving average over ``width`` cycles (ASSUMPTION: the gait's own
+content lies below the average's first zero at 1 / (width dt); 25 Hz for the default 41 ms, where
+gait data are commonly low-passed at ~6 Hz). Width 1 leaves the forecast as it is.
 """
 
 from __future__ import annotations
@@ -63,6 +70,18 @@ def stride_lag(hist: np.ndarray, count: int, p_min: int, p_max: int, window: int
             best = s
             best_p = p
     return best_p
+
+
+def smooth(values: np.ndarray, width: int) -> np.ndarray:
+    """Centred moving average of ``values`` over ``width`` samples (odd; 1 = unchanged), the ends held
+    at the first and last value. Plain numpy (deterministic, in whichever thread it runs)."""
+    w = int(width)
+    if w <= 1 or values.shape[0] < 2 or np.all(values == values[0]):
+        return values  # (a held forecast stays exactly held)
+    h = w // 2
+    padded = np.concatenate([np.full(h, values[0]), values, np.full(h, values[-1])])
+    c = np.cumsum(np.concatenate([[0.0], padded]))
+    return (c[w:] - c[:-w]) / w
 
 
 @njit(cache=True, nogil=True)

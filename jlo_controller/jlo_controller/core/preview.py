@@ -24,8 +24,9 @@ the preview floor does (:mod:`.bounds`: Gauss-Newton over the limit-constrained 
 limits scaled by ``limit_margin`` to leave the drive's own lag, Eq. 3.4, some room), with the
 controller's own model (Eq. 4.3 spring, Eq. 5.5 moment arm, Eq. 4.2/5.2 wearer) along a forecast of
 the wearer's ankle angle (:mod:`.gait_forecast`, an ASSUMPTION: walking is close to periodic, so
-the angle one measured stride ago predicts the next 0.25 s; ``wearer_forecast: hold`` keeps the
-wearer at its value when the plan is made). The plan, turned into a torque, tau_plan,k = r_k k
+the angle one measured stride ago predicts the next 0.25 s, averaged over ``forecast_smoothing_s``
+so that the plan does not chase the encoder's counts; ``wearer_forecast: hold`` keeps the wearer at
+its value when the plan is made). The plan, turned into a torque, tau_plan,k = r_k k
 (lambda x_plan,k)^p - tau_se,k, and its rate replace [tau_des, d tau_des/dt]
 as the reference of the FL+FF law for the cycles it covers (the law's feedforward then adds the
 wearer's actual torque, Eq. 5.3), and the command gets the planned acceleration and jerk through
@@ -155,6 +156,11 @@ class PreviewParams(FeedbackLinearizingParams):
     forecast_window_s: float = param(0.3, lo=0.01, doc="history the stride estimate matches [s]")
     forecast_blend_s: float = param(0.05, lo=1e-4,
                                     doc="time constant over which the forecast's offset to one stride ago fades [s]")
+    forecast_smoothing_s: float = param(
+        0.041, lo=0.0, hi=0.5,
+        doc="the forecast ankle angle is averaged over this centred window before the plan uses it (the encoder's "
+            "counts and the stride's small irregularities out, the gait's content below 1/window kept; "
+            "core/gait_forecast.py); 0.041: chosen on the training scenario 'tuning'; 0 = off [s]")
     wearer_plan_threshold_nm: float = param(
         0.5, lo=0.0,
         doc="with no pulse in the horizon, also plan when the wearer-torque forecast changes by more than this "
@@ -188,7 +194,7 @@ def _wearer_now(pr: PreviewParams, p: np.ndarray, meas: np.ndarray) -> tuple[flo
 
 
 def compute_plan(pr: PreviewParams, p: np.ndarray, cycle: int, dt: float, meas: np.ndarray, h: np.ndarray,
-                 hist: np.ndarray, hist_n: int, fsize: tuple[int, int, int, float]) -> _Plan | None:
+                 hist: np.ndarray, hist_n: int, fsize: tuple[int, int, int, float, int]) -> _Plan | None:
     """The plan made at ``cycle`` (see the module docstring) from the measurement, the horizon and the
     ankle-angle history of that cycle; None when there is nothing to plan. Pure: reads only its
     arguments, so it gives the same plan in whichever thread it runs."""
@@ -204,7 +210,7 @@ def compute_plan(pr: PreviewParams, p: np.ndarray, cycle: int, dt: float, meas: 
     lag = 0
     if pr.wearer_forecast == "periodic":
         lag = G.stride_lag(hist, hist_n, fsize[0], fsize[1], fsize[2])
-    rr, tse = wearer_along(G.forecast(hist, hist_n, lag, n, fsize[3]), p)
+    rr, tse = wearer_along(G.smooth(G.forecast(hist, hist_n, lag, n, fsize[3]), fsize[4]), p)
     if not pr.feedforward:
         tse = np.zeros(n)
     # where the motor is, in the planner's model: the position that gives the measured torque
@@ -275,6 +281,7 @@ class Preview(FeedbackLinearizing):
         self._f_pmax = max(self._f_pmin, int(round(pr.forecast_period_max_s / dt)))
         self._f_win = max(1, int(round(pr.forecast_window_s / dt)))
         self._f_blend = pr.forecast_blend_s / dt
+        self._f_smooth = 2 * int(round(pr.forecast_smoothing_s / dt / 2.0)) + 1  # odd, 1 = none
         self._hist = np.zeros(self._f_pmax + self._f_win + 1)  # measured theta_e, newest last (ring)
         self._hist_n = 0
         self.stride_lag = 0  # the latest stride estimate [cycles] (0: none yet)
@@ -307,7 +314,8 @@ class Preview(FeedbackLinearizing):
         p = self.params_array.copy()
         p[F_LOAD_RATIO] += self.state[S_RATIO]  # the wearer ratio the law has fitted
         return functools.partial(compute_plan, self.params, p, cycle, dt, meas.copy(),
-                                 h.copy(), hist, self._hist_n, (self._f_pmin, self._f_pmax, self._f_win, self._f_blend))
+                                 h.copy(), hist, self._hist_n,
+                                 (self._f_pmin, self._f_pmax, self._f_win, self._f_blend, self._f_smooth))
 
     def _install(self, plan: _Plan | None, apply_from: int) -> None:
         if plan is None:
