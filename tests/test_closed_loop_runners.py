@@ -5,8 +5,6 @@ that they load from numba's on-disk cache in a new process is checked on a Dask 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from jlo_controller.core import create, make_reference, references_for
 from jlo_controller.core.loops import LOOPS
@@ -20,16 +18,7 @@ from jlo_sim.core.closed_loop import (
     run_closed_loop_heel_strikes,
 )
 from jlo_sim.core.plant import Plant
-from numba import njit
-
-
-@njit(cache=True)
-def p_law(t_s, dt_s, measurement, reference, params, state):  # noqa: ANN001, ANN201
-    """A law that is not registered: proportional on the spring torque, NaN from params[1] on."""
-    if params[1] > 0.0 and t_s >= params[1]:
-        return math.nan
-    state[0] += 1.0
-    return params[0] * (reference[0] - measurement[K.Y_TAU_S])
+from laws_util import pi_law
 
 
 def _entraining_plant() -> Plant:
@@ -77,7 +66,7 @@ def test_heel_strike_loop_gives_the_heel_strikes_of_a_full_record() -> None:
     n = 4200
     pd = create("pd_star")
     cases = [(pd.law, pd.params_array, pd.state.size),
-             (p_law, np.array([40.0, 0.0]), 1)]
+             (pi_law, np.array([40.0, 0.0, 0.0, 0.0]), 2)]  # a law with no registered loops
     for law, cparams, n_state in cases:
         full, strikes_plant = _entraining_plant(), _entraining_plant()
         refs = _pulses(full, n)
@@ -95,7 +84,7 @@ def test_heel_strike_loop_gives_the_heel_strikes_of_a_full_record() -> None:
 
 def test_heel_strike_loop_stops_at_a_nan_command() -> None:
     plant = _entraining_plant()
-    strikes, fault = run_closed_loop_heel_strikes(plant, p_law, np.array([40.0, 1.5]), np.zeros(1),
+    strikes, fault = run_closed_loop_heel_strikes(plant, pi_law, np.array([40.0, 0.0, 0.0, 1.5]), np.zeros(2),
                                                   _pulses(plant, 3000))
     assert fault == 1500 and plant.cycle == 1500
     assert strikes.size == 2  # the virtual start of stride 0 and the heel strike at 0.7 s

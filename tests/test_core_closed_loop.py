@@ -11,21 +11,7 @@ from jlo_sim.core import kernel as K
 from jlo_sim.core.closed_loop import run_closed_loop, run_closed_loop_batch, run_open_loop
 from jlo_sim.core.errors import CommandError
 from jlo_sim.core.plant import Plant
-from numba import njit
-
-
-@njit(cache=True)
-def pi_law(t_s, dt_s, measurement, reference, params, state):  # noqa: ANN001, ANN201
-    """A test law with state: PI on the spring torque plus a torque-rate feedforward.
-
-    params = [kp, ki, kff, fault time (a NaN command from then on; <= 0: never)].
-    """
-    if params[3] > 0.0 and t_s >= params[3]:
-        return math.nan
-    error = reference[0] - measurement[K.Y_TAU_S]
-    state[0] += error * dt_s
-    state[1] = t_s
-    return params[0] * error + params[1] * state[0] + params[2] * reference[1]
+from laws_util import pi_law
 
 
 def _references(n: int, period_s: float = 0.975) -> np.ndarray:

@@ -23,8 +23,9 @@
   ``message_backlog_size``) drops a slow client's oldest messages without waiting. Neither the
   pump nor the loop ever waits for a browser.
 * **Log time**: the time the message arrived. Wall time: DDS's reception time stamp. With
-  ``use_sim_time``: the last /clock that arrived before the message (the pump takes /clock too
-  while anything is watched), as the bridge's ROS clock would read at that moment.
+  ``use_sim_time``: the last /clock that arrived before the message. The pump takes /clock itself
+  (every period, watched or not) and sets the node's ROS clock from it, in place of rclpy's own
+  /clock subscription (one executor callback per cycle).
 * **Counters** (``stats()``, and 1 Hz on ``diagnostics``): messages taken from ROS, handed to the
   server, dropped from the send queue; clients; subscribed topics.
 
@@ -144,6 +145,8 @@ class FoxgloveBridge(Node):
         p = self.params
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self._ros_clock = self.get_clock()
+        if self.sim_time:  # the pump takes /clock and sets this clock, not an executor callback per cycle
+            self._time_source.detach_node()
         self._ops: collections.deque[Any] = collections.deque()  # work for the executor thread
         self._lock = threading.Lock()
         self.topics: dict[str, TopicChannel] = {}
@@ -152,7 +155,7 @@ class FoxgloveBridge(Node):
         self._watchers: dict[int, set[int]] = {}  # client id -> the channels it is subscribed to
         self.received = 0
         self.forwarded = 0
-        self._clock_sub: Any = None  # with use_sim_time: /clock for the log times, while anything is watched
+        self._clock_sub: Any = None  # with use_sim_time: /clock, taken by the pump
         self._sim_now = 0
         self._queue = _SendQueue(p.send_queue_messages)
         self.context_fx = foxglove.Context()
@@ -170,6 +173,12 @@ class FoxgloveBridge(Node):
         self.caps.attach(self.server)
         self._sender = threading.Thread(target=self._send_loop, name="foxglove-sender", daemon=True)
         self._sender.start()
+        if self.sim_time:
+            from rosgraph_msgs.msg import Clock
+
+            self._clock_sub = self._raw_subscription(Clock, "/clock", QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=self.params.subscription_depth,
+                reliability=ReliabilityPolicy.BEST_EFFORT))
         self._pump_wake = threading.Event()
         self._pump = threading.Thread(target=self._pump_loop, name="foxglove-pump", daemon=True)
         self._pump.start()
@@ -327,25 +336,15 @@ class FoxgloveBridge(Node):
         handle = self._raw_subscription(tc.cls, tc.topic, qos)
         with self._lock:
             tc.subscription = handle
-            self._pump_wake.set()
-            if self.sim_time and self._clock_sub is None:
-                from rosgraph_msgs.msg import Clock
-
-                self._clock_sub = self._raw_subscription(Clock, "/clock", QoSProfile(
-                    history=HistoryPolicy.KEEP_LAST, depth=self.params.subscription_depth,
-                    reliability=ReliabilityPolicy.BEST_EFFORT))
+        self._pump_wake.set()
 
     def _unsubscribe(self, tc: TopicChannel) -> None:
         if tc.subscription is None or tc.clients != 0:
             return
         with self._lock:
-            gone = [tc.subscription]
+            gone = tc.subscription
             tc.subscription = None
-            if self._clock_sub is not None and not any(t.subscription is not None for t in self.topics.values()):
-                gone.append(self._clock_sub)
-                self._clock_sub = None
-        for h in gone:
-            h.destroy_when_not_in_use()
+        gone.destroy_when_not_in_use()
 
     # ---- the data path -----------------------------------------------------------------------
     @staticmethod
@@ -358,14 +357,17 @@ class FoxgloveBridge(Node):
             pass
 
     def _pump_loop(self) -> None:
-        q = self._queue
-        assert q is not None
+        from rclpy.clock import ClockType
+        from rclpy.time import Time
         from rosgraph_msgs.msg import Clock
 
+        q = self._queue
+        assert q is not None
         period = self.params.batch_period_s
         watched: list[TopicChannel] = []
         while not q.closed:
-            self._pump_wake.wait(period if watched else None)  # nothing watched: asleep until a subscribe
+            # nothing watched and wall time: asleep until a subscribe
+            self._pump_wake.wait(period if watched or self.sim_time else None)
             self._pump_wake.clear()
             with self._lock:
                 watched = [tc for tc in self.topics.values() if tc.subscription is not None]
@@ -377,34 +379,35 @@ class FoxgloveBridge(Node):
                 tc.received += len(got)
                 batch += [(t, tc.channel, data) for t, data in got]
             self.received += len(batch)
-            if not batch:
-                continue
             if self.sim_time:
                 clocks: list[tuple[int, bytes]] = []
                 if clock_sub is not None:
                     self._take_all(clock_sub, Clock, clocks)
+                before = self._sim_now
                 q.put_many(self._sim_stamped(batch, clocks))
+                if self._sim_now != before:
+                    self._ros_clock.set_ros_time_override(Time(nanoseconds=self._sim_now,
+                                                               clock_type=ClockType.ROS_TIME))
             else:
                 q.put_many([(ch, data, t) for t, ch, data in batch])
 
+    @staticmethod
+    def _clock_ns(raw: bytes) -> int:
+        sec, nsec = struct.unpack_from("<iI" if raw[1] == 1 else ">iI", raw, 4)  # CDR: 4-byte header, then Time
+        return int(sec) * 1_000_000_000 + int(nsec)
+
     def _sim_stamped(self, batch: list[tuple[int, Any, bytes]],
                      clocks: list[tuple[int, bytes]]) -> list[tuple[Any, bytes, int]]:
-        """Each message with the last /clock that arrived before it (sim time, CDR decoded in place)."""
-        if not clocks and self._sim_now == 0:
-            self._sim_now = self._ros_clock.now().nanoseconds
+        """Each message with the last /clock that arrived before it; the last /clock -> ``_sim_now``."""
         batch.sort(key=lambda m: m[0])
         out, i = [], 0
         for t, ch, data in batch:
             while i < len(clocks) and clocks[i][0] <= t:
-                raw = clocks[i][1]
-                sec, nsec = struct.unpack_from("<iI" if raw[1] == 1 else ">iI", raw, 4)
-                self._sim_now = sec * 1_000_000_000 + nsec
+                self._sim_now = self._clock_ns(clocks[i][1])
                 i += 1
             out.append((ch, data, self._sim_now))
         if clocks[i:]:
-            raw = clocks[-1][1]
-            sec, nsec = struct.unpack_from("<iI" if raw[1] == 1 else ">iI", raw, 4)
-            self._sim_now = sec * 1_000_000_000 + nsec
+            self._sim_now = self._clock_ns(clocks[-1][1])
         return out
 
     def _send_loop(self) -> None:
