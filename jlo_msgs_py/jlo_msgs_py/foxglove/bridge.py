@@ -349,11 +349,13 @@ class FoxgloveBridge(Node):
     # ---- the data path -----------------------------------------------------------------------
     @staticmethod
     def _take_all(handle: Any, cls: Any, out: list[tuple[int, bytes]]) -> None:
+        from rclpy.exceptions import InvalidHandle
+
         try:
             with handle:
                 while (got := handle.take_message(cls, True)) is not None:
                     out.append((got[1]["received_timestamp"], got[0]))
-        except Exception:  # noqa: BLE001 - destroyed meanwhile (unsubscribed, shutting down)
+        except InvalidHandle:  # destroyed meanwhile (unsubscribed, shutting down)
             pass
 
     def _pump_loop(self) -> None:
@@ -364,18 +366,18 @@ class FoxgloveBridge(Node):
         q = self._queue
         assert q is not None
         period = self.params.batch_period_s
-        watched: list[TopicChannel] = []
+        watched: list[tuple[TopicChannel, Any]] = []
         while not q.closed:
             # nothing watched and wall time: asleep until a subscribe
             self._pump_wake.wait(period if watched or self.sim_time else None)
             self._pump_wake.clear()
             with self._lock:
-                watched = [tc for tc in self.topics.values() if tc.subscription is not None]
+                watched = [(tc, tc.subscription) for tc in self.topics.values() if tc.subscription is not None]
                 clock_sub = self._clock_sub
             batch: list[tuple[int, Any, bytes]] = []
-            for tc in watched:
+            for tc, handle in watched:
                 got: list[tuple[int, bytes]] = []
-                self._take_all(tc.subscription, tc.cls, got)
+                self._take_all(handle, tc.cls, got)
                 tc.received += len(got)
                 batch += [(t, tc.channel, data) for t, data in got]
             self.received += len(batch)
