@@ -176,8 +176,9 @@ def main() -> int:
                 exc.append((j, float(np.sum((tau[lo:hi] - td[lo:hi]) ** 2) - np.sum((ref[lo:hi] - td[lo:hi]) ** 2))))
             total = float(np.sum(e * e))
             big = sorted(exc, key=lambda x: -x[1])[:5]
-            print(f"\nper pulse (0.15 s before to 0.25 s after), delivered minus the margin floor, sum of squares "
-                  f"[Nm^2 s/ms] of the run's {total:.0f}: first two pulses {exc[0][1]:.0f}, {exc[1][1]:.0f}; "
+            print(f"\nper pulse (0.15 s before to 0.25 s after), delivered minus the margin floor, squared error "
+                  f"summed over the cycles [Nm^2] (the run's: {total:.0f}): first two pulses {exc[0][1]:.0f}, "
+                  f"{exc[1][1]:.0f}; "
                   f"largest {', '.join(f'pulse {j}: {v:.0f}' for j, v in big)}; median "
                   f"{float(np.median([v for _, v in exc])):.1f}", flush=True)
         print(f"\nlimit_margin (offline, {sc.name}): delivered RMSE, the plan's predicted RMSE, delivered / predicted "

@@ -2,8 +2,8 @@
 
     .venv/bin/python bench/bench_wearer.py [--seconds 92] [--controllers fl_ff,preview]
 
-The ``pulse_limit`` scenario's run (offline core, every default) for FL+FF and preview under every
-combination, side by side in one run:
+The ``pulse_limit`` scenario's run (offline core, every default) for FL+FF and preview (and FL+FF+ILC
+with ``--controllers fl_ilc``) under every combination, side by side in one run:
 
 * sensing: ideal, or jlo_sim/config/sensors_realistic.yaml (loadcell noise, quantized encoders,
   velocities as reported);
@@ -30,7 +30,7 @@ from typing import Any
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=92.0)
-    ap.add_argument("--controllers", default="fl_ff,preview")
+    ap.add_argument("--controllers", default="fl_ff,preview", help="any of fl_ff, preview, fl_ilc")
     ap.add_argument("--no-floor", action="store_true")
     args = ap.parse_args()
 
@@ -41,7 +41,8 @@ def main() -> None:
 
     base = load_scenario("pulse_limit", {"duration_s": args.seconds})
     sens = realistic_sensor_overrides()
-    kinds = {"fl_ff": ("feedback_linearizing", {"feedforward": True}), "preview": ("preview", {})}
+    kinds = {"fl_ff": ("feedback_linearizing", {"feedforward": True}), "preview": ("preview", {}),
+             "fl_ilc": ("fl_ilc", {})}
     floor_of: dict[float, float] = {}
     if not args.no_floor:
         for rho in (0.19, 0.23):
