@@ -5,8 +5,11 @@
 # (plant and each controller as separate processes in lock-step, the reference in the controller's
 # process), one bag per controller, the metrics computed from the bags and cross-checked against the
 # offline core, next to both floors (the lowest RMSE any motor trajectory within the limits reaches,
-# causal and with preview), each RMSE also as a ratio to the preview floor (scenario `headline`).
-# Prints the table; writes results.md/json, the plots and the bags into one folder (default: output/).
+# causal and with preview), each RMSE also as a ratio to the preview floor (scenario `headline`);
+# preview also on the realistic plant (offline; `--set realistic_ros=true` puts it through the graph
+# too). The offline half runs beside the ROS runs in a background worker at idle priority (`--serial`:
+# between them). Prints one summary table; writes results.md (that table first, every other below),
+# results.json, the plots and the bags into one folder (default: output/).
 #
 #   scripts/main.sh                 # the headline experiment, into output/
 #   scripts/main.sh --foxglove      # ... and watch the runs live (docs/foxglove.md)

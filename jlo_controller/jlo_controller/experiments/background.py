@@ -1,19 +1,18 @@
-"""Offline work beside the ROS runs: one worker process at the idle scheduling class.
+"""The offline half of an experiment in worker processes.
 
-A lock-step ROS run keeps about 1.5 of the two cores busy and waits on messages for the rest. The
-offline half of an experiment (the offline runs that the bags are checked against, the floors,
-reading each finished bag) needs no ROS and gives the same bits in any process, so the runner
-hands it to one worker process that runs under ``SCHED_IDLE``: it gets a core only while no
-normal process wants it, so it fills the lock-step loop's waits instead of taking cycles from
-it, and it runs at full speed once the last ROS run is over. ``Background(enabled=False)`` runs
-each job at once in this process (``--offline-only``, an external plant, ``--serial``): the
-same calls, the same numbers.
+The offline half (the offline runs that the bags are checked against, the floors, reading each
+finished bag) needs no ROS and gives the same bits in any process, so the runner
+(:func:`.runner.run_all`) hands it to worker processes. A job beside a ROS run (reading a bag)
+runs at the idle scheduling class (``SCHED_IDLE``: a core only while no normal process wants
+it); the offline runs and floors, done before the first ROS run, at the normal one.
+``Background(enabled=False)`` runs each job at once in this process (``--offline-only``, an
+external plant, ``--serial``): the same calls, the same numbers.
 
-The worker is forked when the first job is handed over (:func:`.runner.run_all` does that before
-any ROS context or DDS thread exists, so nothing is copied half-way; a fork shares the numba code
-already loaded and needs no resource-tracker process, unlike ``spawn``). It ignores SIGINT (a
-Ctrl-C in the terminal is this process's to handle: it stops the worker), takes SIGTERM's default
-action, and gets SIGKILL if this process dies (``prctl(PR_SET_PDEATHSIG)``).
+The workers are forked when the first job is handed over (:func:`.runner.run_all` does that
+before any ROS context or DDS thread exists, so nothing is copied half-way; a fork shares the
+numba code already loaded and needs no resource-tracker process, unlike ``spawn``). They ignore
+SIGINT (a Ctrl-C in the terminal is this process's to handle: it stops them), take SIGTERM's
+default action, and get SIGKILL if this process dies (``prctl(PR_SET_PDEATHSIG)``).
 """
 
 from __future__ import annotations
@@ -28,38 +27,45 @@ from typing import Any
 from .errors import RunError
 
 
-def _become_idle() -> None:
-    """The worker's initializer: idle scheduling class (else nice 19), no SIGINT, dies with the parent."""
+def _worker_init() -> None:
+    """The worker's initializer: no SIGINT, SIGTERM's default action, dies with the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's signal layer (copied by the fork)
     if sys.platform.startswith("linux"):
         from jlo_msgs_py.child_guard import _set_parent_death_signal
 
         _set_parent_death_signal(signal.SIGKILL)
+
+
+def _run_as(idle: bool, fn: Callable[..., Any], *args: Any) -> Any:
+    """``fn(*args)`` in the idle scheduling class (a job beside a ROS run) or the normal one."""
     try:
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-    except (AttributeError, OSError):
-        os.nice(19)
+        os.sched_setscheduler(0, os.SCHED_IDLE if idle else os.SCHED_OTHER, os.sched_param(0))
+    except (AttributeError, OSError):  # not Linux, or not permitted: the job runs as it is
+        pass
+    return fn(*args)
 
 
 class Background:
     """``submit(fn, *args) -> Future``; a context manager that stops the worker on the way out."""
 
-    def __init__(self, enabled: bool = True) -> None:
+    def __init__(self, enabled: bool = True, workers: int = 1) -> None:
         self.enabled = enabled
+        self.workers = workers
         self._pool: ProcessPoolExecutor | None = None
 
     def __enter__(self) -> Background:
         if self.enabled:
             import multiprocessing
 
-            self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("fork"),
-                                             initializer=_become_idle)
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("fork"),
+                                             initializer=_worker_init)
         return self
 
-    def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
+    def submit(self, fn: Callable[..., Any], *args: Any, idle: bool = False) -> Future:
+        """``fn(*args)`` in a worker (``idle``: at the idle scheduling class, beside a ROS run)."""
         if self._pool is not None:
-            return self._pool.submit(fn, *args)
+            return self._pool.submit(_run_as, idle, fn, *args)
         fut: Future = Future()
         try:
             fut.set_result(fn(*args))

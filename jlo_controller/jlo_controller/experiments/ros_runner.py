@@ -463,7 +463,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
                     f"{_timings_text(info['timings'])}), bag {run.bag_dir}")
             if defer:
                 fn, args = run.read_job()
-                reading = background.submit(fn, *args)
+                reading = background.submit(fn, *args, idle=True)  # beside the next run
                 progress(line + " (read back in the background)")
             else:
                 reading = Future()

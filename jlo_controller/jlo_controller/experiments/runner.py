@@ -36,7 +36,7 @@ class OfflineJobs:
 
 
 def submit_offline(scenario: Scenario, bg: Background, progress: Progress) -> OfflineJobs:
-    where = " (in the background)" if bg.enabled else ""
+    where = " (in a background worker)" if bg.enabled else ""
     for spec in scenario.controllers if not scenario.switch.enabled else scenario.controllers[:1]:
         progress(f"[offline] {scenario.name}: {spec.label} ({scenario.duration_s:g} s){where}")
     runs = bg.submit(offline.run_offline, scenario)
@@ -161,13 +161,21 @@ def run_all(scenarios: Sequence[Scenario], out_dir: Path, *, ros: bool, progress
             timeout_s: float = 60.0, batch: offline.BatchOptions | None = None,
             namespace: str = "/", plant: str = "sim", foxglove_port: int | None = None,
             serial: bool = False) -> list[ScenarioResult]:
-    """Every scenario. With ROS runs on the simulated plant (and not ``serial``), the offline half
-    of every scenario and the reading of every finished bag go to one background worker at the
-    idle scheduling class (:mod:`.background`), which fills the lock-step runs' waits; the ROS
-    runs themselves go one after the other, as before. The numbers are the same either way."""
+    """Every scenario. With ROS runs on the simulated plant (and not ``serial``), two background
+    worker processes (:mod:`.background`) first do the offline half of every scenario on both
+    cores (the offline runs, the floors), before the first ROS run starts, and then read each
+    finished bag back while the next run goes on; the ROS runs go one after the other. Offline work
+    beside a lock-step run slowed the run 2-3x (measured), even at the idle scheduling class;
+    reading a bag did not. The numbers are the same either way."""
     parallel = not serial and ros and plant == "sim" and any(sc.ros for sc in scenarios)
-    with Background(enabled=parallel) as bg:
-        jobs = [submit_offline(sc, bg, progress) for sc in scenarios] if parallel else [None] * len(scenarios)
+    with Background(enabled=parallel, workers=2) as bg:
+        jobs: list[OfflineJobs | None] = [None] * len(scenarios)
+        if parallel:
+            jobs = [submit_offline(sc, bg, progress) for sc in scenarios]
+            for sc, job in zip(scenarios, jobs, strict=True):  # all of it before the first ROS run
+                background.result(job.runs, f"running {sc.name} offline")
+                if job.floors is not None:
+                    background.result(job.floors, f"computing the floors of {sc.name}")
         return [run_scenario(sc, out_dir, ros=ros, progress=progress, timeout_s=timeout_s, batch=batch,
                              namespace=namespace, plant=plant, foxglove_port=foxglove_port, bg=bg, jobs=job)
                 for sc, job in zip(scenarios, jobs, strict=True)]
