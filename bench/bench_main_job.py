@@ -1,16 +1,17 @@
-"""The main job (the README's first command) side by side: its offline half beside the ROS runs
-(the default) and between them (``--serial``), alternating in one run.
+"""The main job (the README's first command) side by side: its offline half in two worker
+processes before and after the ROS runs (the default) and in the runner's process (``--serial``),
+alternating in one run.
 
     .venv/bin/python bench/bench_main_job.py [--rounds 1] [--seconds 92] [--scenario headline]
 
 Each round runs ``ros2 run jlo_controller experiment <scenario>`` once per mode (the order
 alternates between rounds), each into its own folder, and reads its wall time, the phases the
-runner reports (each ROS run's loop and real-time factor, start-up, the wait for the background
-work), the CPU time of the job and its children (``getrusage``), and the load average before and
-after. It then prints the medians per mode and the ratios default / serial. ``--seconds`` below
-92 shortens every run with ``--set duration_s=...`` (a quicker look; the main job itself is
-92 s). Both modes must give the same scores (checked: results.json equal but for the timings).
-The machine may be shared: quote the load with every figure.
+runner reports (each ROS run's loop and real-time factor, its start-up and shut-down), the CPU
+time of the job and its children (``getrusage``), and the load average before and after. It
+then prints the medians per mode and the ratios default / serial. ``--seconds`` below 92
+shortens every run with ``--set duration_s=...`` (a quicker look; the main job is 92 s). Both
+modes must give the same scores (checked). The machine may be shared: quote the load with
+every figure.
 """
 
 from __future__ import annotations

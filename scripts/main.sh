@@ -7,8 +7,9 @@
 # offline core, next to both floors (the lowest RMSE any motor trajectory within the limits reaches,
 # causal and with preview), each RMSE also as a ratio to the preview floor (scenario `headline`);
 # preview also on the realistic plant (offline; `--set realistic_ros=true` puts it through the graph
-# too). The offline half runs beside the ROS runs in a background worker at idle priority (`--serial`:
-# between them). Prints one summary table; writes results.md (that table first, every other below),
+# too). Two worker processes do the offline half on both cores before the first ROS run and read the
+# bags back after the last one (`--serial`: all in one process). Prints one summary table; writes
+# results.md (that table first, every other below),
 # results.json, the plots and the bags into one folder (default: output/).
 #
 #   scripts/main.sh                 # the headline experiment, into output/

@@ -2,9 +2,9 @@
 
 The offline half (the offline runs that the bags are checked against, the floors, reading each
 finished bag) needs no ROS and gives the same bits in any process, so the runner
-(:func:`.runner.run_all`) hands it to worker processes. A job beside a ROS run (reading a bag)
-runs at the idle scheduling class (``SCHED_IDLE``: a core only while no normal process wants
-it); the offline runs and floors, done before the first ROS run, at the normal one.
+(:func:`.runner.run_all`) hands it to worker processes, on both cores while no ROS run goes on.
+A job submitted with ``idle=True`` runs at the idle scheduling class (``SCHED_IDLE``: a core only
+while no normal process wants it); the others at the normal one.
 ``Background(enabled=False)`` runs each job at once in this process (``--offline-only``, an
 external plant, ``--serial``): the same calls, the same numbers.
 

@@ -67,8 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "8765; docs/foxglove.md)")
     ap.add_argument("--serial", action="store_true",
                     help="do the offline runs, the floors and the bag reading in this process instead of in two "
-                         "background workers (offline half on both cores before the ROS runs, each bag read during "
-                         "the next run; same numbers; for timing)")
+                         "background workers (the offline half and the bag reading on both cores, before and after the "
+                         "ROS runs; same numbers; for timing)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines (and no progress bar)")
     ap.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
                     help="compute the offline batches (the robustness sweep's runs) on this existing Dask "

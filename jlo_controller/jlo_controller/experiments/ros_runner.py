@@ -411,13 +411,26 @@ class DoneRun:
     label: str
     bag_dir: Path
     info: dict[str, Any]  # the run's own facts (wall time, timings); the bag's are added by get()
-    reading: Future
+    reading: Future | None  # None: not read yet, read_job is
     text: str = ""  # what the progress line says about the run, before the bag's facts
+    read_job: tuple[Callable[..., Any], tuple[Any, ...]] | None = None
+
+    def start_reading(self, background: Any) -> None:
+        """Hand the bag's reading to ``background`` (after the last ROS run: beside a lock-step run
+        even an idle-class reader slowed it, bench/bench_main_job.py)."""
+        if self.reading is None and self.read_job is not None:
+            fn, args = self.read_job
+            self.reading = background.submit(fn, *args)
 
     def get(self, progress: Progress | None = None) -> tuple[RunTrace, dict[str, Any]]:
         """The trace read from the bag and every fact of the run (the bag's and the run's)."""
         from .background import result
 
+        if self.reading is None:  # nobody started it: read here
+            from .background import Background
+
+            self.start_reading(Background(enabled=False))
+        assert self.reading is not None
         trace, bag_info = result(self.reading, f"reading the bag {self.bag_dir}")
         info = {**bag_info, **self.info}
         if progress is not None:
@@ -433,8 +446,9 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
     ``plant``: ``sim`` starts our plant per run; ``external`` runs against the plant that is
     already running (:mod:`.ros_external`). ``foxglove_port``: also run the Foxglove bridge in the
     scenario's domain (the live view; it subscribes only while a client watches, best effort, so
-    the runs and their bags are the same). ``background`` (a :class:`.background.Background`):
-    a simulated run's bag is read back there while the next run goes on (else here, at once)."""
+    the runs and their bags are the same). ``background`` (an enabled :class:`.background.Background`):
+    a simulated run's bag is not read here; the caller hands the readings to it after the last
+    run (:meth:`DoneRun.start_reading`), else each is read here, at once."""
     run_class: type[RosRun] = RosRun
     extra: Callable[[dict[str, Any]], str] = lambda _info: ""
     if plant == "external":
@@ -462,14 +476,13 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
                     f"({info['real_time_factor']:.2f}x real time; start-up and shut-down {info['setup_s']:.1f} s: "
                     f"{_timings_text(info['timings'])}), bag {run.bag_dir}")
             if defer:
-                fn, args = run.read_job()
-                reading = background.submit(fn, *args, idle=True)  # beside the next run
-                progress(line + " (read back in the background)")
+                progress(line + " (read back after the last run)")
+                done.append(DoneRun(plan.label, run.bag_dir, run_info, None, text, run.read_job()))
             else:
-                reading = Future()
+                reading: Future = Future()
                 reading.set_result((trace, {k: v for k, v in info.items() if k not in run_info}))
                 progress(line + f"; {_bag_text(info)}" + extra(info))
-            done.append(DoneRun(plan.label, run.bag_dir, run_info, reading, text))
+                done.append(DoneRun(plan.label, run.bag_dir, run_info, reading, text))
         return done
     finally:
         if bridge is not None:

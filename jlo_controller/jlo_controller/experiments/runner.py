@@ -70,6 +70,8 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
                                        namespace=namespace, plant=plant, foxglove_port=foxglove_port, background=bg)
         wall["ros_s"] = time.monotonic() - t1
         result.bags = {d.label: str(d.bag_dir) for d in done}
+        for d in done:  # the bags read back on both cores, now that no lock-step run goes on
+            d.start_reading(bg)
     t2 = time.monotonic()
     off = result.traces = background.result(jobs.runs, f"running {scenario.name} offline")
     wall["offline_wait_s"] = time.monotonic() - t2  # what was left of the offline runs once the ROS runs ended
@@ -163,10 +165,11 @@ def run_all(scenarios: Sequence[Scenario], out_dir: Path, *, ros: bool, progress
             serial: bool = False) -> list[ScenarioResult]:
     """Every scenario. With ROS runs on the simulated plant (and not ``serial``), two background
     worker processes (:mod:`.background`) first do the offline half of every scenario on both
-    cores (the offline runs, the floors), before the first ROS run starts, and then read each
-    finished bag back while the next run goes on; the ROS runs go one after the other. Offline work
-    beside a lock-step run slowed the run 2-3x (measured), even at the idle scheduling class;
-    reading a bag did not. The numbers are the same either way."""
+    cores (the offline runs, the floors), before the first ROS run starts, and read a scenario's
+    bags back on both cores after its last ROS run; the ROS runs go one after the other, with
+    nothing beside them: offline work beside a lock-step run slowed it 2-3x, reading a bag beside
+    it 1.5x, even at the idle scheduling class (bench/bench_main_job.py). The numbers are the same
+    either way."""
     parallel = not serial and ros and plant == "sim" and any(sc.ros for sc in scenarios)
     with Background(enabled=parallel, workers=2) as bg:
         jobs: list[OfflineJobs | None] = [None] * len(scenarios)
