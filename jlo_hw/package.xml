@@ -13,6 +13,7 @@
   <exec_depend>jlo_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <!-- third-party Python imports, as rosdep keys (rosdistro rosdep/python.yaml). pyads has no
        rosdep key: pip install pyads==3.6.0 (scripts/requirements.txt; docs/hardware.md) -->
   <exec_depend>python3-numpy</exec_depend>

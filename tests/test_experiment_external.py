@@ -14,6 +14,8 @@ import subprocess
 
 import pytest
 import yaml
+from jlo_controller.experiments import metrics as M
+from jlo_controller.experiments.bagtrace import trace_from_bag
 from jlo_controller.experiments.scenario import load_scenario, scenario_path
 from jlo_msgs_py.bag import BagReader
 from jlo_msgs_py.config import to_dict
@@ -22,6 +24,8 @@ from rosutil import REPO, VENV_BIN, ros_env, start_process
 from jlo_msgs_py import topics as T
 
 SHORT_S = 1.0
+PERIOD_NS = 1_000_000  # the pulses scenario's 1 kHz control period
+SETTLE_CYCLES = 250  # a run's first 0.25 s after the drive is enabled: see the lock-step test
 
 
 def _scenario(out, controllers: tuple[str, ...], extra: dict | None = None) -> str:
@@ -81,9 +85,6 @@ def test_runs_on_an_external_plant_are_scored_and_reported_not_compared(lockstep
     # disabled it before it stopped that run's controller, so its watchdog did not fault it)
     starts = [ln for ln in proc.stdout.splitlines() if ": external plant on /jlo/state, mode lockstep" in ln]
     assert len(starts) == 2 and all(ln.endswith("drive disabled") for ln in starts), starts
-    ff, no_ff = (next(c for c in sc["controllers"] if c["label"] == lb) for lb in ("FL+FF", "FL"))
-    # the feedforward's effect (Eq. 5.3) holds on the external plant as on ours
-    assert ff["rmse_between_pulses_nm"] < 0.5 * no_ff["rmse_between_pulses_nm"]
     firsts = []
     for label, bag in sc["bags"].items():
         with BagReader(bag) as b:
@@ -93,6 +94,19 @@ def test_runs_on_an_external_plant_are_scored_and_reported_not_compared(lockstep
                                if f"/ {label}:" in ln and "scored from cycle" in ln)
                           .split("scored from cycle ")[1].split(";")[0]))
     assert firsts[1] > firsts[0] + SHORT_S * 1000  # the second run went on where the plant was
+    # The feedforward's effect (Eq. 5.3) holds on the external plant as on ours, once each run has
+    # settled. The second run starts wherever the plant walked to while it ran free between the
+    # runs, its motor stopped by the disabled drive, its cable out of place: the catch-up after the
+    # drive is enabled grows with that gap, which is the machine's speed (the first 0.1 s of the
+    # second run: 0.28 Nm at load ~4, its whole between-pulse RMSE 1.10 Nm once on a loaded CI
+    # machine), not the controller's. So both are compared from 0.25 s into their runs.
+    settled = {}
+    for (label, bag), k0 in zip(sc["bags"].items(), firsts, strict=True):
+        trace, _ = trace_from_bag(bag, label, PERIOD_NS, int(SHORT_S * 1000), first_cycle=k0, gaps_allowed=True)
+        between = ~M.pulse_mask(trace.tau_des, int(round(load_scenario("pulses").metrics.pulse_tail_s * 1000)))
+        between[:SETTLE_CYCLES] = False
+        settled[label] = M.rmse(trace.tau_s, trace.tau_des, between)
+    assert settled["FL+FF"] < 0.5 * settled["FL"], settled
 
 
 @pytest.mark.e2e
