@@ -38,13 +38,12 @@ from jlo_msgs_py import topics as T
 
 from . import offline
 from .bagtrace import PER_CYCLE, trace_from_bag
+from .done_run import DoneRun, Progress, bag_text, timings_text
 from .errors import IncompleteRecordingError, RunError
 from .ros_calls import MANAGER_NODE, GraphCalls
 from .ros_processes import Proc, ensure_isolated_domain, ros2_executable, start_foxglove_bridge, write_params
-from .scenario import ControllerSpec, Scenario
+from .scenario import ControllerSpec, Scenario, slug
 from .trace import RunTrace
-
-Progress = Callable[[str], None]
 
 # Everything a run publishes that the metrics or a reader of the bag could want. Not /clock: in
 # lock-step every per-cycle message carries its cycle's stamp, nothing in the graph subscribes to
@@ -404,40 +403,6 @@ class RosRun(GraphCalls):
                 quiet_since, last_total = time.monotonic(), rec.received
 
 
-@dataclasses.dataclass
-class DoneRun:
-    """A finished ROS run whose bag may still be being read (in the background worker)."""
-
-    label: str
-    bag_dir: Path
-    info: dict[str, Any]  # the run's own facts (wall time, timings); the bag's are added by get()
-    reading: Future | None  # None: not read yet, read_job is
-    text: str = ""  # what the progress line says about the run, before the bag's facts
-    read_job: tuple[Callable[..., Any], tuple[Any, ...]] | None = None
-
-    def start_reading(self, background: Any) -> None:
-        """Hand the bag's reading to ``background`` (after the last ROS run: beside a lock-step run
-        even an idle-class reader slowed it, bench/bench_main_job.py)."""
-        if self.reading is None and self.read_job is not None:
-            fn, args = self.read_job
-            self.reading = background.submit(fn, *args)
-
-    def get(self, progress: Progress | None = None) -> tuple[RunTrace, dict[str, Any]]:
-        """The trace read from the bag and every fact of the run (the bag's and the run's)."""
-        from .background import result
-
-        if self.reading is None:  # nobody started it: read here
-            from .background import Background
-
-            self.start_reading(Background(enabled=False))
-        assert self.reading is not None
-        trace, bag_info = result(self.reading, f"reading the bag {self.bag_dir}")
-        info = {**bag_info, **self.info}
-        if progress is not None:
-            progress(f"[ros] {self.text}: bag read, {_bag_text(info)}")
-        return trace, info
-
-
 def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_s: float = 60.0,
                  namespace: str = "/", plant: str = "sim", foxglove_port: int | None = None,
                  background: Any = None) -> list[DoneRun]:
@@ -468,20 +433,20 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
             # No repeat on an incomplete bag: the plant's per-cycle topics keep every
             # sample until the recorder acknowledged it, so a missing cycle is a bug, reported
             # (IncompleteRecordingError), never hidden by running again.
-            run = run_class(scenario, plan, out_dir / (offline_slug(plan.label)), progress, timeout_s, namespace)
+            run = run_class(scenario, plan, out_dir / slug(plan.label), progress, timeout_s, namespace)
             trace, info = run.execute(read=not defer)
             run_info = {k: info[k] for k in ("wall_s", "timings", "setup_s", "real_time_factor")}
             text = f"{scenario.name} / {plan.label}"
             line = (f"[ros] {text}: {run.n} cycles in {info['wall_s']:.1f} s "
                     f"({info['real_time_factor']:.2f}x real time; start-up and shut-down {info['setup_s']:.1f} s: "
-                    f"{_timings_text(info['timings'])}), bag {run.bag_dir}")
+                    f"{timings_text(info['timings'])}), bag {run.bag_dir}")
             if defer:
                 progress(line + " (read back after the last run)")
                 done.append(DoneRun(plan.label, run.bag_dir, run_info, None, text, run.read_job()))
             else:
                 reading: Future = Future()
                 reading.set_result((trace, {k: v for k, v in info.items() if k not in run_info}))
-                progress(line + f"; {_bag_text(info)}" + extra(info))
+                progress(line + f"; {bag_text(info)}" + extra(info))
                 done.append(DoneRun(plan.label, run.bag_dir, run_info, reading, text))
         return done
     finally:
@@ -490,23 +455,6 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
         if domain is not None:
             domain.__exit__(None, None, None)
             os.environ.pop("ROS_DOMAIN_ID", None)
-
-
-def _bag_text(info: dict[str, Any]) -> str:
-    return (f"{info['repeated_states']} re-sent states, commands per cycle "
-            f"{info['commands_per_cycle_min']}..{info['commands_per_cycle_max']}")
-
-
-def _timings_text(t: dict[str, float]) -> str:
-    names = (("configured_s", "nodes up"), ("stop_s", "nodes stopped"), ("bag_close_s", "bag closed"),
-             ("bag_read_s", "bag read"))
-    return ", ".join(f"{text} {t[k]:.1f} s" for k, text in names if k in t)
-
-
-def offline_slug(label: str) -> str:
-    from .scenario import slug
-
-    return slug(label)
 
 
 __all__ = ["PER_CYCLE", "RECORDED", "DoneRun", "RosRun", "RunPlan", "plans", "run_scenario"]
