@@ -1,17 +1,39 @@
 """What the Foxglove bridge costs the lock-step loop, and what it forwards, side by side in one run.
 
-    .venv/bin/python bench/bench_foxglove.py [--rounds 2] [--warmup-s 8] [--seconds 20] [--nice 10 [0 ...]]
+    .venv/bin/python bench/bench_foxglove.py [--rounds 6] [--window-s 6] [--settle-s 2] [--nice 10]
+        [--watch bridge [--watch reader+reliable ...]]
 
-Each round starts, through ``ros2 run`` in an isolated DDS domain, the lock-step plant and PD* with
-the reference in its process (publishing the 250-cycle horizon, as for preview), and measures the
-loop's speed (simulated cycles per wall second, from the /clock stamps a best-effort subscriber of
-this script sees) over ``--seconds`` after ``--warmup-s``. Rounds alternate: without the bridge,
-then with the bridge and one official client (tests/foxglove_client, @foxglove/ws-protocol)
-subscribed to every per-cycle topic of the contract. Printed per round: the loop's rate, the
-client's messages per second per topic, the bridge's counters from its diagnostics (taken from
-ROS, handed to the server, dropped from its send queue) and the machine's load (``uptime``).
-Target: the loop with the bridge watched >= 90 % of the loop without it. ``--nice 0 10`` adds a
-round with the bridge at each of those niceness values (its ``nice`` parameter), side by side.
+One lock-step loop runs for the whole bench, started through ``ros2 run`` in a DDS domain of its own:
+the plant and PD* with the reference in its process (publishing the 250-cycle horizon, as for
+preview). The bench measures it in windows of ``--window-s``, alternating a window *without* (nothing
+but the loop and this bench) and a window *with* a watcher, A W A W ... A, for ``--rounds`` rounds
+per watcher. A watcher is started after its A window, ready and settled (``--settle-s``) before its
+W window begins, and stopped (its processes gone, settled) before the next A window. Each W window's
+ratio is its loop rate over the mean of the two A windows beside it, so a machine that drifts (other
+jobs) moves both alike. Printed per window: the loop's rate (simulated cycles per wall second, from
+the plant's 1 Hz diagnostics: cycle counter and arrival time), each loop process's CPU per cycle
+and how often its threads were put on a CPU per cycle (its threads' /proc schedstat), and the load;
+per watcher window the client's messages per second, the bridge's counters (taken from ROS, handed
+to the server, dropped from its send queue) and its CPU per forwarded message. At the end, per
+watcher: the median ratio, its spread (min-max over the rounds) and the median CPU per cycle of
+each loop process without and with it.
+
+Watchers (``--watch``, repeatable; rounds of several watchers are interleaved):
+
+* ``bridge``: ``foxglove_bridge`` (``nice`` from ``--nice``) with one official client
+  (tests/foxglove_client, @foxglove/ws-protocol) subscribed to every per-cycle topic. The target:
+  the loop >= 90 % of the loop without it.
+* ``bridge-idle``: the bridge with nobody watching (it then has no subscription on the stack).
+* ``reader``: ``bench/dds_reader.py`` on the same topics: the bridge's ROS side alone, to tell the
+  writers' cost of one more reader from the bridge's own.
+* ``hog``: a process that is busy ``cores`` (default 0.25) of every 10 ms and sleeps the rest, at
+  the bridge's niceness: what that much CPU beside the loop costs it, whatever does the work.
+
+Modifiers, appended with ``+``: ``reliable`` (reader), ``depth=N`` (reader: history depth;
+bridge: ``subscription_depth``), ``notake`` (reader never takes), ``udp`` / ``shm`` (the
+watcher's own Fast DDS transport, ``FASTDDS_BUILTIN_TRANSPORTS``), ``nice=N`` (bridge, hog),
+``idle`` (the watcher's threads in the idle scheduling class, SCHED_IDLE, instead of a
+niceness), ``param=name:=value`` (bridge: any of its parameters), ``cores=X`` (hog).
 
 The machine may be shared: compare the numbers of one run with each other, not with another run's.
 """
@@ -21,9 +43,14 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import queue
+import statistics
 import subprocess
 import sys
+import tempfile
+import threading
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from children import domain, start, stop
@@ -32,160 +59,360 @@ REPO = Path(__file__).resolve().parents[1]
 CLIENT = REPO / "tests" / "foxglove_client"
 PER_CYCLE = ["/jlo/state", "/jlo/command", "/jlo/reference", "/jlo/reference/horizon", "/jlo/gait/phase",
              "/jlo/plant/internals", "/clock"]
+TCK = os.sysconf("SC_CLK_TCK")
 
 
-def _load() -> str:
-    return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip().split("load average:")[-1]
+def load() -> str:
+    return Path("/proc/loadavg").read_text().split()[0]
 
 
-def _tree_cpu(root: int) -> float:
-    """CPU seconds (user + system) of ``root`` and all its descendants (``ros2 run`` starts the
-    node as its child), from /proc."""
-    tck = os.sysconf("SC_CLK_TCK")
-    stats: dict[int, tuple[int, float]] = {}
+def _tree(root: int) -> list[int]:
+    """``root`` and all its descendants (``ros2 run`` starts the node as its child)."""
+    parents: dict[int, int] = {}
     for d in Path("/proc").iterdir():
         if d.name.isdigit():
             try:
-                f = (d / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
+                parents[int(d.name)] = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
                 continue
-            stats[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / tck)
-    total, todo = 0.0, [root]
+    out, todo = [], [root]
     while todo:
         pid = todo.pop()
-        total += stats.get(pid, (0, 0.0))[1]
-        todo += [c for c, (pp, _) in stats.items() if pp == pid]
-    return total
+        out.append(pid)
+        todo += [c for c, pp in parents.items() if pp == pid]
+    return out
 
 
-def _start(args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
-    """A child that ends with this bench, also on SIGINT/SIGTERM/SIGKILL (bench/children.py)."""
-    return start(args, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+def sched(root: int) -> tuple[float, int]:
+    """(CPU seconds, times put on a CPU) of ``root``'s process tree: the CPU from /proc/PID/stat
+    (every thread, also those that ended), the runs from its live threads' schedstat."""
+    cpu, runs = 0.0, 0
+    for pid in _tree(root):
+        try:
+            f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            cpu += (int(f[11]) + int(f[12])) / TCK
+            tasks = list(Path(f"/proc/{pid}/task").iterdir())
+        except (OSError, IndexError, ValueError):
+            continue
+        for t in tasks:
+            try:
+                runs += int((t / "schedstat").read_text().split()[2])
+            except (OSError, ValueError, IndexError):
+                continue
+    return cpu, runs
 
 
-def one_round(with_bridge: bool, warmup_s: float, seconds: float, port: int, workdir: Path, nice: int = 10) -> dict:
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from rosgraph_msgs.msg import Clock
+def sched_idle(root: int) -> None:
+    """Every thread of ``root``'s process tree to SCHED_IDLE (threads started later inherit it)."""
+    for pid in _tree(root):
+        for t in Path(f"/proc/{pid}/task").iterdir():
+            try:
+                os.sched_setscheduler(int(t.name), os.SCHED_IDLE, os.sched_param(0))
+            except OSError:
+                pass
 
-    env = dict(os.environ, PYTHONUNBUFFERED="1", ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    env["PATH"] = f"{REPO / '.venv' / 'bin'}{os.pathsep}{env['PATH']}"
-    ref = workdir / "reference.yaml"
-    ref.write_text("/**/reference:\n  ros__parameters:\n    node:\n      horizon_cycles: 250\n")
-    procs = [_start(["ros2", "run", "jlo_sim", "plant"], env, workdir / "plant.log"),
-             _start(["ros2", "run", "jlo_controller", "pd_star", f"--with-reference={ref}"], env, workdir / "ctrl.log")]
-    client = None
-    if with_bridge:
-        procs.append(_start(["ros2", "run", "jlo_msgs_py", "foxglove_bridge", "--ros-args", "-p", f"port:={port}",
-                             "-p", "use_sim_time:=true", "-p", f"nice:={nice}"], env, workdir / "bridge.log"))
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx)
-    node = rclpy.create_node("bench_foxglove", context=ctx)
-    clock = {"first": None, "last": None}
-    diag: dict[str, str] = {}
 
-    def on_clock(msg: Clock) -> None:
-        clock["last"] = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+@dataclass
+class Watcher:
+    """What a W window runs beside the loop (see the module docstring)."""
 
-    def on_diag(msg: DiagnosticArray) -> None:
-        for s in msg.status:
-            if s.name.endswith("foxglove_bridge: websocket"):
-                diag.update({kv.key: kv.value for kv in s.values})
+    spec: str
+    kind: str = ""
+    reliable: bool = False
+    depth: int | None = None
+    notake: bool = False
+    transport: str | None = None
+    nice: int | None = None
+    params: list[str] = field(default_factory=list)
+    cores: float = 0.25
+    idle: bool = False
 
-    best_effort = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
-    node.create_subscription(Clock, "/clock", on_clock, best_effort)
-    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
-    ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
+    @classmethod
+    def parse(cls, spec: str) -> Watcher:
+        kind, *mods = spec.split("+")
+        if kind not in ("bridge", "bridge-idle", "reader", "hog"):
+            raise SystemExit(f"bench_foxglove: --watch {spec}: unknown watcher {kind!r} "
+                             "(bridge, bridge-idle, reader, hog)")
+        w = cls(spec, kind)
+        for m in mods:
+            key, _, val = m.partition("=")
+            if key == "reliable":
+                w.reliable = True
+            elif key == "idle":
+                w.idle = True
+            elif key == "notake":
+                w.notake = True
+            elif key in ("udp", "shm"):
+                w.transport = {"udp": "UDPv4", "shm": "SHM"}[key]
+            elif key == "depth":
+                w.depth = int(val)
+            elif key == "nice":
+                w.nice = int(val)
+            elif key == "cores":
+                w.cores = float(val)
+            elif key == "param":
+                w.params.append(val)
+            else:
+                raise SystemExit(f"bench_foxglove: --watch {spec}: unknown modifier {m!r}")
+        return w
 
-    def spin_for(s: float) -> None:
-        end = time.monotonic() + s
+
+class Lines:
+    """A child's stdout, one JSON event per line, read in a thread."""
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        self.q: queue.Queue[dict] = queue.Queue()
+        self.proc = proc
+        threading.Thread(target=self._read, args=(proc,), daemon=True).start()
+
+    def _read(self, proc: subprocess.Popen) -> None:
+        for line in proc.stdout:
+            if line.startswith("{"):
+                self.q.put(json.loads(line))
+
+    def get(self, event: str, spin, timeout_s: float) -> dict:  # noqa: ANN001
+        end = time.monotonic() + timeout_s
         while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.01)
+            try:
+                e = self.q.get_nowait()
+            except queue.Empty:
+                if self.proc.poll() is not None:
+                    raise SystemExit(f"bench_foxglove: a watcher ended (exit {self.proc.returncode}) "
+                                     f"before {event!r}") from None
+                spin(0.05)
+                continue
+            if e.get("event") == event:
+                return e
+            if e.get("event") in ("timeout", "error", "close", "refused"):
+                raise SystemExit(f"bench_foxglove: the client: {e}")
+        raise SystemExit(f"bench_foxglove: no {event!r} from a watcher within {timeout_s:.0f} s")
 
-    try:
-        end = time.monotonic() + 300
-        while clock["last"] is None and time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
-        if clock["last"] is None:
-            raise SystemExit(f"no /clock within 300 s: see {workdir}/plant.log, ctrl.log")
-        if with_bridge:
-            plan = {"steps": [{"op": "channels", "topics": PER_CYCLE}]
-                    + [{"op": "subscribe", "topic": t} for t in PER_CYCLE]
-                    + [{"op": "sleep", "seconds": warmup_s}, {"op": "count", "seconds": seconds}]}
-            client = start(["node", str(CLIENT / "client.mjs"), f"ws://127.0.0.1:{port}", json.dumps(plan)],
-                           stdout=subprocess.PIPE, text=True, cwd=CLIENT)
-        spin_for(warmup_s)
-        who = dict(zip(["plant", "controller", "bridge"], procs, strict=False))
-        if client is not None:
-            who["client"] = client
-        cpu0 = {k: _tree_cpu(p.pid) for k, p in who.items()}
-        c0, t0 = clock["last"], time.monotonic()
-        load0 = _load()
-        spin_for(seconds)
-        c1, t1 = clock["last"], time.monotonic()
-        cpu = {k: (_tree_cpu(p.pid) - cpu0[k]) / (t1 - t0) for k, p in who.items()}
-        rate = (c1 - c0) / 1e6 / (t1 - t0)
-        counts = {}
-        if client is not None:
-            out, _ = client.communicate(timeout=120)
-            for line in out.splitlines():
-                e = json.loads(line)
-                if e.get("event") == "count":
-                    counts = {k: v / e["seconds"] for k, v in e["messages"].items()}
-            spin_for(1.5)  # one more diagnostics message
-        return {"bridge": with_bridge, "nice": nice, "rate": rate, "client_per_s": counts, "diag": dict(diag),
-                "load": load0, "cpu": cpu}
-    finally:
-        for p in reversed(procs):
+
+class Bench:
+    def __init__(self, args: argparse.Namespace, workdir: Path) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.args, self.workdir = args, workdir
+        self.env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self.env["PATH"] = f"{REPO / '.venv' / 'bin'}{os.pathsep}{self.env['PATH']}"
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("bench_foxglove", context=self.ctx)
+        self.cycles: list[tuple[float, int]] = []  # (arrival, plant cycle) of the plant's diagnostics
+        self.bridge_diag: dict[str, str] = {}
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+        self.ex = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.loop: dict[str, subprocess.Popen] = {}
+
+    def _on_diag(self, msg) -> None:  # noqa: ANN001
+        now = time.monotonic()
+        for s in msg.status:
+            values = {kv.key: kv.value for kv in s.values}
+            if s.name.endswith("foxglove_bridge: websocket"):
+                self.bridge_diag = values
+            elif s.hardware_id and "cycle" in values and "real_time_factor" in values:
+                self.cycles.append((now, int(values["cycle"])))
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+
+    def spin_until(self, pred, timeout_s: float, what: str) -> None:  # noqa: ANN001
+        end = time.monotonic() + timeout_s
+        while not pred():
+            if time.monotonic() > end:
+                raise SystemExit(f"bench_foxglove: {what} within {timeout_s:.0f} s (logs in {self.workdir})")
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def _start(self, name: str, args: list[str], env: dict[str, str] | None = None, **kw) -> subprocess.Popen:  # noqa: ANN003
+        log = (self.workdir / f"{name}.log").open("a")
+        return start(args, env=env or self.env, stdout=kw.pop("stdout", log), stderr=log, stdin=subprocess.DEVNULL,
+                     **kw)
+
+    def start_loop(self) -> None:
+        ref = self.workdir / "reference.yaml"
+        ref.write_text("/**/reference:\n  ros__parameters:\n    node:\n      horizon_cycles: 250\n")
+        self.loop["plant"] = self._start("plant", ["ros2", "run", "jlo_sim", "plant"])
+        self.loop["controller"] = self._start("ctrl", ["ros2", "run", "jlo_controller", "pd_star",
+                                                       f"--with-reference={ref}"])
+        self.spin_until(lambda: len(self.cycles) >= 2 and self.cycles[-1][1] > self.cycles[0][1], 300,
+                        "no running loop (the plant's diagnostics)")
+
+    def window(self, watchers: dict[str, subprocess.Popen]) -> dict:
+        """Measure the loop for ``--window-s``: rate, CPU and runs per cycle of each process."""
+        who = {**self.loop, **watchers}
+        s0 = {k: sched(p.pid) for k, p in who.items()}
+        t0, load0, diag0 = time.monotonic(), load(), dict(self.bridge_diag)
+        self.spin(self.args.window_s)
+        t1 = time.monotonic()
+        s1 = {k: sched(p.pid) for k, p in who.items()}
+        self.spin(1.1)  # the diagnostics that closes the window (and the bridge's counters)
+        inside = [(t, c) for t, c in self.cycles if t0 <= t <= t1 + 1.1]
+        if len(inside) < 2:
+            raise SystemExit("bench_foxglove: fewer than 2 plant diagnostics in a window: make --window-s longer")
+        rate = (inside[-1][1] - inside[0][1]) / (inside[-1][0] - inside[0][0])
+        cpu = {k: (s1[k][0] - s0[k][0]) / (t1 - t0) for k in who}
+        runs = {k: (s1[k][1] - s0[k][1]) / (t1 - t0) for k in who}
+        diag1 = dict(self.bridge_diag)
+        counters = {k: int(diag1.get(k, 0)) - int(diag0.get(k, 0))
+                    for k in ("received", "forwarded", "dropped_send_queue") if k in diag1}
+        return {"rate": rate, "cpu": cpu, "runs": runs, "load": load0, "load_end": load(), "seconds": t1 - t0,
+                "bridge": counters}
+
+    def start_watcher(self, w: Watcher) -> tuple[dict[str, subprocess.Popen], Lines | None]:
+        a = self.args
+        env = dict(self.env)
+        if w.transport:
+            env["FASTDDS_BUILTIN_TRANSPORTS"] = w.transport
+        if w.kind == "hog":  # busy `cores` of every 10 ms, at the bridge's niceness
+            nice = a.nice if w.nice is None else w.nice
+            busy, idle = w.cores * 0.01, (1 - w.cores) * 0.01
+            policy = "os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))" if w.idle else f"os.nice({nice})"
+            code = (f"import os, time\n{policy}\nwhile True:\n    t = time.perf_counter()\n"
+                    f"    while time.perf_counter() - t < {busy}: pass\n    time.sleep({idle})")
+            proc = self._start("hog", [sys.executable, "-c", code])
+            self.spin(a.settle_s)
+            return {"hog": proc}, None
+        if w.kind == "reader":
+            cmd = [sys.executable, str(REPO / "bench" / "dds_reader.py"), *PER_CYCLE]
+            cmd += ["--reliable"] * w.reliable + ["--no-take"] * w.notake + ["--depth", str(w.depth or 100)]
+            proc = self._start("reader", cmd, env, stdout=subprocess.PIPE, text=True)
+            Lines(proc).get("ready", self.spin, 120)
+            if w.idle:
+                sched_idle(proc.pid)
+            self.spin(a.settle_s)
+            return {"reader": proc}, None
+        nice = a.nice if w.nice is None else w.nice
+        params = [f"port:={a.port}", "use_sim_time:=true", f"nice:={nice}", *w.params]
+        if w.depth:
+            params.append(f"subscription_depth:={w.depth}")
+        self.bridge_diag = {}
+        bridge = self._start("bridge", ["ros2", "run", "jlo_msgs_py", "foxglove_bridge", "--ros-args",
+                                        *[x for p in params for x in ("-p", p)]], env)
+        self.spin_until(lambda: bool(self.bridge_diag), 120, "no diagnostics from the bridge")
+        if w.idle:
+            sched_idle(bridge.pid)
+        if w.kind == "bridge-idle":
+            self.spin(a.settle_s)
+            return {"bridge": bridge}, None
+        plan = {"steps": [{"op": "channels", "topics": PER_CYCLE}]
+                + [{"op": "subscribe", "topic": t} for t in PER_CYCLE]
+                + [{"op": "wait_more", "n": 200, "timeout_s": 120},
+                   {"op": "sleep", "seconds": a.settle_s},
+                   {"op": "count", "seconds": a.window_s}]}
+        client = start(["node", str(CLIENT / "client.mjs"), f"ws://127.0.0.1:{a.port}", json.dumps(plan)],
+                       stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=CLIENT)
+        lines = Lines(client)
+        lines.get("alive", self.spin, 180)
+        self.spin(a.settle_s)
+        return {"bridge": bridge, "client": client}, lines
+
+    def stop_watcher(self, procs: dict[str, subprocess.Popen]) -> None:
+        for p in reversed(list(procs.values())):
             stop(p, timeout=20)
-        if client is not None:
-            stop(client, timeout=5)
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
+        self.spin(self.args.settle_s)
+
+    def close(self) -> None:
+        for p in reversed(list(self.loop.values())):
+            stop(p, timeout=20)
+        self.ex.shutdown()
+        self.node.destroy_node()
+        import rclpy
+
+        rclpy.shutdown(context=self.ctx)
+
+
+def per_cycle(r: dict, what: str, k: str, scale: float) -> float:
+    return r[what].get(k, 0.0) / r["rate"] * scale if r["rate"] > 0 else float("nan")
+
+
+def show(label: str, r: dict, loop_names: list[str]) -> str:
+    s = (f"{label:28s} loop {r['rate']:6.0f} cycles/s  "
+         + "  ".join(f"{k} {per_cycle(r, 'cpu', k, 1e6):4.0f} us {per_cycle(r, 'runs', k, 1):4.1f} runs"
+                     for k in loop_names)
+         + "  /cycle" + f"  load {r['load']}")
+    extra = [k for k in r["cpu"] if k not in loop_names]
+    if extra:
+        s += "  | " + ", ".join(f"{k} {r['cpu'][k]:.2f} cores" for k in extra)
+    return s
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=2, help="pairs of rounds (without, with the bridge)")
-    ap.add_argument("--warmup-s", type=float, default=8.0)
-    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--rounds", type=int, default=6, help="W windows per watcher (each between two A windows)")
+    ap.add_argument("--window-s", type=float, default=6.0, help="length of each measured window [s]")
+    ap.add_argument("--settle-s", type=float, default=2.0,
+                    help="after a watcher started (ready) or stopped (gone), before the next window [s]")
+    ap.add_argument("--warmup-s", type=float, default=5.0, help="the loop runs this long before the first window")
     ap.add_argument("--port", type=int, default=18765)
-    ap.add_argument("--nice", type=int, nargs="+", default=[10],
-                    help="the bridge's nice parameter; several values: one round with the bridge per value")
+    ap.add_argument("--nice", type=int, default=10, help="the bridge's nice parameter")
+    ap.add_argument("--watch", action="append", metavar="WATCHER", help="bridge (default), bridge-idle, reader; "
+                    "modifiers +reliable +depth=N +notake +udp +shm +nice=N +param=name:=value (module docstring)")
+    ap.add_argument("--json", type=Path, help="also write every window's figures here")
     args = ap.parse_args()
-    subprocess.run([str(REPO / "scripts" / "foxglove_client.sh")], check=True)
-    import tempfile
-
+    watchers = [Watcher.parse(s) for s in (args.watch or ["bridge"])]
+    if any(w.kind == "bridge" for w in watchers):
+        subprocess.run([str(REPO / "scripts" / "foxglove_client.sh")], check=True)
+    loop_names = ["plant", "controller"]
     with domain() as dom, tempfile.TemporaryDirectory(prefix="bench_foxglove_") as tmp:
-        print(f"domain {dom}", flush=True)
-        rows = []
-        for i in range(args.rounds):
-            for with_bridge, nice in [(False, 0)] + [(True, n) for n in args.nice]:
-                r = one_round(with_bridge, args.warmup_s, args.seconds, args.port, Path(tmp), nice)
-                rows.append(r)
-                total = sum(r["client_per_s"].values())
-                what = f"bridge (nice {nice}) + client" if with_bridge else "no bridge"
-                print(f"round {i + 1} {what:26s}: "
-                      f"loop {r['rate']:7.0f} cycles/s ({r['rate'] / 1000:.2f}x real time), load {r['load']}"
-                      + (f"; client got {total:.0f} msgs/s ("
-                         + ", ".join(f"{k} {v:.0f}" for k, v in sorted(r['client_per_s'].items())) + "); bridge "
-                         + ", ".join(f"{k} {r['diag'].get(k, '?')}" for k in ("received", "forwarded",
-                                                                                "dropped_send_queue"))
-                         if with_bridge else ""), flush=True)
-                print("    CPU (cores): " + ", ".join(f"{k} {v:.2f}" for k, v in r["cpu"].items())
-                      + f"; loop {(r['cpu']['plant'] + r['cpu']['controller']) / r['rate'] * 1e6:.0f} us/cycle"
-                      + (f"; bridge {r['cpu']['bridge'] / max(1.0, total) * 1e6:.0f} us/msg, client "
-                         f"{r['cpu']['client'] / max(1.0, total) * 1e6:.0f} us/msg" if with_bridge else ""), flush=True)
-        without = sorted(r["rate"] for r in rows if not r["bridge"])
-        med = lambda v: v[len(v) // 2]  # noqa: E731
-        for nice in args.nice:
-            with_ = sorted(r["rate"] for r in rows if r["bridge"] and r["nice"] == nice)
-            print(f"median loop with the bridge (nice {nice}) watched / without: {med(with_):.0f} / {med(without):.0f} "
-                  f"cycles/s = {med(with_) / med(without) * 100:.0f} % (target >= 90 %); load now {_load()}")
+        print(f"domain {dom}; windows of {args.window_s:g} s, {args.rounds} round(s) of "
+              f"{', '.join(w.spec for w in watchers)}; load {load()}", flush=True)
+        bench = Bench(args, Path(tmp))
+        rows: list[tuple[str, dict]] = []
+        try:
+            bench.start_loop()
+            bench.spin(args.warmup_s)
+            rows.append(("without", bench.window({})))
+            print(show("without", rows[-1][1], loop_names), flush=True)
+            for i in range(args.rounds):
+                for w in watchers:
+                    procs, lines = bench.start_watcher(w)
+                    r = bench.window(procs)
+                    if lines is not None:
+                        r["client"] = lines.get("count", bench.spin, 60)
+                    bench.stop_watcher(procs)
+                    rows.append((w.spec, r))
+                    line = show(f"{i + 1}: {w.spec}", r, loop_names)
+                    if "client" in r:
+                        n = sum(r["client"]["messages"].values()) / r["client"]["seconds"]
+                        r["client_per_s"] = n
+                        counters = ", ".join(f"{k} {v}" for k, v in r["bridge"].items())
+                        line += (f"; client {n:.0f} msgs/s; bridge {counters}; "
+                                 f"bridge {r['cpu']['bridge'] / max(n, 1.0) * 1e6:.0f} us/msg")
+                    print(line, flush=True)
+                    rows.append(("without", bench.window({})))
+                    print(show("without", rows[-1][1], loop_names), flush=True)
+        finally:
+            bench.close()
+    print_summary(rows, watchers, loop_names)
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1))
     return 0
+
+
+def print_summary(rows: list[tuple[str, dict]], watchers: list[Watcher], loop_names: list[str]) -> None:
+    without = [r for k, r in rows if k == "without"]
+    print(f"without: loop median {statistics.median(r['rate'] for r in without):.0f} cycles/s, "
+          f"min {min(r['rate'] for r in without):.0f}, max {max(r['rate'] for r in without):.0f} "
+          f"({len(without)} windows); load {min(r['load'] for r in without)}-{max(r['load'] for r in without)}")
+    for w in watchers:
+        ratios, mine = [], []
+        for i, (k, r) in enumerate(rows):
+            if k == w.spec:
+                ratios.append(r["rate"] / ((rows[i - 1][1]["rate"] + rows[i + 1][1]["rate"]) / 2))
+                mine.append(r)
+        cpu = "; ".join(f"{k} {statistics.median(per_cycle(r, 'cpu', k, 1e6) for r in without):.0f} -> "
+                        f"{statistics.median(per_cycle(r, 'cpu', k, 1e6) for r in mine):.0f} us/cycle"
+                        for k in loop_names)
+        print(f"{w.spec}: loop with / without (its neighbours) median {statistics.median(ratios) * 100:.1f} %, "
+              f"min {min(ratios) * 100:.1f} %, max {max(ratios) * 100:.1f} % over {len(ratios)} rounds "
+              f"({', '.join(f'{x * 100:.0f}' for x in ratios)}); {cpu}"
+              + (f"; client median {statistics.median(r['client_per_s'] for r in mine):.0f} msgs/s"
+                 if mine and "client_per_s" in mine[0] else "")
+              + ("; target >= 90 %" if w.kind == "bridge" else ""), flush=True)
 
 
 if __name__ == "__main__":
