@@ -75,10 +75,17 @@ def _reference_discretize(a, b, dt):
 def test_zoh_via_cont2discrete_equals_the_matrix_exponential_bit_for_bit():
     p = PlantParams()
     a, b = plant_mod.state_space(p)  # the plant's motor model, as the kernel data are built
-    ad, bd = plant_mod.discretize(a, b, 1.0 / p.physics_rate_hz)
-    ad0, bd0 = _reference_discretize(a, b, 1.0 / p.physics_rate_hz)
+    dt = 1.0 / p.physics_rate_hz
+    ad, bd = plant_mod.discretize(a, b, dt)
+    ad0, bd0 = _reference_discretize(a, b, dt)
     np.testing.assert_array_equal(ad, ad0)
     np.testing.assert_array_equal(bd, bd0)
+    # and what scipy.signal.cont2discrete's zoh gives (the plant computes the exponential itself,
+    # so that importing it does not import scipy.signal)
+    n = a.shape[0]
+    ad1, bd1, *_ = signal.cont2discrete((a, b.reshape(n, 1), np.zeros((1, n)), np.zeros((1, 1))), dt, method="zoh")
+    np.testing.assert_array_equal(ad, ad1)
+    np.testing.assert_array_equal(bd, bd1[:, 0])
     # the identification's ZOH model of Eq. 3.5 (controllable canonical form)
     num, den = motor.third_order_tf(632.0, 0.53, 2000.0)
     ad, bd, c = motor._zoh_state_space(num, den, 1e-3)

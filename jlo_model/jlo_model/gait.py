@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 from numba import njit
-from scipy.interpolate import CubicSpline
 
 from .errors import GaitProfileError
 
@@ -80,6 +79,9 @@ def close_profile(phase_percent: np.ndarray, angle_rad: np.ndarray) -> GaitProfi
             phase, angle = np.r_[0.0, phase], np.r_[edge, angle]
         if phase[-1] != 1.0:
             phase, angle = np.r_[phase, 1.0], np.r_[angle, edge]
+    # imported here, not with the module: every process imports jlo_model, few close a profile
+    from scipy.interpolate import CubicSpline
+
     drift = angle[-1] - angle[0]
     closed = angle - drift * phase
     spline = CubicSpline(phase, closed, bc_type="periodic")

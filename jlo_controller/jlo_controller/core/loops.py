@@ -17,13 +17,15 @@ from __future__ import annotations
 
 import numpy as np
 from jlo_sim.core.closed_loop import closed_loop_body, heel_strike_body, register_compiled_loops
+from jlo_sim.core.kernel import step_cycle_with
 from numba import njit
 
 from .feedback_linearizing import feedback_linearizing_law, feedback_linearizing_step
 from .ilc_controllers import fl_ilc_law, pd_star_ilc_law
 from .pd_star import pd_star_law, pd_star_step
 
-# The argument lists of closed_loop_body / heel_strike_body without the law (see there).
+# The argument lists of closed_loop_body / heel_strike_body without the law (see there); the heel-strike
+# runners inline the kernel (step_cycle_with): the population's cycles.
 
 
 @njit(cache=True, error_model="numpy")
@@ -38,8 +40,8 @@ def _pd_star_run(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, b
 def _pd_star_heel_strikes(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray,
                           coefs: np.ndarray, cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray, k0: int,
                           period_ns: int, y: np.ndarray, strikes: np.ndarray, count: np.ndarray) -> int:
-    return heel_strike_body(x, p, ad, bd, breaks, coefs, pd_star_step, cparams, cstate, refs, k0, period_ns, y,
-                            strikes, count)
+    return heel_strike_body(x, p, ad, bd, breaks, coefs, pd_star_step, step_cycle_with, cparams, cstate, refs, k0,
+                            period_ns, y, strikes, count)
 
 
 @njit(cache=True, error_model="numpy")
@@ -54,8 +56,8 @@ def _fl_run(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks
 def _fl_heel_strikes(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray,
                      coefs: np.ndarray, cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray, k0: int,
                      period_ns: int, y: np.ndarray, strikes: np.ndarray, count: np.ndarray) -> int:
-    return heel_strike_body(x, p, ad, bd, breaks, coefs, feedback_linearizing_step, cparams, cstate, refs, k0,
-                            period_ns, y, strikes, count)
+    return heel_strike_body(x, p, ad, bd, breaks, coefs, feedback_linearizing_step, step_cycle_with, cparams, cstate,
+                            refs, k0, period_ns, y, strikes, count)
 
 
 @njit(cache=True, error_model="numpy")
@@ -71,8 +73,8 @@ def _pd_star_ilc_run(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarra
 def _pd_star_ilc_heel_strikes(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray,
                               coefs: np.ndarray, cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray, k0: int,
                               period_ns: int, y: np.ndarray, strikes: np.ndarray, count: np.ndarray) -> int:
-    return heel_strike_body(x, p, ad, bd, breaks, coefs, pd_star_ilc_law, cparams, cstate, refs, k0, period_ns, y,
-                            strikes, count)
+    return heel_strike_body(x, p, ad, bd, breaks, coefs, pd_star_ilc_law, step_cycle_with, cparams, cstate, refs, k0,
+                            period_ns, y, strikes, count)
 
 
 @njit(cache=True, error_model="numpy")
@@ -87,8 +89,8 @@ def _fl_ilc_run(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, br
 def _fl_ilc_heel_strikes(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray,
                          coefs: np.ndarray, cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray, k0: int,
                          period_ns: int, y: np.ndarray, strikes: np.ndarray, count: np.ndarray) -> int:
-    return heel_strike_body(x, p, ad, bd, breaks, coefs, fl_ilc_law, cparams, cstate, refs, k0, period_ns, y,
-                            strikes, count)
+    return heel_strike_body(x, p, ad, bd, breaks, coefs, fl_ilc_law, step_cycle_with, cparams, cstate, refs, k0,
+                            period_ns, y, strikes, count)
 
 
 LOOPS = {

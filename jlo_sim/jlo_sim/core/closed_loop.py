@@ -17,8 +17,9 @@ threads over the runs), so a batch run equals N single runs bit for bit; the ope
 once per run and the arrays borrowed without reference counting (``borrow.py``): the same
 arithmetic, bit for bit. The loops that record every cycle call it compiled once
 (``kernel.step_cycle_called``: each per-law loop then compiles in seconds, not ~20 s); the
-heel-strike loops of the population inline it (``kernel.step_cycle_with``), 15-30 % less per
-cycle where 4.5e9 cycles are run.
+registered per-law heel-strike loops of the population inline it (``kernel.step_cycle_with``),
+15-30 % less per cycle where 4.5e9 cycles are run; the heel-strike loop for any other law (compiled
+in every process that runs one) calls it.
 """
 
 from __future__ import annotations
@@ -95,13 +96,16 @@ def closed_loop_body(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarra
 
 @njit(error_model="numpy", inline="always")
 def heel_strike_body(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray,
-                     coefs: np.ndarray, law: Any, cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray,
-                     k0: int, period_ns: int, y: np.ndarray, strikes: np.ndarray, count: np.ndarray) -> int:
+                     coefs: np.ndarray, law: Any, step: Any, cparams: np.ndarray, cstate: np.ndarray,
+                     refs: np.ndarray, k0: int, period_ns: int, y: np.ndarray, strikes: np.ndarray,
+                     count: np.ndarray) -> int:
     """``closed_loop_body`` recording only the heel strikes: ``strikes[0]`` = ``y[Y_HEEL_STRIKE]`` on
     entry, then ``y[Y_HEEL_STRIKE]`` of every cycle whose ``Y_STRIDE`` differs from the previous
     cycle's (what ``entrainment.heel_strikes`` extracts from a full record, without writing two
-    columns per cycle). ``count[0]`` = entries written. Same loop, same kernel calls: the state and
-    outputs are those of ``closed_loop_body`` bit for bit."""
+    columns per cycle). ``count[0]`` = entries written. ``step`` is ``kernel.step_cycle_with``
+    (inlined: ~20 s to compile, the fastest cycles) or ``kernel.step_cycle_called`` (a call:
+    seconds to compile). Same loop, same kernel operations: the state and outputs are those of
+    ``closed_loop_body`` bit for bit."""
     dt = period_ns * 1e-9
     kc = K.kernel_coefficients(p, ad, bd)
     # views without reference counting for the cycles (borrow.py): the arguments outlive the loop
@@ -125,7 +129,7 @@ def heel_strike_body(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarra
         if not math.isfinite(u):
             count[0] = n
             return i
-        K.step_cycle_with(x, u, k, p, kc, breaks, coefs, y)
+        step(x, u, k, p, kc, breaks, coefs, y)
         if y[K.Y_STRIDE] != last:
             last = y[K.Y_STRIDE]
             if n < strikes.shape[0]:
@@ -149,9 +153,10 @@ def _run_one(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, break
 def _run_heel_strikes(x: np.ndarray, p: np.ndarray, ad: np.ndarray, bd: np.ndarray, breaks: np.ndarray,
                       coefs: np.ndarray, law: Any, cparams: np.ndarray, cstate: np.ndarray, refs: np.ndarray,
                       k0: int, period_ns: int, y: np.ndarray, strikes: np.ndarray, count: np.ndarray) -> int:
-    """:func:`heel_strike_body` for any law (compiled once per law and process)."""
-    return heel_strike_body(x, p, ad, bd, breaks, coefs, law, cparams, cstate, refs, k0, period_ns, y, strikes,
-                            count)
+    """:func:`heel_strike_body` for any law (compiled once per law and process, not cacheable: so it
+    calls the kernel, ``kernel.step_cycle_called``, instead of inlining it)."""
+    return heel_strike_body(x, p, ad, bd, breaks, coefs, law, K.step_cycle_called, cparams, cstate, refs, k0,
+                            period_ns, y, strikes, count)
 
 
 # law dispatcher -> (runner, heel-strike runner) without the law argument, cached on disk

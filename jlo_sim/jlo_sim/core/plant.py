@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 from jlo_model.gait import GaitProfile, profile_for
 from jlo_model.params import PlantParams
-from scipy import signal
 
 from . import kernel as K
 from .errors import CommandError
@@ -61,9 +60,10 @@ def state_space(params: PlantParams) -> tuple[np.ndarray, np.ndarray]:
 
 
 def discretize(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretization, scipy.signal.cont2discrete's ``zoh`` (the matrix
-    exponential of [[A, B], [0, 0]] dt; bit for bit a hand-written expm of that matrix, the reference in
-    tests/test_scipy_equivalence.py).
+    """Exact zero-order-hold discretization: the matrix exponential of [[A, B], [0, 0]] dt, what
+    scipy.signal.cont2discrete's ``zoh`` computes, bit for bit (tests/test_scipy_equivalence.py).
+    scipy.linalg's ``expm`` is imported on the first call: importing scipy.signal cost every
+    process that imports the plant (every controller too) about a second of CPU.
 
     Memoised on the exact bytes of (A, B, dt) (a population builds thousands of plants
     with the same motor; the matrix exponential was ~30 % of a plant's construction). Returns
@@ -77,12 +77,16 @@ def discretize(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.
 @functools.lru_cache(maxsize=64)
 def _discretize_cached(a_bytes: bytes, a_shape: tuple[int, ...], b_bytes: bytes, dt: float
                        ) -> tuple[np.ndarray, np.ndarray]:
+    from scipy.linalg import expm
+
     a = np.frombuffer(a_bytes, dtype=np.float64).reshape(a_shape)
     b = np.frombuffer(b_bytes, dtype=np.float64)
     n = a.shape[0]
-    ad, bd, _c, _d, _dt = signal.cont2discrete((a, b.reshape(n, 1), np.zeros((1, n)), np.zeros((1, 1))), dt,
-                                               method="zoh")
-    return np.ascontiguousarray(ad), np.ascontiguousarray(bd[:, 0])
+    m = np.zeros((n + 1, n + 1))
+    m[:n, :n] = a
+    m[:n, n] = b
+    e = expm(dt * m)
+    return np.ascontiguousarray(e[:n, :n]), np.ascontiguousarray(e[:n, n])
 
 
 @dataclass(frozen=True)
