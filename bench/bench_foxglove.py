@@ -35,6 +35,11 @@ watcher's own Fast DDS transport, ``FASTDDS_BUILTIN_TRANSPORTS``), ``nice=N`` (b
 ``idle`` (the watcher's threads in the idle scheduling class, SCHED_IDLE, instead of a
 niceness), ``param=name:=value`` (bridge: any of its parameters), ``cores=X`` (hog).
 
+``--sched`` also traces the scheduler (perf, as root; :mod:`sched_waits`) and prints per window
+whom the loop's threads waited behind after they woke, per cycle: the watcher's threads, the
+loop's own, other processes, or nobody (the wake-up's own latency). That share of the watcher
+holds on a loaded machine too, where the rates scatter with the other jobs.
+
 The machine may be shared: compare the numbers of one run with each other, not with another run's.
 """
 
@@ -53,6 +58,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import sched_waits
 from children import domain, start, stop
 
 REPO = Path(__file__).resolve().parents[1]
@@ -244,6 +250,11 @@ class Bench:
     def window(self, watchers: dict[str, subprocess.Popen]) -> dict:
         """Measure the loop for ``--window-s``: rate, CPU and runs per cycle of each process."""
         who = {**self.loop, **watchers}
+        tracer = None
+        if self.args.sched:
+            groups = {k: sched_waits.threads(_tree(p.pid)) for k, p in who.items()}
+            data = self.workdir / "sched.data"
+            tracer = sched_waits.record(data, self.args.window_s)
         s0 = {k: sched(p.pid) for k, p in who.items()}
         t0, load0, diag0 = time.monotonic(), load(), dict(self.bridge_diag)
         self.spin(self.args.window_s)
@@ -259,8 +270,15 @@ class Bench:
         diag1 = dict(self.bridge_diag)
         counters = {k: int(diag1.get(k, 0)) - int(diag0.get(k, 0))
                     for k in ("received", "forwarded", "dropped_send_queue") if k in diag1}
-        return {"rate": rate, "cpu": cpu, "runs": runs, "load": load0, "load_end": load(), "seconds": t1 - t0,
-                "bridge": counters}
+        r = {"rate": rate, "cpu": cpu, "runs": runs, "load": load0, "load_end": load(), "seconds": t1 - t0,
+             "bridge": counters}
+        if tracer is not None:
+            tracer.wait()
+            loop_threads = groups["plant"] | groups["controller"]
+            waits = sched_waits.charge(data, loop_threads, {("loop" if k in self.loop else k): v
+                                                            for k, v in groups.items()})
+            r["waits"] = {g: w / (rate * (t1 - t0)) * 1e6 for g, (w, _n) in waits.items()}  # us per cycle
+        return r
 
     def start_watcher(self, w: Watcher) -> tuple[dict[str, subprocess.Popen], Lines | None]:
         a = self.args
@@ -340,6 +358,13 @@ def show(label: str, r: dict, loop_names: list[str]) -> str:
     return s
 
 
+def show_waits(r: dict) -> str:
+    if "waits" not in r:
+        return ""
+    return "\n    the loop's threads waited, per cycle, behind: " + ", ".join(
+        f"{g} {us:.0f} us" for g, us in sorted(r["waits"].items(), key=lambda x: -x[1]))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=6, help="W windows per watcher (each between two A windows)")
@@ -352,6 +377,9 @@ def main() -> int:
     ap.add_argument("--watch", action="append", metavar="WATCHER", help="bridge (default), bridge-idle, reader; "
                     "modifiers +reliable +depth=N +notake +udp +shm +nice=N +param=name:=value (module docstring)")
     ap.add_argument("--json", type=Path, help="also write every window's figures here")
+    ap.add_argument("--sched", action="store_true",
+                    help="trace the scheduler (perf, root) and print whom the loop's threads waited behind after "
+                         "each wake-up, per cycle: the watcher, the loop's own threads, other processes, none (idle)")
     args = ap.parse_args()
     watchers = [Watcher.parse(s) for s in (args.watch or ["bridge"])]
     if any(w.kind == "bridge" for w in watchers):
@@ -366,7 +394,7 @@ def main() -> int:
             bench.start_loop()
             bench.spin(args.warmup_s)
             rows.append(("without", bench.window({})))
-            print(show("without", rows[-1][1], loop_names), flush=True)
+            print(show("without", rows[-1][1], loop_names) + show_waits(rows[-1][1]), flush=True)
             for i in range(args.rounds):
                 for w in watchers:
                     procs, lines = bench.start_watcher(w)
@@ -382,9 +410,9 @@ def main() -> int:
                         counters = ", ".join(f"{k} {v}" for k, v in r["bridge"].items())
                         line += (f"; client {n:.0f} msgs/s; bridge {counters}; "
                                  f"bridge {r['cpu']['bridge'] / max(n, 1.0) * 1e6:.0f} us/msg")
-                    print(line, flush=True)
+                    print(line + show_waits(r), flush=True)
                     rows.append(("without", bench.window({})))
-                    print(show("without", rows[-1][1], loop_names), flush=True)
+                    print(show("without", rows[-1][1], loop_names) + show_waits(rows[-1][1]), flush=True)
         finally:
             bench.close()
     print_summary(rows, watchers, loop_names)
@@ -407,6 +435,9 @@ def print_summary(rows: list[tuple[str, dict]], watchers: list[Watcher], loop_na
         cpu = "; ".join(f"{k} {statistics.median(per_cycle(r, 'cpu', k, 1e6) for r in without):.0f} -> "
                         f"{statistics.median(per_cycle(r, 'cpu', k, 1e6) for r in mine):.0f} us/cycle"
                         for k in loop_names)
+        if mine and "waits" in mine[0]:
+            behind = [sum(v for g, v in r["waits"].items() if g not in ("loop", "other", "idle")) for r in mine]
+            cpu += f"; the loop waited behind it median {statistics.median(behind):.0f} us/cycle"
         print(f"{w.spec}: loop with / without (its neighbours) median {statistics.median(ratios) * 100:.1f} %, "
               f"min {min(ratios) * 100:.1f} %, max {max(ratios) * 100:.1f} % over {len(ratios)} rounds "
               f"({', '.join(f'{x * 100:.0f}' for x in ratios)}); {cpu}"

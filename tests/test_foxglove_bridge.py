@@ -41,6 +41,17 @@ def run_client(script: Path, port: int, plan: dict[str, Any], timeout_s: float =
             for i, e in enumerate(events)] or [{"event": "none", "returncode": res.returncode, "stderr": res.stderr}]
 
 
+def until(predicate: Any, what: str, timeout_s: float = 60.0) -> None:
+    """Wait (a background thread spins the nodes) until ``predicate()`` holds; fail after ``timeout_s``."""
+    import threading
+    import time
+
+    end, tick = time.monotonic() + timeout_s, threading.Event()
+    while not predicate():
+        assert time.monotonic() < end, f"{what}: not within {timeout_s} s"
+        tick.wait(0.01)
+
+
 def one(events: list[dict[str, Any]], kind: str, **match: Any) -> dict[str, Any]:
     found = [e for e in events if e["event"] == kind and all(e.get(k) == v for k, v in match.items())]
     assert len(found) == 1, (kind, match, events[-3:])
@@ -127,6 +138,8 @@ def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_contex
             {"op": "channels", "topics": contract},
             {"op": "subscribe", "topic": "/jlo/state", "keep": N_CYCLES},
             {"op": "messages", "topic": "/jlo/state"},
+            {"op": "subscribe", "topic": "/clock", "keep": N_CYCLES},
+            {"op": "messages", "topic": "/clock"},
             {"op": "call", "service": "/jlo/drive/reset_fault"},
             {"op": "subscribe_unknown", "channel_id": 987654},
             {"op": "call_raw", "service": "/jlo/drive/enable", "payload_hex": "0001"},
@@ -142,6 +155,10 @@ def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_contex
         with BackgroundSpin(ros_context, *nodes):
             events = run_client(node_client, bridge.port, {"steps": steps})
             old_name = run_client(node_client, bridge.port, {"subprotocols": ["foxglove.websocket.v1"]})
+            # the client gone, /clock's channel unsubscribed: the bridge still takes /clock for its time
+            until(lambda: bridge.stats().subscribed == [], "the bridge unsubscribes")
+            left_at = bridge.get_clock().now().nanoseconds
+            until(lambda: bridge.get_clock().now().nanoseconds > left_at + 10_000_000, "the bridge's sim time goes on")
         assert events[-1]["event"] == "done", events[-4:]
         info = one(events, "serverInfo")
         assert {"services", "parameters", "connectionGraph", "time"} <= set(info["capabilities"])
@@ -172,6 +189,11 @@ def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_contex
             assert m["name"] == list(ros.name)
             assert [m["position"], m["velocity"], m["effort"]] == [list(ros.position), list(ros.velocity),
                                                                    list(ros.effort)]
+        # /clock (served from the subscription the bridge keeps for its sim time): consecutive cycles
+        clocks = [int(m["clock"]["sec"]) * 1_000_000_000 + int(m["clock"]["nanosec"])
+                  for m in one(events, "messages", topic="/clock")["messages"]]
+        assert len(clocks) == N_CYCLES and sorted(set(clocks)) == list(
+            range(clocks[0], clocks[0] + len(set(clocks)) * 1_000_000, 1_000_000)), clocks
         # services: a real call, then bad requests get an error and everything keeps running
         assert one(events, "serviceCallResponse", service="/jlo/drive/reset_fault")["response"]["success"] is True
         status = [e for e in events if e["event"] == "status"]
@@ -216,6 +238,50 @@ def test_bad_parameter_and_port_in_use_are_one_line_and_exit_2() -> None:
                              env=ros_env(), capture_output=True, text=True, timeout=60, cwd=REPO)
     assert res.returncode == 2 and f"cannot serve on 127.0.0.1:{port}" in res.stderr, res.stderr
     assert res.stderr.strip().count("\n") == 0, res.stderr
+
+
+def test_every_thread_goes_to_the_idle_class_and_a_session_of_its_own_gets_the_niceness() -> None:
+    """The executable's priority (main.lower_priority) reaches the threads that exist (DDS's, the
+    server's, the pump and the sender) and the ones they start later; its autogroup (the kernel's
+    group of its session) gets the niceness only when no other process of the session works."""
+    code = """
+import os, subprocess, sys, threading
+from jlo_msgs_py.foxglove.main import lower_priority
+other = subprocess.Popen(["sleep", "60"]) if sys.argv[1] == "shared" else None
+ready, go, started, done = threading.Event(), threading.Event(), threading.Event(), threading.Event()
+late = []
+def worker():
+    ready.set()
+    go.wait()
+    t = threading.Thread(target=lambda: (late.append(threading.get_native_id()), started.set(), done.wait()))
+    t.start()
+    done.wait()
+    t.join()
+w = threading.Thread(target=worker)
+w.start()
+ready.wait()
+before = os.getpriority(os.PRIO_PROCESS, 0)
+lower_priority(3, True)
+go.set()
+started.wait()
+tids = [int(t) for t in os.listdir("/proc/self/task")]
+print(sorted({os.sched_getscheduler(t) for t in tids}), os.getpriority(os.PRIO_PROCESS, late[0]) - before,
+      os.sched_getscheduler(late[0]) == os.SCHED_IDLE, late[0] in tids and len(tids) >= 3,
+      open("/proc/self/autogroup").read().split()[-1])
+done.set()
+w.join()
+if other:
+    other.kill()
+    other.wait()
+"""
+    import os
+    import sys
+
+    for session, group_nice in (("own", "3"), ("shared", "0")):
+        res = subprocess.run([sys.executable, "-c", code, session], capture_output=True, text=True, timeout=60,
+                             env=ros_env(), start_new_session=True)
+        assert res.returncode == 0, res.stderr
+        assert res.stdout.split() == [f"[{os.SCHED_IDLE}]", "3", "True", "True", group_nice], (session, res.stdout)
 
 
 # ---- the checked-in layout -------------------------------------------------------------------------

@@ -25,7 +25,8 @@
 * **Log time**: the time the message arrived. Wall time: DDS's reception time stamp. With
   ``use_sim_time``: the last /clock that arrived before the message. The pump takes /clock itself
   (every period, watched or not) and sets the node's ROS clock from it, in place of rclpy's own
-  /clock subscription (one executor callback per cycle).
+  /clock subscription (one executor callback per cycle); a client that watches /clock gets that
+  subscription's messages (no second DDS reader of /clock).
 * **Counters** (``stats()``, and 1 Hz on ``diagnostics``): messages taken from ROS, handed to the
   server, dropped from the send queue; clients; subscribed topics.
 
@@ -232,7 +233,7 @@ class FoxgloveBridge(Node):
                 for tc in self.topics.values():
                     tc.subscription = None
                 self._clock_sub = None
-            for h in handles:
+            for h in {id(h): h for h in handles}.values():  # /clock's may serve its channel too
                 h.destroy_when_not_in_use()
         self.destroy_node()
 
@@ -326,6 +327,11 @@ class FoxgloveBridge(Node):
     def _subscribe(self, tc: TopicChannel) -> None:
         if tc.subscription is not None or tc.clients == 0 or self.topics.get(tc.topic) is not tc:
             return
+        if self._clock_sub is not None and tc.topic == "/clock":  # the pump's own /clock serves the channel
+            with self._lock:
+                tc.subscription = self._clock_sub
+            self._pump_wake.set()
+            return
         pubs = self.get_publishers_info_by_topic(tc.topic)
         latched = bool(pubs) and all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
         reliable = latched and all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
@@ -344,7 +350,8 @@ class FoxgloveBridge(Node):
         with self._lock:
             gone = tc.subscription
             tc.subscription = None
-        gone.destroy_when_not_in_use()
+        if gone is not self._clock_sub:
+            gone.destroy_when_not_in_use()
 
     # ---- the data path -----------------------------------------------------------------------
     @staticmethod
@@ -372,25 +379,32 @@ class FoxgloveBridge(Node):
             self._pump_wake.wait(period if watched or self.sim_time else None)
             self._pump_wake.clear()
             with self._lock:
-                watched = [(tc, tc.subscription) for tc in self.topics.values() if tc.subscription is not None]
                 clock_sub = self._clock_sub
+                watched = [(tc, tc.subscription) for tc in self.topics.values()
+                           if tc.subscription is not None and tc.subscription is not clock_sub]
+                clock_tc = next((tc for tc in self.topics.values()
+                                 if clock_sub is not None and tc.subscription is clock_sub), None)
             batch: list[tuple[int, Any, bytes]] = []
             for tc, handle in watched:
                 got: list[tuple[int, bytes]] = []
                 self._take_all(handle, tc.cls, got)
                 tc.received += len(got)
                 batch += [(t, tc.channel, data) for t, data in got]
-            self.received += len(batch)
             if self.sim_time:
                 clocks: list[tuple[int, bytes]] = []
                 if clock_sub is not None:
                     self._take_all(clock_sub, Clock, clocks)
+                if clock_tc is not None:  # a client watches /clock: the same messages, forwarded
+                    clock_tc.received += len(clocks)
+                    batch += [(t, clock_tc.channel, data) for t, data in clocks]
+                self.received += len(batch)
                 before = self._sim_now
                 q.put_many(self._sim_stamped(batch, clocks))
                 if self._sim_now != before:
                     self._ros_clock.set_ros_time_override(Time(nanoseconds=self._sim_now,
                                                                clock_type=ClockType.ROS_TIME))
             else:
+                self.received += len(batch)
                 q.put_many([(ch, data, t) for t, ch, data in batch])
 
     @staticmethod

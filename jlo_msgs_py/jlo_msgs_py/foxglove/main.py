@@ -18,18 +18,60 @@ USAGE = (f"usage: ros2 run jlo_msgs_py {PROG} [--ros-args -p address:=127.0.0.1 
          "  serves the ROS graph of its namespace to Foxglove / Lichtblick over WebSocket (docs/foxglove.md)")
 
 
-def lower_priority(nice: int) -> None:
-    """Raise the niceness of every thread of this process by ``nice`` (DDS's, the server's, the
-    sender's: Linux keeps it per thread, and each inherits it from the thread that started it)."""
+def lower_priority(nice: int, idle: bool) -> None:
+    """Every thread of this process (DDS's, the server's, the pump and the sender; Linux keeps both
+    per thread, and a thread started later inherits them from the thread that starts it) to the
+    idle scheduling class (``idle``) and ``nice`` more niceness; and this process's autogroup to
+    niceness ``nice`` when no other process of its session works (:func:`alone_in_session`).
+
+    Where the kernel groups processes by session (autogroups, the default of desktop Linux:
+    ``/proc/sys/kernel/sched_autogroup_enabled``), the CPU is shared between the groups first:
+    the threads' class and niceness count only inside the bridge's own group, and a bridge started
+    in a terminal of its own competes with the loop's processes (other sessions) as an equal. So
+    its group's niceness is the one that holds it back; inside a shared session (a launch file
+    that starts the stack and the bridge) the threads' class and niceness do: a waking thread of
+    the normal class preempts an idle-class thread at once."""
     import os
 
-    if nice <= 0:
-        return
     for tid in os.listdir("/proc/self/task"):
         try:
-            os.setpriority(os.PRIO_PROCESS, int(tid), min(19, os.getpriority(os.PRIO_PROCESS, int(tid)) + nice))
+            if idle:
+                os.sched_setscheduler(int(tid), os.SCHED_IDLE, os.sched_param(0))
+            if nice > 0:
+                os.setpriority(os.PRIO_PROCESS, int(tid), min(19, os.getpriority(os.PRIO_PROCESS, int(tid)) + nice))
         except OSError:  # a thread that ended meanwhile
             pass
+    if nice > 0 and alone_in_session():
+        try:
+            with open("/proc/self/autogroup", "w") as f:
+                f.write(str(nice))
+        except OSError:  # no autogroups (kernel option), or not permitted: the threads' priority only
+            pass
+
+
+def alone_in_session() -> bool:
+    """True when every other process of this process's session is one of its ancestors (``ros2
+    run``, the shell that started it): its autogroup is then its own, and its niceness slows
+    nothing else."""
+    import os
+
+    ancestors, pid = set(), os.getpid()
+    while pid > 1:
+        ancestors.add(pid)
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                pid = int(f.read().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            break
+    sid = os.getsid(0)
+    for entry in os.listdir("/proc"):
+        if entry.isdigit() and int(entry) not in ancestors:
+            try:
+                if os.getsid(int(entry)) == sid:
+                    return False
+            except OSError:  # gone meanwhile
+                continue
+    return True
 
 
 def _fail(message: str) -> int:
@@ -71,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ParameterError, RuntimeError) as exc:
         rclpy.try_shutdown()
         return _fail(str(exc))
-    lower_priority(node.params.nice)
+    lower_priority(node.params.nice, node.params.sched_idle)
     ex = EventsExecutor()
     ex.add_node(node)
     with termination.hold():

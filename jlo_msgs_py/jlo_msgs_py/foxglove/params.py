@@ -42,9 +42,13 @@ class BridgeParams:
                                      doc="a service call or parameter request the bridge forwards fails after this "
                                          "long without an answer [s]")
     nice: int = param(10, lo=0, hi=19,
-                      doc="niceness the executable gives all its threads (Linux nice; 0 = unchanged): the live "
-                          "view takes the CPU the lock-step loop leaves, so that watching every 1 kHz topic "
-                          "does not slow the loop; what the bridge cannot take in time is dropped and counted")
+                      doc="niceness the executable adds to all its threads, and gives its autogroup when "
+                          "no other process of its session works (Linux nice; 0 = unchanged): the live view "
+                          "takes the CPU the lock-step loop leaves; what it cannot take in time is "
+                          "overwritten in its subscriptions or dropped from its queue and counted")
+    sched_idle: bool = param(True, doc="the executable puts all its threads in Linux's idle scheduling class "
+                                       "(SCHED_IDLE): a thread of its session that wakes (a launch file's "
+                                       "lock-step loop) takes the CPU from them at once")
     include_hidden: bool = param(False, doc="also serve hidden topics and services (a path part starting with '_')")
 
     def __post_init__(self) -> None:
