@@ -20,6 +20,17 @@
    overruns, and the RMSE of tau_s against the reference over the window (the reference is a
    function of the stamp, evaluated here; jlo/state as this process receives it).
 
+   **A row counts only if the drive drove its whole window**: the drive (``jlo/drive/status``,
+   every change, and the drive's values in ``diagnostics`` at the window's start and end) must be
+   enabled from the window's start to its end, with no fault, no quick stop, no disable or new
+   enable, and the PLC no quick stop of its own; else the row is printed INVALID with why (a
+   faulted drive applies 0: its RMSE is the reference's own, not the controller's). The quick
+   stops are counted per row (in the window, and before it since the start). The drive is
+   enabled (the bridge) or enables itself (the sim plant's ``auto_enable``, at the first command)
+   only once the controller has finished its real-time set-up: its "realtime scheduling" line is
+   on /rosout and it commands (it holds the states until its set-up is done,
+   jlo_controller/scheduling.py).
+
 Scheduling, the same in both rows: the plant and the bridge take SCHED_FIFO themselves
 (``node.realtime_priority``, 50); the controller runs under ``chrt -f`` at ``--controller-priority``
 (50; 0 = the normal scheduler), as bench_ros.py's controller does; this process records under the
@@ -116,12 +127,16 @@ def round_trips(port: int, n: int) -> tuple[float, float]:
 
 class Recorder:
     """jlo/state and diagnostics as this process receives them, kept as bytes (decoded after the
-    window: decoding a JointState costs tens of microseconds of this process's time each)."""
+    window: decoding a JointState costs tens of microseconds of this process's time each); every
+    jlo/drive/status (a few: on change), whether a command came, and the controller's "realtime
+    scheduling" line on /rosout."""
 
-    def __init__(self, ctx) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
+    def __init__(self, ctx, controller: str) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
         from jlo_device.qos import qos_profile
+        from rcl_interfaces.msg import Log
         from rclpy.node import Node
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
         from std_srvs.srv import SetBool
 
@@ -130,11 +145,33 @@ class Recorder:
         self.node = Node("bench_ads", context=ctx)
         self.states: list[bytes] = []
         self.diag_raw: list[bytes] = []
+        self.drive_status: list[tuple[int, str, str]] = []  # (the device's cycle, state, message)
+        self.commands = 0
+        self.controller_setup = ""  # the controller's realtime scheduling line, once logged
         self.last_stamp_ns = -1
+        self._controller = controller
         q = qos_profile(topics.CYCLE_QOS)
         self.node.create_subscription(JointState, topics.STATE, self._on_state, q, raw=True)
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diag_raw.append, q, raw=True)
+        self.node.create_subscription(DiagnosticStatus, topics.DRIVE_STATUS, self._on_drive,
+                                      qos_profile(topics.spec(topics.DRIVE_STATUS).qos))
+        self.node.create_subscription(JointState, topics.COMMAND, self._on_command,
+                                      qos_profile(topics.spec(topics.COMMAND).qos), raw=True)
+        rosout = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.node.create_subscription(Log, "/rosout", self._on_log, rosout)
         self.enable = self.node.create_client(SetBool, topics.SRV_DRIVE_ENABLE)
+
+    def _on_drive(self, st) -> None:
+        values = {kv.key: kv.value for kv in st.values}
+        self.drive_status.append((int(values.get("cycle", -1)), values.get("state", ""), st.message))
+
+    def _on_command(self, _raw: bytes) -> None:
+        self.commands += 1
+
+    def _on_log(self, log) -> None:
+        if log.name == self._controller and "realtime scheduling" in log.msg:
+            self.controller_setup = log.msg
 
     def _on_state(self, raw: bytes) -> None:
         self.states.append(raw)
@@ -156,6 +193,18 @@ class Recorder:
             for st in deserialize_message(raw, DiagnosticArray).status:
                 if not st.name.endswith("/drive"):
                     out.append({kv.key: kv.value for kv in st.values})
+        return out
+
+    def drive_diagnostics(self, start: int = 0) -> list[dict[str, str]]:
+        """The drive's status values (``<device>/drive``) of each diagnostics message from ``start`` on."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.serialization import deserialize_message
+
+        out = []
+        for raw in self.diag_raw[start:]:
+            for st in deserialize_message(raw, DiagnosticArray).status:
+                if st.name.endswith("/drive"):
+                    out.append({kv.key: kv.value for kv in st.values} | {"message": st.message})
         return out
 
     def tau_s(self) -> dict[int, float]:
@@ -194,7 +243,7 @@ def loop(kind: str, controller: str, seconds: float, tmp: Path, opts: argparse.N
     procs: list[subprocess.Popen] = []
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx)
-    rec = Recorder(ctx)
+    rec = Recorder(ctx, controller)
     ex = EventsExecutor(context=ctx)
     ex.add_node(rec.node)
     tag = f"{kind}_{controller}"
@@ -212,25 +261,35 @@ def loop(kind: str, controller: str, seconds: float, tmp: Path, opts: argparse.N
                                 "-p", f"gait.phase_offset:={phase_offset!r}"], tmp / f"plant_{tag}.log"))
         procs.append(start([*chrt(opts.controller_priority), "ros2", "run", "jlo_controller", controller,
                             "--with-reference"], tmp / f"{tag}.log"))
-        if not spin_until(ex, lambda: rec.cycle > 0 and rec.enable.service_is_ready(), 300.0):
+        # The controller's real-time set-up is over once it has logged it and commands (it holds
+        # the states until then: jlo_controller/scheduling.py); only then is the drive enabled
+        # (the bridge) or enables itself (the simulated plant's auto_enable, at the first command).
+        if not spin_until(ex, lambda: rec.cycle > 0 and rec.enable.service_is_ready() and rec.commands > 0
+                          and rec.controller_setup, 300.0):
             logs = "".join(f"--- {f.name}\n{f.read_text()}" for f in sorted(tmp.glob("*.log")))
-            raise RuntimeError(f"{tag}: no loop (states {len(rec.states)})\n{logs}")
+            raise RuntimeError(f"{tag}: no loop (states {len(rec.states)}, commands {rec.commands}, controller "
+                               f"set-up {rec.controller_setup or 'not logged'})\n{logs}")
         if kind == "ads":
-            # Enabled once the controller commands (the drive would quick-stop without commands).
             fut = rec.enable.call_async(SetBool.Request(data=True))
             if not spin_until(ex, fut.done, 60.0) or not fut.result().success:
                 raise RuntimeError(f"{tag}: enabling the drive failed: {fut.result() if fut.done() else 'no answer'}")
+        enabled_at = rec.cycle
         k_start = rec.cycle + int(WARMUP_S * 1000)
         spin_until(ex, lambda: rec.cycle >= k_start, 120.0)
         d0 = len(rec.diag_raw)
         spin_until(ex, lambda: len(rec.diag_raw) > d0, 10.0)
         first = rec.diagnostics(d0)[-1]
+        drive_first = rec.drive_diagnostics(d0)[-1]
+        s0 = len(rec.drive_status)
         rec.states.clear()
         k_end = k_start + int(seconds * 1000)
         spin_until(ex, lambda: rec.cycle >= k_end, seconds * 20 + 60)
         d1 = len(rec.diag_raw)
         spin_until(ex, lambda: len(rec.diag_raw) > d1, 10.0)
         last = rec.diagnostics(d1)[-1]
+        drive_last = rec.drive_diagnostics(d1)[-1]
+        window_status = rec.drive_status[s0:]
+        plc_quick_stop = any(d.get("plc_quick_stop") == "True" for d in rec.diagnostics(d0))
     finally:
         for p in reversed(procs):
             stop(p)
@@ -247,7 +306,28 @@ def loop(kind: str, controller: str, seconds: float, tmp: Path, opts: argparse.N
     ks = [k for k in range(k_start, k_end) if k in tau]
     want = make_reference("trapezoid_pulses").sample_times(np.array(ks, dtype=float) * 1e-3)[:, 0]
     err = np.array([tau[k] for k in ks]) - want
-    out = {"cycles": cycles, "missed_per_10k": 1e4 * missed / max(cycles, 1),
+    # The row is valid only if the drive drove the whole window: enabled at its start and end,
+    # no fault, no quick stop, no disable or new enable in between.
+    def delta(key: str) -> int:
+        return int(last[key]) - int(first[key])
+
+    why = []
+    if first["drive_state"] != "enabled" or last["drive_state"] != "enabled":
+        why.append(f"drive {first['drive_state']} at the window's start, {last['drive_state']} at its end "
+                   f"({drive_last['message']})")
+    for key, what in (("commands.faults", "fault(s)"), ("commands.quick_stops", "quick stop(s)"),
+                      ("commands.enables", "new enable(s)")):
+        if delta(key):
+            why.append(f"{delta(key)} {what}")
+    left = [f"cycle {c}: {st} ({msg})" for c, st, msg in window_status if st != "enabled"]
+    if left:
+        why.append("drive status left enabled: " + "; ".join(left[:3]))
+    if plc_quick_stop:
+        why.append("the PLC reported a quick stop")
+    out = {"valid": not why, "why": "; ".join(why), "quick_stops": delta("commands.quick_stops"),
+           "quick_stops_warmup": int(first["commands.quick_stops"]), "enabled_at": enabled_at,
+           "setup": rec.controller_setup, "drive_start": drive_first["message"],
+           "cycles": cycles, "missed_per_10k": 1e4 * missed / max(cycles, 1),
            "jitter_p99_us": float(last.get("jitter_p99_us", "nan")),
            "rmse_nm": float(np.sqrt(np.mean(err ** 2))) if len(err) else float("nan"), "samples": len(ks),
            "overruns": int(last.get("overruns", 0)) - int(first.get("overruns", 0))}
@@ -333,6 +413,9 @@ def _find(doc, name: str) -> dict:
 
 
 def print_row(ctrl: str, kind: str, r: dict) -> None:
+    print(f"{ctrl:22s} {kind:4s} {'valid' if r['valid'] else 'INVALID (' + r['why'] + ')'}; quick stops in the "
+          f"window {r['quick_stops']}, before it (since start) {r['quick_stops_warmup']}; drive enabled at cycle "
+          f"{r['enabled_at']}, after the controller's {r['setup'][:90]!r}", flush=True)
     print(f"{ctrl:22s} {kind:4s} cycles {r['cycles']:6d}  missed/10k {r['missed_per_10k']:7.1f}  "
           f"overruns {r['overruns']:5d}  jitter p99 {r['jitter_p99_us']:8.1f} us  RMSE "
           f"{r['rmse_nm']:.4f} Nm ({r['samples']} samples); state published - deadline p50/p99 "
@@ -414,8 +497,11 @@ def main() -> int:
                 rows.append((ctrl, ads, sim))
         print(f"load after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
         for ctrl, ads, sim in rows:
+            invalid = [f"{k} row: {r['why']}" for k, r in (("ads", ads), ("sim", sim)) if not r["valid"]]
             print(f"{ctrl}: RMSE ads/sim = {ads['rmse_nm'] / sim['rmse_nm']:.3f} (target within 5 %: 0.95-1.05); "
-                  f"missed/10k ads {ads['missed_per_10k']:.1f} vs sim {sim['missed_per_10k']:.1f} (target: no worse)")
+                  f"missed/10k ads {ads['missed_per_10k']:.1f} vs sim {sim['missed_per_10k']:.1f} (target: no worse); "
+                  f"quick stops ads {ads['quick_stops']} vs sim {sim['quick_stops']}"
+                  + (f"; INVALID: {'; '.join(invalid)}" if invalid else "; both rows valid"))
     return 0
 
 

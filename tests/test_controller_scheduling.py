@@ -84,3 +84,32 @@ def test_the_phase_estimator_has_the_controllers_realtime_option(ros_context):
     default.destroy_node()
     with pytest.raises(ParameterError, match="realtime_priority"):
         PhaseEstimatorNode(context=ros_context, parameter_overrides=[Parameter("node.realtime_priority", value=100)])
+
+
+def test_a_following_controller_holds_its_states_until_its_scheduling_is_decided(ros_context):
+    # The real-time set-up (a realtime plant's: seconds of memory locking at load) is over before
+    # the node answers: until the scheduling is decided, a state is held, not answered; then the
+    # newest held state is answered as any state (a lock-step plant waits for that answer).
+    from jlo_controller.controller_node import ControllerNode
+    from jlo_controller.reference_node import ReferenceNode
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    ctrl = ControllerNode("pd_star", context=ros_context)
+    ref = ReferenceNode(context=ros_context)
+    assert ctrl.autostart()
+    sched = follow_plant(ctrl, AS_PLANT)
+    follow_plant(ref, AS_PLANT)
+    state0 = JointState(name=["motor", "ankle"], position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
+    ctrl._on_state(serialize_message(state0))  # before any plant: nothing decided, the state is held
+    assert sched.held_states == 1 and ctrl.states_received == 0 and not sched.decided
+    plant = PlantNode(context=ros_context, parameter_overrides=[Parameter("node.max_cycles", value=50)])
+    ex = make_executor(ros_context, plant, ref, ctrl, events=True)
+    try:
+        assert spin_until(ex, lambda: plant.finished, 60.0)
+        assert sched.decided and sched.applied == 0  # lock-step: no real-time set-up
+        assert ctrl.states_received >= 50 and ctrl.commands_sent >= 50
+    finally:
+        ex.shutdown()
+        for n in (ctrl, ref, plant):
+            n.destroy_node()

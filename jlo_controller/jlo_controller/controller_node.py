@@ -61,6 +61,10 @@ class ControllerNode(ControllerParameters, LifecycleNode):
     :class:`ParameterError` naming the parameter when an override is invalid.
     """
 
+    #: set by :func:`jlo_controller.scheduling.follow_plant` in an executable: states are held
+    #: until the process's real-time set-up is done
+    scheduling: Any = None
+
     def __init__(self, controller: str | type[Controller], *, node_name: str | None = None, context: Any = None,
                  cli_args: list[str] | None = None, parameter_overrides: list[Any] | None = None,
                  namespace: str | None = None, use_global_arguments: bool = True) -> None:
@@ -249,6 +253,8 @@ class ControllerNode(ControllerParameters, LifecycleNode):
         return self._last_commanded
 
     def _on_state(self, raw: bytes) -> None:
+        if self.scheduling is not None and self.scheduling.hold(self._on_state, raw):
+            return  # the process's real-time set-up is not done (jlo_controller/scheduling.py)
         self.states_received += 1
         try:
             stamp, p, v, e = decode_joint_state(raw)

@@ -52,6 +52,8 @@ class ShellParams:
 class PhaseEstimatorNode(Node):
     """See the module docstring. Raises ParameterError on bad parameters."""
 
+    scheduling: Any = None  # set by follow_plant in the executable (jlo_controller/scheduling.py)
+
     def __init__(self, *, node_name: str = NODE_NAME, context: Any = None, cli_args: list[str] | None = None,
                  parameter_overrides: list[Any] | None = None, namespace: str | None = None,
                  use_global_arguments: bool = True) -> None:
@@ -83,6 +85,8 @@ class PhaseEstimatorNode(Node):
                                f"phase {self.params.event_phase:g})")
 
     def _on_state(self, raw: bytes) -> None:
+        if self.scheduling is not None and self.scheduling.hold(self._on_state, raw):
+            return  # the process's real-time set-up is not done (jlo_controller/scheduling.py)
         stamp, position, velocity, _ = decode_joint_state(raw)
         if stamp == self._last_stamp and self._last is not None:
             self._pub.publish(self._last)  # a re-sent state: the same answer

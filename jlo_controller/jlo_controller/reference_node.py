@@ -71,6 +71,8 @@ class ShellParams:
 class ReferenceNode(Node):
     """See the module docstring. Raises ParameterError / TorqueReferenceError on bad parameters."""
 
+    scheduling: Any = None  # set by follow_plant in the executable (jlo_controller/scheduling.py)
+
     def __init__(self, *, node_name: str = NODE_NAME, context: Any = None, cli_args: list[str] | None = None,
                  parameter_overrides: list[Any] | None = None, namespace: str | None = None,
                  use_global_arguments: bool = True) -> None:
@@ -138,6 +140,8 @@ class ReferenceNode(Node):
         self.published += 1
 
     def _on_state(self, raw: bytes) -> None:
+        if self.scheduling is not None and self.scheduling.hold(self._on_state, raw):
+            return  # the process's real-time set-up is not done (jlo_controller/scheduling.py)
         stamp = stamp_ns(raw) if is_plain_cdr_le(raw) else decode_joint_state(raw)[0]
         resent = stamp == self._last_state_stamp
         if stamp < self._last_state_stamp:

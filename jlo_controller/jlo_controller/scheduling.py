@@ -8,30 +8,42 @@ from :func:`jlo_controller.ros_common.spin_events`) and its memory locked
 (:func:`jlo_msgs_py.realtime.make_realtime`), and freezes the objects alive then out of the
 garbage collector (a full collection then has only the objects made since to look at).
 
-The set-up happens while the controller may already be answering the plant's cycles, so nothing
-in it may stall the process: the memory (~700 MB with numba and the middleware) is locked in a
-thread of its own, which took 0.3-1 s in the executor's thread and tripped the drive's 100-cycle
-watchdog; the objects are frozen without a full collection first (0.15 s).
+**The set-up is over before the node answers its first state.** Locking the memory of a process
+with numba and the middleware loaded (~700 MB) faults every page in: 0.3-1 s idle, seconds at
+load, during which the thread that does it answers nothing, and a lock taken in a thread of its
+own while the node already answers stalls the answering thread's page faults and allocations
+(the process's memory-map lock) for as long. Either way a drive already enabled sees no command
+for hundreds of cycles, quick-stops and faults its 100-cycle watchdog
+(``bench/bench_rt_startup.py`` measures it). So a node that follows a plant **holds** the states
+it receives (:meth:`PlantScheduling.hold`: it neither answers nor publishes for them) until
+the scheduling is decided and set up, and only then answers (the newest state it holds, as any
+state). A drive is not enabled before its first command (the simulated plant's ``auto_enable``)
+or before the service call that follows it (the ADS bridge, ``experiment --plant external``), so
+the held cycles cost nothing.
 
 ``node.realtime_priority``:
 
 * ``-1`` (the default): as the plant. Once a node publishes /jlo/state, its parameters
   ``node.mode`` and ``node.realtime_priority`` are asked for (its ``get_parameters`` service,
-  asynchronously, once); a realtime plant (or the ADS bridge, always realtime) with a priority
-  above 0 gives this process the same priority; a lock-step plant leaves it alone (lock-step
-  needs no wall-clock deadline: nothing changes, results bit for bit as without);
-* ``0``: never;
-* ``1``-``99``: that priority, at once.
+  asynchronously, once; at once when the first state arrives, else every ``LOOK_PERIOD_S``); a
+  realtime plant (or the ADS bridge, always realtime) with a priority above 0 gives this process the
+  same priority; a lock-step plant leaves it alone (lock-step needs no wall-clock deadline: nothing
+  changes, results bit for bit as without). A state publisher without that service (``ros2 bag
+  play``, a tool) is taken as "not this stack's plant" after ``UNANSWERED_S`` (one WARN line): the
+  node then answers under the normal scheduler;
+* ``0``: never (nothing held);
+* ``1``-``99``: that priority, at once, before the node spins.
 
 Refused by the OS (no CAP_SYS_NICE, no rtprio limit): one WARN line, and the controller runs on
 under the normal scheduler. Only the executables apply it (:func:`follow_plant`, from the
 controller's main): a node built inside another process (a test) never changes that process's
-scheduling.
+scheduling, and holds nothing.
 """
 
 from __future__ import annotations
 
 import gc
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -41,7 +53,10 @@ from jlo_msgs_py.realtime import make_realtime
 from jlo_msgs_py import topics
 
 AS_PLANT = -1
-LOOK_PERIOD_S = 0.5  # how often the graph is looked at until the plant has answered
+LOOK_PERIOD_S = 0.2  # how often the graph is looked at until the plant has answered
+#: a state publisher that has not answered the parameter request this long after the first held
+#: state is not a plant of this stack (a bag player, a tool): the node answers on the normal scheduler
+UNANSWERED_S = 5.0
 
 
 def priority_param() -> Any:
@@ -61,6 +76,9 @@ class PlantScheduling:
         self.applied = 0
         self.notes: list[str] = []  # what the set-up did (make_realtime's notes)
         self.decided = priority >= 0
+        self.held_states = 0  # states received while holding
+        self._held_since = 0.0  # when the first state was held (monotonic; 0 = none yet)
+        self._held: dict[Callable[[Any], None], Any] = {}  # state callback -> the newest state it held
         self._restore: Callable[[], None] | None = None
         self._timer: Any = None
         self._client: Any = None
@@ -70,8 +88,34 @@ class PlantScheduling:
         elif priority == AS_PLANT:
             self._timer = node.create_timer(LOOK_PERIOD_S, self._look)
 
+    def hold(self, callback: Callable[[Any], None], msg: Any) -> bool:
+        """True if the state ``msg`` must not be answered yet (see the module docstring): a node's
+        state callback starts with ``if self.scheduling is not None and self.scheduling.hold(
+        self._on_state, msg): return``. The newest held state is handed to ``callback`` (in the
+        executor's thread) once the holding ends, so it is answered then (a lock-step plant sends
+        the next only after that answer). The first held state makes the node look at the graph
+        at once."""
+        if self.decided:
+            return False
+        self.held_states += 1
+        self._held[callback] = msg
+        if not self._held_since:
+            self._held_since = time.monotonic()
+            self._look()
+        return True
+
+    def _decide(self) -> None:
+        self.decided = True
+        if self._timer is not None:
+            self._timer.cancel()  # destroyed in restore(), outside the executor's callbacks
+        held, self._held = self._held, {}
+        for callback, msg in held.items():
+            callback(msg)
+
     def apply(self, priority: int, why: str) -> None:
-        notes, self._restore = make_realtime(priority, lock_memory="background")
+        # Synchronously, in the thread that will answer (already SCHED_FIFO when the lock runs):
+        # every page faulted in and locked before the first answer (the module docstring).
+        notes, self._restore = make_realtime(priority, lock_memory=True)
         gc.freeze()
         self.applied = priority
         self.notes = notes
@@ -91,11 +135,17 @@ class PlantScheduling:
     # ---- as the plant -----------------------------------------------------------------------
     def _look(self) -> None:
         """Find the node that publishes /jlo/state and ask it for its mode and priority (once)."""
-        if self._asked:
+        if self._asked or self.decided:
             return
         from rcl_interfaces.srv import GetParameters
 
         node = self.node
+        if self._held_since and time.monotonic() - self._held_since > UNANSWERED_S:
+            node.get_logger().warning(f"the node publishing {topics.STATE} did not say its mode within "
+                                      f"{UNANSWERED_S:g} s (no get_parameters service: not this stack's plant): "
+                                      "answering under the normal scheduler")
+            self._decide()
+            return
         if self._client is None:
             infos = node.get_publishers_info_by_topic(node.resolve_topic_name(topics.STATE))
             if not infos:
@@ -109,15 +159,13 @@ class PlantScheduling:
         future.add_done_callback(self._answered)
 
     def _answered(self, future: Any) -> None:
-        self.decided = True
-        if self._timer is not None:
-            self._timer.cancel()  # destroyed in restore(), outside the executor's callbacks
         try:
             mode, prio = future.result().values
         except Exception:  # noqa: BLE001 - not a plant of this stack (no such parameters): leave it
-            return
-        if mode.string_value == "realtime" and prio.integer_value > 0:
+            mode = prio = None
+        if mode is not None and mode.string_value == "realtime" and prio.integer_value > 0:
             self.apply(int(prio.integer_value), f"as the plant: {mode.string_value}, priority {prio.integer_value}")
+        self._decide()  # after the set-up: the held states are answered from now on
 
     def _stop_looking(self) -> None:
         timer, client, self._timer, self._client = self._timer, self._client, None, None
@@ -131,5 +179,8 @@ class PlantScheduling:
 
 
 def follow_plant(node: Any, priority: int) -> PlantScheduling:
-    """Apply ``node.realtime_priority`` to this process (see the module docstring)."""
-    return PlantScheduling(node, priority)
+    """Apply ``node.realtime_priority`` to this process (see the module docstring); the node's
+    ``scheduling`` attribute is set to it (its state callback then asks :meth:`PlantScheduling.hold`)."""
+    scheduling = PlantScheduling(node, priority)
+    node.scheduling = scheduling
+    return scheduling

@@ -18,9 +18,19 @@ real-time ones (the executor's event queue), so one preempted while it holds the
 them (priority inversion). :func:`adopt_new_threads` gives the policy to the threads started
 since; a real-time loop calls it in its slack.
 
-Locking the memory of a process with numba and the middleware loaded (~700 MB) takes 0.3-1 s:
-``lock_memory="background"`` does it in a thread of its own (the foreign call releases the
-GIL), so a process that is already answering a plant's cycles is not stalled for that long.
+Locking the memory (``mlockall(MCL_CURRENT | MCL_FUTURE)``) faults every page of the process in
+and locks it: with numba and the middleware loaded (~700 MB) 0.15-0.5 s in the calling thread at
+load 8-12, seconds under heavier load, and the thread answers nothing meanwhile. A node that
+answers a real-time cycle therefore does its set-up before it answers its first state
+(jlo_controller/scheduling.py; the device shell before its first cycle): done in a thread of its
+own while the node already answered, the lock held the process's memory-map lock for as long and
+stalled the answering thread's page faults and allocations behind it (74-150 cycles at load 8-12,
+past a drive's quick stop, at times past its 100-cycle watchdog: ``bench/bench_rt_startup.py``).
+``MCL_ONFAULT`` (lock the pages as they are first touched) makes the set-up quick (~40 ms) but
+leaves the first touch of every page to the cycles, which measured no better. The environment
+variable ``JLO_LOCK_MEMORY`` (``current``, the default; ``onfault``; ``future``: only what is
+mapped later; ``off``) overrides how a process that locks its memory does it (for such
+measurements).
 """
 
 from __future__ import annotations
@@ -29,11 +39,13 @@ import ctypes
 import ctypes.util
 import functools
 import os
-import threading
 from collections.abc import Callable
 
 MCL_CURRENT = 1
 MCL_FUTURE = 2
+MCL_ONFAULT = 4
+LOCK_ENV = "JLO_LOCK_MEMORY"
+LOCK_MODES = ("current", "onfault", "future", "off")
 
 _policy: tuple[int, int] | None = None  # (policy, priority) given to this process's threads, if any
 _adopted: set[int] = set()  # the thread ids that have it
@@ -77,9 +89,9 @@ def adopt_new_threads() -> int:
 def make_realtime(priority: int, cpu: int = -1,
                   lock_memory: bool | str = True) -> tuple[list[str], Callable[[], None]]:
     """SCHED_FIFO ``priority`` for every thread of this process (0: leave the scheduler alone),
-    CPU ``cpu`` (-1: no pinning), ``mlockall`` (``lock_memory``: True, False or "background",
-    see the module docstring). Returns (notes for one log line, a function that puts the
-    previous policies, affinity and memory locking back)."""
+    CPU ``cpu`` (-1: no pinning), ``mlockall`` (``lock_memory``: True, False or one of
+    ``LOCK_MODES``, see the module docstring), all before it returns. Returns (notes for one log
+    line, a function that puts the previous policies, affinity and memory locking back)."""
     global _policy, _adopted
     notes: list[str] = []
     undo: list[Callable[[], None]] = []
@@ -123,31 +135,22 @@ def make_realtime(priority: int, cpu: int = -1,
         else:
             notes.append(f"SCHED_FIFO priority {priority} for all {done} threads")
             _policy, _adopted = (policy, priority), set(_threads())
-    if lock_memory == "background":
-        # MCL_FUTURE alone is quick and refused as the whole would be; the pages mapped already
-        # are then faulted in and locked by a thread of its own.
-        libc = _libc()
-        if libc is not None and libc.mlockall(MCL_FUTURE) == 0:
-            lib = libc
-            locker = threading.Thread(target=lib.mlockall, args=(MCL_CURRENT | MCL_FUTURE,), name="jlo-mlockall",
-                                      daemon=True)
-            locker.start()
-
-            def unlock() -> None:
-                locker.join()
-                lib.munlockall()
-
-            undo.append(unlock)
-            notes.append("memory locked (the pages mapped already in the background)")
+    mode = "current" if lock_memory is True else (str(lock_memory) if lock_memory else "off")
+    env_mode = os.environ.get(LOCK_ENV, "")
+    if mode != "off" and env_mode:
+        if env_mode in LOCK_MODES:
+            mode = env_mode
         else:
-            err = ctypes.get_errno() if libc is not None else 0
-            notes.append(f"memory not locked ({os.strerror(err) if err else 'no libc'})")
-    elif lock_memory:
-        libc = _libc()
-        if libc is not None and libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
-            undo.append(lambda: libc.munlockall())
-            notes.append("memory locked")
-        else:
-            err = ctypes.get_errno() if libc is not None else 0
-            notes.append(f"memory not locked ({os.strerror(err) if err else 'no libc'})")
+            notes.append(f"{LOCK_ENV}={env_mode!r} is none of {', '.join(LOCK_MODES)}: ignored")
+    if mode == "off":
+        return notes, restore
+    flags = {"current": MCL_CURRENT | MCL_FUTURE, "onfault": MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT,
+             "future": MCL_FUTURE}[mode]
+    libc = _libc()
+    if libc is not None and libc.mlockall(flags) == 0:
+        undo.append(lambda: libc.munlockall())
+        notes.append("memory locked" + ("" if mode == "current" else f" ({mode})"))
+    else:
+        err = ctypes.get_errno() if libc is not None else 0
+        notes.append(f"memory not locked ({os.strerror(err) if err else 'no libc'})")
     return notes, restore
