@@ -155,8 +155,11 @@ class Recorder:
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diag_raw.append, q, raw=True)
         self.node.create_subscription(DiagnosticStatus, topics.DRIVE_STATUS, self._on_drive,
                                       qos_profile(topics.spec(topics.DRIVE_STATUS).qos))
+        # Best effort: a reliable reader is acknowledged by the controller's keep-all command
+        # writer, which waits for it when its history is full (back-pressure), and this process
+        # runs under the normal scheduler: a stall here would stall the controller.
         self.node.create_subscription(JointState, topics.COMMAND, self._on_command,
-                                      qos_profile(topics.spec(topics.COMMAND).qos), raw=True)
+                                      QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
         rosout = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.node.create_subscription(Log, "/rosout", self._on_log, rosout)

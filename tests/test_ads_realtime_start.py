@@ -51,8 +51,10 @@ class _Watch:
         self.last_cycle = -1
         self.node.create_subscription(DiagnosticStatus, topics.DRIVE_STATUS, self._on_drive,
                                       qos_profile(topics.spec(topics.DRIVE_STATUS).qos))
+        # Best effort: the controller's keep-all command writer waits for a reliable reader whose
+        # history is full (back-pressure), and this test runs under the normal scheduler.
         self.node.create_subscription(JointState, topics.COMMAND, self._on_command,
-                                      qos_profile(topics.spec(topics.COMMAND).qos), raw=True)
+                                      QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
         self.node.create_subscription(JointState, topics.STATE, self._on_state, qos_profile(topics.CYCLE_QOS),
                                       raw=True)
         self.node.create_subscription(Log, "/rosout", self._on_log,
