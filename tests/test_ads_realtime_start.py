@@ -90,8 +90,9 @@ def test_a_controller_sets_up_real_time_before_it_answers_and_the_drive_never_fa
     watch = _Watch(ros_context)
     ex = make_executor(ros_context, watch.node, events=True)
     try:
-        # The first command (a cold numba cache compiles first): the drive is enabled at once.
-        assert spin_until(ex, lambda: watch.commands > 0 and watch.enable.service_is_ready(), timeout_s=180.0)
+        # The first command (a cold numba cache compiles first; a process start took minutes at
+        # load 28): the drive is enabled at once.
+        assert spin_until(ex, lambda: watch.commands > 0 and watch.enable.service_is_ready(), timeout_s=300.0)
         future = watch.enable.call_async(SetBool.Request(data=True))
         assert spin_until(ex, future.done, timeout_s=60.0) and future.result().success, future.result()
         assert spin_until(ex, lambda: watch.setup is not None, timeout_s=60.0)
