@@ -106,6 +106,12 @@ def run(controller: str | None, argv: list[str] | None = None) -> int:
     from .scheduling import follow_plant
 
     scheduling = follow_plant(node, node.shell.node.realtime_priority)
+    # The reference node of the process holds its states with the controller's: before the
+    # scheduling is decided the process may be on the normal scheduler under a realtime plant's
+    # 1 kHz states, and references published for states the controller does not take yet fill its
+    # keep-all reader, whose back-pressure then blocks the one executor that would take them.
+    for other in nodes[1:]:
+        other.scheduling = scheduling
     try:
         spin_events(nodes)
     finally:

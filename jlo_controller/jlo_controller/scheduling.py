@@ -25,12 +25,13 @@ the held cycles cost nothing.
 
 * ``-1`` (the default): as the plant. Once a node publishes /jlo/state, its parameters
   ``node.mode`` and ``node.realtime_priority`` are asked for (its ``get_parameters`` service,
-  asynchronously, once; at once when the first state arrives, else every ``LOOK_PERIOD_S``); a
+  asynchronously; at once when the first state arrives, else every ``LOOK_PERIOD_S``; again every
+  ``ASK_AGAIN_S`` until it answers); a
   realtime plant (or the ADS bridge, always realtime) with a priority above 0 gives this process the
   same priority; a lock-step plant leaves it alone (lock-step needs no wall-clock deadline: nothing
   changes, results bit for bit as without). A state publisher without that service (``ros2 bag
-  play``, a tool) is taken as "not this stack's plant" after ``UNANSWERED_S`` (one WARN line): the
-  node then answers under the normal scheduler;
+  play``, a tool) is taken as "not this stack's plant" ``UNANSWERED_S`` after its first state (one
+  WARN line): the node then answers under the normal scheduler;
 * ``0``: never (nothing held);
 * ``1``-``99``: that priority, at once, before the node spins.
 
@@ -57,6 +58,7 @@ LOOK_PERIOD_S = 0.2  # how often the graph is looked at until the plant has answ
 #: a state publisher that has not answered the parameter request this long after the first held
 #: state is not a plant of this stack (a bag player, a tool): the node answers on the normal scheduler
 UNANSWERED_S = 5.0
+ASK_AGAIN_S = 1.0  # a request without an answer this long is sent again
 
 
 def priority_param() -> Any:
@@ -82,7 +84,7 @@ class PlantScheduling:
         self._restore: Callable[[], None] | None = None
         self._timer: Any = None
         self._client: Any = None
-        self._asked = False
+        self._asked_at = 0.0  # when the plant was last asked (monotonic; 0 = not yet)
         if priority > 0:
             self.apply(priority, "node.realtime_priority")
         elif priority == AS_PLANT:
@@ -134,15 +136,22 @@ class PlantScheduling:
 
     # ---- as the plant -----------------------------------------------------------------------
     def _look(self) -> None:
-        """Find the node that publishes /jlo/state and ask it for its mode and priority (once)."""
-        if self._asked or self.decided:
+        """Find the node that publishes /jlo/state and ask it for its mode and priority; ask again
+        every ``ASK_AGAIN_S`` until it answers (a request sent before the server's reply writer
+        matched this client is lost, and on a loaded machine that matching takes seconds)."""
+        if self.decided:
             return
         from rcl_interfaces.srv import GetParameters
 
         node = self.node
-        if self._held_since and time.monotonic() - self._held_since > UNANSWERED_S:
-            node.get_logger().warning(f"the node publishing {topics.STATE} did not say its mode within "
-                                      f"{UNANSWERED_S:g} s (no get_parameters service: not this stack's plant): "
+        now = time.monotonic()
+        if self._asked_at:
+            if now - self._asked_at >= ASK_AGAIN_S:
+                self._ask(now)
+            return
+        if self._held_since and now - self._held_since > UNANSWERED_S:
+            node.get_logger().warning(f"the node publishing {topics.STATE} has no get_parameters service "
+                                      f"{UNANSWERED_S:g} s after its first state (not this stack's plant): "
                                       "answering under the normal scheduler")
             self._decide()
             return
@@ -152,13 +161,19 @@ class PlantScheduling:
                 return
             ns = infos[0].node_namespace.rstrip("/")
             self._client = node.create_client(GetParameters, f"{ns}/{infos[0].node_name}/get_parameters")
-        if not self._client.service_is_ready():
-            return
-        self._asked = True
+        if self._client.service_is_ready():
+            self._ask(now)
+
+    def _ask(self, now: float) -> None:
+        from rcl_interfaces.srv import GetParameters
+
+        self._asked_at = now
         future = self._client.call_async(GetParameters.Request(names=["node.mode", "node.realtime_priority"]))
         future.add_done_callback(self._answered)
 
     def _answered(self, future: Any) -> None:
+        if self.decided:
+            return  # an answer to a request asked again
         try:
             mode, prio = future.result().values
         except Exception:  # noqa: BLE001 - not a plant of this stack (no such parameters): leave it
