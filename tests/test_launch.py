@@ -276,7 +276,8 @@ def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context,
         assert left.stride_s == right.stride_s == {0.9}
         # 1. both loops close on their own, each with its own controller
         lc, rc = left.command_ns, right.command_ns
-        assert spin_until(ex, lambda: left.closed_since(lc) and right.closed_since(rc), timeout_s=60.0)
+        assert spin_until(ex, lambda: left.closed_since(lc) and right.closed_since(rc), timeout_s=60.0), \
+            (lc, rc, vars(left), vars(right), log.read_text()[-6000:])
         assert left.sources == {"/left/pd_star"} and right.sources == {"/right/pd_star"}
         # 2. nothing crosses: every endpoint of a /left topic is a /left node, and so on
         # (Names outside /left and /right are not the stacks': the suite's DDS domain is shared
@@ -300,7 +301,8 @@ def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context,
         left.sources.clear()
         right.sources.clear()
         lc, rc = left.command_ns, right.command_ns
-        assert spin_until(ex, lambda: left.closed_since(lc) and right.closed_since(rc), timeout_s=60.0)
+        assert spin_until(ex, lambda: left.closed_since(lc) and right.closed_since(rc), timeout_s=60.0), \
+            (lc, rc, vars(left), vars(right), log.read_text()[-6000:])
         assert left.sources == {"/left/feedback_linearizing"} and right.sources == {"/right/pd_star"}
         assert right.active == "pd_star"
     finally:
