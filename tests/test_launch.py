@@ -263,6 +263,10 @@ def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context,
     # the shipped plant.yaml with another stride: keyed /**/plant:, it applies in both namespaces
     params = yaml.safe_load((REPO / "jlo_sim" / "jlo_sim" / "config" / "plant.yaml").read_text())
     params["/**/plant"]["ros__parameters"]["gait"]["stride_period_s"] = 0.9
+    # A stall of any loop process past the lock-step watchdog (1 s of wall time) would fault a
+    # drive; this test is about namespaces and switching, so, like the experiment runner, it gives
+    # the watchdog 30 s (its own tests: test_plant_node, test_switching).
+    params["/**/plant"]["ros__parameters"]["node"]["lockstep_watchdog_timeout_s"] = 30.0
     (tmp_path / "plant.yaml").write_text(yaml.safe_dump(params))
     proc, log = _launch(tmp_path, "bilateral.launch.xml", f"plant_params:={tmp_path / 'plant.yaml'}")
     node = Node("jlo_test_bilateral", context=ros_context)

@@ -391,7 +391,11 @@ class ManagerNode(Node):
             res = (yield self._set_window(target, drive_from_cycle=WINDOW_CLOSED, drive_until_cycle=-1)).results[0]
             if not res.successful:
                 raise SwitchError(f"'{target}' refused the window: {res.reason}")
-            yield from self._ensure(target, "active")
+            try:
+                yield from self._ensure(target, "active")
+            except Exception:
+                yield self._set_window(target, drive_from_cycle=0, drive_until_cycle=-1)  # not left closed
+                raise
             activated = True
             try:
                 k = yield from self._stop_old_before(old)
