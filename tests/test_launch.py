@@ -172,6 +172,26 @@ def _launch(tmp_path: Path, *args: str) -> tuple[subprocess.Popen, Path]:
     return proc, log
 
 
+def _plant_yaml(tmp_path: Path, **groups: dict) -> Path:
+    """The shipped plant.yaml with ``groups`` changed, and the lock-step watchdog at 30 s.
+
+    In lock-step the plant waits for each command, and a switch makes it wait through the
+    manager's service calls (the new controller's window and activation): on a loaded machine a
+    loop process or that handover can stall past the watchdog's 1 s of wall time, which faults
+    the drive (a scratch stress at load ~25 saw the plant's state stop for up to 1.1 s during
+    switches). These tests are about launching, namespaces and switching, so, like the experiment
+    runner, they give the watchdog 30 s; the watchdog has its own tests (test_plant_node,
+    test_switching)."""
+    params = yaml.safe_load((REPO / "jlo_sim" / "jlo_sim" / "config" / "plant.yaml").read_text())
+    ros = params["/**/plant"]["ros__parameters"]
+    for group, values in groups.items():
+        ros[group].update(values)
+    ros["node"]["lockstep_watchdog_timeout_s"] = 30.0
+    path = tmp_path / "plant.yaml"
+    path.write_text(yaml.safe_dump(params))
+    return path
+
+
 def _children(pid: int) -> list[int]:
     """Processes whose parent is ``pid`` (the front's nodes), from /proc."""
     out = []
@@ -261,14 +281,8 @@ def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context,
     from rclpy.node import Node
 
     # the shipped plant.yaml with another stride: keyed /**/plant:, it applies in both namespaces
-    params = yaml.safe_load((REPO / "jlo_sim" / "jlo_sim" / "config" / "plant.yaml").read_text())
-    params["/**/plant"]["ros__parameters"]["gait"]["stride_period_s"] = 0.9
-    # A stall of any loop process past the lock-step watchdog (1 s of wall time) would fault a
-    # drive; this test is about namespaces and switching, so, like the experiment runner, it gives
-    # the watchdog 30 s (its own tests: test_plant_node, test_switching).
-    params["/**/plant"]["ros__parameters"]["node"]["lockstep_watchdog_timeout_s"] = 30.0
-    (tmp_path / "plant.yaml").write_text(yaml.safe_dump(params))
-    proc, log = _launch(tmp_path, "bilateral.launch.xml", f"plant_params:={tmp_path / 'plant.yaml'}")
+    plant_yaml = _plant_yaml(tmp_path, gait={"stride_period_s": 0.9})
+    proc, log = _launch(tmp_path, "bilateral.launch.xml", f"plant_params:={plant_yaml}")
     node = Node("jlo_test_bilateral", context=ros_context)
     left, right = Watch(node, "/left"), Watch(node, "/right")
     ex = make_executor(ros_context, node)
@@ -341,7 +355,8 @@ def test_stack_launch_file_without_namespace_runs_and_its_nodes_end_when_the_fro
     leaving a plant spinning with ppid 1. The Ctrl-C path is the bilateral test's."""
     from rclpy.node import Node
 
-    proc, log = _launch(tmp_path, "stack.launch.xml", "controller:=feedback_linearizing")
+    proc, log = _launch(tmp_path, "stack.launch.xml", "controller:=feedback_linearizing",
+                        f"plant_params:={_plant_yaml(tmp_path)}")
     node = Node("jlo_test_stack", context=ros_context)
     watch = Watch(node, "/")
     ex = make_executor(ros_context, node)

@@ -15,7 +15,6 @@ from jlo_controller.reference_node import ReferenceNode
 from jlo_model.params import load_plant_params
 from jlo_sim.core import kernel as K
 from jlo_sim.core.plant import Plant
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rosutil import spin_until, start_process, stop_process
 
@@ -53,15 +52,6 @@ def test_switch_pd_star_to_fl_mid_run_is_gapless_bumpless_and_equals_offline(ros
     ctx = ros_context
     n = 2400
     plant, ref, a, b, man, rec = _graph(ctx, n, NO_WEARER, SINE)
-    # When the outgoing controller is asked to stop, the incoming one is active already (its
-    # window closed): only its window's one call is left between the two (lock-step waits there).
-    incoming_active_at_stop: list[bool] = []
-    for outgoing, incoming in ((a, b), (b, a)):
-        def on_stop(params, incoming=incoming):
-            if any(p.name == "handover.drive_until_cycle" and p.value >= 0 for p in params):
-                incoming_active_at_stop.append(incoming.active)
-            return SetParametersResult(successful=True)
-        outgoing.add_on_set_parameters_callback(on_stop)
     with running(ctx, plant, ref, a, b, man, rec.node) as run:
         ex = run.ex
         assert spin_until(ex, lambda: man.ready, 20.0) and man.active == "pd_star"
@@ -86,7 +76,6 @@ def test_switch_pd_star_to_fl_mid_run_is_gapless_bumpless_and_equals_offline(ros
     assert values["state.pd_star"] == "inactive" and values["state.feedback_linearizing"] == "active"
     assert values["failed_switches"] == "0"
     assert plant.drive.counters.faults == 0 and plant.drive.counters.missed_cycles == 0
-    assert len(incoming_active_at_stop) >= len(requests) and all(incoming_active_at_stop), incoming_active_at_stop
     # Exactly one command per cycle throughout, from the controller the announced switches name.
     sources, commands = rec.single_commands(n)
     cycles = [int(e["cycle"]) for e in rec.events]

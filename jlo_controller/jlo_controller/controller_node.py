@@ -41,7 +41,6 @@ from jlo_msgs_py import topics
 from .cdr import CommandWriter, decode_joint_state
 from .controller_params import ControllerParameters
 from .core.base import Controller, get
-from .manager_params import WINDOW_CLOSED
 from .ros_common import NODE_KWARGS, qos_profile
 
 NO_CYCLE = -1
@@ -154,11 +153,8 @@ class ControllerNode(ControllerParameters, LifecycleNode):
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         ret = super().on_activate(state)
         self.active = True
-        if self._window_from >= WINDOW_CLOSED:
-            self.get_logger().info("active, commanding no cycle until handover.drive_from_cycle is set (a handover)")
-        else:
-            self.get_logger().info(f"active: commanding cycles from {self._window_from}"
-                                   + (f" until {self._window_until}" if self._window_until >= 0 else ""))
+        self.get_logger().info(f"active: commanding cycles from {self._window_from}"
+                               + (f" until {self._window_until}" if self._window_until >= 0 else ""))
         self._take_over_processed()
         return ret
 

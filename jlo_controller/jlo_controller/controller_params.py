@@ -19,7 +19,6 @@ from jlo_msgs_py.config import ParameterError, load, param
 from rcl_interfaces.msg import SetParametersResult
 
 from .core.feedback_linearizing import ModelParams
-from .manager_params import WINDOW_CLOSED
 from .ros_common import current_values, declare_dataclass, overrides_of, plain, schema_names, split_groups
 from .scheduling import priority_param
 
@@ -146,8 +145,6 @@ class ControllerParameters:
             except (ParameterError, ValueError, TypeError) as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
         changed = (new_from, new_until) != (self._window_from, self._window_until)
-        if changed and self._window_from >= WINDOW_CLOSED > new_from and getattr(self, "active", False):
-            self.get_logger().info(f"commanding cycles from {new_from}")  # the handover's window opens
         self._window_from, self._window_until = new_from, new_until
         if changed and not self._quiet:
             # A state already here that the new window covers is answered now (lock-step keeps

@@ -12,27 +12,20 @@ tells which controller drives; the outcome is published as an event.
 
 Cycle-exact, gapless handover from A to B (lock-step or real time):
 
-1. B is configured (inactive, running in the background if its ``node.shadow``), then made
-   active with its window closed (``handover.drive_from_cycle`` = ``WINDOW_CLOSED``): active, it
-   commands nothing yet.
+1. B is configured (inactive, running in the background if its ``node.shadow``).
 2. k = newest cycle seen on /jlo/state + ``switch_lead_cycles``. A is asked to stop before k
    (``handover.drive_until_cycle = k``); A refuses if it has already commanded a cycle >= k
    (then a later k is tried), so after the acceptance A's last command is for k - 1.
-3. B gets ``handover.drive_from_cycle = k``: its first command, after ``reset(state_k)``
-   (bumpless), is for cycle k (at once if state k is already there). If this step fails, A's end
-   is revoked (and A answers a state it held back) and B is deactivated, so the plant is never
-   left without a controller by the manager.
+3. B gets ``handover.drive_from_cycle = k`` and is activated: its first command, after
+   ``reset(state_k)`` (bumpless), is for cycle k. If this step fails, A's end is revoked (and A
+   answers a state it held back), so the plant is never left without a controller by the manager.
 4. The switch is announced on /jlo/controller/switch_events (before cycle k: who, which cycle).
 5. When B's command for k is seen, /jlo/controller/active changes and A is deactivated.
 
-Between A's acceptance and B's first command there is one service round trip (step 3): in
-lock-step the plant waits for command k through that gap, in real time the lead (default 50
-cycles = 50 ms) must cover it. Activating B only after the acceptance would leave three round
-trips there (window, get_state, activate), which a loaded machine stretched past the lock-step
-plant's wall-clock watchdog (``node.lockstep_watchdog_timeout_s``, 1 s).
-
-Plain lifecycle transitions of the controllers are seen through their transition events and
-reflected on /jlo/controller/active (without the gapless guarantee).
+In lock-step the plant waits for command k, so a B that is late only delays the run; in real time
+a lead longer than the three service round trips (default 50 cycles = 50 ms) keeps the handover
+on time. Plain lifecycle transitions of the controllers are seen through their transition events
+and reflected on /jlo/controller/active (without the gapless guarantee).
 
 The parameters are in :mod:`jlo_controller.manager_params`, the service procedures in
 :mod:`jlo_controller.manager_procedure`.
@@ -63,7 +56,7 @@ from std_msgs.msg import String
 from jlo_msgs_py import topics
 
 from .errors import SwitchError
-from .manager_params import EVENT_NAME, NODE_NAME, WINDOW_CLOSED, ManagerParams
+from .manager_params import EVENT_NAME, NODE_NAME, ManagerParams
 from .manager_procedure import _Clients, _fqn, _Procedure
 from .ros_common import NODE_KWARGS, declare_dataclass, overrides_of, plain, qos_profile, schema_names
 
@@ -379,46 +372,42 @@ class ManagerNode(Node):
             self._set_active(target)
             return
         old_alive = self.clients_[old].set_parameters.service_is_ready()
-        self._watch_commands()
-        endpoints = self._command_endpoints(self.clients_[target].source)
-        if len(endpoints) > 1:
-            raise SwitchError(f"{len(endpoints)} nodes named '{target}' publish {topics.COMMAND}: the "
-                              "handover cannot tell them apart (give every controller its own name)")
-        activated = False
+        k = 0
         if old_alive:
-            # B active first, commanding nothing, so that after A's acceptance only one call is left
-            # (step 3 of the module docstring).
-            res = (yield self._set_window(target, drive_from_cycle=WINDOW_CLOSED, drive_until_cycle=-1)).results[0]
-            if not res.successful:
-                raise SwitchError(f"'{target}' refused the window: {res.reason}")
-            try:
-                yield from self._ensure(target, "active")
-            except Exception:
-                yield self._set_window(target, drive_from_cycle=0, drive_until_cycle=-1)  # not left closed
-                raise
-            activated = True
-            try:
-                k = yield from self._stop_old_before(old)
-            except Exception:
-                yield from self._ensure(target, "inactive")
-                raise
-            if k < 0:  # A did not answer: taken for dead, B drives from the next state on
-                old_alive, k = False, 0
+            for _attempt in range(p.max_attempts):
+                k = self.last_cycle + p.switch_lead_cycles
+                try:
+                    res = (yield self._set_window(old, drive_until_cycle=k)).results[0]
+                except TimeoutError:
+                    # A killed process stays "discovered" until its DDS lease expires: a controller
+                    # that does not answer is taken for dead (if it was only stalled and speaks
+                    # again, the drive sees two sources and stops the motor: a safe outcome).
+                    self.get_logger().warning(f"'{old}' does not answer; taking it for dead")
+                    old_alive = False
+                    k = 0
+                    break
+                if res.successful:
+                    break
+                self.get_logger().info(f"'{old}' cannot stop before cycle {k} ({res.reason}); trying later")
+            else:
+                raise SwitchError(f"'{old}' kept passing the handover cycle ({p.max_attempts} tries)")
         else:
             k = 0  # nobody to hand over from: drive from the next state on
-        waiter = Future()
-        self._command_waiters.append((k, self.clients_[target].source, waiter))  # before B can answer
         try:
             res = (yield self._set_window(target, drive_from_cycle=k, drive_until_cycle=-1)).results[0]
             if not res.successful:
                 raise SwitchError(f"'{target}' refused the window: {res.reason}")
-            if not activated:
-                yield from self._ensure(target, "active")
+            self._watch_commands()
+            endpoints = self._command_endpoints(self.clients_[target].source)
+            if len(endpoints) > 1:
+                raise SwitchError(f"{len(endpoints)} nodes named '{target}' publish {topics.COMMAND}: the "
+                                  "handover cannot tell them apart (give every controller its own name)")
+            waiter = Future()
+            self._command_waiters.append((k, self.clients_[target].source, waiter))
+            yield from self._ensure(target, "active")
         except Exception:
             if old_alive:
                 yield self._set_window(old, drive_until_cycle=-1)  # A keeps driving
-            if activated:
-                yield from self._ensure(target, "inactive")
             raise
         self._publish_event(old, target, k if old_alive else max(self.last_cycle, 0), requested_at,
                             status="announced" if old_alive else "takeover")
@@ -429,25 +418,6 @@ class ManagerNode(Node):
             yield from self._ensure(old, "inactive")
         else:
             self.states[old] = "unknown"
-
-    def _stop_old_before(self, old: str) -> Generator[Future, Any, int]:
-        """Ask ``old`` to stop before k = newest cycle + lead (a later k while it refuses); k, or -1
-        when it does not answer (taken for dead)."""
-        p = self.params
-        for _attempt in range(p.max_attempts):
-            k = self.last_cycle + p.switch_lead_cycles
-            try:
-                res = (yield self._set_window(old, drive_until_cycle=k)).results[0]
-            except TimeoutError:
-                # A killed process stays "discovered" until its DDS lease expires: a controller
-                # that does not answer is taken for dead (if it was only stalled and speaks
-                # again, the drive sees two sources and stops the motor: a safe outcome).
-                self.get_logger().warning(f"'{old}' does not answer; taking it for dead")
-                return -1
-            if res.successful:
-                return k
-            self.get_logger().info(f"'{old}' cannot stop before cycle {k} ({res.reason}); trying later")
-        raise SwitchError(f"'{old}' kept passing the handover cycle ({p.max_attempts} tries)")
 
     def _watch_commands(self) -> None:
         # Created once and kept (commands outside a switch return at once in _on_command):

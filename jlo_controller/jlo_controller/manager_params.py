@@ -10,9 +10,6 @@ from jlo_msgs_py.config import ParameterError, param
 
 NODE_NAME = "jlo_manager"
 EVENT_NAME = "jlo/controller/switch"
-# handover.drive_from_cycle of an incoming controller made active before the outgoing one is asked
-# to stop: active, but it commands no cycle until the manager sets the real first cycle.
-WINDOW_CLOSED = 2**62
 
 
 @dataclass(frozen=True)
