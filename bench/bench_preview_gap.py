@@ -119,13 +119,63 @@ def seg_sum(v: np.ndarray, tau_des: np.ndarray, seg: np.ndarray, which: tuple[in
     return float(np.sum(e * e))
 
 
+def plan_times(sc: Any, extra: dict[str, Any]) -> None:
+    """Wall time of each plan of a run, made again with both plan spaces on the same inputs, interleaved
+    (position, command, position, ...), each in this thread."""
+    import functools
+
+    from jlo_controller.core import preview as P
+
+    jobs: list[functools.partial[Any]] = []
+    make = P.Preview._job
+
+    def recorded(self: Any, *args: Any) -> Any:
+        job = make(self, *args)
+        jobs.append(job)
+        return job
+
+    P.Preview._job = recorded  # type: ignore[method-assign]
+    try:
+        run_preview(sc, dict(extra))
+    finally:
+        P.Preview._job = make  # type: ignore[method-assign]
+    times: dict[str, list[float]] = {"position": [], "command": []}
+    for job in jobs:
+        for space in times:
+            pr = dataclasses.replace(job.args[0], plan_space=space)
+            t0 = time.perf_counter()
+            job.func(pr, *job.args[1:])
+            times[space].append(time.perf_counter() - t0)
+    print(f"\n{len(jobs)} plans of {sc.name} ({sc.duration_s:g} s), each made with both plan spaces, interleaved, "
+          f"in one thread [ms]:\n")
+    print("| plan_space | median | p95 | max |")
+    print("|---|---|---|---|")
+    for space, v in times.items():
+        ms = np.array(v[1:]) * 1e3  # (the first: a compile or a cache load)
+        print(f"| {space} | {np.median(ms):.2f} | {np.percentile(ms, 95):.2f} | {ms.max():.2f} |")
+    ratio = np.array(times["command"][1:]) / np.array(times["position"][1:])
+    print(f"\ncommand / position per plan: median {np.median(ratio):.2f}, p95 {np.percentile(ratio, 95):.2f}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", default="pulse_limit")
     ap.add_argument("--margins", default="0.8,0.9,1.0")
     ap.add_argument("--sensing", default="ideal,realistic")
     ap.add_argument("--no-floor", action="store_true")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a preview parameter for every run (YAML value), e.g. --set plan_space=command")
+    ap.add_argument("--duration", type=float, default=0.0, help="run this many seconds (0: the scenario's)")
+    ap.add_argument("--plan-time", action="store_true",
+                    help="only time the plans: the plans of the run (of --sensing's first variant) re-made with "
+                         "plan_space position and command, interleaved on the same inputs")
     a = ap.parse_args()
+    import yaml
+
+    extra: dict[str, Any] = {}
+    for item in a.set:
+        name, _, value = item.partition("=")
+        extra[name] = yaml.safe_load(value)
 
     from jlo_controller.core import bounds as B
     from jlo_controller.core.preview import PreviewParams
@@ -135,16 +185,21 @@ def main() -> int:
 
     print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
     base = load_scenario(a.scenario)
-    margin0 = PreviewParams().limit_margin
+    if a.duration > 0:
+        base = dataclasses.replace(base, duration_s=a.duration)
+    margin0 = float(extra.get("limit_margin", PreviewParams().limit_margin))
     want = set(a.sensing.split(","))
     for sc in sensing_variants(dataclasses.replace(base, sensing=("ideal", "realistic"))):
         tag = "realistic" if is_realistic(sc) else "ideal"
         if tag not in want:
             continue
+        if a.plan_time:
+            plan_times(sc, extra)
+            break
         t0 = time.time()
-        tau, td, plan, ctrl = run_preview(sc, {})
+        tau, td, plan, ctrl = run_preview(sc, dict(extra))
         e = tau - td
-        print(f"\n## {sc.name} ({tag}), preview with its defaults (limit_margin {margin0}): RMSE "
+        print(f"\n## {sc.name} ({tag}), preview with its defaults and {extra} (limit_margin {margin0}): RMSE "
               f"{math.sqrt(np.mean(e * e)):.4f} Nm, {ctrl.counters()}, fitted wearer ratio {ctrl.wearer_ratio:.4f} "
               f"({time.time() - t0:.0f} s)", flush=True)
         series: dict[str, np.ndarray] = {"preview (delivered)": tau, "its plan (predicted)": plan}
@@ -186,7 +241,7 @@ def main() -> int:
         print("| limit_margin | delivered [Nm] | plan predicted [Nm] | rise + plateau delivered / predicted |")
         print("|---|---|---|---|")
         for mg in (float(x) for x in a.margins.split(",")):
-            tau_m, td_m, plan_m, _ = run_preview(sc, {"limit_margin": mg})
+            tau_m, td_m, plan_m, _ = run_preview(sc, {**extra, "limit_margin": mg})
             pe = plan_m - td_m
             pe = pe[np.isfinite(pe)]
             d_rp = seg_sum(tau_m, td_m, seg, (1, 2))

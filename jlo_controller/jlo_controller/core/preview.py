@@ -68,6 +68,7 @@ from numba import njit
 
 from . import bounds
 from . import gait_forecast as G
+from . import preview_drive as PD
 from .feedback_linearizing import (
     F_GEO_A,
     F_GEO_ALPHA,
@@ -142,6 +143,15 @@ class PreviewParams(FeedbackLinearizingParams):
                                   doc="2 zeta omega_n of the velocity loop the compensation inverts (Eq. 3.4) [1/s]")
     drive_a0_per_s2: float = param(_PLANT.motor.tf_a0_per_s2, lo=0.0, lo_open=True,
                                    doc="omega_n^2 of the velocity loop the compensation inverts (Eq. 3.4) [1/s^2]")
+    plan_space: str = param(
+        "position", choices=("position", "command"),
+        doc="what the plan optimizes: 'position' = the motor positions at the cycles within the limits "
+            "(core/bounds.py), tracked by FL+FF with the drive compensation; 'command' = the drive's velocity "
+            "commands through its loop (Eq. 3.4) and the command's zero-order hold, the limits at every "
+            "drive sub-step (core/preview_drive.py): a plan the drive can follow at its limits")
+    drive_substeps: int = param(4, lo=1, hi=64,
+                                doc="plan_space 'command': sub-steps per cycle at which the plan keeps the "
+                                    "limits (assumption: the drive's internal rate, the 4 kHz of Sec. 3.1)")
     plan_iterations: int = param(2, lo=1, hi=1000, doc="Gauss-Newton iterations of a plan at most (2: chosen on "
                                                        "the training scenario 'tuning', experiments/tuning.py)")
     plan_delay_cycles: int = param(30, lo=1, hi=1000,
@@ -172,7 +182,9 @@ class PreviewParams(FeedbackLinearizingParams):
                                "covers, counted in late_plans (realtime: a cycle never waits for the planner)")
 
 
-_Plan = tuple[np.ndarray, np.ndarray, np.ndarray, int, int]  # tau, dtau, du, first cycle, stride lag
+# tau, dtau, du, first cycle, stride lag, the planned velocity by central differences (plan_space 'command':
+# du + it = the planned command; empty for 'position')
+_Plan = tuple[np.ndarray, np.ndarray, np.ndarray, int, int, np.ndarray]
 
 
 @njit(cache=True, nogil=True)
@@ -217,8 +229,20 @@ def compute_plan(pr: PreviewParams, p: np.ndarray, cycle: int, dt: float, meas: 
     x1 = float(bounds.tracking_position(np.array([meas[5]]), np.array([r0]), np.array([tse0]), m)[0])
     v = max(-m.velocity_limit_rad_s, min(m.velocity_limit_rad_s, float(meas[2])))
     x2 = x1 - v * dt
-    x, _ = bounds.solve_window(target, rr, tse, m, (x2, x1), max_iter=pr.plan_iterations, tol=1e-6,
-                               strict=False, qp_tol=1e-6)
+    u_cmd = None
+    v_plan = np.zeros(0)
+    if pr.plan_space == "command":
+        # the drive's commands through Eq. 3.4 (core/preview_drive.py), from the drive at steady state at the
+        # measured velocity (ASSUMPTION: its integrator state x2 = (a1 - b1) v, i.e. zero acceleration)
+        s0 = np.array([x1, v, (pr.drive_a1_per_s - PD.DRIVE_B1) * v])
+        u_cmd, x, _ = PD.plan_commands(
+            target, rr, tse, (sm.power_law_k, sm.power_law_p, sm.screw_ratio_m_rad), s0,
+            (pr.drive_a1_per_s, pr.drive_a0_per_s2, dt, pr.drive_substeps),
+            (m.velocity_limit_rad_s, m.acceleration_limit_rad_s2, pr.command_limit_rad_s * pr.limit_margin),
+            max_iter=pr.plan_iterations)
+    else:
+        x, _ = bounds.solve_window(target, rr, tse, m, (x2, x1), max_iter=pr.plan_iterations, tol=1e-6,
+                                   strict=False, qp_tol=1e-6)
     tau = bounds.torque(x, rr, tse, m)
     # its rate by central differences of the planned tau_s (the spring's and the forecast wearer's change)
     te = np.concatenate([[float(meas[5])], tau, [tau[-1]]])
@@ -227,12 +251,19 @@ def compute_plan(pr: PreviewParams, p: np.ndarray, cycle: int, dt: float, meas: 
     # that makes the motor's velocity follow the planned one is v + (a1 a + j) / a0 (a, j: the planned
     # acceleration and jerk at the cycle, by differences of the planned positions)
     du = np.zeros(n)
-    if pr.drive_lag_compensation:
+    if u_cmd is not None:
+        # the planned command of each cycle c = cycle + 1 + i is u_cmd[i + 1]; the FL+FF law tracking the plan
+        # commands about the planned velocity by central differences, so the difference is added
+        z = np.concatenate([[x1], x, [x[-1]]])
+        v_plan = (z[2:] - z[:-2]) / (2.0 * dt)
+        du[:-1] = u_cmd[1:] - v_plan[:-1]
+        du[-1] = u_cmd[-1] - v_plan[-1]
+    elif pr.drive_lag_compensation:
         z = np.concatenate([[x1], x, [x[-1], x[-1]]])  # z[j] = position of cycle `cycle` + j
         acc = (z[2:-1] - 2.0 * z[1:-2] + z[:-3]) / dt ** 2
         jerk = (z[3:] - 3.0 * z[2:-1] + 3.0 * z[1:-2] - z[:-3]) / dt ** 3
         du = (pr.drive_a1_per_s * acc + jerk) / pr.drive_a0_per_s2
-    return tau, dtau, du, cycle + 1, lag
+    return tau, dtau, du, cycle + 1, lag, v_plan
 
 
 class Preview(FeedbackLinearizing):
@@ -261,6 +292,7 @@ class Preview(FeedbackLinearizing):
         self._plan_tau = np.zeros(0)
         self._plan_dtau = np.zeros(0)
         self._plan_du = np.zeros(0)
+        self._plan_v = np.zeros(0)
         self._plan_first = -1  # cycle of _plan_tau[0]
         self._plan_apply = -1  # first cycle the plan drives
         self._pending: Future[_Plan | None] | None = None  # a plan being made in the worker thread
@@ -320,7 +352,7 @@ class Preview(FeedbackLinearizing):
     def _install(self, plan: _Plan | None, apply_from: int) -> None:
         if plan is None:
             return
-        self._plan_tau, self._plan_dtau, self._plan_du, self._plan_first, self.stride_lag = plan
+        self._plan_tau, self._plan_dtau, self._plan_du, self._plan_first, self.stride_lag, self._plan_v = plan
         self._plan_apply = max(apply_from, self._plan_first)
         self.plans += 1
 
