@@ -3,6 +3,7 @@ prediction against what the plant delivered, and what the plan's limit margin co
 
     .venv/bin/python bench/bench_preview_gap.py [--scenario pulse_limit] [--margins 0.8,0.9,1.0]
                                                 [--sensing ideal,realistic] [--no-floor]
+    .venv/bin/python bench/bench_preview_gap.py --plan-time --duration 10 --sensing realistic [--baseline REV]
 
 For each sensing variant of the scenario (offline core, every default; the realistic variant is the
 scenario's own: jlo_sim/config/sensors_realistic.yaml and its ``realistic_plant``):
@@ -119,9 +120,31 @@ def seg_sum(v: np.ndarray, tau_des: np.ndarray, seg: np.ndarray, which: tuple[in
     return float(np.sum(e * e))
 
 
-def plan_times(sc: Any, extra: dict[str, Any]) -> None:
+def baseline_module(rev: str) -> Any:
+    """core/preview_drive.py as it is at git revision ``rev``, imported as a module beside the current one
+    (numba compiles it on first use; its cache goes next to the temporary copy)."""
+    import importlib.util
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    rel = "jlo_controller/jlo_controller/core/preview_drive.py"
+    src = subprocess.run(["git", "-C", str(repo), "show", f"{rev}:{rel}"], capture_output=True, text=True,
+                         check=True).stdout
+    path = Path(tempfile.mkdtemp(prefix="preview_drive_baseline_")) / "preview_drive_baseline.py"
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location("jlo_controller.core.preview_drive_baseline", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def plan_times(sc: Any, extra: dict[str, Any], baseline: str = "") -> None:
     """Wall time of each plan of a run, made again with both plan spaces on the same inputs, interleaved
-    (position, command, position, ...), each in this thread."""
+    (position, command, position, ...), each in this thread; with ``baseline`` (a git revision) also the
+    command plan of core/preview_drive.py at that revision, and how far its plans are from the current ones."""
     import functools
 
     from jlo_controller.core import preview as P
@@ -139,22 +162,46 @@ def plan_times(sc: Any, extra: dict[str, Any]) -> None:
         run_preview(sc, dict(extra))
     finally:
         P.Preview._job = make  # type: ignore[method-assign]
-    times: dict[str, list[float]] = {"position": [], "command": []}
+    current = P.PD
+    spaces: dict[str, tuple[str, Any]] = {"position": ("position", current), "command": ("command", current)}
+    if baseline:
+        spaces[f"command at {baseline}"] = ("command", baseline_module(baseline))
+    times: dict[str, list[float]] = {name: [] for name in spaces}
+    diff_tau: list[float] = []
+    diff_du: list[float] = []
     for job in jobs:
-        for space in times:
+        plans = {}
+        for name, (space, mod) in spaces.items():
             pr = dataclasses.replace(job.args[0], plan_space=space)
-            t0 = time.perf_counter()
-            job.func(pr, *job.args[1:])
-            times[space].append(time.perf_counter() - t0)
-    print(f"\n{len(jobs)} plans of {sc.name} ({sc.duration_s:g} s), each made with both plan spaces, interleaved, "
-          f"in one thread [ms]:\n")
-    print("| plan_space | median | p95 | max |")
+            P.PD = mod
+            try:
+                t0 = time.perf_counter()
+                plans[name] = job.func(pr, *job.args[1:])
+                times[name].append(time.perf_counter() - t0)
+            finally:
+                P.PD = current
+        if baseline and plans["command"] is not None:
+            ref = plans[f"command at {baseline}"]
+            diff_tau.append(float(np.max(np.abs(plans["command"][0] - ref[0]))))
+            diff_du.append(float(np.max(np.abs(plans["command"][2] - ref[2]))))
+    print(f"\n{len(jobs)} plans of {sc.name} ({sc.duration_s:g} s), each made with every plan space, interleaved, "
+          f"in one thread [ms] (the first plan, a compile or a cache load, left out):\n")
+    print("| plan | median | p95 | max |")
     print("|---|---|---|---|")
-    for space, v in times.items():
-        ms = np.array(v[1:]) * 1e3  # (the first: a compile or a cache load)
-        print(f"| {space} | {np.median(ms):.2f} | {np.percentile(ms, 95):.2f} | {ms.max():.2f} |")
-    ratio = np.array(times["command"][1:]) / np.array(times["position"][1:])
-    print(f"\ncommand / position per plan: median {np.median(ratio):.2f}, p95 {np.percentile(ratio, 95):.2f}")
+    for name, v in times.items():
+        ms = np.array(v[1:]) * 1e3
+        print(f"| {name} | {np.median(ms):.2f} | {np.percentile(ms, 95):.2f} | {ms.max():.2f} |")
+    pos = np.array(times["position"][1:])
+    for name, v in times.items():
+        if name != "position":
+            ratio = np.array(v[1:]) / pos
+            print(f"\n{name} / position per plan: median {np.median(ratio):.2f}, p95 {np.percentile(ratio, 95):.2f}")
+    if baseline:
+        bt = np.array(times[f"command at {baseline}"][1:]) / np.array(times["command"][1:])
+        print(f"command at {baseline} / command per plan: median {np.median(bt):.2f}, p95 {np.percentile(bt, 95):.2f}")
+        if diff_tau:
+            print(f"the plans against those at {baseline}: max |tau_plan difference| {max(diff_tau):.3g} Nm, max "
+                  f"|command difference| {max(diff_du):.3g} rad/s over {len(diff_tau)} plans")
 
 
 def main() -> int:
@@ -169,6 +216,9 @@ def main() -> int:
     ap.add_argument("--plan-time", action="store_true",
                     help="only time the plans: the plans of the run (of --sensing's first variant) re-made with "
                          "plan_space position and command, interleaved on the same inputs")
+    ap.add_argument("--baseline", default="", metavar="REV",
+                    help="with --plan-time: also time core/preview_drive.py of git revision REV on the same inputs "
+                         "and compare its plans with the current ones")
     a = ap.parse_args()
     import yaml
 
@@ -194,7 +244,7 @@ def main() -> int:
         if tag not in want:
             continue
         if a.plan_time:
-            plan_times(sc, extra)
+            plan_times(sc, extra, a.baseline)
             break
         t0 = time.time()
         tau, td, plan, ctrl = run_preview(sc, dict(extra))

@@ -125,3 +125,29 @@ def test_the_plans_commands_drive_the_plant_through_a_pulse_at_its_limits() -> N
     assert not np.any(flags.astype(np.int64) & motion)  # no limit acted: the plan is what the drive does
     assert np.max(np.abs(accel)) > 0.95 * LIMITS[1]  # and it runs at the acceleration limit (cycle ends sampled)
     assert np.max(np.abs(theta - th)) < 1e-6 * np.max(np.abs(th))
+
+
+def test_the_riccati_step_is_the_dense_newton_step() -> None:
+    # the interior-point method's Newton system, min 0.5 du'(H + G'WG)du + grad'du over the commands with
+    # the states a linear function of them (ds_0 = 0), solved densely against the Riccati factor + solve
+    n = 30
+    a, b, _, _ = PD.drive_model(*DRIVE)
+    c, d, _ = PD.stage_rows(*DRIVE[:3], DRIVE[3], *LIMITS)
+    rng = np.random.default_rng(3)
+    hq, hu = rng.uniform(0.5, 2.0, n), rng.uniform(1e-3, 1e-2, n)
+    w = rng.uniform(0.0, 5.0, (n, d.shape[0]))
+    gs, gu = rng.normal(size=(n + 1, 3)), rng.normal(size=n)
+    gs[0] = 0.0
+    phi = np.zeros((n + 1, 3, n))  # s_k = phi[k] @ du
+    for k in range(n):
+        phi[k + 1] = a @ phi[k]
+        phi[k + 1][:, k] += b
+    h = np.diag(hu) + sum(hq[k] * np.outer(phi[k + 1][0], phi[k + 1][0]) for k in range(n))
+    for k in range(n):
+        g = c @ phi[k] + np.outer(d, np.eye(n)[k])  # the rows of cycle k in du
+        h = h + g.T @ (w[k][:, None] * g)
+    grad = gu + sum(gs[k] @ phi[k] for k in range(1, n + 1))
+    want = np.linalg.solve(h, -grad)
+    rus, ruu = PD._riccati_factor(hq, hu, w, c, d, a, b)
+    got = PD._riccati_solve(rus, ruu, gs, gu, a, b)
+    assert np.allclose(got, want, rtol=1e-8, atol=1e-10 * np.max(np.abs(want)))
