@@ -15,6 +15,7 @@ from jlo_controller.reference_node import ReferenceNode
 from jlo_model.params import load_plant_params
 from jlo_sim.core import kernel as K
 from jlo_sim.core.plant import Plant
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosutil import spin_until, start_process, stop_process
 
@@ -212,6 +213,47 @@ def test_killed_controller_trips_the_watchdog_and_another_takes_over(ros_context
             stop_process(proc)
     late = [c for c in range(resumed_at + 1, resumed_at + 300) if rec.commands.get(c)]
     assert late and all(rec.commands[c][0][0] == "/feedback_linearizing" for c in late)
+
+
+def test_a_manager_call_waits_for_a_service_that_is_not_matched_yet(ros_context) -> None:
+    """The manager's service calls wait for a service that is not matched at this moment (a node
+    that has just started; the graph still holding an ended one) instead of failing at once
+    (``service_is_ready()`` is False for a moment under load even though the server runs)."""
+    from lifecycle_msgs.msg import State
+    from lifecycle_msgs.srv import GetState
+
+    ctx = ros_context
+    man = ManagerNode(context=ctx, parameter_overrides=overrides({"service_timeout_s": 60.0}))
+    client = man.create_client(GetState, "/jlo_later/get_state")
+    with running(ctx, man) as run:
+        fut = man._call(client, GetState.Request())
+        spin_until(run.ex, fut.done, 0.3)  # the server is not there yet: the call waits
+        assert not fut.done()
+        server = Node("jlo_later", context=ctx)
+
+        def answer(_req, res):
+            res.current_state.label = "later"
+            res.current_state.id = State.PRIMARY_STATE_INACTIVE
+            return res
+
+        server.create_service(GetState, "/jlo_later/get_state", answer)
+        run.add(server)
+        assert spin_until(run.ex, fut.done, 30.0)
+        assert fut.result().current_state.label == "later"
+
+
+def test_a_manager_call_to_a_service_that_never_comes_fails_naming_it(ros_context) -> None:
+    from jlo_controller.errors import SwitchError
+    from lifecycle_msgs.srv import GetState
+
+    ctx = ros_context
+    man = ManagerNode(context=ctx, parameter_overrides=overrides({"service_timeout_s": 0.5}))
+    client = man.create_client(GetState, "/jlo_never/get_state")
+    with running(ctx, man) as run:
+        fut = man._call(client, GetState.Request())
+        assert spin_until(run.ex, fut.done, 30.0)
+        with pytest.raises(SwitchError, match=r"service /jlo_never/get_state is not available \(waited 0.5 s\)"):
+            fut.result()
 
 
 def test_a_switch_waits_for_the_first_state_of_a_plant_the_manager_has_not_heard_yet(ros_context) -> None:

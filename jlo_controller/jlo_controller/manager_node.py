@@ -68,6 +68,7 @@ STARTUP_PATIENCE_S = 60.0
 __all__ = ["EVENT_NAME", "NODE_NAME", "DIAGNOSTICS_PERIOD_S", "ManagerParams", "ManagerNode", "main"]
 
 DIAGNOSTICS_PERIOD_S = 1.0
+SERVICE_POLL_S = 0.01  # how often a call whose service is not matched yet looks again
 
 
 def _raw_stamp(raw: bytes) -> int:
@@ -254,11 +255,40 @@ class ManagerNode(Node):
 
     # ---- procedures -------------------------------------------------------------------------
     def _call(self, client: Any, request: Any) -> Future:
-        if not client.service_is_ready():
-            fut = Future()
-            fut.set_exception(SwitchError(f"service {client.srv_name} is not available"))
-            return fut
-        return client.call_async(request)
+        """``client.call_async(request)``, once the service is matched. ``service_is_ready()`` can be
+        False for a moment although the server runs (rmw_fastrtps compares the graph's count of the
+        service's endpoints with the client's matched ones, and the graph may hold an endpoint not
+        matched yet, e.g. a node that has just started or one that ended, until its lease runs
+        out): such a call waits for the match, polled every SERVICE_POLL_S on the steady clock,
+        up to ``service_timeout_s``; then it fails naming the service."""
+        if client.service_is_ready():
+            return client.call_async(request)
+        out = Future()
+        deadline = time.monotonic() + self.params.service_timeout_s
+        timer: Any = None
+
+        def relay(inner: Future) -> None:
+            exc = inner.exception()
+            if not out.done():
+                out.set_exception(exc) if exc is not None else out.set_result(inner.result())
+
+        def poll() -> None:
+            if out.done():
+                stop()
+            elif client.service_is_ready():
+                stop()
+                client.call_async(request).add_done_callback(relay)
+            elif time.monotonic() >= deadline:
+                stop()
+                out.set_exception(SwitchError(f"service {client.srv_name} is not available "
+                                              f"(waited {self.params.service_timeout_s:g} s)"))
+
+        def stop() -> None:
+            timer.cancel()
+            self.destroy_timer(timer)
+
+        timer = self.create_timer(SERVICE_POLL_S, poll, clock=self._steady)
+        return out
 
     def _get_state(self, name: str) -> Future:
         return self._call(self.clients_[name].get_state, GetState.Request())
@@ -371,17 +401,21 @@ class ManagerNode(Node):
             self._publish_event(old, target, max(self.last_cycle, 0), requested_at, status="immediate")
             self._set_active(target)
             return
-        old_alive = self.clients_[old].set_parameters.service_is_ready()
+        # A's parameter service not matched at this moment is not yet a dead A (see _call): it is
+        # dead at once only if nothing of it publishes /jlo/command any more; else it is asked.
+        old_alive = self.clients_[old].set_parameters.service_is_ready() or \
+            bool(self._command_endpoints(self.clients_[old].source))
         k = 0
         if old_alive:
             for _attempt in range(p.max_attempts):
                 k = self.last_cycle + p.switch_lead_cycles
                 try:
                     res = (yield self._set_window(old, drive_until_cycle=k)).results[0]
-                except TimeoutError:
+                except (TimeoutError, SwitchError):
                     # A killed process stays "discovered" until its DDS lease expires: a controller
-                    # that does not answer is taken for dead (if it was only stalled and speaks
-                    # again, the drive sees two sources and stops the motor: a safe outcome).
+                    # that does not answer (or whose service never matched) is taken for dead (if it
+                    # was only stalled and speaks again, the drive sees two sources and stops the
+                    # motor: a safe outcome).
                     self.get_logger().warning(f"'{old}' does not answer; taking it for dead")
                     old_alive = False
                     k = 0

@@ -32,6 +32,7 @@ from typing import Any
 from jlo_msgs_py.child_guard import guarded
 from jlo_msgs_py.config import to_dict
 
+from jlo_controller.cdr import stamp_ns
 from jlo_controller.core import get
 from jlo_msgs_py import termination
 from jlo_msgs_py import topics as T
@@ -335,6 +336,11 @@ class RosRun(GraphCalls):
         return trace_from_bag(self.bag_dir, self.plan.label, self.plant_params.control_period_ns, self.n,
                               labels, namespace=self.namespace)
 
+    def _plant_cycle(self, rec: Any) -> int:
+        """The cycle of the newest state the recorder got (-1 before the first)."""
+        raw = rec.latest(T.STATE)
+        return stamp_ns(raw) // self.plant_params.control_period_ns if raw else -1
+
     def _plant_finished(self) -> bool:
         """The follow loop ends: the plant exited after its last cycle."""
         return not next(p for p in self.procs if p.name == "plant").alive()
@@ -374,12 +380,15 @@ class RosRun(GraphCalls):
             self._spin_slice(SWITCH_SLICE_S if switch_pending else FOLLOW_SLICE_S)
             now = time.monotonic()
             count = rec.topic_counts().get(T.STATE, 0)
+            # The plant's cycle from the newest state's stamp, not from the count of states: a
+            # state re-sent while a command was late counts twice, and a request made early by that
+            # count let the manager hand over before the scenario's cycle.
             if switch_cycle is not None and switch_pending and \
-                    count - count_at_go >= switch_cycle - SWITCH_LEAD_CYCLES:
+                    self._plant_cycle(rec) >= switch_cycle - SWITCH_LEAD_CYCLES:
                 switch_pending = False
                 target = node_name_for(self.plan.controllers[1])
                 self.progress(f"[ros] {self.scenario.name}: asking the manager to switch to '{target}' "
-                              f"(at about cycle {count - count_at_go}, for cycle {self.plan.switch_cycle})")
+                              f"(at cycle {self._plant_cycle(rec)}, for cycle {self.plan.switch_cycle})")
                 self._manager_switch(target, retry_s=self.timeout_s)
             if count != last_count:
                 last_count, last_change = count, now

@@ -108,6 +108,7 @@ class TopicStats:
     msgtype: str
     received: int = 0
     written: int = 0
+    latest: bytes = field(default=b"", repr=False, compare=False)  # the newest message (serialized)
 
 
 @dataclass(frozen=True)
@@ -256,6 +257,7 @@ class Recorder:
             t = self._clock.now().nanoseconds
             if t == 0:  # no /clock yet: hold the message, it gets the first clock time (not time 0)
                 self._stats[index].received += 1
+                self._stats[index].latest = data
                 self._before_clock.append((index, data))
                 return
             if self._before_clock:
@@ -270,7 +272,9 @@ class Recorder:
             elif t - self._first_log_ns > self._max_duration_ns:
                 self._request_stop(f"--max-duration {self.options.max_duration_s:g} s reached")
                 return
-        self._stats[index].received += 1
+        st = self._stats[index]
+        st.received += 1
+        st.latest = data
         self._queue.put((index, t, data))
 
     def _request_stop(self, reason: str) -> None:
@@ -296,6 +300,15 @@ class Recorder:
         """Subscribed topic -> its subscription; ``in`` takes relative names too (resolved in
         the recorder's namespace)."""
         return Names(self._subscribed, self.namespace)
+
+    def latest(self, topic: str) -> bytes:
+        """The newest message received on ``topic`` (serialized; b"" before the first); relative
+        names too. The experiment runner reads the plant's cycle from the newest state's stamp."""
+        name = resolve(topic, self.namespace)
+        for st in self._stats:
+            if st.topic == name:
+                return st.latest
+        return b""
 
     def topic_counts(self) -> Names:
         """Messages received so far per subscribed topic (the experiment runner waits on these);
