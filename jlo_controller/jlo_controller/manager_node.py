@@ -57,7 +57,7 @@ from jlo_msgs_py import topics
 
 from .errors import SwitchError
 from .manager_params import EVENT_NAME, NODE_NAME, ManagerParams
-from .manager_procedure import _Clients, _fqn, _Procedure
+from .manager_procedure import _Clients, _fqn, _Procedure, call_when_matched
 from .ros_common import NODE_KWARGS, declare_dataclass, overrides_of, plain, qos_profile, schema_names
 
 # Start-up retries that time out are INFO until they have gone on this long (wall clock), then
@@ -68,7 +68,6 @@ STARTUP_PATIENCE_S = 60.0
 __all__ = ["EVENT_NAME", "NODE_NAME", "DIAGNOSTICS_PERIOD_S", "ManagerParams", "ManagerNode", "main"]
 
 DIAGNOSTICS_PERIOD_S = 1.0
-SERVICE_POLL_S = 0.01  # how often a call whose service is not matched yet looks again
 
 
 def _raw_stamp(raw: bytes) -> int:
@@ -255,40 +254,7 @@ class ManagerNode(Node):
 
     # ---- procedures -------------------------------------------------------------------------
     def _call(self, client: Any, request: Any) -> Future:
-        """``client.call_async(request)``, once the service is matched. ``service_is_ready()`` can be
-        False for a moment although the server runs (rmw_fastrtps compares the graph's count of the
-        service's endpoints with the client's matched ones, and the graph may hold an endpoint not
-        matched yet, e.g. a node that has just started or one that ended, until its lease runs
-        out): such a call waits for the match, polled every SERVICE_POLL_S on the steady clock,
-        up to ``service_timeout_s``; then it fails naming the service."""
-        if client.service_is_ready():
-            return client.call_async(request)
-        out = Future()
-        deadline = time.monotonic() + self.params.service_timeout_s
-        timer: Any = None
-
-        def relay(inner: Future) -> None:
-            exc = inner.exception()
-            if not out.done():
-                out.set_exception(exc) if exc is not None else out.set_result(inner.result())
-
-        def poll() -> None:
-            if out.done():
-                stop()
-            elif client.service_is_ready():
-                stop()
-                client.call_async(request).add_done_callback(relay)
-            elif time.monotonic() >= deadline:
-                stop()
-                out.set_exception(SwitchError(f"service {client.srv_name} is not available "
-                                              f"(waited {self.params.service_timeout_s:g} s)"))
-
-        def stop() -> None:
-            timer.cancel()
-            self.destroy_timer(timer)
-
-        timer = self.create_timer(SERVICE_POLL_S, poll, clock=self._steady)
-        return out
+        return call_when_matched(self, client, request, self.params.service_timeout_s, self._steady)
 
     def _get_state(self, name: str) -> Future:
         return self._call(self.clients_[name].get_state, GetState.Request())

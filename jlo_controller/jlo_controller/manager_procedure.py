@@ -4,6 +4,7 @@ controller."""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Generator
 from typing import Any
 
@@ -15,11 +16,51 @@ from rclpy.task import Future
 
 from jlo_msgs_py import topics
 
+from .errors import SwitchError
+
+SERVICE_POLL_S = 0.01  # how often a call whose service is not matched yet looks again
+
 
 def _fqn(name: str, namespace: str = "/") -> str:
     """A managed controller's fully qualified name: relative names are in the manager's
     namespace (the manager of /left manages /left/pd_star)."""
     return topics.resolve(name, namespace)
+
+
+def call_when_matched(node: Node, client: Any, request: Any, timeout_s: float, clock: Clock) -> Future:
+    """``client.call_async(request)``, once the service is matched. ``service_is_ready()`` can be
+    False for a moment although the server runs (rmw_fastrtps compares the graph's count of the
+    service's endpoints with the client's matched ones, and the graph may hold an endpoint not
+    matched yet, e.g. a node that has just started or one that ended, until its lease runs out):
+    such a call waits for the match, polled every SERVICE_POLL_S on ``clock`` (a timer of
+    ``node``), up to ``timeout_s``; then its Future fails with a SwitchError naming the service."""
+    if client.service_is_ready():
+        return client.call_async(request)
+    out = Future()
+    deadline = time.monotonic() + timeout_s
+    timer: Any = None
+
+    def relay(inner: Future) -> None:
+        exc = inner.exception()
+        if not out.done():
+            out.set_exception(exc) if exc is not None else out.set_result(inner.result())
+
+    def poll() -> None:
+        if out.done():
+            stop()
+        elif client.service_is_ready():
+            stop()
+            client.call_async(request).add_done_callback(relay)
+        elif time.monotonic() >= deadline:
+            stop()
+            out.set_exception(SwitchError(f"service {client.srv_name} is not available (waited {timeout_s:g} s)"))
+
+    def stop() -> None:
+        timer.cancel()
+        node.destroy_timer(timer)
+
+    timer = node.create_timer(SERVICE_POLL_S, poll, clock=clock)
+    return out
 
 
 class _Procedure:
