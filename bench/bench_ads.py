@@ -237,8 +237,9 @@ def chrt(priority: int) -> list[str]:
 
 
 def loop(kind: str, controller: str, seconds: float, tmp: Path, opts: argparse.Namespace,
-         phase_offset: float = 0.0) -> dict[str, float]:
-    """One loop (module docstring); ``phase_offset``: the sim plant's gait phase at cycle 0."""
+         phase_offset: float = 0.0, phase_lock: bool = True) -> dict[str, float]:
+    """One loop (module docstring); ``phase_offset``: the sim plant's gait phase at cycle 0;
+    ``phase_lock``: the bridge's ``ads.phase_lock``."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from std_srvs.srv import SetBool
@@ -249,7 +250,7 @@ def loop(kind: str, controller: str, seconds: float, tmp: Path, opts: argparse.N
     rec = Recorder(ctx, controller)
     ex = EventsExecutor(context=ctx)
     ex.add_node(rec.node)
-    tag = f"{kind}_{controller}"
+    tag = f"{kind}{'' if phase_lock else '_unlocked'}_{controller}"
     try:
         if kind == "ads":
             port = free_port()
@@ -257,8 +258,8 @@ def loop(kind: str, controller: str, seconds: float, tmp: Path, opts: argparse.N
             procs.append(start([*chrt(opts.emulator_priority), "ros2", "run", "jlo_hw", "plc_emulator", "--port",
                                 str(port)], elog))
             wait_emulator(elog)
-            procs.append(start(["ros2", "run", "jlo_hw", "ads_bridge", "--ros-args", "-p", f"ads.tcp_port:={port}"],
-                               tmp / f"bridge_{tag}.log"))
+            procs.append(start(["ros2", "run", "jlo_hw", "ads_bridge", "--ros-args", "-p", f"ads.tcp_port:={port}",
+                                "-p", f"ads.phase_lock:={str(phase_lock).lower()}"], tmp / f"bridge_{tag}.log"))
         else:
             procs.append(start(["ros2", "run", "jlo_sim", "plant", "--ros-args", "-p", "node.mode:=realtime",
                                 "-p", f"gait.phase_offset:={phase_offset!r}"], tmp / f"plant_{tag}.log"))
@@ -345,6 +346,15 @@ def loop(kind: str, controller: str, seconds: float, tmp: Path, opts: argparse.N
         off1 = int(last["plc_cycle"]) - int(last["cycle"])
         out["plc_offset_cycles"] = (off0, off1)
         out["emulator"] = (tmp / f"emulator_{tag}.log").read_text().strip().splitlines()[-1]
+        # the bridge's writes and where its fresh commands took effect, over the window
+        for key in ("arrival_writes", "deadline_writes", "commands_applied_next_plc_cycle",
+                    "commands_applied_a_plc_cycle_later", "commands_applied_undecided"):
+            out[key] = delta(key)
+        for key in ("command_on_plc_p50_us", "command_on_plc_p99_us", "plc_phase_us", "plc_phase_at_start_us",
+                    "plc_boundary_uncertainty_us"):
+            out[key] = float(last.get(key, "nan"))
+        for key in ("phase_moved_later", "phase_moved_earlier"):
+            out[key] = delta(key)
     return out
 
 
@@ -428,7 +438,16 @@ def print_row(ctrl: str, kind: str, r: dict) -> None:
              f"{r['cycle_cost_max_us']:.0f} us (sum-read p50/p99 {r['ads_read_p50_us']:.0f}/"
              f"{r['ads_read_p99_us']:.0f} us, sum-write {r['ads_write_p50_us']:.0f}/{r['ads_write_p99_us']:.0f} us);"
              f" PLC - bridge cycle {r['plc_offset_cycles'][0]} at the window's "
-             f"start, {r['plc_offset_cycles'][1]} at its end; {r['emulator']}" if kind == "ads" else ""),
+             f"start, {r['plc_offset_cycles'][1]} at its end; {r['emulator']}"
+             f"\n    writes on arrival {r['arrival_writes']}, at the deadline {r['deadline_writes']}; fresh commands "
+             f"in the next state {r['commands_applied_next_plc_cycle']}, a PLC cycle later "
+             f"{r['commands_applied_a_plc_cycle_later']}, undecided {r['commands_applied_undecided']}; command on "
+             f"the PLC - deadline p50/p99 {r['command_on_plc_p50_us']:.0f}/{r['command_on_plc_p99_us']:.0f} us"
+             f"\n    the deadline's phase after the PLC's cycle boundary: {r['plc_phase_us']:.0f} us at the "
+             f"window's end ({r['plc_phase_at_start_us']:.0f} us where the loop started it; boundary measured to "
+             f"{r['plc_boundary_uncertainty_us']:.0f} us), lock corrections in the window: later "
+             f"{r['phase_moved_later']}, earlier {r['phase_moved_earlier']}"
+             if kind.startswith("ads") else ""),
           flush=True)
 
 
@@ -446,6 +465,8 @@ def main() -> int:
                     help="the bridge's node.realtime_max_command_age_cycles in the identification (default 20, as "
                          "docs/hardware.md says for identification; the bridge's own is 2): a late excitation command "
                          "holds the plateau instead of quick-stopping the step")
+    ap.add_argument("--phase-lock", choices=("on", "off", "both"), default="on",
+                    help="the bridge's ads.phase_lock; 'both': a locked and an unlocked bridge row per round")
     ap.add_argument("--emulator-priority", type=int, default=0,
                     help="SCHED_FIFO priority of the emulator process (chrt -f; 0 = normal scheduler)")
     args = ap.parse_args()
@@ -492,16 +513,20 @@ def main() -> int:
         rows = []
         for ctrl in args.controllers.split(","):
             for _round in range(args.rounds):
-                ads = loop("ads", ctrl, args.seconds, tmp, args)
-                print_row(ctrl, "ads", ads)
-                offset = (ads["plc_offset_cycles"][0] * 1e-3 / stride_s) % 1.0
+                bridge_rows = []
+                for lock in {"on": (True,), "off": (False,), "both": (True, False)}[args.phase_lock]:
+                    ads = loop("ads", ctrl, args.seconds, tmp, args, phase_lock=lock)
+                    print_row(ctrl, "ads" if lock else "ads (unlocked)", ads)
+                    bridge_rows.append(("ads" if lock else "ads unlocked", ads))
+                # the sim plant's gait from the emulator's phase at the first bridge row's cycle 0
+                offset = (bridge_rows[0][1]["plc_offset_cycles"][0] * 1e-3 / stride_s) % 1.0
                 sim = loop("sim", ctrl, args.seconds, tmp, args, phase_offset=offset)
                 print_row(ctrl, "sim", sim)
-                rows.append((ctrl, ads, sim))
+                rows.extend((ctrl, name, ads, sim) for name, ads in bridge_rows)
         print(f"load after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-        for ctrl, ads, sim in rows:
-            invalid = [f"{k} row: {r['why']}" for k, r in (("ads", ads), ("sim", sim)) if not r["valid"]]
-            print(f"{ctrl}: RMSE ads/sim = {ads['rmse_nm'] / sim['rmse_nm']:.3f} (target within 5 %: 0.95-1.05); "
+        for ctrl, name, ads, sim in rows:
+            invalid = [f"{k} row: {r['why']}" for k, r in ((name, ads), ("sim", sim)) if not r["valid"]]
+            print(f"{ctrl}: RMSE {name}/sim = {ads['rmse_nm'] / sim['rmse_nm']:.3f} (target within 5 %: 0.95-1.05); "
                   f"missed/10k ads {ads['missed_per_10k']:.1f} vs sim {sim['missed_per_10k']:.1f} (target: no worse); "
                   f"quick stops ads {ads['quick_stops']} vs sim {sim['quick_stops']}"
                   + (f"; INVALID: {'; '.join(invalid)}" if invalid else "; both rows valid"))

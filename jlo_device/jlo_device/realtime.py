@@ -137,7 +137,7 @@ class RealtimeMixin:
         since_gc = 0
         period = self.period_ns
         clock = time.monotonic_ns
-        deadline = clock() + period
+        deadline = self._next_deadline(clock() + period)
         # No timer runs inside the loop's executor: /diagnostics goes out right after a step, where
         # the cycle has the most slack, one slice per cycle (StatusMixin.diagnostics_steps), not
         # from its timer inside the executor's wait (which can fire just before a deadline: the
@@ -154,6 +154,11 @@ class RealtimeMixin:
                 gc.enable()
             gc.unfreeze()
             restore()
+
+    def _next_deadline(self, deadline_ns: int) -> int:
+        """The next cycle's deadline [ns, CLOCK_MONOTONIC], one period after the last: a backend
+        may move it (the ADS bridge locks its phase to the PLC's cycle); unchanged by default."""
+        return deadline_ns
 
     def _pause_timers(self) -> list[Any]:
         """Cancel the node's running timers (the diagnostics timer among them); returns them."""
@@ -217,7 +222,7 @@ class RealtimeMixin:
                 next_diag = start + diag_period
                 diag = self.diagnostics_steps()
                 adopt_new_threads()  # a thread started meanwhile (the middleware's) gets the loop's policy
-            deadline += period
+            deadline = self._next_deadline(deadline + period)
             since_gc += 1
             if since_gc >= GC_EVERY_CYCLES:
                 since_gc = 0

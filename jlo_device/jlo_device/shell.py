@@ -14,7 +14,9 @@ ADS bridge (``jlo_hw.bridge_node.AdsBridgeNode``, a TwinCAT PLC). Both are a :cl
 
 A backend implements :meth:`step` (close the drive's window, apply the command, publish the new
 cycle), :attr:`device_cycle` / :attr:`device_stamp_ns`, and optionally the hooks
-``_on_answered`` (a command answered the current cycle: lock-step stepping), ``_after_enable``,
+``_on_window_command`` (a command was accepted as the drive's command of its window: the value
+:meth:`Drive.advance` applies unless a newer one comes; the ADS bridge writes it to the PLC at
+once), ``_on_answered`` (a command answered the current cycle: lock-step stepping), ``_after_enable``,
 ``_after_reset_fault``, ``_device_values`` and ``_device_summary``. Every drive fault is logged
 once, at ERROR, when it happens; its reset at INFO.
 """
@@ -34,7 +36,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from jlo_msgs_py import convert, topics
 
-from .drive import Drive, DriveParams
+from .drive import Drive, DriveParams, Verdict
 from .qos import qos_profile
 from .realtime import RealtimeMixin, _Window
 from .status import StatusMixin
@@ -105,6 +107,11 @@ class DeviceNode(RealtimeMixin, StatusMixin, Node):
         """Close the drive's window, apply the command, publish the next cycle."""
         raise NotImplementedError
 
+    def _on_window_command(self, stamp_cycle: int, value: float) -> None:
+        """A command for ``stamp_cycle`` was accepted as the window's command (the drive is not in
+        fault; it may be disabled): what :meth:`Drive.advance` applies at the window's end unless a
+        newer command comes first. Called before the drive status is published."""
+
     def _on_answered(self) -> None:
         """A command (valid or not) answered the current cycle."""
 
@@ -141,7 +148,8 @@ class DeviceNode(RealtimeMixin, StatusMixin, Node):
                 and self.drive.cycle - cycle < SENT_RING:  # the first answer per cycle, late ones too
             self._delay_cycle = cycle
             self.command_delay.record(time.monotonic_ns() - self._sent_ns[cycle % SENT_RING])
-        self.drive.receive(cycle, value, source, label)
+        if self.drive.receive(cycle, value, source, label) is Verdict.ACCEPTED and not self.drive.faulted:
+            self._on_window_command(cycle, value)
         if self.drive.revision != self._drive_revision:
             self._sync_drive()
         self._on_answered()

@@ -7,18 +7,21 @@ simulated plant, and ``jlo/state`` with the same layout and stamps (cycle k at k
 does not publish what only a simulator knows (``jlo/plant/internals``, the true gait phase,
 ``/clock``): :data:`jlo_msgs_py.topics.SIM_ONLY`.
 
-Every cycle (:meth:`AdsBridgeNode.step`), at the cycle's deadline: the drive closes its window
-and gives the command to apply (0 unless enabled; a stale command quick-stops at the
-acceleration limit); the bridge reads the PLC's state in **one ADS sum-read** and publishes it
-as ``jlo/state`` of the new cycle (and, as ``jlo/device/cycle``, which PLC cycle that state is
-and the setpoint the PLC's drive held while it was reached: the bridge's clock is not the PLC's,
-so a PLC cycle may be read twice or not at all, counted in the diagnostics), then clamps the
-command to the contract's velocity limit and writes it with the next heartbeat count, the enable
-bit and the reset pulse in **one ADS sum-write**. The read comes first because it is what the
-controller waits for: the write then overlaps the controller's computation of the next command,
-and a cycle's critical path is one ADS round trip, not two. (The PLC steps on its own clock: a
-command written in the cycle is applied at the PLC's next task cycle whichever of the two
-requests goes first.)
+Every cycle: at the cycle's deadline (:meth:`AdsBridgeNode.step`) the drive closes its window
+and the bridge reads the PLC's state in **one ADS sum-read** and publishes it as ``jlo/state`` of
+the new cycle (and, as ``jlo/device/cycle``, which PLC cycle that state is and the setpoint the
+PLC's drive held while it was reached: the bridge's clock is not the PLC's, so a PLC cycle may be
+read twice or not at all, counted in the diagnostics). The command is written in **one ADS
+sum-write** (the command clamped to the contract's velocity limit, the cycle's heartbeat count,
+the enable bit, the reset pulse) **as soon as the controller's answer arrives**
+(:meth:`AdsBridgeNode._on_window_command`, the device shell's hook for a command the drive accepted
+for its window): the PLC applies it at its next task cycle, so with the bridge's deadline just
+after a PLC cycle the command for state k shows in state k + 1, as on the simulated plant. The
+deadline writes only when no command of the closed window was written (the drive's held command
+or its quick stop, or 0 while disabled or in fault), when the drive stopped at the deadline (a
+fault the PLC reports, the watchdog), or for a reset pulse not yet out: two ADS transactions per
+cycle in the normal case, and the heartbeat advances once per bridge cycle either way. A command
+that faults the drive (non-finite, a second source) or a disable writes zero at once.
 
 Safety: the drive starts disabled and the bridge writes zero; only a ``jlo/drive/enable`` call
 enables it (``drive.auto_enable`` is refused). A non-finite command faults the drive. A fault the
@@ -50,6 +53,7 @@ from jlo_msgs_py import convert, topics
 from .ads_link import AdsLink, LinkError, PlcState, SymbolError
 from .bridge_params import NODE_NAME, BridgeParams, load_bridge_params
 from .plc_logic import FAULT_NAMES
+from .plc_phase import PhaseLock, boundary_interval
 from .symbol_map import load_symbol_map
 
 
@@ -111,6 +115,25 @@ class AdsBridgeNode(DeviceNode):
         self.cycle = 0
         self.heartbeat = 0
         self._reset_pulse = False
+        self._reset_cycle = -1  # the bridge cycle the reset pulse was first written in
+        # the writes: the drive window whose command was written on its arrival, what was written
+        self._written_window = -1
+        self._written_value = 0.0
+        self._previous_value = 0.0
+        self._written_enable = False
+        self._check: tuple[float, float, int] | None = None  # (written, before it, when) for the next read
+        self._deadline_ns = time.perf_counter_ns()
+        self.arrival_writes = 0
+        self.deadline_writes = 0
+        self.applied_next_cycle = 0  # fresh commands the next state was reached with
+        self.applied_cycle_later = 0  # ... a PLC cycle later
+        self.applied_undecided = 0
+        self.command_on_plc = _Window()  # a fresh command's write done - its window's deadline [ns]
+        self.phase = PhaseLock(period_ns, int(round(p.ads.read_phase_s * 1e9)),
+                               int(round(p.ads.phase_step_s * 1e9)), locked=p.ads.phase_lock)
+        self._read_sent_ns = 0  # the last sum-read: sent, answered (CLOCK_MONOTONIC)
+        self._read_answered_ns = 0
+        self._prev_read_late_ns = 0  # the read before it: answered - its deadline
         self.last_state: PlcState | None = None
         self._plc_cycle = -1
         self._plc_cycle_since_ns = time.monotonic_ns()
@@ -159,26 +182,32 @@ class AdsBridgeNode(DeviceNode):
         return self.cycle * self.period_ns
 
     def step(self) -> None:
-        """One cycle: read the PLC (one sum-read) and publish the new cycle's state, then write the
-        drive's command (one sum-write)."""
+        """One cycle, at its deadline: close the drive's window, read the PLC (one sum-read) and
+        publish the new cycle's state; write the command (one sum-write) only if no command of the
+        closed window was written on its arrival (:meth:`_on_window_command`), or the drive stopped
+        at this deadline (a fault the PLC reports, the watchdog), or a reset pulse is not out yet."""
         t0 = time.perf_counter_ns()
+        closed = self.drive.cycle
         u = self.drive.advance()
+        written = self._written_window == closed
+        check, self._check = (self._check if written else None), None
         self.cycle += 1
         self.heartbeat = (self.heartbeat + 1) & 0xFFFFFFFF
+        self._deadline_ns = time.monotonic_ns()
         if self.link_up:
             try:
+                read_twice = self.plc_read_twice
                 self._read_and_publish()
-                limit = self.params.limits.velocity_rad_s
-                if abs(u) > limit:
-                    u = math.copysign(limit, u)
-                    self.clamped_commands += 1
-                enabled = self.drive.enabled  # after the read: a fault the PLC reports writes zero at once
-                t1 = time.perf_counter_ns()
-                self.link.write_command(u if enabled else 0.0, self.heartbeat, enabled,  # type: ignore
-                                        self._reset_pulse)
-                self.write_cost.record(time.perf_counter_ns() - t1)
+                if self.plc_read_twice != read_twice and self._prev_read_late_ns < self.period_ns // 2:
+                    self.phase.read_before_boundary()  # (the read before it was not itself a period late)
+                self._prev_read_late_ns = self._read_answered_ns - self._deadline_ns
+                if check is not None:
+                    self._count_applied(*check)
+                if not written or self._written_enable != self.drive.enabled \
+                        or (self._reset_pulse and self._reset_cycle < 0):
+                    self._write(u)
+                    self.deadline_writes += 1
                 self._publish_device_cycle()  # after the write: off the command's way to the PLC
-                self._reset_pulse = False
                 self.link_failures = 0
             except LinkError as exc:
                 self._link_failed(str(exc))
@@ -193,20 +222,120 @@ class AdsBridgeNode(DeviceNode):
         if mc and self.cycle >= mc:
             self.finished = True
 
+    def _write(self, u: float) -> None:
+        """One ADS sum-write: ``u`` clamped to the contract's velocity limit while the drive is
+        enabled, else 0; the cycle's heartbeat, the enable bit, the reset pulse. Raises LinkError."""
+        enabled = self.drive.enabled
+        limit = self.params.limits.velocity_rad_s
+        if abs(u) > limit:
+            u = math.copysign(limit, u)
+            self.clamped_commands += 1
+        v = u if enabled else 0.0
+        if self._reset_pulse and 0 <= self._reset_cycle < self.cycle:
+            self._reset_pulse = False  # out for a whole bridge cycle: the PLC has seen its rising edge
+        t1 = time.perf_counter_ns()
+        self.link.write_command(v, self.heartbeat, enabled, self._reset_pulse)  # type: ignore[union-attr]
+        self.write_cost.record(time.perf_counter_ns() - t1)
+        if self._reset_pulse and self._reset_cycle < 0:
+            self._reset_cycle = self.cycle
+        self._previous_value, self._written_value, self._written_enable = self._written_value, v, enabled
+
+    def _on_window_command(self, stamp_cycle: int, value: float) -> None:
+        """The device shell's hook: a command became the drive's command of the open window. It is
+        written to the PLC now (the PLC applies it at its next task cycle), not at the deadline."""
+        if not self.link_up:
+            return
+        try:
+            self._write(value)
+        except LinkError:
+            return  # not written: the deadline writes it again, and counts a failed cycle if that fails too
+        self._written_window = self.drive.cycle
+        self.arrival_writes += 1
+        if stamp_cycle == self.drive.cycle and self._written_enable:
+            # the newest state's answer: the state read at the next deadline shows whether the PLC applied it
+            after = time.monotonic_ns() - self._deadline_ns
+            self._check = (self._written_value, self._previous_value, after)
+            self.command_on_plc.record(after)
+
+    def _count_applied(self, value: float, previous: float, written_after_ns: int) -> None:
+        """The state just read was reached with the setpoint ``value`` (written on arrival in the
+        closed window: applied at the PLC cycle before this read, as on the simulated plant) or with
+        ``previous`` (applied a PLC cycle later); undecided if both are equal or the PLC's drive
+        changed it (its quick stop, an endstop)."""
+        sp = self.last_state.setpoint  # type: ignore[union-attr]
+        if value == previous:
+            self.applied_undecided += 1
+        elif sp == value:
+            self.applied_next_cycle += 1
+        elif sp == previous:
+            self.applied_cycle_later += 1
+            self.phase.applied_late(written_after_ns)
+        else:
+            self.applied_undecided += 1
+
+    def _on_answered(self) -> None:
+        self._write_zero_if_stopped()  # a non-finite command, a second source: the PLC stops at its next cycle
+
+    def _after_enable(self) -> None:
+        self._write_zero_if_stopped()
+
+    def _write_zero_if_stopped(self) -> None:
+        if self.link_up and self._written_enable and not self.drive.enabled:
+            try:
+                self._write(0.0)
+            except LinkError:
+                pass  # the deadline writes it again
+
     def spin_realtime(self, executor: Any, until: Any = None) -> None:
         """The device shell's realtime loop; the bridge also hands the executor one turn per cycle
         right after its two ADS transactions (:meth:`step`): a cycle whose transactions took longer
         than the period would otherwise leave no time for commands and service calls."""
         self._executor = executor
         try:
+            self._probe_phase()
             super().spin_realtime(executor, until)
         finally:
             self._executor = None
 
+    def _next_deadline(self, deadline_ns: int) -> int:
+        return self.phase.next_deadline(deadline_ns)
+
+    def _probe_phase(self) -> None:
+        """Measure the PLC's cycle boundary (:mod:`jlo_hw.plc_phase`) with back-to-back sum-reads
+        for ``ads.phase_probe_s``, before the loop (the drive not enabled). After a reconnect the lock
+        keeps its estimate and corrects it by its events (a PLC restarted on another phase)."""
+        if not self.link_up or self.drive.enabled:
+            return
+        samples = []
+        end = time.monotonic_ns() + int(self.params.ads.phase_probe_s * 1e9)
+        try:
+            while time.monotonic_ns() < end:
+                t0 = time.monotonic_ns()
+                c = self.link.read_state().cycle  # type: ignore[union-attr]
+                samples.append((t0, time.monotonic_ns(), int(c)))
+        except LinkError:
+            return  # the loop's own reads find out
+        modulus = self.link.cycle_modulus  # type: ignore[union-attr]
+        advance = (samples[-1][2] - samples[0][2]) % modulus
+        span = samples[-1][0] - samples[0][0]
+        if advance < 5 or abs(span / advance - self.period_ns) > 0.1 * self.period_ns:
+            self.get_logger().warning(
+                f"phase lock off: the PLC's counter advanced {advance} in {span * 1e-6:.1f} ms of reads, not "
+                f"once per {self.period_ns * 1e-6:g} ms (the lock needs the PLC's task cycle = the bridge's period)")
+            self.phase.boundary_ns = None
+            return
+        b = boundary_interval(samples, self.period_ns, modulus)
+        self.phase.start(b)
+        self.get_logger().info(f"PLC cycle boundary measured from {len(samples)} reads to within "
+                               f"{b.width_ns * 1e-3:.0f} us; phase lock "
+                               + (f"on: the bridge reads {self.phase.read_phase_ns * 1e-3:.0f} us after it"
+                                  if self.phase.locked else "off (ads.phase_lock false): measured only"))
+
     def _read_and_publish(self) -> None:
-        t0 = time.perf_counter_ns()
+        t0 = time.monotonic_ns()
         s = self.link.read_state()  # type: ignore[union-attr]
-        self.read_cost.record(time.perf_counter_ns() - t0)
+        self._read_sent_ns, self._read_answered_ns = t0, time.monotonic_ns()
+        self.read_cost.record(self._read_answered_ns - t0)
         self.last_state = s
         m = self._meas
         m[0], m[1], m[2], m[3], m[4], m[5] = (s.motor_position, s.ankle_position, s.motor_velocity,
@@ -272,6 +401,7 @@ class AdsBridgeNode(DeviceNode):
         try:
             self.link.open()  # type: ignore[union-attr]
             self.link.write_command(0.0, self.heartbeat, False, False)  # type: ignore[union-attr]
+            self._written_value, self._written_enable = 0.0, False
         except LinkError:
             self.link.close()  # type: ignore[union-attr]
             self._backoff_s = min(2.0 * self._backoff_s, self.params.ads.reconnect_backoff_max_s)
@@ -285,12 +415,14 @@ class AdsBridgeNode(DeviceNode):
                                "until jlo/drive/reset_fault")
 
     def _after_reset_fault(self) -> None:
-        self._reset_pulse = True  # the PLC's fault is cleared by the next write's rising edge
+        self._reset_pulse = True  # the PLC's fault is cleared by the rising edge of the next write
+        self._reset_cycle = -1
 
     def _device_values(self) -> dict[str, Any]:
         p50, p99, cmax = self.cycle_cost.summary_us()
         r50, r99, rmax = self.read_cost.summary_us()
         w50, w99, wmax = self.write_cost.summary_us()
+        o50, o99, _omax = self.command_on_plc.summary_us()
         s = self.last_state
         return {"device_time_s": f"{self.device_stamp_ns * 1e-9:.6f}",
                 "plc": self.link.where if self.link is not None else "",
@@ -299,6 +431,16 @@ class AdsBridgeNode(DeviceNode):
                 "reconnects": self.reconnects,
                 "ads_requests": self.link.requests if self.link is not None else 0,
                 "clamped_commands": self.clamped_commands,
+                "arrival_writes": self.arrival_writes, "deadline_writes": self.deadline_writes,
+                "commands_applied_next_plc_cycle": self.applied_next_cycle,
+                "commands_applied_a_plc_cycle_later": self.applied_cycle_later,
+                "commands_applied_undecided": self.applied_undecided,
+                "command_on_plc_p50_us": f"{o50:.1f}", "command_on_plc_p99_us": f"{o99:.1f}",
+                "phase_lock": self.phase.locked and self.phase.boundary_ns is not None,
+                "plc_phase_us": f"{self.phase.phase_ns * 1e-3:.1f}",
+                "plc_phase_at_start_us": f"{self.phase.measured_phase_ns * 1e-3:.1f}",
+                "plc_boundary_uncertainty_us": f"{self.phase.uncertainty_ns * 1e-3:.1f}",
+                "phase_moved_later": self.phase.moved_later, "phase_moved_earlier": self.phase.moved_earlier,
                 "plc_cycle": s.cycle if s is not None else -1,
                 "plc_cycles_read_twice": self.plc_read_twice,
                 "plc_cycles_skipped": self.plc_skipped,

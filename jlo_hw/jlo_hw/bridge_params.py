@@ -54,6 +54,16 @@ class AdsParams:
                                                "(PLC task stopped) [s]")
     reconnect_backoff_s: float = param(0.1, lo=0.001, hi=60.0, doc="first wait before reconnecting [s]; doubles")
     reconnect_backoff_max_s: float = param(2.0, lo=0.001, hi=600.0, doc="longest wait between reconnects [s]")
+    phase_lock: bool = param(True, doc="move the bridge's deadlines to 'read_phase_s' after the PLC's cycle "
+                                       "boundary (measured from its cycle counter; docs/hardware.md): a command "
+                                       "written on arrival is then applied at the PLC's next cycle")
+    read_phase_s: float = param(0.0001, lo=0.0, hi=0.0004,
+                                doc="the bridge reads the PLC this long after the PLC's cycle boundary [s]")
+    phase_step_s: float = param(0.00002, lo=0.000001, hi=0.0001,
+                                doc="the phase lock's correction of the boundary's estimate per event [s]")
+    phase_probe_s: float = param(0.05, lo=0.005, hi=1.0,
+                                 doc="back-to-back reads that measure the PLC's cycle boundary before the "
+                                     "loop starts [s]")
 
     def validate(self) -> None:
         if not _check_net_id(self.ams_net_id):

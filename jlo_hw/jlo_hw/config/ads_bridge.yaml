@@ -13,6 +13,10 @@
       plc_heartbeat_timeout_s: 0.1
       reconnect_backoff_s: 0.1
       reconnect_backoff_max_s: 2.0
+      phase_lock: true
+      read_phase_s: 0.0001
+      phase_step_s: 2.0e-05
+      phase_probe_s: 0.05
     node:
       mode: realtime
       control_rate_hz: 1000.0

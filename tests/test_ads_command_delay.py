@@ -1,0 +1,85 @@
+"""The bridge's command delay, pinned without timing: the emulator runs in this process with its
+PLC task not started, so the test steps the PLC cycles itself (a thread only answers ADS between
+them), and the bridge runs in this process too, its cycles stepped by the test. A command that
+answers state k, handed to the bridge between two PLC cycles, is on the PLC at once: the next PLC
+cycle applies it, and the state the bridge reads at its next deadline was reached with it (state
+k + 1, as on the simulated plant), with no write at that deadline. A window without a command is
+written at its deadline (the held command, with the next heartbeat); a disable writes zero at once."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+from hw_util import free_port
+
+pytestmark = pytest.mark.e2e
+
+
+@pytest.fixture
+def stepped_emulator():
+    from jlo_hw.emulator import PlcEmulator
+    from jlo_hw.plc_logic import PlcParams
+    from jlo_model.params import load_plant_params
+
+    port = free_port()
+    plant = load_plant_params({"gait": {"mode": "locked"}, "load": {"model": "none"}}, node_name=None)
+    emu = PlcEmulator(tcp_port=port, plant=plant, plc=PlcParams())
+    emu.handler.running = True  # the ADS state RUN: this test is the PLC task
+    stop = threading.Event()
+
+    def serve() -> None:
+        while not stop.is_set():
+            emu.server.serve_until(time.monotonic_ns() + 2_000_000)
+
+    server = threading.Thread(target=serve, name="ads_server", daemon=True)
+    server.start()
+    yield port, emu
+    stop.set()
+    server.join(timeout=5.0)
+    emu.server.close()
+
+
+def test_a_command_is_applied_at_the_plc_cycle_after_its_arrival(ros_context, stepped_emulator):
+    from jlo_hw.bridge_node import AdsBridgeNode
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import SetBool
+
+    port, emu = stepped_emulator
+    bridge = AdsBridgeNode(context=ros_context, parameter_overrides=[
+        Parameter("ads.tcp_port", value=port), Parameter("node.realtime_priority", value=0)])
+    period = bridge.period_ns
+    try:
+        assert bridge._on_enable(SetBool.Request(data=True), SetBool.Response()).success
+        emu.step()
+        bridge.step()  # cycle 1: no command for cycle 0, so its deadline writes (0, enabled)
+        assert bridge.cycle == 1 and bridge.deadline_writes == 1
+        assert bridge.last_state is not None and bridge.last_state.setpoint == 0.0
+        requests = bridge.link.requests
+        bridge._on_command(1 * period, 100.0, "test", "test")  # the answer to state 1 arrives
+        assert bridge.link.requests == requests + 1 and bridge.arrival_writes == 1  # written at once
+        emu.step()  # the PLC's next cycle
+        bridge.step()  # cycle 2: the state read was reached with the command; nothing written
+        s = bridge.last_state
+        assert s.setpoint == 100.0 and s.motor_velocity > 0.0 and s.setpoint_cycle == s.cycle - 1
+        assert bridge.link.requests == requests + 2 and bridge.deadline_writes == 1
+        assert bridge.applied_next_cycle == 1 and bridge.applied_cycle_later == 0
+        # No answer to state 2: its deadline writes the held command with the next heartbeat
+        # (the PLC's heartbeat advances: no quick stop of its own)
+        emu.step()
+        bridge.step()
+        assert bridge.deadline_writes == 2 and bridge.last_state.setpoint == 100.0
+        for _ in range(emu.plc_params.heartbeat_stall_cycles + 1):
+            bridge._on_command(bridge.cycle * period, 50.0, "test", "test")
+            emu.step()
+            bridge.step()
+            assert bridge.last_state.setpoint == 50.0 and not bridge.last_state.quick_stop
+        assert bridge.deadline_writes == 2 and emu.drive.quick_stops == 0
+        # A disable writes zero at once: the next PLC cycle stops the motor's setpoint
+        assert bridge._on_enable(SetBool.Request(data=False), SetBool.Response()).success
+        emu.step()
+        bridge.step()
+        assert bridge.last_state.setpoint == 0.0 and not bridge.last_state.enabled
+    finally:
+        bridge.destroy_node()
