@@ -347,7 +347,7 @@ def loop(kind: str, controller: str, seconds: float, tmp: Path, opts: argparse.N
         out["plc_offset_cycles"] = (off0, off1)
         out["emulator"] = (tmp / f"emulator_{tag}.log").read_text().strip().splitlines()[-1]
         # the bridge's writes and where its fresh commands took effect, over the window
-        for key in ("arrival_writes", "deadline_writes", "commands_applied_next_plc_cycle",
+        for key in ("arrival_writes", "deadline_writes", "arrivals_deferred", "commands_applied_next_plc_cycle",
                     "commands_applied_a_plc_cycle_later", "commands_applied_undecided"):
             out[key] = delta(key)
         for key in ("command_on_plc_p50_us", "command_on_plc_p99_us", "plc_phase_us", "plc_phase_at_start_us",
@@ -439,7 +439,8 @@ def print_row(ctrl: str, kind: str, r: dict) -> None:
              f"{r['ads_read_p99_us']:.0f} us, sum-write {r['ads_write_p50_us']:.0f}/{r['ads_write_p99_us']:.0f} us);"
              f" PLC - bridge cycle {r['plc_offset_cycles'][0]} at the window's "
              f"start, {r['plc_offset_cycles'][1]} at its end; {r['emulator']}"
-             f"\n    writes on arrival {r['arrival_writes']}, at the deadline {r['deadline_writes']}; fresh commands "
+             f"\n    writes on arrival {r['arrival_writes']}, at the deadline {r['deadline_writes']} (of which "
+             f"{r['arrivals_deferred']} commands too late in their cycle); fresh commands "
              f"in the next state {r['commands_applied_next_plc_cycle']}, a PLC cycle later "
              f"{r['commands_applied_a_plc_cycle_later']}, undecided {r['commands_applied_undecided']}; command on "
              f"the PLC - deadline p50/p99 {r['command_on_plc_p50_us']:.0f}/{r['command_on_plc_p99_us']:.0f} us"

@@ -83,3 +83,41 @@ def test_a_command_is_applied_at_the_plc_cycle_after_its_arrival(ros_context, st
         assert bridge.last_state.setpoint == 0.0 and not bridge.last_state.enabled
     finally:
         bridge.destroy_node()
+
+
+def test_a_command_too_late_in_its_cycle_is_written_at_the_next_deadline(ros_context, stepped_emulator):
+    """The realtime loop's next deadline is set to now, so every arrival is past its cutoff (one
+    write before the PLC cycle ahead of that deadline): the command is left to the deadline, which
+    writes it after its read, the newest one even when an older command of the same window (a late
+    answer to the previous state) was already written on its arrival."""
+    from jlo_hw.bridge_node import AdsBridgeNode
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import SetBool
+
+    port, emu = stepped_emulator
+    bridge = AdsBridgeNode(context=ros_context, parameter_overrides=[
+        Parameter("ads.tcp_port", value=port), Parameter("node.realtime_priority", value=0)])
+    period = bridge.period_ns
+    try:
+        assert bridge._on_enable(SetBool.Request(data=True), SetBool.Response()).success
+        emu.step()
+        bridge.step()
+        emu.step()
+        bridge.step()  # cycle 2, no command for cycle 1 yet
+        bridge._on_command(1 * period, 30.0, "test", "test")  # the late answer to state 1: on time in the cycle
+        assert bridge.arrival_writes == 1 and bridge.arrivals_deferred == 0
+        requests = bridge.link.requests
+        bridge._due_ns = time.monotonic_ns()  # the loop's next deadline: now
+        bridge._on_command(2 * period, 70.0, "test", "test")  # the answer to state 2, too late
+        assert bridge.arrivals_deferred == 1 and bridge.arrival_writes == 1
+        assert bridge.link.requests == requests  # not written on arrival
+        writes = bridge.deadline_writes
+        emu.step()  # the PLC cycle before the deadline applies the older command
+        bridge.step()  # the deadline: read, then the newest command written
+        assert bridge.last_state.setpoint == 30.0
+        assert bridge.deadline_writes == writes + 1 and bridge.link.requests == requests + 2
+        emu.step()  # the next PLC cycle applies the command left to the deadline
+        bridge.step()
+        assert bridge.last_state.setpoint == 70.0
+    finally:
+        bridge.destroy_node()

@@ -16,10 +16,14 @@ sum-write** (the command clamped to the contract's velocity limit, the cycle's h
 the enable bit, the reset pulse) **as soon as the controller's answer arrives**
 (:meth:`AdsBridgeNode._on_window_command`, the device shell's hook for a command the drive accepted
 for its window): the PLC applies it at its next task cycle, so with the bridge's deadline just
-after a PLC cycle the command for state k shows in state k + 1, as on the simulated plant. The
-deadline writes only when no command of the closed window was written (the drive's held command
-or its quick stop, or 0 while disabled or in fault), when the drive stopped at the deadline (a
-fault the PLC reports, the watchdog), or for a reset pulse not yet out: two ADS transactions per
+after a PLC cycle the command for state k shows in state k + 1, as on the simulated plant. A
+command that arrives too late in the realtime loop's cycle to reach the PLC before the PLC cycle
+ahead of the next deadline (:meth:`AdsBridgeNode._arrival_cutoff_ns`) is left to that deadline,
+after its read: it reaches the same PLC cycle either way, and the next read is not held up
+(``arrivals_deferred`` in the diagnostics). The deadline writes only when no command of the
+closed window was written (the drive's held command or its quick stop, 0 while disabled or in
+fault, a command left to the deadline), when the drive stopped at the deadline (a fault the PLC
+reports, the watchdog), or for a reset pulse not yet out: two ADS transactions per
 cycle in the normal case, and the heartbeat advances once per bridge cycle either way. A command
 that faults the drive (non-finite, a second source) or a disable writes zero at once.
 
@@ -122,8 +126,10 @@ class AdsBridgeNode(DeviceNode):
         self._previous_value = 0.0
         self._written_enable = False
         self._check: tuple[float, float, int] | None = None  # (written, before it, when) for the next read
-        self._deadline_ns = time.perf_counter_ns()
+        self._deadline_ns = time.monotonic_ns()
         self.arrival_writes = 0
+        self.arrivals_deferred = 0  # commands that came too late in their cycle: written at the deadline
+        self._write_ns = 0.0  # a running mean of one sum-write [ns], from the start-up write on
         self.deadline_writes = 0
         self.applied_next_cycle = 0  # fresh commands the next state was reached with
         self.applied_cycle_later = 0  # ... a PLC cycle later
@@ -133,6 +139,7 @@ class AdsBridgeNode(DeviceNode):
                                int(round(p.ads.phase_step_s * 1e9)), locked=p.ads.phase_lock)
         self._read_sent_ns = 0  # the last sum-read: sent, answered (CLOCK_MONOTONIC)
         self._read_answered_ns = 0
+        self._due_ns = 0  # the realtime loop's deadline of the current cycle (CLOCK_MONOTONIC)
         self._prev_read_late_ns = 0  # the read before it: answered - its deadline
         self.last_state: PlcState | None = None
         self._plc_cycle = -1
@@ -150,7 +157,9 @@ class AdsBridgeNode(DeviceNode):
         self.read_cost = _Window()  # the sum-read alone [ns]
         self.write_cost = _Window()  # the sum-write alone [ns]
         # Start: disabled, zero written, the state of cycle 0 published.
+        t0 = time.perf_counter_ns()
         self.link.write_command(0.0, self.heartbeat, False, False)
+        self._write_ns = float(time.perf_counter_ns() - t0)
         self._read_and_publish()
         self._publish_device_cycle()
         self._publish_drive_status()
@@ -193,14 +202,18 @@ class AdsBridgeNode(DeviceNode):
         check, self._check = (self._check if written else None), None
         self.cycle += 1
         self.heartbeat = (self.heartbeat + 1) & 0xFFFFFFFF
-        self._deadline_ns = time.monotonic_ns()
+        now = time.monotonic_ns()
+        # the cycle's deadline (the realtime loop's; a step called by hand: now)
+        self._deadline_ns = self._due_ns if 0 < self._due_ns <= now else now
+        self._due_ns = 0  # until the loop sets the next one (:meth:`_next_deadline`)
         if self.link_up:
             try:
                 read_twice = self.plc_read_twice
                 self._read_and_publish()
-                if self.plc_read_twice != read_twice and self._prev_read_late_ns < self.period_ns // 2:
-                    self.phase.read_before_boundary()  # (the read before it was not itself a period late)
-                self._prev_read_late_ns = self._read_answered_ns - self._deadline_ns
+                late = self._read_answered_ns - self._deadline_ns
+                if self.plc_read_twice != read_twice and max(late, self._prev_read_late_ns) < self.period_ns // 2:
+                    self.phase.read_before_boundary()  # both reads on time: this one came before the boundary
+                self._prev_read_late_ns = late
                 if check is not None:
                     self._count_applied(*check)
                 if not written or self._written_enable != self.drive.enabled \
@@ -235,7 +248,9 @@ class AdsBridgeNode(DeviceNode):
             self._reset_pulse = False  # out for a whole bridge cycle: the PLC has seen its rising edge
         t1 = time.perf_counter_ns()
         self.link.write_command(v, self.heartbeat, enabled, self._reset_pulse)  # type: ignore[union-attr]
-        self.write_cost.record(time.perf_counter_ns() - t1)
+        took = time.perf_counter_ns() - t1
+        self.write_cost.record(took)
+        self._write_ns += (took - self._write_ns) / 64.0  # a running estimate of one write
         if self._reset_pulse and self._reset_cycle < 0:
             self._reset_cycle = self.cycle
         self._previous_value, self._written_value, self._written_enable = self._written_value, v, enabled
@@ -244,6 +259,13 @@ class AdsBridgeNode(DeviceNode):
         """The device shell's hook: a command became the drive's command of the open window. It is
         written to the PLC now (the PLC applies it at its next task cycle), not at the deadline."""
         if not self.link_up:
+            return
+        if self._due_ns and time.monotonic_ns() > self._arrival_cutoff_ns():
+            # Too late in the cycle: written at the next deadline, after its read (the drive's
+            # window command, :meth:`step`), which reaches the same PLC cycle without holding up
+            # that read. A command of this window written earlier does not count as its write.
+            self._written_window = -1
+            self.arrivals_deferred += 1
             return
         try:
             self._write(value)
@@ -256,6 +278,17 @@ class AdsBridgeNode(DeviceNode):
             after = time.monotonic_ns() - self._deadline_ns
             self._check = (self._written_value, self._previous_value, after)
             self.command_on_plc.record(after)
+
+    def _arrival_cutoff_ns(self) -> int:
+        """The latest start of a write on arrival [ns, CLOCK_MONOTONIC]: one write (its running
+        mean) before the PLC's cycle boundary before the next deadline (phase-locked: the
+        deadline less ``read_phase_ns``), else before the next deadline itself. A write started
+        later would reach the PLC after that boundary (applied a PLC cycle later, as the
+        deadline's write is) and could hold up the next read."""
+        cutoff = self._due_ns - int(self._write_ns)
+        if self.phase.locked and self.phase.boundary_ns is not None:
+            cutoff -= self.phase.read_phase_ns
+        return cutoff
 
     def _count_applied(self, value: float, previous: float, written_after_ns: int) -> None:
         """The state just read was reached with the setpoint ``value`` (written on arrival in the
@@ -296,9 +329,11 @@ class AdsBridgeNode(DeviceNode):
             super().spin_realtime(executor, until)
         finally:
             self._executor = None
+            self._due_ns = 0  # steps called by hand from now on: no deadline to keep
 
     def _next_deadline(self, deadline_ns: int) -> int:
-        return self.phase.next_deadline(deadline_ns)
+        self._due_ns = self.phase.next_deadline(deadline_ns)
+        return self._due_ns
 
     def _probe_phase(self) -> None:
         """Measure the PLC's cycle boundary (:mod:`jlo_hw.plc_phase`) with back-to-back sum-reads
@@ -432,6 +467,7 @@ class AdsBridgeNode(DeviceNode):
                 "ads_requests": self.link.requests if self.link is not None else 0,
                 "clamped_commands": self.clamped_commands,
                 "arrival_writes": self.arrival_writes, "deadline_writes": self.deadline_writes,
+                "arrivals_deferred": self.arrivals_deferred,
                 "commands_applied_next_plc_cycle": self.applied_next_cycle,
                 "commands_applied_a_plc_cycle_later": self.applied_cycle_later,
                 "commands_applied_undecided": self.applied_undecided,
