@@ -24,18 +24,27 @@ def hold_law(value: float):
 def test_two_controllers_with_the_same_name_fault_two_sources(ros_context):
     # Two nodes named pd_star with the same frame_id: a drive that told sources apart by
     # name would take them for one source and count the second command of every cycle a "duplicate".
+    # The nodes are destroyed at the end: a shut-down context's nodes stay in the DDS graph while
+    # they are referenced, and this faulted plant's latched drive status would reach later tests.
     plant = PlantNode(context=ros_context)
     first = RecordingController(ros_context, "pd_star", hold_law(5.0), source="/pd_star")
+    nodes = [first.node, plant]
     ex = make_executor(ros_context, plant, first.node, events=True)
-    assert spin_until(ex, lambda: plant.plant.cycle >= 20)
-    assert plant.drive.enabled
-    twin = RecordingController(ros_context, "pd_star", hold_law(0.0), source="/pd_star")
-    ex.add_node(twin.node)
-    assert spin_until(ex, lambda: plant.drive.faulted)
-    d = plant.drive
-    assert d.fault_reason is FaultReason.TWO_SOURCES
-    assert d.fault_source == "/pd_star" and "same name" in d.fault_detail
-    assert d.counters.duplicate_commands <= 1  # not one per cycle
+    try:
+        assert spin_until(ex, lambda: plant.plant.cycle >= 20)
+        assert plant.drive.enabled
+        twin = RecordingController(ros_context, "pd_star", hold_law(0.0), source="/pd_star")
+        nodes.insert(0, twin.node)
+        ex.add_node(twin.node)
+        assert spin_until(ex, lambda: plant.drive.faulted)
+        d = plant.drive
+        assert d.fault_reason is FaultReason.TWO_SOURCES
+        assert d.fault_source == "/pd_star" and "same name" in d.fault_detail
+        assert d.counters.duplicate_commands <= 1  # not one per cycle
+    finally:
+        ex.shutdown()
+        for node in nodes:
+            node.destroy_node()
 
 
 def test_a_fault_is_logged_once_at_error_and_its_reset_too(ros_context, capfd):
@@ -45,22 +54,27 @@ def test_a_fault_is_logged_once_at_error_and_its_reset_too(ros_context, capfd):
     ctrl = RecordingController(ros_context, "ctrl_nan",
                                lambda stamp_ns, m: math.nan if stamp_ns >= bad_from * 1_000_000 else 1.0)
     ex = make_executor(ros_context, plant, ctrl.node, events=True)
-    assert spin_until(ex, lambda: plant.drive.faulted)
-    # The controller keeps sending NaN (and the plant free-runs later): still one fault, one line.
-    n_after = plant.drive.counters.commands_while_fault
-    assert spin_until(ex, lambda: plant.drive.counters.commands_while_fault >= n_after + 5)
-    assert plant.drive.fault_reason is FaultReason.NON_FINITE_COMMAND
-    client = ctrl.node.create_client(Trigger, topics.SRV_DRIVE_RESET_FAULT)
-    assert spin_until(ex, client.service_is_ready)
-    fut = client.call_async(Trigger.Request())
-    assert spin_until(ex, fut.done) and fut.result().success
-    assert plant.drive.state is not DriveState.FAULT or plant.drive.counters.faults == 2
-    err = capfd.readouterr().err
-    errors = [line for line in err.splitlines() if "[ERROR]" in line and "[plant]" in line]
-    assert len(errors) == plant.drive.counters.faults >= 1, err
-    first = errors[0]
-    assert "non_finite_command" in first and f"cycle {bad_from}" in first and "ctrl_nan" in first
-    assert any("[INFO]" in line and "drive fault reset" in line for line in err.splitlines()), err
+    try:
+        assert spin_until(ex, lambda: plant.drive.faulted)
+        # The controller keeps sending NaN (and the plant free-runs later): still one fault, one line.
+        n_after = plant.drive.counters.commands_while_fault
+        assert spin_until(ex, lambda: plant.drive.counters.commands_while_fault >= n_after + 5)
+        assert plant.drive.fault_reason is FaultReason.NON_FINITE_COMMAND
+        client = ctrl.node.create_client(Trigger, topics.SRV_DRIVE_RESET_FAULT)
+        assert spin_until(ex, client.service_is_ready)
+        fut = client.call_async(Trigger.Request())
+        assert spin_until(ex, fut.done) and fut.result().success
+        assert plant.drive.state is not DriveState.FAULT or plant.drive.counters.faults == 2
+        err = capfd.readouterr().err
+        errors = [line for line in err.splitlines() if "[ERROR]" in line and "[plant]" in line]
+        assert len(errors) == plant.drive.counters.faults >= 1, err
+        first = errors[0]
+        assert "non_finite_command" in first and f"cycle {bad_from}" in first and "ctrl_nan" in first
+        assert any("[INFO]" in line and "drive fault reset" in line for line in err.splitlines()), err
+    finally:
+        ex.shutdown()
+        ctrl.node.destroy_node()
+        plant.destroy_node()
 
 
 def test_command_read_from_cdr_equals_rclpys_deserialization():
