@@ -249,12 +249,17 @@ def test_sigterm_stops_the_runner_and_the_processes_it_started(tmp_path: Path) -
         deadline = time.monotonic() + 240.0
         nodes: list[int] = []
         while len(nodes) < 2 and proc.poll() is None and time.monotonic() < deadline:
-            nodes = [k for k in _children(proc.pid) if "ros2" in _cmdline(k)]  # not the background worker
+            # the nodes: every child but the background workers, which are forks of the runner (its
+            # command line); a node's command line is its own from its start (the guard, the ros2
+            # front, then the executable each exec)
+            runner = _cmdline(proc.pid)
+            nodes = [k for k in _children(proc.pid) if _cmdline(k) not in (runner, "")]
             try:
                 proc.wait(timeout=0.2)  # returns at once if the runner exits
             except subprocess.TimeoutExpired:
                 pass
-        assert len(nodes) >= 2, f"the runner did not start plant and controller: {nodes}"
+        assert len(nodes) >= 2, f"the runner did not start plant and controller: {nodes}; " + (
+            proc.communicate(timeout=120)[0][-3000:] if proc.poll() is not None else "")
         kids = _children(proc.pid)  # the nodes and the background worker (the offline half)
         proc.send_signal(signal.SIGTERM)
         out = proc.communicate(timeout=120)[0]
