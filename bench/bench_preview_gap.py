@@ -24,6 +24,11 @@ scenario's own: jlo_sim/config/sensors_realistic.yaml and its ``realistic_plant`
 The plan is observed, not changed: each plan :class:`~jlo_controller.core.preview.Preview` installs is
 copied as it is installed. The floors take ~30-60 s each on a 92 s run; ``--no-floor`` skips them.
 Every figure is deterministic (offline, ``late_plan: wait``), so the load only changes the time.
+
+``--plan-time`` times the plans instead (wall time, so it depends on the load: print it beside): each
+plan of the run made again with both plan spaces on the same inputs, and how many took longer than the
+``plan_delay_cycles`` cycles a plan has before it drives -- on a plant on wall time (``late_plan:
+fall_back``) those would be dropped and their pulse run as FL+FF.
 """
 
 from __future__ import annotations
@@ -186,11 +191,17 @@ def plan_times(sc: Any, extra: dict[str, Any], baseline: str = "") -> None:
             diff_du.append(float(np.max(np.abs(plans["command"][2] - ref[2]))))
     print(f"\n{len(jobs)} plans of {sc.name} ({sc.duration_s:g} s), each made with every plan space, interleaved, "
           f"in one thread [ms] (the first plan, a compile or a cache load, left out):\n")
-    print("| plan | median | p95 | max |")
-    print("|---|---|---|---|")
+    # the time a plan has: from the cycle it is made to the cycle it drives (late_plan: fall_back drops it
+    # after that on a plant on wall time), at the scenario's control rate
+    pr0 = jobs[0].args[0]
+    budget_ms = pr0.plan_delay_cycles * sc.plant_params().control_period_ns * 1e-6
+    print(f"| plan | median | p95 | max | over the {budget_ms:g} ms a plan has ({pr0.plan_delay_cycles} cycles) |")
+    print("|---|---|---|---|---|")
     for name, v in times.items():
         ms = np.array(v[1:]) * 1e3
-        print(f"| {name} | {np.median(ms):.2f} | {np.percentile(ms, 95):.2f} | {ms.max():.2f} |")
+        over = int(np.sum(ms > budget_ms))
+        print(f"| {name} | {np.median(ms):.2f} | {np.percentile(ms, 95):.2f} | {ms.max():.2f} | "
+              f"{over} of {ms.size} ({100.0 * over / ms.size:.0f} %) |")
     pos = np.array(times["position"][1:])
     for name, v in times.items():
         if name != "position":

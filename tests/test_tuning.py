@@ -4,13 +4,22 @@ another, reproducibly, and written as parameters the controllers load."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import yaml
 from jlo_controller.core import create
 from jlo_controller.experiments import offline
 from jlo_controller.experiments.scenario import TuningGroup, load_scenario
-from jlo_controller.experiments.tuning import candidates, choice_yaml, markdown, run_task, run_tuning
+from jlo_controller.experiments.tuning import (
+    Candidate,
+    GroupResult,
+    candidates,
+    choice_yaml,
+    markdown,
+    run_task,
+    run_tuning,
+)
 
 
 def test_candidates_are_the_defaults_then_a_seeded_draw_of_the_grid() -> None:
@@ -52,3 +61,37 @@ def test_a_small_search_chooses_on_training_and_reports_the_in_sample_best() -> 
     assert create("fl_ilc", choice["fl_ilc"]).params.ilc.learning_gain == gain
     text = markdown(res)
     assert "scored / in-sample" in text and "FL+FF+ILC" in text
+
+
+def test_the_choice_is_the_lowest_training_objective_not_the_lowest_scored_one() -> None:
+    # A plan space that wins on the scored run but not on the training walk is not chosen: the
+    # choice is made on training alone; the scored run's best is only reported (in-sample).
+    g = GroupResult("Preview", "preview", ["t", "t_r"], ["s", "s_r"],
+                    base_params={"plan_space": "position", "limit_margin": 0.8})
+    g.candidates = [Candidate({}, [0.60, 0.70], [0.50, 0.54]),
+                    Candidate({"plan_space": "command", "limit_margin": 0.85}, [0.62, 0.71], [0.49, 0.52]),
+                    Candidate({"plan_space": "position", "limit_margin": 0.9}, [0.59, 0.69], [0.51, 0.55]),
+                    Candidate({"plan_space": "command", "limit_margin": 0.9}, [float("nan"), 0.5], [0.6, 0.6])]
+    assert g.chosen is g.candidates[2] and g.in_sample is g.candidates[1]  # NaN (a faulted run) never wins
+    assert g.choice() == {"plan_space": "position", "limit_margin": 0.9}
+    assert math.isclose(g.out_of_sample_ratio, (0.51 + 0.55) / (0.49 + 0.52), rel_tol=1e-12)
+
+
+def test_the_preview_grid_searches_the_plan_space_and_the_choice_loads_into_preview() -> None:
+    sc = load_scenario("tuning", {"duration_s": 2.5})
+    (pv,) = [g for g in sc.tuning.groups if g.label == "Preview"]
+    assert pv.grid["plan_space"] == ["position", "command"]
+    assert {"limit_margin", "plan_iterations"} <= set(pv.grid)
+    grid = {"plan_space": ["position", "command"]}
+    sc = dataclasses.replace(sc, tuning=dataclasses.replace(sc.tuning, score_duration_s=2.5, samples=0,
+                                                            groups=(TuningGroup("Preview", grid=grid),)))
+    res = run_tuning(sc, batch=offline.BatchOptions(workers=0, progress=False))
+    (g,) = res.groups
+    assert [c.overrides for c in g.candidates] == [{}, {"plan_space": "position"}, {"plan_space": "command"}]
+    assert g.candidates[0].train == g.candidates[1].train  # the defaults plan in position space
+    assert g.candidates[2].train != g.candidates[1].train and g.candidates[2].score != g.candidates[1].score
+    assert g.chosen is g.candidates[int(np.argmin([c.train_objective for c in g.candidates]))]
+    assert g.in_sample is g.candidates[int(np.argmin([c.score_objective for c in g.candidates]))]
+    choice = yaml.safe_load(choice_yaml(res))["preview"]
+    assert choice["plan_space"] == g.chosen.overrides.get("plan_space", "position")
+    assert create("preview", choice).params.plan_space == choice["plan_space"]

@@ -8,7 +8,7 @@ name: tuning
 title: gains chosen on a training run, scored on the default pulse experiment
 figure: "-"
 description: >
-  Offline. Preview's limit margin, plan iterations and forecast smoothing, and the learning layer's gain, lead and
+  Offline. Preview's plan space, limit margin, plan iterations and forecast smoothing, and the learning layer's gain, lead and
   window of PD*+ILC and FL+FF+ILC, chosen on this training run (ideal and realistic sensing, mean
   RMSE over the run), scored on pulse_limit, against the in-sample choice.
 duration_s: 30.0
@@ -32,11 +32,12 @@ tuning:
   enabled: true
   score_scenario: pulse_limit
   score_duration_s: 0.0
-  samples: 96           # candidates drawn (seeded) from each grid of more than 96 (the ILC's 1152); preview's 40: all
+  samples: 96           # candidates drawn (seeded) from each grid of more than 96 (the ILC's 1152); preview's 80: all
   seed: 20261223
   groups:
     - label: "Preview"
       grid:
+        plan_space: [position, command]
         limit_margin: [0.75, 0.8, 0.85, 0.9]
         plan_iterations: [2, 3]
         forecast_smoothing_s: [0.0, 0.011, 0.025, 0.041, 0.081]
