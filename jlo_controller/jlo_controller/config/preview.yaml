@@ -26,7 +26,7 @@
     drive_lag_compensation: true    # invert the velocity loop (Eq. 3.4) on the planned acceleration
     drive_a1_per_s: 666.9
     drive_a0_per_s2: 399300.0
-    plan_space: position            # position (motor positions tracked by FL+FF) | command (the drive's commands through Eq. 3.4)
+    plan_space: position            # position (motor positions tracked by FL+FF) | command (the drive's commands through Eq. 3.4; the training walk's pick, not the default: docs/experiments.md)
     drive_substeps: 4               # plan_space command: the limits kept at 4 sub-steps per cycle (the drive's 4 kHz, assumption)
     plan_iterations: 2              # Gauss-Newton steps per plan (chosen on 'tuning')
     plan_delay_cycles: 30           # a plan made at cycle k drives from k + 30 (worker thread)

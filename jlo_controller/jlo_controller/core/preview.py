@@ -148,7 +148,9 @@ class PreviewParams(FeedbackLinearizingParams):
         doc="what the plan optimizes: 'position' = the motor positions at the cycles within the limits "
             "(core/bounds.py), tracked by FL+FF with the drive compensation; 'command' = the drive's velocity "
             "commands through its loop (Eq. 3.4) and the command's zero-order hold, the limits at every "
-            "drive sub-step (core/preview_drive.py): a plan the drive can follow at its limits")
+            "drive sub-step (core/preview_drive.py): a plan the drive can follow at its limits. In the 'tuning' "
+            "grid; the training walk picks 'command' (1.35x the realistic floor scored, as 'position'), the "
+            "default stays 'position': ~3x the planning time, late plans on wall time (docs/experiments.md)")
     drive_substeps: int = param(4, lo=1, hi=64,
                                 doc="plan_space 'command': sub-steps per cycle at which the plan keeps the "
                                     "limits (assumption: the drive's internal rate, the 4 kHz of Sec. 3.1)")
