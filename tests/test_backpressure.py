@@ -3,7 +3,7 @@ crashing (jlo_msgs_py.backpressure.publish_acked, used by the plant, the referen
 controllers).
 
 The reader is a real subscriber in another process, SIGSTOPped: it stays matched (its participant
-announces a 10 s lease of its own, from a profile written here) but acknowledges nothing. A plain
+announces a 6 s lease of its own, from a profile written here) but acknowledges nothing. A plain
 ``publish`` then fails with RCLError once the writer's history is full (what took a reference
 node down under load); ``publish_acked`` waits for the acknowledgements and goes on once the
 reader is dropped at the end of its lease, without raising."""
@@ -37,10 +37,12 @@ print("ready", flush=True)
 rclpy.spin(node)
 """
 
+# The reader is dropped ~6 s after its SIGSTOP (6.07 s in two runs at load 5): the
+# plain publishes below fill the writer's history and fail within 0.2-0.5 s of it (load 5-9).
 PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"><profiles>
   <participant profile_name="reader" is_default_profile="true"><rtps><builtin><discovery_config>
-    <leaseDuration><sec>10</sec></leaseDuration>
+    <leaseDuration><sec>6</sec></leaseDuration>
     <leaseAnnouncement><sec>1</sec></leaseAnnouncement>
   </discovery_config></builtin></rtps></participant>
 </profiles></dds>
