@@ -153,7 +153,10 @@ def test_a_command_naming_no_joint_is_refused_as_one_naming_the_wrong_joint(ros_
 
     q = qos_profile(topics.CYCLE_QOS)
     for names, drives in (([], False), (["ankle"], False), (["motor"], True)):
-        plant = PlantNode(context=ros_context)
+        # a refused command leaves the state pending: the plant re-sends it, every 10 ms here (50 ms
+        # by default), and each re-sent state gets one more command counted
+        plant = PlantNode(context=ros_context, parameter_overrides=[
+            Parameter("node.lockstep_resend_timeout_s", value=0.01)])
         sender = Node("named_" + "_".join(names or ["none"]), context=ros_context)
         pub = sender.create_publisher(JointState, topics.COMMAND, q)
         motor_speed = [0.0]
