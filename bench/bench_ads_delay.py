@@ -1,13 +1,16 @@
-"""What the bridge's extra cycle of transport delay alone costs the RMSE, offline (deterministic).
+"""What one extra cycle of transport delay alone costs the RMSE, offline (deterministic).
 
-Over the ADS bridge a command computed on state k shows in state k+2, on the simulated plant in
-state k+1 (docs/hardware.md, "The bridge's cycle": the PLC applies a command at its next task
-cycle). This runs PD* and FL+FF on the 10 Nm pulses (Sec. 5.2, the reference bench_ads tracks)
-on the plant kernel with the default parameters (the emulator's), each twice: the command applied
-at the next step (the sim plant) and one step later (the bridge), and prints the RMSE of tau_s
-against the pulses over the same window as bench_ads (from ``--warmup-s`` for ``--seconds``) and
-their ratio. No scheduling, no missed cycles: what is left of bench_ads's ratio beyond this is the
-loop's timing (missed cycles, quick stops) and the two rows' different start.
+On the simulated plant a command computed on state k shows in state k+1; over the ADS bridge too
+when it reaches the PLC before the PLC's next cycle, and in state k+2 when it reaches it later
+(docs/hardware.md, "The bridge's cycle": the PLC applies a command at its next task cycle; the
+bridge counts both, ``commands_applied_next_plc_cycle`` and ``_a_plc_cycle_later``). This runs
+PD* and FL+FF on the 10 Nm pulses (Sec. 5.2, the reference bench_ads tracks) on the plant kernel
+with the default parameters (the emulator's), each twice: the command applied at the next step
+(the sim plant) and one step later (every command reaching the PLC late), and prints the RMSE of
+tau_s against the pulses over the same window as bench_ads (from ``--warmup-s`` for
+``--seconds``) and their ratio. No scheduling, no missed cycles: what is left of bench_ads's
+ratio beyond this is the loop's timing (missed cycles, quick stops) and the two rows' different
+start.
 
     .venv/bin/python bench/bench_ads_delay.py [--seconds 60] [--warmup-s 3] [--controllers pd_star,feedback_linearizing]
 """
