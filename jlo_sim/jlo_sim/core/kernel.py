@@ -5,11 +5,11 @@
 hold: the EtherCAT drive sees one setpoint per cycle) in ``n = physics_rate / control_rate``
 physics sub-steps, and writes the outputs at time (k+1) T into ``y``. The ROS plant node calls this
 function and the offline closed loops its body ``step_cycle_with`` (the coefficient bundles built
-once per run; inlined or called, see ``step_cycle_called``), so in lock-step they produce the same
-numbers bit for bit. It allocates nothing: all intermediate values are scalar locals, and the
-parameters reach the hot-path helpers as value namedtuples (``MotorCoefficients``,
-``LoadCoefficients``): helpers that take arrays make numba emit atomic reference counting in the
-sub-step loop, which cost more than the physics.
+once per run; inlined or called, see ``step_cycle_called``, which this function calls too), so in
+lock-step they produce the same numbers bit for bit. It allocates nothing: all intermediate values
+are scalar locals, and the parameters reach the hot-path helpers as value namedtuples
+(``MotorCoefficients``, ``LoadCoefficients``): helpers that take arrays make numba emit atomic
+reference counting in the sub-step loop, which cost more than the physics.
 
 Motor (Chapter 3): ``motor.py``. Spring and load (Chapters 4, 5), motor torque (Eq. 2.4, B.3), current
 (Eq. 2.7): ``spring_load.py``, evaluated from the motor position and the ankle angle at every
@@ -269,8 +269,12 @@ def step_cycle(x: np.ndarray, u: float, k: int, p: np.ndarray, ad: np.ndarray, b
     place); p: flat parameters (``P_*``, built by
     ``plant.kernel_data``); ad, bd: ZOH sub-step matrices; breaks, coefs: the gait profile;
     y: output vector (``Y_*``, length ``N_OUT``), overwritten.
+
+    The kernel itself is :func:`step_cycle_called` (compiled once and shared with the offline
+    loops that record every cycle), called here with the bundles built: a fresh cache compiles
+    it once, not once here and once for those loops.
     """
-    step_cycle_with(x, u, k, p, kernel_coefficients(p, ad, bd), breaks, coefs, y)
+    step_cycle_called(x, u, k, p, kernel_coefficients(p, ad, bd), breaks, coefs, y)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -359,9 +363,10 @@ def step_cycle_with(x: np.ndarray, u: float, k: int, p: np.ndarray, kc: KernelCo
 @njit(cache=True, error_model="numpy")
 def step_cycle_called(x: np.ndarray, u: float, k: int, p: np.ndarray, kc: KernelCoefficients, breaks: np.ndarray,
                       coefs: np.ndarray, y: np.ndarray) -> None:
-    """:func:`step_cycle_with` as a called function, compiled (and cached) once. The loops that
-    record every cycle call it, so each of them compiles in a few seconds instead of ~20 s with
-    the kernel inlined (the 8 per-law loops of a fresh clone: 156 s). A call costs 15-30 % of a
-    cycle (the bundles go by value), which only the population would feel: its heel-strike loops
-    inline :func:`step_cycle_with`. The same operations either way, so the same numbers."""
+    """:func:`step_cycle_with` as a called function, compiled (and cached) once. :func:`step_cycle`
+    (the plant's step) and the loops that record every cycle call it, so each of them compiles in a
+    few seconds instead of ~20 s with the kernel inlined (the 8 per-law loops of a fresh clone:
+    156 s). A call costs 15-30 % of a cycle (the bundles go by value), which only the population
+    would feel: its heel-strike loops inline :func:`step_cycle_with`. The same operations either
+    way, so the same numbers."""
     step_cycle_with(x, u, k, p, kc, breaks, coefs, y)
