@@ -35,10 +35,16 @@ def stepped_emulator():
 
     server = threading.Thread(target=serve, name="ads_server", daemon=True)
     server.start()
+
+    def halt() -> None:
+        """The PLC gone: its ADS server stops and closes every connection."""
+        stop.set()
+        server.join(timeout=5.0)
+        emu.server.close()
+
+    emu.halt = halt
     yield port, emu
-    stop.set()
-    server.join(timeout=5.0)
-    emu.server.close()
+    halt()
 
 
 def test_a_command_is_applied_at_the_plc_cycle_after_its_arrival(ros_context, stepped_emulator):
@@ -119,5 +125,40 @@ def test_a_command_too_late_in_its_cycle_is_written_at_the_next_deadline(ros_con
         emu.step()  # the next PLC cycle applies the command left to the deadline
         bridge.step()
         assert bridge.last_state.setpoint == 70.0
+    finally:
+        bridge.destroy_node()
+
+
+def test_a_failed_write_on_arrival_leaves_the_writes_to_the_deadline(ros_context, stepped_emulator):
+    """The PLC gone (its server closed): the first write on arrival fails, the window counts as not
+    written, and later arrivals are not written either until a cycle's requests succeed again:
+    the deadline's read fails and counts for the link, one failed request per cycle."""
+    from jlo_hw.bridge_node import AdsBridgeNode
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import SetBool
+
+    port, emu = stepped_emulator
+    bridge = AdsBridgeNode(context=ros_context, parameter_overrides=[
+        Parameter("ads.tcp_port", value=port), Parameter("node.realtime_priority", value=0)])
+    period = bridge.period_ns
+    try:
+        assert bridge._on_enable(SetBool.Request(data=True), SetBool.Response()).success
+        emu.step()
+        bridge.step()
+        bridge._on_command(1 * period, 20.0, "test", "test")
+        assert bridge.arrival_writes == 1 and bridge.arrival_write_failures == 0
+        emu.step()
+        bridge.step()  # cycle 2
+        emu.halt()
+        bridge._on_command(2 * period, 30.0, "test", "test")
+        assert bridge.arrival_write_failures == 1 and bridge.arrival_writes == 1
+        assert bridge._written_window == -1  # the deadline writes this window
+        bridge.step()  # cycle 3: the read fails
+        assert bridge.link_failures == 1
+        bridge._on_command(3 * period, 40.0, "test", "test")  # not tried: the link failed since
+        assert bridge.arrival_write_failures == 1 and bridge.arrival_writes == 1
+        for _ in range(bridge.params.ads.link_fault_cycles - 1):
+            bridge.step()
+        assert not bridge.link_up and bridge.drive.faulted
     finally:
         bridge.destroy_node()

@@ -129,6 +129,8 @@ class AdsBridgeNode(DeviceNode):
         self._deadline_ns = time.monotonic_ns()
         self.arrival_writes = 0
         self.arrivals_deferred = 0  # commands that came too late in their cycle: written at the deadline
+        self.arrival_write_failures = 0  # writes on arrival that failed (left to the deadline)
+        self._arrival_failed = False  # since the last cycle whose requests all succeeded
         self._write_ns = 0.0  # a running mean of one sum-write [ns], from the start-up write on
         self.deadline_writes = 0
         self.applied_next_cycle = 0  # fresh commands the next state was reached with
@@ -222,6 +224,7 @@ class AdsBridgeNode(DeviceNode):
                     self.deadline_writes += 1
                 self._publish_device_cycle()  # after the write: off the command's way to the PLC
                 self.link_failures = 0
+                self._arrival_failed = False
             except LinkError as exc:
                 self._link_failed(str(exc))
         else:
@@ -260,6 +263,12 @@ class AdsBridgeNode(DeviceNode):
         written to the PLC now (the PLC applies it at its next task cycle), not at the deadline."""
         if not self.link_up:
             return
+        if self._arrival_failed:
+            # A write on arrival failed since the last cycle whose requests all succeeded: the
+            # deadline writes (and its failures count for the link), so that a PLC that stopped
+            # answering costs one request timeout per cycle, not two.
+            self._written_window = -1
+            return
         if self._due_ns and time.monotonic_ns() > self._arrival_cutoff_ns():
             # Too late in the cycle: written at the next deadline, after its read (the drive's
             # window command, :meth:`step`), which reaches the same PLC cycle without holding up
@@ -270,7 +279,11 @@ class AdsBridgeNode(DeviceNode):
         try:
             self._write(value)
         except LinkError:
-            return  # not written: the deadline writes it again, and counts a failed cycle if that fails too
+            # not written: the deadline writes it, and counts a failed cycle if that fails too
+            self._written_window = -1
+            self._arrival_failed = True
+            self.arrival_write_failures += 1
+            return
         self._written_window = self.drive.cycle
         self.arrival_writes += 1
         if stamp_cycle == self.drive.cycle and self._written_enable:
@@ -468,6 +481,7 @@ class AdsBridgeNode(DeviceNode):
                 "clamped_commands": self.clamped_commands,
                 "arrival_writes": self.arrival_writes, "deadline_writes": self.deadline_writes,
                 "arrivals_deferred": self.arrivals_deferred,
+                "arrival_write_failures": self.arrival_write_failures,
                 "commands_applied_next_plc_cycle": self.applied_next_cycle,
                 "commands_applied_a_plc_cycle_later": self.applied_cycle_later,
                 "commands_applied_undecided": self.applied_undecided,
