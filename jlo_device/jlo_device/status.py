@@ -64,29 +64,34 @@ class StatusMixin:
 
     def diagnostics(self) -> DiagnosticArray:
         """The diagnostics message: device status (RTF, jitter, commands, the backend's values) and drive status."""
-        return self._diagnostics_message(self.jitter_us(), self.publish_lateness.summary_us(),
-                                         self.command_delay.summary_us())
+        jitter, jitter_period = self.jitter_us(), self.start_lateness.take_interval_max_us()
+        delay, delay_period = self.command_delay.summary_us(), self.command_delay.take_interval_max_us()
+        return self._diagnostics_message(jitter, self.publish_lateness.summary_us(), delay, jitter_period,
+                                         delay_period)
 
     def diagnostics_steps(self) -> Iterator[None]:
         """Publish the diagnostics (and the drive status) in slices of at most ~0.1 ms, one per
         ``next()``: the realtime loop runs one slice per cycle, in the cycle's slack right after its
         step (in one piece the whole took 0.35-0.8 ms, and a command arriving meanwhile waited
         for it, late: 1-2 missed cycles per diagnostics period). A plain loop over it publishes
-        at once (the timer's way)."""
-        jitter = self.jitter_us()
+        at once (the timer's way). Each maximum over the period is taken with its summary (the
+        same samples: a cycle between two slices cannot make the period's maximum exceed the
+        maximum since start)."""
+        jitter, jitter_period = self.jitter_us(), self.start_lateness.take_interval_max_us()
         yield
         latency = self.publish_lateness.summary_us()
         yield
-        delay = self.command_delay.summary_us()
+        delay, delay_period = self.command_delay.summary_us(), self.command_delay.take_interval_max_us()
         yield
-        msg = self._diagnostics_message(jitter, latency, delay)
+        msg = self._diagnostics_message(jitter, latency, delay, jitter_period, delay_period)
         yield
         self._pub_diag.publish(msg)
         yield
         self._publish_drive_status()
 
     def _diagnostics_message(self, jitter: tuple[float, float, float], latency: tuple[float, float, float],
-                             delay: tuple[float, float, float]) -> DiagnosticArray:
+                             delay: tuple[float, float, float], jitter_period_max_us: float,
+                             delay_period_max_us: float) -> DiagnosticArray:
         now = time.monotonic_ns()
         wall_s = (now - self._diag_wall_ns) * 1e-9
         cycle = self.device_cycle
@@ -114,14 +119,14 @@ class StatusMixin:
             "jitter_p50_us": f"{p50:.1f}",
             "jitter_p99_us": f"{p99:.1f}",
             "jitter_max_us": f"{jmax:.1f}",
-            "jitter_period_max_us": f"{self.start_lateness.take_interval_max_us():.1f}",
+            "jitter_period_max_us": f"{jitter_period_max_us:.1f}",
             "publish_latency_p50_us": f"{l50:.1f}",
             "publish_latency_p99_us": f"{l99:.1f}",
             "publish_latency_max_us": f"{lmax:.1f}",
             "command_delay_p50_us": f"{d50:.1f}",
             "command_delay_p99_us": f"{d99:.1f}",
             "command_delay_max_us": f"{dmax:.1f}",
-            "command_delay_period_max_us": f"{self.command_delay.take_interval_max_us():.1f}",
+            "command_delay_period_max_us": f"{delay_period_max_us:.1f}",
             "busy_wait_percent": f"{busy_pct:.1f}",
             "overruns": self.overruns,
             "schedule_resets": self.schedule_resets,
