@@ -59,21 +59,26 @@ class FLILCParams(FeedbackLinearizingParams):
     ilc: ILCParams = field(default_factory=ILCParams)
 
 
+# The laws pass the layer's offset into the parameters as an int64, not as their module constant:
+# numba compiles a function once per argument type and a constant is a literal type of its own, so
+# the two laws would compile ilc_reference, ilc_record and _learn once each.
 @njit(cache=True)
 def pd_star_ilc_law(t: float, dt: float, meas: np.ndarray, ref: np.ndarray, params: np.ndarray,
                     state: np.ndarray) -> float:
-    r = ilc_reference(dt, ref, params, PD_N_P, state, S_ILC)
+    po = np.int64(PD_N_P)
+    r = ilc_reference(dt, ref, params, po, state, S_ILC)
     u = pd_star_law(t, dt, meas, r, params, state)
-    ilc_record(dt, meas, ref, params, PD_N_P, state, S_ILC)
+    ilc_record(dt, meas, ref, params, po, state, S_ILC)
     return u
 
 
 @njit(cache=True)
 def fl_ilc_law(t: float, dt: float, meas: np.ndarray, ref: np.ndarray, params: np.ndarray,
                state: np.ndarray) -> float:
-    r = ilc_reference(dt, ref, params, FL_N_P, state, S_ILC)
+    po = np.int64(FL_N_P)
+    r = ilc_reference(dt, ref, params, po, state, S_ILC)
     u = feedback_linearizing_law(t, dt, meas, r, params, state)
-    ilc_record(dt, meas, ref, params, FL_N_P, state, S_ILC)
+    ilc_record(dt, meas, ref, params, po, state, S_ILC)
     return u
 
 

@@ -450,7 +450,10 @@ def drive_gauss_newton(target: np.ndarray, r: np.ndarray, tau_se: np.ndarray, k:
     fails = 0
     hu = np.full(n, 2.0 * 1e-9 * wmax * dt2)
     u0 = np.full(n, s0[1])
-    u, st = drive_qp(2.0 * w, -2.0 * w * xs, hu, np.zeros(n), u0, s0, a, b, c, d, lim, qp_tol, 100)
+    # the QP's iteration cap as an int64, not the literal 100: numba compiles a function once per
+    # argument type, and a literal is a type of its own (drive_qp called from Python takes an int64)
+    qp_iter = np.int64(100)
+    u, st = drive_qp(2.0 * w, -2.0 * w * xs, hu, np.zeros(n), u0, s0, a, b, c, d, lim, qp_tol, qp_iter)
     if st == -1:
         fails += 1
     th = _simulate(u, s0, a, b)[1:, 0].copy()
@@ -470,7 +473,7 @@ def drive_gauss_newton(target: np.ndarray, r: np.ndarray, tau_se: np.ndarray, k:
         c_new = cost
         for _ in range(12):
             u_new, st = drive_qp(2.0 * jac * jac, -2.0 * jac * bb, np.full(n, 2.0 * mu), -2.0 * mu * u, u, s0, a, b,
-                                 c, d, lim, qp_tol, 100)
+                                 c, d, lim, qp_tol, qp_iter)
             if st == -1:
                 fails += 1
             th_new = _simulate(u_new, s0, a, b)[1:, 0].copy()
