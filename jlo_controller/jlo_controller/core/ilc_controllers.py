@@ -65,7 +65,7 @@ class FLILCParams(FeedbackLinearizingParams):
 @njit(cache=True)
 def pd_star_ilc_law(t: float, dt: float, meas: np.ndarray, ref: np.ndarray, params: np.ndarray,
                     state: np.ndarray) -> float:
-    po = np.int64(PD_N_P)
+    po = int(np.int64(PD_N_P))
     r = ilc_reference(dt, ref, params, po, state, S_ILC)
     u = pd_star_law(t, dt, meas, r, params, state)
     ilc_record(dt, meas, ref, params, po, state, S_ILC)
@@ -75,7 +75,7 @@ def pd_star_ilc_law(t: float, dt: float, meas: np.ndarray, ref: np.ndarray, para
 @njit(cache=True)
 def fl_ilc_law(t: float, dt: float, meas: np.ndarray, ref: np.ndarray, params: np.ndarray,
                state: np.ndarray) -> float:
-    po = np.int64(FL_N_P)
+    po = int(np.int64(FL_N_P))
     r = ilc_reference(dt, ref, params, po, state, S_ILC)
     u = feedback_linearizing_law(t, dt, meas, r, params, state)
     ilc_record(dt, meas, ref, params, po, state, S_ILC)

@@ -452,7 +452,7 @@ def drive_gauss_newton(target: np.ndarray, r: np.ndarray, tau_se: np.ndarray, k:
     u0 = np.full(n, s0[1])
     # the QP's iteration cap as an int64, not the literal 100: numba compiles a function once per
     # argument type, and a literal is a type of its own (drive_qp called from Python takes an int64)
-    qp_iter = np.int64(100)
+    qp_iter = int(np.int64(100))
     u, st = drive_qp(2.0 * w, -2.0 * w * xs, hu, np.zeros(n), u0, s0, a, b, c, d, lim, qp_tol, qp_iter)
     if st == -1:
         fails += 1
