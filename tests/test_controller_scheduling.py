@@ -113,3 +113,18 @@ def test_a_following_controller_holds_its_states_until_its_scheduling_is_decided
         ex.shutdown()
         for n in (ctrl, ref, plant):
             n.destroy_node()
+
+
+def test_the_plant_is_asked_only_once_its_node_is_known():
+    """A publisher of /jlo/state is seen before its node's graph information arrives (the
+    middleware names it _NODE_NAME_UNKNOWN_ meanwhile): no service for that name, the known one
+    once it comes; a namespace is kept."""
+    from jlo_controller.scheduling import parameter_service
+    from rclpy.topic_endpoint_info import TopicEndpointInfo
+
+    unknown = TopicEndpointInfo(node_name="_NODE_NAME_UNKNOWN_", node_namespace="_NODE_NAMESPACE_UNKNOWN_")
+    assert parameter_service([]) is None and parameter_service([unknown]) is None
+    assert parameter_service([unknown, TopicEndpointInfo(node_name="ads_bridge", node_namespace="/")]) \
+        == "/ads_bridge/get_parameters"
+    assert parameter_service([TopicEndpointInfo(node_name="plant", node_namespace="/jlo_a")]) \
+        == "/jlo_a/plant/get_parameters"

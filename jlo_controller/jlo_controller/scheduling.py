@@ -23,15 +23,16 @@ the held cycles cost nothing.
 
 ``node.realtime_priority``:
 
-* ``-1`` (the default): as the plant. Once a node publishes /jlo/state, its parameters
-  ``node.mode`` and ``node.realtime_priority`` are asked for (its ``get_parameters`` service,
+* ``-1`` (the default): as the plant. Once a node publishes /jlo/state, its parameters ``node.mode``
+  and ``node.realtime_priority`` are asked for (its ``get_parameters`` service, once the graph names
+  that node: a publisher is seen a while before its node's name, :func:`parameter_service`;
   asynchronously; at once when the first state arrives, else every ``LOOK_PERIOD_S``; again every
-  ``ASK_AGAIN_S`` until it answers); a
-  realtime plant (or the ADS bridge, always realtime) with a priority above 0 gives this process the
-  same priority; a lock-step plant leaves it alone (lock-step needs no wall-clock deadline: nothing
-  changes, results bit for bit as without). A state publisher without that service (``ros2 bag
-  play``, a tool) is taken as "not this stack's plant" ``UNANSWERED_S`` after its first state (one
-  WARN line): the node then answers under the normal scheduler;
+  ``ASK_AGAIN_S`` until it answers); a realtime plant (or the ADS bridge, always realtime) with a
+  priority above 0 gives this process the same priority; a lock-step plant leaves it alone
+  (lock-step needs no wall-clock deadline: nothing changes, results bit for bit as without). A state
+  publisher without that service (``ros2 bag play``, a tool) is taken as "not this stack's plant"
+  ``UNANSWERED_S`` after its first state (one WARN line): the node then answers under the normal
+  scheduler;
 * ``0``: never (nothing held);
 * ``1``-``99``: that priority, at once, before the node spins.
 
@@ -156,11 +157,10 @@ class PlantScheduling:
             self._decide()
             return
         if self._client is None:
-            infos = node.get_publishers_info_by_topic(node.resolve_topic_name(topics.STATE))
-            if not infos:
-                return
-            ns = infos[0].node_namespace.rstrip("/")
-            self._client = node.create_client(GetParameters, f"{ns}/{infos[0].node_name}/get_parameters")
+            service = parameter_service(node.get_publishers_info_by_topic(node.resolve_topic_name(topics.STATE)))
+            if service is None:
+                return  # looked at again at the next tick
+            self._client = node.create_client(GetParameters, service)
         if self._client.service_is_ready():
             self._ask(now)
 
@@ -191,6 +191,21 @@ class PlantScheduling:
                 self.node.destroy_client(client)
         except Exception:  # noqa: BLE001 - the node is destroyed already (and its timer and client with it)
             pass
+
+
+#: what the middleware names a publisher's node before that node's graph information has arrived
+#: (it comes after the endpoint itself in discovery: a publisher can be seen for a while first)
+UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
+UNKNOWN_NODE_NAMESPACE = "_NODE_NAMESPACE_UNKNOWN_"
+
+
+def parameter_service(publishers: Any) -> str | None:
+    """The ``get_parameters`` service of the first publisher (``TopicEndpointInfo``) whose node is
+    known; None while none is (a client made for the unknown name would never find a server)."""
+    for info in publishers:
+        if info.node_name != UNKNOWN_NODE_NAME and info.node_namespace != UNKNOWN_NODE_NAMESPACE:
+            return f"{info.node_namespace.rstrip('/')}/{info.node_name}/get_parameters"
+    return None
 
 
 def follow_plant(node: Any, priority: int) -> PlantScheduling:
