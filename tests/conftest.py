@@ -43,13 +43,21 @@ def pytest_unconfigure(config: pytest.Config) -> None:
 
 @pytest.fixture
 def ros_context() -> Iterator[object]:
-    """A fresh rclpy Context per test (as rclpy's own tests do), shut down afterwards."""
-    import rclpy
+    """A fresh rclpy Context per test (as rclpy's own tests do), shut down afterwards.
 
+    The nodes a test left alive in it are destroyed first: a node lives on (its DDS participant
+    discoverable, its transient-local samples, e.g. a faulted drive status, delivered to any new
+    subscriber of the domain) until the garbage collector frees it, which may be during a later
+    test."""
+    import rclpy
+    from rosutil import destroy_nodes_of, track_nodes
+
+    track_nodes()
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx)
     try:
         yield ctx
     finally:
+        destroy_nodes_of(ctx)
         if ctx.ok():
             rclpy.shutdown(context=ctx)

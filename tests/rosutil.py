@@ -12,12 +12,52 @@ import os
 import subprocess
 import sys
 import time
+import weakref
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
+
+
+_NODES: weakref.WeakSet = weakref.WeakSet()  # every rclpy Node created since track_nodes(), while it lives
+
+
+def track_nodes() -> None:
+    """From now on Node.__init__ records each node (subclasses too: they call it), so that
+    destroy_nodes_of can end the nodes a test left alive."""
+    from rclpy.node import Node
+
+    if getattr(Node.__init__, "_jlo_tracks", False):
+        return
+    init = Node.__init__
+
+    def tracking_init(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+        init(self, *args, **kwargs)
+        _NODES.add(self)
+
+    tracking_init._jlo_tracks = True  # type: ignore[attr-defined]
+    Node.__init__ = tracking_init  # type: ignore[method-assign]
+
+
+def destroy_nodes_of(ctx: object) -> int:
+    """Destroy every tracked node of ``ctx`` still alive; returns how many. A node a test left alive
+    lives on until the garbage collector frees it, maybe during a later test: its participant
+    discoverable, its transient-local samples (a faulted drive status) delivered to that test's
+    subscribers."""
+    n = 0
+    for node in [x for x in list(_NODES) if x.context is ctx]:
+        try:
+            node.get_name()  # raises once the node is destroyed
+        except Exception:
+            continue
+        try:
+            node.destroy_node()
+            n += 1
+        except Exception:  # its handle already gone with its context
+            pass
+    return n
 
 
 def make_executor(ctx: object, *nodes: object, events: bool = False):
