@@ -25,6 +25,9 @@ def pytest_configure(config: pytest.Config) -> None:
     import signal
 
     signal.signal(signal.SIGTERM, signal.default_int_handler)
+    from rosutil import track_nodes
+
+    track_nodes()  # every Node of the run, so a test's context can end the ones it left alive
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.pop("ROS_STATIC_PEERS", None)
     if "JLO_TEST_DOMAIN_ID" in os.environ:
@@ -50,9 +53,8 @@ def ros_context() -> Iterator[object]:
     subscriber of the domain) until the garbage collector frees it, which may be during a later
     test."""
     import rclpy
-    from rosutil import destroy_nodes_of, track_nodes
+    from rosutil import destroy_nodes_of
 
-    track_nodes()
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx)
     try:

@@ -16,7 +16,7 @@ from jlo_msgs_py.bag.player import Player, PlayOptions, parse_remap
 from jlo_msgs_py.bag.recorder import Recorder, RecordOptions
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
-from rosutil import make_executor, spin_until, start_process
+from rosutil import destroy_nodes_of, make_executor, spin_until, start_process
 from sensor_msgs.msg import JointState
 from test_bag_fixtures import record_contract_bag
 
@@ -40,6 +40,7 @@ def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         record_contract_bag(ctx, root / "clocked", 40, names=(topics.STATE, topics.CLOCK),
                             gaps_ns=[3 * MS] * 40)
     finally:
+        destroy_nodes_of(ctx)
         rclpy.shutdown(context=ctx)
     return {"cycles": root / "cycles", "gaps": root / "gaps", "clocked": root / "clocked"}
 

@@ -25,6 +25,7 @@ from jlo_msgs_py.bag.writer import BagWriter
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
+from rosutil import destroy_nodes_of
 from test_bag_fixtures import record_contract_bag
 
 from jlo_msgs_py import topics
@@ -42,6 +43,7 @@ def small_chunk_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
         path = tmp_path_factory.mktemp("reader") / "chunks"
         record_contract_bag(ctx, path, CYCLES, names=NAMES, max_cache_bytes=8 * 1024)
     finally:
+        destroy_nodes_of(ctx)
         rclpy.shutdown(context=ctx)
     return path
 

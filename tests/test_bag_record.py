@@ -20,7 +20,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
-from rosutil import make_executor, spin_until, start_process, stop_process
+from rosutil import destroy_nodes_of, make_executor, spin_until, start_process, stop_process
 from sensor_msgs.msg import JointState
 from test_bag_fixtures import CONTRACT_TYPES, cycle_values, record_contract_bag
 
@@ -38,6 +38,7 @@ def contract_bag(tmp_path_factory: pytest.TempPathFactory):
         path = tmp_path_factory.mktemp("rec") / "contract"
         published, stats = record_contract_bag(ctx, path, CYCLES)
     finally:
+        destroy_nodes_of(ctx)
         rclpy.shutdown(context=ctx)
     return path, published, stats
 
