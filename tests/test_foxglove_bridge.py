@@ -122,9 +122,15 @@ def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_contex
 
     # The bridge first, on sim time: the graph appears after it, and /clock only once the plant runs
     # (its discovery must not wait for simulated time).
+    # The loop here runs as fast as it can, in this process beside the bridge's threads, faster than
+    # the client decodes: the bridge's queues and subscriptions are made deep enough to hold the
+    # test's seconds, so the cycles the client gets follow one another (with the defaults a client
+    # that reads slower than the loop publishes loses the oldest messages, by design: BridgeParams).
     bridge = FoxgloveBridge(context=ros_context, parameter_overrides=[
         Parameter("port", value=0), Parameter("discovery_period_s", value=0.1),
-        Parameter("use_sim_time", value=True), Parameter("service_timeout_s", value=30.0)])  # a loaded machine
+        Parameter("use_sim_time", value=True), Parameter("service_timeout_s", value=30.0),  # a loaded machine
+        Parameter("subscription_depth", value=10_000), Parameter("send_queue_messages", value=1_000_000),
+        Parameter("client_queue_messages", value=1_000_000)])
     plant = PlantNode(context=ros_context)
     ref = ReferenceNode(context=ros_context, parameter_overrides=[Parameter("node.horizon_cycles", value=5)])
     ctrl = RecordingController(ros_context, "ctrl", lambda stamp_ns, y: 0.0)
@@ -193,7 +199,7 @@ def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_contex
         clocks = [int(m["clock"]["sec"]) * 1_000_000_000 + int(m["clock"]["nanosec"])
                   for m in one(events, "messages", topic="/clock")["messages"]]
         assert len(clocks) == N_CYCLES and sorted(set(clocks)) == list(
-            range(clocks[0], clocks[0] + len(set(clocks)) * 1_000_000, 1_000_000)), clocks
+            range(clocks[0], clocks[0] + len(set(clocks)) * 1_000_000, 1_000_000)), (clocks, bridge.stats())
         # services: a real call, then bad requests get an error and everything keeps running
         assert one(events, "serviceCallResponse", service="/jlo/drive/reset_fault")["response"]["success"] is True
         status = [e for e in events if e["event"] == "status"]
