@@ -47,7 +47,9 @@ def stepped_emulator():
     halt()
 
 
-def test_a_command_is_applied_at_the_plc_cycle_after_its_arrival(ros_context, stepped_emulator):
+@pytest.fixture
+def enabled_bridge(ros_context, stepped_emulator):
+    """The bridge in this process against the stepped emulator, its drive enabled; (bridge, emu)."""
     from jlo_hw.bridge_node import AdsBridgeNode
     from rclpy.parameter import Parameter
     from std_srvs.srv import SetBool
@@ -55,110 +57,97 @@ def test_a_command_is_applied_at_the_plc_cycle_after_its_arrival(ros_context, st
     port, emu = stepped_emulator
     bridge = AdsBridgeNode(context=ros_context, parameter_overrides=[
         Parameter("ads.tcp_port", value=port), Parameter("node.realtime_priority", value=0)])
-    period = bridge.period_ns
     try:
         assert bridge._on_enable(SetBool.Request(data=True), SetBool.Response()).success
-        emu.step()
-        bridge.step()  # cycle 1: no command for cycle 0, so its deadline writes (0, enabled)
-        assert bridge.cycle == 1 and bridge.deadline_writes == 1
-        assert bridge.last_state is not None and bridge.last_state.setpoint == 0.0
-        requests = bridge.link.requests
-        bridge._on_command(1 * period, 100.0, "test", "test")  # the answer to state 1 arrives
-        assert bridge.link.requests == requests + 1 and bridge.arrival_writes == 1  # written at once
-        emu.step()  # the PLC's next cycle
-        bridge.step()  # cycle 2: the state read was reached with the command; nothing written
-        s = bridge.last_state
-        assert s.setpoint == 100.0 and s.motor_velocity > 0.0 and s.setpoint_cycle == s.cycle - 1
-        assert bridge.link.requests == requests + 2 and bridge.deadline_writes == 1
-        assert bridge.applied_next_cycle == 1 and bridge.applied_cycle_later == 0
-        # No answer to state 2: its deadline writes the held command with the next heartbeat
-        # (the PLC's heartbeat advances: no quick stop of its own)
-        emu.step()
-        bridge.step()
-        assert bridge.deadline_writes == 2 and bridge.last_state.setpoint == 100.0
-        for _ in range(emu.plc_params.heartbeat_stall_cycles + 1):
-            bridge._on_command(bridge.cycle * period, 50.0, "test", "test")
-            emu.step()
-            bridge.step()
-            assert bridge.last_state.setpoint == 50.0 and not bridge.last_state.quick_stop
-        assert bridge.deadline_writes == 2 and emu.drive.quick_stops == 0
-        # A disable writes zero at once: the next PLC cycle stops the motor's setpoint
-        assert bridge._on_enable(SetBool.Request(data=False), SetBool.Response()).success
-        emu.step()
-        bridge.step()
-        assert bridge.last_state.setpoint == 0.0 and not bridge.last_state.enabled
+        yield bridge, emu
     finally:
         bridge.destroy_node()
 
 
-def test_a_command_too_late_in_its_cycle_is_written_at_the_next_deadline(ros_context, stepped_emulator):
+def test_a_command_is_applied_at_the_plc_cycle_after_its_arrival(enabled_bridge):
+    from std_srvs.srv import SetBool
+
+    bridge, emu = enabled_bridge
+    period = bridge.period_ns
+    emu.step()
+    bridge.step()  # cycle 1: no command for cycle 0, so its deadline writes (0, enabled)
+    assert bridge.cycle == 1 and bridge.deadline_writes == 1
+    assert bridge.last_state is not None and bridge.last_state.setpoint == 0.0
+    requests = bridge.link.requests
+    bridge._on_command(1 * period, 100.0, "test", "test")  # the answer to state 1 arrives
+    assert bridge.link.requests == requests + 1 and bridge.arrival_writes == 1  # written at once
+    emu.step()  # the PLC's next cycle
+    bridge.step()  # cycle 2: the state read was reached with the command; nothing written
+    s = bridge.last_state
+    assert s.setpoint == 100.0 and s.motor_velocity > 0.0 and s.setpoint_cycle == s.cycle - 1
+    assert bridge.link.requests == requests + 2 and bridge.deadline_writes == 1
+    assert bridge.applied_next_cycle == 1 and bridge.applied_cycle_later == 0
+    # No answer to state 2: its deadline writes the held command with the next heartbeat
+    # (the PLC's heartbeat advances: no quick stop of its own)
+    emu.step()
+    bridge.step()
+    assert bridge.deadline_writes == 2 and bridge.last_state.setpoint == 100.0
+    for _ in range(emu.plc_params.heartbeat_stall_cycles + 1):
+        bridge._on_command(bridge.cycle * period, 50.0, "test", "test")
+        emu.step()
+        bridge.step()
+        assert bridge.last_state.setpoint == 50.0 and not bridge.last_state.quick_stop
+    assert bridge.deadline_writes == 2 and emu.drive.quick_stops == 0
+    # A disable writes zero at once: the next PLC cycle stops the motor's setpoint
+    assert bridge._on_enable(SetBool.Request(data=False), SetBool.Response()).success
+    emu.step()
+    bridge.step()
+    assert bridge.last_state.setpoint == 0.0 and not bridge.last_state.enabled
+
+
+def test_a_command_too_late_in_its_cycle_is_written_at_the_next_deadline(enabled_bridge):
     """The realtime loop's next deadline is set to now, so every arrival is past its cutoff (one
     write before the PLC cycle ahead of that deadline): the command is left to the deadline, which
     writes it after its read, the newest one even when an older command of the same window (a late
     answer to the previous state) was already written on its arrival."""
-    from jlo_hw.bridge_node import AdsBridgeNode
-    from rclpy.parameter import Parameter
-    from std_srvs.srv import SetBool
-
-    port, emu = stepped_emulator
-    bridge = AdsBridgeNode(context=ros_context, parameter_overrides=[
-        Parameter("ads.tcp_port", value=port), Parameter("node.realtime_priority", value=0)])
+    bridge, emu = enabled_bridge
     period = bridge.period_ns
-    try:
-        assert bridge._on_enable(SetBool.Request(data=True), SetBool.Response()).success
-        emu.step()
-        bridge.step()
-        emu.step()
-        bridge.step()  # cycle 2, no command for cycle 1 yet
-        bridge._on_command(1 * period, 30.0, "test", "test")  # the late answer to state 1: on time in the cycle
-        assert bridge.arrival_writes == 1 and bridge.arrivals_deferred == 0
-        requests = bridge.link.requests
-        bridge._due_ns = time.monotonic_ns()  # the loop's next deadline: now
-        bridge._on_command(2 * period, 70.0, "test", "test")  # the answer to state 2, too late
-        assert bridge.arrivals_deferred == 1 and bridge.arrival_writes == 1
-        assert bridge.link.requests == requests  # not written on arrival
-        writes = bridge.deadline_writes
-        emu.step()  # the PLC cycle before the deadline applies the older command
-        bridge.step()  # the deadline: read, then the newest command written
-        assert bridge.last_state.setpoint == 30.0
-        assert bridge.deadline_writes == writes + 1 and bridge.link.requests == requests + 2
-        emu.step()  # the next PLC cycle applies the command left to the deadline
-        bridge.step()
-        assert bridge.last_state.setpoint == 70.0
-    finally:
-        bridge.destroy_node()
+    emu.step()
+    bridge.step()
+    emu.step()
+    bridge.step()  # cycle 2, no command for cycle 1 yet
+    bridge._on_command(1 * period, 30.0, "test", "test")  # the late answer to state 1: on time in the cycle
+    assert bridge.arrival_writes == 1 and bridge.arrivals_deferred == 0
+    requests = bridge.link.requests
+    bridge._due_ns = time.monotonic_ns()  # the loop's next deadline: now
+    bridge._on_command(2 * period, 70.0, "test", "test")  # the answer to state 2, too late
+    assert bridge.arrivals_deferred == 1 and bridge.arrival_writes == 1
+    assert bridge.link.requests == requests  # not written on arrival
+    writes = bridge.deadline_writes
+    emu.step()  # the PLC cycle before the deadline applies the older command
+    bridge.step()  # the deadline: read, then the newest command written
+    assert bridge.last_state.setpoint == 30.0
+    assert bridge.deadline_writes == writes + 1 and bridge.link.requests == requests + 2
+    emu.step()  # the next PLC cycle applies the command left to the deadline
+    bridge.step()
+    assert bridge.last_state.setpoint == 70.0
 
 
-def test_a_failed_write_on_arrival_leaves_the_writes_to_the_deadline(ros_context, stepped_emulator):
+def test_a_failed_write_on_arrival_leaves_the_writes_to_the_deadline(enabled_bridge):
     """The PLC gone (its server closed): the first write on arrival fails, the window counts as not
     written, and later arrivals are not written either until a cycle's requests succeed again:
     the deadline's read fails and counts for the link, one failed request per cycle."""
-    from jlo_hw.bridge_node import AdsBridgeNode
-    from rclpy.parameter import Parameter
-    from std_srvs.srv import SetBool
-
-    port, emu = stepped_emulator
-    bridge = AdsBridgeNode(context=ros_context, parameter_overrides=[
-        Parameter("ads.tcp_port", value=port), Parameter("node.realtime_priority", value=0)])
+    bridge, emu = enabled_bridge
     period = bridge.period_ns
-    try:
-        assert bridge._on_enable(SetBool.Request(data=True), SetBool.Response()).success
-        emu.step()
+    emu.step()
+    bridge.step()
+    bridge._on_command(1 * period, 20.0, "test", "test")
+    assert bridge.arrival_writes == 1 and bridge.arrival_write_failures == 0
+    emu.step()
+    bridge.step()  # cycle 2
+    emu.halt()
+    bridge._on_command(2 * period, 30.0, "test", "test")
+    assert bridge.arrival_write_failures == 1 and bridge.arrival_writes == 1
+    assert bridge._written_window == -1  # the deadline writes this window
+    bridge.step()  # cycle 3: the read fails
+    assert bridge.link_failures == 1
+    bridge._on_command(3 * period, 40.0, "test", "test")  # not tried: the link failed since
+    assert bridge.arrival_write_failures == 1 and bridge.arrival_writes == 1
+    for _ in range(bridge.params.ads.link_fault_cycles - 1):
         bridge.step()
-        bridge._on_command(1 * period, 20.0, "test", "test")
-        assert bridge.arrival_writes == 1 and bridge.arrival_write_failures == 0
-        emu.step()
-        bridge.step()  # cycle 2
-        emu.halt()
-        bridge._on_command(2 * period, 30.0, "test", "test")
-        assert bridge.arrival_write_failures == 1 and bridge.arrival_writes == 1
-        assert bridge._written_window == -1  # the deadline writes this window
-        bridge.step()  # cycle 3: the read fails
-        assert bridge.link_failures == 1
-        bridge._on_command(3 * period, 40.0, "test", "test")  # not tried: the link failed since
-        assert bridge.arrival_write_failures == 1 and bridge.arrival_writes == 1
-        for _ in range(bridge.params.ads.link_fault_cycles - 1):
-            bridge.step()
-        assert not bridge.link_up and bridge.drive.faulted
-    finally:
-        bridge.destroy_node()
+    assert not bridge.link_up and bridge.drive.faulted
