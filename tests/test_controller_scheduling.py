@@ -128,3 +128,30 @@ def test_the_plant_is_asked_only_once_its_node_is_known():
         == "/ads_bridge/get_parameters"
     assert parameter_service([TopicEndpointInfo(node_name="plant", node_namespace="/jlo_a")]) \
         == "/jlo_a/plant/get_parameters"
+
+
+def test_a_plant_that_never_answers_is_asked_again_through_new_clients_then_given_up(ros_context, monkeypatch):
+    """A state publisher whose get_parameters service is there but never answers (a node that does
+    not spin; one gone, until its lease runs out): the follower asks again through a new client
+    every ASK_AGAIN_S and, ASKED_UNANSWERED_S after its first held state, answers its held state on
+    the normal scheduler instead of holding the loop for good."""
+    import jlo_controller.scheduling as scheduling
+    from sensor_msgs.msg import JointState
+
+    monkeypatch.setattr(scheduling, "ASK_AGAIN_S", 0.2)
+    monkeypatch.setattr(scheduling, "ASKED_UNANSWERED_S", 1.5)
+    silent = Node("plant", namespace="/jlo_silent", context=ros_context)  # never spun: never answers
+    silent.create_publisher(JointState, "jlo/state", 10)
+    follower = Node("follower", namespace="/jlo_silent", context=ros_context)
+    sched = follow_plant(follower, AS_PLANT)
+    answered: list[str] = []
+    assert sched.hold(answered.append, "state 0") and not sched.decided
+    ex = make_executor(ros_context, follower, events=True)
+    try:
+        assert spin_until(ex, lambda: sched.decided, 30.0)
+        assert answered == ["state 0"] and sched.applied == 0 and sched.unanswered_asks >= 2
+    finally:
+        ex.shutdown()
+        sched.restore()
+        follower.destroy_node()
+        silent.destroy_node()

@@ -27,7 +27,9 @@ the held cycles cost nothing.
   and ``node.realtime_priority`` are asked for (its ``get_parameters`` service, once the graph names
   that node: a publisher is seen a while before its node's name, :func:`parameter_service`;
   asynchronously; at once when the first state arrives, else every ``LOOK_PERIOD_S``; again every
-  ``ASK_AGAIN_S`` until it answers); a realtime plant (or the ADS bridge, always realtime) with a
+  ``ASK_AGAIN_S`` through a new client until it answers, and a plant asked but silent
+  ``ASKED_UNANSWERED_S`` after the first state is given up with one WARN line: the node then
+  answers under the normal scheduler); a realtime plant (or the ADS bridge, always realtime) with a
   priority above 0 gives this process the same priority; a lock-step plant leaves it alone
   (lock-step needs no wall-clock deadline: nothing changes, results bit for bit as without). A state
   publisher without that service (``ros2 bag play``, a tool) is taken as "not this stack's plant"
@@ -59,7 +61,10 @@ LOOK_PERIOD_S = 0.2  # how often the graph is looked at until the plant has answ
 #: a state publisher that has not answered the parameter request this long after the first held
 #: state is not a plant of this stack (a bag player, a tool): the node answers on the normal scheduler
 UNANSWERED_S = 5.0
-ASK_AGAIN_S = 1.0  # a request without an answer this long is sent again
+ASK_AGAIN_S = 1.0  # a request without an answer this long is sent again, through a new client
+#: a plant that was asked but has not answered this long after the first held state: the node
+#: answers on the normal scheduler (one WARN line) instead of holding the loop for good
+ASKED_UNANSWERED_S = 30.0
 
 
 def priority_param() -> Any:
@@ -86,6 +91,7 @@ class PlantScheduling:
         self._timer: Any = None
         self._client: Any = None
         self._asked_at = 0.0  # when the plant was last asked (monotonic; 0 = not yet)
+        self.unanswered_asks = 0  # requests that got no answer within ASK_AGAIN_S
         if priority > 0:
             self.apply(priority, "node.realtime_priority")
         elif priority == AS_PLANT:
@@ -147,10 +153,22 @@ class PlantScheduling:
         node = self.node
         now = time.monotonic()
         if self._asked_at:
-            if now - self._asked_at >= ASK_AGAIN_S:
-                self._ask(now)
+            if now - self._asked_at < ASK_AGAIN_S:
+                return
+            # No answer: a request lost before the server's reply writer matched this client, or a
+            # client matched to a server that never answers (one of a node gone, until its lease
+            # runs out): asked again through a new client, whose endpoints are matched afresh.
+            self.unanswered_asks += 1
+            self._asked_at = 0.0
+            self._drop_client()
+        waited = now - self._held_since if self._held_since else 0.0
+        if self.unanswered_asks and waited > ASKED_UNANSWERED_S:
+            node.get_logger().warning(f"the node publishing {topics.STATE} did not answer its get_parameters "
+                                      f"request ({self.unanswered_asks} asked, {waited:.0f} s after its first "
+                                      "state): answering under the normal scheduler")
+            self._decide()
             return
-        if self._held_since and now - self._held_since > UNANSWERED_S:
+        if not self.unanswered_asks and waited > UNANSWERED_S:
             node.get_logger().warning(f"the node publishing {topics.STATE} has no get_parameters service "
                                       f"{UNANSWERED_S:g} s after its first state (not this stack's plant): "
                                       "answering under the normal scheduler")
@@ -181,6 +199,14 @@ class PlantScheduling:
         if mode is not None and mode.string_value == "realtime" and prio.integer_value > 0:
             self.apply(int(prio.integer_value), f"as the plant: {mode.string_value}, priority {prio.integer_value}")
         self._decide()  # after the set-up: the held states are answered from now on
+
+    def _drop_client(self) -> None:
+        client, self._client = self._client, None
+        if client is not None:
+            try:
+                self.node.destroy_client(client)
+            except Exception:  # noqa: BLE001 - the node is destroyed already
+                pass
 
     def _stop_looking(self) -> None:
         timer, client, self._timer, self._client = self._timer, self._client, None, None
