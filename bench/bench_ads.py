@@ -56,52 +56,16 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
-import signal
-import socket
-import struct
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from children import start as start_child
+from ads_ident import identification
+from ads_procs import chrt, free_port, start, stop, wait_emulator
+from ads_recorder import Recorder, spin_until
 
-REPO = Path(__file__).resolve().parents[1]
-VENV_BIN = Path(sys.executable).parent
 WARMUP_S = 3.0  # cycles before the window (drive enabled, the loop settled)
-STAMP = struct.Struct("<iI")
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def start(args: list[str], log: Path) -> subprocess.Popen:
-    env = dict(os.environ, PATH=f"{VENV_BIN}{os.pathsep}{os.environ.get('PATH', '')}", PYTHONUNBUFFERED="1")
-    return start_child(args, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT, cwd=REPO)
-
-
-def stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
-def wait_emulator(log: Path, timeout_s: float = 180.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if "state RUN" in log.read_text():
-            return
-        time.sleep(0.2)
-    raise RuntimeError(f"the emulator did not start: {log.read_text()}")
 
 
 def round_trips(port: int, n: int) -> tuple[float, float]:
@@ -123,117 +87,6 @@ def round_trips(port: int, n: int) -> tuple[float, float]:
     finally:
         link.close()
     return single, pairs
-
-
-class Recorder:
-    """jlo/state and diagnostics as this process receives them, kept as bytes (decoded after the
-    window: decoding a JointState costs tens of microseconds of this process's time each); every
-    jlo/drive/status (a few: on change), whether a command came, and the controller's "realtime
-    scheduling" line on /rosout."""
-
-    def __init__(self, ctx, controller: str) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-        from jlo_device.qos import qos_profile
-        from rcl_interfaces.msg import Log
-        from rclpy.node import Node
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import JointState
-        from std_srvs.srv import SetBool
-
-        from jlo_msgs_py import topics
-
-        self.node = Node("bench_ads", context=ctx)
-        self.states: list[bytes] = []
-        self.diag_raw: list[bytes] = []
-        self.drive_status: list[tuple[int, str, str]] = []  # (the device's cycle, state, message)
-        self.commands = 0
-        self.controller_setup = ""  # the controller's realtime scheduling line, once logged
-        self.last_stamp_ns = -1
-        self._controller = controller
-        q = qos_profile(topics.CYCLE_QOS)
-        self.node.create_subscription(JointState, topics.STATE, self._on_state, q, raw=True)
-        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diag_raw.append, q, raw=True)
-        self.node.create_subscription(DiagnosticStatus, topics.DRIVE_STATUS, self._on_drive,
-                                      qos_profile(topics.spec(topics.DRIVE_STATUS).qos))
-        # Best effort: a reliable reader is acknowledged by the controller's keep-all command
-        # writer, which waits for it when its history is full (back-pressure), and this process
-        # runs under the normal scheduler: a stall here would stall the controller.
-        self.node.create_subscription(JointState, topics.COMMAND, self._on_command,
-                                      QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
-        rosout = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.node.create_subscription(Log, "/rosout", self._on_log, rosout)
-        self.enable = self.node.create_client(SetBool, topics.SRV_DRIVE_ENABLE)
-
-    def _on_drive(self, st) -> None:
-        values = {kv.key: kv.value for kv in st.values}
-        self.drive_status.append((int(values.get("cycle", -1)), values.get("state", ""), st.message))
-
-    def _on_command(self, _raw: bytes) -> None:
-        self.commands += 1
-
-    def _on_log(self, log) -> None:
-        if log.name == self._controller and "realtime scheduling" in log.msg:
-            self.controller_setup = log.msg
-
-    def _on_state(self, raw: bytes) -> None:
-        self.states.append(raw)
-        # CDR: 4 bytes of encapsulation, then header.stamp (int32 sec, uint32 nanosec)
-        sec, nsec = STAMP.unpack_from(raw, 4)
-        self.last_stamp_ns = sec * 1_000_000_000 + nsec
-
-    @property
-    def cycle(self) -> int:
-        return self.last_stamp_ns // 1_000_000
-
-    def diagnostics(self, start: int = 0) -> list[dict[str, str]]:
-        """The device's status values (not the drive's) of each diagnostics message from ``start`` on."""
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.serialization import deserialize_message
-
-        out = []
-        for raw in self.diag_raw[start:]:
-            for st in deserialize_message(raw, DiagnosticArray).status:
-                if not st.name.endswith("/drive"):
-                    out.append({kv.key: kv.value for kv in st.values})
-        return out
-
-    def drive_diagnostics(self, start: int = 0) -> list[dict[str, str]]:
-        """The drive's status values (``<device>/drive``) of each diagnostics message from ``start`` on."""
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.serialization import deserialize_message
-
-        out = []
-        for raw in self.diag_raw[start:]:
-            for st in deserialize_message(raw, DiagnosticArray).status:
-                if st.name.endswith("/drive"):
-                    out.append({kv.key: kv.value for kv in st.values} | {"message": st.message})
-        return out
-
-    def tau_s(self) -> dict[int, float]:
-        from rclpy.serialization import deserialize_message
-        from sensor_msgs.msg import JointState
-
-        from jlo_msgs_py import convert
-
-        out = {}
-        for raw in self.states:
-            st = convert.state_from_msg(deserialize_message(raw, JointState))
-            out[st.stamp_ns // 1_000_000] = st.tau_s_nm
-        return out
-
-
-def spin_until(ex, cond, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not cond():
-        if time.monotonic() > deadline:
-            return False
-        ex.spin_once(timeout_sec=0.01)
-    return True
-
-
-def chrt(priority: int) -> list[str]:
-    return ["chrt", "-f", str(priority)] if priority > 0 else []
 
 
 def loop(kind: str, controller: str, seconds: float, tmp: Path, opts: argparse.Namespace,
@@ -356,73 +209,6 @@ def loop(kind: str, controller: str, seconds: float, tmp: Path, opts: argparse.N
         for key in ("phase_moved_later", "phase_moved_earlier"):
             out[key] = delta(key)
     return out
-
-
-DISCONNECTED = "plant:\n  ros__parameters:\n    configuration: disconnected\n    gait: {mode: locked}\n" \
-               "    load: {model: none}\n"
-
-
-def identification(tmp: Path, opts: argparse.Namespace) -> dict:
-    """excite --record + identify over the bridge (module docstring, 3)."""
-    import yaml
-    from jlo_model.params import PlantParams
-
-    plant = tmp / "disconnected.yaml"
-    plant.write_text(DISCONNECTED)
-    port = free_port()
-    elog = tmp / "emulator_ident.log"
-    procs = [start([*chrt(opts.emulator_priority), "ros2", "run", "jlo_hw", "plc_emulator", "--port", str(port),
-                    "--plant-params", str(plant)], elog)]
-    bag, out = tmp / "motor_bag", tmp / "identified"
-    try:
-        wait_emulator(elog)
-        procs.append(start(["ros2", "run", "jlo_hw", "ads_bridge", "--ros-args", "-p", f"ads.tcp_port:={port}",
-                            "-p", f"node.realtime_max_command_age_cycles:={opts.ident_command_age}"],
-                           tmp / "bridge_ident.log"))
-        excite = subprocess.run([*chrt(opts.controller_priority), str(VENV_BIN / "ros2"), "run", "jlo_ident", "excite",
-                                 "--experiment", "motor", "--record", str(bag), "--timeout-s", "120"],
-                                capture_output=True, text=True, cwd=REPO, timeout=600)
-    finally:
-        for p in reversed(procs):
-            stop(p)
-    if excite.returncode != 0:
-        raise RuntimeError(f"excite over the bridge failed: {excite.stderr}")
-    done = next((ln for ln in excite.stderr.splitlines() if "done:" in ln), "")
-    m = PlantParams().motor
-    wn0 = m.tf_a0_per_s2 ** 0.5
-    out_rows = {"omega_n_true": wn0, "zeta_true": m.tf_a1_per_s / (2.0 * wn0), "excite": done}
-    for clock in ("device", "bridge"):
-        where = out / clock
-        ident = subprocess.run([str(VENV_BIN / "ros2"), "run", "jlo_ident", "identify", str(bag), "--experiment",
-                                "motor", "-o", str(where), "--base-params", str(plant), "--clock", clock, "-q"],
-                               capture_output=True, text=True, cwd=REPO, timeout=600)
-        if ident.returncode != 0:
-            raise RuntimeError(f"identify --clock {clock} failed: {ident.stderr}")
-        summary = yaml.safe_load((where / "identification.yaml").read_text())["identification"]
-        fit = _find(summary, "motor.second_order")
-        found = re.search(r"transport delay of ([\d/]+) sample", fit.get("message", ""))
-        notes = [n for e in summary for n in e.get("notes", []) if "device's clock" in n]
-        out_rows[clock] = {"omega_n": float(fit["params"]["natural_frequency_rad_s"]),
-                           "zeta": float(fit["params"]["damping_ratio"]),
-                           "delay": found.group(1) if found else "0", "note": notes[0] if notes else ""}
-    return out_rows
-
-
-def _find(doc, name: str) -> dict:
-    """The fit called ``name`` anywhere in identification.yaml."""
-    if isinstance(doc, dict):
-        if doc.get("name") == name:
-            return doc
-        items = list(doc.values())
-    elif isinstance(doc, list):
-        items = doc
-    else:
-        return {}
-    for v in items:
-        hit = _find(v, name)
-        if hit:
-            return hit
-    return {}
 
 
 def print_row(ctrl: str, kind: str, r: dict) -> None:

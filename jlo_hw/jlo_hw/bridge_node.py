@@ -56,6 +56,7 @@ from jlo_msgs_py import convert, topics
 
 from .ads_link import AdsLink, LinkError, PlcState, SymbolError
 from .bridge_params import NODE_NAME, BridgeParams, load_bridge_params
+from .plc_counter import PlcCounter
 from .plc_logic import FAULT_NAMES
 from .plc_phase import PhaseLock, boundary_interval
 from .symbol_map import load_symbol_map
@@ -107,14 +108,8 @@ class AdsBridgeNode(DeviceNode):
         n_fields = len(topics.DEVICE_CYCLE_FIELDS)
         self._device_msg.layout.dim = [MultiArrayDimension(label=",".join(topics.DEVICE_CYCLE_FIELDS),
                                                            size=n_fields, stride=n_fields)]
-        # the PLC's cycle counter, unwrapped (a UDINT wraps after 49 days at 1 kHz), and how the
-        # bridge's reads fell on the PLC's cycles: one PLC cycle read twice, PLC cycles never read
-        self.plc_count = -1
-        self._plc_raw = -1
-        self.plc_read_twice = 0
-        self.plc_skipped = 0
-        self.plc_gaps = 0
-        self.plc_counter_resets = 0
+        # the PLC's cycle counter, unwrapped, and how the bridge's reads fell on the PLC's cycles
+        self.plc_counter = PlcCounter(self.link.cycle_modulus)
         self._meas = np.zeros(6)
         self.cycle = 0
         self.heartbeat = 0
@@ -210,10 +205,11 @@ class AdsBridgeNode(DeviceNode):
         self._due_ns = 0  # until the loop sets the next one (:meth:`_next_deadline`)
         if self.link_up:
             try:
-                read_twice = self.plc_read_twice
+                read_twice = self.plc_counter.read_twice
                 self._read_and_publish()
                 late = self._read_answered_ns - self._deadline_ns
-                if self.plc_read_twice != read_twice and max(late, self._prev_read_late_ns) < self.period_ns // 2:
+                if self.plc_counter.read_twice != read_twice \
+                        and max(late, self._prev_read_late_ns) < self.period_ns // 2:
                     self.phase.read_before_boundary()  # both reads on time: this one came before the boundary
                 self._prev_read_late_ns = late
                 if check is not None:
@@ -390,7 +386,7 @@ class AdsBridgeNode(DeviceNode):
                                               s.ankle_velocity, s.motor_torque, s.spring_torque)
         self._pub_state.publish(convert.state_to_msg(self.cycle * self.period_ns, m, self._state_msg))
         self._note_sent(self.cycle)
-        self._count_plc_cycle(s.cycle)
+        self.plc_counter.update(s.cycle)
         now = time.monotonic_ns()
         if s.cycle != self._plc_cycle:
             self._plc_cycle, self._plc_cycle_since_ns = s.cycle, now
@@ -406,29 +402,9 @@ class AdsBridgeNode(DeviceNode):
         """``jlo/device/cycle`` of the state just read: the PLC's cycle, its setpoint and since when."""
         s = self.last_state
         assert s is not None and self.link is not None
-        since = self.plc_count - (int(s.cycle) - int(s.setpoint_cycle)) % self.link.cycle_modulus
-        self._device_msg.data = [float(self.cycle), float(self.plc_count), s.setpoint, float(since)]
+        since = self.plc_counter.count - (int(s.cycle) - int(s.setpoint_cycle)) % self.link.cycle_modulus
+        self._device_msg.data = [float(self.cycle), float(self.plc_counter.count), s.setpoint, float(since)]
         self._pub_device.publish(self._device_msg)
-
-    def _count_plc_cycle(self, raw: int) -> None:
-        """Unwrap the PLC's cycle counter and count how this read fell on the PLC's cycles."""
-        modulus = self.link.cycle_modulus  # type: ignore[union-attr]
-        raw = int(raw) % modulus
-        if self.plc_count < 0:
-            self.plc_count = raw
-        else:
-            d = (raw - self._plc_raw) % modulus
-            if d == 0:
-                self.plc_read_twice += 1
-            elif d > modulus // 2:  # the counter went back: the PLC restarted
-                self.plc_counter_resets += 1
-                d = 0
-                self.plc_count = raw
-            elif d > 1:
-                self.plc_gaps += 1
-                self.plc_skipped += d - 1
-            self.plc_count += d
-        self._plc_raw = raw
 
     # ---- link supervision -----------------------------------------------------------------
     def _link_failed(self, detail: str) -> None:
@@ -492,10 +468,10 @@ class AdsBridgeNode(DeviceNode):
                 "plc_boundary_uncertainty_us": f"{self.phase.uncertainty_ns * 1e-3:.1f}",
                 "phase_moved_later": self.phase.moved_later, "phase_moved_earlier": self.phase.moved_earlier,
                 "plc_cycle": s.cycle if s is not None else -1,
-                "plc_cycles_read_twice": self.plc_read_twice,
-                "plc_cycles_skipped": self.plc_skipped,
-                "plc_cycle_gaps": self.plc_gaps,
-                "plc_counter_resets": self.plc_counter_resets,
+                "plc_cycles_read_twice": self.plc_counter.read_twice,
+                "plc_cycles_skipped": self.plc_counter.skipped,
+                "plc_cycle_gaps": self.plc_counter.gaps,
+                "plc_counter_resets": self.plc_counter.resets,
                 "plc_enabled": s.enabled if s is not None else False,
                 "plc_quick_stop": s.quick_stop if s is not None else False,
                 "cycle_cost_p50_us": f"{p50:.1f}", "cycle_cost_p99_us": f"{p99:.1f}",
