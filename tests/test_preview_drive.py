@@ -1,6 +1,7 @@
-"""The preview plan in the drive's command space (core/preview_drive.py): its drive model against
-scipy, its QP against scipy's SLSQP, its plan against the position-space plan where both must agree,
-and its commands through the plant's own drive (the plan is what the drive does at its limits)."""
+"""The preview plan in the drive's command space (core/preview_drive.py, its QP core/drive_qp.py): its
+drive model against scipy, its QP against scipy's SLSQP, its plan against the position-space plan where
+both must agree, and its commands through the plant's own drive (the plan is what the drive does at its
+limits)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import math
 
 import numpy as np
 from jlo_controller.core import bounds as B
+from jlo_controller.core import drive_qp as QP
 from jlo_controller.core import preview_drive as PD
 from jlo_model.params import PlantParams
 from jlo_sim.core import kernel as K
@@ -64,7 +66,7 @@ def test_the_qp_at_the_limits_is_scipys_optimum() -> None:
     want = np.linspace(0.0, 8.0, n) ** 1.5  # positions faster than the acceleration limit allows
     hq, gq = np.full(n, 2.0), -2.0 * want
     hu, gu = np.full(n, 2e-9), np.zeros(n)
-    u, st = PD.drive_qp(hq, gq, hu, gu, np.zeros(n), s0, a, b, c, d, lim, 1e-10, 200)
+    u, st = QP.drive_qp(hq, gq, hu, gu, np.zeros(n), s0, a, b, c, d, lim, 1e-10, 200)
     assert st >= -2 and st != -1
 
     def states(uu: np.ndarray) -> np.ndarray:
@@ -148,6 +150,6 @@ def test_the_riccati_step_is_the_dense_newton_step() -> None:
         h = h + g.T @ (w[k][:, None] * g)
     grad = gu + sum(gs[k] @ phi[k] for k in range(1, n + 1))
     want = np.linalg.solve(h, -grad)
-    rus, ruu = PD._riccati_factor(hq, hu, w, c, d, a, b)
-    got = PD._riccati_solve(rus, ruu, gs, gu, a, b)
+    rus, ruu = QP._riccati_factor(hq, hu, w, c, d, a, b)
+    got = QP._riccati_solve(rus, ruu, gs, gu, a, b)
     assert np.allclose(got, want, rtol=1e-8, atol=1e-10 * np.max(np.abs(want)))
