@@ -37,6 +37,10 @@
     forecast_period_max_s: 1.6
     forecast_window_s: 0.3
     forecast_blend_s: 0.05
+    forecast_prior: none            # none (held until a stride of history exists) | template (a calibration walk's gait template fitted to the first stride: core/gait_prior.py)
+    forecast_prior_csv: ''          # template: '' = the stride average of the training walk 'tuning' (config/gait_prior_tuning.csv)
+    forecast_prior_min_s: 0.15
+    forecast_prior_max_rms_deg: 2.0 # template: a worse fit is not used
     forecast_smoothing_s: 0.041     # the forecast ankle angle averaged over 41 ms (the encoder's counts out; chosen on 'tuning'; 0 = off)
     node:
       autostart: active             # active | inactive | unconfigured

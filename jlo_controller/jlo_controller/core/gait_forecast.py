@@ -14,8 +14,9 @@ between now and one stride ago, which fades out with time constant ``blend`` cyc
 The stride P [cycles] is estimated from the history itself: the lag in [p_min, p_max] that
 minimizes the mean squared difference between the last ``window`` cycles and the same cycles one
 lag earlier (the best self-match; no heel-strike detector, no topic). While the history is
-shorter than p_max + window the forecast holds theta_e at its current value (as the planner did
-before: the wearer held constant).
+shorter than p_max + window the forecast holds theta_e at its current value (the wearer held
+constant), or, with preview's ``forecast_prior: template``, continues a gait template fitted to the
+history so far (:mod:`.gait_prior`).
 
 The forecast repeats the *measured* angle, so it carries what the measurement carries besides the
 gait: the ankle encoder's counts (1.5 mrad steps at 4096 counts per revolution) and the stride's own

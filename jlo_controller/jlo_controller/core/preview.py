@@ -26,8 +26,10 @@ controller's own model (Eq. 4.3 spring, Eq. 5.5 moment arm, Eq. 4.2/5.2 wearer) 
 the wearer's ankle angle (:mod:`.gait_forecast`, an ASSUMPTION: walking is close to periodic, so
 the angle one measured stride ago predicts the next 0.25 s, averaged over ``forecast_smoothing_s``
 so that the plan does not chase the encoder's counts; ``wearer_forecast: hold`` keeps the wearer at
-its value when the plan is made). The plan, turned into a torque, tau_plan,k = r_k k
-(lambda x_plan,k)^p - tau_se,k, and its rate replace [tau_des, d tau_des/dt]
+its value when the plan is made; before a stride of history exists it holds too, or with
+``forecast_prior: template`` continues a calibration walk's gait template, :mod:`.gait_prior`).
+The plan, turned into a torque, tau_plan,k = r_k k (lambda x_plan,k)^p - tau_se,k, and its rate
+replace [tau_des, d tau_des/dt]
 as the reference of the FL+FF law for the cycles it covers (the law's feedforward then adds the
 wearer's actual torque, Eq. 5.3), and the command gets the planned acceleration and jerk through
 the drive's velocity loop inverted (Eq. 3.4: u = v + (a1 a + j) / a0; ``drive_lag_compensation``,
@@ -68,6 +70,7 @@ from numba import njit
 
 from . import bounds
 from . import gait_forecast as G
+from . import gait_prior as GP
 from . import preview_drive as PD
 from .feedback_linearizing import (
     F_GEO_A,
@@ -168,6 +171,19 @@ class PreviewParams(FeedbackLinearizingParams):
     forecast_window_s: float = param(0.3, lo=0.01, doc="history the stride estimate matches [s]")
     forecast_blend_s: float = param(0.05, lo=1e-4,
                                     doc="time constant over which the forecast's offset to one stride ago fades [s]")
+    forecast_prior: str = param(
+        "none", choices=("none", "template"),
+        doc="the wearer forecast before a stride of history exists (the first 1.9 s with the defaults): 'none' "
+            "holds the ankle angle; 'template' continues a gait template (forecast_prior_csv) fitted to the "
+            "history so far in stride period, phase and offset (core/gait_prior.py; an assumption: the lab "
+            "has a calibration walk of the wearer)")
+    forecast_prior_csv: str = param(
+        "", doc="forecast_prior 'template': the template, 'phase_percent,angle_deg' rows ('' = the stride average "
+                "learned on the training walk 'tuning', jlo_controller/config/gait_prior_tuning.csv)")
+    forecast_prior_min_s: float = param(0.15, lo=0.001, doc="forecast_prior 'template': history the fit needs [s]")
+    forecast_prior_max_rms_deg: float = param(
+        2.0, lo=0.0, lo_open=True,
+        doc="forecast_prior 'template': a fit with a larger RMS residual is not used (the forecast holds) [deg]")
     forecast_smoothing_s: float = param(
         0.041, lo=0.0, hi=0.5,
         doc="the forecast ankle angle is averaged over this centred window before the plan uses it (the encoder's "
@@ -187,6 +203,8 @@ class PreviewParams(FeedbackLinearizingParams):
 # tau, dtau, du, first cycle, stride lag, the planned velocity by central differences (plan_space 'command':
 # du + it = the planned command; empty for 'position')
 _Plan = tuple[np.ndarray, np.ndarray, np.ndarray, int, int, np.ndarray]
+# forecast_prior 'template': (the tabulated template, history the fit needs [cycles], largest RMS residual [rad])
+Prior = tuple[np.ndarray, int, float]
 
 
 @njit(cache=True, nogil=True)
@@ -207,11 +225,33 @@ def _wearer_now(pr: PreviewParams, p: np.ndarray, meas: np.ndarray) -> tuple[flo
     return float(r), float(tse)
 
 
+def wearer_forecast(pr: PreviewParams, hist: np.ndarray, hist_n: int, fsize: tuple[int, int, int, float, int],
+                    n: int, prior: Prior | None = None) -> tuple[np.ndarray, int]:
+    """(the forecast ankle angle of the next ``n`` cycles, smoothed; the stride lag it used, 0: none): one
+    stride ago (:mod:`.gait_forecast`), or before a stride is known the template of ``prior`` = (table,
+    history needed [cycles], largest RMS residual [rad]) fitted to the history (:mod:`.gait_prior`,
+    ``forecast_prior``), or held."""
+    lag = 0
+    if pr.wearer_forecast == "periodic":
+        lag = G.stride_lag(hist, hist_n, fsize[0], fsize[1], fsize[2])
+    theta = None
+    if lag == 0 and prior is not None and pr.wearer_forecast == "periodic":
+        table, min_cycles, max_rms = prior
+        period, phi0, off, rms = GP.fit(hist, hist_n, table, fsize[0], fsize[1], min_cycles)
+        if period > 0.0 and rms <= max_rms:
+            theta = GP.forecast(hist, hist_n, table, period, phi0, off, n, fsize[3])
+    if theta is None:
+        theta = G.forecast(hist, hist_n, lag, n, fsize[3])
+    return G.smooth(theta, fsize[4]), lag
+
+
 def compute_plan(pr: PreviewParams, p: np.ndarray, cycle: int, dt: float, meas: np.ndarray, h: np.ndarray,
-                 hist: np.ndarray, hist_n: int, fsize: tuple[int, int, int, float, int]) -> _Plan | None:
+                 hist: np.ndarray, hist_n: int, fsize: tuple[int, int, int, float, int],
+                 prior: Prior | None = None) -> _Plan | None:
     """The plan made at ``cycle`` (see the module docstring) from the measurement, the horizon and the
-    ankle-angle history of that cycle; None when there is nothing to plan. Pure: reads only its
-    arguments, so it gives the same plan in whichever thread it runs."""
+    ankle-angle history of that cycle (and the tabulated gait template ``prior``, :func:`wearer_forecast`);
+    None when there is nothing to plan. Pure: reads only its arguments, so it gives the same plan in
+    whichever thread it runs."""
     sm = pr.model.spring
     r0, tse0 = _wearer_now(pr, p, meas)
     if not (r0 > 1e-3) or h.shape[0] < 3:
@@ -221,10 +261,8 @@ def compute_plan(pr: PreviewParams, p: np.ndarray, cycle: int, dt: float, meas: 
     target = h[1:]
     n = target.shape[0]
     # the wearer over the plan: (r, tau_s,e) of the controller's model along the forecast ankle angle
-    lag = 0
-    if pr.wearer_forecast == "periodic":
-        lag = G.stride_lag(hist, hist_n, fsize[0], fsize[1], fsize[2])
-    rr, tse = wearer_along(G.smooth(G.forecast(hist, hist_n, lag, n, fsize[3]), fsize[4]), p)
+    theta_f, lag = wearer_forecast(pr, hist, hist_n, fsize, n, prior)
+    rr, tse = wearer_along(theta_f, p)
     if not pr.feedforward:
         tse = np.zeros(n)
     # where the motor is, in the planner's model: the position that gives the measured torque
@@ -279,6 +317,9 @@ class Preview(FeedbackLinearizing):
     def __init__(self, params: Any = None) -> None:
         super().__init__(params)
         self._fl = feedback_linearizing_law
+        # the first stride's gait template (forecast_prior), tabulated once: a bad file fails here
+        self._prior_table = GP.load_template(self.params.forecast_prior_csv) \
+            if self.params.forecast_prior == "template" else None
         self._ref = np.zeros(2)
         self._pool: ThreadPoolExecutor | None = None
         self._h: np.ndarray | None = None
@@ -318,6 +359,9 @@ class Preview(FeedbackLinearizing):
         self._f_smooth = 2 * int(round(pr.forecast_smoothing_s / dt / 2.0)) + 1  # odd, 1 = none
         self._hist = np.zeros(self._f_pmax + self._f_win + 1)  # measured theta_e, newest last (ring)
         self._hist_n = 0
+        self._prior: Prior | None = None if self._prior_table is None else (
+            self._prior_table, max(1, int(round(pr.forecast_prior_min_s / dt))),
+            math.radians(pr.forecast_prior_max_rms_deg))
         self.stride_lag = 0  # the latest stride estimate [cycles] (0: none yet)
         # (the horizon is the cycle's input, like the reference: a reset keeps it)
 
@@ -349,7 +393,8 @@ class Preview(FeedbackLinearizing):
         p[F_LOAD_RATIO] += self.state[S_RATIO]  # the wearer ratio the law has fitted
         return functools.partial(compute_plan, self.params, p, cycle, dt, meas.copy(),
                                  h.copy(), hist, self._hist_n,
-                                 (self._f_pmin, self._f_pmax, self._f_win, self._f_blend, self._f_smooth))
+                                 (self._f_pmin, self._f_pmax, self._f_win, self._f_blend, self._f_smooth),
+                                 self._prior)
 
     def _install(self, plan: _Plan | None, apply_from: int) -> None:
         if plan is None:
