@@ -49,7 +49,10 @@ a real PLC is another machine).
 The machine is shared: the load average is printed before and after; numbers are this run's.
 
     .venv/bin/python bench/bench_ads.py [--seconds 60] [--round-trips 2000] [--controllers pd_star,feedback_linearizing]
-        [--rounds 1] [--controller-priority 50] [--emulator-priority 0] [--ident] [--ident-only]
+        [--rounds 1] [--controller-priority 50] [--emulator-priority 0] [--ident] [--ident-only] [--cpu N]
+
+``--cpu N`` pins every process of both rows' loops to CPU N (``taskset -c``: all their threads),
+the same in both rows; the default pins nothing.
 """
 
 from __future__ import annotations
@@ -104,19 +107,21 @@ def loop(kind: str, controller: str, seconds: float, tmp: Path, opts: argparse.N
     ex = EventsExecutor(context=ctx)
     ex.add_node(rec.node)
     tag = f"{kind}{'' if phase_lock else '_unlocked'}_{controller}"
+    pin = ["taskset", "-c", str(opts.cpu)] if opts.cpu >= 0 else []  # the same in both rows
     try:
         if kind == "ads":
             port = free_port()
             elog = tmp / f"emulator_{tag}.log"
-            procs.append(start([*chrt(opts.emulator_priority), "ros2", "run", "jlo_hw", "plc_emulator", "--port",
+            procs.append(start([*pin, *chrt(opts.emulator_priority), "ros2", "run", "jlo_hw", "plc_emulator", "--port",
                                 str(port)], elog))
             wait_emulator(elog)
-            procs.append(start(["ros2", "run", "jlo_hw", "ads_bridge", "--ros-args", "-p", f"ads.tcp_port:={port}",
-                                "-p", f"ads.phase_lock:={str(phase_lock).lower()}"], tmp / f"bridge_{tag}.log"))
+            procs.append(start([*pin, "ros2", "run", "jlo_hw", "ads_bridge", "--ros-args", "-p",
+                                f"ads.tcp_port:={port}", "-p", f"ads.phase_lock:={str(phase_lock).lower()}"],
+                               tmp / f"bridge_{tag}.log"))
         else:
-            procs.append(start(["ros2", "run", "jlo_sim", "plant", "--ros-args", "-p", "node.mode:=realtime",
+            procs.append(start([*pin, "ros2", "run", "jlo_sim", "plant", "--ros-args", "-p", "node.mode:=realtime",
                                 "-p", f"gait.phase_offset:={phase_offset!r}"], tmp / f"plant_{tag}.log"))
-        procs.append(start([*chrt(opts.controller_priority), "ros2", "run", "jlo_controller", controller,
+        procs.append(start([*pin, *chrt(opts.controller_priority), "ros2", "run", "jlo_controller", controller,
                             "--with-reference"], tmp / f"{tag}.log"))
         # The controller's real-time set-up is over once it has logged it and commands (it holds
         # the states until then: jlo_controller/scheduling.py); only then is the drive enabled
@@ -256,6 +261,9 @@ def main() -> int:
                     help="the bridge's ads.phase_lock; 'both': a locked and an unlocked bridge row per round")
     ap.add_argument("--emulator-priority", type=int, default=0,
                     help="SCHED_FIFO priority of the emulator process (chrt -f; 0 = normal scheduler)")
+    ap.add_argument("--cpu", type=int, default=-1,
+                    help="pin every process of both rows' loops (emulator, bridge, sim plant, controller; all their "
+                         "threads: taskset -c) to this CPU; -1 = no pinning (the default)")
     args = ap.parse_args()
     import tempfile
 
