@@ -35,6 +35,12 @@ watcher's own Fast DDS transport, ``FASTDDS_BUILTIN_TRANSPORTS``), ``nice=N`` (b
 ``idle`` (the watcher's threads in the idle scheduling class, SCHED_IDLE, instead of a
 niceness), ``param=name:=value`` (bridge: any of its parameters), ``cores=X`` (hog).
 
+``--perf`` samples the plant's and the controller's CPU (perf's cpu-clock, as root;
+:mod:`perf_split`) in every window and prints, per watcher, where the loop's CPU per cycle grew with
+it: by shared object (Fast DDS, the kernel, Python, ...) and the functions that grew most, and
+how many threads each loop process woke per cycle, by the woken thread's process and name (a
+watcher's Fast DDS shared-memory listener ``dds.shm.N`` woken by each sample the loop writes).
+
 ``--sched`` also traces the scheduler (perf, as root; :mod:`sched_waits`) and prints per window
 whom the loop's threads waited behind after they woke, per cycle: the watcher's threads, the
 loop's own, other processes, or nobody (the wake-up's own latency). That share of the watcher
@@ -58,6 +64,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import perf_split
 import sched_waits
 from children import domain, start, stop
 
@@ -211,6 +218,7 @@ class Bench:
         self.ex = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
         self.loop: dict[str, subprocess.Popen] = {}
+        self.windows = 0
 
     def _on_diag(self, msg) -> None:  # noqa: ANN001
         now = time.monotonic()
@@ -255,6 +263,14 @@ class Bench:
             groups = {k: sched_waits.threads(_tree(p.pid)) for k, p in who.items()}
             data = self.workdir / "sched.data"
             tracer = sched_waits.record(data, self.args.window_s)
+        samplers = {}
+        if self.args.perf:
+            self.windows += 1
+            for k, p in self.loop.items():
+                pids, f = _tree(p.pid), self.workdir / f"perf-{self.windows}-{k}"
+                samplers[k] = (f, perf_split.record(Path(f"{f}.cpu"), pids, self.args.window_s),
+                               perf_split.record_wakeups(Path(f"{f}.wake"), pids, self.args.window_s))
+            thread_groups = {k: sched_waits.threads(_tree(p.pid)) for k, p in who.items()}
         s0 = {k: sched(p.pid) for k, p in who.items()}
         t0, load0, diag0 = time.monotonic(), load(), dict(self.bridge_diag)
         self.spin(self.args.window_s)
@@ -272,6 +288,9 @@ class Bench:
                     for k in ("received", "forwarded", "dropped_send_queue") if k in diag1}
         r = {"rate": rate, "cpu": cpu, "runs": runs, "load": load0, "load_end": load(), "seconds": t1 - t0,
              "bridge": counters}
+        if samplers:  # split later (perf report takes CPU): the files stay until the summary
+            r["perf_files"] = {k: str(f) for k, (f, cpu, wake) in samplers.items() if cpu.wait() + wake.wait() == 0}
+            r["perf_threads"] = {k: sorted(v) for k, v in thread_groups.items()}
         if tracer is not None:
             tracer.wait()
             loop_threads = groups["plant"] | groups["controller"]
@@ -376,16 +395,26 @@ def main() -> int:
     ap.add_argument("--nice", type=int, default=10, help="the bridge's nice parameter")
     ap.add_argument("--watch", action="append", metavar="WATCHER", help="bridge (default), bridge-idle, reader; "
                     "modifiers +reliable +depth=N +notake +udp +shm +nice=N +param=name:=value (module docstring)")
+    ap.add_argument("--perf", action="store_true",
+                    help="sample the plant's and the controller's CPU (perf cpu-clock, root) in every window and "
+                         "print where the loop's CPU per cycle grew with each watcher: by shared object and "
+                         "the functions that grew most")
+    ap.add_argument("--keep", type=Path, metavar="DIR",
+                    help="keep the children's logs and the perf recordings in DIR (made if missing) instead of a "
+                         "temporary directory")
     ap.add_argument("--json", type=Path, help="also write every window's figures here")
     ap.add_argument("--sched", action="store_true",
                     help="trace the scheduler (perf, root) and print whom the loop's threads waited behind after "
                          "each wake-up, per cycle: the watcher, the loop's own threads, other processes, none (idle)")
     args = ap.parse_args()
     watchers = [Watcher.parse(s) for s in (args.watch or ["bridge"])]
+    if args.keep:
+        args.keep.mkdir(parents=True, exist_ok=True)
     if any(w.kind == "bridge" for w in watchers):
         subprocess.run([str(REPO / "scripts" / "foxglove_client.sh")], check=True)
     loop_names = ["plant", "controller"]
     with domain() as dom, tempfile.TemporaryDirectory(prefix="bench_foxglove_") as tmp:
+        tmp = str(args.keep) if args.keep else tmp
         print(f"domain {dom}; windows of {args.window_s:g} s, {args.rounds} round(s) of "
               f"{', '.join(w.spec for w in watchers)}; load {load()}", flush=True)
         bench = Bench(args, Path(tmp))
@@ -413,12 +442,57 @@ def main() -> int:
                     print(line + show_waits(r), flush=True)
                     rows.append(("without", bench.window({})))
                     print(show("without", rows[-1][1], loop_names) + show_waits(rows[-1][1]), flush=True)
+            if args.perf:
+                for _k, r in rows:
+                    groups = {k: set(v) for k, v in r.pop("perf_threads", {}).items()}
+                    r["perf"] = {k: perf_profile(Path(f), r, groups) for k, f in r.pop("perf_files", {}).items()}
         finally:
             bench.close()
     print_summary(rows, watchers, loop_names)
+    if args.perf:
+        print_perf(rows, watchers, loop_names)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     return 0
+
+
+def perf_profile(stem: Path, r: dict, groups: dict[str, set[int]]) -> dict:
+    """One window's recordings of one loop process, per cycle: CPU (us) by shared object and by
+    symbol, and the threads it woke by the woken's process and by its thread name."""
+    by_dso, by_sym = perf_split.split(Path(f"{stem}.cpu"))
+    by_group, by_name = perf_split.wakeups(Path(f"{stem}.wake"), groups)
+    cycles = r["rate"] * r["seconds"]
+    return {"dso": {k: v / cycles * 1e6 for k, v in by_dso.items()},
+            "sym": {f"{d} {s}": v / cycles * 1e6 for (d, s), v in by_sym.items()},
+            "woke": {k: v / cycles for k, v in by_group.items()},
+            "woke_thread": {k: v / cycles for k, v in by_name.items()}}
+
+
+def print_perf(rows: list[tuple[str, dict]], watchers: list[Watcher], loop_names: list[str], top: int = 12) -> None:
+    """Per watcher and loop process: the median us per cycle of each shared object without and with
+    it, and the functions whose median grew most."""
+    def med(rs: list[dict], k: str, part: str, key: str) -> float:
+        return statistics.median(r["perf"][k][part].get(key, 0.0) for r in rs) if rs else 0.0
+
+    without = [r for k, r in rows if k == "without" and "perf" in r]
+    for w in watchers:
+        mine = [r for k, r in rows if k == w.spec and "perf" in r]
+        for k in loop_names:
+            rs = [r for r in without + mine if k in r["perf"]]
+            woke = sorted({x for r in rs for x in r["perf"][k]["woke_thread"]},
+                          key=lambda x: -med(mine, k, "woke_thread", x))
+            print(f"perf {w.spec} {k}: threads it woke per cycle, without -> with (median): "
+                  + ", ".join(f"{x} {med(without, k, 'woke_thread', x):.2f} -> {med(mine, k, 'woke_thread', x):.2f}"
+                              for x in woke[:8]), flush=True)
+            for part, n in (("dso", 8), ("sym", top)):
+                keys = {x for r in rs for x in r["perf"][k][part]}
+                grew = sorted(((med(mine, k, part, x) - med(without, k, part, x), x) for x in keys), reverse=True)
+                total = sum(med(mine, k, part, x) - med(without, k, part, x) for x in keys)
+                what = "shared objects" if part == "dso" else "functions"
+                print(f"perf {w.spec} {k}: {what} that grew most (us/cycle without -> with, median; "
+                      f"all together {total:+.1f}):", flush=True)
+                for d, x in grew[:n]:
+                    print(f"    {med(without, k, part, x):7.2f} -> {med(mine, k, part, x):7.2f} ({d:+.2f})  {x}")
 
 
 def print_summary(rows: list[tuple[str, dict]], watchers: list[Watcher], loop_names: list[str]) -> None:
