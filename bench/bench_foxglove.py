@@ -31,9 +31,14 @@ Watchers (``--watch``, repeatable; rounds of several watchers are interleaved):
 
 Modifiers, appended with ``+``: ``reliable`` (reader), ``depth=N`` (reader: history depth;
 bridge: ``subscription_depth``), ``notake`` (reader never takes), ``udp`` / ``shm`` (the
-watcher's own Fast DDS transport, ``FASTDDS_BUILTIN_TRANSPORTS``), ``nice=N`` (bridge, hog),
+watcher's own Fast DDS transport, ``FASTDDS_BUILTIN_TRANSPORTS``; with this and ``profile`` the
+watcher discovers the loop with the system's default discovery range, as rmw_fastrtps ignores
+both under LOCALHOST), ``nice=N`` (bridge, hog),
 ``idle`` (the watcher's threads in the idle scheduling class, SCHED_IDLE, instead of a
-niceness), ``param=name:=value`` (bridge: any of its parameters), ``cores=X`` (hog).
+niceness), ``shm-normal`` (bridge: its Fast DDS shared-memory listener threads back to the normal
+class at niceness 0, the rest as it starts), ``profile=FILE`` (the watcher's Fast DDS XML profile,
+``FASTRTPS_DEFAULT_PROFILES_FILE``, e.g. another shared-memory port capacity),
+``param=name:=value`` (bridge: any of its parameters), ``cores=X`` (hog).
 
 ``--perf`` samples the plant's and the controller's CPU (perf's cpu-clock, as root;
 :mod:`perf_split`) in every window and prints, per watcher, where the loop's CPU per cycle grew with
@@ -115,6 +120,19 @@ def sched(root: int) -> tuple[float, int]:
     return cpu, runs
 
 
+def shm_listeners_normal(root: int) -> None:
+    """The Fast DDS shared-memory listener threads (``dds.shm.<port>``) of ``root``'s process tree back
+    to SCHED_OTHER at niceness 0: they drain their port as the samples come, the rest stays low."""
+    for pid in _tree(root):
+        for t in Path(f"/proc/{pid}/task").iterdir():
+            try:
+                if (t / "comm").read_text().startswith("dds.shm."):
+                    os.sched_setscheduler(int(t.name), os.SCHED_OTHER, os.sched_param(0))
+                    os.setpriority(os.PRIO_PROCESS, int(t.name), 0)
+            except OSError:
+                pass
+
+
 def sched_idle(root: int) -> None:
     """Every thread of ``root``'s process tree to SCHED_IDLE (threads started later inherit it)."""
     for pid in _tree(root):
@@ -139,6 +157,8 @@ class Watcher:
     params: list[str] = field(default_factory=list)
     cores: float = 0.25
     idle: bool = False
+    profile: str | None = None
+    shm_normal: bool = False
 
     @classmethod
     def parse(cls, spec: str) -> Watcher:
@@ -155,6 +175,10 @@ class Watcher:
                 w.idle = True
             elif key == "notake":
                 w.notake = True
+            elif key == "profile":
+                w.profile = val
+            elif key == "shm-normal":
+                w.shm_normal = True
             elif key in ("udp", "shm"):
                 w.transport = {"udp": "UDPv4", "shm": "SHM"}[key]
             elif key == "depth":
@@ -302,8 +326,16 @@ class Bench:
     def start_watcher(self, w: Watcher) -> tuple[dict[str, subprocess.Popen], Lines | None]:
         a = self.args
         env = dict(self.env)
+        if w.transport or w.profile:
+            # rmw_fastrtps replaces a participant's transports by its own shared memory + UDPv4 under
+            # LOCALHOST discovery (ignoring FASTDDS_BUILTIN_TRANSPORTS and the XML's): the watcher
+            # discovers the loop through the system default instead (the loop's LOCALHOST participants
+            # announce themselves to 127.0.0.1, where it listens; the bench's domain is its own).
+            env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
         if w.transport:
             env["FASTDDS_BUILTIN_TRANSPORTS"] = w.transport
+        if w.profile:
+            env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(Path(w.profile).resolve())
         if w.kind == "hog":  # busy `cores` of every 10 ms, at the bridge's niceness
             nice = a.nice if w.nice is None else w.nice
             busy, idle = w.cores * 0.01, (1 - w.cores) * 0.01
@@ -332,6 +364,8 @@ class Bench:
         self.spin_until(lambda: bool(self.bridge_diag), 120, "no diagnostics from the bridge")
         if w.idle:
             sched_idle(bridge.pid)
+        if w.shm_normal:
+            shm_listeners_normal(bridge.pid)
         if w.kind == "bridge-idle":
             self.spin(a.settle_s)
             return {"bridge": bridge}, None
