@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import socket
 import subprocess
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -159,7 +160,16 @@ def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_contex
             {"op": "time"},
         ]
         with BackgroundSpin(ros_context, *nodes):
+            corked: list[int] = []  # the client's connection while it watches (cork_clients, the default)
+
+            def is_corked() -> bool:
+                corked.append(bridge.stats().corked)
+                return corked[-1] > 0
+
+            watch = threading.Thread(target=until, args=(is_corked, "the client's connection corked"), daemon=True)
+            watch.start()
             events = run_client(node_client, bridge.port, {"steps": steps})
+            watch.join(timeout=60)
             old_name = run_client(node_client, bridge.port, {"subprotocols": ["foxglove.websocket.v1"]})
             # the client gone, /clock's channel unsubscribed: the bridge still takes /clock for its time
             until(lambda: bridge.stats().subscribed == [], "the bridge unsubscribes")
@@ -225,6 +235,7 @@ def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_contex
         assert plant.drive.counters.accepted_commands > N_CYCLES + 20  # the loop kept running
         stats = bridge.stats()
         assert stats.received >= N_CYCLES + 20 and stats.subscribed == []  # client gone: unsubscribed
+        assert max(corked) == 1 and stats.corked == 0  # corked while it watched, let go when it left
     finally:
         bridge.close()
         for n in nodes[:-1]:

@@ -27,6 +27,9 @@
   (every period, watched or not) and sets the node's ROS clock from it, in place of rclpy's own
   /clock subscription (one executor callback per cycle); a client that watches /clock gets that
   subscription's messages (no second DDS reader of /clock).
+* **Full segments to the clients** (``cork_clients``): the server writes each message on its own;
+  the bridge corks its client connections and the pump uncorks them once a period, so a period's
+  messages leave in a few full TCP segments (:mod:`.corking`).
 * **Counters** (``stats()``, and 1 Hz on ``diagnostics``): messages taken from ROS, handed to the
   server, dropped from the send queue; clients; subscribed topics.
 
@@ -55,6 +58,7 @@ from ..ros_params import NODE_KWARGS, declare_schema, schema_names, take_overrid
 from ..topics import DIAGNOSTICS, is_hidden
 from . import msgdefs
 from .capabilities import Capabilities
+from .corking import Corker
 from .params import NODE_NAME, BridgeParams, is_loopback
 
 
@@ -78,6 +82,7 @@ class Stats:
     dropped: int = 0  # dropped from the bridge's full send queue (the oldest)
     clients: int = 0
     subscribed: list[str] = field(default_factory=list)
+    corked: int = 0  # client connections corked now (cork_clients)
 
 
 class _SendQueue:
@@ -131,6 +136,7 @@ class FoxgloveBridge(Node):
         self._queue: _SendQueue | None = None
         self._sender: threading.Thread | None = None
         self._pump: threading.Thread | None = None
+        self._corker: Corker | None = None
         try:
             over = take_overrides(self, schema_names(BridgeParams), argv=None if use_global_arguments else [],
                                   cli_args=cli_args)
@@ -172,6 +178,8 @@ class FoxgloveBridge(Node):
         except Exception as exc:  # noqa: BLE001 - the SDK's error for a port in use, a bad address
             raise RuntimeError(f"cannot serve on {p.address}:{p.port}: {str(exc).splitlines()[0]}") from None
         self.caps.attach(self.server)
+        if p.cork_clients:
+            self._corker = Corker(int(self.server.port))
         self._sender = threading.Thread(target=self._send_loop, name="foxglove-sender", daemon=True)
         self._sender.start()
         if self.sim_time:
@@ -214,6 +222,8 @@ class FoxgloveBridge(Node):
 
     def close(self) -> None:
         """Stop the server and the sender thread, then destroy the node (idempotent)."""
+        if self._corker is not None:
+            self._corker.release()
         if self.server is not None:
             self.server.stop()
             self.server = None
@@ -375,9 +385,12 @@ class FoxgloveBridge(Node):
         period = self.params.batch_period_s
         watched: list[tuple[TopicChannel, Any]] = []
         while not q.closed:
-            # nothing watched and wall time: asleep until a subscribe
-            self._pump_wake.wait(period if watched or self.sim_time else None)
+            # nothing watched (nor a corked connection to flush) and wall time: asleep until a subscribe
+            corked = self._corker is not None and self._corker.corked > 0
+            self._pump_wake.wait(period if watched or self.sim_time or corked else None)
             self._pump_wake.clear()
+            if self._corker is not None:
+                self._corker.flush()  # what the server wrote in the last period, in full segments
             with self._lock:
                 clock_sub = self._clock_sub
                 watched = [(tc, tc.subscription) for tc in self.topics.values()
@@ -438,7 +451,7 @@ class FoxgloveBridge(Node):
         with self._lock:
             subscribed = sorted(t for t, tc in self.topics.items() if tc.subscription is not None)
         return Stats(self.received, self.forwarded, self._queue.dropped if self._queue else 0,
-                     len(self._watchers), subscribed)
+                     len(self._watchers), subscribed, self._corker.corked if self._corker else 0)
 
     def _publish_diagnostics(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -449,7 +462,8 @@ class FoxgloveBridge(Node):
                               message=f"{s.clients} client(s), {len(s.subscribed)} topic(s) watched")
         st.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ("port", self.port), ("clients", s.clients), ("received", s.received), ("forwarded", s.forwarded),
-            ("dropped_send_queue", s.dropped), ("subscribed_topics", ",".join(s.subscribed)))]
+            ("dropped_send_queue", s.dropped), ("corked_connections", s.corked),
+            ("subscribed_topics", ",".join(s.subscribed)))]
         msg = DiagnosticArray(status=[st])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(msg)
@@ -464,6 +478,9 @@ class _Listener:
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         with self.b._lock:
             self.b._watchers.setdefault(client.id, set()).add(channel.id)
+        if self.b._corker is not None:
+            self.b._corker.adopt()
+            self.b._pump_wake.set()  # flushes from now on
         self.b.client_subscribed(channel.id)
 
     def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:  # also on a disconnect
@@ -472,6 +489,11 @@ class _Listener:
             chans.discard(channel.id)
             if not chans:
                 self.b._watchers.pop(client.id, None)
+            left, watching = not chans, bool(self.b._watchers)
+        if self.b._corker is not None and left:  # which connection was its is not known: all again
+            self.b._corker.release()
+            if watching:
+                self.b._corker.adopt()
         self.b.client_unsubscribed(channel.id)
 
     def on_get_parameters(self, client: Client, param_names: list[str], request_id: str | None = None) -> list[Any]:

@@ -49,6 +49,10 @@ class BridgeParams:
     sched_idle: bool = param(True, doc="the executable puts all its threads in Linux's idle scheduling class "
                                        "(SCHED_IDLE): a thread of its session that wakes (a launch file's "
                                        "lock-step loop) takes the CPU from them at once")
+    cork_clients: bool = param(True, doc="cork the TCP connections of the clients that watch a channel and "
+                                          "uncork them every batch_period_s, so the server's one write per "
+                                          "message leaves in a few full segments a period instead of one "
+                                          "segment (and one wake-up of the client) per message")
     include_hidden: bool = param(False, doc="also serve hidden topics and services (a path part starting with '_')")
 
     def __post_init__(self) -> None:
