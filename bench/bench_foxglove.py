@@ -472,7 +472,8 @@ def main() -> int:
                         r["client_per_s"] = n
                         counters = ", ".join(f"{k} {v}" for k, v in r["bridge"].items())
                         line += (f"; client {n:.0f} msgs/s; bridge {counters}; "
-                                 f"bridge {r['cpu']['bridge'] / max(n, 1.0) * 1e6:.0f} us/msg")
+                                 f"bridge {r['cpu']['bridge'] / max(n, 1.0) * 1e6:.0f} us/msg, with the client "
+                                 f"{(r['cpu']['bridge'] + r['cpu']['client']) / max(n, 1.0) * 1e6:.1f} us/msg")
                     print(line + show_waits(r), flush=True)
                     rows.append(("without", bench.window({})))
                     print(show("without", rows[-1][1], loop_names) + show_waits(rows[-1][1]), flush=True)
