@@ -175,6 +175,19 @@ def test_switch_cli_with_a_manager_hosting_both_controllers(ros_context) -> None
     assert plant.drive.counters.faults == 0
 
 
+def test_switch_cli_usage_is_printed_once_on_bad_arguments_and_on_help(capsys) -> None:
+    """argparse writes its own ``usage:``: the switch's usage line must not say it twice."""
+    from jlo_controller import switch_cli
+
+    assert switch_cli.main(["switch"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: ros2 run jlo_controller switch <controller>"), err
+    assert "usage: usage:" not in err and "required: controller" in err
+    assert switch_cli.main(["switch", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: ros2 run jlo_controller switch <controller>") and "usage: usage:" not in out, out
+
+
 @pytest.mark.e2e
 def test_killed_controller_trips_the_watchdog_and_another_takes_over(ros_context) -> None:
     from std_srvs.srv import Trigger

@@ -35,7 +35,8 @@ def main(argv: list[str] | None = None) -> int:
         plain_args = remove_ros_args(args_all)[1:]
     except Exception as exc:
         return fail("switch", str(exc))
-    parser = argparse.ArgumentParser(prog="switch", usage=usage, add_help=True)
+    # argparse writes its own "usage: " in front
+    parser = argparse.ArgumentParser(prog="switch", usage=usage.removeprefix("usage: "), add_help=True)
     parser.add_argument("controller")
     parser.add_argument("--manager", default=NODE_NAME, help="node name of the manager (default %(default)s)")
     parser.add_argument("--namespace", default=None,
