@@ -44,7 +44,8 @@ class at niceness 0, the rest as it starts), ``profile=FILE`` (the watcher's Fas
 :mod:`perf_split`) in every window and prints, per watcher, where the loop's CPU per cycle grew with
 it: by shared object (Fast DDS, the kernel, Python, ...) and the functions that grew most, and
 how many threads each loop process woke per cycle, by the woken thread's process and name (a
-watcher's Fast DDS shared-memory listener ``dds.shm.N`` woken by each sample the loop writes).
+watcher's Fast DDS shared-memory listener ``dds.shm.N`` woken by each sample the loop writes), and
+where each of the watcher's processes spends its own CPU (the bridge, the client).
 
 ``--sched`` also traces the scheduler (perf, as root; :mod:`sched_waits`) and prints per window
 whom the loop's threads waited behind after they woke, per cycle: the watcher's threads, the
@@ -290,10 +291,11 @@ class Bench:
         samplers = {}
         if self.args.perf:
             self.windows += 1
-            for k, p in self.loop.items():
+            for k, p in who.items():  # the loop's CPU and wake-ups; the watcher's CPU
                 pids, f = _tree(p.pid), self.workdir / f"perf-{self.windows}-{k}"
                 samplers[k] = (f, perf_split.record(Path(f"{f}.cpu"), pids, self.args.window_s),
-                               perf_split.record_wakeups(Path(f"{f}.wake"), pids, self.args.window_s))
+                               perf_split.record_wakeups(Path(f"{f}.wake"), pids, self.args.window_s)
+                               if k in self.loop else None)
             thread_groups = {k: sched_waits.threads(_tree(p.pid)) for k, p in who.items()}
         s0 = {k: sched(p.pid) for k, p in who.items()}
         t0, load0, diag0 = time.monotonic(), load(), dict(self.bridge_diag)
@@ -313,7 +315,8 @@ class Bench:
         r = {"rate": rate, "cpu": cpu, "runs": runs, "load": load0, "load_end": load(), "seconds": t1 - t0,
              "bridge": counters}
         if samplers:  # split later (perf report takes CPU): the files stay until the summary
-            r["perf_files"] = {k: str(f) for k, (f, cpu, wake) in samplers.items() if cpu.wait() + wake.wait() == 0}
+            r["perf_files"] = {k: str(f) for k, (f, cpu, wake) in samplers.items()
+                               if cpu.wait() + (wake.wait() if wake else 0) == 0}
             r["perf_threads"] = {k: sorted(v) for k, v in thread_groups.items()}
         if tracer is not None:
             tracer.wait()
@@ -495,7 +498,8 @@ def perf_profile(stem: Path, r: dict, groups: dict[str, set[int]]) -> dict:
     """One window's recordings of one loop process, per cycle: CPU (us) by shared object and by
     symbol, and the threads it woke by the woken's process and by its thread name."""
     by_dso, by_sym = perf_split.split(Path(f"{stem}.cpu"))
-    by_group, by_name = perf_split.wakeups(Path(f"{stem}.wake"), groups)
+    wake = Path(f"{stem}.wake")
+    by_group, by_name = perf_split.wakeups(wake, groups) if wake.exists() else ({}, {})
     cycles = r["rate"] * r["seconds"]
     return {"dso": {k: v / cycles * 1e6 for k, v in by_dso.items()},
             "sym": {f"{d} {s}": v / cycles * 1e6 for (d, s), v in by_sym.items()},
@@ -528,6 +532,14 @@ def print_perf(rows: list[tuple[str, dict]], watchers: list[Watcher], loop_names
                       f"all together {total:+.1f}):", flush=True)
                 for d, x in grew[:n]:
                     print(f"    {med(without, k, part, x):7.2f} -> {med(mine, k, part, x):7.2f} ({d:+.2f})  {x}")
+        for k in sorted({x for r in mine for x in r["perf"]} - set(loop_names)):  # the watcher's own CPU
+            ws = [r for r in mine if k in r["perf"]]
+            for part, n in (("dso", 8), ("sym", top)):
+                keys = sorted({x for r in ws for x in r["perf"][k][part]}, key=lambda x: -med(ws, k, part, x))
+                what = "shared objects" if part == "dso" else "functions"
+                print(f"perf {w.spec}: {k}'s own CPU, top {what} (us per loop cycle, median):", flush=True)
+                for x in keys[:n]:
+                    print(f"    {med(ws, k, part, x):7.2f}  {x}")
 
 
 def print_summary(rows: list[tuple[str, dict]], watchers: list[Watcher], loop_names: list[str]) -> None:
