@@ -38,7 +38,8 @@ both under LOCALHOST), ``nice=N`` (bridge, hog),
 niceness), ``shm-normal`` (bridge: its Fast DDS shared-memory listener threads back to the normal
 class at niceness 0, the rest as it starts), ``profile=FILE`` (the watcher's Fast DDS XML profile,
 ``FASTRTPS_DEFAULT_PROFILES_FILE``, e.g. another shared-memory port capacity),
-``param=name:=value`` (bridge: any of its parameters), ``cores=X`` (hog).
+``param=name:=value`` (bridge: any of its parameters), ``cpu=N[,M]`` (bridge: every thread pinned
+to those CPUs), ``cores=X`` (hog).
 
 ``--perf`` samples the plant's and the controller's CPU (perf's cpu-clock, as root;
 :mod:`perf_split`) in every window and prints, per watcher, where the loop's CPU per cycle grew with
@@ -134,6 +135,16 @@ def shm_listeners_normal(root: int) -> None:
                 pass
 
 
+def pin(root: int, cpus: set[int]) -> None:
+    """Every thread of ``root``'s process tree onto ``cpus`` (threads started later inherit it)."""
+    for pid in _tree(root):
+        for t in Path(f"/proc/{pid}/task").iterdir():
+            try:
+                os.sched_setaffinity(int(t.name), cpus)
+            except OSError:
+                pass
+
+
 def sched_idle(root: int) -> None:
     """Every thread of ``root``'s process tree to SCHED_IDLE (threads started later inherit it)."""
     for pid in _tree(root):
@@ -160,6 +171,7 @@ class Watcher:
     idle: bool = False
     profile: str | None = None
     shm_normal: bool = False
+    cpus: set[int] | None = None
 
     @classmethod
     def parse(cls, spec: str) -> Watcher:
@@ -180,6 +192,8 @@ class Watcher:
                 w.profile = val
             elif key == "shm-normal":
                 w.shm_normal = True
+            elif key == "cpu":
+                w.cpus = {int(c) for c in val.split(",")}
             elif key in ("udp", "shm"):
                 w.transport = {"udp": "UDPv4", "shm": "SHM"}[key]
             elif key == "depth":
@@ -369,6 +383,8 @@ class Bench:
             sched_idle(bridge.pid)
         if w.shm_normal:
             shm_listeners_normal(bridge.pid)
+        if w.cpus is not None:
+            pin(bridge.pid, w.cpus)
         if w.kind == "bridge-idle":
             self.spin(a.settle_s)
             return {"bridge": bridge}, None
