@@ -3,6 +3,7 @@ on real loopback connections in this process: a listening socket stands in for t
 
 from __future__ import annotations
 
+import select
 import socket
 from collections.abc import Iterator
 
@@ -75,10 +76,9 @@ def test_a_connection_the_client_closed_is_let_go_and_the_server_close_reaches_t
     try:
         assert corker.adopt() == 2
         gone.close()  # the client leaves: its EOF waits at the server's socket
-        for _ in range(1000):  # the FIN crosses loopback at once; flush until the corker saw it
-            corker.flush()
-            if corker.corked == 1:
-                break
+        readable, _, _ = select.select([gone_accepted], [], [], 10.0)  # until the FIN is there
+        assert readable
+        corker.flush()
         assert corker.corked == 1
         # the held duplicate of the other connection is closed on release: the server's close
         # then ends the connection and the client reads EOF (a leaked duplicate would keep it open)
