@@ -115,3 +115,17 @@ def test_a_preview_with_a_bad_template_file_fails_at_construction(tmp_path: obje
     bad.write_text("phase_percent,angle_deg\n0,1\n")
     with pytest.raises(Exception, match="at least 4"):
         Preview(dataclasses.replace(PreviewParams(), forecast_prior="template", forecast_prior_csv=str(bad)))
+
+
+def test_the_template_file_is_tabulated_on_the_spline_a_gait_csv_gives() -> None:
+    """The controller tabulates the CSV without scipy; the curve is jlo_model's periodic spline of the rows."""
+    from jlo_model.gait import load_csv_profile
+
+    got = GP.load_template()
+    spline = GP.template_table(load_csv_profile(GP.TRAINING_TEMPLATE))
+    assert np.max(np.abs(got - spline)) < 1e-12
+    # a coarser template (Winter's 5 % rows) too, where the interpolation matters
+    w = winter_profile()
+    ph = np.arange(0.0, 100.0, 5.0)
+    coarse = GP.samples_table(ph, w.angle_rad(ph / 100.0))
+    assert np.max(np.abs(coarse - GP.template_table(close_profile(ph, w.angle_rad(ph / 100.0))))) < 1e-12

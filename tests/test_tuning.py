@@ -16,6 +16,7 @@ from jlo_controller.experiments.tuning import (
     GroupResult,
     candidates,
     choice_yaml,
+    group_candidates,
     markdown,
     run_task,
     run_tuning,
@@ -29,6 +30,17 @@ def test_candidates_are_the_defaults_then_a_seeded_draw_of_the_grid() -> None:
     a, b, c = candidates(g, 3, 5), candidates(g, 3, 5), candidates(g, 3, 6)
     assert a == b and len(a) == 4 and a[0] == {} and all(x in full for x in a)
     assert a != c or candidates(g, 3, 7) != a  # the seed draws
+
+
+def test_a_group_may_search_its_whole_grid_while_the_others_are_drawn() -> None:
+    spec = load_scenario("tuning").tuning
+    by_label = {g.label: i for i, g in enumerate(spec.groups)}
+    pv = spec.groups[by_label["Preview"]]
+    assert pv.samples == 0 and pv.grid["forecast_prior"] == ["none", "template"]
+    n_grid = int(np.prod([len(v) for v in pv.grid.values()]))
+    assert n_grid > spec.samples  # more than the draw the learners get
+    assert len(group_candidates(spec, by_label["Preview"])) == n_grid + 1
+    assert len(group_candidates(spec, by_label["FL+FF+ILC"])) == spec.samples + 1
 
 
 def test_a_small_search_chooses_on_training_and_reports_the_in_sample_best() -> None:

@@ -22,7 +22,7 @@
     departure_threshold_nm: 1.0e-06
     velocity_limit_rad_s: 628.0     # the limits the plan respects (Sec. 5.2, Sec. 3.2) ...
     acceleration_limit_rad_s2: 24678.0
-    limit_margin: 0.8               # ... times this share (room for the drive's lag and the feedback; chosen on the training scenario 'tuning')
+    limit_margin: 0.85              # ... times this share (room for the drive's lag and the feedback; chosen on the training scenario 'tuning')
     drive_lag_compensation: true    # invert the velocity loop (Eq. 3.4) on the planned acceleration
     drive_a1_per_s: 666.9
     drive_a0_per_s2: 399300.0
@@ -37,7 +37,7 @@
     forecast_period_max_s: 1.6
     forecast_window_s: 0.3
     forecast_blend_s: 0.05
-    forecast_prior: none            # none (held until a stride of history exists) | template (a calibration walk's gait template fitted to the first stride: core/gait_prior.py)
+    forecast_prior: template        # template (a calibration walk's gait template fitted to the first stride: core/gait_prior.py; chosen on 'tuning') | none (held until a stride of history exists)
     forecast_prior_csv: ''          # template: '' = the stride average of the training walk 'tuning' (config/gait_prior_tuning.csv)
     forecast_prior_min_s: 0.15
     forecast_prior_max_rms_deg: 2.0 # template: a worse fit is not used

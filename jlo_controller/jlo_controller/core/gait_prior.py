@@ -33,7 +33,8 @@ import math
 from pathlib import Path
 
 import numpy as np
-from jlo_model.gait import GaitProfile, load_csv_profile
+from jlo_model.errors import GaitProfileError
+from jlo_model.gait import GaitProfile
 from numba import njit
 
 TABLE = 1000  # samples of the tabulated template over one cycle
@@ -46,14 +47,69 @@ TRAINING_TEMPLATE = Path(__file__).resolve().parents[1] / "config" / "gait_prior
 
 
 def template_table(profile: GaitProfile) -> np.ndarray:
-    """The template's angle [rad] at phases j / TABLE, j = 0 .. TABLE - 1."""
+    """A gait profile's angle [rad] at phases j / TABLE, j = 0 .. TABLE - 1."""
     return np.ascontiguousarray(profile.angle_rad(np.arange(TABLE) / TABLE), dtype=np.float64)
+
+
+def samples_table(phase_percent: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:
+    """Samples of one gait cycle (phases in [0, 100) %, the cycle closing on the first sample) tabulated at
+    phases j / TABLE through the periodic cubic spline of the samples: the curve
+    :func:`jlo_model.gait.close_profile` makes of them (the same unique spline; solved here with numpy, so
+    the controller never imports scipy)."""
+    x = np.r_[np.asarray(phase_percent, float), 100.0] / 100.0
+    y = np.r_[np.asarray(angle_rad, float), float(angle_rad[0])]
+    n = x.size - 1
+    h = np.diff(x)
+    # second derivatives m_0..m_{n-1} (m_n = m_0): h_{i-1} m_{i-1} + 2 (h_{i-1} + h_i) m_i + h_i m_{i+1} = rhs_i
+    a = np.zeros((n, n))
+    rhs = np.empty(n)
+    for i in range(n):
+        hp, hn = h[i - 1], h[i]
+        a[i, (i - 1) % n] += hp
+        a[i, i] += 2.0 * (hp + hn)
+        a[i, (i + 1) % n] += hn
+        rhs[i] = 6.0 * ((y[i + 1] - y[i]) / hn - (y[i] - y[i - 1 if i > 0 else n - 1]) / hp)
+    m = np.linalg.solve(a, rhs)
+    m = np.r_[m, m[0]]
+    ph = np.arange(TABLE) / TABLE
+    i = np.clip(np.searchsorted(x, ph, side="right") - 1, 0, n - 1)
+    t = ph - x[i]
+    hi = h[i]
+    c1 = (y[i + 1] - y[i]) / hi - hi * (2.0 * m[i] + m[i + 1]) / 6.0
+    out = y[i] + t * (c1 + t * (m[i] / 2.0 + t * (m[i + 1] - m[i]) / (6.0 * hi)))
+    return np.ascontiguousarray(out, dtype=np.float64)
 
 
 def load_template(csv_path: str = "") -> np.ndarray:
     """The tabulated template of a ``phase_percent,angle_deg`` CSV (``""``: the one learned on the training
-    walk, ``config/gait_prior_tuning.csv``)."""
-    return template_table(load_csv_profile(csv_path or TRAINING_TEMPLATE))
+    walk, ``config/gait_prior_tuning.csv``); the rows as :func:`jlo_model.gait.load_csv_profile` reads them
+    (``#`` comments, an optional header, phase in [0, 100) % strictly increasing, at least 4 rows). Every
+    problem raises GaitProfileError naming the file."""
+    p = Path(csv_path) if csv_path else TRAINING_TEMPLATE
+    try:
+        lines = p.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise GaitProfileError(f"cannot read gait template {p}: {exc}") from None
+    rows: list[tuple[float, float]] = []
+    first = True
+    for lineno, line in enumerate(lines, start=1):
+        text = line.strip()
+        if not text or text.startswith("#"):
+            continue
+        cells = text.split(",")
+        try:
+            rows.append((float(cells[0]), float(cells[1])))
+        except (ValueError, IndexError):
+            if not first:  # (the first row may be a header)
+                raise GaitProfileError(f"{p}:{lineno}: expected 'phase_percent,angle_deg', got {text!r}") from None
+        first = False
+    data = np.array(rows, dtype=float).reshape(-1, 2)
+    if data.shape[0] < 4:
+        raise GaitProfileError(f"{p}: a gait template needs at least 4 (phase, angle) rows, got {data.shape[0]}")
+    ph = data[:, 0]
+    if not np.all(np.isfinite(data)) or np.any(np.diff(ph) <= 0.0) or ph[0] < 0.0 or ph[-1] >= 100.0:
+        raise GaitProfileError(f"{p}: the phases must be finite and increase strictly within [0, 100) %")
+    return samples_table(ph, np.radians(data[:, 1]))
 
 
 @njit(cache=True, nogil=True)

@@ -136,10 +136,11 @@ class PreviewParams(FeedbackLinearizingParams):
                                         doc="motor velocity limit the plan respects [rad/s] (Sec. 5.2)")
     acceleration_limit_rad_s2: float = param(_PLANT.motor.acceleration_limit_rad_s2, lo=0.0, lo_open=True,
                                              doc="motor acceleration limit the plan respects [rad/s^2] (Sec. 3.2)")
-    limit_margin: float = param(0.8, lo=0.1, hi=1.0,
+    limit_margin: float = param(0.85, lo=0.1, hi=1.0,
                                 doc="the plan uses this share of both limits (room for the drive's lag, Eq. 3.4, "
-                                    "and the feedback); 0.8: chosen on the training scenario 'tuning', not on the "
-                                    "scored run (experiments/tuning.py, docs/experiments.md)")
+                                    "and the feedback); 0.85: chosen on the training scenario 'tuning' (its best "
+                                    "with plan_space 'position'), not on the scored run (experiments/tuning.py, "
+                                    "docs/experiments.md)")
     drive_lag_compensation: bool = param(True, doc="add the planned acceleration and jerk through the drive's "
                                                    "velocity loop (Eq. 3.4) inverted to the command")
     drive_a1_per_s: float = param(_PLANT.motor.tf_a1_per_s, lo=0.0, lo_open=True,
@@ -152,8 +153,9 @@ class PreviewParams(FeedbackLinearizingParams):
             "(core/bounds.py), tracked by FL+FF with the drive compensation; 'command' = the drive's velocity "
             "commands through its loop (Eq. 3.4) and the command's zero-order hold, the limits at every "
             "drive sub-step (core/preview_drive.py): a plan the drive can follow at its limits. In the 'tuning' "
-            "grid; the training walk picks 'command' (1.35x the realistic floor scored, as 'position'), the "
-            "default stays 'position': ~3x the planning time, late plans on wall time (docs/experiments.md)")
+            "grid; the training walk picks 'command' at margin 0.875 (1.305x the realistic floor scored, "
+            "'position' 1.312x), the default stays 'position': ~3x the planning time, late plans on wall time "
+            "(docs/experiments.md)")
     drive_substeps: int = param(4, lo=1, hi=64,
                                 doc="plan_space 'command': sub-steps per cycle at which the plan keeps the "
                                     "limits (assumption: the drive's internal rate, the 4 kHz of Sec. 3.1)")
@@ -172,11 +174,11 @@ class PreviewParams(FeedbackLinearizingParams):
     forecast_blend_s: float = param(0.05, lo=1e-4,
                                     doc="time constant over which the forecast's offset to one stride ago fades [s]")
     forecast_prior: str = param(
-        "none", choices=("none", "template"),
+        "template", choices=("none", "template"),
         doc="the wearer forecast before a stride of history exists (the first 1.9 s with the defaults): 'none' "
             "holds the ankle angle; 'template' continues a gait template (forecast_prior_csv) fitted to the "
             "history so far in stride period, phase and offset (core/gait_prior.py; an assumption: the lab "
-            "has a calibration walk of the wearer)")
+            "has a calibration walk of the wearer); 'template': chosen on the training scenario 'tuning'")
     forecast_prior_csv: str = param(
         "", doc="forecast_prior 'template': the template, 'phase_percent,angle_deg' rows ('' = the stride average "
                 "learned on the training walk 'tuning', jlo_controller/config/gait_prior_tuning.csv)")

@@ -178,6 +178,8 @@ class TuningGroup:
     label: str = param("", doc="label of a controller of the training scenario")
     score_label: str = param("", doc="its label in the score scenario ('' = the same)")
     grid: dict[str, Any] = field(default_factory=dict)  # dotted parameter name -> list of values
+    samples: int = param(-1, lo=-1, hi=100000,
+                         doc="candidates drawn from this grid (-1 = tuning.samples, 0 = the whole grid)")
 
     def validate(self) -> None:
         if not self.label:

@@ -9,7 +9,7 @@ sensor-noise seed than the scored default -- and only then scored on the default
 One group per tuned controller (``tuning.groups``): a controller of the training scenario (its
 label) and a grid of parameter values (dotted names, e.g. ``ilc.lead_s``). The candidates are the
 controller's current defaults plus the grid's combinations (all of them, or ``samples`` of them
-drawn with ``seed``: reproducible). Each candidate runs on every sensing variant of the training
+drawn with ``seed``: reproducible; a group's own ``samples`` overrides the scenario's). Each candidate runs on every sensing variant of the training
 scenario (ideal and realistic: the objective is the mean of their RMSE over the run, on the torque
 the wearer receives) and the best one is the **training choice**. Every candidate then also runs
 on the score scenario (``tuning.score_scenario``, its own sensing variants): the training choice's
@@ -55,6 +55,13 @@ def candidates(group: TuningGroup, samples: int, seed: int) -> list[dict[str, An
         pick = np.sort(np.random.default_rng(seed).choice(len(combos), size=samples, replace=False))
         combos = [combos[i] for i in pick]
     return [{}] + combos
+
+
+def group_candidates(spec: Any, index: int) -> list[dict[str, Any]]:
+    """The candidates of group ``index`` of the tuning spec: its own ``samples`` if it sets one (>= 0),
+    else the spec's, drawn with the spec's seed + the group's index."""
+    g = spec.groups[index]
+    return candidates(g, spec.samples if g.samples < 0 else g.samples, spec.seed + index)
 
 
 Task = tuple[Scenario, str, dict[str, Any]]
@@ -171,7 +178,7 @@ def run_tuning(scenario: Scenario, progress: Progress = _quiet, batch: Any = Non
     tasks: list[Task] = []
     for gi, g in enumerate(spec.groups):
         ctrl = scenario.controller(g.label)
-        cands = candidates(g, spec.samples, spec.seed + gi)
+        cands = group_candidates(spec, gi)
         gr = GroupResult(g.label, ctrl.kind, [v.name for v in train], [v.name for v in scored],
                          base_params=to_dict(make_controller(ctrl).params))
         for c in cands:

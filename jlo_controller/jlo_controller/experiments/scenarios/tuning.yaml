@@ -32,15 +32,17 @@ tuning:
   enabled: true
   score_scenario: pulse_limit
   score_duration_s: 0.0
-  samples: 96           # candidates drawn (seeded) from each grid of more than 96 (the ILC's 1152); preview's 80: all
+  samples: 96           # candidates drawn (seeded) from each grid of more than 96 (the ILC's 1152); preview: all 200
   seed: 20261223
   groups:
     - label: "Preview"
+      samples: 0        # the whole grid
       grid:
         plan_space: [position, command]
-        limit_margin: [0.75, 0.8, 0.85, 0.9]
+        limit_margin: [0.75, 0.8, 0.85, 0.875, 0.9]
         plan_iterations: [2, 3]
         forecast_smoothing_s: [0.0, 0.011, 0.025, 0.041, 0.081]
+        forecast_prior: [none, template]
     - label: "FL+FF+ILC"
       grid:
         ilc.learning_gain: [0.2, 0.3, 0.5, 0.7]
