@@ -72,11 +72,11 @@ def samples_table(phase_percent: np.ndarray, angle_rad: np.ndarray) -> np.ndarra
     m = np.linalg.solve(a, rhs)
     m = np.r_[m, m[0]]
     ph = np.arange(TABLE) / TABLE
-    i = np.clip(np.searchsorted(x, ph, side="right") - 1, 0, n - 1)
-    t = ph - x[i]
-    hi = h[i]
-    c1 = (y[i + 1] - y[i]) / hi - hi * (2.0 * m[i] + m[i + 1]) / 6.0
-    out = y[i] + t * (c1 + t * (m[i] / 2.0 + t * (m[i + 1] - m[i]) / (6.0 * hi)))
+    k = np.clip(np.searchsorted(x, ph, side="right") - 1, 0, n - 1)
+    t = ph - x[k]
+    hk = h[k]
+    c1 = (y[k + 1] - y[k]) / hk - hk * (2.0 * m[k] + m[k + 1]) / 6.0
+    out = y[k] + t * (c1 + t * (m[k] / 2.0 + t * (m[k + 1] - m[k]) / (6.0 * hk)))
     return np.ascontiguousarray(out, dtype=np.float64)
 
 

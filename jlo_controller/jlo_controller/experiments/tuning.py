@@ -9,8 +9,8 @@ sensor-noise seed than the scored default -- and only then scored on the default
 One group per tuned controller (``tuning.groups``): a controller of the training scenario (its
 label) and a grid of parameter values (dotted names, e.g. ``ilc.lead_s``). The candidates are the
 controller's current defaults plus the grid's combinations (all of them, or ``samples`` of them
-drawn with ``seed``: reproducible; a group's own ``samples`` overrides the scenario's). Each candidate runs on every sensing variant of the training
-scenario (ideal and realistic: the objective is the mean of their RMSE over the run, on the torque
+drawn with ``seed``: reproducible; a group's own ``samples`` overrides the scenario's). Each
+candidate runs on every sensing variant of the training scenario (ideal and realistic: the objective is the mean of their RMSE over the run, on the torque
 the wearer receives) and the best one is the **training choice**. Every candidate then also runs
 on the score scenario (``tuning.score_scenario``, its own sensing variants): the training choice's
 result there is the **out-of-sample** number; the best candidate *on the score scenario itself* is
