@@ -12,10 +12,11 @@ controller's current defaults plus the grid's combinations (all of them, or ``sa
 drawn with ``seed``: reproducible; a group's own ``samples`` overrides the scenario's). Each
 candidate runs on every sensing variant of the training scenario (ideal and realistic: the
 objective is the mean of their RMSE over the run, on the torque the wearer receives) and the best
-one is the **training choice**. Every candidate then also runs on the score scenario (``tuning.score_scenario``, its own sensing variants): the training choice's
-result there is the **out-of-sample** number; the best candidate *on the score scenario itself* is
-the **in-sample** one (what choosing on the scored run would have given). The report puts both side
-by side with their ratio; ``tuning_choice.yaml`` holds the choices, one section per controller kind.
+one is the **training choice**. Every candidate then also runs on the score scenario
+(``tuning.score_scenario``, its own sensing variants): the training choice's result there is the
+**out-of-sample** number; the best candidate *on the score scenario itself* is the **in-sample**
+one (what choosing on the scored run would have given). The report puts both side by side with
+their ratio; ``tuning_choice.yaml`` holds the choices, one section per controller kind.
 
 Every run is an independent offline task (:func:`.batch.map_tasks`: in-process, or on Dask with
 ``--workers``), self-contained and deterministic: the same choices wherever it runs.
