@@ -28,8 +28,12 @@ _FDS = Path("/proc/self/fd")
 
 def server_connections(port: int) -> list[int]:
     """Descriptors of this process's connected TCP sockets whose local port is ``port``."""
-    out = []
-    for entry in _FDS.iterdir():
+    out: list[int] = []
+    try:
+        entries = list(_FDS.iterdir())
+    except OSError:  # no /proc: nothing to cork, the server writes as it does
+        return out
+    for entry in entries:
         try:
             if not os.readlink(entry).startswith("socket:"):
                 continue
