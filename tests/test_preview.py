@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
@@ -79,8 +80,9 @@ def test_preview_plans_ahead_and_beats_fl_ff_on_a_pulse() -> None:
     assert _sse(pv) < 0.5 * _sse(fl)
 
 
-def _lockstep(ctx, horizon_cycles: int, params: dict | None = None, extra=(), until=None, busy=False):
-    plant = plant_node(ctx, {"node.max_cycles": N})
+def _lockstep(ctx, horizon_cycles: int, params: dict | None = None, extra=(), until=None, busy=False,
+              plant_params: dict | None = None):
+    plant = plant_node(ctx, {"node.max_cycles": N, **(plant_params or {})})
     ref = ReferenceNode(context=ctx, parameter_overrides=overrides(
         {"pulses.first_pulse_start_s": FIRST, "node.horizon_cycles": horizon_cycles}))
     ctrl = ControllerNode("preview", context=ctx, parameter_overrides=overrides(params or {}))
@@ -106,6 +108,20 @@ def test_preview_through_ros_equals_offline_bit_for_bit(ros_context) -> None:
     assert np.array_equal(rec.state_array(N + 1), offline.outputs[:, :K.N_MEAS])
     assert np.array_equal(commands, offline.commands)
     assert ctrl.horizon_missing == 0
+
+
+def test_preview_with_a_quantized_ankle_encoder_through_ros_equals_offline_bit_for_bit(ros_context) -> None:
+    # the ankle angle estimated within the encoder's count (core/ankle_estimate.py) on both paths
+    sensors = {"enabled": True, "seed": 3, "ankle_encoder_counts_per_rev": 4096}
+    ctrl, rec, commands = _lockstep(ros_context, H, plant_params={f"sensors.{k}": v for k, v in sensors.items()})
+    ref = _reference()
+    pp = PlantParams()
+    pp = dataclasses.replace(pp, sensors=dataclasses.replace(pp.sensors, **sensors))
+    offline = simulate(Plant(pp), Preview(), ref, N, horizon=_horizon(ref))
+    assert np.array_equal(rec.state_array(N + 1), offline.outputs[:, :K.N_MEAS])
+    assert np.array_equal(commands, offline.commands)
+    raw = simulate(Plant(pp), Preview(PreviewParams(ankle_encoder_counts_per_rev=0)), ref, N, horizon=_horizon(ref))
+    assert not np.array_equal(raw.commands, offline.commands)  # the estimate is what drove
 
 
 def test_preview_without_the_horizon_topic_warns_and_runs_as_fl_ff(ros_context, capfd) -> None:

@@ -31,6 +31,7 @@
     plan_iterations: 2              # Gauss-Newton steps per plan (chosen on 'tuning')
     plan_delay_cycles: 30           # a plan made at cycle k drives from k + 30 (worker thread)
     wearer_plan_threshold_nm: 0.5   # also plan the wearer's own changes between the pulses (0 = pulses only)
+    ankle_encoder_counts_per_rev: 4096  # the ankle angle estimated within the encoder's count (core/ankle_estimate.py; chosen on 'tuning'; 0 = the reading as it is)
     late_plan: wait                 # wait (lock-step, offline: bit for bit) | fall_back (wall time: FL+FF for that pulse)
     wearer_forecast: periodic       # periodic (the ankle angle one stride ago, an assumption) | hold
     forecast_period_min_s: 0.5

@@ -36,7 +36,12 @@ the drive's velocity loop inverted (Eq. 3.4: u = v + (a1 a + j) / a0; ``drive_la
 an ASSUMPTION: the controller knows the identified loop). So before the pulse the plan pre-loads the spring a little
 (the error it costs is what the floor trades against the lag it saves), and with an empty or
 flat horizon the controller is FL+FF exactly (bit for bit: the same compiled law on the same
-inputs).
+inputs; with a quantized ankle encoder, on the estimated ankle angle below).
+
+The ankle angle (an ASSUMPTION, :mod:`.ankle_estimate`). With ``ankle_encoder_counts_per_rev`` > 0
+the angle that the tracker, the forecast's history and the plans use is estimated within the
+encoder's count from the measured ankle velocity, finer than the 1.5 mrad counts of a 4096-count
+encoder; a reading that is not a whole count (an exact one) passes unchanged.
 
 The wearer between the pulses (an ASSUMPTION, like the planner). The wearer's own torque moves
 fast too: with the wearer model held at its validity bound the unloading before push-off asks the
@@ -68,6 +73,7 @@ from jlo_model.params import PlantParams
 from jlo_msgs_py.config import param
 from numba import njit
 
+from . import ankle_estimate as AE
 from . import bounds
 from . import gait_forecast as G
 from . import gait_prior as GP
@@ -196,6 +202,13 @@ class PreviewParams(FeedbackLinearizingParams):
         doc="with no pulse in the horizon, also plan when the wearer-torque forecast changes by more than this "
             "within plan_lead_cycles (the wearer's own fast changes at the drive's limits); 0 = plan for the "
             "pulses only [Nm]")
+    ankle_encoder_counts_per_rev: int = param(
+        4096, lo=0, hi=1 << 24,
+        doc="the ankle encoder's counts per revolution (datasheet; assumption: it floors to a count, as the plant's "
+            "sensor model): the ankle angle the tracker and the forecast use is then estimated within the reading's "
+            "count, moved on by the measured ankle velocity (core/ankle_estimate.py; a reading off the count grid, "
+            "e.g. an exact one, passes unchanged); 4096: the realistic plant's encoder, on: chosen on the training "
+            "scenario 'tuning'; 0 = the reading as it is")
     late_plan: str = param("wait", choices=("wait", "fall_back"),
                            doc="a plan not done by the cycle it drives from: 'wait' for it (lock-step, offline: the "
                                "same plan at the same cycle, bit for bit) or 'fall_back' to FL+FF for the cycles it "
@@ -348,6 +361,8 @@ class Preview(FeedbackLinearizing):
         self._plan_wearer = False  # the plan that drives was made for the wearer (a pulse may replace it)
         self._pending_wearer = False
         self._wearer_lag = 0  # stride lag of the wearer-plan test [cycles] (0: none yet)
+        self._ankle_q = AE.resolution_rad(self.params.ankle_encoder_counts_per_rev)
+        self._ankle = math.nan  # the ankle-angle estimate of the previous cycle (ankle_encoder_counts_per_rev)
         self._setup_forecast(_PLANT.control_period_ns * 1e-9)
 
     def _setup_forecast(self, dt: float) -> None:
@@ -430,6 +445,12 @@ class Preview(FeedbackLinearizing):
             self.horizon_missing += 1
         if dt_s != self._f_dt:
             self._setup_forecast(dt_s)
+        if self._ankle_q > 0.0:
+            # the ankle angle within the encoder's count (core/ankle_estimate.py) for everything below
+            self._ankle = AE.step(self._ankle, float(measurement[1]), float(measurement[3]), dt_s, self._ankle_q)
+            if self._ankle != measurement[1]:
+                measurement = measurement.copy()
+                measurement[1] = self._ankle
         if math.isfinite(measurement[1]):
             self._hist_n = G.push(self._hist, self._hist_n, float(measurement[1]))
         if self.params.wearer_plan_threshold_nm > 0.0 and cycle % WEARER_LAG_EVERY == 0:
