@@ -19,6 +19,7 @@ from jlo_msgs_py.ros_params import (
     ROS_MANAGED,
     declare_schema,
     plain,
+    rcl_args_error,
     ros_value,
     schema_names,
     take_overrides,
@@ -108,7 +109,7 @@ def init_ros(prog: str, argv: list[str] | None, usage: str, positional: int = 0
     try:
         extra = remove_ros_args(args)[1:]
     except Exception as exc:  # rcl refuses malformed --ros-args / unreadable params files
-        return fail(prog, first_line(exc)), args, []
+        return fail(prog, rcl_args_error(exc, args)), args, []
     if extra and extra[0] in ("-h", "--help"):
         print(usage)
         return 0, args, []
@@ -118,7 +119,7 @@ def init_ros(prog: str, argv: list[str] | None, usage: str, positional: int = 0
     try:
         termination.init_rclpy(args)  # without rclpy's signal handlers: the entry point owns them
     except Exception as exc:
-        return fail(prog, first_line(exc)), args, []
+        return fail(prog, rcl_args_error(exc, args)), args, []
     return None, args, extra
 
 

@@ -34,7 +34,9 @@ def main(argv: list[str] | None = None) -> int:
 
         plain_args = remove_ros_args(args_all)[1:]
     except Exception as exc:
-        return fail("switch", str(exc))
+        from jlo_msgs_py.ros_params import rcl_args_error
+
+        return fail("switch", rcl_args_error(exc, args_all))
     # argparse writes its own "usage: " in front
     parser = argparse.ArgumentParser(prog="switch", usage=usage.removeprefix("usage: "), add_help=True)
     parser.add_argument("controller")

@@ -55,7 +55,9 @@ def run_device(prog: str, usage: str, argv: list[str] | None, make_node: Callabl
     try:
         extra = remove_ros_args(args)[1:]
     except Exception as exc:  # rcl refuses malformed --ros-args / unreadable params files
-        return fail(prog, first_line(exc))
+        from jlo_msgs_py.ros_params import rcl_args_error
+
+        return fail(prog, rcl_args_error(exc, args))
     if extra and extra[0] in ("-h", "--help"):
         print(usage)
         return 0
@@ -65,7 +67,9 @@ def run_device(prog: str, usage: str, argv: list[str] | None, make_node: Callabl
     try:
         termination.init_rclpy(args)  # the entry point owns SIGINT/SIGTERM (docs/signals.md)
     except Exception as exc:  # rcl refuses malformed --ros-args / params files
-        return fail(prog, first_line(exc))
+        from jlo_msgs_py.ros_params import rcl_args_error
+
+        return fail(prog, rcl_args_error(exc, args))
 
     from jlo_msgs_py.config import ParameterError
     from rclpy.experimental import EventsExecutor

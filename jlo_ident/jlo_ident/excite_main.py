@@ -432,7 +432,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         user = remove_ros_args(full)[1:]
     except Exception as exc:
-        print(f"{PROG}: error: {str(exc).splitlines()[0]}", file=sys.stderr)
+        from jlo_msgs_py.ros_params import rcl_args_error
+
+        print(f"{PROG}: error: {rcl_args_error(exc, full)}", file=sys.stderr)
         return 2
     ns = build_parser().parse_args(user)
     try:

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import array
 import math
+import os
 import re
 import sys
 from collections.abc import Callable, Iterable, Mapping
@@ -158,6 +159,19 @@ def ros_arguments(args: list[str]) -> tuple[list[str], list[str]]:
         elif inside and a in ("-p", "--param"):
             names.append(next(it, "").split(":=", 1)[0])
     return files, names
+
+
+def rcl_args_error(exc: BaseException, args: list[str]) -> str:
+    """The one-line text for rcl refusing ``args``: rcl's own first line, except for a
+    ``--params-file`` that is missing or unreadable, which rcl reports as a YAML parser error
+    ("Error opening YAML file, at .../parser.c:271"); that is named as what it is."""
+    for path in ros_arguments(args)[0]:
+        if not os.path.exists(path):
+            return f"params file '{path}' does not exist"
+        if not os.path.isfile(path) or not os.access(path, os.R_OK):
+            return f"params file '{path}' is not a readable file"
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _section_matches(key: str, fqn: str) -> bool:
