@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 from jlo_controller.ros_common import init_ros
 from jlo_device.startup import run_device
+from jlo_msgs_py.foxglove import main as foxglove_main
 from rosutil import start_process, stop_process
 
 from jlo_controller import switch_cli
@@ -26,6 +27,7 @@ def _entry_points(params: Path):
         "pd_star": lambda: init_ros("pd_star", ["pd_star", *ros_args], "usage")[0],
         "excite": lambda: excite_main.main(["--experiment", "motor", *ros_args]),
         "switch": lambda: switch_cli.main(["switch", "feedback_linearizing", *ros_args]),
+        "foxglove_bridge": lambda: foxglove_main.main(["foxglove_bridge", *ros_args]),
     }
 
 

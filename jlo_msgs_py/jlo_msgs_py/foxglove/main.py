@@ -86,11 +86,13 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy
     from rclpy.utilities import remove_ros_args
 
+    from ..ros_params import rcl_args_error
+
     args = list(sys.argv if argv is None else argv)
     try:
         extra = remove_ros_args(args)[1:]
-    except Exception as exc:  # noqa: BLE001 - rcl refuses malformed --ros-args
-        return _fail(str(exc).strip().splitlines()[0])
+    except Exception as exc:  # noqa: BLE001 - rcl refuses malformed --ros-args (a params file it cannot read, ...)
+        return _fail(rcl_args_error(exc, args))
     if extra and extra[0] in ("-h", "--help"):
         print(USAGE)
         return 0
@@ -101,8 +103,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.getLogger("foxglove").setLevel(logging.INFO)
     try:
         termination.init_rclpy(args)  # without rclpy's signal handlers: the entry point owns them
-    except Exception as exc:  # noqa: BLE001
-        return _fail(str(exc).strip().splitlines()[0])
+    except Exception as exc:  # noqa: BLE001 - rcl refuses the arguments
+        return _fail(rcl_args_error(exc, args))
     from rclpy.experimental import EventsExecutor
 
     from ..config import ParameterError
