@@ -155,12 +155,13 @@ def test_a_plan_made_in_the_worker_thread_drives_exactly_plan_delay_cycles_later
 
 
 def test_inverting_the_drives_velocity_loop_along_the_plan_tracks_it_better() -> None:
-    # Eq. 3.4 inverted along the planned positions (drive_lag_compensation): the motor's velocity
+    # Eq. 3.4 inverted along the planned positions (drive_lag_compensation, plan_space position; the
+    # command plan plans the commands themselves): the motor's velocity
     # follows the plan's instead of lagging it at every change of acceleration
     ref = _reference()
     sse = {}
     for comp in (True, False):
-        ctrl = Preview(PreviewParams(drive_lag_compensation=comp))
+        ctrl = Preview(PreviewParams(plan_space="position", drive_lag_compensation=comp))
         sse[comp] = _sse(simulate(Plant(PlantParams()), ctrl, ref, N, horizon=_horizon(ref)))
         assert ctrl.plans == 1
     assert sse[True] < 0.95 * sse[False], sse

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import yaml
 from jlo_controller.core import create
+from jlo_controller.core.preview_params import PreviewParams
 from jlo_controller.experiments import offline
 from jlo_controller.experiments.scenario import TuningGroup, load_scenario
 from jlo_controller.experiments.tuning import (
@@ -100,10 +101,11 @@ def test_the_preview_grid_searches_the_plan_space_and_the_choice_loads_into_prev
     res = run_tuning(sc, batch=offline.BatchOptions(workers=0, progress=False))
     (g,) = res.groups
     assert [c.overrides for c in g.candidates] == [{}, {"plan_space": "position"}, {"plan_space": "command"}]
-    assert g.candidates[0].train == g.candidates[1].train  # the defaults plan in position space
+    default = 1 + ["position", "command"].index(PreviewParams().plan_space)
+    assert g.candidates[0].train == g.candidates[default].train  # the defaults plan in the default space
     assert g.candidates[2].train != g.candidates[1].train and g.candidates[2].score != g.candidates[1].score
     assert g.chosen is g.candidates[int(np.argmin([c.train_objective for c in g.candidates]))]
     assert g.in_sample is g.candidates[int(np.argmin([c.score_objective for c in g.candidates]))]
     choice = yaml.safe_load(choice_yaml(res))["preview"]
-    assert choice["plan_space"] == g.chosen.overrides.get("plan_space", "position")
+    assert choice["plan_space"] == g.chosen.overrides.get("plan_space", PreviewParams().plan_space)
     assert create("preview", choice).params.plan_space == choice["plan_space"]

@@ -22,11 +22,11 @@
     departure_threshold_nm: 1.0e-06
     velocity_limit_rad_s: 628.0     # the limits the plan respects (Sec. 5.2, Sec. 3.2) ...
     acceleration_limit_rad_s2: 24678.0
-    limit_margin: 0.85              # ... times this share (room for the drive's lag and the feedback; chosen on the training scenario 'tuning')
+    limit_margin: 0.875             # ... times this share (room for the drive's lag and the feedback; chosen on the training scenario 'tuning')
     drive_lag_compensation: true    # invert the velocity loop (Eq. 3.4) on the planned acceleration
     drive_a1_per_s: 666.9
     drive_a0_per_s2: 399300.0
-    plan_space: position            # position (motor positions tracked by FL+FF) | command (the drive's commands through Eq. 3.4; the training walk's pick, not the default: docs/experiments.md)
+    plan_space: command             # command (the drive's commands through Eq. 3.4) | position (motor positions tracked by FL+FF, ~1/3 of the planning time); command: chosen on 'tuning'
     drive_substeps: 4               # plan_space command: the limits kept at 4 sub-steps per cycle (the drive's 4 kHz, assumption)
     plan_iterations: 2              # Gauss-Newton steps per plan (chosen on 'tuning')
     plan_delay_cycles: 30           # a plan made at cycle k drives from k + 30 (worker thread)

@@ -30,10 +30,10 @@ class PreviewParams(FeedbackLinearizingParams):
                                         doc="motor velocity limit the plan respects [rad/s] (Sec. 5.2)")
     acceleration_limit_rad_s2: float = param(_PLANT.motor.acceleration_limit_rad_s2, lo=0.0, lo_open=True,
                                              doc="motor acceleration limit the plan respects [rad/s^2] (Sec. 3.2)")
-    limit_margin: float = param(0.85, lo=0.1, hi=1.0,
+    limit_margin: float = param(0.875, lo=0.1, hi=1.0,
                                 doc="the plan uses this share of both limits (room for the drive's lag, Eq. 3.4, "
-                                    "and the feedback); 0.85: chosen on the training scenario 'tuning' (its best "
-                                    "with plan_space 'position'), not on the scored run (experiments/tuning.py, "
+                                    "and the feedback); 0.875: chosen on the training scenario 'tuning' (with "
+                                    "plan_space 'command'), not on the scored run (experiments/tuning.py, "
                                     "docs/experiments.md)")
     drive_lag_compensation: bool = param(True, doc="add the planned acceleration and jerk through the drive's "
                                                    "velocity loop (Eq. 3.4) inverted to the command")
@@ -42,14 +42,12 @@ class PreviewParams(FeedbackLinearizingParams):
     drive_a0_per_s2: float = param(_PLANT.motor.tf_a0_per_s2, lo=0.0, lo_open=True,
                                    doc="omega_n^2 of the velocity loop the compensation inverts (Eq. 3.4) [1/s^2]")
     plan_space: str = param(
-        "position", choices=("position", "command"),
-        doc="what the plan optimizes: 'position' = the motor positions at the cycles within the limits "
-            "(core/bounds.py), tracked by FL+FF with the drive compensation; 'command' = the drive's velocity "
-            "commands through its loop (Eq. 3.4) and the command's zero-order hold, the limits at every "
-            "drive sub-step (core/preview_drive.py): a plan the drive can follow at its limits. In the 'tuning' "
-            "grid; the training walk picks 'command' at margin 0.875 (1.305x the realistic floor scored, "
-            "'position' 1.312x), the default stays 'position': ~3x the planning time, late plans on wall time "
-            "(docs/experiments.md)")
+        "command", choices=("position", "command"),
+        doc="what the plan optimizes: 'command' = the drive's velocity commands through its loop (Eq. 3.4) and "
+            "the command's zero-order hold, the limits at every drive sub-step (core/preview_drive.py): a plan the "
+            "drive can follow at its limits; 'position' = the motor positions at the cycles within the limits "
+            "(core/bounds.py), tracked by FL+FF with the drive compensation, ~1/3 of the planning time. "
+            "'command': chosen on the training scenario 'tuning' (docs/experiments.md)")
     drive_substeps: int = param(4, lo=1, hi=64,
                                 doc="plan_space 'command': sub-steps per cycle at which the plan keeps the "
                                     "limits (assumption: the drive's internal rate, the 4 kHz of Sec. 3.1)")
