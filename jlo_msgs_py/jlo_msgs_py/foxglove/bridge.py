@@ -60,6 +60,7 @@ from . import msgdefs
 from .capabilities import Capabilities
 from .corking import Corker
 from .params import NODE_NAME, BridgeParams, is_loopback
+from .send_queue import SendQueue
 
 
 @dataclass
@@ -85,43 +86,6 @@ class Stats:
     corked: int = 0  # client connections corked now (cork_clients)
 
 
-class _SendQueue:
-    """Bounded FIFO between the ROS callbacks and the sender thread; full -> drop the oldest."""
-
-    def __init__(self, maxlen: int) -> None:
-        self._q: collections.deque[tuple[Any, bytes, int]] = collections.deque()
-        self._maxlen = maxlen
-        self._cv = threading.Condition()
-        self.dropped = 0
-        self.closed = False
-
-    def put_many(self, items: list[tuple[Any, bytes, int]]) -> None:
-        if not items:
-            return
-        with self._cv:
-            was_empty = not self._q
-            self._q.extend(items)
-            over = len(self._q) - self._maxlen
-            for _ in range(max(0, over)):
-                self._q.popleft()
-            self.dropped += max(0, over)
-            if was_empty:
-                self._cv.notify()
-
-    def take_all(self, timeout_s: float) -> list[tuple[Any, bytes, int]]:
-        with self._cv:
-            if not self._q and not self.closed:
-                self._cv.wait(timeout_s)
-            items = list(self._q)
-            self._q.clear()
-            return items
-
-    def close(self) -> None:
-        with self._cv:
-            self.closed = True
-            self._cv.notify()
-
-
 class FoxgloveBridge(Node):
     """See the module docstring. Raises ParameterError on a bad parameter and RuntimeError when
     the server cannot listen (address in use ...)."""
@@ -133,7 +97,7 @@ class FoxgloveBridge(Node):
                          parameter_overrides=parameter_overrides, use_global_arguments=use_global_arguments,
                          **NODE_KWARGS)
         self.server: Any = None
-        self._queue: _SendQueue | None = None
+        self._queue: SendQueue | None = None
         self._sender: threading.Thread | None = None
         self._pump: threading.Thread | None = None
         self._corker: Corker | None = None
@@ -164,7 +128,7 @@ class FoxgloveBridge(Node):
         self.forwarded = 0
         self._clock_sub: Any = None  # with use_sim_time: /clock, taken by the pump
         self._sim_now = 0
-        self._queue = _SendQueue(p.send_queue_messages)
+        self._queue = SendQueue(p.send_queue_messages)
         self.context_fx = foxglove.Context()
         self.caps = Capabilities(self, p)
         caps = [Capability.Services, Capability.Parameters, Capability.ConnectionGraph]
