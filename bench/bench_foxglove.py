@@ -74,85 +74,17 @@ from pathlib import Path
 import perf_split
 import sched_waits
 from children import domain, start, stop
+from foxglove_perf import perf_profile, print_perf
+from proc_tree import pin, sched, sched_idle, shm_listeners_normal, tree
 
 REPO = Path(__file__).resolve().parents[1]
 CLIENT = REPO / "tests" / "foxglove_client"
 PER_CYCLE = ["/jlo/state", "/jlo/command", "/jlo/reference", "/jlo/reference/horizon", "/jlo/gait/phase",
              "/jlo/plant/internals", "/clock"]
-TCK = os.sysconf("SC_CLK_TCK")
 
 
 def load() -> str:
     return Path("/proc/loadavg").read_text().split()[0]
-
-
-def _tree(root: int) -> list[int]:
-    """``root`` and all its descendants (``ros2 run`` starts the node as its child)."""
-    parents: dict[int, int] = {}
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                parents[int(d.name)] = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-    out, todo = [], [root]
-    while todo:
-        pid = todo.pop()
-        out.append(pid)
-        todo += [c for c, pp in parents.items() if pp == pid]
-    return out
-
-
-def sched(root: int) -> tuple[float, int]:
-    """(CPU seconds, times put on a CPU) of ``root``'s process tree: the CPU from /proc/PID/stat
-    (every thread, also those that ended), the runs from its live threads' schedstat."""
-    cpu, runs = 0.0, 0
-    for pid in _tree(root):
-        try:
-            f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-            cpu += (int(f[11]) + int(f[12])) / TCK
-            tasks = list(Path(f"/proc/{pid}/task").iterdir())
-        except (OSError, IndexError, ValueError):
-            continue
-        for t in tasks:
-            try:
-                runs += int((t / "schedstat").read_text().split()[2])
-            except (OSError, ValueError, IndexError):
-                continue
-    return cpu, runs
-
-
-def shm_listeners_normal(root: int) -> None:
-    """The Fast DDS shared-memory listener threads (``dds.shm.<port>``) of ``root``'s process tree back
-    to SCHED_OTHER at niceness 0: they drain their port as the samples come, the rest stays low."""
-    for pid in _tree(root):
-        for t in Path(f"/proc/{pid}/task").iterdir():
-            try:
-                if (t / "comm").read_text().startswith("dds.shm."):
-                    os.sched_setscheduler(int(t.name), os.SCHED_OTHER, os.sched_param(0))
-                    os.setpriority(os.PRIO_PROCESS, int(t.name), 0)
-            except OSError:
-                pass
-
-
-def pin(root: int, cpus: set[int]) -> None:
-    """Every thread of ``root``'s process tree onto ``cpus`` (threads started later inherit it)."""
-    for pid in _tree(root):
-        for t in Path(f"/proc/{pid}/task").iterdir():
-            try:
-                os.sched_setaffinity(int(t.name), cpus)
-            except OSError:
-                pass
-
-
-def sched_idle(root: int) -> None:
-    """Every thread of ``root``'s process tree to SCHED_IDLE (threads started later inherit it)."""
-    for pid in _tree(root):
-        for t in Path(f"/proc/{pid}/task").iterdir():
-            try:
-                os.sched_setscheduler(int(t.name), os.SCHED_IDLE, os.sched_param(0))
-            except OSError:
-                pass
 
 
 @dataclass
@@ -299,18 +231,18 @@ class Bench:
         who = {**self.loop, **watchers}
         tracer = None
         if self.args.sched:
-            groups = {k: sched_waits.threads(_tree(p.pid)) for k, p in who.items()}
+            groups = {k: sched_waits.threads(tree(p.pid)) for k, p in who.items()}
             data = self.workdir / "sched.data"
             tracer = sched_waits.record(data, self.args.window_s)
         samplers = {}
         if self.args.perf:
             self.windows += 1
             for k, p in who.items():  # the loop's CPU and wake-ups; the watcher's CPU
-                pids, f = _tree(p.pid), self.workdir / f"perf-{self.windows}-{k}"
+                pids, f = tree(p.pid), self.workdir / f"perf-{self.windows}-{k}"
                 samplers[k] = (f, perf_split.record(Path(f"{f}.cpu"), pids, self.args.window_s),
                                perf_split.record_wakeups(Path(f"{f}.wake"), pids, self.args.window_s)
                                if k in self.loop else None)
-            thread_groups = {k: sched_waits.threads(_tree(p.pid)) for k, p in who.items()}
+            thread_groups = {k: sched_waits.threads(tree(p.pid)) for k, p in who.items()}
         s0 = {k: sched(p.pid) for k, p in who.items()}
         t0, load0, diag0 = time.monotonic(), load(), dict(self.bridge_diag)
         self.spin(self.args.window_s)
@@ -508,54 +440,6 @@ def main() -> int:
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     return 0
-
-
-def perf_profile(stem: Path, r: dict, groups: dict[str, set[int]]) -> dict:
-    """One window's recordings of one loop process, per cycle: CPU (us) by shared object and by
-    symbol, and the threads it woke by the woken's process and by its thread name."""
-    by_dso, by_sym = perf_split.split(Path(f"{stem}.cpu"))
-    wake = Path(f"{stem}.wake")
-    by_group, by_name = perf_split.wakeups(wake, groups) if wake.exists() else ({}, {})
-    cycles = r["rate"] * r["seconds"]
-    return {"dso": {k: v / cycles * 1e6 for k, v in by_dso.items()},
-            "sym": {f"{d} {s}": v / cycles * 1e6 for (d, s), v in by_sym.items()},
-            "woke": {k: v / cycles for k, v in by_group.items()},
-            "woke_thread": {k: v / cycles for k, v in by_name.items()}}
-
-
-def print_perf(rows: list[tuple[str, dict]], watchers: list[Watcher], loop_names: list[str], top: int = 12) -> None:
-    """Per watcher and loop process: the median us per cycle of each shared object without and with
-    it, and the functions whose median grew most."""
-    def med(rs: list[dict], k: str, part: str, key: str) -> float:
-        return statistics.median(r["perf"][k][part].get(key, 0.0) for r in rs) if rs else 0.0
-
-    without = [r for k, r in rows if k == "without" and "perf" in r]
-    for w in watchers:
-        mine = [r for k, r in rows if k == w.spec and "perf" in r]
-        for k in loop_names:
-            rs = [r for r in without + mine if k in r["perf"]]
-            woke = sorted({x for r in rs for x in r["perf"][k]["woke_thread"]},
-                          key=lambda x: -med(mine, k, "woke_thread", x))
-            print(f"perf {w.spec} {k}: threads it woke per cycle, without -> with (median): "
-                  + ", ".join(f"{x} {med(without, k, 'woke_thread', x):.2f} -> {med(mine, k, 'woke_thread', x):.2f}"
-                              for x in woke[:8]), flush=True)
-            for part, n in (("dso", 8), ("sym", top)):
-                keys = {x for r in rs for x in r["perf"][k][part]}
-                grew = sorted(((med(mine, k, part, x) - med(without, k, part, x), x) for x in keys), reverse=True)
-                total = sum(med(mine, k, part, x) - med(without, k, part, x) for x in keys)
-                what = "shared objects" if part == "dso" else "functions"
-                print(f"perf {w.spec} {k}: {what} that grew most (us/cycle without -> with, median; "
-                      f"all together {total:+.1f}):", flush=True)
-                for d, x in grew[:n]:
-                    print(f"    {med(without, k, part, x):7.2f} -> {med(mine, k, part, x):7.2f} ({d:+.2f})  {x}")
-        for k in sorted({x for r in mine for x in r["perf"]} - set(loop_names)):  # the watcher's own CPU
-            ws = [r for r in mine if k in r["perf"]]
-            for part, n in (("dso", 8), ("sym", top)):
-                keys = sorted({x for r in ws for x in r["perf"][k][part]}, key=lambda x: -med(ws, k, part, x))
-                what = "shared objects" if part == "dso" else "functions"
-                print(f"perf {w.spec}: {k}'s own CPU, top {what} (us per loop cycle, median):", flush=True)
-                for x in keys[:n]:
-                    print(f"    {med(ws, k, part, x):7.2f}  {x}")
 
 
 def print_summary(rows: list[tuple[str, dict]], watchers: list[Watcher], loop_names: list[str]) -> None:
