@@ -10,9 +10,8 @@ is stepped open loop (the wearer drives the ankle; the motor does not change the
 scenario's duration, and only the *measured* ankle angle is used:
 
 1. the stride period P [cycles]: the lag in [forecast_period_min_s, forecast_period_max_s] (preview's
-   defaults) that minimizes the mean squared difference between the record and itself P cycles
-   later (the periodic forecast's self-match, :mod:`jlo_controller.core.gait_forecast`, over the
-   whole record);
+   defaults) that the periodic forecast's stride search (:func:`jlo_controller.core.gait_forecast.stride_lag`)
+   finds with the whole record as its history;
 2. the template: the record's whole strides folded at P and averaged, sampled at 0, 1, ..., 99 % of
    the cycle (linear interpolation), phase 0 at the record's first cycle (the prior fits the phase).
 
@@ -57,12 +56,6 @@ def measured_ankle(scenario_name: str = "tuning") -> tuple[np.ndarray, float, st
     return np.ascontiguousarray(rec[:n, 0]), dt, v.name
 
 
-def stride_period(theta: np.ndarray, p_min: int, p_max: int) -> int:
-    """The lag in [p_min, p_max] minimizing mean (theta[i + P] - theta[i])^2 over the record."""
-    costs = [float(np.mean((theta[p:] - theta[:-p]) ** 2)) for p in range(p_min, p_max + 1)]
-    return p_min + int(np.argmin(costs))
-
-
 def template(theta: np.ndarray, period: int, rows: int = ROWS) -> np.ndarray:
     """The strides of ``theta`` folded at ``period`` cycles and averaged, at phases i / rows [rad]."""
     k = theta.size // period
@@ -75,11 +68,16 @@ def template(theta: np.ndarray, period: int, rows: int = ROWS) -> np.ndarray:
 
 def learn(scenario_name: str = "tuning") -> tuple[np.ndarray, str]:
     """(the template at 0, 1, ..., 99 % [deg], the CSV text with its provenance)."""
-    from jlo_controller.core.preview import PreviewParams
+    from jlo_controller.core import gait_forecast as G
+    from jlo_controller.core.preview_params import PreviewParams
 
     theta, dt, variant = measured_ankle(scenario_name)
     pr = PreviewParams()
-    p = stride_period(theta, int(round(pr.forecast_period_min_s / dt)), int(round(pr.forecast_period_max_s / dt)))
+    p_min, p_max = int(round(pr.forecast_period_min_s / dt)), int(round(pr.forecast_period_max_s / dt))
+    # the periodic forecast's own stride search, over the whole record (the record as its history)
+    p = G.stride_lag(theta, theta.size, p_min, p_max, theta.size - p_max)
+    if p == 0:
+        raise ValueError(f"the record ({theta.size} cycles) is too short or flat to find a stride")
     deg = np.degrees(template(theta, p))
     head = (f"# Gait template of preview's forecast_prior (core/gait_prior.py), learned on the training walk\n"
             f"# '{variant}': its measured ankle angle over {theta.size} cycles, stride period found {p} cycles,\n"
