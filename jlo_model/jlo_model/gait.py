@@ -49,16 +49,9 @@ class GaitProfile:
         return out
 
 
-def close_profile(phase_percent: np.ndarray, angle_rad: np.ndarray) -> GaitProfile:
-    """Close a sampled profile into a periodic one (linear drift removal + periodic spline).
-
-    Samples that do not cover 0 and 100 % are wrapped around (the missing end gets the value
-    linearly interpolated across the cycle boundary). The remaining mismatch between the 0 % and
-    100 % samples (1.4 deg for Winter's table) is removed with a linear ramp
-    ``angle - (angle_100 - angle_0) * phase``, so the 0 % sample is kept and sample i moves by
-    ``-drift * phase_i``. A periodic cubic spline then makes theta_e, its velocity and its
-    acceleration continuous across heel strike.
-    """
+def check_samples(phase_percent: np.ndarray, angle_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(phase in [0, 1], angle [rad]) of one gait cycle's samples, or GaitProfileError saying what is wrong:
+    at least 4 samples, finite, the phase increasing strictly within 0..100 %."""
     phase = np.asarray(phase_percent, dtype=float) / 100.0
     angle = np.asarray(angle_rad, dtype=float)
     if phase.ndim != 1 or phase.shape != angle.shape or phase.size < 4:
@@ -70,6 +63,20 @@ def close_profile(phase_percent: np.ndarray, angle_rad: np.ndarray) -> GaitProfi
     if phase[0] < 0.0 or phase[-1] > 1.0:
         raise GaitProfileError(
             f"gait phase must lie in 0..100 %, got {100 * phase[0]:g}..{100 * phase[-1]:g} %")
+    return phase, angle
+
+
+def close_profile(phase_percent: np.ndarray, angle_rad: np.ndarray) -> GaitProfile:
+    """Close a sampled profile into a periodic one (linear drift removal + periodic spline).
+
+    Samples that do not cover 0 and 100 % are wrapped around (the missing end gets the value
+    linearly interpolated across the cycle boundary). The remaining mismatch between the 0 % and
+    100 % samples (1.4 deg for Winter's table) is removed with a linear ramp
+    ``angle - (angle_100 - angle_0) * phase``, so the 0 % sample is kept and sample i moves by
+    ``-drift * phase_i``. A periodic cubic spline then makes theta_e, its velocity and its
+    acceleration continuous across heel strike.
+    """
+    phase, angle = check_samples(phase_percent, angle_rad)
     if phase[0] != 0.0 or phase[-1] != 1.0:
         # Wrap the samples around so the spline covers [0, 1].
         first, last = (phase[0], angle[0]), (phase[-1], angle[-1])
@@ -97,13 +104,12 @@ def locked_profile() -> GaitProfile:
     return GaitProfile(np.array([0.0, 1.0]), np.zeros((1, 4)), locked=True)
 
 
-def load_csv_profile(path: str | Path) -> GaitProfile:
-    """Read a user's own profile: ``phase_percent,angle_deg`` rows into a closed profile.
+def read_csv_samples(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """(phase [%], angle [deg]) of a ``phase_percent,angle_deg`` file's rows, as they are.
 
     Blank lines and lines starting with ``#`` are skipped; the first other line may be a header
     (it is skipped when it is not numeric). Phase in percent of the gait cycle (0 = heel strike),
     angle in degrees, positive = dorsiflexion (as Winter's Table A.4). Extra columns are ignored.
-    The samples are closed into a periodic profile exactly like the default one (``close_profile``).
     Every problem raises ``GaitProfileError`` naming the file (and the line).
     """
     p = Path(path)
@@ -129,10 +135,17 @@ def load_csv_profile(path: str | Path) -> GaitProfile:
     if not rows:
         raise GaitProfileError(f"{p}: no data rows (expected 'phase_percent,angle_deg' lines)")
     data = np.array(rows)
+    return data[:, 0], data[:, 1]
+
+
+def load_csv_profile(path: str | Path) -> GaitProfile:
+    """Read a user's own profile (:func:`read_csv_samples`) into a closed profile, exactly like the
+    default one (``close_profile``). Every problem raises ``GaitProfileError`` naming the file."""
+    phase_percent, angle_deg = read_csv_samples(path)
     try:
-        return close_profile(data[:, 0], np.radians(data[:, 1]))
+        return close_profile(phase_percent, np.radians(angle_deg))
     except GaitProfileError as exc:
-        raise GaitProfileError(f"{p}: {exc}") from None
+        raise GaitProfileError(f"{Path(path)}: {exc}") from None
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 from jlo_model.errors import GaitProfileError
-from jlo_model.gait import GaitProfile
+from jlo_model.gait import GaitProfile, check_samples, read_csv_samples
 from numba import njit
 
 TABLE = 1000  # samples of the tabulated template over one cycle
@@ -82,34 +82,18 @@ def samples_table(phase_percent: np.ndarray, angle_rad: np.ndarray) -> np.ndarra
 
 def load_template(csv_path: str = "") -> np.ndarray:
     """The tabulated template of a ``phase_percent,angle_deg`` CSV (``""``: the one learned on the training
-    walk, ``config/gait_prior_tuning.csv``); the rows as :func:`jlo_model.gait.load_csv_profile` reads them
-    (``#`` comments, an optional header, phase in [0, 100) % strictly increasing, at least 4 rows). Every
-    problem raises GaitProfileError naming the file."""
+    walk, ``config/gait_prior_tuning.csv``), its rows read and checked as a gait profile's
+    (:func:`jlo_model.gait.read_csv_samples`, :func:`jlo_model.gait.check_samples`). Every problem raises
+    GaitProfileError naming the file."""
     p = Path(csv_path) if csv_path else TRAINING_TEMPLATE
+    phase_percent, angle_deg = read_csv_samples(p)
     try:
-        lines = p.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise GaitProfileError(f"cannot read gait template {p}: {exc}") from None
-    rows: list[tuple[float, float]] = []
-    first = True
-    for lineno, line in enumerate(lines, start=1):
-        text = line.strip()
-        if not text or text.startswith("#"):
-            continue
-        cells = text.split(",")
-        try:
-            rows.append((float(cells[0]), float(cells[1])))
-        except (ValueError, IndexError):
-            if not first:  # (the first row may be a header)
-                raise GaitProfileError(f"{p}:{lineno}: expected 'phase_percent,angle_deg', got {text!r}") from None
-        first = False
-    data = np.array(rows, dtype=float).reshape(-1, 2)
-    if data.shape[0] < 4:
-        raise GaitProfileError(f"{p}: a gait template needs at least 4 (phase, angle) rows, got {data.shape[0]}")
-    ph = data[:, 0]
-    if not np.all(np.isfinite(data)) or np.any(np.diff(ph) <= 0.0) or ph[0] < 0.0 or ph[-1] >= 100.0:
-        raise GaitProfileError(f"{p}: the phases must be finite and increase strictly within [0, 100) %")
-    return samples_table(ph, np.radians(data[:, 1]))
+        phase, angle = check_samples(phase_percent, np.radians(angle_deg))
+    except GaitProfileError as exc:
+        raise GaitProfileError(f"{p}: {exc}") from None
+    if phase[-1] >= 1.0:
+        raise GaitProfileError(f"{p}: a gait template's phases lie in [0, 100) % (the cycle closes on its first row)")
+    return samples_table(np.asarray(phase_percent, dtype=float), angle)
 
 
 @njit(cache=True, nogil=True)
