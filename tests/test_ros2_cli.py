@@ -100,26 +100,32 @@ def test_bag_is_delegated_or_reported_missing():
 def test_topics_nodes_parameters_and_services_of_a_running_plant(ros_context):
     from jlo_device.drive import FaultReason
     from jlo_sim.node import PlantNode
+    from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.node import Node
 
     # Lock-step without a controller: the plant re-sends state 0 every 20 ms.
     # No controller answers: a long watchdog keeps the drive enabled (below) however slow the
     # service call is on a loaded machine (1 s tripped it between the call and the check).
     plant = PlantNode(context=ros_context, parameter_overrides=_params(node__lockstep_resend_timeout_s=0.02,
                                                                        node__lockstep_watchdog_timeout_s=600.0))
-    with BackgroundSpin(ros_context, plant):
+    # a declared parameter without a value (none of the plant's is): `param get` answers "Parameter not set."
+    unset = Node("unset_probe", context=ros_context)
+    unset.declare_parameter("later", None, ParameterDescriptor(dynamic_typing=True))
+    with BackgroundSpin(ros_context, plant, unset):
         names = ("/jlo/state [sensor_msgs/msg/JointState]", "/jlo/command", "/clock", "/jlo/gait/phase",
                  "/jlo/drive/status", "/diagnostics", "/jlo/plant/internals", "/jlo/gait/heel_strike")
         service_names = ("/jlo/drive/enable [std_srvs/srv/SetBool]", "/jlo/drive/reset_fault [std_srvs/srv/Trigger]")
         # Independent queries at once (each is a process that imports rclpy and waits for discovery).
         (listing, nodes, echo, status, hz, got, mode, params, services, srv_type, missing, bad_field,
-         no_service) = ros2_parallel(
+         no_service, not_set) = ros2_parallel(
             ["topic", "list", "-t"], ["node", "list"], ["topic", "echo", "/jlo/state", "--once"],
             ["topic", "echo", "/jlo/drive/status", "-n", "1"], ["topic", "hz", "/jlo/state", "-n", "1"],
             ["param", "get", "/plant", "motor.acceleration_limit_rad_s2"], ["param", "get", "plant", "gait.mode"],
             ["param", "list", "/plant"], ["service", "list", "-t"], ["service", "type", "/jlo/drive/reset_fault"],
-            ["param", "get", "/no_such_node", "x", "--spin-time", "0.5"],
+            ["param", "get", "/no_such_node", "x", "--timeout", "1"],
             ["service", "call", "/jlo/drive/enable", "std_srvs/srv/SetBool", "{dta: true}"],
-            ["service", "call", "/no/such/service", "std_srvs/srv/Trigger", "--timeout", "0.5"])
+            ["service", "call", "/no/such/service", "std_srvs/srv/Trigger", "--timeout", "0.5"],
+            ["param", "get", "/unset_probe", "later"])
         if not all(n in listing.stdout for n in names):  # discovery is asynchronous: ask again
             listing = until_output(["topic", "list", "-t"], *names)
         for name in names:
@@ -141,12 +147,22 @@ def test_topics_nodes_parameters_and_services_of_a_running_plant(ros_context):
         assert {"motor.velocity_limit_rad_s", "node.mode", "drive.auto_enable", "spring.polynomial_k"} <= \
             set(params.stdout.split())
         assert_one_line_error(missing, "/no_such_node")
+        assert (not_set.returncode, not_set.stdout, not_set.stderr) == (0, "Parameter not set.\n", "")
 
         ok = ros2("param", "set", "/plant", "drive.watchdog_cycles", "33")
         assert ok.returncode == 0 and "Set parameter successful" in ok.stdout
         assert plant.drive.params.watchdog_cycles == 33
-        refused = ros2("param", "set", "/plant", "drive.watchdog_cycles", "0")
-        assert refused.returncode == 1 and "drive.watchdog_cycles" in refused.stderr
+        # A value the node refuses: ros2param's line, exit 2 (bad input; ros2param itself exits 0).
+        refused, undeclared, wrong_type, read_only = ros2_parallel(
+            ["param", "set", "/plant", "drive.watchdog_cycles", "0"],
+            ["param", "set", "--timeout", "5", "/plant", "no.such_param", "1"],
+            ["param", "set", "/plant", "drive.watchdog_cycles", "abc"],
+            ["param", "set", "/plant", "motor.velocity_limit_rad_s", "100.0"])
+        assert_one_line_error(refused, "Setting parameter failed: Parameter drive.watchdog_cycles out of range")
+        assert_one_line_error(undeclared, "Setting parameter failed: Invalid access to undeclared parameter")
+        assert_one_line_error(wrong_type, "Setting parameter failed: Wrong parameter type, expected 'Type.INTEGER'")
+        assert_one_line_error(read_only, "Setting parameter failed: Trying to set a read-only parameter")
+        assert all(r.stdout == "" for r in (refused, undeclared, wrong_type, read_only))
         assert plant.drive.params.watchdog_cycles == 33
 
         # The drive's services, as a user without ros2cli calls them.
@@ -165,6 +181,7 @@ def test_topics_nodes_parameters_and_services_of_a_running_plant(ros_context):
         reset = ros2("service", "call", "/jlo/drive/reset_fault", "std_srvs/srv/Trigger")
         assert reset.returncode == 0 and "fault 'non_finite_command' cleared" in reset.stdout, reset.stdout
         assert not plant.drive.faulted
+    unset.destroy_node()
     plant.destroy_node()
 
 

@@ -161,13 +161,14 @@ def test_topic_node_and_param_verbs_against_a_running_plant(ros_context, tmp_pat
 
         # param set out of range: refused by rclpy's own range check
         refused = ros2("param", "set", "/plant", "node.lockstep_resend_timeout_s", str(rng.to_value * 10))
-        assert refused.returncode == 1 and "out of range" in refused.stderr, refused.stderr
+        assert refused.returncode == 2 and "out of range" in refused.stderr, refused.stderr
 
         # param load: each parameter's result, ros2param's wording
         f = tmp_path / "load.yaml"
         f.write_text("/plant:\n  ros__parameters:\n    drive:\n      watchdog_cycles: 50\n"
                      "    motor:\n      velocity_limit_rad_s: 100.0\n")
         loaded = ros2("param", "load", "/plant", str(f))
+        assert loaded.returncode == 2  # one value refused (ros2param exits 0)
         assert "Set parameter drive.watchdog_cycles successful" in loaded.stdout.splitlines()
         assert loaded.stderr.strip() == ("Set parameter motor.velocity_limit_rad_s failed: Trying to set a "
                                          "read-only parameter: motor.velocity_limit_rad_s.")

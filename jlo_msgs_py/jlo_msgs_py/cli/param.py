@@ -1,5 +1,11 @@
 """``ros2 param get|set|list|dump|load|describe`` through the node's rcl_interfaces parameter services
-(``dump``/``load``/``describe``: :mod:`.param_io`)."""
+(``dump``/``load``/``describe``: :mod:`.param_io`).
+
+Output as ros2param's (Jazzy). Exit codes: 0 on success (and for ``get`` of a declared parameter
+without a value, ``Parameter not set.``); 2 for a user error, one line on stderr: a node or
+parameter that is not there, and a value the node refuses (``Setting parameter failed: REASON``,
+ros2param's line, where ros2param exits 0 and 1 for the others).
+"""
 
 from __future__ import annotations
 
@@ -17,12 +23,12 @@ def _parser() -> ArgumentParser:
     pg.add_argument("node_name")
     pg.add_argument("parameter_name")
     pg.add_argument("--hide-type", action="store_true", help="hide the type information")
-    add_spin_time(pg, 5.0)
+    param_io.add_node_options(pg)
     ps = sub.add_parser("set", help="set parameter")
     ps.add_argument("node_name")
     ps.add_argument("parameter_name")
     ps.add_argument("value", help="value (YAML: 1, 2.5, true, abc, [1.0, 2.0])")
-    add_spin_time(ps, 5.0)
+    param_io.add_node_options(ps)
     pl = sub.add_parser("list", help="output a list of available parameters")
     pl.add_argument("node_name", nargs="?")
     pl.add_argument("--param-prefixes", nargs="+", default=[])
@@ -119,26 +125,22 @@ def main(argv: list[str]) -> int:
                     print(f"  {name}")
             return 0
         node_name = normalize_node_name(args.node_name)
+        wait_s = max(args.spin_time, args.timeout)
         if args.verb in ("dump", "load", "describe"):
-            wait_s = max(args.spin_time, args.timeout)
             return param_io.main(node, args, lambda srv, service: _client(node, srv, node_name, service, wait_s))
         if args.verb == "get":
             from rcl_interfaces.srv import GetParameters
 
-            client = _client(node, GetParameters, node_name, "get_parameters", args.spin_time)
+            client = _client(node, GetParameters, node_name, "get_parameters", wait_s)
             res = call_service(node, client, GetParameters.Request(names=[args.parameter_name]))
             if not res.values:
                 raise CliError(f"parameter '{args.parameter_name}' not found on {node_name}")
-            text = value_text(res.values[0], args.hide_type)
-            if text == "Parameter not set.":
-                print(text, file=sys.stderr)
-                return 1
-            print(text)
+            print(value_text(res.values[0], args.hide_type))  # "Parameter not set." too, as ros2param
             return 0
         from rcl_interfaces.msg import Parameter
         from rcl_interfaces.srv import SetParameters
 
-        client = _client(node, SetParameters, node_name, "set_parameters", args.spin_time)
+        client = _client(node, SetParameters, node_name, "set_parameters", wait_s)
         request = SetParameters.Request(parameters=[Parameter(name=args.parameter_name,
                                                               value=parse_value(args.value))])
         res = call_service(node, client, request)  # setting the same value twice is harmless
@@ -146,5 +148,6 @@ def main(argv: list[str]) -> int:
         if result.successful:
             print("Set parameter successful" + (f": {result.reason}" if result.reason else ""))
             return 0
+        # a refused value (out of range, read-only, wrong type, undeclared) is bad input
         print("Setting parameter failed" + (f": {result.reason}" if result.reason else ""), file=sys.stderr)
-        return 1
+        return 2

@@ -4,7 +4,8 @@
   sorted: the file loads back with ``--params-file`` (and ``ros2 param load``).
 * ``load NODE FILE [--no-use-wildcard]``: every parameter of the file's sections (``/**`` too
   unless ``--no-use-wildcard``), read with rclpy's ``parameter_dict_from_yaml_file``, set one by
-  one; ``Set parameter NAME successful`` on stdout, ``Set parameter NAME failed: REASON`` on stderr.
+  one; ``Set parameter NAME successful`` on stdout, ``Set parameter NAME failed: REASON`` on stderr;
+  exit 2 when the node refused one (ros2param exits 0).
 * ``describe NODE NAME...``: ``Parameter name:``, ``Type:``, ``Description:``, ``Constraints:``
   (``Read only``, ``Min value``/``Max value``/``Step`` of the range, ``Additional constraints``).
 """
@@ -24,26 +25,27 @@ TYPE_NAMES = {0: "not set", 1: "boolean", 2: "integer", 3: "double", 4: "string"
 def add_parsers(sub: Any) -> None:
     pd = sub.add_parser("dump", help="show all of the parameters of a node in a YAML file format")
     pd.add_argument("node_name", help="name of the ROS node")
-    pd.add_argument("--include-hidden-nodes", action="store_true", help="consider hidden nodes as well")
-    pd.add_argument("--timeout", metavar="N", type=float, default=5.0,
-                    help="wait for N seconds until the node becomes available (default %(default)s sec)")
-    add_spin_time(pd, 0.0)
+    add_node_options(pd)
     pl = sub.add_parser("load", help="load a parameter file for a node")
     pl.add_argument("node_name", help="name of the ROS node")
     pl.add_argument("parameter_file", help="parameter file")
     pl.add_argument("--no-use-wildcard", action="store_true",
                     help="do not load parameters in the '/**' namespace into the node")
-    pl.add_argument("--include-hidden-nodes", action="store_true", help="consider hidden nodes as well")
-    pl.add_argument("--timeout", metavar="N", type=float, default=5.0,
-                    help="wait for N seconds until the node becomes available (default %(default)s sec)")
-    add_spin_time(pl, 0.0)
+    add_node_options(pl)
     pr = sub.add_parser("describe", help="show descriptive information about declared parameters")
     pr.add_argument("node_name", help="name of the ROS node")
     pr.add_argument("parameter_names", nargs="+", help="names of the parameters")
-    pr.add_argument("--include-hidden-nodes", action="store_true", help="consider hidden nodes as well")
-    pr.add_argument("--timeout", metavar="N", type=float, default=5.0,
-                    help="wait for N seconds until the node becomes available (default %(default)s sec)")
-    add_spin_time(pr, 0.0)
+    add_node_options(pr)
+
+
+def add_node_options(p: argparse.ArgumentParser) -> None:
+    """The options ros2param's verbs that address one node share: ``--include-hidden-nodes``,
+    ``--timeout N`` (the wait for the node's parameter services is the longer of it and
+    ``--spin-time``)."""
+    p.add_argument("--include-hidden-nodes", action="store_true", help="consider hidden nodes as well")
+    p.add_argument("--timeout", metavar="N", type=float, default=5.0,
+                   help="wait for N seconds until the node becomes available (default %(default)s sec)")
+    add_spin_time(p, 0.0)
 
 
 def _insert(tree: dict[str, Any], dotted: str, value: Any) -> None:
@@ -85,7 +87,7 @@ def load(node: Any, path: str, use_wildcard: bool, client_for: Any) -> int:
         text = f"Set parameter {prm.name} {'successful' if result.successful else 'failed'}"
         text += f": {result.reason}" if result.reason else ""
         print(text, file=sys.stdout if result.successful else sys.stderr)
-    return 0
+    return 0 if all(r.successful for r in res.results) else 2  # a refused value is bad input (ros2cli: 0)
 
 
 def describe(node: Any, names: list[str], client_for: Any) -> int:
