@@ -9,7 +9,9 @@
    where the misses fall, and the machine's own floor for the missed cycles in the same seconds
    (``bench/realtime_round.py`` says what each figure is). ``--controller stack`` runs the stack's
    own ``pd_star`` executable instead of the bench's controller; ``--baseline DIR`` interleaves
-   the windows with another checkout's (A B B A), for a before/after in one run.
+   the windows with another checkout's (A B B A), for a before/after in one run; ``--watch-live``
+   interleaves windows without and with a live view beside the loop (the Foxglove bridge and one
+   official client subscribed to every per-cycle topic, ``bench/live_view.py``).
 
 Targets: lock-step >= 2x real time and >= 60 % of the ping-pong rate; p99 <= 200 us
 (the jitter's p99; the publish latency's p99 is printed next to it).
@@ -19,6 +21,8 @@ Rounds 1 and 2 alternate (``--rounds``) so that both see the same machine load.
     .venv/bin/python bench/bench_ros.py --realtime-only --realtime-s 60
     .venv/bin/python bench/bench_ros.py --realtime-only --realtime-s 20 --realtime-windows 2 \\
         --controller stack --baseline /path/to/older/worktree [--hogs 1]
+    .venv/bin/python bench/bench_ros.py --realtime-only --realtime-s 20 --realtime-windows 4 \
+        --controller stack --watch-live
 
 Its children (plant, controllers, echo, cyclictest, hogs) end with it, also on SIGINT/SIGTERM
 (``bench/children.py``); its DDS domain is its own (domain_coordinator).
@@ -36,6 +40,7 @@ from pathlib import Path
 
 import realtime_round
 from children import domain, hogs, start, stop
+from live_view import LiveView
 from pd_loop import REPO, VENV_BIN, PdController, qos, start_plant
 from realtime_round import print_side_by_side, realtime, report
 
@@ -167,6 +172,11 @@ def main() -> int:
                     help="the realtime run's controller: bench = a PD* law in this process (its set-up by the "
                          "stack's jlo_controller.scheduling; the round trip's legs traced), stack = `ros2 run "
                          "jlo_controller pd_star --with-reference` of the checkout (its own scheduling, as the plant)")
+    ap.add_argument("--watch-live", action="store_true",
+                    help="realtime windows alternate without and with a live view beside the loop: "
+                         "`ros2 run jlo_msgs_py foxglove_bridge` as it starts and one official Foxglove client "
+                         "subscribed to every per-cycle topic (bench/live_view.py)")
+    ap.add_argument("--live-port", type=int, default=18766, help="the live view's WebSocket port")
     ap.add_argument("--hogs", type=int, default=0, help="busy-loop processes beside the realtime run")
     ap.add_argument("--diagnostics-period", type=float, default=realtime_round.DIAG_PERIOD_S,
                     help="the plant's node.diagnostics_period_s in the realtime run (the timeline's resolution)")
@@ -184,6 +194,9 @@ def main() -> int:
     if args.baseline is not None and not (args.baseline / ".venv" / "bin" / "ros2").exists():
         print(f"bench_ros: error: --baseline {args.baseline}: no .venv/bin/ros2 there (run scripts/setup.sh in it)",
               file=sys.stderr)
+        return 2
+    if args.watch_live and args.baseline is not None:
+        print("bench_ros: error: --watch-live and --baseline: one comparison per run", file=sys.stderr)
         return 2
 
     with domain() as dom, tempfile.TemporaryDirectory(prefix="bench_ros_") as work:
@@ -216,22 +229,34 @@ def main() -> int:
             finally:
                 stop(echo)
                 stop(echo_gid)
-        sides = [("this checkout", REPO)] + ([("baseline", args.baseline.resolve())] if args.baseline else [])
+        if args.watch_live:
+            sides = [("without", REPO), ("live view", REPO)]
+        else:
+            sides = [("this checkout", REPO)] + ([("baseline", args.baseline.resolve())] if args.baseline else [])
         rows: list[tuple[str, dict[str, float]]] = []
         for i in range(args.realtime_windows):
             order = sides if i % 2 == 0 else sides[::-1]  # A B B A: both see the same drift of the load
             for name, root in order:
                 busy = hogs(args.hogs)
+                view = LiveView(root, args.live_port) if name == "live view" else None
                 load0 = os.getloadavg()
                 try:
                     run = realtime(node, ex, args.realtime_s, args.controller_priority,
                                    args.controller_messages == "raw", root=root, controller=args.controller,
-                                   work=Path(work))
+                                   work=Path(work),
+                                   on_settled=(lambda spin, v=view: v.start(node, spin, args.realtime_s))
+                                   if view is not None else None)
+                    got = view.counts(lambda s: ex.spin_once(timeout_sec=s)) if view is not None else None
                 finally:
                     for h in busy:
                         stop(h, timeout=1.0, sig=signal.SIGKILL)
+                    if view is not None:
+                        view.stop()
                 run.loads = (load0[0], os.getloadavg()[0])
                 run.label = f"{name} #{i + 1}" + (f" ({root})" if root != REPO else "")
+                if got is not None:
+                    run.label += (f" (client got {sum(got.values()):.0f} msgs/s on {len(got)} topics: "
+                                  + ", ".join(f"{t} {n:.0f}" for t, n in got.items()) + ")")
                 rows.append((f"{name} #{i + 1}", report(run, seconds=args.realtime_s, hogs=args.hogs,
                                                          messages=args.controller_messages)))
                 sys.stdout.flush()

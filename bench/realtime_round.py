@@ -39,6 +39,7 @@ import re
 import shutil
 import subprocess
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -124,11 +125,14 @@ def start_stack_controller(root: Path, log: Path) -> subprocess.Popen:
 
 
 def realtime(node, ex, seconds: float, priority: int, raw: bool, *, root: Path = REPO, controller: str = "bench",
-             work: Path | None = None) -> Run:
+             work: Path | None = None, on_settled: Callable[[Callable[[float], None]], None] | None = None) -> Run:
     """Run the plant of the checkout ``root`` in realtime mode with a controller, cyclictest beside
     them, for one window of ``seconds``. ``controller`` "bench": :class:`pd_loop.PdController` in
     this process, real-time by the stack's own set-up (:func:`jlo_controller.scheduling.follow_plant`
-    with ``priority``; 0 = none); "stack": the stack's pd_star executable of ``root``."""
+    with ``priority``; 0 = none); "stack": the stack's pd_star executable of ``root``.
+    ``on_settled(spin)`` runs once the loop has settled, before the measured window (a watcher
+    started beside the running loop, e.g. :class:`live_view.LiveView`); ``spin(s)`` turns this
+    process's executor (the bench's controller) for ``s`` seconds."""
     from diagnostic_msgs.msg import DiagnosticArray
     from jlo_controller.scheduling import follow_plant
     from jlo_msgs_py.realtime import adopt_new_threads
@@ -186,6 +190,9 @@ def realtime(node, ex, seconds: float, priority: int, raw: bool, *, root: Path =
         else:
             notes = _stack_ready(node, ex, stack, log, deadline, raw_diags, series)
         spin(time.monotonic() + 1.0)  # the memory lock (in the background) done, the loop settled
+        if on_settled is not None:
+            on_settled(lambda s: spin(time.monotonic() + s))
+            spin(time.monotonic() + 1.0)  # settled with the watcher too
         # No garbage collection pass in the middle of a cycle: what the plant does.
         gc.collect()
         gc.freeze()
