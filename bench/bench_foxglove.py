@@ -38,7 +38,9 @@ both under LOCALHOST), ``nice=N`` (bridge, hog),
 niceness), ``shm-normal`` (bridge: its Fast DDS shared-memory listener threads back to the normal
 class at niceness 0, the rest as it starts), ``profile=FILE`` (the watcher's Fast DDS XML profile,
 ``FASTRTPS_DEFAULT_PROFILES_FILE``, e.g. another shared-memory port capacity),
-``param=name:=value`` (bridge: any of its parameters), ``cpu=N[,M]`` (bridge: every thread pinned
+``param=name:=value`` (bridge: any of its parameters), ``src=DIR`` (bridge: its package
+``jlo_msgs_py`` from the checkout DIR, e.g. ``git archive main jlo_msgs_py | tar -x -C DIR``, to
+compare a change with the code before it in one run), ``cpu=N[,M]`` (bridge: every thread pinned
 to those CPUs), ``cores=X`` (hog).
 
 ``--perf`` samples the plant's and the controller's CPU (perf's cpu-clock, as root;
@@ -47,6 +49,11 @@ it: by shared object (Fast DDS, the kernel, Python, ...) and the functions that 
 how many threads each loop process woke per cycle, by the woken thread's process and name (a
 watcher's Fast DDS shared-memory listener ``dds.shm.N`` woken by each sample the loop writes), and
 where each of the watcher's processes spends its own CPU (the bridge, the client).
+
+``--threads`` prints, per window and process (the loop's and the watcher's), its threads grouped by
+name (a number after the name's last ``.``, ``-`` or ``_`` as ``N``: ``dds.shm.N``) with the cores
+each group used and its voluntary and involuntary context switches per second (/proc/PID/task/*/stat
+and status; threads alive at both ends of the window), and per watcher the medians over its rounds.
 
 ``--sched`` also traces the scheduler (perf, as root; :mod:`sched_waits`) and prints per window
 whom the loop's threads waited behind after they woke, per cycle: the watcher's threads, the
@@ -75,7 +82,7 @@ import perf_split
 import sched_waits
 from children import domain, start, stop
 from foxglove_perf import perf_profile, print_perf
-from proc_tree import pin, sched, sched_idle, shm_listeners_normal, tree
+from proc_tree import pin, sched, sched_idle, shm_listeners_normal, thread_rates, threads, tree
 
 REPO = Path(__file__).resolve().parents[1]
 CLIENT = REPO / "tests" / "foxglove_client"
@@ -104,6 +111,7 @@ class Watcher:
     profile: str | None = None
     shm_normal: bool = False
     cpus: set[int] | None = None
+    src: str | None = None
 
     @classmethod
     def parse(cls, spec: str) -> Watcher:
@@ -124,6 +132,8 @@ class Watcher:
                 w.profile = val
             elif key == "shm-normal":
                 w.shm_normal = True
+            elif key == "src":
+                w.src = val
             elif key == "cpu":
                 w.cpus = {int(c) for c in val.split(",")}
             elif key in ("udp", "shm"):
@@ -243,11 +253,13 @@ class Bench:
                                perf_split.record_wakeups(Path(f"{f}.wake"), pids, self.args.window_s)
                                if k in self.loop else None)
             thread_groups = {k: sched_waits.threads(tree(p.pid)) for k, p in who.items()}
+        th0 = {k: threads(p.pid) for k, p in who.items()} if self.args.threads else {}
         s0 = {k: sched(p.pid) for k, p in who.items()}
         t0, load0, diag0 = time.monotonic(), load(), dict(self.bridge_diag)
         self.spin(self.args.window_s)
         t1 = time.monotonic()
         s1 = {k: sched(p.pid) for k, p in who.items()}
+        th1 = {k: threads(p.pid) for k, p in who.items()} if self.args.threads else {}
         self.spin(1.1)  # the diagnostics that closes the window (and the bridge's counters)
         inside = [(t, c) for t, c in self.cycles if t0 <= t <= t1 + 1.1]
         if len(inside) < 2:
@@ -260,6 +272,8 @@ class Bench:
                     for k in ("received", "forwarded", "dropped_send_queue") if k in diag1}
         r = {"rate": rate, "cpu": cpu, "runs": runs, "load": load0, "load_end": load(), "seconds": t1 - t0,
              "bridge": counters}
+        if th0:
+            r["threads"] = {k: thread_rates(th0[k], th1[k], t1 - t0) for k in who}
         if samplers:  # split later (perf report takes CPU): the files stay until the summary
             r["perf_files"] = {k: str(f) for k, (f, cpu, wake) in samplers.items()
                                if cpu.wait() + (wake.wait() if wake else 0) == 0}
@@ -285,6 +299,9 @@ class Bench:
             env["FASTDDS_BUILTIN_TRANSPORTS"] = w.transport
         if w.profile:
             env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(Path(w.profile).resolve())
+        if w.src:  # the bridge's package from another checkout (this venv's everything else)
+            env["PYTHONPATH"] = os.pathsep.join(x for x in (str(Path(w.src).resolve() / "jlo_msgs_py"),
+                                                             env.get("PYTHONPATH")) if x)
         if w.kind == "hog":  # busy `cores` of every 10 ms, at the bridge's niceness
             nice = a.nice if w.nice is None else w.nice
             busy, idle = w.cores * 0.01, (1 - w.cores) * 0.01
@@ -369,6 +386,21 @@ def show_waits(r: dict) -> str:
         f"{g} {us:.0f} us" for g, us in sorted(r["waits"].items(), key=lambda x: -x[1]))
 
 
+def show_threads(r: dict, loop_names: list[str]) -> str:
+    """``--threads``: per process of the window, its thread groups with cores and switches per second."""
+    if "threads" not in r:
+        return ""
+    out = []
+    for k, groups in r["threads"].items():
+        busy = sorted(((g, v) for g, v in groups.items() if v[1] >= 0.002 or v[2] + v[3] >= 20),
+                      key=lambda x: -x[1][1])
+        total = [sum(v[i] for v in groups.values()) for i in range(4)]
+        out.append(f"\n    {k} threads ({total[0]:.0f}: {total[1]:.3f} cores, {total[2]:.0f} vol + {total[3]:.0f} "
+                   "invol switches/s): " + ", ".join(f"{g} x{n} {c:.3f} cores {v:.0f}+{i:.0f}/s"
+                                                     for g, (n, c, v, i) in busy))
+    return "".join(out)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=6, help="W windows per watcher (each between two A windows)")
@@ -387,6 +419,10 @@ def main() -> int:
     ap.add_argument("--keep", type=Path, metavar="DIR",
                     help="keep the children's logs and the perf recordings in DIR (made if missing) instead of a "
                          "temporary directory")
+    ap.add_argument("--threads", action="store_true",
+                    help="per window and process (loop and watcher), its threads grouped by name (a number after "
+                         "the last . - _ as N): cores, voluntary + involuntary context switches per second "
+                         "(/proc/PID/task/*/stat and status; threads alive at both ends of the window)")
     ap.add_argument("--json", type=Path, help="also write every window's figures here")
     ap.add_argument("--sched", action="store_true",
                     help="trace the scheduler (perf, root) and print whom the loop's threads waited behind after "
@@ -408,7 +444,8 @@ def main() -> int:
             bench.start_loop()
             bench.spin(args.warmup_s)
             rows.append(("without", bench.window({})))
-            print(show("without", rows[-1][1], loop_names) + show_waits(rows[-1][1]), flush=True)
+            print(show("without", rows[-1][1], loop_names) + show_waits(rows[-1][1])
+                  + show_threads(rows[-1][1], loop_names), flush=True)
             for i in range(args.rounds):
                 for w in watchers:
                     procs, lines = bench.start_watcher(w)
@@ -425,9 +462,10 @@ def main() -> int:
                         line += (f"; client {n:.0f} msgs/s; bridge {counters}; "
                                  f"bridge {r['cpu']['bridge'] / max(n, 1.0) * 1e6:.0f} us/msg, with the client "
                                  f"{(r['cpu']['bridge'] + r['cpu']['client']) / max(n, 1.0) * 1e6:.1f} us/msg")
-                    print(line + show_waits(r), flush=True)
+                    print(line + show_waits(r) + show_threads(r, loop_names), flush=True)
                     rows.append(("without", bench.window({})))
-                    print(show("without", rows[-1][1], loop_names) + show_waits(rows[-1][1]), flush=True)
+                    print(show("without", rows[-1][1], loop_names) + show_waits(rows[-1][1])
+                          + show_threads(rows[-1][1], loop_names), flush=True)
             if args.perf:
                 for _k, r in rows:
                     groups = {k: set(v) for k, v in r.pop("perf_threads", {}).items()}
@@ -465,6 +503,17 @@ def print_summary(rows: list[tuple[str, dict]], watchers: list[Watcher], loop_na
               + (f"; client median {statistics.median(r['client_per_s'] for r in mine):.0f} msgs/s"
                  if mine and "client_per_s" in mine[0] else "")
               + ("; target >= 90 %" if w.kind == "bridge" else ""), flush=True)
+        if mine and "threads" in mine[0]:
+            for k in [k for k in mine[0]["threads"] if k not in loop_names]:
+                groups = sorted({g for r in mine for g in r["threads"].get(k, {})})
+                med = {g: [statistics.median(r["threads"].get(k, {}).get(g, (0, 0.0, 0.0, 0.0))[i] for r in mine)
+                           for i in range(4)] for g in groups}
+                total = [statistics.median(sum(v[i] for v in r["threads"].get(k, {}).values()) for r in mine)
+                         for i in range(1, 4)]
+                print(f"    {k} threads, medians: {total[0]:.3f} cores, {total[1]:.0f} vol + {total[2]:.0f} invol "
+                      "switches/s; " + ", ".join(f"{g} x{n:.0f} {c:.3f} cores {v:.0f}+{i:.0f}/s" for g, (n, c, v, i)
+                                                  in sorted(med.items(), key=lambda x: -x[1][1])
+                                                  if c >= 0.002 or v + i >= 20), flush=True)
 
 
 if __name__ == "__main__":

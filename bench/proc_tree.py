@@ -5,6 +5,7 @@ changes on a watcher or a loop process (``ros2 run`` starts the node as its chil
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 TCK = os.sysconf("SC_CLK_TCK")
@@ -77,3 +78,51 @@ def sched_idle(root: int) -> None:
                 os.sched_setscheduler(int(t.name), os.SCHED_IDLE, os.sched_param(0))
             except OSError:
                 pass
+
+
+def thread_name(comm: str) -> str:
+    """A thread's group: its name with a number after a last ``.``, ``-`` or ``_`` as ``N``
+    (``dds.shm.7411`` -> ``dds.shm.N``; ``python3``, ``tokio-rt-worker`` as they are)."""
+    return re.sub(r"([._-])[0-9]+$", r"\1N", comm)
+
+
+def threads(root: int) -> dict[int, tuple[str, int, int, int]]:
+    """Every live thread of ``root``'s process tree: tid -> (process name, CPU ticks, voluntary and
+    involuntary context switches so far), from /proc/PID/task/TID/stat and status."""
+    out: dict[int, tuple[str, int, int, int]] = {}
+    for pid in tree(root):
+        try:
+            proc = Path(f"/proc/{pid}/comm").read_text().strip()
+            tasks = list(Path(f"/proc/{pid}/task").iterdir())
+        except OSError:
+            continue
+        for t in tasks:
+            try:
+                head, rest = (t / "stat").read_text().rsplit(")", 1)
+                f = rest.split()
+                status = (t / "status").read_text()
+            except (OSError, ValueError):
+                continue
+            sw = dict(line.split(":\t", 1) for line in status.splitlines() if "ctxt_switches" in line)
+            name = f"{proc}/{thread_name(head.split('(', 1)[1])}"
+            out[int(t.name)] = (name, int(f[11]) + int(f[12]), int(sw.get("voluntary_ctxt_switches", 0)),
+                                int(sw.get("nonvoluntary_ctxt_switches", 0)))
+    return out
+
+
+def thread_rates(before: dict[int, tuple[str, int, int, int]], after: dict[int, tuple[str, int, int, int]],
+                 seconds: float) -> dict[str, tuple[int, float, float, float]]:
+    """Per thread group (``process/name``) over a window: (threads, cores, voluntary and involuntary
+    context switches per second), counting the threads alive at both ends (a thread that started or
+    ended inside the window is left out)."""
+    acc: dict[str, list[float]] = {}
+    for tid, (name, ticks, vol, inv) in after.items():
+        if tid not in before or before[tid][0] != name:
+            continue
+        _, t0, v0, i0 = before[tid]
+        a = acc.setdefault(name, [0, 0.0, 0.0, 0.0])
+        a[0] += 1
+        a[1] += (ticks - t0) / TCK / seconds
+        a[2] += (vol - v0) / seconds
+        a[3] += (inv - i0) / seconds
+    return {k: (int(v[0]), v[1], v[2], v[3]) for k, v in acc.items()}
