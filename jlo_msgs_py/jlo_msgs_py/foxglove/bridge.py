@@ -17,10 +17,12 @@
   reliable keep-all publisher of the lock-step loop wait; topics whose publishers are all
   transient-local (latched: drive status, active controller, events) are subscribed reliable +
   transient-local so the last value arrives.
-* **Two bounded queues, oldest dropped.** The pump appends each batch to the bridge's send queue
-  (``send_queue_messages``; full -> the oldest are dropped and counted); a sender thread hands the
-  messages to the server, whose per-client outbox (``client_queue_messages``, foxglove-sdk's
-  ``message_backlog_size``) drops a slow client's oldest messages without waiting. Neither the
+* **Two bounded queues, oldest dropped.** The pump puts each batch through the bridge's send
+  queue (``send_queue_messages``: a batch larger than that keeps its newest, the oldest are dropped
+  and counted) and hands it to the server itself: foxglove-sdk's ``Channel.log`` never waits (it
+  encodes the message and offers it to each subscribed client's outbox, ``client_queue_messages``,
+  foxglove-sdk's ``message_backlog_size``, which drops that client's oldest message when full), so
+  a second thread would only add a wake-up and a hand-over of Python's GIL per batch. Neither the
   pump nor the loop ever waits for a browser.
 * **Log time**: the time the message arrived. Wall time: DDS's reception time stamp. With
   ``use_sim_time``: the last /clock that arrived before the message. The pump takes /clock itself
@@ -98,7 +100,6 @@ class FoxgloveBridge(Node):
                          **NODE_KWARGS)
         self.server: Any = None
         self._queue: SendQueue | None = None
-        self._sender: threading.Thread | None = None
         self._pump: threading.Thread | None = None
         self._corker: Corker | None = None
         try:
@@ -144,8 +145,6 @@ class FoxgloveBridge(Node):
         self.caps.attach(self.server)
         if p.cork_clients:
             self._corker = Corker(int(self.server.port))
-        self._sender = threading.Thread(target=self._send_loop, name="foxglove-sender", daemon=True)
-        self._sender.start()
         if self.sim_time:
             from rosgraph_msgs.msg import Clock
 
@@ -185,7 +184,7 @@ class FoxgloveBridge(Node):
         return int(self.server.port)
 
     def close(self) -> None:
-        """Stop the server and the sender thread, then destroy the node (idempotent)."""
+        """Stop the server and the pump thread, then destroy the node (idempotent)."""
         if self._corker is not None:
             self._corker.release()
         if self.server is not None:
@@ -197,9 +196,6 @@ class FoxgloveBridge(Node):
             self._pump_wake.set()
             self._pump.join(timeout=5.0)
             self._pump = None
-        if self._sender is not None:
-            self._sender.join(timeout=5.0)
-            self._sender = None
         if self._queue is not None:
             with self._lock:
                 handles = [tc.subscription for tc in self.topics.values() if tc.subscription is not None]
@@ -366,14 +362,15 @@ class FoxgloveBridge(Node):
                 got: list[tuple[int, bytes]] = []
                 self._take_all(handle, tc.cls, got)
                 tc.received += len(got)
-                batch += [(t, tc.channel, data) for t, data in got]
+                base = tc.channel.base  # foxglove-sdk's channel without its Python wrapper's checks
+                batch += [(t, base, data) for t, data in got]
             if self.sim_time:
                 clocks: list[tuple[int, bytes]] = []
                 if clock_sub is not None:
                     self._take_all(clock_sub, Clock, clocks)
                 if clock_tc is not None:  # a client watches /clock: the same messages, forwarded
                     clock_tc.received += len(clocks)
-                    batch += [(t, clock_tc.channel, data) for t, data in clocks]
+                    batch += [(t, clock_tc.channel.base, data) for t, data in clocks]
                 self.received += len(batch)
                 before = self._sim_now
                 q.put_many(self._sim_stamped(batch, clocks))
@@ -383,6 +380,7 @@ class FoxgloveBridge(Node):
             else:
                 self.received += len(batch)
                 q.put_many([(ch, data, t) for t, ch, data in batch])
+            self._send(q.take_all(0.0))
 
     @staticmethod
     def _clock_ns(raw: bytes) -> int:
@@ -403,13 +401,11 @@ class FoxgloveBridge(Node):
             self._sim_now = self._clock_ns(clocks[-1][1])
         return out
 
-    def _send_loop(self) -> None:
-        q = self._queue
-        assert q is not None
-        while not q.closed:
-            for ch, data, t in q.take_all(0.2):
-                ch.log(data, log_time=t)
-                self.forwarded += 1
+    def _send(self, items: list[tuple[Any, bytes, int]]) -> None:
+        """Hand a batch to the server (foxglove-sdk ``BaseChannel.log``: never waits, see above)."""
+        for ch, data, t in items:
+            ch.log(data, t)
+        self.forwarded += len(items)
 
     def stats(self) -> Stats:
         with self._lock:

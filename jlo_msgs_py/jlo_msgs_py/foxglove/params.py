@@ -23,8 +23,9 @@ class BridgeParams:
                                            "when a client reads slower than the stack publishes, its oldest "
                                            "messages are dropped")
     send_queue_messages: int = param(10_000, lo=1, hi=10_000_000,
-                                     doc="the bridge's queue between the ROS callbacks and the server: when it is "
-                                         "full the oldest message is dropped and counted (diagnostics)")
+                                     doc="the bridge's queue between its subscriptions and the server: a period's "
+                                         "batch larger than this keeps its newest messages, the oldest are "
+                                         "dropped and counted (diagnostics)")
     subscription_depth: int = param(100, lo=1, hi=100_000,
                                     doc="DDS history depth of the bridge's subscriptions (best effort, keep-last: "
                                         "a slow bridge never holds a publisher back; samples overwritten before "

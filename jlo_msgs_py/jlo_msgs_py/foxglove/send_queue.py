@@ -1,7 +1,7 @@
-"""The Foxglove bridge's send queue: a bounded FIFO between its pump thread and its sender thread.
+"""The Foxglove bridge's send queue: a bounded FIFO of the messages on their way to the server.
 
-Pure (no rclpy). Full -> the oldest messages are dropped and counted, so the pump, and with it the
-ROS side, never waits for a slow sender or browser.
+Pure (no rclpy). Full -> the oldest messages are dropped and counted, so whoever puts never waits
+for whoever takes (the bridge's pump puts each period's batch and takes it for the server itself).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Any
 
 
 class SendQueue:
-    """Bounded FIFO between the ROS callbacks and the sender thread; full -> drop the oldest."""
+    """Bounded FIFO, thread-safe (a taker may wait for a put); full -> drop the oldest."""
 
     def __init__(self, maxlen: int) -> None:
         self._q: collections.deque[tuple[Any, bytes, int]] = collections.deque()
