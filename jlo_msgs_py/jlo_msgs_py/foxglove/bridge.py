@@ -26,8 +26,9 @@
   pump nor the loop ever waits for a browser.
 * **Log time**: the time the message arrived. Wall time: DDS's reception time stamp. With
   ``use_sim_time``: the last /clock that arrived before the message. The pump takes /clock itself
-  (every period, watched or not) and sets the node's ROS clock from it, in place of rclpy's own
-  /clock subscription (one executor callback per cycle); a client that watches /clock gets that
+  (every period, watched or not), sets the node's ROS clock from it, in place of rclpy's own
+  /clock subscription (one executor callback per cycle), and sends it to the clients (the time
+  capability, at most every ``time_period_s``); a client that watches /clock gets that
   subscription's messages (no second DDS reader of /clock).
 * **Full segments to the clients** (``cork_clients``): the server writes each message on its own;
   the bridge corks its client connections and the pump uncorks them once a period, so a period's
@@ -44,6 +45,7 @@ import collections
 import functools
 import struct
 import threading
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -159,10 +161,7 @@ class FoxgloveBridge(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         ctx = self.context
         self.every(p.discovery_period_s, shutdown_safe(ctx, self.discover))
-        self.every(0.02, shutdown_safe(ctx, self._run_ops))
         self.every(1.0, shutdown_safe(ctx, self._publish_diagnostics))
-        if self.sim_time:
-            self.caps.start_clock()
         self.discover()
         url = f"ws://{p.address}:{self.server.port}"
         self.get_logger().info(f"serving {self.get_namespace()} on {url} (subprotocol foxglove.sdk.v1; "
@@ -215,6 +214,7 @@ class FoxgloveBridge(Node):
         return ns == "/" or name == ns or name.startswith(ns + "/")
 
     def discover(self) -> None:
+        self._run_ops()  # any queued before the node was on an executor
         graph = dict(self.get_topic_names_and_types())
         for topic, types in graph.items():
             if not self.in_scope(topic) or topic in self._skipped:
@@ -263,8 +263,14 @@ class FoxgloveBridge(Node):
             self._ops.popleft()()
 
     def call_soon(self, fn: Any) -> None:
-        """Run ``fn`` in the executor thread (the server's callbacks come from its own threads)."""
+        """Run ``fn`` in the executor thread (the server's callbacks come from its own threads): as a
+        task of the node's executor (``create_task`` is thread-safe in rclpy's executors: it queues
+        the task and wakes the executor), so the executor wakes for it and not on a polling timer.
+        Before the node is on an executor, the next discovery runs it."""
         self._ops.append(fn)
+        ex = self.executor
+        if ex is not None:
+            ex.create_task(shutdown_safe(self.context, self._run_ops))
 
     def client_subscribed(self, channel_id: int) -> None:
         with self._lock:
@@ -342,7 +348,8 @@ class FoxgloveBridge(Node):
 
         q = self._queue
         assert q is not None
-        period = self.params.batch_period_s
+        period, time_period = self.params.batch_period_s, self.params.time_period_s
+        next_time = 0.0  # monotonic time of the next time broadcast (sim time)
         watched: list[tuple[TopicChannel, Any]] = []
         while not q.closed:
             # nothing watched (nor a corked connection to flush) and wall time: asleep until a subscribe
@@ -377,6 +384,9 @@ class FoxgloveBridge(Node):
                 if self._sim_now != before:
                     self._ros_clock.set_ros_time_override(Time(nanoseconds=self._sim_now,
                                                                clock_type=ClockType.ROS_TIME))
+                if (now := time.monotonic()) >= next_time:  # the time capability, from here: no timer
+                    next_time = now + time_period
+                    self.caps.broadcast_time(self._sim_now)
             else:
                 self.received += len(batch)
                 q.put_many([(ch, data, t) for t, ch, data in batch])

@@ -267,15 +267,12 @@ class Capabilities:
                 g.set_advertised_service(name, list(ids))
         self.server.publish_connection_graph(g)
 
-    # ---- time (executor thread) -------------------------------------------------------------
-    def start_clock(self) -> None:
-        self.b.every(self.p.time_period_s, self._broadcast_time)
-
-    def _broadcast_time(self) -> None:
-        now = self.b.get_clock().now().nanoseconds
-        if now != self._last_time and self.server is not None:
-            self._last_time = now
-            self.server.broadcast_time(now)
+    # ---- time (the bridge's pump thread) -----------------------------------------------------
+    def broadcast_time(self, now_ns: int) -> None:
+        """The stack's time to the clients, when it moved since the last one sent."""
+        if now_ns != self._last_time and self.server is not None:
+            self._last_time = now_ns
+            self.server.broadcast_time(now_ns)
 
 
 # ---- values between rcl_interfaces and foxglove ------------------------------------------------

@@ -38,7 +38,7 @@ class BridgeParams:
                                                                   "gone topics, services and nodes [s]")
     time_period_s: float = param(0.02, lo=0.001, hi=10.0,
                                  doc="with use_sim_time: /clock is sent to the clients (time capability) at most "
-                                     "this often, in wall time [s]")
+                                     "this often, in wall time, and at most once per batch_period_s [s]")
     service_timeout_s: float = param(2.0, lo=0.01, hi=60.0,
                                      doc="a service call or parameter request the bridge forwards fails after this "
                                          "long without an answer [s]")
