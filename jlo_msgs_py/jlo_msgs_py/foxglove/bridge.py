@@ -346,6 +346,7 @@ class FoxgloveBridge(Node):
         from rclpy.time import Time
         from rosgraph_msgs.msg import Clock
 
+        _name_os_thread(b"foxglove-pump")
         q = self._queue
         assert q is not None
         period, time_period = self.params.batch_period_s, self.params.time_period_s
@@ -437,6 +438,18 @@ class FoxgloveBridge(Node):
         msg = DiagnosticArray(status=[st])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(msg)
+
+
+def _name_os_thread(name: bytes) -> None:
+    """The calling thread's name for the kernel (``top -H``, /proc/PID/task/TID/comm; Python 3.11's
+    thread names are its own): Linux ``prctl(PR_SET_NAME)``, at most 15 bytes; elsewhere nothing."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True).prctl(15, name[:15], 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
 
 
 class _Listener:
