@@ -19,7 +19,7 @@ USAGE = (f"usage: ros2 run jlo_msgs_py {PROG} [--ros-args -p address:=127.0.0.1 
 
 
 def lower_priority(nice: int, idle: bool) -> None:
-    """Every thread of this process (DDS's, the server's, the pump and the sender; Linux keeps both
+    """Every thread of this process (DDS's, the server's, the pump; Linux keeps both
     per thread, and a thread started later inherits them from the thread that starts it) to the
     idle scheduling class (``idle``) and ``nice`` more niceness; and this process's autogroup to
     niceness ``nice`` when no other process of its session works (:func:`alone_in_session`).
