@@ -50,6 +50,38 @@ def test_bilateral_plan_is_two_namespaced_stacks_with_one_clock() -> None:
     assert all("use_sim_time:=true" in n.ros_args for n in plan.nodes)  # one time base: the left plant's /clock
     assert [a.name for a in plan.arguments] == ["left_controller", "right_controller", "plant_params",
                                                 "reference_shape", "use_sim_time", "foxglove", "foxglove_port"]
+    assert all(n.required for n in plan.nodes)  # one node's exit stops both stacks
+
+
+CONTROLLERS = ["pd_star", "feedback_linearizing", "preview"]
+
+
+@pytest.mark.parametrize(("name", "arg"), [("stack.launch.xml", "controller"),
+                                           ("bilateral.launch.xml", "left_controller"),
+                                           ("bilateral.launch.xml", "right_controller")])
+def test_an_unknown_controller_is_refused_before_anything_starts(name: str, arg: str) -> None:
+    declared = {a.name: a for a in lp.parse(LAUNCH_DIR / name, find_share=find_share).arguments}
+    assert list(declared[arg].choices) == CONTROLLERS
+    for c in CONTROLLERS:
+        assert lp.parse(LAUNCH_DIR / name, {arg: c}, find_share=find_share).nodes
+    with pytest.raises(lp.LaunchError) as info:
+        lp.parse(LAUNCH_DIR / name, {arg: "lqr"}, find_share=find_share)
+    # launch's own wording (DeclareLaunchArgument with choices), after the file and line
+    assert str(info.value).endswith(f'Argument "{arg}" provided value "lqr" is not valid. Valid options are: '
+                                    f"{CONTROLLERS}"), str(info.value)
+
+
+def test_show_args_words_choices_as_launch(tmp_path: Path) -> None:
+    from jlo_msgs_py.cli.launch import show_args
+
+    f = tmp_path / "choices.launch.xml"
+    f.write_text('<launch>\n  <arg name="a" default="x" description="pick">\n    <choice value="x"/>\n'
+                 '    <choice value="y"/>\n  </arg>\n  <arg name="b" default="x">\n    <choice value="x"/>\n'
+                 '  </arg>\n  <arg name="c" default="1" description="done."/>\n</launch>\n')
+    lines = show_args(lp.parse(f, find_share=find_share)).splitlines()
+    assert lines[3] == "        pick. Valid choices are: ['x', 'y']"
+    assert lines[7] == "        One of: ['x']"
+    assert lines[11] == "        done."
 
 
 def test_stack_plan_without_namespace_and_with_arguments() -> None:
@@ -60,6 +92,7 @@ def test_stack_plan_without_namespace_and_with_arguments() -> None:
     assert all("-r" in n.ros_args and not any(a.startswith("__ns") for a in n.ros_args) for n in plan.nodes)
     assert "shape:=step" in plan.nodes[1].ros_args
     assert "initial_controller:=feedback_linearizing" in plan.nodes[4].ros_args
+    assert all(n.required for n in plan.nodes)  # on_exit="shutdown": a stack lacking one does not work
     nested = lp.parse(LAUNCH_DIR / "stack.launch.xml", {"namespace": "/robot/left"}, find_share=find_share)
     assert {n.namespace for n in nested.nodes} == {"/robot/left"}
 
@@ -89,6 +122,7 @@ def test_foxglove_true_adds_one_bridge_per_launch() -> None:
     assert [n.full_name for n in both.nodes if n.exec == "foxglove_bridge"] == ["/foxglove_bridge"]  # sees both
     assert not [n for n in lp.parse(LAUNCH_DIR / "stack.launch.xml", find_share=find_share).nodes
                 if n.exec == "foxglove_bridge"]
+    assert not bridges[0].required  # the live view is not part of the loop
 
 
 def test_if_unless_and_equals(tmp_path: Path) -> None:
@@ -142,6 +176,12 @@ def test_substitutions_nest_and_groups_scope(tmp_path: Path) -> None:
     ('<launch>\n  <node pkg="p" exec="e">\n    <param name="a"/>\n  </node>\n</launch>\n', 3, "<param> takes"),
     ('<launch>\n  <node pkg="p" exec="$(env HOME)"/>\n</launch>\n', 2, "unknown substitution $(env"),
     ('<launch>\n  <node pkg="p" exec="e">\n</launch>\n', 3, "not well-formed"),
+    ('<launch>\n  <node pkg="p" exec="e" on_exit="restart"/>\n</launch>\n', 2, "only on_exit=\"shutdown\""),
+    ('<launch>\n  <choice value="a"/>\n</launch>\n', 2, "<choice> cannot be inside <launch>"),
+    ('<launch>\n  <arg name="x" default="b">\n    <choice value="a"/>\n  </arg>\n</launch>\n', 2,
+     'Argument "x" provided value "b" is not valid'),
+    ('<launch>\n  <include file="i.xml">\n    <arg name="x" value="a">\n      <choice value="a"/>\n'
+     '    </arg>\n  </include>\n</launch>\n', 3, "<arg> inside <include> takes only name and value"),
 ])
 def test_bad_files_are_one_error_naming_file_and_line(tmp_path: Path, body: str, line: int, words: str) -> None:
     f = tmp_path / "bad.launch.xml"
@@ -157,10 +197,14 @@ def test_the_front_prints_one_line_and_exits_2_for_a_bad_file(tmp_path: Path) ->
     f.write_text('<launch>\n  <nod pkg="jlo_sim" exec="plant"/>\n</launch>\n')
     res = run_cli(["ros2", "launch", str(f)])
     assert res.returncode == 2 and res.stdout == ""
-    assert res.stderr.strip() == f"ros2 launch: error: {f}:2: unknown tag <nod> (this front reads: arg, group, " \
-        "include, launch, let, node, param, push-ros-namespace, remap)"
+    assert res.stderr.strip() == f"ros2 launch: error: {f}:2: unknown tag <nod> (this front reads: arg, choice, " \
+        "group, include, launch, let, node, param, push-ros-namespace, remap)"
     res = run_cli(["ros2", "launch", "jlo_controller", "nope.launch.xml"])
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "nope.launch.xml" in res.stderr
+    res = run_cli(["ros2", "launch", "jlo_controller", "stack.launch.xml", "controller:=lqr"])
+    assert res.returncode == 2 and res.stdout == "", res.stdout  # nothing started
+    assert len(res.stderr.strip().splitlines()) == 1 and \
+        'Argument "controller" provided value "lqr" is not valid' in res.stderr, res.stderr
 
 
 # ---- the launch files, end to end --------------------------------------------------------------
@@ -345,6 +389,31 @@ def _alive(pid: int) -> bool:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
     except OSError:
         return False
+
+
+@pytest.mark.e2e
+def test_a_required_node_that_exits_ends_the_launch_with_an_error(tmp_path: Path) -> None:
+    """The reference refuses its shape (exit 2): the front says which node and why it stops,
+    stops the other four and exits 1, instead of leaving a stack without its reference."""
+    proc, log = _launch(tmp_path, "stack.launch.xml", "reference_shape:=bogus")
+    try:
+        proc.wait(timeout=120)
+    finally:
+        out = _interrupt(proc, log)
+    started = [int(line.rsplit("pid ", 1)[1].rstrip(")")) for line in out.splitlines()
+               if line.startswith("[launch] started ")]
+    assert len(started) == 5, out
+    assert proc.returncode == 1, out
+    lines = out.splitlines()
+    died = lines.index(f"[launch] /reference: process died with exit code 2 (pid {started[1]})")
+    line = lp.parse(LAUNCH_DIR / "stack.launch.xml", find_share=find_share).nodes[1].source.rsplit(":", 1)[1]
+    said = [i for i, text in enumerate(lines) if text.startswith('[launch] /reference is required (on_exit="shutdown"')]
+    assert len(said) == 1 and said[0] > died, out
+    assert lines[said[0]].endswith(f"stack.launch.xml:{line}): stopping the launch"), out
+    assert "[reference] reference: error: parameter 'shape' = 'bogus' is not valid" in out
+    for name in ("/plant", "/pd_star", "/feedback_linearizing", "/jlo_manager"):
+        assert f"[launch] {name}: stopped (exit code 0)" in lines, out
+    assert not any(_alive(pid) for pid in started)
 
 
 @pytest.mark.e2e

@@ -6,10 +6,20 @@
     ros2 launch jlo_controller bilateral.launch.xml
     ros2 launch jlo_controller bilateral.launch.xml foxglove:=true   (one live view of both sides)
     ros2 run jlo_controller switch feedback_linearizing (option namespace /left): changes the left one only
+
+  The nodes of both stacks are required (stack.launch.xml): when one exits, both stacks stop.
 -->
 <launch>
-  <arg name="left_controller" default="pd_star" description="controller that drives the left stack first"/>
-  <arg name="right_controller" default="pd_star" description="controller that drives the right stack first"/>
+  <arg name="left_controller" default="pd_star" description="controller that drives the left stack first">
+    <choice value="pd_star"/>
+    <choice value="feedback_linearizing"/>
+    <choice value="preview"/>
+  </arg>
+  <arg name="right_controller" default="pd_star" description="controller that drives the right stack first">
+    <choice value="pd_star"/>
+    <choice value="feedback_linearizing"/>
+    <choice value="preview"/>
+  </arg>
   <arg name="plant_params" default="$(find-pkg-share jlo_sim)/config/plant.yaml"
        description="params file of both plants (sections keyed /**/plant:, /left/plant: or /right/plant:)"/>
   <arg name="reference_shape" default="trapezoid_pulses" description="torque reference of both stacks"/>

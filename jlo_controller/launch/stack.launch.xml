@@ -13,11 +13,18 @@
   Every topic and service is relative (jlo/state ...), so under namespace:=left the stack is
   /left/jlo/state, /left/pd_star, /left/jlo_manager ... ; switch with
   `ros2 run jlo_controller switch feedback_linearizing` with the option namespace /left.
+
+  Every node of the stack is required (on_exit="shutdown"): when one exits, e.g. a node that
+  refuses its parameters with exit 2, the whole launch stops. An unknown controller:=... is refused
+  before anything starts. docs/launch.md has the exit codes under the project's front and ros2launch.
 -->
 <launch>
   <arg name="namespace" default="" description="namespace of the whole stack ('' = none: /jlo/state ...)"/>
-  <arg name="controller" default="pd_star"
-       description="controller that drives first: pd_star, feedback_linearizing or preview"/>
+  <arg name="controller" default="pd_star" description="controller that drives first">
+    <choice value="pd_star"/>
+    <choice value="feedback_linearizing"/>
+    <choice value="preview"/>
+  </arg>
   <arg name="plant_params" default="$(find-pkg-share jlo_sim)/config/plant.yaml"
        description="plant params file (the shipped one is keyed /**/plant:, so it applies in any namespace)"/>
   <arg name="reference_shape" default="trapezoid_pulses"
@@ -38,32 +45,32 @@
 
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
-    <node pkg="jlo_sim" exec="plant" name="plant">
+    <node pkg="jlo_sim" exec="plant" name="plant" on_exit="shutdown">
       <!-- the file first: rclpy lets the node-name section that appeared first lose, so the
            values below override the file's /**/plant: section -->
       <param from="$(var plant_params)"/>
       <param name="use_sim_time" value="$(var use_sim_time)"/>
       <param name="node.publish_clock" value="$(var publish_clock)"/>
     </node>
-    <node pkg="jlo_controller" exec="reference" name="reference">
+    <node pkg="jlo_controller" exec="reference" name="reference" on_exit="shutdown">
       <param name="use_sim_time" value="$(var use_sim_time)"/>
       <param name="shape" value="$(var reference_shape)"/>
       <param name="node.horizon_cycles" value="$(var reference_horizon)"/>
     </node>
     <!-- both configured and inactive: the manager activates $(var controller) -->
-    <node pkg="jlo_controller" exec="pd_star" name="pd_star">
+    <node pkg="jlo_controller" exec="pd_star" name="pd_star" on_exit="shutdown">
       <param name="use_sim_time" value="$(var use_sim_time)"/>
       <param name="node.autostart" value="inactive"/>
     </node>
-    <node pkg="jlo_controller" exec="feedback_linearizing" name="feedback_linearizing">
+    <node pkg="jlo_controller" exec="feedback_linearizing" name="feedback_linearizing" on_exit="shutdown">
       <param name="use_sim_time" value="$(var use_sim_time)"/>
       <param name="node.autostart" value="inactive"/>
     </node>
-    <node pkg="jlo_controller" exec="preview" name="preview" if="$(var preview)">
+    <node pkg="jlo_controller" exec="preview" name="preview" on_exit="shutdown" if="$(var preview)">
       <param name="use_sim_time" value="$(var use_sim_time)"/>
       <param name="node.autostart" value="inactive"/>
     </node>
-    <node pkg="jlo_controller" exec="manager" name="jlo_manager">
+    <node pkg="jlo_controller" exec="manager" name="jlo_manager" on_exit="shutdown">
       <param name="controllers" value="$(var controllers)"/>
       <param name="use_sim_time" value="$(var use_sim_time)"/>
       <param name="initial_controller" value="$(var controller)"/>

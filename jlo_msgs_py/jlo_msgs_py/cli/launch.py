@@ -11,8 +11,12 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .common import ArgumentParser, CliError
+
+if TYPE_CHECKING:
+    from ..launchfile.parser import ArgSpec
 
 
 def find_launch_file(package: str, name: str) -> Path:
@@ -38,10 +42,19 @@ def show_args(plan) -> str:  # type: ignore[no-untyped-def]
     lines = ["Arguments (pass arguments as '<name>:=<value>'):", ""]
     for a in plan.arguments:
         lines.append(f"    '{a.name}':")
-        lines.append(f"        {a.description or 'no description given'}")
+        lines.append(f"        {_description(a)}")
         lines.append(f"        (default: '{a.default}')" if a.default is not None else "        (required)")
         lines.append("")
     return "\n".join(lines).rstrip()
+
+
+def _description(a: ArgSpec) -> str:
+    """An argument's description as launch's DeclareLaunchArgument words it (choices appended)."""
+    if not a.choices:
+        return a.description or "no description given"
+    if not a.description:
+        return f"One of: {list(a.choices)}"
+    return a.description + ("" if a.description.endswith(".") else ".") + f" Valid choices are: {list(a.choices)}"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -8,10 +8,12 @@ Supported (the same meaning as in ros2/launch and launch_ros; anything else is a
 the file and line):
 
 * ``<launch>`` (the root), ``<arg name default description>`` (a launch argument: the value given
-  on the command line or by an include, else ``default``; no default and not given = error),
-  ``<let name value>`` (set a launch configuration),
-* ``<node pkg exec name namespace args output>`` with ``<param name value>``,
-  ``<param from="FILE"/>`` and ``<remap from to>`` children,
+  on the command line or by an include, else ``default``; no default and not given = error) with
+  optional ``<choice value>`` children (the value must be one of them, else an error, as
+  launch's ``choices``), ``<let name value>`` (set a launch configuration),
+* ``<node pkg exec name namespace args output on_exit>`` with ``<param name value>``,
+  ``<param from="FILE"/>`` and ``<remap from to>`` children; ``on_exit="shutdown"`` (the only value
+  launch's XML takes) makes the node required: when it exits, the launch stops (:mod:`.runner`),
 * ``<group scoped>`` (launch configurations set inside stay inside unless ``scoped="false"``)
   with ``<push-ros-namespace namespace>`` (relative namespaces stack: ``left`` inside ``/outer``
   is ``/outer/left``; an empty one is a no-op),
@@ -65,6 +67,7 @@ class NodeSpec:
     args: tuple[str, ...]
     ros_args: tuple[str, ...]  # -r / -p / --params-file, in file order
     source: str  # "file:line" of the <node>
+    required: bool = False  # on_exit="shutdown": its exit ends the launch
 
     @property
     def label(self) -> str:
@@ -84,6 +87,7 @@ class ArgSpec:
     name: str
     default: str | None
     description: str
+    choices: tuple[str, ...] = ()  # <choice value> children; () = any value
 
 
 # Allowed attributes per tag (and which are required).
@@ -91,7 +95,8 @@ _TAGS: dict[str, tuple[set[str], set[str]]] = {
     "launch": (set(), set()),
     "arg": ({"name", "default", "description", "value"}, {"name"}),  # value: only inside <include>
     "let": ({"name", "value", "if", "unless"}, {"name", "value"}),
-    "node": ({"pkg", "exec", "name", "namespace", "args", "output", "if", "unless"}, {"pkg", "exec"}),
+    "choice": ({"value"}, {"value"}),
+    "node": ({"pkg", "exec", "name", "namespace", "args", "output", "on_exit", "if", "unless"}, {"pkg", "exec"}),
     "param": ({"name", "value", "from"}, set()),
     "remap": ({"from", "to"}, {"from", "to"}),
     "group": ({"scoped", "if", "unless"}, set()),
@@ -101,7 +106,7 @@ _TAGS: dict[str, tuple[set[str], set[str]]] = {
 # Where each tag may appear.
 _PARENTS = {
     "param": {"node"}, "remap": {"node"}, "push-ros-namespace": {"group", "launch"},
-    "arg": {"launch", "group", "include"},
+    "arg": {"launch", "group", "include"}, "choice": {"arg"},
 }
 _ACTIONS = {"arg", "let", "node", "group", "push-ros-namespace", "include"}
 
@@ -162,8 +167,10 @@ def _check(path: Path, el: Element, parent: str) -> None:
     if el.tag == "arg" and (parent == "include") != ("value" in el.attrs):
         raise LaunchError(f"{where}: <arg> takes 'value' inside <include> (name value) and only there "
                           "(elsewhere: name default description)")
-    if el.tag == "arg" and parent == "include" and set(el.attrs) - {"name", "value"}:
+    if el.tag == "arg" and parent == "include" and (set(el.attrs) - {"name", "value"} or el.children):
         raise LaunchError(f"{where}: <arg> inside <include> takes only name and value")
+    if el.tag == "node" and el.attrs.get("on_exit", "shutdown") != "shutdown":
+        raise LaunchError(f"{where}: on_exit={el.attrs['on_exit']!r}: launch's XML takes only on_exit=\"shutdown\"")
     if el.tag == "param":
         has_value, has_from = "value" in el.attrs, "from" in el.attrs
         if has_from == ("name" in el.attrs or has_value) or ("name" in el.attrs) != has_value:
@@ -286,14 +293,19 @@ class _Evaluator:
                 continue
             if el.tag == "arg":
                 default = sub("default") if "default" in el.attrs else None
+                choices = tuple(c.attrs["value"] for c in el.children)  # literal, as launch's
                 if top:
                     self.declared.append(ArgSpec(el.attrs["name"], el.attrs.get("default"),
-                                                 el.attrs.get("description", "")))
+                                                 el.attrs.get("description", ""), choices))
                 if el.attrs["name"] not in scope.config:
                     if default is None:
                         raise LaunchError(f"{where}: required launch argument '{el.attrs['name']}' was not given "
                                           f"(pass {el.attrs['name']}:=VALUE)")
                     scope.config[el.attrs["name"]] = default
+                value = scope.config[el.attrs["name"]]
+                if choices and value not in choices:  # launch's wording
+                    raise LaunchError(f"{where}: Argument \"{el.attrs['name']}\" provided value \"{value}\" is not "
+                                      f"valid. Valid options are: {list(choices)}")
             elif el.tag == "let":
                 scope.config[el.attrs["name"]] = sub("value")
             elif el.tag == "push-ros-namespace":
@@ -355,7 +367,8 @@ class _Evaluator:
             args = tuple(shlex.split(sub(el.attrs["args"]))) if "args" in el.attrs else ()
         except ValueError as exc:
             raise LaunchError(f"{where}: bad args: {exc}") from None
-        return NodeSpec(sub(el.attrs["pkg"]), sub(el.attrs["exec"]), name, ns, args, tuple(ros_args), where)
+        return NodeSpec(sub(el.attrs["pkg"]), sub(el.attrs["exec"]), name, ns, args, tuple(ros_args), where,
+                        required="on_exit" in el.attrs)
 
 
 @dataclass(frozen=True)

@@ -10,9 +10,14 @@ Every node is started through :func:`..child_guard.guarded`: it gets SIGTERM (wh
 Ctrl-C in every executable of the stack) if this runner dies without stopping it, e.g. when it is
 SIGKILLed, instead of living on with ppid 1.
 
+A node with ``on_exit="shutdown"`` is required: when it exits by itself, the runner says so and
+stops the others, as launch's Shutdown action does. Without it, a process that exits leaves the
+others running (as with launch), and the runner ends when all are gone.
+
 Exit status: 0 after Ctrl-C/SIGINT/SIGTERM (everything stopped), or once every process has
-exited by itself with status 0; 1 if one exited with another status (the others keep running, as
-with launch; the runner ends when all are gone).
+exited by itself with status 0; 1 if one that exited by itself had another status (a required
+one that died, or any once all are gone). ros2launch (Jazzy) ends with 0 after a required
+process's exit, whatever its status.
 """
 
 from __future__ import annotations
@@ -91,10 +96,11 @@ class Runner:
             self.say(f"[launch] started {spec.full_name} ({spec.pkg} {spec.exec}, pid {popen.pid})")
 
     def wait(self, poll_s: float = 0.1) -> int:
-        """Until Ctrl-C or SIGTERM (:mod:`..termination`; -> stop all, 0) or until every process
+        """Until Ctrl-C or SIGTERM (:mod:`..termination`; -> stop all, 0), until a required
+        process exits (-> stop the others; 0 if it exited with 0, else 1) or until every process
         has exited (0 if all with 0)."""
         while not termination.stopping():
-            alive = 0
+            alive, required_exit = 0, None
             for p in self.procs:
                 rc = p.popen.poll()
                 if rc is None:
@@ -103,8 +109,16 @@ class Runner:
                     p.reported = True
                     how = "finished cleanly" if rc == 0 else f"died with exit code {rc}"
                     self.say(f"[launch] {p.spec.full_name}: process {how} (pid {p.popen.pid})")
+                    if p.spec.required and required_exit is None:
+                        required_exit = p
+            failed = any(p.reported and p.popen.returncode != 0 for p in self.procs)
+            if required_exit is not None:
+                self.say(f"[launch] {required_exit.spec.full_name} is required (on_exit=\"shutdown\", "
+                         f"{required_exit.spec.source}): stopping the launch")
+                self.stop_all()
+                return 1 if failed else 0
             if not alive:
-                return 0 if all(p.popen.returncode == 0 for p in self.procs) else 1
+                return 1 if failed else 0
             termination.wait(poll_s)
         self.stop_all()
         return 0
