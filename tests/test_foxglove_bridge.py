@@ -243,6 +243,61 @@ def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_contex
 
 
 @pytest.mark.e2e
+def test_what_the_subscription_lost_before_the_pump_took_it_is_counted(ros_context, node_client) -> None:
+    """A pump period longer than the burst and a history of 5: of 50 samples published at once the
+    subscription keeps the newest, and every one it overwrote is counted lost (its sequence gap).
+    The nodes spin on the EventsExecutor, as ``ros2 run`` spins the bridge: the client's subscribe
+    reaches the executor as a task (call_soon)."""
+    from jlo_msgs_py.foxglove.bridge import FoxgloveBridge
+    from rclpy.node import Node
+    from rosutil import make_executor
+    from std_msgs.msg import Int32
+
+    bridge = FoxgloveBridge(context=ros_context, parameter_overrides=[
+        Parameter("port", value=0), Parameter("discovery_period_s", value=0.1),
+        Parameter("subscription_depth", value=5), Parameter("batch_period_s", value=1.0)])
+    pub_node = Node("gaps_publisher", context=ros_context)
+    pub = pub_node.create_publisher(Int32, "/gaps_test", 100)
+    ex, stop = make_executor(ros_context, bridge, pub_node, events=True), threading.Event()
+    spin = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.02) for _ in iter(stop.is_set, True)])
+    plan = {"steps": [{"op": "channels", "topics": ["/gaps_test"]}, {"op": "subscribe", "topic": "/gaps_test"},
+                      {"op": "sleep", "seconds": 300}]}
+    client = None
+    published = 0
+
+    def publish(n: int) -> None:
+        nonlocal published
+        for _ in range(n):
+            published += 1
+            pub.publish(Int32(data=published))
+
+    try:
+        spin.start()
+        client = subprocess.Popen(["node", str(node_client), f"ws://127.0.0.1:{bridge.port}", json.dumps(plan)],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=CLIENT)
+        until(lambda: bridge.stats().subscribed == ["/gaps_test"], "the bridge subscribes for the client")
+        until(lambda: publish(1) or bridge.stats().received > 0, "the bridge takes a first sample", 120)
+        gaps = bridge.topics["/gaps_test"].gaps
+        until(lambda: gaps.last == published, "the bridge takes the newest sample")  # nothing left to take
+        before, start = bridge.stats(), gaps.last
+        publish(50)
+        until(lambda: gaps.last == published, "the bridge takes the newest of the burst")
+        after = bridge.stats()
+        lost, received = after.lost - before.lost, after.received - before.received
+        assert received + lost == 50 == published - start, (received, lost, before, after)
+        assert lost >= 40 and received <= 10, (received, lost)  # a history of 5, at most a take or two meanwhile
+        assert after.dropped == 0
+    finally:
+        if client is not None:
+            client.kill()
+            client.wait(timeout=30)
+        stop.set()
+        spin.join(timeout=10)
+        ex.shutdown()
+        bridge.close()
+        pub_node.destroy_node()
+
+
 def test_bad_parameter_and_port_in_use_are_one_line_and_exit_2() -> None:
     res = run_cli(["ros2", "run", "jlo_msgs_py", "foxglove_bridge", "--ros-args", "-p", "port:=70000"])
     assert res.returncode == 2 and res.stderr.strip().count("\n") == 0, res.stderr

@@ -34,7 +34,9 @@
   the bridge corks its client connections and the pump uncorks them once a period, so a period's
   messages leave in a few full TCP segments (:mod:`.corking`).
 * **Counters** (``stats()``, and 1 Hz on ``diagnostics``): messages taken from ROS, handed to the
-  server, dropped from the send queue; clients; subscribed topics.
+  server, dropped from the send queue, lost by the subscriptions before the pump took them (gaps in
+  the publisher's sequence numbers, :mod:`.gaps`; counted while a topic has one publisher); clients;
+  subscribed topics.
 
 Services, parameters, the connection graph and the time capability are :mod:`.capabilities`.
 """
@@ -63,6 +65,7 @@ from ..topics import DIAGNOSTICS, is_hidden
 from . import msgdefs
 from .capabilities import Capabilities
 from .corking import Corker
+from .gaps import SequenceGaps
 from .params import NODE_NAME, BridgeParams, is_loopback
 from .send_queue import SendQueue
 
@@ -78,6 +81,7 @@ class TopicChannel:
     subscription: Any = None  # the rcl subscription the pump takes from, while a client watches
     received: int = 0
     cls: Any = None
+    gaps: SequenceGaps = field(default_factory=SequenceGaps)  # lost before the pump took them
 
 
 @dataclass
@@ -85,6 +89,7 @@ class Stats:
     received: int = 0  # messages the ROS callbacks took
     forwarded: int = 0  # handed to the server
     dropped: int = 0  # dropped from the bridge's full send queue (the oldest)
+    lost: int = 0  # lost by its subscriptions before it took them (sequence gaps, one publisher per topic)
     clients: int = 0
     subscribed: list[str] = field(default_factory=list)
     corked: int = 0  # client connections corked now (cork_clients)
@@ -129,6 +134,7 @@ class FoxgloveBridge(Node):
         self._watchers: dict[int, set[int]] = {}  # client id -> the channels it is subscribed to
         self.received = 0
         self.forwarded = 0
+        self.lost = 0
         self._clock_sub: Any = None  # with use_sim_time: /clock, taken by the pump
         self._sim_now = 0
         self._queue = SendQueue(p.send_queue_messages)
@@ -230,6 +236,9 @@ class FoxgloveBridge(Node):
             self._add(topic, types[0])
         for topic in [t for t in self.topics if t not in graph]:
             self._remove(self.topics[topic])
+        for tc in list(self.topics.values()):  # the lost samples are counted with one publisher
+            if tc.subscription is not None:
+                tc.gaps.publishers(self.count_publishers(tc.topic))
         self.caps.refresh()
 
     def _skip(self, topic: str, why: str) -> None:
@@ -303,6 +312,8 @@ class FoxgloveBridge(Node):
     def _subscribe(self, tc: TopicChannel) -> None:
         if tc.subscription is not None or tc.clients == 0 or self.topics.get(tc.topic) is not tc:
             return
+        tc.gaps.restart()
+        tc.gaps.publishers(self.count_publishers(tc.topic))
         if self._clock_sub is not None and tc.topic == "/clock":  # the pump's own /clock serves the channel
             with self._lock:
                 tc.subscription = self._clock_sub
@@ -331,13 +342,17 @@ class FoxgloveBridge(Node):
 
     # ---- the data path -----------------------------------------------------------------------
     @staticmethod
-    def _take_all(handle: Any, cls: Any, out: list[tuple[int, bytes]]) -> None:
+    def _take_all(handle: Any, cls: Any, out: list[tuple[int, bytes]], seqs: list[int | None]) -> None:
+        """Every message ``handle`` holds: (reception time, CDR bytes) to ``out``, its publisher's
+        sequence number to ``seqs``."""
         from rclpy.exceptions import InvalidHandle
 
         try:
             with handle:
                 while (got := handle.take_message(cls, True)) is not None:
-                    out.append((got[1]["received_timestamp"], got[0]))
+                    info = got[1]
+                    out.append((info["received_timestamp"], got[0]))
+                    seqs.append(info["publication_sequence_number"])
         except InvalidHandle:  # destroyed meanwhile (unsubscribed, shutting down)
             pass
 
@@ -368,16 +383,20 @@ class FoxgloveBridge(Node):
             batch: list[tuple[int, Any, bytes]] = []
             for tc, handle in watched:
                 got: list[tuple[int, bytes]] = []
-                self._take_all(handle, tc.cls, got)
+                seqs: list[int | None] = []
+                self._take_all(handle, tc.cls, got, seqs)
                 tc.received += len(got)
+                self.lost += tc.gaps.feed(seqs)
                 base = tc.channel.base  # foxglove-sdk's channel without its Python wrapper's checks
                 batch += [(t, base, data) for t, data in got]
             if self.sim_time:
                 clocks: list[tuple[int, bytes]] = []
+                clock_seqs: list[int | None] = []
                 if clock_sub is not None:
-                    self._take_all(clock_sub, Clock, clocks)
+                    self._take_all(clock_sub, Clock, clocks, clock_seqs)
                 if clock_tc is not None:  # a client watches /clock: the same messages, forwarded
                     clock_tc.received += len(clocks)
+                    self.lost += clock_tc.gaps.feed(clock_seqs)
                     batch += [(t, clock_tc.channel.base, data) for t, data in clocks]
                 self.received += len(batch)
                 before = self._sim_now
@@ -421,7 +440,7 @@ class FoxgloveBridge(Node):
     def stats(self) -> Stats:
         with self._lock:
             subscribed = sorted(t for t, tc in self.topics.items() if tc.subscription is not None)
-        return Stats(self.received, self.forwarded, self._queue.dropped if self._queue else 0,
+        return Stats(self.received, self.forwarded, self._queue.dropped if self._queue else 0, self.lost,
                      len(self._watchers), subscribed, self._corker.corked if self._corker else 0)
 
     def _publish_diagnostics(self) -> None:
@@ -433,7 +452,7 @@ class FoxgloveBridge(Node):
                               message=f"{s.clients} client(s), {len(s.subscribed)} topic(s) watched")
         st.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ("port", self.port), ("clients", s.clients), ("received", s.received), ("forwarded", s.forwarded),
-            ("dropped_send_queue", s.dropped), ("corked_connections", s.corked),
+            ("dropped_send_queue", s.dropped), ("lost_before_take", s.lost), ("corked_connections", s.corked),
             ("subscribed_topics", ",".join(s.subscribed)))]
         msg = DiagnosticArray(status=[st])
         msg.header.stamp = self.get_clock().now().to_msg()
