@@ -480,6 +480,17 @@ def main() -> int:
     return 0
 
 
+def lost_share(mine: list[dict]) -> str:
+    """The bridge's subscriptions' losses before its pump took them, as a share of what came (its
+    ``lost_before_take`` against ``received`` + it, per round), when its counters have them."""
+    shares = [r["bridge"]["lost_before_take"] / max(1, r["bridge"]["lost_before_take"] + r["bridge"]["received"])
+              for r in mine if "lost_before_take" in r.get("bridge", {})]
+    if not shares:
+        return ""
+    return (f"; lost before the bridge took them median {statistics.median(shares) * 100:.0f} % "
+            f"({', '.join(f'{x * 100:.0f}' for x in shares)})")
+
+
 def print_summary(rows: list[tuple[str, dict]], watchers: list[Watcher], loop_names: list[str]) -> None:
     without = [r for k, r in rows if k == "without"]
     print(f"without: loop median {statistics.median(r['rate'] for r in without):.0f} cycles/s, "
@@ -502,6 +513,7 @@ def print_summary(rows: list[tuple[str, dict]], watchers: list[Watcher], loop_na
               f"({', '.join(f'{x * 100:.0f}' for x in ratios)}); {cpu}"
               + (f"; client median {statistics.median(r['client_per_s'] for r in mine):.0f} msgs/s"
                  if mine and "client_per_s" in mine[0] else "")
+              + lost_share(mine)
               + ("; target >= 90 %" if w.kind == "bridge" else ""), flush=True)
         if mine and "threads" in mine[0]:
             for k in [k for k in mine[0]["threads"] if k not in loop_names]:
