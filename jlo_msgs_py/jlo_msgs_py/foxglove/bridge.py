@@ -81,7 +81,8 @@ class TopicChannel:
     subscription: Any = None  # the rcl subscription the pump takes from, while a client watches
     received: int = 0
     cls: Any = None
-    gaps: SequenceGaps = field(default_factory=SequenceGaps)  # lost before the pump took them
+    gaps: SequenceGaps = field(default_factory=SequenceGaps)  # lost before the pump took them (pump thread)
+    writers: int = 0  # the topic's publishers at the last discovery (gaps count with exactly one)
 
 
 @dataclass
@@ -238,7 +239,7 @@ class FoxgloveBridge(Node):
             self._remove(self.topics[topic])
         for tc in list(self.topics.values()):  # the lost samples are counted with one publisher
             if tc.subscription is not None:
-                tc.gaps.publishers(self.count_publishers(tc.topic))
+                tc.writers = self.count_publishers(tc.topic)
         self.caps.refresh()
 
     def _skip(self, topic: str, why: str) -> None:
@@ -313,7 +314,7 @@ class FoxgloveBridge(Node):
         if tc.subscription is not None or tc.clients == 0 or self.topics.get(tc.topic) is not tc:
             return
         tc.gaps.restart()
-        tc.gaps.publishers(self.count_publishers(tc.topic))
+        tc.writers = self.count_publishers(tc.topic)
         if self._clock_sub is not None and tc.topic == "/clock":  # the pump's own /clock serves the channel
             with self._lock:
                 tc.subscription = self._clock_sub
@@ -386,6 +387,7 @@ class FoxgloveBridge(Node):
                 seqs: list[int | None] = []
                 self._take_all(handle, tc.cls, got, seqs)
                 tc.received += len(got)
+                tc.gaps.publishers(tc.writers)
                 self.lost += tc.gaps.feed(seqs)
                 base = tc.channel.base  # foxglove-sdk's channel without its Python wrapper's checks
                 batch += [(t, base, data) for t, data in got]
@@ -396,6 +398,7 @@ class FoxgloveBridge(Node):
                     self._take_all(clock_sub, Clock, clocks, clock_seqs)
                 if clock_tc is not None:  # a client watches /clock: the same messages, forwarded
                     clock_tc.received += len(clocks)
+                    clock_tc.gaps.publishers(clock_tc.writers)
                     self.lost += clock_tc.gaps.feed(clock_seqs)
                     batch += [(t, clock_tc.channel.base, data) for t, data in clocks]
                 self.received += len(batch)
