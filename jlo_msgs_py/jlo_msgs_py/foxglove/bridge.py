@@ -24,8 +24,8 @@
   foxglove-sdk's ``message_backlog_size``, which drops that client's oldest message when full), so
   a second thread would only add a wake-up and a hand-over of Python's GIL per batch. Neither the
   pump nor the loop ever waits for a browser.
-* **Log time**: the time the message arrived. Wall time: DDS's reception time stamp. With
-  ``use_sim_time``: the last /clock that arrived before the message. The pump takes /clock itself
+* **Log time** (:mod:`.batch`): the time the message arrived. Wall time: DDS's reception time
+  stamp. With ``use_sim_time``: the last /clock that arrived before the message. The pump takes /clock itself
   (every period, watched or not), sets the node's ROS clock from it, in place of rclpy's own
   /clock subscription (one executor callback per cycle), and sends it to the clients (the time
   capability, at most every ``time_period_s``); a client that watches /clock gets that
@@ -45,7 +45,6 @@ from __future__ import annotations
 
 import collections
 import functools
-import struct
 import threading
 import time
 from dataclasses import dataclass, field
@@ -62,7 +61,7 @@ from ..cli.common import CliError, get_type
 from ..config import load
 from ..ros_params import NODE_KWARGS, declare_schema, schema_names, take_overrides
 from ..topics import DIAGNOSTICS, is_hidden
-from . import msgdefs
+from . import batch, msgdefs
 from .capabilities import Capabilities
 from .corking import Corker
 from .gaps import SequenceGaps
@@ -343,19 +342,21 @@ class FoxgloveBridge(Node):
 
     # ---- the data path -----------------------------------------------------------------------
     @staticmethod
-    def _take_all(handle: Any, cls: Any, out: list[tuple[int, bytes]], seqs: list[int | None]) -> None:
-        """Every message ``handle`` holds: (reception time, CDR bytes) to ``out``, its publisher's
-        sequence number to ``seqs``."""
+    def _take_all(handle: Any, cls: Any, channel: Any, out: list[batch.Message], seqs: list[int | None]) -> int:
+        """Every message ``handle`` holds: (reception time, ``channel``, CDR bytes) to ``out``, its
+        publisher's sequence number to ``seqs``; how many."""
         from rclpy.exceptions import InvalidHandle
 
+        n = len(out)
         try:
             with handle:
                 while (got := handle.take_message(cls, True)) is not None:
                     info = got[1]
-                    out.append((info["received_timestamp"], got[0]))
+                    out.append((info["received_timestamp"], channel, got[0]))
                     seqs.append(info["publication_sequence_number"])
         except InvalidHandle:  # destroyed meanwhile (unsubscribed, shutting down)
             pass
+        return len(out) - n
 
     def _pump_loop(self) -> None:
         from rclpy.clock import ClockType
@@ -381,29 +382,27 @@ class FoxgloveBridge(Node):
                            if tc.subscription is not None and tc.subscription is not clock_sub]
                 clock_tc = next((tc for tc in self.topics.values()
                                  if clock_sub is not None and tc.subscription is clock_sub), None)
-            batch: list[tuple[int, Any, bytes]] = []
+            taken: list[batch.Message] = []
             for tc, handle in watched:
-                got: list[tuple[int, bytes]] = []
                 seqs: list[int | None] = []
-                self._take_all(handle, tc.cls, got, seqs)
-                tc.received += len(got)
+                # foxglove-sdk's channel without its Python wrapper's checks (BaseChannel.log)
+                tc.received += self._take_all(handle, tc.cls, tc.channel.base, taken, seqs)
                 tc.gaps.publishers(tc.writers)
                 self.lost += tc.gaps.feed(seqs)
-                base = tc.channel.base  # foxglove-sdk's channel without its Python wrapper's checks
-                batch += [(t, base, data) for t, data in got]
             if self.sim_time:
-                clocks: list[tuple[int, bytes]] = []
+                clocks: list[batch.Message] = []
                 clock_seqs: list[int | None] = []
                 if clock_sub is not None:
-                    self._take_all(clock_sub, Clock, clocks, clock_seqs)
+                    self._take_all(clock_sub, Clock, clock_tc.channel.base if clock_tc else None, clocks, clock_seqs)
                 if clock_tc is not None:  # a client watches /clock: the same messages, forwarded
                     clock_tc.received += len(clocks)
                     clock_tc.gaps.publishers(clock_tc.writers)
                     self.lost += clock_tc.gaps.feed(clock_seqs)
-                    batch += [(t, clock_tc.channel.base, data) for t, data in clocks]
-                self.received += len(batch)
+                    taken += clocks
+                self.received += len(taken)
                 before = self._sim_now
-                q.put_many(self._sim_stamped(batch, clocks))
+                logged, self._sim_now = batch.by_clock(taken, clocks, before)
+                q.put_many(logged)
                 if self._sim_now != before:
                     self._ros_clock.set_ros_time_override(Time(nanoseconds=self._sim_now,
                                                                clock_type=ClockType.ROS_TIME))
@@ -411,28 +410,9 @@ class FoxgloveBridge(Node):
                     next_time = now + time_period
                     self.caps.broadcast_time(self._sim_now)
             else:
-                self.received += len(batch)
-                q.put_many([(ch, data, t) for t, ch, data in batch])
+                self.received += len(taken)
+                q.put_many(batch.by_reception(taken))
             self._send(q.take_all(0.0))
-
-    @staticmethod
-    def _clock_ns(raw: bytes) -> int:
-        sec, nsec = struct.unpack_from("<iI" if raw[1] == 1 else ">iI", raw, 4)  # CDR: 4-byte header, then Time
-        return int(sec) * 1_000_000_000 + int(nsec)
-
-    def _sim_stamped(self, batch: list[tuple[int, Any, bytes]],
-                     clocks: list[tuple[int, bytes]]) -> list[tuple[Any, bytes, int]]:
-        """Each message with the last /clock that arrived before it; the last /clock -> ``_sim_now``."""
-        batch.sort(key=lambda m: m[0])
-        out, i = [], 0
-        for t, ch, data in batch:
-            while i < len(clocks) and clocks[i][0] <= t:
-                self._sim_now = self._clock_ns(clocks[i][1])
-                i += 1
-            out.append((ch, data, self._sim_now))
-        if clocks[i:]:
-            self._sim_now = self._clock_ns(clocks[-1][1])
-        return out
 
     def _send(self, items: list[tuple[Any, bytes, int]]) -> None:
         """Hand a batch to the server (foxglove-sdk ``BaseChannel.log``: never waits, see above)."""
