@@ -5,7 +5,7 @@ sends it, and a restart after the timer has fired wakes the participant's event 
 which then takes the writer's mutex to fire it. With Fast DDS's default suppression (0) a writer
 that publishes faster than that thread sleeps wakes it about once per sample; the stack's profile
 (``jlo_msgs_py/fastdds_profiles.xml``: 5 ms) keeps the timer running across the next samples, so
-the thread wakes at most once per 5 ms and reader. The writer here is a separate process that
+the thread wakes a few times per 5 ms and reader at most. The writer here is a separate process that
 publishes 3000 samples as fast as it can to one reliable reader and counts its event threads'
 voluntary context switches (each wake-up of a sleeping thread is one) around the burst.
 """
@@ -84,9 +84,11 @@ def test_a_reliable_writer_wakes_its_event_thread_at_most_once_per_suppression_p
         line = writer.stdout.readline()
         assert line.startswith("{"), line + stop_process(writer)
         r = json.loads(line)
-        # What Fast DDS's periodic events (the participant's announcements every 0.25 s, discovery
-        # of the reader just matched) add is a few; a wake-up per sample would be ~SAMPLES.
-        bound = 40 + r["seconds"] / SUPPRESSION_S
+        # Per suppression period the thread may sleep three times: until the restart's notify, until
+        # the timer is due, and on the writer's mutex while firing it; the participant's periodic
+        # events (announcements every 0.25 s, the discovery of the reader just matched) add a few.
+        # A wake-up per sample would be ~SAMPLES.
+        bound = 40 + 3 * r["seconds"] / SUPPRESSION_S
         assert r["wakeups"] <= bound, \
             f"{r['wakeups']} event-thread wake-ups for {SAMPLES} samples in {r['seconds']:.3f} s"
         # and the reliable reader still got every sample, in order, and ended by itself
