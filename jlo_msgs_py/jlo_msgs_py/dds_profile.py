@@ -1,6 +1,7 @@
 """The stack's Fast DDS profile (``fastdds_profiles.xml`` beside this module): a 1.5 s participant
 lease, so a dead observer (a SIGKILLed recorder) is dropped within ~1.6 s instead of Fast DDS's 20 s
-and cannot hold a lock-step loop's keep-all writers hostage.
+and cannot hold a lock-step loop's keep-all writers hostage; and a 5 ms NACK suppression for every
+data writer, so a reliable writer does not wake its participant's event thread once per sample.
 
 :func:`apply` points ``FASTRTPS_DEFAULT_PROFILES_FILE`` at it unless the variable is set (a user's
 own profile file wins: copy the participant section into it). The package's ``__init__`` calls it,
