@@ -117,3 +117,8 @@ def test_the_hardware_launch_file_starts_the_bridge_and_with_emulator_true_the_e
     assert "late_plan:=fall_back" in pre.nodes[4].ros_args
     assert "node.horizon_cycles:=250" in pre.nodes[1].ros_args
     assert "controllers:=[pd_star, feedback_linearizing, preview]" in pre.nodes[5].ros_args
+    # every node is required (a stack without its bridge or manager must not run on), and an
+    # unknown controller is refused before anything starts
+    assert all(n.required for plan in (real, emu, pre) for n in plan.nodes)
+    with pytest.raises(lp.LaunchError, match='Argument "controller" provided value "lqr" is not valid'):
+        lp.parse(launch, {"controller": "lqr"}, find_share=find_share)

@@ -13,6 +13,8 @@
     ros2 service call /jlo/drive/enable std_srvs/srv/SetBool "{data: true}"   # never automatic
 
   The drive starts disabled: nothing moves until jlo/drive/enable is called. docs/hardware.md.
+  Every node is required (on_exit="shutdown"): when one exits, the launch stops all of them
+  (docs/launch.md).
 -->
 <launch>
   <arg name="namespace" default="" description="namespace of the whole stack ('' = none: /jlo/state ...)"/>
@@ -27,8 +29,11 @@
   <let name="connect_timeout_s" value="120.0" if="$(var emulator)"/>
   <arg name="bridge_params" default="$(find-pkg-share jlo_hw)/config/ads_bridge.yaml"
        description="the bridge's params file"/>
-  <arg name="controller" default="pd_star"
-       description="controller that drives first: pd_star, feedback_linearizing or preview"/>
+  <arg name="controller" default="pd_star" description="controller that drives first">
+    <choice value="pd_star"/>
+    <choice value="feedback_linearizing"/>
+    <choice value="preview"/>
+  </arg>
   <arg name="reference_shape" default="trapezoid_pulses"
        description="torque reference: constant, trapezoid_pulses, logistic_pulses, step, sine, chirp or csv"/>
   <arg name="horizon_cycles" default="250"
@@ -43,9 +48,9 @@
 
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
-    <node pkg="jlo_hw" exec="plc_emulator" name="plc_emulator" if="$(var emulator)"
+    <node pkg="jlo_hw" exec="plc_emulator" name="plc_emulator" on_exit="shutdown" if="$(var emulator)"
           args="--ip $(var ip_address) --port $(var tcp_port) --ams-net-id $(var ams_net_id) --ams-port $(var ams_port)"/>
-    <node pkg="jlo_hw" exec="ads_bridge" name="ads_bridge">
+    <node pkg="jlo_hw" exec="ads_bridge" name="ads_bridge" on_exit="shutdown">
       <param from="$(var bridge_params)"/>
       <param name="ads.ams_net_id" value="$(var ams_net_id)"/>
       <param name="ads.ip_address" value="$(var ip_address)"/>
@@ -54,21 +59,21 @@
       <param name="ads.symbol_map_file" value="$(var symbol_map)"/>
       <param name="ads.connect_timeout_s" value="$(var connect_timeout_s)"/>
     </node>
-    <node pkg="jlo_controller" exec="reference" name="reference">
+    <node pkg="jlo_controller" exec="reference" name="reference" on_exit="shutdown">
       <param name="shape" value="$(var reference_shape)"/>
       <param name="node.horizon_cycles" value="$(var reference_horizon)"/>
     </node>
-    <node pkg="jlo_controller" exec="pd_star" name="pd_star">
+    <node pkg="jlo_controller" exec="pd_star" name="pd_star" on_exit="shutdown">
       <param name="node.autostart" value="inactive"/>
     </node>
-    <node pkg="jlo_controller" exec="feedback_linearizing" name="feedback_linearizing">
+    <node pkg="jlo_controller" exec="feedback_linearizing" name="feedback_linearizing" on_exit="shutdown">
       <param name="node.autostart" value="inactive"/>
     </node>
-    <node pkg="jlo_controller" exec="preview" name="preview" if="$(var preview)">
+    <node pkg="jlo_controller" exec="preview" name="preview" on_exit="shutdown" if="$(var preview)">
       <param name="node.autostart" value="inactive"/>
       <param name="late_plan" value="$(var late_plan)"/>
     </node>
-    <node pkg="jlo_controller" exec="manager" name="jlo_manager">
+    <node pkg="jlo_controller" exec="manager" name="jlo_manager" on_exit="shutdown">
       <param name="controllers" value="$(var controllers)"/>
       <param name="initial_controller" value="$(var controller)"/>
     </node>
