@@ -68,118 +68,28 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import queue
 import statistics
 import subprocess
 import sys
 import tempfile
-import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import perf_split
 import sched_waits
 from children import domain, start, stop
+from foxglove_client import ClientEvents, start_client
 from foxglove_perf import perf_profile, print_perf
+from foxglove_watchers import Watcher
 from proc_tree import pin, sched, sched_idle, shm_listeners_normal, thread_rates, threads, tree
 
 REPO = Path(__file__).resolve().parents[1]
-CLIENT = REPO / "tests" / "foxglove_client"
 PER_CYCLE = ["/jlo/state", "/jlo/command", "/jlo/reference", "/jlo/reference/horizon", "/jlo/gait/phase",
              "/jlo/plant/internals", "/clock"]
 
 
 def load() -> str:
     return Path("/proc/loadavg").read_text().split()[0]
-
-
-@dataclass
-class Watcher:
-    """What a W window runs beside the loop (see the module docstring)."""
-
-    spec: str
-    kind: str = ""
-    reliable: bool = False
-    depth: int | None = None
-    notake: bool = False
-    transport: str | None = None
-    nice: int | None = None
-    params: list[str] = field(default_factory=list)
-    cores: float = 0.25
-    idle: bool = False
-    profile: str | None = None
-    shm_normal: bool = False
-    cpus: set[int] | None = None
-    src: str | None = None
-
-    @classmethod
-    def parse(cls, spec: str) -> Watcher:
-        kind, *mods = spec.split("+")
-        if kind not in ("bridge", "bridge-idle", "reader", "hog"):
-            raise SystemExit(f"bench_foxglove: --watch {spec}: unknown watcher {kind!r} "
-                             "(bridge, bridge-idle, reader, hog)")
-        w = cls(spec, kind)
-        for m in mods:
-            key, _, val = m.partition("=")
-            if key == "reliable":
-                w.reliable = True
-            elif key == "idle":
-                w.idle = True
-            elif key == "notake":
-                w.notake = True
-            elif key == "profile":
-                w.profile = val
-            elif key == "shm-normal":
-                w.shm_normal = True
-            elif key == "src":
-                w.src = val
-            elif key == "cpu":
-                w.cpus = {int(c) for c in val.split(",")}
-            elif key in ("udp", "shm"):
-                w.transport = {"udp": "UDPv4", "shm": "SHM"}[key]
-            elif key == "depth":
-                w.depth = int(val)
-            elif key == "nice":
-                w.nice = int(val)
-            elif key == "cores":
-                w.cores = float(val)
-            elif key == "param":
-                w.params.append(val)
-            else:
-                raise SystemExit(f"bench_foxglove: --watch {spec}: unknown modifier {m!r}")
-        return w
-
-
-class Lines:
-    """A child's stdout, one JSON event per line, read in a thread."""
-
-    def __init__(self, proc: subprocess.Popen) -> None:
-        self.q: queue.Queue[dict] = queue.Queue()
-        self.proc = proc
-        threading.Thread(target=self._read, args=(proc,), daemon=True).start()
-
-    def _read(self, proc: subprocess.Popen) -> None:
-        for line in proc.stdout:
-            if line.startswith("{"):
-                self.q.put(json.loads(line))
-
-    def get(self, event: str, spin, timeout_s: float) -> dict:  # noqa: ANN001
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
-            try:
-                e = self.q.get_nowait()
-            except queue.Empty:
-                if self.proc.poll() is not None:
-                    raise SystemExit(f"bench_foxglove: a watcher ended (exit {self.proc.returncode}) "
-                                     f"before {event!r}") from None
-                spin(0.05)
-                continue
-            if e.get("event") == event:
-                return e
-            if e.get("event") in ("timeout", "error", "close", "refused"):
-                raise SystemExit(f"bench_foxglove: the client: {e}")
-        raise SystemExit(f"bench_foxglove: no {event!r} from a watcher within {timeout_s:.0f} s")
 
 
 class Bench:
@@ -286,7 +196,7 @@ class Bench:
             r["waits"] = {g: w / (rate * (t1 - t0)) * 1e6 for g, (w, _n) in waits.items()}  # us per cycle
         return r
 
-    def start_watcher(self, w: Watcher) -> tuple[dict[str, subprocess.Popen], Lines | None]:
+    def start_watcher(self, w: Watcher) -> tuple[dict[str, subprocess.Popen], ClientEvents | None]:
         a = self.args
         env = dict(self.env)
         if w.transport or w.profile:
@@ -315,7 +225,7 @@ class Bench:
             cmd = [sys.executable, str(REPO / "bench" / "dds_reader.py"), *PER_CYCLE]
             cmd += ["--reliable"] * w.reliable + ["--no-take"] * w.notake + ["--depth", str(w.depth or 100)]
             proc = self._start("reader", cmd, env, stdout=subprocess.PIPE, text=True)
-            Lines(proc).get("ready", self.spin, 120)
+            ClientEvents(proc, "bench_foxglove").get("ready", self.spin, 120)
             if w.idle:
                 sched_idle(proc.pid)
             self.spin(a.settle_s)
@@ -342,9 +252,8 @@ class Bench:
                 + [{"op": "wait_more", "n": 200, "timeout_s": 120},
                    {"op": "sleep", "seconds": a.settle_s},
                    {"op": "count", "seconds": a.window_s}]}
-        client = start(["node", str(CLIENT / "client.mjs"), f"ws://127.0.0.1:{a.port}", json.dumps(plan)],
-                       stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=CLIENT)
-        lines = Lines(client)
+        client = start_client(f"ws://127.0.0.1:{a.port}", plan)
+        lines = ClientEvents(client, "bench_foxglove")
         lines.get("alive", self.spin, 180)
         self.spin(a.settle_s)
         return {"bridge": bridge, "client": client}, lines

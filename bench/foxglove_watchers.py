@@ -1,0 +1,63 @@
+"""``bench_foxglove.py --watch`` specs: what a W window runs beside the loop, parsed from
+``kind+modifier+modifier=value`` (the modifiers are listed in bench_foxglove's docstring)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class Watcher:
+    """What a W window runs beside the loop (see the module docstring)."""
+
+    spec: str
+    kind: str = ""
+    reliable: bool = False
+    depth: int | None = None
+    notake: bool = False
+    transport: str | None = None
+    nice: int | None = None
+    params: list[str] = field(default_factory=list)
+    cores: float = 0.25
+    idle: bool = False
+    profile: str | None = None
+    shm_normal: bool = False
+    cpus: set[int] | None = None
+    src: str | None = None
+
+    @classmethod
+    def parse(cls, spec: str) -> Watcher:
+        kind, *mods = spec.split("+")
+        if kind not in ("bridge", "bridge-idle", "reader", "hog"):
+            raise SystemExit(f"bench_foxglove: --watch {spec}: unknown watcher {kind!r} "
+                             "(bridge, bridge-idle, reader, hog)")
+        w = cls(spec, kind)
+        for m in mods:
+            key, _, val = m.partition("=")
+            if key == "reliable":
+                w.reliable = True
+            elif key == "idle":
+                w.idle = True
+            elif key == "notake":
+                w.notake = True
+            elif key == "profile":
+                w.profile = val
+            elif key == "shm-normal":
+                w.shm_normal = True
+            elif key == "src":
+                w.src = val
+            elif key == "cpu":
+                w.cpus = {int(c) for c in val.split(",")}
+            elif key in ("udp", "shm"):
+                w.transport = {"udp": "UDPv4", "shm": "SHM"}[key]
+            elif key == "depth":
+                w.depth = int(val)
+            elif key == "nice":
+                w.nice = int(val)
+            elif key == "cores":
+                w.cores = float(val)
+            elif key == "param":
+                w.params.append(val)
+            else:
+                raise SystemExit(f"bench_foxglove: --watch {spec}: unknown modifier {m!r}")
+        return w
