@@ -66,7 +66,7 @@ from .capabilities import Capabilities
 from .corking import Corker
 from .gaps import SequenceGaps
 from .params import NODE_NAME, BridgeParams, is_loopback
-from .send_queue import SendQueue
+from .send_queue import bounded
 
 
 @dataclass
@@ -106,7 +106,9 @@ class FoxgloveBridge(Node):
                          parameter_overrides=parameter_overrides, use_global_arguments=use_global_arguments,
                          **NODE_KWARGS)
         self.server: Any = None
-        self._queue: SendQueue | None = None
+        self._started = False  # the pump and the subscriptions exist (close() undoes them)
+        self._stopping = False
+        self.dropped = 0
         self._pump: threading.Thread | None = None
         self._corker: Corker | None = None
         try:
@@ -137,7 +139,7 @@ class FoxgloveBridge(Node):
         self.lost = 0
         self._clock_sub: Any = None  # with use_sim_time: /clock, taken by the pump
         self._sim_now = 0
-        self._queue = SendQueue(p.send_queue_messages)
+        self._started = True
         self.context_fx = foxglove.Context()
         self.caps = Capabilities(self, p)
         caps = [Capability.Services, Capability.Parameters, Capability.ConnectionGraph]
@@ -195,13 +197,12 @@ class FoxgloveBridge(Node):
         if self.server is not None:
             self.server.stop()
             self.server = None
-        if self._queue is not None:
-            self._queue.close()
+        self._stopping = True
         if self._pump is not None:
             self._pump_wake.set()
             self._pump.join(timeout=5.0)
             self._pump = None
-        if self._queue is not None:
+        if self._started:
             with self._lock:
                 handles = [tc.subscription for tc in self.topics.values() if tc.subscription is not None]
                 handles += [self._clock_sub] if self._clock_sub is not None else []
@@ -364,12 +365,10 @@ class FoxgloveBridge(Node):
         from rosgraph_msgs.msg import Clock
 
         _name_os_thread(b"foxglove-pump")
-        q = self._queue
-        assert q is not None
         period, time_period = self.params.batch_period_s, self.params.time_period_s
         next_time = 0.0  # monotonic time of the next time broadcast (sim time)
         watched: list[tuple[TopicChannel, Any]] = []
-        while not q.closed:
+        while not self._stopping:
             # nothing watched (nor a corked connection to flush) and wall time: asleep until a subscribe
             corked = self._corker is not None and self._corker.corked > 0
             self._pump_wake.wait(period if watched or self.sim_time or corked else None)
@@ -402,7 +401,6 @@ class FoxgloveBridge(Node):
                 self.received += len(taken)
                 before = self._sim_now
                 logged, self._sim_now = batch.by_clock(taken, clocks, before)
-                q.put_many(logged)
                 if self._sim_now != before:
                     self._ros_clock.set_ros_time_override(Time(nanoseconds=self._sim_now,
                                                                clock_type=ClockType.ROS_TIME))
@@ -411,8 +409,10 @@ class FoxgloveBridge(Node):
                     self.caps.broadcast_time(self._sim_now)
             else:
                 self.received += len(taken)
-                q.put_many(batch.by_reception(taken))
-            self._send(q.take_all(0.0))
+                logged = batch.by_reception(taken)
+            logged, dropped = bounded(logged, self.params.send_queue_messages)
+            self.dropped += dropped
+            self._send(logged)
 
     def _send(self, items: list[tuple[Any, bytes, int]]) -> None:
         """Hand a batch to the server (foxglove-sdk ``BaseChannel.log``: never waits, see above)."""
@@ -423,7 +423,7 @@ class FoxgloveBridge(Node):
     def stats(self) -> Stats:
         with self._lock:
             subscribed = sorted(t for t, tc in self.topics.items() if tc.subscription is not None)
-        return Stats(self.received, self.forwarded, self._queue.dropped if self._queue else 0, self.lost,
+        return Stats(self.received, self.forwarded, self.dropped, self.lost,
                      len(self._watchers), subscribed, self._corker.corked if self._corker else 0)
 
     def _publish_diagnostics(self) -> None:
