@@ -34,30 +34,21 @@ class Watcher:
         w = cls(spec, kind)
         for m in mods:
             key, _, val = m.partition("=")
-            if key == "reliable":
-                w.reliable = True
-            elif key == "idle":
-                w.idle = True
-            elif key == "notake":
-                w.notake = True
-            elif key == "profile":
-                w.profile = val
-            elif key == "shm-normal":
-                w.shm_normal = True
-            elif key == "src":
-                w.src = val
-            elif key == "cpu":
-                w.cpus = {int(c) for c in val.split(",")}
+            if key in _FLAGS:
+                setattr(w, _FLAGS[key], True)
+            elif key in _VALUES:
+                attr, conv = _VALUES[key]
+                setattr(w, attr, conv(val))
             elif key in ("udp", "shm"):
                 w.transport = {"udp": "UDPv4", "shm": "SHM"}[key]
-            elif key == "depth":
-                w.depth = int(val)
-            elif key == "nice":
-                w.nice = int(val)
-            elif key == "cores":
-                w.cores = float(val)
             elif key == "param":
                 w.params.append(val)
             else:
                 raise SystemExit(f"bench_foxglove: --watch {spec}: unknown modifier {m!r}")
         return w
+
+
+# The modifiers without a value (each sets that field) and with one (field, parser).
+_FLAGS = {"reliable": "reliable", "idle": "idle", "notake": "notake", "shm-normal": "shm_normal"}
+_VALUES = {"profile": ("profile", str), "src": ("src", str), "depth": ("depth", int), "nice": ("nice", int),
+           "cores": ("cores", float), "cpu": ("cpus", lambda v: {int(c) for c in v.split(",")})}
