@@ -117,6 +117,25 @@ def stop_process(proc: subprocess.Popen, timeout_s: float = 10.0) -> str:
     return out
 
 
+def shm_ports(pid: int) -> dict[int, bool]:
+    """The Fast DDS shared-memory ports process ``pid`` listens on: port number -> whether the
+    port's lock file (``/dev/shm/fastrtps_port<N>_el``, which a listener keeps open and locked) is
+    still on disk. A listening port whose lock file is gone looks free to the next participant
+    that picks a port, which then listens on it too. For failure messages of tests whose readers
+    get nothing: it says which ports the readers' data should arrive on."""
+    ports: dict[int, bool] = {}
+    fd_dir = Path(f"/proc/{pid}/fd")
+    for fd in fd_dir.iterdir() if fd_dir.is_dir() else ():
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue
+        name = target.rsplit("/", 1)[-1].removesuffix(" (deleted)")
+        if name.startswith("fastrtps_port") and name.endswith("_el"):
+            ports[int(name[len("fastrtps_port"):-len("_el")])] = not target.endswith(" (deleted)")
+    return ports
+
+
 # ---- lock-step test controller (used by the plant node tests) ----------------------------------
 class RecordingController:
     """A controller for tests: answers every /jlo/state with ``law(stamp_ns, measurement)``.

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import yaml
 from jlo_msgs_py.launchfile import parser as lp
-from rosutil import REPO, make_executor, ros_env, run_cli, spin_until
+from rosutil import REPO, make_executor, ros_env, run_cli, shm_ports, spin_until
 
 from jlo_msgs_py import topics
 
@@ -278,19 +278,31 @@ class Watch:
 
         self.state_ns = self.command_ns = -1
         self.sources: set[str] = set()
+        self.first_ns: dict[str, int] = {}  # per source (header.frame_id): the first and last stamp it
+        self.last_ns: dict[str, int] = {}  # answered, since the Watch began or was cleared
         self.stride_s: set[float] = set()  # the plant's stride periods (jlo/gait/phase vector.z)
         self.drive = ""
         self.active = ""
-        cq = qos_profile(topics.CYCLE_QOS)
+        # Keep-all, as the loop's writers. They wait for every reliable reader's acknowledgements
+        # (back-pressure); a reliable keep-last reader of theirs whose process was stopped for
+        # ~1 s while the loop ran can stop acknowledging for good (Fast DDS 2.14), and the plant
+        # then waits on it until the test's timeout. Keep-all readers heard the loop again after
+        # every such stop (bench/bench_stalled_reader.py, which also shows a best-effort reader
+        # going deaf). A keep-all reader takes the backlog of a switch too: sources are told
+        # apart by the stamps they answer (first_ns, last_ns), not by when they arrive.
+        cq = qos_profile(topics.CYCLE_PUB_QOS)
         full = lambda name: topics.resolve(name, ns)  # noqa: E731
-        node.create_subscription(JointState, full(topics.STATE), self._on_state, cq)
-        node.create_subscription(JointState, full(topics.COMMAND), self._on_command, cq)
-        node.create_subscription(DiagnosticStatus, full(topics.DRIVE_STATUS), self._on_drive,
-                                 qos_profile(topics.LATCHED_QOS))
-        node.create_subscription(String, full(topics.ACTIVE_CONTROLLER), self._on_active,
-                                 qos_profile(topics.LATCHED_QOS))
-        node.create_subscription(Vector3Stamped, full(topics.GAIT_PHASE), lambda m: self.stride_s.add(m.vector.z),
-                                 qos_profile(topics.CYCLE_QOS))
+        self._node = node
+        self._subs = {
+            topics.STATE: node.create_subscription(JointState, full(topics.STATE), self._on_state, cq),
+            topics.COMMAND: node.create_subscription(JointState, full(topics.COMMAND), self._on_command, cq),
+            topics.DRIVE_STATUS: node.create_subscription(DiagnosticStatus, full(topics.DRIVE_STATUS),
+                                                          self._on_drive, qos_profile(topics.LATCHED_QOS)),
+            topics.ACTIVE_CONTROLLER: node.create_subscription(String, full(topics.ACTIVE_CONTROLLER),
+                                                               self._on_active, qos_profile(topics.LATCHED_QOS)),
+            topics.GAIT_PHASE: node.create_subscription(Vector3Stamped, full(topics.GAIT_PHASE),
+                                                        lambda m: self.stride_s.add(m.vector.z), cq),
+        }
 
     @staticmethod
     def _ns(msg) -> int:
@@ -302,12 +314,38 @@ class Watch:
     def _on_command(self, msg) -> None:
         self.command_ns = max(self.command_ns, self._ns(msg))
         self.sources.add(msg.header.frame_id)
+        src, ns = msg.header.frame_id, self._ns(msg)
+        self.first_ns[src] = min(self.first_ns.get(src, ns), ns)
+        self.last_ns[src] = max(self.last_ns.get(src, ns), ns)
+
+    def clear_sources(self) -> None:
+        self.sources.clear()
+        self.first_ns.clear()
+        self.last_ns.clear()
+
+    def switched(self, old: str, new: str) -> bool:
+        """Since the last clear_sources, ``new`` answered and ``old`` answered no state after the
+        first that ``new`` answered (a backlog taken after the clear may hold ``old``'s last ones)."""
+        return set(self.sources) <= {old, new} and new in self.first_ns and \
+            self.last_ns.get(old, -1) < self.first_ns[new]
 
     def _on_drive(self, msg) -> None:
         self.drive = {kv.key: kv.value for kv in msg.values}.get("state", "")
 
     def _on_active(self, msg) -> None:
         self.active = msg.data
+
+    def diagnose(self) -> dict:
+        """What was received, and for each topic how many writers this reader has matched (DDS)
+        against how many publishers the graph shows, plus the shared-memory ports this process
+        listens on. A reader that got nothing from a writer it has matched was matched on both
+        sides and not fed (transport); one that has not matched it never learnt of the writer
+        (discovery)."""
+        seen = {k: v for k, v in vars(self).items() if not k.startswith("_")}
+        matched = {topic: (sub.get_publisher_count(), self._node.count_publishers(sub.topic_name))
+                   for topic, sub in self._subs.items()}
+        return {**seen, "matched_writers/graph_publishers": matched, "shm_ports(lock file on disk)":
+                shm_ports(os.getpid())}
 
     def closed_since(self, command_ns: int, cycles: int = 200) -> bool:
         """The loop closed: the drive is enabled and commands answered ``cycles`` more states."""
@@ -334,12 +372,12 @@ def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context,
         up = spin_until(ex, lambda: left.closed_since(0) and right.closed_since(0) and
                         left.active == right.active == "pd_star" and left.stride_s and right.stride_s,
                         timeout_s=180.0)
-        assert up, (vars(left), vars(right), log.read_text()[-3000:])
+        assert up, (left.diagnose(), right.diagnose(), log.read_text()[-3000:])
         assert left.stride_s == right.stride_s == {0.9}
         # 1. both loops close on their own, each with its own controller
         lc, rc = left.command_ns, right.command_ns
         assert spin_until(ex, lambda: left.closed_since(lc) and right.closed_since(rc), timeout_s=60.0), \
-            (lc, rc, vars(left), vars(right), log.read_text()[-6000:])
+            (lc, rc, left.diagnose(), right.diagnose(), log.read_text()[-6000:])
         assert left.sources == {"/left/pd_star"} and right.sources == {"/right/pd_star"}
         # 2. nothing crosses: every endpoint of a /left topic is a /left node, and so on
         # (Names outside /left and /right are not the stacks': the suite's DDS domain is shared
@@ -360,12 +398,14 @@ def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context,
                        "--timeout", "60"], timeout_s=120.0)
         assert res.returncode == 0 and "pd_star -> feedback_linearizing" in res.stdout, (res.stdout, res.stderr)
         assert spin_until(ex, lambda: left.active == "feedback_linearizing", timeout_s=30.0)
-        left.sources.clear()
-        right.sources.clear()
-        lc, rc = left.command_ns, right.command_ns
-        assert spin_until(ex, lambda: left.closed_since(lc) and right.closed_since(rc), timeout_s=60.0), \
-            (lc, rc, vars(left), vars(right), log.read_text()[-6000:])
-        assert left.sources == {"/left/feedback_linearizing"} and right.sources == {"/right/pd_star"}
+        left.clear_sources()
+        right.clear_sources()
+        rc = right.command_ns
+        old, new = "/left/pd_star", "/left/feedback_linearizing"
+        assert spin_until(ex, lambda: left.switched(old, new) and left.closed_since(left.first_ns[new])
+                          and right.closed_since(rc), timeout_s=60.0), \
+            (rc, left.diagnose(), right.diagnose(), log.read_text()[-6000:])
+        assert right.sources == {"/right/pd_star"}
         assert right.active == "pd_star"
     finally:
         out = _interrupt(proc, log)
@@ -433,7 +473,7 @@ def test_stack_launch_file_without_namespace_runs_and_its_nodes_end_when_the_fro
     try:
         up = spin_until(ex, lambda: watch.closed_since(0) and watch.active == "feedback_linearizing",
                         timeout_s=120.0)
-        assert up, (vars(watch), log.read_text()[-3000:])
+        assert up, (watch.diagnose(), log.read_text()[-3000:])
         assert watch.sources == {"/feedback_linearizing"}
         children = _children(proc.pid)
         assert len(children) == 5, (children, log.read_text()[-3000:])

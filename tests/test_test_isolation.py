@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
@@ -32,3 +34,24 @@ def test_destroy_nodes_of_ends_the_live_nodes_of_its_context_only(ros_context) -
     finally:
         destroy_nodes_of(other)
         rclpy.shutdown(context=other)
+
+
+def test_shm_ports_are_the_listening_ports_of_this_process_with_their_lock_files() -> None:
+    """rosutil.shm_ports, which the launch tests' failure messages show: a context of this process
+    listens on shared-memory ports (its participant's data port and its graph reader's port) and
+    holds their lock files; once the context is shut down it holds none of them."""
+    from rosutil import shm_ports
+
+    before = shm_ports(os.getpid())
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    try:
+        node = Node("jlo_shm_ports", context=ctx)
+        during = shm_ports(os.getpid())
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+    mine = set(during) - set(before)
+    assert len(mine) >= 2, (before, during)
+    assert all(during[p] for p in mine), during  # each lock file still on disk
+    assert not mine & set(shm_ports(os.getpid())), shm_ports(os.getpid())
