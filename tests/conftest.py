@@ -4,6 +4,22 @@
 reserved from ros-jazzy-domain-coordinator (held for the whole session) keeps concurrent test
 runs apart. Both are set before anything initialises rclpy, and subprocesses inherit them.
 
+What the domain does not isolate, and what killed processes leave (Fast DDS 2.14 under LOCALHOST
+discovery: discovery over UDP on 127.0.0.1, data over shared memory). Each participant listens on
+its data port (``/dev/shm/fastrtps_port<7411 + 250 * domain + 2 * n>``) and on a port of the range
+7000-7399 for its graph reader (rmw_fastrtps asks for a unique network flow there), the same range
+for every domain: processes of other test runs and benches on the machine take numbers from it
+too (domains 57 and 58 both got 7003). A process killed with SIGKILL leaves its ports, their lock
+files (``_el``), named mutexes (``sem.fastrtps_port<N>_mutex``) and data segments in /dev/shm:
+about 44 files for test_dead_observer, test_backpressure and the stack launch test, run once.
+The next participant that opens such a port finds its lock file unlocked and recreates it: run
+after test_dead_observer, test_backpressure and test_child_guard, each time, the stack launch test
+passed 9 runs of 9 on this machine. For a reader that gets nothing, tests/test_launch.py's
+``Watch.diagnose()`` (the writers it matched against the graph's publishers, and
+``rosutil.shm_ports``) tells discovery from transport. A test's watcher of the per-cycle topics
+reads keep-all: a reliable keep-last reader of the loop's keep-all writers can stop acknowledging
+for good after its process stalls, and the loop then waits on it (bench/bench_stalled_reader.py).
+
 SIGTERM (``timeout``, a supervisor) ends a test run as Ctrl-C does: pytest then runs the
 fixtures' and tests' clean-up, which stops the processes a test started, instead of dying on the
 spot and leaving them running with ppid 1. (pytest's own way to stop is KeyboardInterrupt; the
