@@ -17,7 +17,7 @@ import sys
 import time
 
 import pytest
-from jlo_msgs_py.backpressure import publish_acked
+from jlo_msgs_py.backpressure import publish_acked, reliable_subscribers
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import UInt64
@@ -73,6 +73,9 @@ def test_a_reader_that_stops_acknowledging_is_waited_for_not_a_crash(ros_context
         assert reader.stdout is not None and reader.stdout.readline().strip() == "ready"
         pub = node.create_publisher(UInt64, TOPIC, KEEP_ALL)
         assert _until(lambda: pub.get_subscription_count() == 1, 60.0, lambda: ex.spin_once(timeout_sec=0.05))
+        # what the wait's warning names: the reliable subscribers, the stopped one among them
+        assert _until(lambda: reliable_subscribers(node, TOPIC) == "/jlo_test_stopped_reader", 30.0,
+                      lambda: ex.spin_once(timeout_sec=0.05)), reliable_subscribers(node, TOPIC)
         os.kill(reader.pid, signal.SIGSTOP)  # matched, acknowledging nothing from now on
 
         msg = UInt64()

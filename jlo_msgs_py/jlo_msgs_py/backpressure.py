@@ -7,8 +7,11 @@ Raised inside a subscription callback, that error ends the process with a traceb
 per-cycle publisher (plant, reference, controllers) does instead is back-pressure: wait for the
 acknowledgements and publish the same sample again, so nothing is lost and the loop runs at the
 pace of its slowest live reader. A dead reader is dropped once its participant lease runs out
-(``jlo_msgs_py/fastdds_profiles.xml``), so the wait is bounded; a signal (``termination``) or a
-shut-down context ends it at once.
+(``jlo_msgs_py/fastdds_profiles.xml``), which ends the wait for it; a live reader that stopped
+acknowledging holds it until that reader goes: a reliable keep-last reader can, for good, once its
+process was stopped for about a second while the loop ran (Fast DDS 2.14,
+bench/bench_stalled_reader.py), so the warning lists the topic's reliable subscribers. A signal
+(``termination``) or a shut-down context ends the wait at once.
 """
 
 from __future__ import annotations
@@ -39,5 +42,18 @@ def publish_acked(node: Any, pub: Any, msg: Any) -> int:
                 return waits
         waits += 1
         node.get_logger().warning(f"{pub.topic_name}: a subscriber has not acknowledged the history; "
-                                  "waiting for it (back-pressure, nothing is lost)", throttle_duration_sec=5.0)
+                                  "waiting for it (back-pressure, nothing is lost); reliable subscribers: "
+                                  f"{reliable_subscribers(node, pub.topic_name)}", throttle_duration_sec=5.0)
         pub.wait_for_all_acked(_ACK_WAIT)
+
+
+def reliable_subscribers(node: Any, topic: str) -> str:
+    """The subscribers of ``topic`` a reliable writer waits for, as the graph shows them:
+    ``/ns/node``, comma-separated (``none`` if there is none). Best-effort subscribers are left
+    out: a writer never waits for them. (The graph does not carry a remote reader's history.)"""
+    from rclpy.qos import ReliabilityPolicy
+
+    out = [f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+           for info in node.get_subscriptions_info_by_topic(topic)
+           if info.qos_profile.reliability == ReliabilityPolicy.RELIABLE]
+    return ", ".join(sorted(out)) or "none"
