@@ -353,6 +353,9 @@ class Watch:
             and self.state_ns >= self.command_ns
 
 
+UNKNOWN_NAMESPACE = "_NODE_NAMESPACE_UNKNOWN_"  # rmw_dds_common's namespace of an endpoint whose node is unknown
+
+
 def _endpoint_namespaces(node, topic: str) -> set[str]:
     infos = node.get_publishers_info_by_topic(topic) + node.get_subscriptions_info_by_topic(topic)
     return {i.node_namespace for i in infos if i.node_name != node.get_name()}
@@ -387,10 +390,15 @@ def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context,
         for side in ("left", "right"):
             for t in (topics.STATE, topics.COMMAND, topics.REFERENCE):
                 assert topics.resolve(t, f"/{side}") in graph, (side, t, sorted(graph))
-        for name in graph:
+        sided = [name for name in graph if name.split("/")[1] in ("left", "right")]
+        # An endpoint whose participant's node list has not arrived yet has no node (rmw's
+        # placeholder namespace); after a stall of this process that can take a while.
+        assert spin_until(ex, lambda: not any(UNKNOWN_NAMESPACE in _endpoint_namespaces(node, name)
+                                              for name in sided), timeout_s=30.0), \
+            {name: _endpoint_namespaces(node, name) for name in sided}
+        for name in sided:
             side = name.split("/")[1]
-            if side in ("left", "right"):
-                assert _endpoint_namespaces(node, name) <= {f"/{side}"}, (name, _endpoint_namespaces(node, name))
+            assert _endpoint_namespaces(node, name) <= {f"/{side}"}, (name, _endpoint_namespaces(node, name))
         clocks = node.get_publishers_info_by_topic(topics.CLOCK)
         assert [(c.node_namespace, c.node_name) for c in clocks] == [("/left", "plant")]
         # 3. a switch on /left changes the left controller only
