@@ -249,12 +249,18 @@ def _children(pid: int) -> list[int]:
     return out
 
 
-def _interrupt(proc: subprocess.Popen, log: Path) -> str:
+def _interrupt(proc: subprocess.Popen, log: Path, ex=None) -> str:
+    """SIGINT to the front, wait for it (90 s at most, then SIGKILL), SIGKILL its children left.
+    ``ex``: the test's executor, spun meanwhile, so that its Watch's keep-all readers go on taking:
+    readers of a test not spinning would fill and stop acknowledging, and the stopping stack's
+    keep-all writers would wait on them."""
     children = _children(proc.pid)  # their own process groups: they outlive a killed front
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
+    if ex is not None:
+        spin_until(ex, lambda: proc.poll() is not None, timeout_s=90.0)
     try:
-        proc.wait(timeout=90)
+        proc.wait(timeout=0.1 if ex is not None else 90)
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait()
@@ -416,7 +422,7 @@ def test_bilateral_stacks_run_side_by_side_and_switch_independently(ros_context,
         assert right.sources == {"/right/pd_star"}
         assert right.active == "pd_star"
     finally:
-        out = _interrupt(proc, log)
+        out = _interrupt(proc, log, ex)
         ex.shutdown()
         node.destroy_node()
     # 4. Ctrl-C stops all ten processes, exit code 0, output prefixed with the node names
@@ -491,7 +497,7 @@ def test_stack_launch_file_without_namespace_runs_and_its_nodes_end_when_the_fro
         gone = spin_until(ex, lambda: not any(_alive(pid) for pid in children), timeout_s=60.0)
         assert gone, [pid for pid in children if _alive(pid)]
     finally:
-        _interrupt(proc, log)
+        _interrupt(proc, log, ex)
         for pid in children:
             try:
                 os.kill(pid, signal.SIGKILL)
