@@ -41,7 +41,8 @@ class at niceness 0, the rest as it starts), ``profile=FILE`` (the watcher's Fas
 ``param=name:=value`` (bridge: any of its parameters), ``src=DIR`` (bridge: its package
 ``jlo_msgs_py`` from the checkout DIR, e.g. ``git archive main jlo_msgs_py | tar -x -C DIR``, to
 compare a change with the code before it in one run), ``cpu=N[,M]`` (bridge: every thread pinned
-to those CPUs), ``cores=X`` (hog).
+to those CPUs), ``quota=RUNTIME_US/PERIOD_US`` (bridge: its process in a cgroup of its own with
+that CPU bandwidth, CFS ``cpu.max``; as root), ``cores=X`` (hog).
 
 ``--perf`` samples the plant's and the controller's CPU (perf's cpu-clock, as root;
 :mod:`perf_split`) in every window and prints, per watcher, where the loop's CPU per cycle grew with
@@ -81,7 +82,17 @@ from children import domain, start, stop
 from foxglove_client import ClientEvents, start_client
 from foxglove_perf import perf_profile, print_perf
 from foxglove_watchers import Watcher
-from proc_tree import pin, sched, sched_idle, shm_listeners_normal, thread_rates, threads, tree
+from proc_tree import (
+    cpu_quota,
+    pin,
+    remove_cgroup,
+    sched,
+    sched_idle,
+    shm_listeners_normal,
+    thread_rates,
+    threads,
+    tree,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 PER_CYCLE = ["/jlo/state", "/jlo/command", "/jlo/reference", "/jlo/reference/horizon", "/jlo/gait/phase",
@@ -99,6 +110,7 @@ class Bench:
 
         self.args, self.workdir = args, workdir
         self.env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self.cgroups: list[Path] = []  # the watchers' +quota cgroups, removed when they stop
         self.env["PATH"] = f"{REPO / '.venv' / 'bin'}{os.pathsep}{self.env['PATH']}"
         self.ctx = rclpy.context.Context()
         rclpy.init(context=self.ctx)
@@ -244,6 +256,8 @@ class Bench:
             shm_listeners_normal(bridge.pid)
         if w.cpus is not None:
             pin(bridge.pid, w.cpus)
+        if w.quota is not None:
+            self.cgroups.append(cpu_quota(bridge.pid, *w.quota))
         if w.kind == "bridge-idle":
             self.spin(a.settle_s)
             return {"bridge": bridge}, None
@@ -261,6 +275,8 @@ class Bench:
     def stop_watcher(self, procs: dict[str, subprocess.Popen]) -> None:
         for p in reversed(list(procs.values())):
             stop(p, timeout=20)
+        while self.cgroups:
+            remove_cgroup(self.cgroups.pop())
         self.spin(self.args.settle_s)
 
     def close(self) -> None:

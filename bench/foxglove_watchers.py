@@ -24,6 +24,7 @@ class Watcher:
     shm_normal: bool = False
     cpus: set[int] | None = None
     src: str | None = None
+    quota: tuple[int, int] | None = None
 
     @classmethod
     def parse(cls, spec: str) -> Watcher:
@@ -48,7 +49,17 @@ class Watcher:
         return w
 
 
+def _quota(v: str) -> tuple[int, int]:
+    """``RUNTIME_US/PERIOD_US`` -> (runtime, period) in microseconds."""
+    run, _, period = v.partition("/")
+    q = (int(run), int(period or 100_000))
+    if not (1000 <= q[0] and 1000 <= q[1] <= 1_000_000):
+        raise SystemExit(f"bench_foxglove: +quota={v}: runtime and period in us, each >= 1000, period <= 1 s")
+    return q
+
+
 # The modifiers without a value (each sets that field) and with one (field, parser).
 _FLAGS = {"reliable": "reliable", "idle": "idle", "notake": "notake", "shm-normal": "shm_normal"}
 _VALUES = {"profile": ("profile", str), "src": ("src", str), "depth": ("depth", int), "nice": ("nice", int),
-           "cores": ("cores", float), "cpu": ("cpus", lambda v: {int(c) for c in v.split(",")})}
+           "cores": ("cores", float), "quota": ("quota", _quota),
+           "cpu": ("cpus", lambda v: {int(c) for c in v.split(",")})}

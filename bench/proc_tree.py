@@ -70,6 +70,40 @@ def pin(root: int, cpus: set[int]) -> None:
                 pass
 
 
+def cpu_quota(root: int, runtime_us: int, period_us: int) -> Path:
+    """``root``'s process tree into a new cgroup limited to ``runtime_us`` of CPU per ``period_us``
+    (CFS bandwidth control, as root; cgroup v2 with its cpu controller, else v1's cpu hierarchy).
+    Processes started later by the tree inherit it. Returns the cgroup, for :func:`remove_cgroup`."""
+    v2 = Path("/sys/fs/cgroup")
+    if "cpu" in (v2 / "cgroup.controllers").read_text().split() if (v2 / "cgroup.controllers").exists() else False:
+        cg = v2 / f"jlo_bench_{root}"
+        cg.mkdir()
+        (cg / "cpu.max").write_text(f"{runtime_us} {period_us}")
+    else:
+        cg = Path("/sys/fs/cgroup/cpu") / f"jlo_bench_{root}"
+        cg.mkdir()
+        (cg / "cpu.cfs_period_us").write_text(str(period_us))
+        (cg / "cpu.cfs_quota_us").write_text(str(runtime_us))
+    for pid in tree(root):
+        (cg / "cgroup.procs").write_text(str(pid))
+    return cg
+
+
+def throttled(cg: Path) -> dict[str, int]:
+    """The cgroup's CFS bandwidth counters (``cpu.stat``: nr_periods, nr_throttled, throttled time)."""
+    return {k: int(v) for k, v in (line.split() for line in (cg / "cpu.stat").read_text().splitlines())}
+
+
+def remove_cgroup(cg: Path) -> None:
+    """Remove a cgroup of :func:`cpu_quota` once its processes are gone (moving any left to the root)."""
+    for pid in (cg / "cgroup.procs").read_text().split():
+        try:
+            (cg.parent / "cgroup.procs").write_text(pid)
+        except OSError:
+            pass
+    cg.rmdir()
+
+
 def sched_idle(root: int) -> None:
     """Every thread of ``root``'s process tree to SCHED_IDLE (threads started later inherit it)."""
     for pid in tree(root):
