@@ -14,7 +14,7 @@ files (``_el``), named mutexes (``sem.fastrtps_port<N>_mutex``) and data segment
 about 44 files for test_dead_observer, test_backpressure and the stack launch test, run once.
 The next participant that opens such a port finds its lock file unlocked and recreates it: run
 after test_dead_observer, test_backpressure and test_child_guard, each time, the stack launch test
-passed 9 runs of 9 on this machine. For a reader that gets nothing, tests/test_launch.py's
+passed 9 runs of 9 on this machine. For a reader that gets nothing, tests/test_launch_run.py's
 ``Watch.diagnose()`` (the writers it matched against the graph's publishers, and
 ``rosutil.shm_ports``) tells discovery from transport. A test's watcher of the per-cycle topics
 reads keep-all: a reliable keep-last reader of the loop's keep-all writers can stop acknowledging

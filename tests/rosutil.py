@@ -18,6 +18,19 @@ from pathlib import Path
 from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
+
+SHARES = {"jlo_sim": str(REPO / "jlo_sim" / "jlo_sim"), "jlo_controller": str(REPO / "jlo_controller")}
+
+
+def find_share(pkg: str) -> str:
+    """A package's share directory for the launch parser, from the source tree."""
+    # the source tree stands in for the install tree: share/jlo_sim/config = jlo_sim/jlo_sim/config,
+    # share/jlo_controller/launch = jlo_controller/launch
+    if pkg not in SHARES:
+        raise LookupError(f"package '{pkg}' not found")
+    return SHARES[pkg]
+
+
 VENV_BIN = Path(sys.executable).parent
 
 
