@@ -75,7 +75,8 @@ def cpu_quota(root: int, runtime_us: int, period_us: int) -> Path:
     (CFS bandwidth control, as root; cgroup v2 with its cpu controller, else v1's cpu hierarchy).
     Processes started later by the tree inherit it. Returns the cgroup, for :func:`remove_cgroup`."""
     v2 = Path("/sys/fs/cgroup")
-    if "cpu" in (v2 / "cgroup.controllers").read_text().split() if (v2 / "cgroup.controllers").exists() else False:
+    controllers = v2 / "cgroup.controllers"
+    if controllers.exists() and "cpu" in controllers.read_text().split():
         cg = v2 / f"jlo_bench_{root}"
         cg.mkdir()
         (cg / "cpu.max").write_text(f"{runtime_us} {period_us}")
@@ -87,11 +88,6 @@ def cpu_quota(root: int, runtime_us: int, period_us: int) -> Path:
     for pid in tree(root):
         (cg / "cgroup.procs").write_text(str(pid))
     return cg
-
-
-def throttled(cg: Path) -> dict[str, int]:
-    """The cgroup's CFS bandwidth counters (``cpu.stat``: nr_periods, nr_throttled, throttled time)."""
-    return {k: int(v) for k, v in (line.split() for line in (cg / "cpu.stat").read_text().splitlines())}
 
 
 def remove_cgroup(cg: Path) -> None:

@@ -19,13 +19,14 @@ from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 
-SHARES = {"jlo_sim": str(REPO / "jlo_sim" / "jlo_sim"), "jlo_controller": str(REPO / "jlo_controller")}
+SHARES = {"jlo_sim": str(REPO / "jlo_sim" / "jlo_sim"), "jlo_controller": str(REPO / "jlo_controller"),
+          "jlo_hw": str(REPO / "jlo_hw" / "jlo_hw")}
 
 
 def find_share(pkg: str) -> str:
     """A package's share directory for the launch parser, from the source tree."""
     # the source tree stands in for the install tree: share/jlo_sim/config = jlo_sim/jlo_sim/config,
-    # share/jlo_controller/launch = jlo_controller/launch
+    # share/jlo_controller/launch = jlo_controller/launch, share/jlo_hw/config = jlo_hw/jlo_hw/config
     if pkg not in SHARES:
         raise LookupError(f"package '{pkg}' not found")
     return SHARES[pkg]

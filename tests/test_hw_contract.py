@@ -97,11 +97,9 @@ def test_the_bridge_runs_without_the_simulator(tmp_path) -> None:
 
 def test_the_hardware_launch_file_starts_the_bridge_and_with_emulator_true_the_emulator() -> None:
     from jlo_msgs_py.launchfile import parser as lp
+    from rosutil import REPO, find_share
 
-    root = DEFAULT_SYMBOL_MAP.parent.parent.parent
-    shares = {"jlo_hw": str(root / "jlo_hw")}
-    find_share = shares.__getitem__
-    launch = root / "launch" / "hardware.launch.xml"
+    launch = REPO / "jlo_hw" / "launch" / "hardware.launch.xml"
     real = lp.parse(launch, {"ams_net_id": "5.12.34.56.1.1", "ip_address": "192.168.1.10"}, find_share=find_share)
     names = [n.exec for n in real.nodes]
     assert names == ["ads_bridge", "reference", "pd_star", "feedback_linearizing", "manager"]
