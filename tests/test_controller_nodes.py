@@ -280,3 +280,28 @@ def test_reference_node_publishes_ahead_and_again_on_a_resent_state(ros_context)
     ref_obj = make_reference("sine")
     assert rec.references[3] == ref_obj.at_stamp(3_000_000)
     assert math.isfinite(rec.references[5][1])
+
+
+def test_a_destroyed_controller_leaves_no_dds_participant_behind() -> None:
+    """ControllerNode.destroy_node also destroys its lifecycle state machine, so once its context is
+    shut down the process holds none of that participant's shared-memory ports; rclpy's
+    LifecycleNode alone leaves them (and the participant's threads) to a later garbage collection."""
+    import gc
+    import os
+
+    import rclpy
+    from rosutil import shm_ports
+
+    gc.disable()  # what an uncollected state machine would keep alive must not depend on GC timing
+    try:
+        before = set(shm_ports(os.getpid()))
+        ctx = rclpy.context.Context()
+        rclpy.init(context=ctx)
+        ctrl = ControllerNode("pd_star", context=ctx)
+        during = set(shm_ports(os.getpid())) - before
+        ctrl.destroy_node()
+        rclpy.shutdown(context=ctx)
+        left = set(shm_ports(os.getpid())) & during
+        assert during and not left, (during, left)
+    finally:
+        gc.enable()

@@ -189,6 +189,15 @@ class ControllerNode(ControllerParameters, LifecycleNode):
             self._pub = None
         self.core = None
 
+    def destroy_node(self) -> None:
+        """Destroy the node and its lifecycle state machine. rclpy 7.1.6's LifecycleNode leaves the
+        state machine (its five lifecycle services) to the garbage collector, and it holds the node's
+        handle, so the process's DDS participant outlived the node and its context's shutdown until a
+        collection, maybe much later (in a test process: during another test, where Fast DDS 2.14 can
+        deadlock finalizing it while discovery removes a remote endpoint, eProsima/Fast-DDS#6502)."""
+        super().destroy_node()
+        self._state_machine.destroy_when_not_in_use()
+
     def autostart(self) -> bool:
         """Bring the node to ``node.autostart``; False (and ``last_error``) if configure failed."""
         target = self.shell.node.autostart
