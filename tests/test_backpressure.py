@@ -88,7 +88,10 @@ def test_a_reader_that_stops_acknowledging_is_waited_for_not_a_crash(ros_context
             msg.data = i
             waits += publish_acked(node, pub, msg)
         assert waits >= 1  # the history was full: it waited for the reader ...
-        assert pub.get_subscription_count() == 0  # ... until its lease ran out and it was dropped
+        # ... until its lease ran out and it was dropped. The wait ends once Fast DDS has removed the
+        # reader from the writer; the matched count rmw reports is kept by the writer's listener,
+        # which may hear of that removal a moment later: it can still read 1 here.
+        assert _until(lambda: pub.get_subscription_count() == 0, 30.0, lambda: ex.spin_once(timeout_sec=0.05))
     finally:
         os.kill(reader.pid, signal.SIGKILL)
         reader.wait()
