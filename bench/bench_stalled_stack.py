@@ -22,11 +22,12 @@ reports at which stop, the cycles of the 5 s after, and the plant's back-pressur
 names the reliable subscribers of the topic it waits on). Printed: one line per subject, side by
 side in one run, with the load.
 
-    .venv/bin/python bench/bench_stalled_stack.py [--subjects recorder manager phase_estimator]
-        [--stop 1.3] [--rounds 60]
+    .venv/bin/python bench/bench_stalled_stack.py [--subjects recorder phase_estimator manager]
+        [--stop 1.3] [--rounds 60] [--before REV]
 
-``--keep-all`` runs every subject with ``JLO_SUBSCRIBER_HISTORY=keep_all`` in its environment
-(see jlo_msgs_py.topics) beside the default, so one run gives both.
+``--before REV`` runs each subject twice, side by side: first the whole stack as it was at the git
+revision REV (its packages' sources, from ``git archive``, first on PYTHONPATH of every process of
+the stack), then as the working tree has it.
 """
 
 from __future__ import annotations
@@ -114,13 +115,29 @@ def _group(proc: subprocess.Popen, sig: int) -> None:
         pass
 
 
-def run(subject: str, history: str, stop_s: float, rounds: int, after: int, work: Path) -> str:
-    label = f"{subject} ({history})"
-    work = work / f"{subject}_{history}"
+PACKAGES = ("jlo_controller", "jlo_device", "jlo_hw", "jlo_ident", "jlo_model", "jlo_msgs_py", "jlo_sim")
+
+
+def old_tree(rev: str, into: Path) -> str:
+    """The stack's packages at git revision ``rev``, unpacked under ``into``: the PYTHONPATH that puts
+    them first (exit 2 if ``rev`` is not a revision)."""
+    into.mkdir()
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", rev, *PACKAGES], capture_output=True)
+    if archive.returncode != 0:
+        print(f"bench_stalled_stack: error: --before {rev}: {archive.stderr.decode().strip()}", file=sys.stderr)
+        sys.exit(2)
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
+    return os.pathsep.join(str(into / p) for p in PACKAGES)
+
+
+def run(subject: str, variant: str, pythonpath: str | None, stop_s: float, rounds: int, after: int,
+        work: Path) -> str:
+    label = f"{subject} ({variant})"
+    work = work / f"{subject}_{variant.split()[0]}"
     work.mkdir()
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    if history == "keep_all":
-        env["JLO_SUBSCRIBER_HISTORY"] = "keep_all"
+    if pythonpath:
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (pythonpath, env.get("PYTHONPATH")) if p)
     others, subject_cmd = _cmds(subject, work)
     procs: list[subprocess.Popen] = []
 
@@ -172,9 +189,8 @@ def main() -> int:
                          "(default: recorder phase_estimator manager)")
     ap.add_argument("--stop", type=float, default=1.3, help="seconds each stop lasts (default 1.3)")
     ap.add_argument("--rounds", type=int, default=60, help="stops per subject at most (default 60)")
+    ap.add_argument("--before", metavar="REV", help="also run each subject with the stack of git revision REV first")
     ap.add_argument("--after", type=int, default=500, help="cycles the loop must run after each stop (default 500)")
-    ap.add_argument("--keep-all", action="store_true",
-                    help="also run each subject with JLO_SUBSCRIBER_HISTORY=keep_all, side by side")
     args = ap.parse_args()
     bad = [s for s in args.subjects if s not in SUBJECTS]
     if bad or args.stop <= 0 or args.rounds < 1 or args.after < 1:
@@ -185,15 +201,17 @@ def main() -> int:
 
     import jlo_msgs_py  # noqa: F401  (the stack's Fast DDS profile)
 
-    histories = ["default", "keep_all"] if args.keep_all else ["default"]
     with domain(), tempfile.TemporaryDirectory(prefix="jlo_stalled_stack_") as tmp:
+        variants: list[tuple[str, str | None]] = [("working tree", None)]
+        if args.before:
+            variants.insert(0, (f"before: {args.before}", old_tree(args.before, Path(tmp) / "before")))
         rclpy.init()
         try:
             print(f"subject stopped {args.stop} s at a time, up to {args.rounds} times; domain "
                   f"{os.environ['ROS_DOMAIN_ID']}; load {os.getloadavg()[0]:.1f}", flush=True)
             for s in args.subjects:
-                for h in histories:
-                    print(run(s, h, args.stop, args.rounds, args.after, Path(tmp)),
+                for label, pythonpath in variants:
+                    print(run(s, label, pythonpath, args.stop, args.rounds, args.after, Path(tmp)),
                           f"[load {os.getloadavg()[0]:.1f}]", flush=True)
         finally:
             rclpy.try_shutdown()

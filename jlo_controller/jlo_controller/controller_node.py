@@ -107,7 +107,7 @@ class ControllerNode(ControllerParameters, LifecycleNode):
         self.period_ns = sh.period_ns
         self.dt_s = self.period_ns * 1e-9
         self.source = sh.source or self.get_fully_qualified_name()
-        q = qos_profile(topics.CYCLE_QOS)
+        q = qos_profile(topics.CYCLE_SUB_QOS)
         # keep-all: a recorder beside a lock-step run misses no command
         self._pub = self.create_lifecycle_publisher(JointState, topics.COMMAND,
                                                     qos_profile(topics.spec(topics.COMMAND).qos))

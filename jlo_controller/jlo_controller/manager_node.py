@@ -115,7 +115,7 @@ class ManagerNode(Node):
         self._pub_event = self.create_publisher(DiagnosticStatus, topics.SWITCH_EVENTS,
                                                 qos_profile(topics.EVENT_QOS))
         self._pub_active = self.create_publisher(String, topics.ACTIVE_CONTROLLER, qos_profile(topics.LATCHED_QOS))
-        self.create_subscription(JointState, topics.STATE, self._on_state, qos_profile(topics.CYCLE_QOS), raw=True)
+        self.create_subscription(JointState, topics.STATE, self._on_state, qos_profile(topics.CYCLE_SUB_QOS), raw=True)
         for n in self.names:
             self.create_subscription(TransitionEvent, f"{_fqn(n, self.get_namespace())}/transition_event",
                                      lambda msg, name=n: self._on_transition(name, msg), 10)
@@ -424,7 +424,7 @@ class ManagerNode(Node):
         # destroying a subscription from inside the executor's callbacks is not safe with the
         # EventsExecutor of rclpy 7.1.6.
         if self._sub_cmd is None:
-            self._sub_cmd = GidSubscription(self, JointState, topics.COMMAND, qos_profile(topics.CYCLE_QOS),
+            self._sub_cmd = GidSubscription(self, JointState, topics.COMMAND, qos_profile(topics.CYCLE_SUB_QOS),
                                             self._on_command)
 
     def _stop_watching_commands(self) -> None:

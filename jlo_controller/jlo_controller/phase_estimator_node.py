@@ -75,7 +75,7 @@ class PhaseEstimatorNode(Node):
         self.published = 0
         self._last_stamp = -1
         self._last: Vector3Stamped | None = None
-        q = qos_profile(topics.CYCLE_QOS)
+        q = qos_profile(topics.CYCLE_SUB_QOS)
         self._pub = self.create_publisher(Vector3Stamped, topics.GAIT_PHASE_ESTIMATE,
                                           qos_profile(topics.spec(topics.GAIT_PHASE_ESTIMATE).qos))
         self.create_subscription(JointState, topics.STATE, shutdown_safe(self.context, self._on_state), q, raw=True)

@@ -101,7 +101,7 @@ class ReferenceNode(Node):
         self._last_gait: tuple[int, float, float] | None = None
         self._states_without_gait = 0
         self._warned_no_gait = False
-        q = qos_profile(topics.CYCLE_QOS)
+        q = qos_profile(topics.CYCLE_SUB_QOS)
         # keep-all: a recorder beside a lock-step run misses no reference
         self._pub = self.create_publisher(JointState, topics.REFERENCE, qos_profile(topics.spec(topics.REFERENCE).qos))
         self._horizon = _HorizonCache(self.reference, self.shell.horizon_cycles, self.period_ns)

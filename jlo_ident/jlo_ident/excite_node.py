@@ -30,7 +30,7 @@ SOURCE = "jlo_ident_excite"  # header.frame_id of our commands (the drive tells 
 
 def qos_profile(spec: topics.QosSpec) -> QoSProfile:
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=spec.depth,
+        history=HistoryPolicy.KEEP_ALL if spec.keep_all else HistoryPolicy.KEEP_LAST, depth=spec.depth,
         reliability=ReliabilityPolicy.RELIABLE if spec.reliability == "reliable" else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.durability == "transient_local"
         else DurabilityPolicy.VOLATILE)
@@ -70,7 +70,8 @@ class ExciteNode(Node):
         cq = qos_profile(topics.CYCLE_QOS)
         self._pub_cmd = self.create_publisher(JointState, topics.COMMAND, cq)
         self._pub_marker = self.create_publisher(String, topics.IDENT_EXPERIMENT, qos_profile(topics.LATCHED_QOS))
-        self._sub = self.create_subscription(JointState, topics.STATE, self._on_state, cq)
+        self._sub = self.create_subscription(JointState, topics.STATE, self._on_state,
+                                             qos_profile(topics.CYCLE_SUB_QOS))
         self._marker_msg: String | None = None
 
     @property

@@ -96,6 +96,21 @@ EVENT_QOS = QosSpec("reliable", "transient_local", 100)
 # the reference's: always, they cannot know the plant's mode).
 PLANT_CYCLE_QOS = QosSpec("reliable", "volatile", 10, "keep_all_lockstep")
 CYCLE_PUB_QOS = QosSpec("reliable", "volatile", 10, "keep_all")
+# What the stack's own subscribers of the per-cycle topics read (controllers, reference, manager,
+# phase estimator, excite): keep-all, in both modes. A reliable keep-last reader of a keep-all
+# writer can go deaf for good once its process was stopped about a second while the loop ran, and
+# the loop's back-pressured writers then wait for it forever (its process is alive, the lease never
+# ends). Fast DDS 2.14 (the ros-jazzy wheels' 2.14.5; the same code in its master): a sample that
+# reaches a keep-last reader whose history is full of newer samples (a repair of one lost while the
+# process was stopped) is discarded (DataReaderHistory::received_change_keep_last, "older than
+# oldest"), yet reported as stored, so the reader's change pool never gets it back; once
+# resource_limits.max_samples (5000) are gone that way every later sample is rejected ("Reached
+# the maximum number of samples allowed by this reader's QoS"). A keep-all reader never discards
+# so (bench/bench_stalled_reader.py, bench/bench_stalled_stack.py). A keep-all reader never stalls a
+# real-time plant: there the plant's writers are keep-last, which never wait for a reader. The
+# plant's own reader of jlo/command stays keep-last (CYCLE_QOS): it is the loop, its writers only
+# answer its states, so no flood of newer samples can build up while it is stopped.
+CYCLE_SUB_QOS = QosSpec("reliable", "volatile", 10, "keep_all")
 
 
 @dataclass(frozen=True)
