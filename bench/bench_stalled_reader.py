@@ -23,6 +23,15 @@ discovery); ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4 ROS_AUTOMATIC_DISCOVERY_RANGE=SYS
 front of the command puts everything on UDP (the bench then keeps that discovery range), and
 ``FASTRTPS_DEFAULT_PROFILES_FILE=bench/fastdds_nack0.xml`` gives the writers Fast DDS's default NACK
 suppression instead of the stack's 5 ms.
+
+``--warnings`` turns Fast DDS's warnings on in the watcher (``Log::SetVerbosity(Warning)``, through
+ctypes) and counts, for a deaf one, the two that name the cause: its change pool exhausted
+("Maximum number of allowed reserved caches reached") and every later sample rejected ("Reached
+the maximum number of samples allowed by this reader's QoS"). What exhausts it (Fast DDS 2.14.5):
+a keep-last reader whose history is full of newer samples discards a sample older than its oldest
+(DataReaderHistory::received_change_keep_last) but reports it stored, so the CacheChange reserved
+for it never returns to the pool; the repairs of the samples lost while the watcher was stopped are
+such samples. A keep-all reader never discards so (jlo_msgs_py.topics.CYCLE_SUB_QOS).
 """
 
 from __future__ import annotations
@@ -47,6 +56,9 @@ import jlo_msgs_py  # noqa: F401  (the stack's Fast DDS profile)
 from jlo_msgs_py.backpressure import publish_acked
 
 role, watcher_qos, out = sys.argv[1], sys.argv[2], sys.argv[3]
+if role == "watcher" and os.environ.get("BENCH_FASTDDS_WARNINGS"):
+    import ctypes  # eprosima::fastdds::dds::Log::SetVerbosity(Log::Warning); output on stdout
+    ctypes.CDLL("libfastrtps.so.2.14")._ZN8eprosima7fastdds3dds3Log12SetVerbosityENS2_4KindE(1)
 rclpy.init()
 node = Node(f"bench_{role}")
 keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -123,10 +135,19 @@ def _both_grow(path: Path, by: int, timeout_s: float) -> bool:
     return False
 
 
-def run(qos: str, stop_s: float, rounds: int, tmp: Path) -> str:
+def _pool_warnings(path: Path) -> str:
+    text = path.read_text(errors="replace")
+    exhausted = text.count("Maximum number of allowed reserved caches")
+    rejected = text.count("Rejecting change")
+    return f"; its Fast DDS warnings: change pool exhausted x{exhausted}, sample rejected x{rejected}"
+
+
+def run(qos: str, stop_s: float, rounds: int, tmp: Path, warnings: bool) -> str:
     files = {role: tmp / f"{qos}_{role}" for role in ("loop", "answer", "watcher")}
-    procs = {role: start([sys.executable, "-c", _ROLE, role, qos, str(path)], stdout=open(os.devnull, "w"),
-                         stderr=open(tmp / f"{qos}_{role}.log", "w"))
+    env = dict(os.environ, **({"BENCH_FASTDDS_WARNINGS": "1"} if warnings else {}))
+    procs = {role: start([sys.executable, "-c", _ROLE, role, qos, str(path)],
+                         stdout=open(tmp / f"{qos}_{role}.out" if warnings else os.devnull, "w"),
+                         stderr=open(tmp / f"{qos}_{role}.log", "w"), env=env)
              for role, path in files.items()}
     try:
         if not _both_grow(files["watcher"], 300, 60.0):
@@ -143,7 +164,8 @@ def run(qos: str, stop_s: float, rounds: int, tmp: Path) -> str:
                 held = (f"held (cycle {cycle1}, still after 5 s)" if cycle1 - cycle0 <= 5
                         else f"running ({cycle1 - cycle0} cycles in 5 s)")
                 return (f"{qos}: DEAF after stop {r} of {rounds}: took {s} /bench/s and {c} /bench/c in all, "
-                        f"none in the 15 s after the stop; the loop {held}")
+                        f"none in the 15 s after the stop; the loop {held}"
+                        + (_pool_warnings(tmp / f"{qos}_watcher.out") if warnings else ""))
         return f"{qos}: heard both streams again after each of {rounds} stops of {stop_s} s"
     finally:
         for p in procs.values():
@@ -159,6 +181,8 @@ def main() -> None:
                          "best_effort_<depth> (default: keep_last_10 keep_all best_effort_10)")
     ap.add_argument("--stop", type=float, default=1.3, help="seconds each stop lasts (default 1.3)")
     ap.add_argument("--rounds", type=int, default=20, help="stops per QoS at most (default 20)")
+    ap.add_argument("--warnings", action="store_true",
+                    help="Fast DDS warnings on in the watcher; a deaf one's pool warnings are counted")
     args = ap.parse_args()
     for q in args.qos:
         if q != "keep_all" and not (q.startswith(("keep_last_", "best_effort_")) and q.rsplit("_", 1)[1].isdigit()):
@@ -175,7 +199,7 @@ def main() -> None:
               f"{os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE', 'the stack profile')}; load {os.getloadavg()[0]:.1f}",
               flush=True)
         for q in args.qos:
-            print(run(q, args.stop, args.rounds, Path(tmp)), flush=True)
+            print(run(q, args.stop, args.rounds, Path(tmp), args.warnings), flush=True)
         print(f"load at the end {os.getloadavg()[0]:.1f}")
 
 

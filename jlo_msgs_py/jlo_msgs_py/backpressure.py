@@ -8,10 +8,11 @@ per-cycle publisher (plant, reference, controllers) does instead is back-pressur
 acknowledgements and publish the same sample again, so nothing is lost and the loop runs at the
 pace of its slowest live reader. A dead reader is dropped once its participant lease runs out
 (``jlo_msgs_py/fastdds_profiles.xml``), which ends the wait for it; a live reader that stopped
-acknowledging holds it until that reader goes: a reliable keep-last reader can, for good, once its
-process was stopped for about a second while the loop ran (Fast DDS 2.14,
-bench/bench_stalled_reader.py), so the warning lists the topic's reliable subscribers. A signal
-(``termination``) or a shut-down context ends the wait at once.
+acknowledging holds it until that reader goes: a reliable keep-last reader shallower than the
+writer's history can, for good, once its process was stopped for about a second while the loop ran
+(Fast DDS 2.14 leaks its change pool: topics.CYCLE_SUB_QOS, which the stack's own subscribers
+therefore use; bench/bench_stalled_reader.py), so the warning lists the topic's reliable
+subscribers. A signal (``termination``) or a shut-down context ends the wait at once.
 """
 
 from __future__ import annotations

@@ -5,6 +5,9 @@ How nothing gets lost:
 * Subscriptions are ``raw=True``: the callback gets the wire bytes and only stamps and queues
   them (no deserialisation). Their history depth (``queue_depth``, default 10 000) is far
   larger than any publisher's, so DDS never overwrites a sample the executor has not taken yet.
+  It is also deeper than a keep-all writer's history (5000 samples): a keep-last reader
+  shallower than that can go deaf for good after its process was stopped while the lock-step
+  loop ran (Fast DDS 2.14; jlo_msgs_py.topics.CYCLE_SUB_QOS), one this deep cannot.
 * A writer thread takes the queue and writes with rosbags' Writer (:class:`~.writer.BagWriter`),
   in batches (``WRITE_BATCH_S``); the callbacks never wait for the disk.
 * ``received`` counts what the callbacks got, ``written`` what reached the bag; on close the
