@@ -28,6 +28,10 @@ side in one run, with the load.
 ``--before REV`` runs each subject twice, side by side: first the whole stack as it was at the git
 revision REV (its packages' sources, from ``git archive``, first on PYTHONPATH of every process of
 the stack), then as the working tree has it.
+
+``--speed S`` stops nothing: with each subject, it measures the loop's cycles per second over
+``S`` s with each variant's stack (the subject running, never stopped), in the order A B B A
+(A = ``--before``), and prints the rates and the ratio B/A: what the working tree costs the loop.
 """
 
 from __future__ import annotations
@@ -134,7 +138,7 @@ def run(subject: str, variant: str, pythonpath: str | None, stop_s: float, round
         work: Path) -> str:
     label = f"{subject} ({variant})"
     work = work / f"{subject}_{variant.split()[0]}"
-    work.mkdir()
+    work.mkdir(parents=True)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     if pythonpath:
         env["PYTHONPATH"] = os.pathsep.join(p for p in (pythonpath, env.get("PYTHONPATH")) if p)
@@ -156,6 +160,9 @@ def run(subject: str, variant: str, pythonpath: str | None, stop_s: float, round
         if not cycles.wait_for(2000, 120.0):
             return f"{label}: the loop never reached cycle 2000 (logs in {work})"
         t0, k0 = time.monotonic(), cycles.last
+        if rounds == 0:  # --speed: the loop's rate, nothing stopped
+            cycles.spin_for(stop_s)
+            return f"{(cycles.last - k0) / (time.monotonic() - t0):.1f}"
         for r in range(1, rounds + 1):
             if plant.poll() is not None or subj.poll() is not None:
                 return f"{label}: a process ended at stop {r} (logs in {work})"
@@ -190,6 +197,8 @@ def main() -> int:
     ap.add_argument("--stop", type=float, default=1.3, help="seconds each stop lasts (default 1.3)")
     ap.add_argument("--rounds", type=int, default=60, help="stops per subject at most (default 60)")
     ap.add_argument("--before", metavar="REV", help="also run each subject with the stack of git revision REV first")
+    ap.add_argument("--speed", type=float, metavar="S", default=0.0,
+                    help="stop nothing: the loop's cycles/s over S s per variant, A B B A (see above)")
     ap.add_argument("--after", type=int, default=500, help="cycles the loop must run after each stop (default 500)")
     args = ap.parse_args()
     bad = [s for s in args.subjects if s not in SUBJECTS]
@@ -207,9 +216,25 @@ def main() -> int:
             variants.insert(0, (f"before: {args.before}", old_tree(args.before, Path(tmp) / "before")))
         rclpy.init()
         try:
-            print(f"subject stopped {args.stop} s at a time, up to {args.rounds} times; domain "
+            print((f"loop speed over {args.speed:g} s per stack, nothing stopped" if args.speed > 0 else
+                   f"subject stopped {args.stop} s at a time, up to {args.rounds} times") + "; domain "
                   f"{os.environ['ROS_DOMAIN_ID']}; load {os.getloadavg()[0]:.1f}", flush=True)
             for s in args.subjects:
+                if args.speed > 0:
+                    order = [variants[0], variants[-1], variants[-1], variants[0]]
+                    rates: dict[str, list[float]] = {}
+                    for i, (label, pythonpath) in enumerate(order):
+                        got = run(s, label, pythonpath, args.speed, 0, args.after, Path(tmp) / f"speed{i}")
+                        try:
+                            rates.setdefault(label, []).append(float(got))
+                        except ValueError:
+                            print(got, flush=True)
+                    print(f"{s}: cycles/s over {args.speed:g} s, A B B A: "
+                          + "; ".join(f"{k} {', '.join(f'{x:.0f}' for x in v)}" for k, v in rates.items())
+                          + (f"; ratio {sum(rates[variants[-1][0]]) / sum(rates[variants[0][0]]):.3f}"
+                             if len(rates) == 2 and all(len(v) == 2 for v in rates.values()) else "")
+                          + f" [load {os.getloadavg()[0]:.1f}]", flush=True)
+                    continue
                 for label, pythonpath in variants:
                     print(run(s, label, pythonpath, args.stop, args.rounds, args.after, Path(tmp)),
                           f"[load {os.getloadavg()[0]:.1f}]", flush=True)
