@@ -12,7 +12,8 @@ reference, and the subject:
   manager activates it), with ``reference`` in a process of its own;
 * ``reference``: the reference of that manager stack;
 * ``inactive``: an inactive ``pd_star`` beside ``pd_star --with-reference`` (a second controller
-  that reads /jlo/state and never drives).
+  that reads /jlo/state and never drives);
+* ``echo``: ``ros2 topic echo /jlo/state --csv`` (the stack's front), beside ``pd_star --with-reference``.
 
 Once the loop has run 2000 cycles the subject's process group is stopped (SIGSTOP) for ``--stop``
 s while the loop runs, then continued (SIGCONT), up to ``--rounds`` times. After each stop the
@@ -50,7 +51,7 @@ from children import domain, start, stop
 
 VENV_BIN = Path(sys.executable).parent
 REPO = Path(__file__).resolve().parent.parent
-SUBJECTS = ("recorder", "phase_estimator", "manager", "reference", "inactive")
+SUBJECTS = ("recorder", "phase_estimator", "manager", "reference", "inactive", "echo")
 
 
 def _cmds(subject: str, work: Path) -> tuple[list[list[str]], list[str]]:
@@ -61,6 +62,8 @@ def _cmds(subject: str, work: Path) -> tuple[list[list[str]], list[str]]:
         return [ctrl], [ros2, "bag", "record", "-a", "-o", str(work / "bag")]
     if subject == "phase_estimator":
         return [ctrl], [ros2, "run", "jlo_controller", "phase_estimator"]
+    if subject == "echo":
+        return [ctrl], [ros2, "topic", "echo", "/jlo/state", "--csv"]
     if subject == "inactive":
         return [ctrl], [ros2, "run", "jlo_controller", "pd_star", "--ros-args", "-r", "__node:=pd_star_idle",
                         "-p", "node.autostart:=inactive"]
