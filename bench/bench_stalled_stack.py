@@ -13,7 +13,9 @@ reference, and the subject:
 * ``reference``: the reference of that manager stack;
 * ``inactive``: an inactive ``pd_star`` beside ``pd_star --with-reference`` (a second controller
   that reads /jlo/state and never drives);
-* ``echo``: ``ros2 topic echo /jlo/state --csv`` (the stack's front), beside ``pd_star --with-reference``.
+* ``echo``: ``ros2 topic echo /jlo/state --csv --qos-reliability reliable`` (the stack's front; reliable
+  as it is when started after the plant: it matches the publishers it finds), beside
+  ``pd_star --with-reference``.
 
 Once the loop has run 2000 cycles the subject's process group is stopped (SIGSTOP) for ``--stop``
 s while the loop runs, then continued (SIGCONT), up to ``--rounds`` times. After each stop the
@@ -63,7 +65,7 @@ def _cmds(subject: str, work: Path) -> tuple[list[list[str]], list[str]]:
     if subject == "phase_estimator":
         return [ctrl], [ros2, "run", "jlo_controller", "phase_estimator"]
     if subject == "echo":
-        return [ctrl], [ros2, "topic", "echo", "/jlo/state", "--csv"]
+        return [ctrl], [ros2, "topic", "echo", "/jlo/state", "--csv", "--qos-reliability", "reliable"]
     if subject == "inactive":
         return [ctrl], [ros2, "run", "jlo_controller", "pd_star", "--ros-args", "-r", "__node:=pd_star_idle",
                         "-p", "node.autostart:=inactive"]
