@@ -13,9 +13,9 @@ reference, and the subject:
 * ``reference``: the reference of that manager stack;
 * ``inactive``: an inactive ``pd_star`` beside ``pd_star --with-reference`` (a second controller
   that reads /jlo/state and never drives);
-* ``echo``: ``ros2 topic echo /jlo/state --csv --qos-reliability reliable`` (the stack's front; reliable
-  as it is when started after the plant: it matches the publishers it finds), beside
-  ``pd_star --with-reference``.
+* ``echo``: ``ros2 topic echo /jlo/state --csv`` (the stack's front), beside ``pd_star
+  --with-reference``, started once the loop runs (so it finds the plant's publisher and picks its
+  QoS from it, as a user's echo of a running stack does; the start gate then counts 2).
 
 Once the loop has run 2000 cycles the subject's process group is stopped (SIGSTOP) for ``--stop``
 s while the loop runs, then continued (SIGCONT), up to ``--rounds`` times. After each stop the
@@ -65,7 +65,7 @@ def _cmds(subject: str, work: Path) -> tuple[list[list[str]], list[str]]:
     if subject == "phase_estimator":
         return [ctrl], [ros2, "run", "jlo_controller", "phase_estimator"]
     if subject == "echo":
-        return [ctrl], [ros2, "topic", "echo", "/jlo/state", "--csv", "--qos-reliability", "reliable"]
+        return [ctrl], [ros2, "topic", "echo", "/jlo/state", "--csv"]
     if subject == "inactive":
         return [ctrl], [ros2, "run", "jlo_controller", "pd_star", "--ros-args", "-r", "__node:=pd_star_idle",
                         "-p", "node.autostart:=inactive"]
@@ -157,13 +157,21 @@ def run(subject: str, variant: str, pythonpath: str | None, stop_s: float, round
 
     cycles = Cycles()
     try:
-        subj = launch(subject_cmd, "subject")
+        late = subject == "echo"  # started once the loop runs
+        subj = None if late else launch(subject_cmd, "subject")
         for i, cmd in enumerate(others):
             launch(cmd, f"other{i}")
         plant = launch([str(VENV_BIN / "ros2"), "run", "jlo_sim", "plant", "--ros-args",
-                        "-p", "node.start_after_subscribers:=3"], "plant")
+                        "-p", f"node.start_after_subscribers:={2 if late else 3}"], "plant")
         if not cycles.wait_for(2000, 120.0):
             return f"{label}: the loop never reached cycle 2000 (logs in {work})"
+        if subj is None:
+            subj = launch(subject_cmd, "subject")
+            deadline = time.monotonic() + 60.0
+            while (work / "subject.log").stat().st_size < 10_000 and time.monotonic() < deadline:
+                cycles.spin_for(0.2)  # until it prints states
+            if not cycles.wait_for(cycles.last + 2000, 60.0):
+                return f"{label}: the loop stopped once the subject started (logs in {work})"
         t0, k0 = time.monotonic(), cycles.last
         if rounds == 0:  # --speed: the loop's rate, nothing stopped
             cycles.spin_for(stop_s)

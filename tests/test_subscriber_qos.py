@@ -121,3 +121,39 @@ def test_a_stopped_keep_all_reader_never_holds_a_realtime_plants_writer(ros_cont
         reader.wait()
         ex.shutdown()
         node.destroy_node()
+
+
+def test_echo_and_hz_read_the_keep_all_per_cycle_topics_best_effort(ros_context) -> None:
+    """``ros2 topic echo|hz`` of the front: best effort on /jlo/state (keep-all writers in lock-step),
+    reliable as ros2topic chooses on /jlo/drive/status, and what a --qos option asks for."""
+    import argparse
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from jlo_device.qos import qos_profile
+    from jlo_msgs_py.cli.qos import add_qos_arguments, subscription_qos
+    from rclpy.qos import ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    parser = argparse.ArgumentParser()
+    add_qos_arguments(parser, "subscribe", "sensor_data")
+    node = rclpy.create_node("jlo_test_echo_qos", context=ros_context)
+    node.create_publisher(JointState, "/left/jlo/state", qos_profile(topics.PLANT_CYCLE_QOS, lockstep=True))
+    node.create_publisher(DiagnosticStatus, "/left/jlo/drive/status", qos_profile(topics.LATCHED_QOS))
+    ex = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    try:
+        deadline = time.monotonic() + 30.0
+        while (not node.get_publishers_info_by_topic("/left/jlo/state")
+               or not node.get_publishers_info_by_topic("/left/jlo/drive/status")) and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+
+        def chosen(topic: str, *argv: str) -> ReliabilityPolicy:
+            return subscription_qos(node, topic, parser.parse_args(list(argv))).reliability
+
+        assert chosen("/left/jlo/state") == ReliabilityPolicy.BEST_EFFORT
+        assert chosen("/left/jlo/drive/status") == ReliabilityPolicy.RELIABLE  # matches its publisher
+        assert chosen("/left/jlo/state", "--qos-reliability", "reliable") == ReliabilityPolicy.RELIABLE
+    finally:
+        ex.shutdown()
+        node.destroy_node()

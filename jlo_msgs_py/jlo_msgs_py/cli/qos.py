@@ -1,6 +1,7 @@
 """ros2topic's ``--qos-*`` options and rules (Jazzy): a preset profile (``--qos-profile``) with
 per-policy overrides; a subscriber given none of them matches the publishers it finds (reliable
-only if all are, transient local only if all are)."""
+only if all are, transient local only if all are), except on the contract's keep-all per-cycle
+topics, which it reads best effort (:func:`subscription_qos`)."""
 
 from __future__ import annotations
 
@@ -62,8 +63,22 @@ def profile_from_args(args: argparse.Namespace) -> Any:
     return profile
 
 
+def keep_all_per_cycle(topic: str) -> bool:
+    """True if the absolute ``topic`` is one of the contract's per-cycle topics with keep-all writers
+    (in lock-step or always: ``jlo/state``, ``jlo/command`` ...), in any namespace."""
+    from jlo_msgs_py import topics
+
+    return any(t.qos.history in ("keep_all", "keep_all_lockstep") and topics.in_namespace(topic, t.name)
+               for t in topics.TOPICS)
+
+
 def subscription_qos(node: Any, topic: str, args: argparse.Namespace) -> Any:
-    """The profile ``ros2 topic echo|hz`` subscribes with (ros2topic's choose_qos)."""
+    """The profile ``ros2 topic echo|hz`` subscribes with (ros2topic's choose_qos), but best effort
+    on a keep-all per-cycle topic of the contract when no ``--qos-*`` option says otherwise: as
+    ros2topic chooses it there (reliable keep-last 5), ``echo`` held a lock-step run for good once
+    it had been stopped (Ctrl-Z) for a second while the loop ran (Fast DDS 2.14: see
+    ``topics.CYCLE_SUB_QOS``; bench/bench_stalled_stack.py ``echo``). Best effort, as the Foxglove
+    bridge reads them, never holds the loop; it may skip samples when the reader falls behind."""
     from rclpy.qos import QoSDurabilityPolicy, QoSReliabilityPolicy
 
     if any(getattr(args, k) is not None for k in _OVERRIDES):
@@ -72,7 +87,8 @@ def subscription_qos(node: Any, topic: str, args: argparse.Namespace) -> Any:
     infos = node.get_publishers_info_by_topic(topic)
     if not infos:
         return profile
-    reliable = all(i.qos_profile.reliability == QoSReliabilityPolicy.RELIABLE for i in infos)
+    reliable = (all(i.qos_profile.reliability == QoSReliabilityPolicy.RELIABLE for i in infos)
+                and not keep_all_per_cycle(topic))
     profile.reliability = QoSReliabilityPolicy.RELIABLE if reliable else QoSReliabilityPolicy.BEST_EFFORT
     latched = all(i.qos_profile.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL for i in infos)
     profile.durability = QoSDurabilityPolicy.TRANSIENT_LOCAL if latched else QoSDurabilityPolicy.VOLATILE
