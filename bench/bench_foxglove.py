@@ -42,7 +42,10 @@ class at niceness 0, the rest as it starts), ``profile=FILE`` (the watcher's Fas
 ``jlo_msgs_py`` from the checkout DIR, e.g. ``git archive main jlo_msgs_py | tar -x -C DIR``, to
 compare a change with the code before it in one run), ``cpu=N[,M]`` (bridge: every thread pinned
 to those CPUs), ``quota=RUNTIME_US/PERIOD_US`` (bridge: its process in a cgroup of its own with
-that CPU bandwidth, CFS ``cpu.max``; as root), ``cores=X`` (hog).
+that CPU bandwidth, CFS ``cpu.max``; as root), ``cores=X`` (hog), ``client-idle`` (bridge: the
+client's threads in the idle class; the bridge as it starts), ``client-nice=N`` (bridge: the client's
+threads at niceness N): what the client's own CPU at the loop's priority costs, against a client
+that runs elsewhere.
 
 ``--perf`` samples the plant's and the controller's CPU (perf's cpu-clock, as root;
 :mod:`perf_split`) in every window and prints, per watcher, where the loop's CPU per cycle grew with
@@ -86,6 +89,7 @@ from proc_tree import (
     cpu_quota,
     pin,
     remove_cgroup,
+    renice,
     sched,
     sched_idle,
     shm_listeners_normal,
@@ -243,7 +247,9 @@ class Bench:
             self.spin(a.settle_s)
             return {"reader": proc}, None
         nice = a.nice if w.nice is None else w.nice
-        params = [f"port:={a.port}", "use_sim_time:=true", f"nice:={nice}", *w.params]
+        # --toggle: wall time, so that the bridge with nobody subscribed has no subscription at all (with
+        # sim time it keeps one on /clock for the time capability) and the A windows are the loop alone
+        params = [f"port:={a.port}", f"use_sim_time:={'false' if a.toggle else 'true'}", f"nice:={nice}", *w.params]
         if w.depth:
             params.append(f"subscription_depth:={w.depth}")
         self.bridge_diag = {}
@@ -261,16 +267,41 @@ class Bench:
         if w.kind == "bridge-idle":
             self.spin(a.settle_s)
             return {"bridge": bridge}, None
-        plan = {"steps": [{"op": "channels", "topics": PER_CYCLE}]
-                + [{"op": "subscribe", "topic": t} for t in PER_CYCLE]
-                + [{"op": "wait_more", "n": 200, "timeout_s": 120},
-                   {"op": "sleep", "seconds": a.settle_s},
-                   {"op": "count", "seconds": a.window_s}]}
-        client = start_client(f"ws://127.0.0.1:{a.port}", plan)
-        lines = ClientEvents(client, "bench_foxglove")
-        lines.get("alive", self.spin, 180)
+        topics = w.topics or PER_CYCLE
+        if a.toggle:  # connected, nobody subscribed: the bench subscribes it for each W window (toggle_on)
+            plan = {"steps": [{"op": "channels", "topics": topics}, {"op": "stdin"}]}
+            client = start_client(f"ws://127.0.0.1:{a.port}", plan, stdin=subprocess.PIPE)
+            lines = ClientEvents(client, "bench_foxglove")
+            lines.get("channels", self.spin, 180)
+        else:
+            plan = {"steps": [{"op": "channels", "topics": topics}]
+                    + [{"op": "subscribe", "topic": t} for t in topics]
+                    + [{"op": "wait_more", "n": 200, "timeout_s": 120},
+                       {"op": "sleep", "seconds": a.settle_s},
+                       {"op": "count", "seconds": a.window_s}]}
+            client = start_client(f"ws://127.0.0.1:{a.port}", plan)
+            lines = ClientEvents(client, "bench_foxglove")
+            lines.get("alive", self.spin, 180)
+        if w.client_idle:
+            sched_idle(client.pid)
+        if w.client_nice is not None:
+            renice(client.pid, w.client_nice)
         self.spin(a.settle_s)
         return {"bridge": bridge, "client": client}, lines
+
+    def toggle(self, client: subprocess.Popen, lines: ClientEvents, w: Watcher, on: bool) -> None:
+        """``--toggle``: the connected client subscribes to (``on``: then waits until every topic sent
+        200 more) or unsubscribes from the watcher's topics, then the loop settles."""
+        topics = w.topics or PER_CYCLE
+        steps = ([{"op": "subscribe", "topic": t} for t in topics] + [{"op": "wait_more", "n": 200, "timeout_s": 120}]
+                 if on else [{"op": "unsubscribe", "topic": t} for t in topics])
+        assert client.stdin is not None
+        for step in steps:
+            client.stdin.write(json.dumps(step) + "\n")
+        client.stdin.flush()
+        for _ in steps:
+            lines.get("ran", self.spin, 180)
+        self.spin(self.args.settle_s)
 
     def stop_watcher(self, procs: dict[str, subprocess.Popen]) -> None:
         for p in reversed(list(procs.values())):
@@ -349,6 +380,11 @@ def main() -> int:
                          "the last . - _ as N): cores, voluntary + involuntary context switches per second "
                          "(/proc/PID/task/*/stat and status; threads alive at both ends of the window)")
     ap.add_argument("--json", type=Path, help="also write every window's figures here")
+    ap.add_argument("--toggle", action="store_true",
+                    help="bridge watchers: start each once and alternate windows with its client subscribed (W) "
+                         "and unsubscribed (A: the bridge running, nobody watching, no subscription on the stack), "
+                         "--rounds W windows per watcher, watcher after watcher: no start-up between the windows, "
+                         "so more pairs per minute and less drift between a W and its neighbours")
     ap.add_argument("--sched", action="store_true",
                     help="trace the scheduler (perf, root) and print whom the loop's threads waited behind after "
                          "each wake-up, per cycle: the watcher, the loop's own threads, other processes, none (idle)")
@@ -371,23 +407,34 @@ def main() -> int:
             rows.append(("without", bench.window({})))
             print(show("without", rows[-1][1], loop_names) + show_waits(rows[-1][1])
                   + show_threads(rows[-1][1], loop_names), flush=True)
-            for i in range(args.rounds):
+            for w in watchers if args.toggle else []:
+                procs, lines = bench.start_watcher(w)
+                assert lines is not None
+                client = procs["client"]
+                rows.append(("without", bench.window(procs)))
+                print(show("without (nobody subscribed)", rows[-1][1], loop_names)
+                      + show_threads(rows[-1][1], loop_names), flush=True)
+                for i in range(args.rounds):
+                    bench.toggle(client, lines, w, True)
+                    assert client.stdin is not None
+                    client.stdin.write(json.dumps({"op": "count", "seconds": args.window_s}) + "\n")
+                    client.stdin.flush()
+                    r = bench.window(procs)
+                    r["client"] = lines.get("count", bench.spin, 60)
+                    report_window(rows, w, i, r, loop_names)
+                    bench.toggle(client, lines, w, False)
+                    rows.append(("without", bench.window(procs)))
+                    print(show("without (nobody subscribed)", rows[-1][1], loop_names)
+                          + show_threads(rows[-1][1], loop_names), flush=True)
+                bench.stop_watcher(procs)
+            for i in range(0 if args.toggle else args.rounds):
                 for w in watchers:
                     procs, lines = bench.start_watcher(w)
                     r = bench.window(procs)
                     if lines is not None:
                         r["client"] = lines.get("count", bench.spin, 60)
                     bench.stop_watcher(procs)
-                    rows.append((w.spec, r))
-                    line = show(f"{i + 1}: {w.spec}", r, loop_names)
-                    if "client" in r:
-                        n = sum(r["client"]["messages"].values()) / r["client"]["seconds"]
-                        r["client_per_s"] = n
-                        counters = ", ".join(f"{k} {v}" for k, v in r["bridge"].items())
-                        line += (f"; client {n:.0f} msgs/s; bridge {counters}; "
-                                 f"bridge {r['cpu']['bridge'] / max(n, 1.0) * 1e6:.0f} us/msg, with the client "
-                                 f"{(r['cpu']['bridge'] + r['cpu']['client']) / max(n, 1.0) * 1e6:.1f} us/msg")
-                    print(line + show_waits(r) + show_threads(r, loop_names), flush=True)
+                    report_window(rows, w, i, r, loop_names)
                     rows.append(("without", bench.window({})))
                     print(show("without", rows[-1][1], loop_names) + show_waits(rows[-1][1])
                           + show_threads(rows[-1][1], loop_names), flush=True)
@@ -403,6 +450,20 @@ def main() -> int:
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     return 0
+
+
+def report_window(rows: list[tuple[str, dict]], w: Watcher, i: int, r: dict, loop_names: list[str]) -> None:
+    """A W window: to ``rows``, and its line (with the client's rate and the bridge's counters)."""
+    rows.append((w.spec, r))
+    line = show(f"{i + 1}: {w.spec}", r, loop_names)
+    if "client" in r:
+        n = sum(r["client"]["messages"].values()) / r["client"]["seconds"]
+        r["client_per_s"] = n
+        counters = ", ".join(f"{k} {v}" for k, v in r["bridge"].items())
+        line += (f"; client {n:.0f} msgs/s; bridge {counters}; "
+                 f"bridge {r['cpu']['bridge'] / max(n, 1.0) * 1e6:.0f} us/msg, with the client "
+                 f"{(r['cpu']['bridge'] + r['cpu']['client']) / max(n, 1.0) * 1e6:.1f} us/msg")
+    print(line + show_waits(r) + show_threads(r, loop_names), flush=True)
 
 
 def lost_share(mine: list[dict]) -> str:

@@ -19,10 +19,11 @@ REPO = Path(__file__).resolve().parents[1]
 CLIENT = REPO / "tests" / "foxglove_client"
 
 
-def start_client(url: str, plan: dict) -> subprocess.Popen:
-    """``node client.mjs URL PLAN`` with its events on a pipe (stderr dropped)."""
+def start_client(url: str, plan: dict, stdin: int | None = None) -> subprocess.Popen:
+    """``node client.mjs URL PLAN`` with its events on a pipe (stderr dropped); ``stdin=PIPE`` for a
+    plan with a ``stdin`` step (steps sent as JSON lines)."""
     return start(["node", str(CLIENT / "client.mjs"), url, json.dumps(plan)],
-                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=CLIENT)
+                 stdin=stdin, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=CLIENT)
 
 
 class ClientEvents:

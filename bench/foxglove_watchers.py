@@ -25,6 +25,9 @@ class Watcher:
     cpus: set[int] | None = None
     src: str | None = None
     quota: tuple[int, int] | None = None
+    client_idle: bool = False
+    client_nice: int | None = None
+    topics: list[str] | None = None
 
     @classmethod
     def parse(cls, spec: str) -> Watcher:
@@ -59,7 +62,10 @@ def _quota(v: str) -> tuple[int, int]:
 
 
 # The modifiers without a value (each sets that field) and with one (field, parser).
-_FLAGS = {"reliable": "reliable", "idle": "idle", "notake": "notake", "shm-normal": "shm_normal"}
+_FLAGS = {"reliable": "reliable", "idle": "idle", "notake": "notake", "shm-normal": "shm_normal",
+          "client-idle": "client_idle"}
 _VALUES = {"profile": ("profile", str), "src": ("src", str), "depth": ("depth", int), "nice": ("nice", int),
+           "client-nice": ("client_nice", int),
+           "topics": ("topics", lambda v: [t if t.startswith("/") else "/" + t for t in v.split(",")]),
            "cores": ("cores", float), "quota": ("quota", _quota),
            "cpu": ("cpus", lambda v: {int(c) for c in v.split(",")})}

@@ -110,6 +110,16 @@ def sched_idle(root: int) -> None:
                 pass
 
 
+def renice(root: int, nice: int) -> None:
+    """Every thread of ``root``'s process tree to niceness ``nice`` (Linux: niceness is per thread)."""
+    for pid in tree(root):
+        for t in Path(f"/proc/{pid}/task").iterdir():
+            try:
+                os.setpriority(os.PRIO_PROCESS, int(t.name), nice)
+            except OSError:
+                pass
+
+
 def thread_name(comm: str) -> str:
     """A thread's group: its name with a number after a last ``.``, ``-`` or ``_`` as ``N``
     (``dds.shm.7411`` -> ``dds.shm.N``; ``python3``, ``tokio-rt-worker`` as they are)."""

@@ -11,6 +11,7 @@ import wsProtocol from "@foxglove/ws-protocol";
 import rosmsg from "@foxglove/rosmsg";
 import serialization from "@foxglove/rosmsg2-serialization";
 import WebSocket from "ws";
+import { createInterface } from "node:readline";
 
 const { FoxgloveClient } = wsProtocol;
 const { parse } = rosmsg;
@@ -148,7 +149,14 @@ async function call(step, payload) {
 
 async function run() {
   await until(() => serverInfo !== undefined, plan.timeout_s ?? 60, "serverInfo");
-  for (const step of plan.steps ?? []) {
+  for (const step of plan.steps ?? []) await runStep(step);
+  out({ event: "done" });
+  plan.allowClose = true;
+  client.close();
+  process.exit(0);
+}
+
+async function runStep(step) {
     const t = step.timeout_s ?? 60;
     switch (step.op) {
       case "channels":
@@ -162,6 +170,23 @@ async function run() {
         readers.set(ch.id, new MessageReader(parse(ch.schema, { ros2: true })));
         received.set(ch.topic, { limit: step.keep ?? 0, list: [], logTimes: [] });
         bySub.set(client.subscribe(ch.id), ch);
+        break;
+      }
+      case "unsubscribe": { // every subscription of the topic
+        for (const [subId, ch] of [...bySub]) {
+          if (ch.topic === step.topic) { client.unsubscribe(subId); bySub.delete(subId); }
+        }
+        out({ event: "unsubscribed", topic: step.topic });
+        break;
+      }
+      case "stdin": { // steps as JSON lines on stdin, run as they come, until {"op": "end"} or EOF
+        const lines = createInterface({ input: process.stdin })[Symbol.asyncIterator]();
+        for (let line = await lines.next(); !line.done; line = await lines.next()) {
+          const next = JSON.parse(line.value);
+          if (next.op === "end") break;
+          await runStep(next);
+          out({ event: "ran", op: next.op });
+        }
         break;
       }
       case "messages": {
@@ -237,11 +262,6 @@ async function run() {
         out({ event: "error", message: `unknown step ${step.op}` });
         process.exit(2);
     }
-  }
-  out({ event: "done" });
-  plan.allowClose = true;
-  client.close();
-  process.exit(0);
 }
 
 ws.on("open", () => run().catch((e) => { out({ event: "error", message: String(e?.stack ?? e) }); process.exit(1); }));
