@@ -195,7 +195,8 @@ class Bench:
         runs = {k: (s1[k][1] - s0[k][1]) / (t1 - t0) for k in who}
         diag1 = dict(self.bridge_diag)
         counters = {k: int(diag1.get(k, 0)) - int(diag0.get(k, 0))
-                    for k in ("received", "forwarded", "dropped_send_queue", "lost_before_take") if k in diag1}
+                    for k in ("received", "forwarded", "dropped_send_queue", "lost_before_take", "rate_limited")
+                    if k in diag1}
         r = {"rate": rate, "cpu": cpu, "runs": runs, "load": load0, "load_end": load(), "seconds": t1 - t0,
              "bridge": counters}
         if th0:

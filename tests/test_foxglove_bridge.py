@@ -399,3 +399,66 @@ def test_layout_panels_read_contract_topics_and_fields_that_exist() -> None:
             continue
         else:
             assert _field_exists(topics.spec(topic).type, fields.split(".")), value
+
+
+@pytest.mark.e2e
+def test_max_rate_hz_thins_a_topic_to_the_limit_and_counts_what_it_left_out(ros_context, node_client) -> None:
+    """A burst of 300 under a limit of 5 a second: the client gets what the bridge forwarded, in
+    order, never more than the token bucket allows over their reception times (the log times the
+    client sees), and received = forwarded + rate_limited."""
+    from jlo_msgs_py.foxglove.bridge import FoxgloveBridge
+    from jlo_msgs_py.foxglove.rate_limit import BURST
+    from rclpy.node import Node
+    from rosutil import make_executor
+    from std_msgs.msg import Int32
+
+    rate = 5.0
+    bridge = FoxgloveBridge(context=ros_context, parameter_overrides=[
+        Parameter("port", value=0), Parameter("discovery_period_s", value=0.1), Parameter("max_rate_hz", value=rate),
+        Parameter("subscription_depth", value=1000)])
+    pub_node = Node("rate_publisher", context=ros_context)
+    pub = pub_node.create_publisher(Int32, "/rate_test", 1000)
+    ex, stop = make_executor(ros_context, bridge, pub_node, events=True), threading.Event()
+    spin = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.02) for _ in iter(stop.is_set, True)])
+    plan = {"steps": [{"op": "channels", "topics": ["/rate_test"]},
+                      {"op": "subscribe", "topic": "/rate_test", "keep": 1000}, {"op": "stdin"}]}
+    client = None
+    published = 0
+
+    def publish(n: int) -> None:
+        nonlocal published
+        for _ in range(n):
+            published += 1
+            pub.publish(Int32(data=published))
+
+    try:
+        spin.start()
+        client = subprocess.Popen(["node", str(node_client), f"ws://127.0.0.1:{bridge.port}", json.dumps(plan)],
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                  text=True, cwd=CLIENT)
+        until(lambda: bridge.stats().subscribed == ["/rate_test"], "the bridge subscribes for the client")
+        until(lambda: publish(1) or bridge.stats().received > 0, "the bridge takes a first sample", 120)
+        gaps = bridge.topics["/rate_test"].gaps
+        publish(300)
+        until(lambda: gaps.last == published, "the bridge takes the newest of the burst")
+        s = bridge.stats()
+        assert s.lost == 0 and s.dropped == 0
+        assert s.received == s.forwarded + s.rate_limited and s.rate_limited > 0, s
+        assert client.stdin is not None and client.stdout is not None
+        client.stdin.write(json.dumps({"op": "messages", "topic": "/rate_test", "n": s.forwarded}) + "\n")
+        client.stdin.flush()
+        got = next(e for e in map(json.loads, client.stdout) if e["event"] in ("messages", "timeout", "error"))
+        assert got["event"] == "messages", got
+        data = [m["data"] for m in got["messages"]]
+        assert len(data) == s.forwarded and data == sorted(data) and len(set(data)) == len(data)
+        t = [int(x) for x in got["logTimes"]]  # the reception times the limit judged [ns]
+        assert all(k + 1 <= BURST + (tk - t[0]) * rate * 1e-9 + 1e-9 for k, tk in enumerate(t)), t
+    finally:
+        if client is not None:
+            client.kill()
+            client.wait(timeout=30)
+        stop.set()
+        spin.join(timeout=10)
+        ex.shutdown()
+        bridge.close()
+        pub_node.destroy_node()

@@ -189,9 +189,10 @@ async function runStep(step) {
         }
         break;
       }
-      case "messages": {
+      case "messages": { // the first `keep` of the topic (its subscribe step's), or the first `n`
         const keep = received.get(step.topic);
-        await until(() => keep.list.length >= keep.limit, t, `messages ${step.topic}`);
+        const n = Math.min(step.n ?? keep.limit, keep.limit);
+        await until(() => keep.list.length >= n, t, `messages ${step.topic}`);
         out({ event: "messages", topic: step.topic, messages: keep.list, logTimes: keep.logTimes });
         break;
       }

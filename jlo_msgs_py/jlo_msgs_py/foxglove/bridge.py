@@ -22,21 +22,18 @@
   and counted) and hands it to the server itself: foxglove-sdk's ``Channel.log`` never waits (it
   encodes the message and offers it to each subscribed client's outbox, ``client_queue_messages``,
   foxglove-sdk's ``message_backlog_size``, which drops that client's oldest message when full), so
-  a second thread would only add a wake-up and a hand-over of Python's GIL per batch. Neither the
-  pump nor the loop ever waits for a browser.
-* **Log time** (:mod:`.batch`): the time the message arrived. Wall time: DDS's reception time
-  stamp. With ``use_sim_time``: the last /clock that arrived before the message. The pump takes /clock itself
-  (every period, watched or not), sets the node's ROS clock from it, in place of rclpy's own
-  /clock subscription (one executor callback per cycle), and sends it to the clients (the time
-  capability, at most every ``time_period_s``); a client that watches /clock gets that
-  subscription's messages (no second DDS reader of /clock).
-* **Full segments to the clients** (``cork_clients``): the server writes each message on its own;
-  the bridge corks its client connections and the pump uncorks them once a period, so a period's
-  messages leave in a few full TCP segments (:mod:`.corking`).
-* **Counters** (``stats()``, and 1 Hz on ``diagnostics``): messages taken from ROS, handed to the
-  server, dropped from the send queue, lost by the subscriptions before the pump took them (gaps in
-  the publisher's sequence numbers, :mod:`.gaps`; counted while a topic has one publisher); clients;
-  subscribed topics.
+  a second thread would only add a wake-up and a GIL hand-over per batch. Neither the pump nor the
+  loop ever waits for a browser.
+* **Log time** (:mod:`.batch`): DDS's reception time stamp; with ``use_sim_time`` the last /clock
+  that arrived before the message. The pump takes /clock itself (every period, watched or not),
+  sets the node's ROS clock from it (no executor callback per cycle) and sends it to the clients
+  (the time capability, at most every ``time_period_s``); a client watching /clock gets those.
+* **Full segments to the clients** (``cork_clients``): the pump uncorks the corked client
+  connections once a period, so a period's messages leave in a few full TCP segments (:mod:`.corking`).
+* **At most ``max_rate_hz`` per topic** to the clients, evenly thinned (:mod:`.rate_limit`; 0 = all).
+* **Counters** (``stats()``, and 1 Hz on ``diagnostics``): taken from ROS, handed to the server,
+  dropped from the send queue, lost before the pump took them (:mod:`.gaps`), left out by the rate
+  limit; clients; subscribed topics.
 
 Services, parameters, the connection graph and the time capability are :mod:`.capabilities`.
 """
@@ -66,6 +63,7 @@ from .capabilities import Capabilities
 from .corking import Corker
 from .gaps import SequenceGaps
 from .params import NODE_NAME, BridgeParams, is_loopback
+from .rate_limit import RateLimit
 from .send_queue import bounded
 
 
@@ -93,6 +91,7 @@ class Stats:
     clients: int = 0
     subscribed: list[str] = field(default_factory=list)
     corked: int = 0  # client connections corked now (cork_clients)
+    rate_limited: int = 0  # left out by max_rate_hz
 
 
 class FoxgloveBridge(Node):
@@ -137,6 +136,7 @@ class FoxgloveBridge(Node):
         self.received = 0
         self.forwarded = 0
         self.lost = 0
+        self._limit = RateLimit(p.max_rate_hz)  # the pump's
         self._clock_sub: Any = None  # with use_sim_time: /clock, taken by the pump
         self._sim_now = 0
         self._started = True
@@ -382,12 +382,18 @@ class FoxgloveBridge(Node):
                 clock_tc = next((tc for tc in self.topics.values()
                                  if clock_sub is not None and tc.subscription is clock_sub), None)
             taken: list[batch.Message] = []
+            limit, n_taken = self._limit, 0
             for tc, handle in watched:
                 seqs: list[int | None] = []
+                n0 = len(taken)
                 # foxglove-sdk's channel without its Python wrapper's checks (BaseChannel.log)
-                tc.received += self._take_all(handle, tc.cls, tc.channel.base, taken, seqs)
+                n = self._take_all(handle, tc.cls, tc.channel.base, taken, seqs)
+                tc.received += n
+                n_taken += n
                 tc.gaps.publishers(tc.writers)
                 self.lost += tc.gaps.feed(seqs)
+                if limit.active:
+                    taken[n0:] = limit.thin(taken[n0:])
             if self.sim_time:
                 clocks: list[batch.Message] = []
                 clock_seqs: list[int | None] = []
@@ -395,10 +401,11 @@ class FoxgloveBridge(Node):
                     self._take_all(clock_sub, Clock, clock_tc.channel.base if clock_tc else None, clocks, clock_seqs)
                 if clock_tc is not None:  # a client watches /clock: the same messages, forwarded
                     clock_tc.received += len(clocks)
+                    n_taken += len(clocks)
                     clock_tc.gaps.publishers(clock_tc.writers)
                     self.lost += clock_tc.gaps.feed(clock_seqs)
-                    taken += clocks
-                self.received += len(taken)
+                    taken += limit.thin(clocks)
+                self.received += n_taken
                 before = self._sim_now
                 logged, self._sim_now = batch.by_clock(taken, clocks, before)
                 if self._sim_now != before:
@@ -408,7 +415,7 @@ class FoxgloveBridge(Node):
                     next_time = now + time_period
                     self.caps.broadcast_time(self._sim_now)
             else:
-                self.received += len(taken)
+                self.received += n_taken
                 logged = batch.by_reception(taken)
             logged, dropped = bounded(logged, self.params.send_queue_messages)
             self.dropped += dropped
@@ -424,7 +431,8 @@ class FoxgloveBridge(Node):
         with self._lock:
             subscribed = sorted(t for t, tc in self.topics.items() if tc.subscription is not None)
         return Stats(self.received, self.forwarded, self.dropped, self.lost,
-                     len(self._watchers), subscribed, self._corker.corked if self._corker else 0)
+                     len(self._watchers), subscribed, self._corker.corked if self._corker else 0,
+                     self._limit.limited)
 
     def _publish_diagnostics(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -436,6 +444,7 @@ class FoxgloveBridge(Node):
         st.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ("port", self.port), ("clients", s.clients), ("received", s.received), ("forwarded", s.forwarded),
             ("dropped_send_queue", s.dropped), ("lost_before_take", s.lost), ("corked_connections", s.corked),
+            ("rate_limited", s.rate_limited),
             ("subscribed_topics", ",".join(s.subscribed)))]
         msg = DiagnosticArray(status=[st])
         msg.header.stamp = self.get_clock().now().to_msg()
