@@ -14,6 +14,7 @@ import json
 import socket
 import subprocess
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -403,9 +404,9 @@ def test_layout_panels_read_contract_topics_and_fields_that_exist() -> None:
 
 @pytest.mark.e2e
 def test_max_rate_hz_thins_a_topic_to_the_limit_and_counts_what_it_left_out(ros_context, node_client) -> None:
-    """A burst of 300 under a limit of 5 a second: the client gets what the bridge forwarded, in
-    order, never more than the token bucket allows over their reception times (the log times the
-    client sees), and received = forwarded + rate_limited."""
+    """A burst of 300 under a limit of 5 a second: the bridge forwards no more than the token bucket
+    allows over the burst's publication times (at most BURST saved up, then 5 a second), the client
+    gets exactly those, in order, and received = forwarded + rate_limited."""
     from jlo_msgs_py.foxglove.bridge import FoxgloveBridge
     from jlo_msgs_py.foxglove.rate_limit import BURST
     from rclpy.node import Node
@@ -439,11 +440,15 @@ def test_max_rate_hz_thins_a_topic_to_the_limit_and_counts_what_it_left_out(ros_
         until(lambda: bridge.stats().subscribed == ["/rate_test"], "the bridge subscribes for the client")
         until(lambda: publish(1) or bridge.stats().received > 0, "the bridge takes a first sample", 120)
         gaps = bridge.topics["/rate_test"].gaps
+        until(lambda: gaps.last == published, "the bridge takes the first samples")
+        before, t0 = bridge.stats(), time.time_ns()  # DDS's source time stamps are the system clock's
         publish(300)
+        t1 = time.time_ns()
         until(lambda: gaps.last == published, "the bridge takes the newest of the burst")
         s = bridge.stats()
         assert s.lost == 0 and s.dropped == 0
         assert s.received == s.forwarded + s.rate_limited and s.rate_limited > 0, s
+        assert s.forwarded - before.forwarded <= BURST + rate * (t1 - t0) * 1e-9, (before, s, t1 - t0)
         assert client.stdin is not None and client.stdout is not None
         client.stdin.write(json.dumps({"op": "messages", "topic": "/rate_test", "n": s.forwarded}) + "\n")
         client.stdin.flush()
@@ -451,8 +456,6 @@ def test_max_rate_hz_thins_a_topic_to_the_limit_and_counts_what_it_left_out(ros_
         assert got["event"] == "messages", got
         data = [m["data"] for m in got["messages"]]
         assert len(data) == s.forwarded and data == sorted(data) and len(set(data)) == len(data)
-        t = [int(x) for x in got["logTimes"]]  # the reception times the limit judged [ns]
-        assert all(k + 1 <= BURST + (tk - t[0]) * rate * 1e-9 + 1e-9 for k, tk in enumerate(t)), t
     finally:
         if client is not None:
             client.kill()

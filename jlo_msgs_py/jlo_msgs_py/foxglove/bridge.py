@@ -343,21 +343,26 @@ class FoxgloveBridge(Node):
 
     # ---- the data path -----------------------------------------------------------------------
     @staticmethod
-    def _take_all(handle: Any, cls: Any, channel: Any, out: list[batch.Message], seqs: list[int | None]) -> int:
-        """Every message ``handle`` holds: (reception time, ``channel``, CDR bytes) to ``out``, its
-        publisher's sequence number to ``seqs``; how many."""
+    def _take_all(handle: Any, cls: Any, channel: Any, out: list[batch.Message], seqs: list[int | None],
+                  limit: RateLimit | None = None, stamps: list[int] | None = None) -> int:
+        """Every message ``handle`` holds: its publisher's sequence number to ``seqs`` and, unless
+        ``limit`` leaves it out (by its publisher's time stamp, to ``stamps`` if given),
+        (reception time, ``channel``, CDR bytes) to ``out``; how many it took."""
         from rclpy.exceptions import InvalidHandle
 
-        n = len(out)
+        n = len(seqs)
         try:
             with handle:
                 while (got := handle.take_message(cls, True)) is not None:
                     info = got[1]
-                    out.append((info["received_timestamp"], channel, got[0]))
                     seqs.append(info["publication_sequence_number"])
+                    if stamps is not None:
+                        stamps.append(info["source_timestamp"])
+                    if limit is None or limit.keep(channel, info["source_timestamp"]):
+                        out.append((info["received_timestamp"], channel, got[0]))
         except InvalidHandle:  # destroyed meanwhile (unsubscribed, shutting down)
             pass
-        return len(out) - n
+        return len(seqs) - n
 
     def _pump_loop(self) -> None:
         from rclpy.clock import ClockType
@@ -382,29 +387,28 @@ class FoxgloveBridge(Node):
                 clock_tc = next((tc for tc in self.topics.values()
                                  if clock_sub is not None and tc.subscription is clock_sub), None)
             taken: list[batch.Message] = []
-            limit, n_taken = self._limit, 0
+            limit, n_taken = (self._limit if self._limit.active else None), 0
             for tc, handle in watched:
                 seqs: list[int | None] = []
-                n0 = len(taken)
                 # foxglove-sdk's channel without its Python wrapper's checks (BaseChannel.log)
-                n = self._take_all(handle, tc.cls, tc.channel.base, taken, seqs)
+                n = self._take_all(handle, tc.cls, tc.channel.base, taken, seqs, limit)
                 tc.received += n
                 n_taken += n
                 tc.gaps.publishers(tc.writers)
                 self.lost += tc.gaps.feed(seqs)
-                if limit.active:
-                    taken[n0:] = limit.thin(taken[n0:])
             if self.sim_time:
                 clocks: list[batch.Message] = []
                 clock_seqs: list[int | None] = []
+                clock_stamps: list[int] = []  # every /clock sets the time; the limit thins the channel's copy
                 if clock_sub is not None:
-                    self._take_all(clock_sub, Clock, clock_tc.channel.base if clock_tc else None, clocks, clock_seqs)
+                    self._take_all(clock_sub, Clock, clock_tc.channel.base if clock_tc else None, clocks, clock_seqs,
+                                   None, clock_stamps)
                 if clock_tc is not None:  # a client watches /clock: the same messages, forwarded
                     clock_tc.received += len(clocks)
                     n_taken += len(clocks)
                     clock_tc.gaps.publishers(clock_tc.writers)
                     self.lost += clock_tc.gaps.feed(clock_seqs)
-                    taken += limit.thin(clocks)
+                    taken += self._limit.thin(clocks, clock_stamps)
                 self.received += n_taken
                 before = self._sim_now
                 logged, self._sim_now = batch.by_clock(taken, clocks, before)

@@ -8,11 +8,14 @@ priority). What the limit leaves out is counted (``rate_limited`` on diagnostics
 reaches a client; the bridge's ROS side takes every message as before (the lost-sample count
 stays exact).
 
-The rule is a token bucket per channel over the messages' reception times: tokens accrue at
+The rule is a token bucket per channel over the messages' times: tokens accrue at
 ``max_rate_hz`` up to ``BURST``, a message is forwarded when a whole token is there and takes it.
 So a topic at or below the limit passes whole, with its jitter (a 1 kHz topic under a 1 kHz limit
 loses nothing to a late sample followed by an early one), and a faster topic is thinned evenly to
-the limit. Deterministic: the same reception times give the same choice.
+the limit. The bridge judges a message by its publisher's time stamp (DDS's source time stamp, as
+evenly spaced as it was published), not by when the bridge received it: an idle-class bridge
+receives in bursts, and a bucket over bursty times keeps less than the limit. Deterministic: the
+same times give the same choice.
 """
 
 from __future__ import annotations
@@ -45,9 +48,10 @@ class RateLimit:
         self.limited += 1
         return False
 
-    def thin(self, messages: list[tuple[int, Any, bytes]]) -> list[tuple[int, Any, bytes]]:
-        """The ``(reception time [ns], channel, bytes)`` messages the limit forwards, in order."""
+    def thin(self, messages: list[tuple[int, Any, bytes]], stamps: list[int]) -> list[tuple[int, Any, bytes]]:
+        """The ``(reception time [ns], channel, bytes)`` messages the limit forwards, in order,
+        each judged by its time in ``stamps`` [ns]."""
         if not self.active:
             return messages
         keep = self.keep
-        return [m for m in messages if keep(m[1], m[0])]
+        return [m for m, t in zip(messages, stamps, strict=True) if keep(m[1], t)]
