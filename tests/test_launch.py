@@ -26,7 +26,8 @@ def test_bilateral_plan_is_two_namespaced_stacks_with_one_clock() -> None:
     assert all("initial_controller:=pd_star" in m.ros_args for m in managers)
     assert all("use_sim_time:=true" in n.ros_args for n in plan.nodes)  # one time base: the left plant's /clock
     assert [a.name for a in plan.arguments] == ["left_controller", "right_controller", "plant_params",
-                                                "reference_shape", "use_sim_time", "foxglove", "foxglove_port"]
+                                                "reference_shape", "use_sim_time", "foxglove", "foxglove_port",
+                                                "foxglove_max_rate_hz"]
     assert all(n.required for n in plan.nodes)  # one node's exit stops both stacks
 
 
@@ -95,6 +96,10 @@ def test_foxglove_true_adds_one_bridge_per_launch() -> None:
     bridges = [n for n in stack.nodes if n.exec == "foxglove_bridge"]
     assert [(b.pkg, b.full_name) for b in bridges] == [("jlo_msgs_py", "/left/foxglove_bridge")]
     assert "use_sim_time:=true" in bridges[0].ros_args and "port:=8765" in bridges[0].ros_args
+    assert "max_rate_hz:=0.0" in bridges[0].ros_args  # every message unless the launch says otherwise
+    limited = lp.parse(LAUNCH_DIR / "stack.launch.xml", {"foxglove": "true", "foxglove_max_rate_hz": "1000"},
+                       find_share=find_share)
+    assert "max_rate_hz:=1000" in next(n for n in limited.nodes if n.exec == "foxglove_bridge").ros_args
     both = lp.parse(LAUNCH_DIR / "bilateral.launch.xml", {"foxglove": "true"}, find_share=find_share)
     assert [n.full_name for n in both.nodes if n.exec == "foxglove_bridge"] == ["/foxglove_bridge"]  # sees both
     assert not [n for n in lp.parse(LAUNCH_DIR / "stack.launch.xml", find_share=find_share).nodes

@@ -27,6 +27,8 @@
   <arg name="foxglove" default="false"
        description="also start one Foxglove bridge for both sides (/left/... and /right/... on ws://127.0.0.1:foxglove_port)"/>
   <arg name="foxglove_port" default="8765" description="port of the Foxglove bridge"/>
+  <arg name="foxglove_max_rate_hz" default="0.0"
+       description="at most this many messages a second of each topic to the live view's clients (0 = all; docs/foxglove.md)"/>
 
   <group>
     <include file="$(find-pkg-share jlo_controller)/launch/stack.launch.xml">
@@ -52,6 +54,7 @@
   </group>
   <node pkg="jlo_msgs_py" exec="foxglove_bridge" name="foxglove_bridge" if="$(var foxglove)">
     <param name="port" value="$(var foxglove_port)"/>
+    <param name="max_rate_hz" value="$(var foxglove_max_rate_hz)"/>
     <param name="use_sim_time" value="$(var use_sim_time)"/>
   </node>
 </launch>
