@@ -405,10 +405,9 @@ def test_layout_panels_read_contract_topics_and_fields_that_exist() -> None:
 @pytest.mark.e2e
 def test_max_rate_hz_thins_a_topic_to_the_limit_and_counts_what_it_left_out(ros_context, node_client) -> None:
     """A burst of 300 under a limit of 5 a second: the bridge forwards no more than the token bucket
-    allows over the burst's publication times (at most BURST saved up, then 5 a second), the client
+    allows over the burst's publication times (its saved-up tokens, then 5 a second), the client
     gets exactly those, in order, and received = forwarded + rate_limited."""
     from jlo_msgs_py.foxglove.bridge import FoxgloveBridge
-    from jlo_msgs_py.foxglove.rate_limit import BURST
     from rclpy.node import Node
     from rosutil import make_executor
     from std_msgs.msg import Int32
@@ -448,7 +447,7 @@ def test_max_rate_hz_thins_a_topic_to_the_limit_and_counts_what_it_left_out(ros_
         s = bridge.stats()
         assert s.lost == 0 and s.dropped == 0
         assert s.received == s.forwarded + s.rate_limited and s.rate_limited > 0, s
-        assert s.forwarded - before.forwarded <= BURST + rate * (t1 - t0) * 1e-9, (before, s, t1 - t0)
+        assert s.forwarded - before.forwarded <= bridge._limit.burst + rate * (t1 - t0) * 1e-9, (before, s, t1 - t0)
         assert client.stdin is not None and client.stdout is not None
         client.stdin.write(json.dumps({"op": "messages", "topic": "/rate_test", "n": s.forwarded}) + "\n")
         client.stdin.flush()

@@ -41,6 +41,18 @@ def test_every_channel_has_its_own_bucket() -> None:
     assert per["a"] == per["b"] and len(per["a"]) == BURST + 9  # 10 ms a token, over 99 ms
 
 
+def test_a_gap_leaves_its_tokens_to_the_next_messages_up_to_the_burst() -> None:
+    """10 kHz with every other 10 ms lost (as a starved subscription loses them), under 1 kHz: each
+    10 ms that arrives (100 samples, 9.9 ms from first to last) keeps the tokens saved over the gap
+    (the burst, at most) plus the 9.9 accrued over it: 10 + 9 with a burst of 10, 2 + 9 with the
+    smallest; 50 such stretches."""
+    times = [t for t in range(0, 1000 * MS, MS // 10) if (t // (10 * MS)) % 2 == 0]
+    wide, narrow = RateLimit(1000.0, burst=10.0), RateLimit(1000.0)
+    n_wide = len(wide.thin([(t, "a", b"") for t in times], times))
+    n_narrow = len(narrow.thin([(t, "a", b"") for t in times], times))
+    assert (n_wide, n_narrow) == (50 * 19, 50 * 11)
+
+
 def test_the_bound_holds_for_any_arrivals() -> None:
     """Between the first kept message and any later one at most BURST + rate x elapsed were kept."""
     rng = np.random.default_rng(3)

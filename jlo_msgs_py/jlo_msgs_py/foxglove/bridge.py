@@ -136,7 +136,7 @@ class FoxgloveBridge(Node):
         self.received = 0
         self.forwarded = 0
         self.lost = 0
-        self._limit = RateLimit(p.max_rate_hz)  # the pump's
+        self._limit = RateLimit(p.max_rate_hz, burst=p.max_rate_hz * p.batch_period_s)  # the pump's
         self._clock_sub: Any = None  # with use_sim_time: /clock, taken by the pump
         self._sim_now = 0
         self._started = True
