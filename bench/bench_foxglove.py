@@ -20,9 +20,10 @@ each loop process without and with it.
 
 Watchers (``--watch``, repeatable; rounds of several watchers are interleaved):
 
-* ``bridge``: ``foxglove_bridge`` (``nice`` from ``--nice``) with one official client
-  (tests/foxglove_client, @foxglove/ws-protocol) subscribed to every per-cycle topic. The target:
-  the loop >= 90 % of the loop without it.
+* ``bridge``: ``foxglove_bridge`` as it starts (``nice`` from ``--nice``; its default
+  ``max_rate_hz``, 1 000 messages a second of each topic: ``+param=max_rate_hz:=0`` forwards every
+  message) with one official client (tests/foxglove_client, @foxglove/ws-protocol) subscribed to
+  every per-cycle topic. The target: the loop >= 90 % of the loop without it.
 * ``bridge-idle``: the bridge with nobody watching (it then has no subscription on the stack).
 * ``reader``: ``bench/dds_reader.py`` on the same topics: the bridge's ROS side alone, to tell the
   writers' cost of one more reader from the bridge's own.

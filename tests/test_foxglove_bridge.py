@@ -126,13 +126,14 @@ def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_contex
     # (its discovery must not wait for simulated time).
     # The loop here runs as fast as it can, in this process beside the bridge's threads, faster than
     # the client decodes: the bridge's queues and subscriptions are made deep enough to hold the
-    # test's seconds, so the cycles the client gets follow one another (with the defaults a client
-    # that reads slower than the loop publishes loses the oldest messages, by design: BridgeParams).
+    # test's seconds and every message is forwarded (max_rate_hz 0), so the cycles the client gets
+    # follow one another (with the defaults an unpaced loop is shown at 1 kHz, and a client that reads
+    # slower than the loop publishes loses the oldest messages, by design: BridgeParams).
     bridge = FoxgloveBridge(context=ros_context, parameter_overrides=[
         Parameter("port", value=0), Parameter("discovery_period_s", value=0.1),
         Parameter("use_sim_time", value=True), Parameter("service_timeout_s", value=30.0),  # a loaded machine
         Parameter("subscription_depth", value=10_000), Parameter("send_queue_messages", value=1_000_000),
-        Parameter("client_queue_messages", value=1_000_000)])
+        Parameter("client_queue_messages", value=1_000_000), Parameter("max_rate_hz", value=0.0)])
     plant = PlantNode(context=ros_context)
     ref = ReferenceNode(context=ros_context, parameter_overrides=[Parameter("node.horizon_cycles", value=5)])
     ctrl = RecordingController(ros_context, "ctrl", lambda stamp_ns, y: 0.0)

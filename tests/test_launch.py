@@ -96,10 +96,12 @@ def test_foxglove_true_adds_one_bridge_per_launch() -> None:
     bridges = [n for n in stack.nodes if n.exec == "foxglove_bridge"]
     assert [(b.pkg, b.full_name) for b in bridges] == [("jlo_msgs_py", "/left/foxglove_bridge")]
     assert "use_sim_time:=true" in bridges[0].ros_args and "port:=8765" in bridges[0].ros_args
-    assert "max_rate_hz:=0.0" in bridges[0].ros_args  # every message unless the launch says otherwise
-    limited = lp.parse(LAUNCH_DIR / "stack.launch.xml", {"foxglove": "true", "foxglove_max_rate_hz": "1000"},
-                       find_share=find_share)
-    assert "max_rate_hz:=1000" in next(n for n in limited.nodes if n.exec == "foxglove_bridge").ros_args
+    from jlo_msgs_py.foxglove.params import BridgeParams
+
+    assert f"max_rate_hz:={BridgeParams().max_rate_hz}" in bridges[0].ros_args  # the bridge's own default
+    every = lp.parse(LAUNCH_DIR / "stack.launch.xml", {"foxglove": "true", "foxglove_max_rate_hz": "0"},
+                     find_share=find_share)
+    assert "max_rate_hz:=0" in next(n for n in every.nodes if n.exec == "foxglove_bridge").ros_args
     both = lp.parse(LAUNCH_DIR / "bilateral.launch.xml", {"foxglove": "true"}, find_share=find_share)
     assert [n.full_name for n in both.nodes if n.exec == "foxglove_bridge"] == ["/foxglove_bridge"]  # sees both
     assert not [n for n in lp.parse(LAUNCH_DIR / "stack.launch.xml", find_share=find_share).nodes

@@ -27,7 +27,7 @@
   <arg name="foxglove" default="false"
        description="also start one Foxglove bridge for both sides (/left/... and /right/... on ws://127.0.0.1:foxglove_port)"/>
   <arg name="foxglove_port" default="8765" description="port of the Foxglove bridge"/>
-  <arg name="foxglove_max_rate_hz" default="0.0"
+  <arg name="foxglove_max_rate_hz" default="1000.0"
        description="at most this many messages a second of each topic to the live view's clients (0 = all; docs/foxglove.md)"/>
 
   <group>

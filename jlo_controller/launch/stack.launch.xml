@@ -37,7 +37,7 @@
   <arg name="foxglove" default="false"
        description="also start the Foxglove bridge (ws://127.0.0.1:foxglove_port, the stack's namespace; docs/foxglove.md)"/>
   <arg name="foxglove_port" default="8765" description="port of the Foxglove bridge"/>
-  <arg name="foxglove_max_rate_hz" default="0.0"
+  <arg name="foxglove_max_rate_hz" default="1000.0"
        description="at most this many messages a second of each topic to the live view's clients (0 = all; docs/foxglove.md)"/>
   <let name="preview" value="$(equals $(var controller) preview)"/>
   <let name="controllers" value="[pd_star, feedback_linearizing]"/>

@@ -34,12 +34,13 @@ class BridgeParams:
                                   doc="the bridge takes what its subscriptions hold this often, in batches: "
                                       "a client sees a message at most this much later [s]; "
                                       "subscription_depth must hold one period's messages of a topic")
-    max_rate_hz: float = param(0.0, lo=0.0, hi=1_000_000.0,
+    max_rate_hz: float = param(1000.0, lo=0.0, hi=1_000_000.0,
                                doc="at most this many messages a second of each topic reach the clients, "
-                                   "evenly thinned (a token bucket over the reception times; what is left "
-                                   "out is counted as rate_limited); 0 = every message. A lock-step loop "
-                                   "that runs unpaced publishes its per-cycle topics at several kHz; each "
-                                   "message costs the viewer's CPU too [1/s]")
+                                   "evenly thinned by the publisher's time stamps (what is left out is "
+                                   "counted as rate_limited); 0 = every message. The default is the "
+                                   "contract's real-time cycle rate: a paced 1 kHz loop passes whole, an "
+                                   "unpaced lock-step loop (several kHz per topic) is shown at 1 kHz, as "
+                                   "each message costs the viewer's CPU too [1/s]")
     discovery_period_s: float = param(0.5, lo=0.01, hi=60.0, doc="how often the ROS graph is read for new or "
                                                                   "gone topics, services and nodes [s]")
     time_period_s: float = param(0.02, lo=0.001, hi=10.0,
