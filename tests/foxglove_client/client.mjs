@@ -61,7 +61,8 @@ function until(pred, seconds, what) {
 
 client.on("error", (e) => out({ event: "error", message: String(e?.message ?? e) }));
 client.on("close", (e) => {
-  out({ event: "close", code: e?.code, reason: String(e?.reason ?? "") });
+  // what had arrived by then: tells a bridge that closed early from one that sent little
+  out({ event: "close", code: e?.code, reason: String(e?.reason ?? ""), received: Object.fromEntries(counts) });
   if (!plan.allowClose) process.exit(4);
 });
 ws.on("unexpected-response", (_req, res) => {
