@@ -65,10 +65,14 @@ def ros_results(tmp_path_factory: pytest.TempPathFactory) -> dict:
             path.write_text(yaml.safe_dump(d, sort_keys=False))
             files.append(str(path))
     # watched live meanwhile: the experiment's Foxglove bridge and the official client (the runs,
-    # their bags and their numbers must be the same with somebody watching)
+    # their bags and their numbers must be the same with somebody watching). The bridge at normal
+    # priority: in its default idle class it gets only the CPU other work leaves, and beside 2 CPU
+    # hogs it passed 55 and 249 /jlo/state messages, or none, to the client before the first
+    # scenario ended (4 runs of 5 failed; at normal priority 1 of 1 passed).
     port = _free_port()
     cmd = [str(VENV_BIN / "ros2"), "run", "jlo_controller", "experiment", *files, "--short",
-           "-o", str(out), "--timeout", "120", "--foxglove", str(port)]
+           "-o", str(out), "--timeout", "120", "--foxglove", str(port),
+           "--foxglove-param", "sched_idle:=false", "--foxglove-param", "nice:=0"]
     proc = subprocess.Popen(cmd, env=ros_env(), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True)
     lines: list[str] = []

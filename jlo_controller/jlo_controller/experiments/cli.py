@@ -65,6 +65,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--foxglove", nargs="?", type=int, const=8765, default=None, metavar="PORT",
                     help="watch the ROS runs live: also run the Foxglove bridge on ws://127.0.0.1:PORT (default "
                          "8765; docs/foxglove.md)")
+    ap.add_argument("--foxglove-param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="with --foxglove: a parameter of the bridge (docs/foxglove.md), e.g. sched_idle:=false "
+                         "nice:=0 so that it keeps up on a machine other work saturates (in its default idle "
+                         "class it only gets the CPU that work leaves)")
     ap.add_argument("--serial", action="store_true",
                     help="do the offline runs, the floors and the bag reading in this process instead of in two "
                          "background workers (the offline half and the bag reading on both cores, before and after the "
@@ -149,7 +153,8 @@ def main(argv: list[str] | None = None) -> int:
         if scenarios:
             results = runner.run_all(scenarios, Path(args.output), ros=not args.offline_only, progress=progress,
                                      timeout_s=args.timeout, batch=batch, namespace=args.namespace, plant=args.plant,
-                                     foxglove_port=args.foxglove, serial=args.serial)
+                                     foxglove_port=args.foxglove, foxglove_params=tuple(args.foxglove_param),
+                                     serial=args.serial)
             md = runner.write_outputs(results, Path(args.output), progress)
         for sc in special:
             md += "\n" + entrainment_runner.run(sc, Path(args.output), ros=not args.offline_only, progress=progress,

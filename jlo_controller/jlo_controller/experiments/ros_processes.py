@@ -59,13 +59,16 @@ class Proc:
         return self.popen.returncode
 
 
-def start_foxglove_bridge(out_dir: Path, port: int, namespace: str = "/") -> Proc:
-    """``ros2 run jlo_msgs_py foxglove_bridge`` on ``port`` with sim time, in the experiment's
-    domain and namespace, guarded (it ends with this process); log ``out_dir/foxglove_bridge.log``."""
+def start_foxglove_bridge(out_dir: Path, port: int, namespace: str = "/", params: tuple[str, ...] = ()) -> Proc:
+    """``ros2 run jlo_msgs_py foxglove_bridge`` on ``port`` with sim time and the ``NAME:=VALUE``
+    ``params``, in the experiment's domain and namespace, guarded (it ends with this process); log
+    ``out_dir/foxglove_bridge.log`` (a bad parameter: the bridge's one-line error there, exit 2)."""
     from jlo_msgs_py.child_guard import guarded
 
     cmd = [ros2_executable(), "run", "jlo_msgs_py", "foxglove_bridge", "--ros-args", "-p", f"port:={port}",
            "-p", "use_sim_time:=true"]
+    for p in params:
+        cmd += ["-p", p]
     if namespace != "/":
         cmd += ["-r", f"__ns:={namespace}"]
     out_dir.mkdir(parents=True, exist_ok=True)

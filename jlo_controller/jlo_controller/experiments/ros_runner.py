@@ -414,15 +414,16 @@ class RosRun(GraphCalls):
 
 def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_s: float = 60.0,
                  namespace: str = "/", plant: str = "sim", foxglove_port: int | None = None,
-                 background: Any = None) -> list[DoneRun]:
+                 foxglove_params: tuple[str, ...] = (), background: Any = None) -> list[DoneRun]:
     """All runs of a scenario through the node graph, one after the other.
 
     ``plant``: ``sim`` starts our plant per run; ``external`` runs against the plant that is
     already running (:mod:`.ros_external`). ``foxglove_port``: also run the Foxglove bridge in the
     scenario's domain (the live view; it subscribes only while a client watches, best effort, so
-    the runs and their bags are the same). ``background`` (an enabled :class:`.background.Background`):
-    a simulated run's bag is not read here; the caller hands the readings to it after the last
-    run (:meth:`DoneRun.start_reading`), else each is read here, at once."""
+    the runs and their bags are the same), with the ``NAME:=VALUE`` parameters ``foxglove_params``.
+    ``background`` (an enabled :class:`.background.Background`): a simulated run's bag is not read
+    here; the caller hands the readings to it after the last run (:meth:`DoneRun.start_reading`),
+    else each is read here, at once."""
     run_class: type[RosRun] = RosRun
     extra: Callable[[dict[str, Any]], str] = lambda _info: ""
     if plant == "external":
@@ -434,7 +435,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
     bridge = None
     try:
         if foxglove_port is not None:
-            bridge = start_foxglove_bridge(out_dir, foxglove_port, namespace)
+            bridge = start_foxglove_bridge(out_dir, foxglove_port, namespace, foxglove_params)
             progress(f"[ros] {scenario.name}: live view on ws://127.0.0.1:{foxglove_port} (Foxglove / Lichtblick, "
                      f"layout docs/foxglove/jlo.json; log {bridge.log_path})")
         done: list[DoneRun] = []

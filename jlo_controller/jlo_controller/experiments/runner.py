@@ -51,7 +51,8 @@ def submit_offline(scenario: Scenario, bg: Background, progress: Progress) -> Of
 def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Progress,
                  timeout_s: float = 60.0, batch: offline.BatchOptions | None = None,
                  namespace: str = "/", plant: str = "sim", foxglove_port: int | None = None,
-                 bg: Background | None = None, jobs: OfflineJobs | None = None) -> ScenarioResult:
+                 foxglove_params: tuple[str, ...] = (), bg: Background | None = None,
+                 jobs: OfflineJobs | None = None) -> ScenarioResult:
     """One scenario through both paths. ``bg``/``jobs``: its offline half was handed to the
     background worker (:func:`run_all`); without them it is done here, first."""
     wall: dict[str, float] = {}
@@ -67,7 +68,8 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, ros: bool, progress: Prog
 
         t1 = time.monotonic()
         done = ros_runner.run_scenario(scenario, out_dir / "bags" / scenario.name, progress, timeout_s=timeout_s,
-                                       namespace=namespace, plant=plant, foxglove_port=foxglove_port, background=bg)
+                                       namespace=namespace, plant=plant, foxglove_port=foxglove_port,
+                                       foxglove_params=foxglove_params, background=bg)
         wall["ros_s"] = time.monotonic() - t1
         result.bags = {d.label: str(d.bag_dir) for d in done}
         for d in done:  # the bags read back on both cores, now that no lock-step run goes on
@@ -162,7 +164,7 @@ def _offline_parts(result: ScenarioResult, scenario: Scenario, progress: Progres
 def run_all(scenarios: Sequence[Scenario], out_dir: Path, *, ros: bool, progress: Progress,
             timeout_s: float = 60.0, batch: offline.BatchOptions | None = None,
             namespace: str = "/", plant: str = "sim", foxglove_port: int | None = None,
-            serial: bool = False) -> list[ScenarioResult]:
+            foxglove_params: tuple[str, ...] = (), serial: bool = False) -> list[ScenarioResult]:
     """Every scenario. With ROS runs on the simulated plant (and not ``serial``), two background
     worker processes (:mod:`.background`) first do the offline half of every scenario on both
     cores (the offline runs, the floors), before the first ROS run starts, and read a scenario's
@@ -180,7 +182,8 @@ def run_all(scenarios: Sequence[Scenario], out_dir: Path, *, ros: bool, progress
                 if job.floors is not None:
                     background.result(job.floors, f"computing the floors of {sc.name}")
         return [run_scenario(sc, out_dir, ros=ros, progress=progress, timeout_s=timeout_s, batch=batch,
-                             namespace=namespace, plant=plant, foxglove_port=foxglove_port, bg=bg, jobs=job)
+                             namespace=namespace, plant=plant, foxglove_port=foxglove_port,
+                             foxglove_params=foxglove_params, bg=bg, jobs=job)
                 for sc, job in zip(scenarios, jobs, strict=True)]
 
 
