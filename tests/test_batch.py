@@ -133,6 +133,16 @@ def test_bad_scheduler_or_workers_is_one_line_exit_2(args: list[str], tmp_path: 
     assert not out.exists()  # nothing half-written
 
 
+@pytest.mark.parametrize("args", [["--foxglove", "--foxglove-param", "sched_idle"],
+                                  ["--foxglove", "--foxglove-param", ":=false"], ["--foxglove-param", "nice:=0"]])
+def test_bad_foxglove_param_is_one_line_exit_2(args: list[str], tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "out"
+    assert experiment_main(["robustness", "--offline-only", "--short", "--quiet", "-o", str(out), *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("experiment: --foxglove-param") and len(err.splitlines()) == 1, err
+    assert not out.exists()  # nothing half-written
+
+
 def test_cli_with_scheduler_gives_the_in_process_sweep(scheduler: str, small_sweep: tuple, tmp_path: Path) -> None:
     sc, here, nominal = small_sweep
     out = tmp_path / "dask"

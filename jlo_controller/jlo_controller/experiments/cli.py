@@ -100,10 +100,17 @@ def parse_sets(items: list[str]) -> dict[str, object]:
 
 
 def _check_before_work(args: argparse.Namespace) -> str | None:
-    """--workers, the output folder and --scheduler, before anything heavy is imported or run;
-    returns the checked scheduler address (SchedulerError / OutputPathError otherwise)."""
+    """--workers, --foxglove-param, the output folder and --scheduler, before anything heavy is
+    imported or run; returns the checked scheduler address (SchedulerError / ParameterError /
+    OutputPathError otherwise)."""
     if args.workers is not None and args.workers < 0:
         raise SchedulerError(f"--workers {args.workers}: must be >= 0 (0 = in-process)")
+    for item in args.foxglove_param:
+        name, sep, _value = item.partition(":=")
+        if not sep or not name.strip():
+            raise ParameterError(f"--foxglove-param {item!r}: expected NAME:=VALUE (e.g. sched_idle:=false)")
+    if args.foxglove_param and args.foxglove is None:
+        raise ParameterError("--foxglove-param: only with --foxglove (it sets the live view's bridge)")
     check_output_dir(args.output, "-o")
     return None if args.scheduler is None else probe_scheduler(args.scheduler)
 
