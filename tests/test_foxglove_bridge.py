@@ -244,60 +244,73 @@ def test_official_client_sees_decodes_calls_and_survives_bad_requests(ros_contex
             n.destroy_node()
 
 
+class OneTopic:
+    """A bridge (any free port, discovery every 0.1 s, ``params``) and a node publishing std_msgs/Int32
+    on ``topic``, both spun on the EventsExecutor in a background thread, as ``ros2 run`` spins the
+    bridge (the client's subscribe reaches the executor as a task, call_soon), and the official
+    client running ``plan`` (its stdin a pipe for a ``stdin`` step). ``publish(n)`` sends the next n
+    integers; ``published`` is the last sent."""
+
+    def __init__(self, ros_context: Any, node_client: Path, topic: str, params: list[Parameter],
+                 plan: dict[str, Any]) -> None:
+        from jlo_msgs_py.foxglove.bridge import FoxgloveBridge
+        from rclpy.node import Node
+        from rosutil import make_executor
+        from std_msgs.msg import Int32
+
+        self._int32, self.published, self.client = Int32, 0, None
+        self.bridge = FoxgloveBridge(context=ros_context, parameter_overrides=[
+            Parameter("port", value=0), Parameter("discovery_period_s", value=0.1), *params])
+        self._node = Node("one_topic_publisher", context=ros_context)
+        self._pub = self._node.create_publisher(Int32, topic, 1000)
+        self._ex, self._stop = make_executor(ros_context, self.bridge, self._node, events=True), threading.Event()
+        self._spin = threading.Thread(
+            target=lambda: [self._ex.spin_once(timeout_sec=0.02) for _ in iter(self._stop.is_set, True)])
+        self._spin.start()
+        url = f"ws://127.0.0.1:{self.bridge.port}"
+        self.client = subprocess.Popen(["node", str(node_client), url, json.dumps(plan)], stdin=subprocess.PIPE,
+                                       stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=CLIENT)
+
+    def publish(self, n: int) -> None:
+        for _ in range(n):
+            self.published += 1
+            self._pub.publish(self._int32(data=self.published))
+
+    def __enter__(self) -> OneTopic:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        if self.client is not None:
+            self.client.kill()
+            self.client.wait(timeout=30)
+        self._stop.set()
+        self._spin.join(timeout=10)
+        self._ex.shutdown()
+        self.bridge.close()
+        self._node.destroy_node()
+
+
 @pytest.mark.e2e
 def test_what_the_subscription_lost_before_the_pump_took_it_is_counted(ros_context, node_client) -> None:
     """A pump period longer than the burst and a history of 5: of 50 samples published at once the
-    subscription keeps the newest, and every one it overwrote is counted lost (its sequence gap).
-    The nodes spin on the EventsExecutor, as ``ros2 run`` spins the bridge: the client's subscribe
-    reaches the executor as a task (call_soon)."""
-    from jlo_msgs_py.foxglove.bridge import FoxgloveBridge
-    from rclpy.node import Node
-    from rosutil import make_executor
-    from std_msgs.msg import Int32
-
-    bridge = FoxgloveBridge(context=ros_context, parameter_overrides=[
-        Parameter("port", value=0), Parameter("discovery_period_s", value=0.1),
-        Parameter("subscription_depth", value=5), Parameter("batch_period_s", value=1.0)])
-    pub_node = Node("gaps_publisher", context=ros_context)
-    pub = pub_node.create_publisher(Int32, "/gaps_test", 100)
-    ex, stop = make_executor(ros_context, bridge, pub_node, events=True), threading.Event()
-    spin = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.02) for _ in iter(stop.is_set, True)])
+    subscription keeps the newest, and every one it overwrote is counted lost (its sequence gap)."""
     plan = {"steps": [{"op": "channels", "topics": ["/gaps_test"]}, {"op": "subscribe", "topic": "/gaps_test"},
                       {"op": "sleep", "seconds": 300}]}
-    client = None
-    published = 0
-
-    def publish(n: int) -> None:
-        nonlocal published
-        for _ in range(n):
-            published += 1
-            pub.publish(Int32(data=published))
-
-    try:
-        spin.start()
-        client = subprocess.Popen(["node", str(node_client), f"ws://127.0.0.1:{bridge.port}", json.dumps(plan)],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=CLIENT)
+    with OneTopic(ros_context, node_client, "/gaps_test", [Parameter("subscription_depth", value=5),
+                                                           Parameter("batch_period_s", value=1.0)], plan) as one:
+        bridge = one.bridge
         until(lambda: bridge.stats().subscribed == ["/gaps_test"], "the bridge subscribes for the client")
-        until(lambda: publish(1) or bridge.stats().received > 0, "the bridge takes a first sample", 120)
+        until(lambda: one.publish(1) or bridge.stats().received > 0, "the bridge takes a first sample", 120)
         gaps = bridge.topics["/gaps_test"].gaps
-        until(lambda: gaps.last == published, "the bridge takes the newest sample")  # nothing left to take
+        until(lambda: gaps.last == one.published, "the bridge takes the newest sample")  # nothing left to take
         before, start = bridge.stats(), gaps.last
-        publish(50)
-        until(lambda: gaps.last == published, "the bridge takes the newest of the burst")
+        one.publish(50)
+        until(lambda: gaps.last == one.published, "the bridge takes the newest of the burst")
         after = bridge.stats()
         lost, received = after.lost - before.lost, after.received - before.received
-        assert received + lost == 50 == published - start, (received, lost, before, after)
+        assert received + lost == 50 == one.published - start, (received, lost, before, after)
         assert lost >= 40 and received <= 10, (received, lost)  # a history of 5, at most a take or two meanwhile
         assert after.dropped == 0
-    finally:
-        if client is not None:
-            client.kill()
-            client.wait(timeout=30)
-        stop.set()
-        spin.join(timeout=10)
-        ex.shutdown()
-        bridge.close()
-        pub_node.destroy_node()
 
 
 def test_bad_parameter_and_port_in_use_are_one_line_and_exit_2() -> None:
@@ -408,47 +421,24 @@ def test_max_rate_hz_thins_a_topic_to_the_limit_and_counts_what_it_left_out(ros_
     """A burst of 300 under a limit of 5 a second: the bridge forwards no more than the token bucket
     allows over the burst's publication times (its saved-up tokens, then 5 a second), the client
     gets exactly those, in order, and received = forwarded + rate_limited."""
-    from jlo_msgs_py.foxglove.bridge import FoxgloveBridge
-    from rclpy.node import Node
-    from rosutil import make_executor
-    from std_msgs.msg import Int32
-
     rate = 5.0
-    bridge = FoxgloveBridge(context=ros_context, parameter_overrides=[
-        Parameter("port", value=0), Parameter("discovery_period_s", value=0.1), Parameter("max_rate_hz", value=rate),
-        Parameter("subscription_depth", value=1000)])
-    pub_node = Node("rate_publisher", context=ros_context)
-    pub = pub_node.create_publisher(Int32, "/rate_test", 1000)
-    ex, stop = make_executor(ros_context, bridge, pub_node, events=True), threading.Event()
-    spin = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.02) for _ in iter(stop.is_set, True)])
     plan = {"steps": [{"op": "channels", "topics": ["/rate_test"]},
                       {"op": "subscribe", "topic": "/rate_test", "keep": 1000}, {"op": "stdin"}]}
-    client = None
-    published = 0
-
-    def publish(n: int) -> None:
-        nonlocal published
-        for _ in range(n):
-            published += 1
-            pub.publish(Int32(data=published))
-
-    try:
-        spin.start()
-        client = subprocess.Popen(["node", str(node_client), f"ws://127.0.0.1:{bridge.port}", json.dumps(plan)],
-                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                                  text=True, cwd=CLIENT)
+    with OneTopic(ros_context, node_client, "/rate_test", [Parameter("max_rate_hz", value=rate),
+                                                           Parameter("subscription_depth", value=1000)], plan) as one:
+        bridge, client = one.bridge, one.client
         until(lambda: bridge.stats().subscribed == ["/rate_test"], "the bridge subscribes for the client")
-        until(lambda: publish(1) or bridge.stats().received > 0, "the bridge takes a first sample", 120)
+        until(lambda: one.publish(1) or bridge.stats().received > 0, "the bridge takes a first sample", 120)
         gaps = bridge.topics["/rate_test"].gaps
-        until(lambda: gaps.last == published, "the bridge takes the first samples")
+        until(lambda: gaps.last == one.published, "the bridge takes the first samples")
         before, t0 = bridge.stats(), time.time_ns()  # DDS's source time stamps are the system clock's
-        publish(300)
+        one.publish(300)
         t1 = time.time_ns()
-        until(lambda: gaps.last == published, "the bridge takes the newest of the burst")
+        until(lambda: gaps.last == one.published, "the bridge takes the newest of the burst")
         s = bridge.stats()
         assert s.lost == 0 and s.dropped == 0
         assert s.received == s.forwarded + s.rate_limited and s.rate_limited > 0, s
-        assert s.forwarded - before.forwarded <= bridge._limit.burst + rate * (t1 - t0) * 1e-9, (before, s, t1 - t0)
+        assert s.forwarded - before.forwarded <= bridge.rate_limit.burst + rate * (t1 - t0) * 1e-9, (before, s)
         assert client.stdin is not None and client.stdout is not None
         client.stdin.write(json.dumps({"op": "messages", "topic": "/rate_test", "n": s.forwarded}) + "\n")
         client.stdin.flush()
@@ -456,12 +446,3 @@ def test_max_rate_hz_thins_a_topic_to_the_limit_and_counts_what_it_left_out(ros_
         assert got["event"] == "messages", got
         data = [m["data"] for m in got["messages"]]
         assert len(data) == s.forwarded and data == sorted(data) and len(set(data)) == len(data)
-    finally:
-        if client is not None:
-            client.kill()
-            client.wait(timeout=30)
-        stop.set()
-        spin.join(timeout=10)
-        ex.shutdown()
-        bridge.close()
-        pub_node.destroy_node()

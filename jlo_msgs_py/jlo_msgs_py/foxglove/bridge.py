@@ -136,7 +136,7 @@ class FoxgloveBridge(Node):
         self.received = 0
         self.forwarded = 0
         self.lost = 0
-        self._limit = RateLimit(p.max_rate_hz, burst=p.max_rate_hz * p.batch_period_s)  # the pump's
+        self.rate_limit = RateLimit(p.max_rate_hz, burst=p.max_rate_hz * p.batch_period_s)  # the pump's
         self._clock_sub: Any = None  # with use_sim_time: /clock, taken by the pump
         self._sim_now = 0
         self._started = True
@@ -387,7 +387,7 @@ class FoxgloveBridge(Node):
                 clock_tc = next((tc for tc in self.topics.values()
                                  if clock_sub is not None and tc.subscription is clock_sub), None)
             taken: list[batch.Message] = []
-            limit, n_taken = (self._limit if self._limit.active else None), 0
+            limit, n_taken = (self.rate_limit if self.rate_limit.active else None), 0
             for tc, handle in watched:
                 seqs: list[int | None] = []
                 # foxglove-sdk's channel without its Python wrapper's checks (BaseChannel.log)
@@ -408,7 +408,7 @@ class FoxgloveBridge(Node):
                     n_taken += len(clocks)
                     clock_tc.gaps.publishers(clock_tc.writers)
                     self.lost += clock_tc.gaps.feed(clock_seqs)
-                    taken += self._limit.thin(clocks, clock_stamps)
+                    taken += self.rate_limit.thin(clocks, clock_stamps)
                 self.received += n_taken
                 before = self._sim_now
                 logged, self._sim_now = batch.by_clock(taken, clocks, before)
@@ -436,7 +436,7 @@ class FoxgloveBridge(Node):
             subscribed = sorted(t for t, tc in self.topics.items() if tc.subscription is not None)
         return Stats(self.received, self.forwarded, self.dropped, self.lost,
                      len(self._watchers), subscribed, self._corker.corked if self._corker else 0,
-                     self._limit.limited)
+                     self.rate_limit.limited)
 
     def _publish_diagnostics(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
