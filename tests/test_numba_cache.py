@@ -73,3 +73,32 @@ def test_a_second_clone_of_the_same_core_uses_the_first_ones_cache(tmp_path: Pat
     assert b.plus_one.stats.cache_hits and not b.plus_one.stats.cache_misses  # the other clone's work
     assert c.plus_one.stats.cache_misses and not c.plus_one.stats.cache_hits  # other contents: compiled
     assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == ["jlo_sim_core"]
+
+
+def test_no_function_cached_on_disk_takes_a_law() -> None:
+    """A compiled function that takes a law (a dispatcher) as an argument is not cached on disk:
+    numba keys it on the law's dispatcher object, so an entry never matches in another process,
+    the index grows by one per process, and saving it again pickled dispatchers rebuilt from
+    other processes' entries (a "ReferenceError: underlying object has vanished" once the
+    garbage collector had taken them). Every compiled law runs in the background of a switched
+    run here (``simulate_switched``'s shadow runs), then every cached core function is checked."""
+    import sys
+
+    from jlo_controller.core import FLILC, FeedbackLinearizing, PDStar, PDStarILC, make_reference, simulate_switched
+    from jlo_model.params import PlantParams
+    from jlo_sim.core.plant import Plant
+    from numba.core import types
+    from numba.core.caching import NullCache
+    from numba.core.registry import CPUDispatcher
+
+    ctrls = [PDStar(), FeedbackLinearizing(), PDStarILC(), FLILC()]
+    switches = [(200 * (j + 1), j) for j in range(1, len(ctrls))]
+    run = simulate_switched(Plant(PlantParams()), ctrls, make_reference("trapezoid_pulses"), 1000, switches)
+    assert sorted(set(run.active.tolist())) == [0, 1, 2, 3]  # each drove, so each also ran in the background
+    cached = [(f"{m.__name__}.{k}", d) for m in list(sys.modules.values())
+              if (m.__name__ or "").startswith(("jlo_", "laws_util")) for k, d in vars(m).items()
+              if isinstance(d, CPUDispatcher) and not isinstance(d._cache, NullCache)]
+    assert len(cached) > 20  # the cores were found
+    taking_a_law = [(name, sig) for name, d in cached for sig in d.signatures
+                    if any(isinstance(a, types.Dispatcher) for a in sig)]
+    assert not taking_a_law

@@ -165,7 +165,12 @@ def _gait_phase_loop(plant: Plant, controller: Controller, reference: Reference,
     return OfflineRun(ClosedLoopResult(outputs, commands, period_ns, start_cycle=start), refs)
 
 
-@njit(cache=True)
+# Not cached on disk (as ``closed_loop._run_one``): numba keys a function that takes a law on the
+# law's dispatcher object, so a cache entry never matched in another process (each added one more
+# to the index), and a later save pickled those entries' dispatchers, rebuilt as temporaries and
+# possibly collected by then ("ReferenceError: underlying object has vanished"). Compiling it
+# takes 0.1-0.25 s per law and process.
+@njit
 def _shadow_run(law: Any, outputs: np.ndarray, refs: np.ndarray, k0: int, period_ns: int, params: np.ndarray,
                 state: np.ndarray) -> None:
     """A controller running in the background: the law sees every cycle, its command goes nowhere."""
