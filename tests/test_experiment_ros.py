@@ -114,7 +114,14 @@ def _free_port() -> int:
 def _watch(port: int, experiment: subprocess.Popen, events: Path) -> subprocess.Popen:
     """The official Foxglove client (tests/foxglove_client) on the experiment's live view, once the
     bridge listens: waits for /jlo/state to be advertised, subscribes, keeps LIVE_MESSAGES decoded
-    messages; its events (JSON lines) go to ``events``."""
+    messages; its events (JSON lines) go to ``events``.
+
+    The bridge closes a topic's channel when the topic leaves its graph, as between two runs of
+    an experiment (unless its own subscription keeps the topic there), and advertises the next
+    run's topic on a new channel. A subscription that reaches the bridge after the channel went is
+    refused ("Unknown channel ID"). The client follows the topic to its newest channel, as a viewer that
+    subscribes by topic does, and keeps that channel's messages from the start, so it gets
+    LIVE_MESSAGES consecutive messages of one run."""
     import socket
     import time
 
@@ -127,7 +134,8 @@ def _watch(port: int, experiment: subprocess.Popen, events: Path) -> subprocess.
         time.sleep(0.05)  # polling the condition (the bridge's port accepts), not a synchronization by time
     client = REPO / "tests" / "foxglove_client"
     plan = {"timeout_s": 120, "steps": [{"op": "channels", "topics": ["/jlo/state"], "timeout_s": 120},
-                                        {"op": "subscribe", "topic": "/jlo/state", "keep": LIVE_MESSAGES},
+                                        {"op": "subscribe", "topic": "/jlo/state", "keep": LIVE_MESSAGES,
+                                         "follow": True},
                                         {"op": "messages", "topic": "/jlo/state", "timeout_s": 120}]}
     with events.open("w") as sink:
         return subprocess.Popen(["node", str(client / "client.mjs"), f"ws://127.0.0.1:{port}", json.dumps(plan)],

@@ -7,6 +7,10 @@
 //
 // The plan: {"subprotocols": [...], "steps": [{"op": ...}, ...]}. Every event is one JSON line on
 // stdout ({"event": ...}); a step that times out prints {"event": "timeout", ...} and exits 3.
+// A "subscribe" step with "follow": true follows its topic to the channel the server advertises
+// for it next (after its publishers went and came back, e.g. the next run of an experiment) and
+// keeps that channel's messages from the start, so the messages kept are consecutive ones of one
+// channel ({"event": "resubscribed", "topic", "dropped": the messages kept before}).
 import wsProtocol from "@foxglove/ws-protocol";
 import rosmsg from "@foxglove/rosmsg";
 import serialization from "@foxglove/rosmsg2-serialization";
@@ -30,6 +34,8 @@ const services = new Map(); // name -> service
 const readers = new Map(); // channel id -> MessageReader
 const bySub = new Map(); // subscription id -> channel
 const received = new Map(); // topic -> decoded messages (in order)
+const followed = new Set(); // topics of "subscribe" steps with "follow"
+const subOf = new Map(); // topic -> the subscription id its kept messages come from
 const counts = new Map(); // topic -> messages received
 const waiters = [];
 let serverInfo;
@@ -80,12 +86,31 @@ client.on("status", (s) => {
   out({ event: "status", level: s.level, message: s.message });
   wake();
 });
+function subscribeTo(ch) {
+  readers.set(ch.id, new MessageReader(parse(ch.schema, { ros2: true })));
+  const id = client.subscribe(ch.id);
+  bySub.set(id, ch);
+  subOf.set(ch.topic, id);
+}
+// a followed topic whose channel went or was advertised anew: subscribe to its newest channel
+function refollow(topic) {
+  const ch = channelOf(topic);
+  const keep = received.get(topic);
+  if (!followed.has(topic) || !ch || bySub.get(subOf.get(topic))?.id === ch.id || keep.list.length >= keep.limit) return;
+  out({ event: "resubscribed", topic, dropped: keep.list.length });
+  keep.list = [];
+  keep.logTimes = [];
+  subscribeTo(ch);
+}
 client.on("advertise", (list) => {
   for (const ch of list) channels.set(ch.id, ch);
+  for (const ch of list) refollow(ch.topic);
   wake();
 });
 client.on("unadvertise", (ids) => {
+  const topics = ids.map((id) => channels.get(id)?.topic).filter((t) => t !== undefined);
   for (const id of ids) channels.delete(id);
+  for (const topic of topics) refollow(topic);
   wake();
 });
 client.on("advertiseServices", (list) => {
@@ -101,7 +126,7 @@ client.on("message", ({ subscriptionId, timestamp, data }) => {
   if (!ch) return;
   counts.set(ch.topic, (counts.get(ch.topic) ?? 0) + 1);
   const keep = received.get(ch.topic);
-  if (keep && keep.limit > keep.list.length) {
+  if (keep && keep.limit > keep.list.length && subOf.get(ch.topic) === subscriptionId) {
     keep.list.push(readers.get(ch.id).readMessage(data));
     keep.logTimes.push(timestamp); // the server's log time of the message [ns]
   }
@@ -128,7 +153,9 @@ client.on("serviceCallFailure", (f) => {
   wake();
 });
 
-const channelOf = (topic) => [...channels.values()].find((c) => c.topic === topic);
+// the newest channel of a topic (the server may advertise a topic's new channel before it
+// unadvertises the old one)
+const channelOf = (topic) => [...channels.values()].findLast((c) => c.topic === topic);
 let callId = 1;
 
 async function call(step, payload) {
@@ -168,9 +195,9 @@ async function runStep(step) {
       case "subscribe": {
         const ch = channelOf(step.topic);
         if (!ch) { out({ event: "error", message: `no channel ${step.topic}` }); process.exit(3); }
-        readers.set(ch.id, new MessageReader(parse(ch.schema, { ros2: true })));
         received.set(ch.topic, { limit: step.keep ?? 0, list: [], logTimes: [] });
-        bySub.set(client.subscribe(ch.id), ch);
+        if (step.follow) followed.add(ch.topic);
+        subscribeTo(ch);
         break;
       }
       case "unsubscribe": { // every subscription of the topic
