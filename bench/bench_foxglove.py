@@ -86,6 +86,7 @@ from children import domain, start, stop
 from foxglove_client import ClientEvents, start_client
 from foxglove_perf import perf_profile, print_perf
 from foxglove_watchers import Watcher
+from machine import idle_conditions
 from proc_tree import (
     cpu_quota,
     pin,
@@ -400,7 +401,7 @@ def main() -> int:
     with domain() as dom, tempfile.TemporaryDirectory(prefix="bench_foxglove_") as tmp:
         tmp = str(args.keep) if args.keep else tmp
         print(f"domain {dom}; windows of {args.window_s:g} s, {args.rounds} round(s) of "
-              f"{', '.join(w.spec for w in watchers)}; load {load()}", flush=True)
+              f"{', '.join(w.spec for w in watchers)}; load {load()}; {idle_conditions()}", flush=True)
         bench = Bench(args, Path(tmp))
         rows: list[tuple[str, dict]] = []
         try:
