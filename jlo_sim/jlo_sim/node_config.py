@@ -58,6 +58,11 @@ class NodeParams:
                                    doc="realtime: SCHED_FIFO priority of the plant's thread where permitted "
                                        "(0 = leave the scheduler alone); a log line says when it is not")
     realtime_cpu: int = param(-1, lo=-1, hi=1023, doc="realtime: pin the plant process to this CPU (-1 = no pinning)")
+    cpu_wakeup_latency_us: int = param(0, lo=-1, hi=1_000_000,
+                                       doc="the executable asks the kernel (PM QoS, /dev/cpu_dma_latency, needs root) "
+                                           "to wake idle CPUs within this many us while it runs: 0 = they poll "
+                                           "instead of sleeping, so the loop's every hand-over is not delayed by "
+                                           "a wake-up (costs their idle time); -1 = leave the kernel's choice")
 
     def validate(self) -> None:
         if self.lockstep_watchdog_timeout_s <= self.lockstep_resend_timeout_s:

@@ -1,0 +1,58 @@
+"""The plant's PM QoS request (jlo_msgs_py.cpu_latency, ``node.cpu_wakeup_latency_us``): the CPUs'
+wake-up latency is limited while ``ros2 run jlo_sim plant`` runs and given back when it exits."""
+
+from __future__ import annotations
+
+import struct
+import threading
+from pathlib import Path
+
+import pytest
+from rosutil import start_process, stop_process
+
+from jlo_msgs_py import cpu_latency
+
+
+def test_the_request_is_the_latency_as_a_32_bit_integer_held_open(tmp_path: Path) -> None:
+    dev = tmp_path / "cpu_dma_latency"
+    dev.write_bytes(b"")
+    held, note = cpu_latency.hold(25, device=str(dev))
+    assert held is not None and "limited to 25 us" in note
+    assert struct.unpack("i", dev.read_bytes()) == (25,) and not held.closed
+    held.close()
+    assert cpu_latency.hold(-1, device=str(dev)) == (None, "")  # -1: nothing asked
+
+
+def test_a_device_that_cannot_be_opened_is_one_note_and_no_request(tmp_path: Path) -> None:
+    held, note = cpu_latency.hold(0, device=str(tmp_path / "no" / "cpu_dma_latency"))
+    assert held is None and "not limited" in note and "No such file" in note
+    assert cpu_latency.current_us(str(tmp_path / "no" / "cpu_dma_latency")) is None
+
+
+@pytest.mark.e2e
+def test_the_plant_holds_the_limit_while_it_runs_and_gives_it_back() -> None:
+    """Where the process may (root), /dev/cpu_dma_latency reads 0 while the plant runs and what it
+    read before once it exited; where it may not, the plant says so in one line and runs on."""
+    before = cpu_latency.current_us()
+    proc = start_process(["ros2", "run", "jlo_sim", "plant"])
+    killer = threading.Timer(120.0, proc.kill)  # a bound on the wait for its log line, not a synchronization
+    killer.start()
+    lines: list[str] = []
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            lines.append(line)
+            if "CPU wake-up latency" in line:
+                break
+        granted = any("CPU wake-up latency limited to 0 us" in ln for ln in lines)
+        during = cpu_latency.current_us()
+        assert proc.poll() is None, "".join(lines)
+    finally:
+        killer.cancel()
+        out = stop_process(proc)
+    assert proc.returncode == 0, "".join(lines) + out
+    if granted:
+        assert during == 0
+        assert cpu_latency.current_us() == before
+    else:
+        assert any("CPU wake-up latency not limited" in ln for ln in lines), "".join(lines)
