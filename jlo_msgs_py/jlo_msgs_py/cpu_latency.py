@@ -42,7 +42,7 @@ def hold(latency_us: int, device: str = DEVICE) -> tuple[BinaryIO | None, str]:
     except OSError as exc:
         f.close()
         return None, f"CPU wake-up latency not limited ({device}: {exc.strerror})"
-    return f, f"CPU wake-up latency limited to {latency_us} us while the plant runs ({device}, PM QoS)"
+    return f, f"CPU wake-up latency limited to {latency_us} us while this process runs ({device}, PM QoS)"
 
 
 def current_us(device: str = DEVICE) -> int | None:

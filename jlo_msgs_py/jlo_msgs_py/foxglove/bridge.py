@@ -35,7 +35,8 @@
   dropped from the send queue, lost before the pump took them (:mod:`.gaps`), left out by the rate
   limit; clients; subscribed topics.
 
-Services, parameters, the connection graph and the time capability are :mod:`.capabilities`.
+Services, parameters, the connection graph and the time capability are :mod:`.capabilities`; the
+server's callbacks into the bridge are :mod:`.server_callbacks`.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import foxglove
-from foxglove.websocket import Capability, ChannelView, Client
+from foxglove.websocket import Capability
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -65,6 +66,7 @@ from .gaps import SequenceGaps
 from .params import NODE_NAME, BridgeParams, is_loopback
 from .rate_limit import RateLimit
 from .send_queue import bounded
+from .server_callbacks import ServerCallbacks
 
 
 @dataclass
@@ -148,7 +150,7 @@ class FoxgloveBridge(Node):
         try:
             self.server = foxglove.start_server(
                 name=f"jlo {self.get_fully_qualified_name()}", host=p.address, port=p.port, capabilities=caps,
-                server_listener=_Listener(self), supported_encodings=["cdr"], context=self.context_fx,
+                server_listener=ServerCallbacks(self), supported_encodings=["cdr"], context=self.context_fx,
                 message_backlog_size=p.client_queue_messages)
         except Exception as exc:  # noqa: BLE001 - the SDK's error for a port in use, a bad address
             raise RuntimeError(f"cannot serve on {p.address}:{p.port}: {str(exc).splitlines()[0]}") from None
@@ -465,43 +467,3 @@ def _name_os_thread(name: bytes) -> None:
         ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True).prctl(15, name[:15], 0, 0, 0)
     except (OSError, AttributeError):
         pass
-
-
-class _Listener:
-    """The server's callbacks (its threads) -> the bridge."""
-
-    def __init__(self, bridge: FoxgloveBridge) -> None:
-        self.b = bridge
-
-    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
-        with self.b._lock:
-            self.b._watchers.setdefault(client.id, set()).add(channel.id)
-        if self.b._corker is not None:
-            self.b._corker.adopt()
-            self.b._pump_wake.set()  # flushes from now on
-        self.b.client_subscribed(channel.id)
-
-    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:  # also on a disconnect
-        with self.b._lock:
-            chans = self.b._watchers.get(client.id, set())
-            chans.discard(channel.id)
-            if not chans:
-                self.b._watchers.pop(client.id, None)
-            left, watching = not chans, bool(self.b._watchers)
-        if self.b._corker is not None and left:  # which connection was its is not known: all again
-            self.b._corker.release()
-            if watching:
-                self.b._corker.adopt()
-        self.b.client_unsubscribed(channel.id)
-
-    def on_get_parameters(self, client: Client, param_names: list[str], request_id: str | None = None) -> list[Any]:
-        return self.b.caps.get_parameters(param_names)
-
-    def on_set_parameters(self, client: Client, parameters: list[Any], request_id: str | None = None) -> list[Any]:
-        return self.b.caps.set_parameters(parameters)
-
-    def on_connection_graph_subscribe(self) -> None:
-        self.b.caps.graph_wanted = True
-
-    def on_connection_graph_unsubscribe(self) -> None:
-        self.b.caps.graph_wanted = False
