@@ -117,7 +117,9 @@ def start_process(args: list[str], **extra_env: str) -> subprocess.Popen:
 
 
 def stop_process(proc: subprocess.Popen, timeout_s: float = 10.0) -> str:
-    """SIGINT, wait, then SIGKILL if needed; returns everything the process printed."""
+    """SIGINT, wait, then SIGKILL if needed; returns everything the process printed. A process
+    that did not end gets the signal layer's stack-dump signal first (every thread's Python stack)
+    and, where gdb is installed, its native stacks too: the failure then says where it hung."""
     import signal
 
     if proc.poll() is None:
@@ -125,10 +127,37 @@ def stop_process(proc: subprocess.Popen, timeout_s: float = 10.0) -> str:
         try:
             proc.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:
+            hung = _stacks_of_hung(proc)
             proc.kill()
             proc.wait()
+            out = proc.stdout.read() if proc.stdout else ""
+            return f"{out}\n--- did not end {timeout_s} s after SIGINT; killed ---\n{hung}"
     out = proc.stdout.read() if proc.stdout else ""
     return out
+
+
+def _stacks_of_hung(proc: subprocess.Popen) -> str:
+    """Ask a hung process for its stacks before it is killed: SIGUSR1 (the signal layer's
+    faulthandler writes the Python stacks into the process's own output, read after the kill),
+    then gdb's native backtrace of every thread, returned here (empty without gdb)."""
+    import shutil
+
+    from jlo_msgs_py.termination import DUMP_STACKS
+
+    proc.send_signal(DUMP_STACKS)
+    gdb = shutil.which("gdb")
+    if gdb is None:
+        try:  # the dump is written by the signal handler; give it the time a gdb attach takes
+            proc.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:
+            pass
+        return "(no gdb: native stacks not taken)"
+    try:
+        run = subprocess.run([gdb, "-p", str(proc.pid), "-batch", "-nx", "-ex", "thread apply all bt"],
+                             capture_output=True, text=True, timeout=60.0)
+        return run.stdout[-20000:] + run.stderr[-2000:]
+    except (subprocess.TimeoutExpired, OSError) as exc:
+        return f"(gdb failed: {exc})"
 
 
 def shm_ports(pid: int) -> dict[int, bool]:

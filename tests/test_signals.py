@@ -116,6 +116,32 @@ def test_a_signal_once_running_stops_the_node_cleanly() -> None:
         assert not any(b in out for b in BAD), out
 
 
+@pytest.mark.e2e
+def test_sigusr1_prints_every_threads_stack_and_the_process_goes_on() -> None:
+    """termination.DUMP_STACKS: a running plant prints the Python stack of each of its threads
+    (the main thread's inside its spin loop) on SIGUSR1, keeps running, and a SIGTERM afterwards
+    still ends it cleanly. What the tests' stop_process asks a hung process before killing it."""
+    proc = _start([str(LIB / "jlo_sim" / "plant")])
+    assert proc.stdout is not None
+    seen = ""
+    for line in proc.stdout:
+        seen += line
+        if "plant ready" in line:
+            break
+    proc.send_signal(signal.SIGUSR1)
+    threads = 0
+    for line in proc.stdout:  # synchronize on the output: the dump ends with the main thread's stack
+        seen += line
+        threads += "(most recent call first)" in line
+        if threads and "plant_main.py" in line:
+            break
+    assert threads >= 2 and "plant_main.py" in seen, seen  # the main thread and the signal waker at least
+    assert proc.poll() is None, seen
+    proc.send_signal(signal.SIGTERM)
+    out = seen + _finish(proc)
+    assert proc.returncode == 0, out
+
+
 def test_a_console_script_ends_once_its_job_returned_without_the_interpreters_teardown(tmp_path) -> None:
     """termination.end_process: after the entry point returned, the threads that are not daemons
     are waited for, the atexit functions run and the output is flushed, and the process exits with

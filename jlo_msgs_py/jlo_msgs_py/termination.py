@@ -32,6 +32,7 @@ This module imports only the standard library: it runs before anything heavy is 
 
 from __future__ import annotations
 
+import faulthandler
 import functools
 import os
 import signal
@@ -42,6 +43,9 @@ from contextlib import contextmanager
 from typing import Any
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: Prints every thread's Python stack on stderr and the process goes on (:func:`install`): what a
+#: process is doing when it does not stop (``kill -USR1 PID``; the tests send it before a SIGKILL).
+DUMP_STACKS = signal.SIGUSR1
 #: Exit code of a finite job (experiment, identify, excite, switch) cut short by a signal:
 #: 128 + SIGINT, whichever of the two signals it was (the shell's code for Ctrl-C).
 INTERRUPTED = 130
@@ -202,6 +206,12 @@ def install(code: int = STOPPED, prog: str = "", unblock: bool = True) -> bool:
     if st.pipe_w < 0:
         pipe_r, st.pipe_w = os.pipe()
         threading.Thread(target=_waker, args=(pipe_r,), name="jlo-signals", daemon=True).start()
+    # faulthandler's handler is C: it dumps the stacks even when the main thread is stuck inside
+    # a C call (rclpy, the middleware) and no Python handler could run.
+    try:
+        faulthandler.register(DUMP_STACKS, all_threads=True)
+    except (RuntimeError, ValueError, OSError, AttributeError):  # no usable stderr
+        pass
     for s in SIGNALS:
         previous = signal.signal(s, _handler)
         if not st.installed:
