@@ -1,5 +1,6 @@
-"""The plant's PM QoS request (jlo_msgs_py.cpu_latency, ``node.cpu_wakeup_latency_us``): the CPUs'
-wake-up latency is limited while ``ros2 run jlo_sim plant`` runs and given back when it exits."""
+"""The device executables' PM QoS request (jlo_msgs_py.cpu_latency, ``node.cpu_wakeup_latency_us``):
+the CPUs' wake-up latency is limited while ``ros2 run jlo_sim plant`` or ``ros2 run jlo_hw
+ads_bridge`` runs and given back when it exits."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import threading
 from pathlib import Path
 
 import pytest
+from hw_util import bridge_args, free_port, start_emulator
 from rosutil import start_process, stop_process
 
 from jlo_msgs_py import cpu_latency
@@ -29,12 +31,11 @@ def test_a_device_that_cannot_be_opened_is_one_note_and_no_request(tmp_path: Pat
     assert cpu_latency.current_us(str(tmp_path / "no" / "cpu_dma_latency")) is None
 
 
-@pytest.mark.e2e
-def test_the_plant_holds_the_limit_while_it_runs_and_gives_it_back() -> None:
-    """Where the process may (root), /dev/cpu_dma_latency reads 0 while the plant runs and what it
-    read before once it exited; where it may not, the plant says so in one line and runs on."""
+def _holds_while_running(cmd: list[str]) -> None:
+    """Where the process may (root), /dev/cpu_dma_latency reads 0 while ``cmd`` runs and what it
+    read before once it exited; where it may not, it says so in one line and runs on."""
     before = cpu_latency.current_us()
-    proc = start_process(["ros2", "run", "jlo_sim", "plant"])
+    proc = start_process(cmd)
     killer = threading.Timer(120.0, proc.kill)  # a bound on the wait for its log line, not a synchronization
     killer.start()
     lines: list[str] = []
@@ -56,3 +57,31 @@ def test_the_plant_holds_the_limit_while_it_runs_and_gives_it_back() -> None:
         assert cpu_latency.current_us() == before
     else:
         assert any("CPU wake-up latency not limited" in ln for ln in lines), "".join(lines)
+
+
+def test_a_request_in_a_with_block_ends_with_it_and_says_so_once(tmp_path: Path) -> None:
+    dev = tmp_path / "cpu_dma_latency"
+    dev.write_bytes(b"")
+    notes: list[str] = []
+    with pytest.raises(RuntimeError), cpu_latency.held(7, notes.append, device=str(dev)) as granted:
+        assert granted and struct.unpack("i", dev.read_bytes()) == (7,)
+        raise RuntimeError("the loop failed")
+    assert len(notes) == 1 and "limited to 7 us" in notes[0]
+    with cpu_latency.held(0, notes.append, device=str(tmp_path / "no" / "dev")) as granted:
+        assert not granted
+    assert len(notes) == 2 and "not limited" in notes[1]
+
+
+@pytest.mark.e2e
+def test_the_plant_holds_the_limit_while_it_runs_and_gives_it_back() -> None:
+    _holds_while_running(["ros2", "run", "jlo_sim", "plant"])
+
+
+@pytest.mark.e2e
+def test_the_ads_bridge_holds_the_limit_while_it_runs_and_gives_it_back(tmp_path: Path) -> None:
+    port = free_port()
+    emu = start_emulator(port, tmp_path)
+    try:
+        _holds_while_running(bridge_args(port))
+    finally:
+        stop_process(emu)

@@ -32,7 +32,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(node: Any, executor: Any) -> None:
-    node.spin_realtime(executor, until=termination.stopping)  # destroy_node then writes zero, drive disabled
+    from jlo_msgs_py import cpu_latency
+
+    # The plant's PM QoS request (docs/plant_node.md): no cycle of the loop waits for an idle CPU
+    # to wake, here where the cycle is the real motor's.
+    with cpu_latency.held(node.node_params.cpu_wakeup_latency_us, node.get_logger().info):
+        node.spin_realtime(executor, until=termination.stopping)  # destroy_node then writes zero, drive disabled
 
 
 if __name__ == "__main__":

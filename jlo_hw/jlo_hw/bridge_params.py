@@ -90,6 +90,10 @@ class BridgeNodeParams:
     realtime_cpu: int = param(-1, lo=-1, hi=1023, doc="pin the bridge to this CPU (-1 = no pinning)")
     diagnostics_period_s: float = param(1.0, lo=0.05, hi=60.0, doc="period of diagnostics (wall clock) [s]")
     max_cycles: int = param(0, lo=0, doc="stop after this many cycles (0 = run until shut down)")
+    cpu_wakeup_latency_us: int = param(0, lo=-1, hi=1_000_000,
+                                       doc="ask the kernel (PM QoS, /dev/cpu_dma_latency, needs root) to wake idle "
+                                           "CPUs within this many us while the bridge runs: 0 = they poll; -1 = "
+                                           "leave the kernel's choice (as the plant's)")
 
     @property
     def period_ns(self) -> int:

@@ -20,6 +20,8 @@ the caller logs why once.
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import BinaryIO
 
 DEVICE = "/dev/cpu_dma_latency"
@@ -43,6 +45,21 @@ def hold(latency_us: int, device: str = DEVICE) -> tuple[BinaryIO | None, str]:
         f.close()
         return None, f"CPU wake-up latency not limited ({device}: {exc.strerror})"
     return f, f"CPU wake-up latency limited to {latency_us} us while this process runs ({device}, PM QoS)"
+
+
+@contextmanager
+def held(latency_us: int, log: Callable[[str], None], device: str = DEVICE) -> Iterator[bool]:
+    """The request of :func:`hold` for the body of a ``with`` (a device executable's loop: the
+    plant, the ADS bridge); ``log`` gets its one note (granted or why not). Yields whether it was
+    granted; it ends when the body is left, whatever way."""
+    f, note = hold(latency_us, device)
+    if note:
+        log(note)
+    try:
+        yield f is not None
+    finally:
+        if f is not None:
+            f.close()  # the request ends with the file
 
 
 def current_us(device: str = DEVICE) -> int | None:

@@ -44,14 +44,8 @@ def main(argv: list[str] | None = None) -> int:
 def _run(node: Any, executor: Any) -> None:
     from jlo_msgs_py import cpu_latency
 
-    held, note = cpu_latency.hold(node.node_params.cpu_wakeup_latency_us)
-    if note:
-        node.get_logger().info(note)
-    try:
+    with cpu_latency.held(node.node_params.cpu_wakeup_latency_us, node.get_logger().info):
         _loop(node, executor)
-    finally:
-        if held is not None:
-            held.close()  # the request ends with it
 
 
 def _loop(node: Any, executor: Any) -> None:

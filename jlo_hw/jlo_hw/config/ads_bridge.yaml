@@ -26,6 +26,7 @@
       realtime_cpu: -1
       diagnostics_period_s: 1.0
       max_cycles: 0
+      cpu_wakeup_latency_us: 0
     limits:
       velocity_rad_s: 628.0
       acceleration_rad_s2: 24678.0
