@@ -284,6 +284,30 @@ class FoxgloveBridge(Node):
         if ex is not None:
             ex.create_task(shutdown_safe(self.context, self._run_ops))
 
+    def watcher_subscribed(self, client_id: int, channel_id: int) -> None:
+        """A client subscribed to a channel (the server's thread): the connections are corked from
+        now on and the ROS side subscribes for the first watcher of the channel."""
+        with self._lock:
+            self._watchers.setdefault(client_id, set()).add(channel_id)
+        if self._corker is not None:
+            self._corker.adopt()
+            self._pump_wake.set()  # flushes from now on
+        self.client_subscribed(channel_id)
+
+    def watcher_unsubscribed(self, client_id: int, channel_id: int) -> None:
+        """A client unsubscribed from a channel, also on its disconnect (the server's thread)."""
+        with self._lock:
+            chans = self._watchers.get(client_id, set())
+            chans.discard(channel_id)
+            if not chans:
+                self._watchers.pop(client_id, None)
+            left, watching = not chans, bool(self._watchers)
+        if self._corker is not None and left:  # which connection was its is not known: all again
+            self._corker.release()
+            if watching:
+                self._corker.adopt()
+        self.client_unsubscribed(channel_id)
+
     def client_subscribed(self, channel_id: int) -> None:
         with self._lock:
             tc = self._by_id.get(channel_id)
