@@ -65,3 +65,30 @@ def test_a_killed_recorder_does_not_stop_the_lockstep_loop(ros_context, tmp_path
         stop_process(recorder)
     err = capfd.readouterr().err
     assert err.count("subscriber /jlo_bag_recorder went away") == 1, err
+
+
+def test_a_best_effort_reader_leaving_is_named_at_info(ros_context, capfd) -> None:
+    """A best-effort /jlo/state reader (the live view's, when its last client unsubscribes) never
+    held the loop's history: its leaving is one INFO line, a reliable reader's stays a WARN."""
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from jlo_msgs_py import topics
+
+    ctx = ros_context
+    plant = plant_node(ctx, {})
+    ref = ReferenceNode(context=ctx)
+    ctrl = ControllerNode("pd_star", context=ctx)
+    assert ctrl.autostart()
+    viewer = Node("viewer", context=ctx)
+    viewer.create_subscription(JointState, topics.STATE, lambda _m: None,
+                               QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    with running(ctx, plant, ref, ctrl) as run:
+        assert spin_until(run.ex, lambda: plant.plant.cycle >= 1000, 120.0), f"stopped at {plant.plant.cycle}"
+        viewer.destroy_node()
+        assert spin_until(run.ex, lambda: plant.departed_subscribers, 10.0), "the viewer still matched"
+    assert plant.departed_subscribers == ["/viewer"]
+    err = capfd.readouterr().err
+    line = next(ln for ln in err.splitlines() if "subscriber /viewer went away" in ln)
+    assert line.startswith("[INFO]"), err

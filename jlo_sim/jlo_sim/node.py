@@ -61,6 +61,7 @@ from jlo_msgs_py.dds_profile import LEASE_S
 from jlo_msgs_py.ros_params import NODE_KWARGS, declare_schema, schema_names, take_overrides
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
+from rclpy.qos import ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
@@ -155,7 +156,7 @@ class PlantNode(DeviceNode):
         self._last_stride = None
         self.backpressure_waits = 0  # publishes that found a keep-all history full and waited
         # /jlo/state's subscribers as last seen (endpoint GID -> node), to name one that goes away
-        self._subscribers: dict[bytes, str] = {}
+        self._subscribers: dict[bytes, tuple[str, bool]] = {}  # endpoint gid -> (node, reliable)
         self._subscribers_seen_ns = 0
         self.departed_subscribers: list[str] = []  # nodes whose /jlo/state subscription went away mid-run
         self._gated = self.node_params.start_after_subscribers > 0
@@ -365,25 +366,28 @@ class PlantNode(DeviceNode):
             self.resend_state()
 
     def _watch_subscribers(self, now_ns: int) -> None:
-        """Every 0.5 s: name, once at WARN (INFO for a hidden tool node), a /jlo/state subscriber that
-        went away while the loop runs. A reader that stopped acknowledging because its process died (SIGKILL) holds the
-        keep-all writers' history until its participant's lease runs out (``LEASE_S``, the stack's
-        Fast DDS profile, :mod:`jlo_msgs_py.dds_profile`); then Fast DDS drops it and the loop goes on."""
+        """Every 0.5 s: name, once at WARN (INFO for a hidden tool node or a best-effort reader), a
+        /jlo/state subscriber that went away while the loop runs. A reader that stopped
+        acknowledging because its process died (SIGKILL) holds the keep-all writers' history until
+        its participant's lease runs out (``LEASE_S``, the stack's Fast DDS profile,
+        :mod:`jlo_msgs_py.dds_profile`); then Fast DDS drops it and the loop goes on."""
         if now_ns - self._subscribers_seen_ns < 500_000_000:
             return
         self._subscribers_seen_ns = now_ns
-        current = {bytes(i.endpoint_gid): f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+        current = {bytes(i.endpoint_gid): (f"{i.node_namespace.rstrip('/')}/{i.node_name}",
+                                            i.qos_profile.reliability == ReliabilityPolicy.RELIABLE)
                    for i in self.get_subscriptions_info_by_topic(self._pub_state.topic_name)}
-        for gid, node in self._subscribers.items():
+        for gid, (node, reliable) in self._subscribers.items():
             if gid not in current:
                 self.departed_subscribers.append(node)
                 # a hidden node (`ros2 topic echo`'s _ros2cli_..., a tool) leaving is a user's own
-                # doing: INFO; any other reader leaving may be a crash: WARN
+                # doing, and a best-effort reader (the live view's, while nobody watches) never held
+                # the loop's history: INFO; any other reader leaving may be a crash: WARN
                 # (two call sites: rclpy refuses one call site logging at two severities)
                 text = (f"{self._pub_state.topic_name}: subscriber {node} went away at cycle {self.plant.cycle} "
                         f"(stopped, or its process died and was dropped after its {LEASE_S:g} s lease); "
                         "the loop goes on without it")
-                if node.rsplit("/", 1)[-1].startswith("_"):
+                if node.rsplit("/", 1)[-1].startswith("_") or not reliable:
                     self.get_logger().info(text)
                 else:
                     self.get_logger().warning(text)
