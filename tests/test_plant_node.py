@@ -329,6 +329,42 @@ def test_diagnostics_and_drive_status_are_published(ros_context):
     plant.destroy_node()
 
 
+def test_lockstep_cycles_publish_the_diagnostics_when_due_without_the_timer(ros_context):
+    """At full lock-step speed the diagnostics timer alone fell seconds behind; the cycles
+    publish them once a period has passed since the last ones. Here the timer is cancelled: the
+    cycles alone publish them, each at least one period after the one before."""
+    import time
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    from jlo_sim.node import qos_profile
+
+    period_s = 0.1
+    plant = PlantNode(context=ros_context, parameter_overrides=overrides(node__diagnostics_period_s=period_s))
+    plant._diag_timer.cancel()
+    calls: list[int] = []
+    publish = plant.publish_diagnostics
+
+    def counted() -> None:
+        calls.append(time.monotonic_ns())
+        publish()
+
+    plant.publish_diagnostics = counted  # type: ignore[method-assign]
+    ctrl = RecordingController(ros_context, "ctrl", pulse_law)
+    got: list = []
+    ctrl.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, got.append, qos_profile(topics.CYCLE_QOS))
+    ex = make_executor(ros_context, plant, ctrl.node, events=True)
+    try:
+        assert spin_until(ex, lambda: len(got) >= 5, timeout_s=60.0), (plant.plant.cycle, len(calls))
+    finally:
+        ex.shutdown()
+        ctrl.destroy()
+        plant.destroy_node()
+    gaps = np.diff(calls)
+    assert len(calls) >= 5 and gaps.min() >= period_s * 1e9, gaps
+    cycles = [int({kv.key: kv.value for kv in m.status[0].values}["cycle"]) for m in got]
+    assert cycles == sorted(cycles) and cycles[0] > 0
+
+
 def test_realtime_takes_commands_in_during_the_busy_part_and_publishes_diagnostics_in_slices(ros_context):
     """The busy part before each deadline still takes the cycle's command in (a non-blocking turn
     of the executor): with the whole period busy (busy wait >= period) commands are accepted all

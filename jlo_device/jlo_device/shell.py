@@ -89,7 +89,8 @@ class DeviceNode(RealtimeMixin, StatusMixin, Node):
         self._last_send_ns = time.monotonic_ns()
         self._gated = False  # a backend may hold its first cycle back (the plant's start_after_subscribers)
         self.finished = False
-        self._diag_timer = self.create_timer(diagnostics_period_s, shutdown_safe(ctx, self.publish_diagnostics),
+        self._diag_period_ns = int(diagnostics_period_s * 1e9)
+        self._diag_timer = self.create_timer(diagnostics_period_s, shutdown_safe(ctx, self._on_diagnostics_timer),
                                              clock=self._steady)
 
     # ---- what a backend provides ----------------------------------------------------------

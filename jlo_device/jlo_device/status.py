@@ -147,3 +147,19 @@ class StatusMixin:
     def publish_diagnostics(self) -> None:
         for _ in self.diagnostics_steps():
             pass
+
+    def publish_diagnostics_if_due(self, now_ns: int, share: float = 1.0) -> bool:
+        """Publish the diagnostics when ``share`` of their period has passed since the last ones
+        (``now_ns``: CLOCK_MONOTONIC); True if it did. A lock-step device calls it after every
+        cycle: with the loop at full speed the diagnostics timer alone fell behind, 2-10 s
+        between two calls instead of 1 s (plant + ``pd_star --with-reference`` on the 2-core
+        VM, idle CPUs polling), and /diagnostics with it."""
+        if now_ns - self._diag_wall_ns < share * self._diag_period_ns:
+            return False
+        self.publish_diagnostics()
+        return True
+
+    def _on_diagnostics_timer(self) -> None:
+        # The timer publishes when the cycles do not (a stopped or paced loop). After the
+        # cycle path published, a timer call within 10 % of a period leaves it to the next one.
+        self.publish_diagnostics_if_due(time.monotonic_ns(), 0.9)

@@ -228,7 +228,9 @@ class PlantNode(DeviceNode):
         if self.drive.answered and self.node_params.mode == "lockstep" and not self._free_running \
                 and not self.finished:
             self.step()
-            self._last_progress_ns = time.monotonic_ns()
+            now = time.monotonic_ns()
+            self._last_progress_ns = now
+            self.publish_diagnostics_if_due(now)
 
     def step(self) -> None:
         """Close the drive's window, advance the plant one control cycle, publish the new cycle."""
