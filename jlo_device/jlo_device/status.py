@@ -160,6 +160,6 @@ class StatusMixin:
         return True
 
     def _on_diagnostics_timer(self) -> None:
-        # The timer publishes when the cycles do not (a stopped or paced loop). After the
-        # cycle path published, a timer call within 10 % of a period leaves it to the next one.
+        # The timer publishes when the cycles do not (a stopped or paced loop); a call less than
+        # 90 % of a period after the cycles published leaves it to them (no second message).
         self.publish_diagnostics_if_due(time.monotonic_ns(), 0.9)
