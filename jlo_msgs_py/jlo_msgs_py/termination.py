@@ -72,6 +72,7 @@ class _State:
         self.signum = 0
         self.depth = 0
         self.final: int | None = None  # the entry point returned this code (the process is ending)
+        self.console = False  # a console script's entry point runs (the process ends with it)
         self.event = threading.Event()
         self.pipe_w = -1
         self.previous: dict[int, Any] = {}
@@ -259,6 +260,7 @@ def uninstall() -> None:
     st.installed = False
     st.requested, st.depth, st.final = False, 0, None
     st.event.clear()
+    _destroy_anchors()
 
 
 def entry_point(code: int = STOPPED, prog: str = "") -> Callable[[Callable[..., int]], Callable[..., int]]:
@@ -286,6 +288,7 @@ def run_entry_point(fn: Callable[..., int], args: tuple[Any, ...], kwargs: dict[
     """What :func:`entry_point` does around ``fn(*args, **kwargs)``."""
     as_library = bool(args or kwargs)
     install(code, prog, unblock=unblock)
+    _state.console = not as_library
     rc: int | None = None
     try:
         rc = int(fn(*args, **kwargs) or 0)
@@ -346,14 +349,57 @@ def end_process(rc: int) -> None:
     _quiet_exit(rc)
 
 
+#: Hidden node that holds the process's DDS participant until the process ends (see :func:`init_rclpy`).
+ANCHOR_PREFIX = "_jlo_participant_"
+_anchors: list[Any] = []
+
+
 def init_rclpy(args: list[str] | None = None, context: Any = None) -> Any:
     """``rclpy.init`` without rclpy's signal handlers (they would replace this layer's); returns
-    the context (the default one when ``context`` is None)."""
+    the context (the default one when ``context`` is None).
+
+    It also creates a hidden node (``_jlo_participant_<pid>_<n>``: no parameters, no rosout, no
+    topics) that no executable destroys: rmw_fastrtps destroys the process's DDS participant with
+    its last node, and a participant destroyed while another process's participant is being
+    removed can hang for good. Fast DDS 2.14's ``DomainParticipant::set_listener(nullptr)`` then
+    waits with no time limit for the discovery callback in flight, re-taking the mutex in a tight
+    loop, and the callback never gets it back to finish. That happens when a whole stack stops
+    at once: gdb showed it in a plant and a manager that ignored SIGINT and SIGTERM, 2 of 11
+    Ctrl-Cs of ``ros2 launch jlo_controller bilateral.launch.xml``. The process ends with
+    ``os._exit`` (:func:`end_process`) after its own nodes were destroyed (their endpoints leave
+    the graph at once); the participant goes with the process and the others drop it after its
+    1.5 s lease (jlo_msgs_py.dds_profile). Not in a library call (a test calling a main with
+    arguments): there the last node destroys the participant, as before."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
     rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
-    return rclpy.get_default_context() if context is None else context
+    ctx = rclpy.get_default_context() if context is None else context
+    hold_participant(ctx)
+    return ctx
+
+
+def hold_participant(context: Any) -> None:
+    """The hidden node of :func:`init_rclpy` for a context initialised some other way (the bag
+    recorder's and player's own contexts). Only in a console script: a library call (a test)
+    destroys its participant with its last node, as before."""
+    if not _state.console:
+        return
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    _anchors.append(rclpy.create_node(
+        f"{ANCHOR_PREFIX}{os.getpid()}_{len(_anchors)}", context=context, use_global_arguments=False,
+        enable_rosout=False, start_parameter_services=False,
+        parameter_overrides=[Parameter("start_type_description_service", Parameter.Type.BOOL, False)]))
+
+
+def _destroy_anchors() -> None:
+    while _anchors:
+        try:
+            _anchors.pop().destroy_node()
+        except Exception:  # noqa: BLE001 - its context already gone
+            pass
 
 
 def ok(context: Any = None) -> bool:

@@ -454,8 +454,11 @@ def play(options: PlayOptions, *, stop: threading.Event | None = None, args: lis
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
+    from .. import termination
+
     ctx = rclpy.context.Context()
     rclpy.init(args=args, context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+    termination.hold_participant(ctx)  # a console script's participant lives until its process ends
     try:
         player = Player(ctx, options)
         try:

@@ -412,6 +412,9 @@ def record(options: RecordOptions, *, stop: threading.Event | None = None, args:
         rclpy.init(args=args, context=ctx, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - malformed --ros-args
         raise RecordError(f"bad ROS arguments: {str(exc).splitlines()[0]}") from None
+    from .. import termination
+
+    termination.hold_participant(ctx)  # a console script's participant lives until its process ends
     try:
         rec = Recorder(ctx, options)
         if started is not None:
