@@ -12,6 +12,8 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -321,3 +323,42 @@ def test_stack_launch_file_without_namespace_runs_and_its_nodes_end_when_the_fro
                 pass
         ex.shutdown()
         node.destroy_node()
+
+
+def test_a_node_that_does_not_stop_gets_its_stacks_printed_before_it_is_killed(tmp_path: Path, monkeypatch) -> None:
+    """The front's SIGTERM to a jlo node still running after the SIGINT grace comes with the
+    signal layer's stack dump (termination.DUMP_STACKS): the launch log says where it hung. The
+    node here is a jlo console script that ignores the stop request inside its hold()."""
+    import io
+
+    from jlo_msgs_py.launchfile import runner as launch_runner
+    from jlo_msgs_py.launchfile.parser import LaunchPlan, NodeSpec
+
+    script = tmp_path / "stuck_node"
+    script.write_text(f"#!{sys.executable}\nimport sys\nfrom jlo_msgs_py import termination\n"
+                      "import time\n\n\ndef stuck() -> int:\n    with termination.hold():\n"
+                      "        print('holding', flush=True)\n        while True:\n            time.sleep(3600)\n\n\n"
+                      "sys.exit(termination.run_entry_point(stuck, (), {}, termination.STOPPED))\n")
+    script.chmod(0o755)
+    monkeypatch.setattr(launch_runner, "STOP_GRACE_S", 2.0)
+    monkeypatch.setattr(launch_runner, "KILL_GRACE_S", 2.0)
+    spec = NodeSpec(pkg="jlo_controller", exec="reference", name="stuck", namespace="/", args=(), ros_args=(),
+                    source="test")
+    class Log(io.StringIO):
+        holding = threading.Event()
+
+        def write(self, text: str) -> int:
+            if "holding" in text:
+                self.holding.set()
+            return super().write(text)
+
+    out = Log()
+    run = launch_runner.Runner(LaunchPlan((spec,), (), ()), out=out)
+    run.commands = [[str(script)]]
+    run.start()
+    assert out.holding.wait(timeout=60.0), out.getvalue()  # it is inside its hold(): SIGINT only asks
+    run.stop_all()
+    log = out.getvalue()
+    assert "sending SIGTERM (its threads' stacks follow" in log, log
+    assert "most recent call first" in log and "in stuck" in log, log  # its main thread, in the script's loop
+    assert "sending SIGKILL" in log and "stopped (exit code -9)" in log, log

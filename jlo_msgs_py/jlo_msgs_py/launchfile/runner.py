@@ -62,6 +62,7 @@ class _Proc:
     popen: subprocess.Popen[bytes]
     reader: threading.Thread
     reported: bool = False
+    jlo: bool = False  # a jlo console script: it prints its threads' stacks on termination.DUMP_STACKS
 
 
 class Runner:
@@ -92,7 +93,9 @@ class Runner:
                                          stdin=subprocess.DEVNULL, env=self.env, start_new_session=True)
             t = threading.Thread(target=self._pump, args=(spec.label, popen.stdout), daemon=True)
             t.start()
-            self.procs.append(_Proc(spec, popen, t))
+            from ..early_signals import is_jlo_script
+
+            self.procs.append(_Proc(spec, popen, t, jlo=is_jlo_script(cmd[0])))
             self.say(f"[launch] started {spec.full_name} ({spec.pkg} {spec.exec}, pid {popen.pid})")
 
     def wait(self, poll_s: float = 0.1) -> int:
@@ -140,9 +143,13 @@ class Runner:
                     p.popen.wait(timeout=grace)
                     break
                 except subprocess.TimeoutExpired:
+                    dump = p.jlo and sig == signal.SIGTERM
                     self.say(f"[launch] {p.spec.full_name} did not stop within {grace:g} s: sending "
-                             f"{signal.Signals(sig).name}")
+                             f"{signal.Signals(sig).name}"
+                             + (" (its threads' stacks follow: where it is stuck)" if dump else ""))
                     try:
+                        if dump:  # before it can be killed: the stacks in this log say where it hung
+                            p.popen.send_signal(termination.DUMP_STACKS)
                         p.popen.send_signal(sig)
                     except ProcessLookupError:
                         break
