@@ -260,7 +260,6 @@ def uninstall() -> None:
     st.installed = False
     st.requested, st.depth, st.final = False, 0, None
     st.event.clear()
-    _destroy_anchors()
 
 
 def entry_point(code: int = STOPPED, prog: str = "") -> Callable[[Callable[..., int]], Callable[..., int]]:
@@ -288,7 +287,8 @@ def run_entry_point(fn: Callable[..., int], args: tuple[Any, ...], kwargs: dict[
     """What :func:`entry_point` does around ``fn(*args, **kwargs)``."""
     as_library = bool(args or kwargs)
     install(code, prog, unblock=unblock)
-    _state.console = not as_library
+    if not as_library:  # a nested library call (a verb run by the front) leaves it as it is
+        _state.console = True
     rc: int | None = None
     try:
         rc = int(fn(*args, **kwargs) or 0)
@@ -359,30 +359,34 @@ def init_rclpy(args: list[str] | None = None, context: Any = None) -> Any:
     the context (the default one when ``context`` is None).
 
     It also creates a hidden node (``_jlo_participant_<pid>_<n>``: no parameters, no rosout, no
-    topics) that no executable destroys: rmw_fastrtps destroys the process's DDS participant with
-    its last node, and a participant destroyed while another process's participant is being
-    removed can hang for good. Fast DDS 2.14's ``DomainParticipant::set_listener(nullptr)`` then
-    waits with no time limit for the discovery callback in flight, re-taking the mutex in a tight
-    loop, and the callback never gets it back to finish. That happens when a whole stack stops
-    at once: gdb showed it in a plant and a manager that ignored SIGINT and SIGTERM, 2 of 11
-    Ctrl-Cs of ``ros2 launch jlo_controller bilateral.launch.xml``. The process ends with
-    ``os._exit`` (:func:`end_process`) after its own nodes were destroyed (their endpoints leave
-    the graph at once); the participant goes with the process and the others drop it after its
-    1.5 s lease (jlo_msgs_py.dds_profile). Not in a library call (a test calling a main with
-    arguments): there the last node destroys the participant, as before."""
+    topic but rclpy's /parameter_events) that no executable destroys: rmw_fastrtps destroys the
+    process's DDS participant with its last node, and a participant destroyed while another
+    process's participant is being removed can hang for good. Fast DDS 2.14's
+    ``DomainParticipant::set_listener(nullptr)`` then waits with no time limit for the discovery
+    callback in flight, re-taking the mutex in a tight loop, and the callback never gets it back to
+    finish. That happens when a whole stack stops at once: gdb showed it in a plant and a manager
+    that ignored SIGINT and SIGTERM, 2 of 11 Ctrl-Cs of ``ros2 launch jlo_controller
+    bilateral.launch.xml``. The process ends with ``os._exit`` (:func:`end_process`) after its own
+    nodes were destroyed (their endpoints leave the graph at once); the participant goes with the
+    process and the others drop it after its 1.5 s lease (jlo_msgs_py.dds_profile).
+
+    Only the default context (``context`` None: the process's one participant) and only in a
+    console script. A context a long-running job creates and ends per run (the experiment
+    runner's) is destroyed with its last node as before, or each run would leave a participant
+    behind; so is everything of a library call (a test calling a main with arguments)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
     rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
     ctx = rclpy.get_default_context() if context is None else context
-    hold_participant(ctx)
+    if context is None:
+        hold_participant(ctx)
     return ctx
 
 
 def hold_participant(context: Any) -> None:
-    """The hidden node of :func:`init_rclpy` for a context initialised some other way (the bag
-    recorder's and player's own contexts). Only in a console script: a library call (a test)
-    destroys its participant with its last node, as before."""
+    """The hidden node of :func:`init_rclpy` for the one context of a console script initialised
+    some other way (``ros2 bag record``'s and ``play``'s own); nothing in a library call."""
     if not _state.console:
         return
     import rclpy
@@ -392,14 +396,6 @@ def hold_participant(context: Any) -> None:
         f"{ANCHOR_PREFIX}{os.getpid()}_{len(_anchors)}", context=context, use_global_arguments=False,
         enable_rosout=False, start_parameter_services=False,
         parameter_overrides=[Parameter("start_type_description_service", Parameter.Type.BOOL, False)]))
-
-
-def _destroy_anchors() -> None:
-    while _anchors:
-        try:
-            _anchors.pop().destroy_node()
-        except Exception:  # noqa: BLE001 - its context already gone
-            pass
 
 
 def ok(context: Any = None) -> bool:
