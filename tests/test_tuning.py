@@ -109,3 +109,14 @@ def test_the_preview_grid_searches_the_plan_space_and_the_choice_loads_into_prev
     choice = yaml.safe_load(choice_yaml(res))["preview"]
     assert choice["plan_space"] == g.chosen.overrides.get("plan_space", PreviewParams().plan_space)
     assert create("preview", choice).params.plan_space == choice["plan_space"]
+
+
+def test_short_is_a_smoke_run_of_two_candidates_in_every_group() -> None:
+    # --short (Scenario.shortened): the defaults and one drawn candidate per group, a group that
+    # searches its whole grid in the full run (the preview's, samples 0) included.
+    full = load_scenario("tuning").tuning
+    assert any(g.samples == 0 for g in full.groups)
+    short = load_scenario("tuning").shortened().tuning
+    assert [len(group_candidates(short, i)) for i in range(len(short.groups))] == [2] * len(short.groups)
+    assert [g.label for g in short.groups] == [g.label for g in full.groups]
+    assert [g.grid for g in short.groups] == [g.grid for g in full.groups]

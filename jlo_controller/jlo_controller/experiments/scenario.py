@@ -375,7 +375,10 @@ class Scenario:
             en.population, subjects=min(en.population.subjects, en.population.short_subjects)))
         tu = self.tuning
         if tu.enabled:  # a smoke run: two candidates per group, trained on the ideal run, scored as short
-            tu = dataclasses.replace(tu, samples=1, score_duration_s=d, sensing=tu.sensing[:1])
+            # every group's own count too: a group that searches its whole grid (samples 0, the
+            # preview's 200) would otherwise search all of it in the smoke run as well
+            tu = dataclasses.replace(tu, samples=1, score_duration_s=d, sensing=tu.sensing[:1],
+                                     groups=tuple(dataclasses.replace(g, samples=1) for g in tu.groups))
         return dataclasses.replace(self, duration_s=d, switch=sw, tuning=tu,
                                    sweep=dataclasses.replace(self.sweep, runs=min(self.sweep.runs,
                                                                                   self.sweep.short_runs)),
