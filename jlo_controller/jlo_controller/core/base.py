@@ -27,6 +27,7 @@ switch to it, and ``jlo_controller.core.create("my_ctrl")`` builds it offline.
 from __future__ import annotations
 
 import dataclasses
+import sys
 from collections.abc import Mapping
 from importlib import metadata
 from pathlib import Path
@@ -142,8 +143,21 @@ def register(cls: type[Controller] | None = None, *, name: str | None = None) ->
     return deco(cls) if cls is not None else deco
 
 
+_entry_point_scans: dict[tuple[str, ...], dict[str, metadata.EntryPoint]] = {}
+
+
 def _entry_points() -> dict[str, metadata.EntryPoint]:
-    return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+    """The group's entry points, scanned once per ``sys.path``: a scan reads the metadata of every
+    installed distribution (~10 ms in the ROS venv), and every controller built (each run of a
+    sweep or a tuning search) looks its class up here. A changed ``sys.path`` (a plugin's folder
+    added) scans again; a distribution installed into a folder already scanned is seen by the
+    next process."""
+    key = tuple(sys.path)
+    found = _entry_point_scans.get(key)
+    if found is None:
+        found = {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+        _entry_point_scans[key] = found
+    return found
 
 
 def available() -> dict[str, str]:
