@@ -120,3 +120,24 @@ def test_short_is_a_smoke_run_of_two_candidates_in_every_group() -> None:
     assert [len(group_candidates(short, i)) for i in range(len(short.groups))] == [2] * len(short.groups)
     assert [g.label for g in short.groups] == [g.label for g in full.groups]
     assert [g.grid for g in short.groups] == [g.grid for g in full.groups]
+
+
+def test_every_candidate_of_a_group_searching_its_whole_grid_runs() -> None:
+    # The smoke run (--short, above) tries two candidates per group; a group that searches its whole
+    # grid (the preview's 200) has every combination built and run here, on the training walk over
+    # its first pulse (0.3-0.42 s, 20 ms edges) with the plans that meet it: a combination that cannot
+    # be built or run raises (a faulted run is NaN, as in the search itself). Ideal sensing: the grid
+    # holds the planner's parameters, which the realistic sensors' path does not change.
+    from jlo_controller.experiments.tuning import _label_in
+
+    sc = load_scenario("tuning", {"duration_s": 0.4, "sensing": ["ideal"]})
+    spec = sc.tuning
+    whole = [i for i, g in enumerate(spec.groups) if g.samples == 0]
+    assert whole, "no group searches its whole grid"
+    train = dataclasses.replace(sc, tuning=dataclasses.replace(spec, enabled=False))
+    for gi in whole:
+        g = spec.groups[gi]
+        cands = group_candidates(spec, gi)
+        assert len(cands) == int(np.prod([len(v) for v in g.grid.values()])) + 1
+        for c in cands:
+            assert isinstance(run_task((train, _label_in(train, g.label), c)), float), (g.label, c)
