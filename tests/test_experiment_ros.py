@@ -15,10 +15,12 @@ import pytest
 import yaml
 from jlo_controller.experiments import bagtrace
 from jlo_controller.experiments.errors import IncompleteRecordingError, RunError
+from jlo_controller.experiments.ros_context import runner_context
 from jlo_controller.experiments.scenario import scenario_path
 from jlo_msgs_py.bag import BagReader
 from rosutil import REPO, VENV_BIN, ros_env
 
+from jlo_msgs_py import termination
 from jlo_msgs_py import topics as T
 
 SCENARIOS = ("pulses", "step_1nm", "switch_walking")
@@ -73,6 +75,7 @@ def ros_results(tmp_path_factory: pytest.TempPathFactory) -> dict:
     cmd = [str(VENV_BIN / "ros2"), "run", "jlo_controller", "experiment", *files, "--short",
            "-o", str(out), "--timeout", "120", "--foxglove", str(port),
            "--foxglove-param", "sched_idle:=false", "--foxglove-param", "nice:=0"]
+    keepers = _KeeperWatch()  # the participant-keeping hidden nodes in the graph while it runs
     proc = subprocess.Popen(cmd, env=ros_env(), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True)
     lines: list[str] = []
@@ -89,15 +92,41 @@ def ros_results(tmp_path_factory: pytest.TempPathFactory) -> dict:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        seen = keepers.stop()
     stdout = "".join(lines)
     assert proc.returncode == 0, stdout[-6000:]
     thread.join(timeout=60)
     assert watcher, stdout[-3000:]
     watcher[0].wait(timeout=60)
     data = json.loads((out / "results.json").read_text())
-    return {"out": out, "stdout": stdout,
+    prefix = f"{termination.ANCHOR_PREFIX}{proc.pid}_"
+    return {"out": out, "stdout": stdout, "runner_keepers": sorted(n for n in seen if n.startswith(prefix)),
             "live": [json.loads(ln) for ln in live.read_text().splitlines() if ln.startswith("{")],
             "data": {s["name"]: s for s in data["scenarios"]}}
+
+
+class _KeeperWatch:
+    """Collects, until :meth:`stop`, the names of the hidden nodes that keep the processes'
+    participants (termination.ANCHOR_PREFIX) in the test's domain; on a runner context of its own,
+    which leaves the graph only once the others have (jlo_controller.experiments.ros_context)."""
+
+    def __init__(self) -> None:
+        self.rc = runner_context()
+        self.seen: set[str] = set()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="keeper-watch", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.02):  # sampling the graph, not a synchronization
+            self.seen.update(n.rsplit("/", 1)[-1] for n in self.rc.others_in_graph()
+                             if n.rsplit("/", 1)[-1].startswith(termination.ANCHOR_PREFIX))
+
+    def stop(self) -> set[str]:
+        self._stop.set()
+        self._thread.join()
+        self.rc.close()
+        return self.seen
 
 
 LIVE_MESSAGES = 300  # /jlo/state messages the live client keeps (a pulses run has 1250 cycles)
@@ -197,6 +226,15 @@ def test_switch_bag_has_one_command_per_cycle_and_the_event(ros_results: dict) -
     with BagReader(bag) as b:
         sources = set(b.topic_arrays(T.COMMAND)["header.frame_id"])
     assert sources == {"/pd_star", "/fl_ff"}
+
+
+@pytest.mark.e2e
+def test_one_participant_of_the_runner_serves_every_scenario_and_run(ros_results: dict) -> None:
+    """The runner's participant is never destroyed in its process (jlo_controller.experiments.
+    ros_context): one hidden node keeps it from the first run of the first scenario to the end."""
+    runs = ros_results["stdout"].count(" cycles in ")
+    assert len(ros_results["data"]) >= 3 and runs >= 4, ros_results["stdout"][-3000:]
+    assert len(ros_results["runner_keepers"]) == 1, ros_results["runner_keepers"]
 
 
 @pytest.mark.e2e

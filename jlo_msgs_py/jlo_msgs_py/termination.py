@@ -352,6 +352,7 @@ def end_process(rc: int) -> None:
 #: Hidden node that holds the process's DDS participant until the process ends (see :func:`init_rclpy`).
 ANCHOR_PREFIX = "_jlo_participant_"
 _anchors: list[Any] = []
+_keepers = [0]  # hidden nodes made so far in this process (their names count up)
 
 
 def init_rclpy(args: list[str] | None = None, context: Any = None) -> Any:
@@ -371,9 +372,10 @@ def init_rclpy(args: list[str] | None = None, context: Any = None) -> Any:
     process and the others drop it after its 1.5 s lease (jlo_msgs_py.dds_profile).
 
     Only the default context (``context`` None: the process's one participant) and only in a
-    console script. A context a long-running job creates and ends per run (the experiment
-    runner's) is destroyed with its last node as before, or each run would leave a participant
-    behind; so is everything of a library call (a test calling a main with arguments)."""
+    console script; everything of a library call (a test calling a main with arguments) is
+    destroyed with its last node as before. A job with contexts of its own holds them with
+    :func:`hold_participant` (the bag recorder's and player's) or keeps one for all its runs (the
+    experiment runner's, :mod:`jlo_controller.experiments.ros_context`)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -384,18 +386,35 @@ def init_rclpy(args: list[str] | None = None, context: Any = None) -> Any:
     return ctx
 
 
-def hold_participant(context: Any) -> None:
-    """The hidden node of :func:`init_rclpy` for the one context of a console script initialised
-    some other way (``ros2 bag record``'s and ``play``'s own); nothing in a library call."""
-    if not _state.console:
-        return
+def participant_keeper(context: Any) -> Any:
+    """A new hidden node of ``context`` that keeps its DDS participant while it lives (the node of
+    :func:`init_rclpy`; no parameters, no rosout, no topic but rclpy's /parameter_events). Whoever
+    creates it decides when it goes: :func:`hold_participant` never destroys it; the experiment
+    runner destroys its own once its children have left the graph
+    (:mod:`jlo_controller.experiments.ros_context`)."""
     import rclpy
     from rclpy.parameter import Parameter
 
-    _anchors.append(rclpy.create_node(
-        f"{ANCHOR_PREFIX}{os.getpid()}_{len(_anchors)}", context=context, use_global_arguments=False,
+    _keepers[0] += 1
+    return rclpy.create_node(
+        f"{ANCHOR_PREFIX}{os.getpid()}_{_keepers[0] - 1}", context=context, use_global_arguments=False,
         enable_rosout=False, start_parameter_services=False,
-        parameter_overrides=[Parameter("start_type_description_service", Parameter.Type.BOOL, False)]))
+        parameter_overrides=[Parameter("start_type_description_service", Parameter.Type.BOOL, False)])
+
+
+def hold_participant(context: Any) -> bool:
+    """The hidden node of :func:`init_rclpy` for the one context of a console script initialised
+    some other way (``ros2 bag record``'s and ``play``'s own); nothing in a library call. True when
+    the participant is now held until the process ends."""
+    if not _state.console:
+        return False
+    _anchors.append(participant_keeper(context))
+    return True
+
+
+def in_console_script() -> bool:
+    """A console script's entry point runs: the process ends with it (by ``os._exit``)."""
+    return _state.console
 
 
 def ok(context: Any = None) -> bool:

@@ -37,11 +37,12 @@ from jlo_controller.core import get
 from jlo_msgs_py import termination
 from jlo_msgs_py import topics as T
 
-from . import offline
+from . import offline, ros_context
 from .bagtrace import PER_CYCLE, trace_from_bag
 from .done_run import DoneRun, Progress, bag_text, timings_text
 from .errors import IncompleteRecordingError, RunError
 from .ros_calls import MANAGER_NODE, GraphCalls
+from .ros_context import RunnerContext
 from .ros_processes import Proc, ensure_isolated_domain, ros2_executable, start_foxglove_bridge, write_params
 from .scenario import ControllerSpec, Scenario, slug
 from .trace import RunTrace
@@ -107,7 +108,10 @@ class RosRun(GraphCalls):
     recorded = RECORDED  # the topics the run's bag holds
 
     def __init__(self, scenario: Scenario, plan: RunPlan, run_dir: Path, progress: Progress,
-                 timeout_s: float = 60.0, namespace: str = "/") -> None:
+                 timeout_s: float = 60.0, namespace: str = "/", context: RunnerContext | None = None) -> None:
+        # ``context``: the participant the run's own nodes live on, kept by the caller from run to
+        # run (:mod:`.ros_context`); None: the run makes one and closes it when it ends.
+        self.runner_context = context
         # The whole graph of the run (its nodes, the recorder, the runner's clients) lives in
         # this namespace; the bag holds the resolved names (/left/jlo/state ...).
         self.namespace = T.normalize_namespace(namespace)
@@ -208,9 +212,10 @@ class RosRun(GraphCalls):
         from rclpy.experimental import EventsExecutor
 
         files = self._prepare()
-        ctx = rclpy.context.Context()
-        termination.init_rclpy(context=ctx)
+        own_context = RunnerContext() if self.runner_context is None else None
+        ctx = (own_context or self.runner_context).context  # type: ignore[union-attr]
         rec = None
+        node = ex = None
         t_start = time.monotonic()
         try:
             recorder = rec = Recorder(ctx, RecordOptions(output=self.bag_dir, topics=self.recorded,
@@ -288,8 +293,14 @@ class RosRun(GraphCalls):
                     rec.close()
                 except Exception:  # noqa: BLE001 - the run failed already; keep the first error
                     pass
-            if ctx.ok():
-                rclpy.shutdown(context=ctx)
+            # The run's nodes go now, the participant stays (the next run's, ros_context).
+            if ex is not None:
+                ex.shutdown()
+            if node is not None:
+                node.destroy_node()
+            self.executor = self.node = None
+            if own_context is not None:
+                own_context.close()
         self._check_plant_exit()
         labels = tuple(s.label for s in self.plan.controllers)
         trace: RunTrace | None = None
@@ -412,6 +423,9 @@ class RosRun(GraphCalls):
                 quiet_since, last_total = time.monotonic(), rec.received
 
 
+_kept_domains: list[Any] = []  # a console script's reserved domain, held until the process ends
+
+
 def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_s: float = 60.0,
                  namespace: str = "/", plant: str = "sim", foxglove_port: int | None = None,
                  foxglove_params: tuple[str, ...] = (), background: Any = None) -> list[DoneRun]:
@@ -433,17 +447,21 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
     defer = background is not None and background.enabled and run_class is RosRun
     domain = ensure_isolated_domain() if plant == "sim" else None  # an external plant is on the user's domain
     bridge = None
+    runner_context: RunnerContext | None = None
     try:
         if foxglove_port is not None:
             bridge = start_foxglove_bridge(out_dir, foxglove_port, namespace, foxglove_params)
             progress(f"[ros] {scenario.name}: live view on ws://127.0.0.1:{foxglove_port} (Foxglove / Lichtblick, "
                      f"layout docs/foxglove/jlo.json; log {bridge.log_path})")
         done: list[DoneRun] = []
+        # one participant for the scenario's runs, on its domain (ros_context)
+        runner_context = ros_context.runner_context()
         for plan in plans(scenario):
             # No repeat on an incomplete bag: the plant's per-cycle topics keep every
             # sample until the recorder acknowledged it, so a missing cycle is a bug, reported
             # (IncompleteRecordingError), never hidden by running again.
-            run = run_class(scenario, plan, out_dir / slug(plan.label), progress, timeout_s, namespace)
+            run = run_class(scenario, plan, out_dir / slug(plan.label), progress, timeout_s, namespace,
+                            context=runner_context)
             trace, info = run.execute(read=not defer)
             run_info = {k: info[k] for k in ("wall_s", "timings", "setup_s", "real_time_factor")}
             text = f"{scenario.name} / {plan.label}"
@@ -462,9 +480,13 @@ def run_scenario(scenario: Scenario, out_dir: Path, progress: Progress, timeout_
     finally:
         if bridge is not None:
             bridge.stop()
-        if domain is not None:
+        if runner_context is not None:
+            runner_context.close()  # after the bridge: its participant leaves the graph too
+        if domain is not None and not termination.in_console_script():
             domain.__exit__(None, None, None)
             os.environ.pop("ROS_DOMAIN_ID", None)
+        elif domain is not None:  # a console script: its later scenarios run on it too (ros_context)
+            _kept_domains.append(domain)
 
 
 __all__ = ["PER_CYCLE", "RECORDED", "DoneRun", "RosRun", "RunPlan", "plans", "run_scenario"]
