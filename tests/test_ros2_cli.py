@@ -7,6 +7,7 @@ background thread, in this test run's isolated DDS domain.
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -232,6 +233,53 @@ def test_real_ros2cli_takes_over_when_importable(tmp_path):
     env_path = os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])
     res = run_cli([ROS2, "topic", "list", "--foo"], PYTHONPATH=env_path)
     assert res.returncode == 7 and res.stdout.strip() == "real ros2cli ['topic', 'list', '--foo']"
+
+
+STAND_IN_THAT_STOPS_ITS_CHILD = """
+import signal, subprocess, sys
+def main():
+    blocked = sorted(int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, []))
+    print("blocked", blocked, "python's handler", signal.getsignal(signal.SIGINT) is signal.default_int_handler,
+          flush=True)
+    child = subprocess.Popen(["sleep", "120"])
+    print("child", child.pid, flush=True)
+    try:
+        child.wait()
+    except KeyboardInterrupt:  # what ros2launch does in its way: stop what it started, then exit
+        child.terminate()
+        child.wait()
+        print("stopped its child", flush=True)
+        return 3
+    return 0
+"""
+
+
+def test_the_real_ros2cli_handles_its_own_signals(tmp_path):
+    """A command of the genuine ros2cli handles SIGINT itself (ros2launch stops its processes, then
+    exits); the front's signal layer would end the process at once, and the processes ros2launch
+    started then ran on (seen with the real ros2launch: exit 0 within 0.01 s, every node left
+    running). The stand-in starts a child; a SIGINT to the front's process alone must reach it as
+    Python's KeyboardInterrupt, with nothing blocked."""
+    pkg = tmp_path / "ros2cli"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "cli.py").write_text(STAND_IN_THAT_STOPS_ITS_CHILD)
+    env = ros_env(PYTHONPATH=os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.Popen([ROS2, "launch", "some_pkg", "some.launch.xml"], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        first = proc.stdout.readline()  # type: ignore[union-attr]
+        second = proc.stdout.readline()  # type: ignore[union-attr]
+        assert first == "blocked [] python's handler True\n", first + second
+        child = int(second.split()[1])
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 3 and "stopped its child" in out, (proc.returncode, out)
+    assert not Path(f"/proc/{child}").exists()
 
 
 @pytest.mark.parametrize("command", ["topic", "service"])

@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import signal
 import sys
+from collections.abc import Callable
 
-from .. import termination
+from .. import early_signals, termination
 
 COMMANDS = {
     "run": ("jlo_msgs_py.cli.run", "run an executable of a package"),
@@ -60,9 +62,14 @@ def _bag(argv: list[str]) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """The stack's signal layer first (code 0: every verb runs until it is stopped or done); for
-    ``run`` the signals stay blocked if they are (early_signals), so that a signal before the exec
-    is handled by the executable it execs, with that one's exit code."""
+    """The genuine ros2cli when it is installed (:func:`_hand_over`); else the stack's signal layer
+    first (code 0: every verb runs until it is stopped or done); for ``run`` the signals stay
+    blocked if they are (early_signals), so that a signal before the exec is handled by the
+    executable it execs, with that one's exit code."""
+    if argv is None:
+        real = _real_ros2cli()
+        if real is not None:
+            return _hand_over(real)
     words = sys.argv[1:] if argv is None else argv
     args = () if argv is None else (argv,)
     return termination.run_entry_point(_main, args, {}, termination.STOPPED,
@@ -72,13 +79,24 @@ def main(argv: list[str] | None = None) -> int:
 main.jlo_signal_layer = True  # type: ignore[attr-defined]  # checked by tests/test_signals.py
 
 
+def _hand_over(real: Callable[[], int | None]) -> int:
+    """Run the genuine ros2cli as its own ``ros2`` would: with the signals unblocked (the jlo
+    launcher and early_signals block them for every jlo console script until its handlers are in
+    place) and Python's own handlers, never this layer's. Its commands handle a signal
+    themselves: ros2launch stops its processes (SIGINT, then SIGTERM) before it exits, rosbag2
+    closes its bag. This layer would end the process at once: ros2launch exited with 0 within
+    0.01 s of a SIGINT sent to it alone, and every process it had started ran on."""
+    try:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, early_signals.SIGNALS)  # a pending one arrives here
+        return int(real() or 0)
+    except KeyboardInterrupt:  # a SIGINT before ros2cli took over: nothing of it ran yet
+        return 128 + signal.SIGINT
+
+
 def _main(argv: list[str] | None = None) -> int:
     from .common import CliError
 
     if argv is None:
-        real = _real_ros2cli()
-        if real is not None:  # the genuine ros2cli, unchanged
-            return real()
         argv = sys.argv[1:]
     if not argv or argv[0] in ("-h", "--help"):
         print(_usage())
