@@ -76,7 +76,15 @@ def ros_results(tmp_path_factory: pytest.TempPathFactory) -> dict:
            "-o", str(out), "--timeout", "120", "--foxglove", str(port),
            "--foxglove-param", "sched_idle:=false", "--foxglove-param", "nice:=0"]
     keepers = _KeeperWatch()  # the participant-keeping hidden nodes in the graph while it runs
-    proc = subprocess.Popen(cmd, env=ros_env(), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+    # The runner starts its nodes from the ament index itself, never through the `ros2` on PATH
+    # (ros2cli's `ros2 run` passes no signal on to the node it starts: each run's stop waited 10 s
+    # and left the node running). A `ros2` first on PATH that refuses to run shows it.
+    poison = tmp_path_factory.mktemp("path")
+    (poison / "ros2").write_text("#!/bin/sh\necho \"the experiment runner called ros2 $*\" >&2\nexit 97\n")
+    (poison / "ros2").chmod(0o755)
+    env = ros_env()
+    env["PATH"] = f"{poison}{os.pathsep}{env['PATH']}"
+    proc = subprocess.Popen(cmd, env=env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True)
     lines: list[str] = []
     watcher: list[subprocess.Popen] = []

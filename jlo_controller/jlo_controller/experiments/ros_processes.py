@@ -5,28 +5,37 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import shutil
 import signal
 import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from jlo_msgs_py import termination
 from jlo_msgs_py import topics as T
 
 from .errors import RunError
 
 
-def ros2_executable() -> str:
-    found = shutil.which("ros2")
-    if found:
-        return found
-    candidate = Path(sys.executable).parent / "ros2"
-    if candidate.exists():
-        return str(candidate)
-    raise RunError("no 'ros2' command on PATH (run scripts/setup.sh and use the venv)")
+def node_executable(pkg: str, exe: str) -> str:
+    """The file ``ros2 run pkg exe`` runs (``lib/<pkg>/<exe>`` of a prefix in the ament index: the
+    venv, a colcon install). The runner starts it itself, as ros2launch does: under ros2cli's
+    ``ros2 run`` the node is a child of ros2run, which passes no signal on (it expects a terminal
+    to signal the whole process group), so stopping a run's nodes waited 10 s per run and left each
+    node running (the real ros2cli 0.32.2, every run of ``experiment headline --short``)."""
+    from jlo_msgs_py.cli import ament
+    from jlo_msgs_py.cli.common import CliError
+
+    try:
+        candidates = ament.executables(pkg)
+    except CliError as exc:
+        raise RunError(f"{exc} (run scripts/setup.sh and use the venv)") from None
+    for c in candidates:
+        if c.name == exe:
+            return str(c)
+    found = ", ".join(c.name for c in candidates) or "none"
+    raise RunError(f"no executable '{exe}' in package '{pkg}' (found: {found})")
 
 
 @dataclasses.dataclass
@@ -60,12 +69,12 @@ class Proc:
 
 
 def start_foxglove_bridge(out_dir: Path, port: int, namespace: str = "/", params: tuple[str, ...] = ()) -> Proc:
-    """``ros2 run jlo_msgs_py foxglove_bridge`` on ``port`` with sim time and the ``NAME:=VALUE``
+    """The ``jlo_msgs_py foxglove_bridge`` executable on ``port`` with sim time and the ``NAME:=VALUE``
     ``params``, in the experiment's domain and namespace, guarded (it ends with this process); log
     ``out_dir/foxglove_bridge.log`` (a bad parameter: the bridge's one-line error there, exit 2)."""
     from jlo_msgs_py.child_guard import guarded
 
-    cmd = [ros2_executable(), "run", "jlo_msgs_py", "foxglove_bridge", "--ros-args", "-p", f"port:={port}",
+    cmd = [node_executable("jlo_msgs_py", "foxglove_bridge"), "--ros-args", "-p", f"port:={port}",
            "-p", "use_sim_time:=true"]
     for p in params:
         cmd += ["-p", p]
@@ -74,8 +83,9 @@ def start_foxglove_bridge(out_dir: Path, port: int, namespace: str = "/", params
     out_dir.mkdir(parents=True, exist_ok=True)
     log_path = out_dir / "foxglove_bridge.log"
     log = log_path.open("w")
-    popen = subprocess.Popen(guarded(cmd), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                             env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    with termination.blocked_for(cmd[0]):  # a jlo executable: signals wait for its handlers
+        popen = subprocess.Popen(guarded(cmd), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                 env=dict(os.environ, PYTHONUNBUFFERED="1"))
     return Proc("foxglove_bridge", popen, log_path, log)
 
 

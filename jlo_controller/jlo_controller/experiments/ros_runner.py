@@ -43,7 +43,7 @@ from .done_run import DoneRun, Progress, bag_text, timings_text
 from .errors import IncompleteRecordingError, RunError
 from .ros_calls import MANAGER_NODE, GraphCalls
 from .ros_context import RunnerContext
-from .ros_processes import Proc, ensure_isolated_domain, ros2_executable, start_foxglove_bridge, write_params
+from .ros_processes import Proc, ensure_isolated_domain, node_executable, start_foxglove_bridge, write_params
 from .scenario import ControllerSpec, Scenario, slug
 from .trace import RunTrace
 
@@ -166,7 +166,7 @@ class RosRun(GraphCalls):
         return files
 
     def _start(self, name: str, pkg: str, exe: list[str], params: Path | None, node_name: str | None) -> Proc:
-        cmd = [ros2_executable(), "run", pkg, *exe, "--ros-args"]
+        cmd = [node_executable(pkg, exe[0]), *exe[1:], "--ros-args"]
         if self.namespace != "/":
             cmd += ["-r", f"__ns:={self.namespace}"]
         if params is not None:
@@ -177,7 +177,7 @@ class RosRun(GraphCalls):
         log = log_path.open("w")
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         # guarded: the node gets SIGTERM if this process dies (SIGKILL, OOM), instead of living on
-        with termination.blocked_for(cmd[0]):  # the ros2 front: signals wait for its handlers
+        with termination.blocked_for(cmd[0]):  # a jlo executable: signals wait for its handlers
             popen = subprocess.Popen(guarded(cmd), stdout=log, stderr=subprocess.STDOUT, env=env,
                                      stdin=subprocess.DEVNULL)
         proc = Proc(name, popen, log_path, log)
