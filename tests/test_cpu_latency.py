@@ -4,6 +4,7 @@ ads_bridge`` runs and given back when it exits."""
 
 from __future__ import annotations
 
+import os
 import struct
 import threading
 from pathlib import Path
@@ -31,10 +32,25 @@ def test_a_device_that_cannot_be_opened_is_one_note_and_no_request(tmp_path: Pat
     assert cpu_latency.current_us(str(tmp_path / "no" / "cpu_dma_latency")) is None
 
 
+def _holders() -> set[int]:
+    """The processes that hold /dev/cpu_dma_latency open (a PM QoS request each; those of other
+    users are not readable without root, and then not counted)."""
+    pids = set()
+    for fd_dir in Path("/proc").glob("[0-9]*/fd"):
+        try:
+            if any(os.readlink(fd) == cpu_latency.DEVICE for fd in fd_dir.iterdir()):
+                pids.add(int(fd_dir.parent.name))
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+    return pids
+
+
 def _holds_while_running(cmd: list[str]) -> None:
-    """Where the process may (root), /dev/cpu_dma_latency reads 0 while ``cmd`` runs and what it
-    read before once it exited; where it may not, it says so in one line and runs on."""
-    before = cpu_latency.current_us()
+    """Where the process may (root), it holds a request on /dev/cpu_dma_latency while ``cmd`` runs,
+    the device reads 0 then, and once it exited it reads what it read before (unless another
+    process took or gave back a request meanwhile: the value is the smallest of all requests on
+    the machine); where it may not, it says so in one line and runs on."""
+    before, others = cpu_latency.current_us(), _holders()
     proc = start_process(cmd)
     killer = threading.Timer(120.0, proc.kill)  # a bound on the wait for its log line, not a synchronization
     killer.start()
@@ -46,15 +62,18 @@ def _holds_while_running(cmd: list[str]) -> None:
             if "CPU wake-up latency" in line:
                 break
         granted = any("CPU wake-up latency limited to 0 us" in ln for ln in lines)
-        during = cpu_latency.current_us()
+        during, holders_during = cpu_latency.current_us(), _holders()
         assert proc.poll() is None, "".join(lines)
     finally:
         killer.cancel()
         out = stop_process(proc)
     assert proc.returncode == 0, "".join(lines) + out
     if granted:
-        assert during == 0
-        assert cpu_latency.current_us() == before
+        assert during == 0 and proc.pid in holders_during, (during, holders_during)
+        after, others_after = cpu_latency.current_us(), _holders()
+        assert proc.pid not in others_after
+        if others_after == others:  # nobody else's request changed meanwhile
+            assert after == before, (after, before)
     else:
         assert any("CPU wake-up latency not limited" in ln for ln in lines), "".join(lines)
 
