@@ -131,6 +131,7 @@ class PlantNode(DeviceNode):
         lossless = self.node_params.mode == "lockstep" and self.node_params.lockstep_keep_all
         pq = qos_profile(topics.PLANT_CYCLE_QOS, lockstep=lossless)  # keep-all in lock-step
         self._cycle_qos = pq
+        self._pub_state = self.create_publisher(JointState, topics.STATE, pq)
         # /clock is global (topics.CLOCK is absolute): a plant with publish_clock off does not even
         # advertise it, so a second (namespaced) plant is no second /clock publisher.
         self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, pq) if self.node_params.publish_clock \
@@ -138,13 +139,6 @@ class PlantNode(DeviceNode):
         self._pub_phase = self.create_publisher(Vector3Stamped, topics.GAIT_PHASE, pq)
         self._pub_heel = self.create_publisher(Header, topics.HEEL_STRIKE, qos_profile(topics.EVENT_QOS))
         self._pub_internals = self.create_publisher(Float64MultiArray, topics.PLANT_INTERNALS, pq)
-        # /jlo/state last: DDS announces the writers in the order they are made, so a recorder that
-        # sees /jlo/state has seen the others too and subscribes to them in the same pass (before
-        # /jlo/state: it goes through the topics in sorted order); the start gate (_check_gate) then
-        # finds them in the graph and waits for them. Made first, a recorder under load saw
-        # /jlo/state one poll before /jlo/gait/phase, the gate opened, and cycle 0 of the phase
-        # was missing from its bag (test_lossless_record, in a suite run beside other work).
-        self._pub_state = self.create_publisher(JointState, topics.STATE, pq)
         ctx = self.context  # every callback is quiet once Ctrl-C shut the context down (shutdown_safe)
 
         # Reused messages (no per-cycle message allocation for the per-cycle topics).
