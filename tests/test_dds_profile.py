@@ -16,7 +16,7 @@ def _seconds(elem: ET.Element | None) -> float:
     return int(elem.findtext("d:sec", "0", NS)) + int(elem.findtext("d:nanosec", "0", NS)) * 1e-9
 
 
-def test_the_profile_is_well_formed_and_sets_lease_heartbeat_and_nack_suppression() -> None:
+def test_the_profile_is_well_formed_and_sets_the_lease_and_the_nack_suppression() -> None:
     root = ET.parse(dds_profile.PROFILES_FILE).getroot()  # raises on XML that is not well-formed
     participant = root.find("d:profiles/d:participant[@is_default_profile='true']", NS)
     writer = root.find("d:profiles/d:data_writer[@is_default_profile='true']", NS)
@@ -25,5 +25,4 @@ def test_the_profile_is_well_formed_and_sets_lease_heartbeat_and_nack_suppressio
     assert discovery is not None
     assert _seconds(discovery.find("d:leaseDuration", NS)) == 1.5
     assert _seconds(discovery.find("d:leaseAnnouncement", NS)) == 0.25
-    assert _seconds(writer.find("d:times/d:heartbeatPeriod", NS)) == 0.1
     assert _seconds(writer.find("d:times/d:nackSupressionDuration", NS)) == 0.005

@@ -22,16 +22,7 @@
      next samples, so at most one per 5 ms and reader (the perf option of bench/bench_foxglove.py, docs/foxglove.md).
      What it changes otherwise: a reliable reader's NACK of a sample is ignored for 5 ms after the
      sample was sent (repairs of samples lost on the way wait that long; shared memory loses a sample
-     only when a reader's port is full). Assumption beyond the thesis: DDS tuning only.
-
-     And a heartbeat every 100 ms instead of Fast DDS's 3 s. A reliable reader acknowledges what it
-     holds when a heartbeat asks; while samples flow the writer sends heartbeats with them, but after
-     its last sample only the periodic one comes. The plant waits for every subscriber's
-     acknowledgement of its last cycles before it exits (jlo_sim.node.PlantNode.flush): that wait took
-     1.6-2.8 s at 3 s (each of 4 runs of `ros2 run jlo_controller experiment headline` with its short option, the
-     plant's loop end to its flush's end) and 0.04-0.10 s at 100 ms (2026-12-24 21:27-21:29 UTC, load
-     2.8 from other jobs). It is the same wait at the end of every experiment run. Each reliable
-     writer then sends each of its readers 10 heartbeats a second. -->
+     only when a reader's port is full). Assumption beyond the thesis: DDS tuning only. -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <participant profile_name="jlo_participant" is_default_profile="true">
@@ -46,7 +37,6 @@
     </participant>
     <data_writer profile_name="jlo_writer" is_default_profile="true">
       <times>
-        <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
         <nackSupressionDuration><sec>0</sec><nanosec>5000000</nanosec></nackSupressionDuration>
       </times>
     </data_writer>
