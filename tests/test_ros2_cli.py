@@ -311,3 +311,9 @@ def test_a_reader_that_went_away_ends_the_command_quietly():
         os.close(write_end)
     assert proc.returncode == 141, proc.stderr
     assert proc.stderr.strip() == "", proc.stderr
+
+
+def test_run_of_an_executable_the_package_lacks_is_one_line_naming_what_it_has():
+    res = run_cli([ROS2, "run", "jlo_sim", "no_such_exe"])
+    assert res.returncode == 2 and res.stderr.strip().splitlines() == [
+        "ros2 run: error: no executable 'no_such_exe' in package 'jlo_sim' (found: plant)"], res.stderr

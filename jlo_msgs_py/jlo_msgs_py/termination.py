@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import faulthandler
 import functools
+import itertools
 import os
 import signal
 import sys
@@ -352,7 +353,7 @@ def end_process(rc: int) -> None:
 #: Hidden node that holds the process's DDS participant until the process ends (see :func:`init_rclpy`).
 ANCHOR_PREFIX = "_jlo_participant_"
 _anchors: list[Any] = []
-_keepers = [0]  # hidden nodes made so far in this process (their names count up)
+_keeper_numbers = itertools.count()  # the hidden nodes' numbers in this process
 
 
 def init_rclpy(args: list[str] | None = None, context: Any = None) -> Any:
@@ -395,9 +396,8 @@ def participant_keeper(context: Any) -> Any:
     import rclpy
     from rclpy.parameter import Parameter
 
-    _keepers[0] += 1
     return rclpy.create_node(
-        f"{ANCHOR_PREFIX}{os.getpid()}_{_keepers[0] - 1}", context=context, use_global_arguments=False,
+        f"{ANCHOR_PREFIX}{os.getpid()}_{next(_keeper_numbers)}", context=context, use_global_arguments=False,
         enable_rosout=False, start_parameter_services=False,
         parameter_overrides=[Parameter("start_type_description_service", Parameter.Type.BOOL, False)])
 

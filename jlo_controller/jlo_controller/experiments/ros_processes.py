@@ -28,14 +28,9 @@ def node_executable(pkg: str, exe: str) -> str:
     from jlo_msgs_py.cli.common import CliError
 
     try:
-        candidates = ament.executables(pkg)
+        return str(ament.executable(pkg, exe))
     except CliError as exc:
         raise RunError(f"{exc} (run scripts/setup.sh and use the venv)") from None
-    for c in candidates:
-        if c.name == exe:
-            return str(c)
-    found = ", ".join(c.name for c in candidates) or "none"
-    raise RunError(f"no executable '{exe}' in package '{pkg}' (found: {found})")
 
 
 @dataclasses.dataclass

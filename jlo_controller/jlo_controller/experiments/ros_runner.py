@@ -110,7 +110,8 @@ class RosRun(GraphCalls):
     def __init__(self, scenario: Scenario, plan: RunPlan, run_dir: Path, progress: Progress,
                  timeout_s: float = 60.0, namespace: str = "/", context: RunnerContext | None = None) -> None:
         # ``context``: the participant the run's own nodes live on, kept by the caller from run to
-        # run (:mod:`.ros_context`); None: the run makes one and closes it when it ends.
+        # run (:mod:`.ros_context`); None: the run takes :func:`.ros_context.runner_context`'s and
+        # closes it when it ends.
         self.runner_context = context
         # The whole graph of the run (its nodes, the recorder, the runner's clients) lives in
         # this namespace; the bag holds the resolved names (/left/jlo/state ...).
@@ -212,8 +213,8 @@ class RosRun(GraphCalls):
         from rclpy.experimental import EventsExecutor
 
         files = self._prepare()
-        own_context = RunnerContext() if self.runner_context is None else None
-        ctx = (own_context or self.runner_context).context  # type: ignore[union-attr]
+        runner_context = self.runner_context or ros_context.runner_context()
+        ctx = runner_context.context
         rec = None
         node = ex = None
         t_start = time.monotonic()
@@ -299,8 +300,8 @@ class RosRun(GraphCalls):
             if node is not None:
                 node.destroy_node()
             self.executor = self.node = None
-            if own_context is not None:
-                own_context.close()
+            if runner_context is not self.runner_context:  # the run's own (held in a console script)
+                runner_context.close()
         self._check_plant_exit()
         labels = tuple(s.label for s in self.plan.controllers)
         trace: RunTrace | None = None

@@ -50,3 +50,13 @@ def executables(package: str) -> list[Path]:
     if not libdir.is_dir():
         return []
     return sorted(p for p in libdir.iterdir() if p.is_file() and os.access(p, os.X_OK))
+
+
+def executable(package: str, name: str) -> Path:
+    """The file ``ros2 run package name`` runs; CliError naming what the package has otherwise."""
+    candidates = executables(package)
+    for c in candidates:
+        if c.name == name:
+            return c
+    known = ", ".join(c.name for c in candidates) or "none"
+    raise CliError(f"no executable '{name}' in package '{package}' (found: {known})")

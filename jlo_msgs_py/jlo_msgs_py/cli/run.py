@@ -34,13 +34,7 @@ def main(argv: list[str]) -> int:
     positional = rest[:2]
     args = p.parse_args(head + positional)
     extra = rest[2:]
-    candidates = ament.executables(args.package_name)
-    matches = [c for c in candidates if c.name == args.executable_name]
-    if not matches:
-        known = ", ".join(c.name for c in candidates) or "none"
-        raise CliError(f"no executable '{args.executable_name}' in package '{args.package_name}' "
-                       f"(found: {known})")
-    path = str(matches[0])
+    path = str(ament.executable(args.package_name, args.executable_name))
     cmd = [path, *extra]
     if args.prefix:
         cmd = [*shlex.split(args.prefix), *cmd]

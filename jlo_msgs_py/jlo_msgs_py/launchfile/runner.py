@@ -46,14 +46,9 @@ def resolve_executable(spec: NodeSpec) -> Path:
     from ..cli.common import CliError
 
     try:
-        candidates = ament.executables(spec.pkg)
+        return ament.executable(spec.pkg, spec.exec)
     except CliError as exc:
         raise LaunchError(f"{spec.source}: {exc}") from None
-    for c in candidates:
-        if c.name == spec.exec:
-            return c
-    known = ", ".join(c.name for c in candidates) or "none"
-    raise LaunchError(f"{spec.source}: no executable '{spec.exec}' in package '{spec.pkg}' (found: {known})")
 
 
 @dataclass
